@@ -1,0 +1,33 @@
+# Idempotent bootstrap: `make run` and `make test` work on a fresh clone.
+PY ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: setup run test test-all lint bench clean
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e '.[dev]'
+	touch $(STAMP)
+
+setup: $(STAMP)
+
+run: $(STAMP)  ## the paper case: summary, figures and a rerun recording in runs/paper_case
+	$(BIN)/uvdp run scenarios/paper_case.toml --out runs/paper_case
+
+test: $(STAMP)  ## default test suite (< 10 min)
+	$(BIN)/python -m pytest -q -m "not slow"
+
+test-all: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+lint: $(STAMP)
+	$(BIN)/ruff check . && $(BIN)/ruff format --check .
+
+bench: $(STAMP)
+	$(BIN)/uvdp bench scenarios/paper_case.toml
+
+clean:
+	rm -rf $(VENV) runs .pytest_cache

@@ -1,0 +1,164 @@
+"""Controller plug-in protocol and registry (DESIGN.md §6).
+
+A controller is a class with
+
+* ``name`` (registry key) and ``Params`` (a frozen dataclass: every tunable, with unit and default);
+* ``reset(vehicle, rng, control_period)``: receives the vehicle description (TAM, limits), one seeded
+  ``numpy.random.Generator`` and the control period (s); (re)initialises the adaptive state;
+* ``step(obs) -> np.ndarray``: one control step, returns a 6-vector τ (body frame, N and N·m) when
+  ``command == "wrench"`` or an n-vector of thrusts (N) when ``command == "thrusts"``;
+* ``internals() -> dict[str, np.ndarray]``: the exported adaptive state (fixed sizes, see
+  ``internal_sizes``), recorded into the Result each control step;
+* optionally ``fast_kernel() -> FastKernel`` for the compiled closed loop (built-ins only: numba
+  cannot take a compiled function as a cacheable argument, so built-in kernels are dispatched by a
+  kind number in ``controllers.kernels``). A controller without it runs in the Python loop.
+
+Registration: entry-point group ``uvdp_mj.controllers`` (``name = "package.module:Class"``), so other
+packages add theirs without touching this one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from importlib.metadata import entry_points
+from typing import Any, ClassVar
+
+import numpy as np
+
+from uvdp_mj.errors import UvdpInputError
+
+ENTRY_POINT_GROUP = "uvdp_mj.controllers"
+
+#: built-ins, so the registry works from a source checkout that is not pip-installed
+_BUILTINS = {
+    "drfnn": "controllers.drfnn:DRFNNController",
+    "pid": "controllers.pid:PIDController",
+    "smc": "controllers.smc:SMCController",
+    "open_loop": "controllers.open_loop:OpenLoopController",
+}
+
+#: layout of the flat observation vector given to compiled kernels
+OBS_ETA = slice(0, 6)
+OBS_ETA_DOT = slice(6, 12)
+OBS_NU = slice(12, 18)
+OBS_REF = slice(18, 24)
+OBS_REF_DOT = slice(24, 30)
+OBS_REF_DDOT = slice(30, 36)
+OBS_SIZE = 36
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What a controller sees each control step (measured, i.e. with sensor noise if any).
+
+    eta: η (m, rad; ψ continuous, not wrapped); eta_dot: η̇ (m/s, rad/s); nu: ν (body, m/s, rad/s);
+    y_ref, y_ref_dot, y_ref_ddot: the shared pre-filter reference (eq. 6) in η-space;
+    J: J(η) (6×6), so that η̇ = J ν.
+    """
+
+    t: float
+    eta: np.ndarray
+    eta_dot: np.ndarray
+    nu: np.ndarray
+    y_ref: np.ndarray
+    y_ref_dot: np.ndarray
+    y_ref_ddot: np.ndarray
+    J: np.ndarray
+
+    def flat(self) -> np.ndarray:
+        """The flat layout (OBS_*) used by compiled kernels."""
+        return np.concatenate(
+            [self.eta, self.eta_dot, self.nu, self.y_ref, self.y_ref_dot, self.y_ref_ddot]
+        )
+
+
+@dataclass(frozen=True)
+class FastKernel:
+    """What the compiled loop needs to run a built-in controller.
+
+    kind: the dispatch number in ``controllers.kernels``; params/state: flat float64 arrays (state is
+    mutated in place by the kernel); n_cmd: 6 or n_thrusters; internal_sizes: name → size, in the
+    order the kernel writes them into its flat ``internals`` output.
+    """
+
+    kind: int
+    params: np.ndarray
+    state: np.ndarray
+    n_cmd: int
+    internal_sizes: dict[str, int]
+
+
+class Controller:
+    """Base class; see the module docstring for the protocol."""
+
+    name: ClassVar[str] = ""
+    Params: ClassVar[type] = object
+    command: str = "wrench"
+
+    def __init__(self, params: Any = None, **overrides: Any) -> None:
+        if params is None:
+            params = self.Params()
+        if overrides:
+            params = dataclasses.replace(params, **overrides)
+        self.params = params
+
+    @classmethod
+    def from_config(cls, config: dict[str, Any]) -> Controller:
+        """Build from a ``[controller.params]`` table; unknown keys are errors."""
+        fields = {f.name for f in dataclasses.fields(cls.Params)}
+        unknown = sorted(set(config) - fields)
+        if unknown:
+            raise UvdpInputError(
+                f"controller.params.{unknown[0]}: unknown parameter of '{cls.name}' "
+                f"(known: {', '.join(sorted(fields))})"
+            )
+        try:
+            return cls(cls.Params(**config))
+        except (TypeError, ValueError) as exc:
+            raise UvdpInputError(f"controller.params: {exc}") from None
+
+    # -- protocol ---------------------------------------------------------------------------------
+    def reset(self, vehicle, rng: np.random.Generator, control_period: float) -> None:
+        raise NotImplementedError
+
+    def step(self, obs: Observation) -> np.ndarray:
+        raise NotImplementedError
+
+    def internal_sizes(self) -> dict[str, int]:
+        return {}
+
+    def internals(self) -> dict[str, np.ndarray]:
+        return {}
+
+    def fast_kernel(self) -> FastKernel | None:
+        return None
+
+    def load_fast_state(self, state: np.ndarray) -> None:
+        """Copy the compiled loop's final flat state back into this object (optional)."""
+
+    @property
+    def lam(self) -> float:
+        """λ of z = ė + λe (eq. 7) used for the recorded z; 1.0 unless the controller defines one."""
+        return float(getattr(self.params, "lam", 1.0))
+
+
+def registry() -> dict[str, str]:
+    """name → "module:Class" of every registered controller (built-ins and entry points)."""
+    found = dict(_BUILTINS)
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
+        found[ep.name] = ep.value
+    return found
+
+
+def get_controller_class(name: str) -> type[Controller]:
+    """The controller class registered under ``name``."""
+    import importlib
+
+    reg = registry()
+    if name not in reg:
+        raise UvdpInputError(
+            f"controller.name: unknown controller '{name}' (registered: {', '.join(sorted(reg))})"
+        )
+    module, _, attr = reg[name].partition(":")
+    return getattr(importlib.import_module(module), attr)

@@ -1,0 +1,105 @@
+"""The result of one closed-loop run: preallocated named arrays (python-control style).
+
+Sinks (summary, npz, rerun, figures) only read a Result. Arrays are sampled every
+``record_every`` physics steps (row 0 is the initial state at t = 0); SI units, angles in radians.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+#: name → (columns or "n" for one per thruster, unit, description)
+ARRAYS: dict[str, tuple[str, str]] = {
+    "t": ("s", "simulation time"),
+    "eta": ("m, rad", "pose η = [x, y, z, φ, θ, ψ] in NED (ψ unwrapped: continuous)"),
+    "nu": ("m/s, rad/s", "body velocity ν = [u, v, w, p, q, r] (FRD)"),
+    "eta_dot": ("m/s, rad/s", "η̇ = J(η) ν"),
+    "eta_meas": ("m, rad", "measured pose given to the controller (with sensor noise)"),
+    "eta_ref": ("m, rad", "reference y_ref from the pre-filter (eq. 6)"),
+    "eta_ref_dot": ("m/s, rad/s", "ẏ_ref"),
+    "eta_ref_ddot": ("m/s², rad/s²", "ÿ_ref"),
+    "setpoint": ("m, rad", "y_d active at this time"),
+    "e": ("m, rad", "tracking error e = y_ref − y (angles wrapped), true state"),
+    "z": ("m/s, rad/s", "extensional error z = ė + λe (eq. 7), λ from the controller or 1"),
+    "tau_cmd": ("N, N·m", "generalized force requested by the controller (body frame)"),
+    "tau_applied": ("N, N·m", "wrench the thrusters actually produced, TAM·thrust (body frame)"),
+    "tau_dist": ("N, N·m", "external disturbance τ_dist (body frame)"),
+    "thrust_cmd": ("N", "per-thruster command after allocation (before dead-zone/limits/lag)"),
+    "thrust": ("N", "per-thruster force actually applied"),
+}
+
+
+@dataclass
+class Result:
+    """Named arrays of one run plus status and in-loop accumulators.
+
+    ``internals`` holds each exported controller state (e.g. ``"d_hat_plus"``: (N, 6)).
+    ``accum`` holds full-rate accumulators (every physics step, not decimated):
+    ``thrust_energy`` (N²·s, ∫Σu² dt), ``thrust_tv`` (N, Σ|Δu|), ``max_abs_thrust`` (N),
+    ``tau_tv`` (N, Σ|Δτ_cmd| over the 6 DOF).
+    """
+
+    scenario: str
+    controller: str
+    timestep: float
+    control_period: float
+    record_every: int
+    thruster_names: tuple[str, ...]
+    t: np.ndarray
+    eta: np.ndarray
+    nu: np.ndarray
+    eta_dot: np.ndarray
+    eta_meas: np.ndarray
+    eta_ref: np.ndarray
+    eta_ref_dot: np.ndarray
+    eta_ref_ddot: np.ndarray
+    setpoint: np.ndarray
+    e: np.ndarray
+    z: np.ndarray
+    tau_cmd: np.ndarray
+    tau_applied: np.ndarray
+    tau_dist: np.ndarray
+    thrust_cmd: np.ndarray
+    thrust: np.ndarray
+    internals: dict[str, np.ndarray] = field(default_factory=dict)
+    accum: dict[str, float] = field(default_factory=dict)
+    status: str = "ok"  # "ok" | "diverged" (expectation_failed is set by the scenario checks)
+    status_reason: str = ""
+    diverged_at: float | None = None
+    n_steps: int = 0  # physics steps actually taken
+    wall_time: float = 0.0  # s, the loop only
+    lam: float = 1.0  # λ used for z in this result
+
+    @classmethod
+    def allocate(
+        cls,
+        n_rows: int,
+        n_thrusters: int,
+        internals: dict[str, int],
+        **meta,
+    ) -> Result:
+        """Preallocate every array (NaN-filled so an unwritten row can never pass as data)."""
+        arrays = {}
+        for name in ARRAYS:
+            if name == "t":
+                arrays[name] = np.full(n_rows, np.nan)
+            elif name in ("thrust_cmd", "thrust"):
+                arrays[name] = np.full((n_rows, n_thrusters), np.nan)
+            else:
+                arrays[name] = np.full((n_rows, 6), np.nan)
+        ints = {k: np.full((n_rows, size), np.nan) for k, size in internals.items()}
+        return cls(**meta, **arrays, internals=ints)
+
+    def truncate(self, n_rows: int) -> None:
+        """Keep the first n_rows (after a divergence), so no unwritten NaN row remains."""
+        for name in ARRAYS:
+            setattr(self, name, getattr(self, name)[:n_rows])
+        self.internals = {k: v[:n_rows] for k, v in self.internals.items()}
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """All named arrays, internals prefixed with ``ctrl_``, for npz export."""
+        out = {name: getattr(self, name) for name in ARRAYS}
+        out.update({f"ctrl_{k}": v for k, v in self.internals.items()})
+        return out
