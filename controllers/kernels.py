@@ -1,0 +1,17 @@
+"""Dispatch of the built-in controllers' compiled kernels by kind number.
+
+numba cannot take a compiled function as an argument of a cached function (it recompiles every
+process), so the compiled loop calls this one function with the controller's ``FastKernel.kind``.
+A plug-in from another package runs in the Python loop instead (``uvdp_mj.loop.run_python``).
+"""
+
+from numba import njit
+
+from controllers.open_loop import KIND as OPEN_LOOP
+from controllers.open_loop import open_loop_kernel
+
+
+@njit(cache=True)
+def controller_step(kind, t, obs, J, params, state, cmd, internals):
+    if kind == OPEN_LOOP:
+        open_loop_kernel(t, obs, J, params, state, cmd, internals)

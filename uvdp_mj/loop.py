@@ -1,0 +1,470 @@
+"""The closed loop, one physics step at a time, in a fixed order (DESIGN.md §4).
+
+Per physics step k (t_k = k·h):
+
+1. ``mj_step1``: MuJoCo's position/velocity stage for the current state;
+2. ``pre_control``: body state (η, ν, η̇), faults that become active, the active set-point,
+   and — on a control step — the measured observation (η, η̇ with seeded noise) for the controller;
+3. the controller (compiled kernel, or the plug-in's Python ``step``) on control steps;
+4. ``post_control``: DOF-level dead-zone, allocation (TAM⁺ with limits), thrusters (dead-zone,
+   saturation, lag, faults) → ``ctrl``, disturbance, Fossen hydrodynamics → ``qfrc_applied``,
+   recording and full-rate accumulators, a finiteness check of everything about to be applied;
+5. ``mj_step2``: MuJoCo's actuation, acceleration and integration to t_{k+1};
+6. ``after_step``: advance the reference pre-filter, check the new state.
+
+The commands computed on a control step are held (zero-order hold) until the next one.
+All state lives in a few flat arrays (``LoopData``) so the same step functions serve both the
+compiled loop (``run_compiled``: one numba call per chunk, MuJoCo called through its C API) and the
+Python loop (``run_python``: any plug-in controller).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import os
+from dataclasses import dataclass
+
+import llvmlite.binding as llvm
+import mujoco
+import numpy as np
+from numba import njit, types
+
+from controllers.kernels import controller_step
+from uvdp_mj.allocation import allocate
+from uvdp_mj.kinematics import jacobian, wrap_angle
+from uvdp_mj.plant import body_state, deadzone, hydro_qfrc, thruster_update, wrench_of
+from uvdp_mj.reference import activate_setpoint, prefilter_accel, prefilter_step
+
+# -- MuJoCo's C API for the compiled loop -----------------------------------------------------------
+# Registered by name so the numba cache stays valid across processes (addresses differ per process).
+_lib = ctypes.CDLL(
+    os.path.join(os.path.dirname(mujoco.__file__), f"libmujoco.so.{mujoco.__version__}")
+)
+for _name in ("mj_step1", "mj_step2"):
+    llvm.add_symbol(_name, ctypes.cast(getattr(_lib, _name), ctypes.c_void_p).value)
+_sig = types.void(types.intp, types.intp)
+_mj_step1 = types.ExternalFunction("mj_step1", _sig)
+_mj_step2 = types.ExternalFunction("mj_step2", _sig)
+
+# -- integer scalars (I) -----------------------------------------------------------------------------
+I_QPOS, I_QVEL, I_CTRL_EVERY, I_REC_EVERY, I_NSTEPS = 0, 1, 2, 3, 4
+I_DOF_DZ, I_REALLOC, I_KIND, I_NCMD, I_THRUST_CMD = 5, 6, 7, 8, 9
+I_STATUS, I_K, I_WP, I_FAULT, I_ROW, I_NINT, I_SATURATED = 10, 11, 12, 13, 14, 15, 16
+I_SIZE = 17
+# status codes
+ST_OK, ST_NONFINITE, ST_EXPLODED, ST_MUJOCO = 0, 1, 2, 3
+
+# -- float scalars (F) -------------------------------------------------------------------------------
+F_DT, F_DIST_OMEGA, F_DIST_PHASE, F_BUOY, F_LAM, F_PSI_PREV = 0, 1, 2, 3, 4, 5
+F_ENERGY, F_TV, F_MAXU, F_TAU_TV, F_POS_LIMIT, F_VEL_LIMIT, F_T_FAIL = 6, 7, 8, 9, 10, 11, 12
+F_SIZE = 13
+
+# -- 6-vectors (V6 rows) -----------------------------------------------------------------------------
+V_DL, V_DQ, V_DIST, V_DOF_LO, V_DOF_HI, V_ZETA, V_OMEGA = 0, 1, 2, 3, 4, 5, 6
+V_REF, V_REF_DOT, V_REF_DDOT, V_YD = 7, 8, 9, 10
+V_TAU_CMD, V_TAU_DZ, V_TAU_APP, V_TAU_DIST = 11, 12, 13, 14
+V_ETA, V_NU, V_ETA_DOT, V_ETA_MEAS, V_ETA_DOT_MEAS, V_NU_MEAS, V_NU_DOT, V_PREV_TAU = (
+    15,
+    16,
+    17,
+    18,
+    19,
+    20,
+    21,
+    22,
+)
+V_SIZE = 23
+
+# -- n-vectors (VN rows) -----------------------------------------------------------------------------
+N_UMIN, N_UMAX, N_DZ_LO, N_DZ_HI, N_LAG, N_THRUST_CMD, N_MOTOR, N_OUT = 0, 1, 2, 3, 4, 5, 6, 7
+N_FKIND, N_FVAL, N_LO, N_HI, N_EFF, N_PREV_U = 8, 9, 10, 11, 12, 13
+N_SIZE = 14
+
+# -- record columns (REC) ----------------------------------------------------------------------------
+REC_6 = (
+    "eta", "nu", "eta_dot", "eta_meas", "eta_ref", "eta_ref_dot", "eta_ref_ddot", "setpoint",
+    "e", "z", "tau_cmd", "tau_applied", "tau_dist",
+)  # fmt: skip
+
+
+def record_layout(n_thr: int, n_int: int) -> dict[str, slice]:
+    """Column slices of the record matrix: t, the 6-column arrays, thrust_cmd, thrust, internals."""
+    cols: dict[str, slice] = {"t": slice(0, 1)}
+    c = 1
+    for name in REC_6:
+        cols[name] = slice(c, c + 6)
+        c += 6
+    cols["thrust_cmd"] = slice(c, c + n_thr)
+    c += n_thr
+    cols["thrust"] = slice(c, c + n_thr)
+    c += n_thr
+    cols["internals"] = slice(c, c + n_int)
+    return cols
+
+
+@dataclass
+class LoopData:
+    """Everything the step functions read and write (flat arrays, built by ``uvdp_mj.sim``)."""
+
+    I: np.ndarray  # int64 (I_SIZE)
+    F: np.ndarray  # float64 (F_SIZE)
+    V6: np.ndarray  # (V_SIZE, 6)
+    VN: np.ndarray  # (N_SIZE, n)
+    M_RB: np.ndarray
+    M_A: np.ndarray
+    M_inv: np.ndarray
+    tam: np.ndarray  # 6×n, as derived from the model
+    B_eff: np.ndarray  # 6×n, with faults applied (what the allocator uses)
+    B_pinv: np.ndarray  # n×6
+    r_b: np.ndarray
+    v_current: np.ndarray
+    Phi: np.ndarray  # 6×2×2 pre-filter transitions
+    waypoints: np.ndarray  # (nw, 7): t, y_d (rad)
+    faults: np.ndarray  # (nf, 4): t, thruster index, kind, value — sorted by t
+    noise: np.ndarray  # (n_control_steps, 12) measurement noise on η and η̇
+    act_ids: np.ndarray  # int64 (n): actuator index of each thruster
+    R: np.ndarray  # 3×3 scratch
+    J: np.ndarray  # 6×6 scratch
+    obs: np.ndarray  # (36) observation for the controller
+    cmd: np.ndarray  # (n_cmd) controller output
+    internals: np.ndarray  # (n_int) controller internals
+    cparams: np.ndarray
+    cstate: np.ndarray
+    rec: np.ndarray  # (rows, cols) record matrix, NaN-filled
+
+
+@njit(cache=True)
+def _apply_faults(t, I, VN, faults, tam, B_eff, B_pinv):
+    """Activate the faults whose time has come; rebuild the allocator's TAM if re-allocating."""
+    changed = False
+    while I[I_FAULT] < faults.shape[0] and faults[I[I_FAULT], 0] <= t + 1e-12:
+        f = faults[I[I_FAULT]]
+        j = int(f[1])
+        kind = int(f[2])
+        VN[N_FKIND, j] = kind
+        VN[N_FVAL, j] = f[3]
+        if I[I_REALLOC] == 1:
+            if kind == 0:  # off
+                VN[N_LO, j] = 0.0
+                VN[N_HI, j] = 0.0
+            elif kind == 1:  # stuck: the allocator knows the stuck value, so it compensates
+                VN[N_LO, j] = f[3]
+                VN[N_HI, j] = f[3]
+            else:
+                VN[N_EFF, j] = f[3]
+        I[I_FAULT] += 1
+        changed = True
+    if changed and I[I_REALLOC] == 1:
+        n = tam.shape[1]
+        for j in range(n):
+            for i in range(6):
+                B_eff[i, j] = tam[i, j] * VN[N_EFF, j]
+        P = np.linalg.pinv(B_eff)
+        for j in range(n):
+            for i in range(6):
+                B_pinv[j, i] = P[j, i]
+
+
+@njit(cache=True)
+def pre_control(qpos, qvel, I, F, V6, VN, faults, waypoints, noise, tam, B_eff, B_pinv, R, J, obs):
+    """Stage 2. Returns True when the controller must run at this step."""
+    k = I[I_K]
+    t = k * F[F_DT]
+    body_state(
+        qpos, qvel, I[I_QPOS], I[I_QVEL], F[F_PSI_PREV], R, V6[V_ETA], V6[V_NU], V6[V_ETA_DOT]
+    )
+    F[F_PSI_PREV] = V6[V_ETA, 5]
+    _apply_faults(t, I, VN, faults, tam, B_eff, B_pinv)
+    # a waypoint that becomes active: set y_d (attitudes on the circle) and refresh ÿ_ref
+    switched = False
+    while I[I_WP] + 1 < waypoints.shape[0] and waypoints[I[I_WP] + 1, 0] <= t + 1e-12:
+        I[I_WP] += 1
+        switched = True
+    if switched or k == 0:
+        activate_setpoint(waypoints[I[I_WP], 1:], V6[V_REF], V6[V_YD])
+        prefilter_accel(V6[V_ZETA], V6[V_OMEGA], V6[V_YD], V6[V_REF], V6[V_REF_DOT], V6[V_REF_DDOT])
+    if k % I[I_CTRL_EVERY] != 0:
+        return False
+    c = k // I[I_CTRL_EVERY]
+    for i in range(6):
+        V6[V_ETA_MEAS, i] = V6[V_ETA, i] + noise[c, i]
+        V6[V_ETA_DOT_MEAS, i] = V6[V_ETA_DOT, i] + noise[c, 6 + i]
+    Jm = jacobian(V6[V_ETA_MEAS])
+    for i in range(6):
+        for j in range(6):
+            J[i, j] = Jm[i, j]
+    # ν consistent with the measured η̇: ν = J⁻¹ η̇ (exact ν when there is no noise)
+    if noise[c, 6:].any() or noise[c, 3:6].any():
+        nm = np.linalg.solve(Jm, V6[V_ETA_DOT_MEAS])
+        for i in range(6):
+            V6[V_NU_MEAS, i] = nm[i]
+    else:
+        for i in range(6):
+            V6[V_NU_MEAS, i] = V6[V_NU, i]
+    for i in range(6):
+        obs[i] = V6[V_ETA_MEAS, i]
+        obs[6 + i] = V6[V_ETA_DOT_MEAS, i]
+        obs[12 + i] = V6[V_NU_MEAS, i]
+        obs[18 + i] = V6[V_REF, i]
+        obs[24 + i] = V6[V_REF_DOT, i]
+        obs[30 + i] = V6[V_REF_DDOT, i]
+    return True
+
+
+@njit(cache=True)
+def _finite6(v):
+    for i in range(v.shape[0]):
+        if not math.isfinite(v[i]):
+            return False
+    return True
+
+
+@njit(cache=True)
+def post_control(
+    ran_controller,
+    qfrc_bias,
+    qfrc_applied,
+    ctrl,
+    I,
+    F,
+    V6,
+    VN,
+    M_RB,
+    M_A,
+    M_inv,
+    tam,
+    B_eff,
+    B_pinv,
+    r_b,
+    v_current,
+    act_ids,
+    R,
+    cmd,
+    internals,
+    rec,
+):
+    """Stage 4 (see the module docstring). Returns False if something non-finite would be applied."""
+    k = I[I_K]
+    t = k * F[F_DT]
+    n = tam.shape[1]
+    if ran_controller:
+        if I[I_THRUST_CMD] == 1:
+            for j in range(n):
+                VN[N_THRUST_CMD, j] = cmd[j]
+            wrench_of(tam, cmd, V6[V_TAU_CMD])
+            for i in range(6):
+                V6[V_TAU_DZ, i] = V6[V_TAU_CMD, i]
+        else:
+            for i in range(6):
+                V6[V_TAU_CMD, i] = cmd[i]
+                v = cmd[i]
+                if I[I_DOF_DZ] == 1:
+                    v = deadzone(v, V6[V_DOF_LO, i], V6[V_DOF_HI, i])
+                V6[V_TAU_DZ, i] = v
+            I[I_SATURATED] = allocate(
+                V6[V_TAU_DZ], B_eff, B_pinv, VN[N_LO], VN[N_HI], VN[N_THRUST_CMD]
+            )
+    thruster_update(
+        VN[N_THRUST_CMD], VN[N_DZ_LO], VN[N_DZ_HI], VN[N_UMIN], VN[N_UMAX], VN[N_LAG],
+        VN[N_FKIND], VN[N_FVAL], VN[N_MOTOR], VN[N_OUT],
+    )  # fmt: skip
+    wrench_of(tam, VN[N_OUT], V6[V_TAU_APP])
+    s = math.sin(F[F_DIST_OMEGA] * t + F[F_DIST_PHASE])
+    for i in range(6):
+        V6[V_TAU_DIST, i] = V6[V_DIST, i] * s
+    hydro_qfrc(
+        R, V6[V_NU], qfrc_bias, I[I_QVEL], V6[V_TAU_APP], V6[V_TAU_DIST], M_RB, M_A, M_inv,
+        V6[V_DL], V6[V_DQ], r_b, F[F_BUOY], v_current, qfrc_applied, V6[V_NU_DOT],
+    )  # fmt: skip
+    for j in range(n):
+        ctrl[act_ids[j]] = VN[N_OUT, j]
+    ok = _finite6(VN[N_OUT]) and _finite6(qfrc_applied) and _finite6(V6[V_TAU_CMD])
+    # full-rate accumulators (not decimated): energy ∫Σu²dt, total variations, max |u|
+    if k > 0:
+        for j in range(n):
+            u = VN[N_OUT, j]
+            F[F_ENERGY] += u * u * F[F_DT]
+            F[F_TV] += abs(u - VN[N_PREV_U, j])
+            if abs(u) > F[F_MAXU]:
+                F[F_MAXU] = abs(u)
+        for i in range(6):
+            F[F_TAU_TV] += abs(V6[V_TAU_CMD, i] - V6[V_PREV_TAU, i])
+    for j in range(n):
+        VN[N_PREV_U, j] = VN[N_OUT, j]
+    for i in range(6):
+        V6[V_PREV_TAU, i] = V6[V_TAU_CMD, i]
+    if k % I[I_REC_EVERY] == 0:
+        _record(I, F, V6, VN, internals, rec, t, n)
+    return ok
+
+
+@njit(cache=True)
+def _record(I, F, V6, VN, internals, rec, t, n):
+    r = I[I_ROW]
+    if r >= rec.shape[0]:
+        return
+    row = rec[r]
+    row[0] = t
+    rows6 = (V_ETA, V_NU, V_ETA_DOT, V_ETA_MEAS, V_REF, V_REF_DOT, V_REF_DDOT, V_YD)
+    c = 1
+    for v in rows6:
+        for i in range(6):
+            row[c + i] = V6[v, i]
+        c += 6
+    lam = F[F_LAM]
+    for i in range(6):
+        e = V6[V_REF, i] - V6[V_ETA, i]
+        if i >= 3:
+            e = wrap_angle(e)
+        row[c + i] = e
+        row[c + 6 + i] = (V6[V_REF_DOT, i] - V6[V_ETA_DOT, i]) + lam * e
+    c += 12
+    for v in (V_TAU_CMD, V_TAU_APP, V_TAU_DIST):
+        for i in range(6):
+            row[c + i] = V6[v, i]
+        c += 6
+    for j in range(n):
+        row[c + j] = VN[N_THRUST_CMD, j]
+        row[c + n + j] = VN[N_OUT, j]
+    c += 2 * n
+    for j in range(internals.shape[0]):
+        row[c + j] = internals[j]
+    I[I_ROW] = r + 1
+
+
+@njit(cache=True)
+def after_step(qpos, qvel, I, F, V6, Phi):
+    """Stage 6: advance the reference to t_{k+1}; False if the new state is non-finite/exploded."""
+    prefilter_step(Phi, V6[V_ZETA], V6[V_OMEGA], V6[V_YD], V6[V_REF], V6[V_REF_DOT], V6[V_REF_DDOT])
+    I[I_K] += 1
+    q0, v0 = I[I_QPOS], I[I_QVEL]
+    for i in range(7):
+        x = qpos[q0 + i]
+        if not math.isfinite(x):
+            I[I_STATUS] = ST_NONFINITE
+            return False
+        if i < 3 and abs(x) > F[F_POS_LIMIT]:
+            I[I_STATUS] = ST_EXPLODED
+            return False
+    for i in range(6):
+        x = qvel[v0 + i]
+        if not math.isfinite(x):
+            I[I_STATUS] = ST_NONFINITE
+            return False
+        if abs(x) > F[F_VEL_LIMIT]:
+            I[I_STATUS] = ST_EXPLODED
+            return False
+    return True
+
+
+@njit(cache=True)
+def _compiled_chunk(
+    mp,
+    dp,
+    k_end,
+    qpos,
+    qvel,
+    qfrc_bias,
+    qfrc_applied,
+    ctrl,
+    I,
+    F,
+    V6,
+    VN,
+    M_RB,
+    M_A,
+    M_inv,
+    tam,
+    B_eff,
+    B_pinv,
+    r_b,
+    v_current,
+    Phi,
+    waypoints,
+    faults,
+    noise,
+    act_ids,
+    R,
+    J,
+    obs,
+    cmd,
+    internals,
+    cparams,
+    cstate,
+    rec,
+):
+    """Steps I[I_K] .. k_end−1; when k_end = n_steps also the final evaluation (no step) at n_steps."""
+    n_steps = I[I_NSTEPS]
+    while I[I_K] <= k_end:
+        k = I[I_K]
+        _mj_step1(mp, dp)
+        run = pre_control(
+            qpos, qvel, I, F, V6, VN, faults, waypoints, noise, tam, B_eff, B_pinv, R, J, obs
+        )
+        if run:
+            controller_step(I[I_KIND], k * F[F_DT], obs, J, cparams, cstate, cmd, internals)
+        ok = post_control(
+            run, qfrc_bias, qfrc_applied, ctrl, I, F, V6, VN, M_RB, M_A, M_inv, tam, B_eff,
+            B_pinv, r_b, v_current, act_ids, R, cmd, internals, rec,
+        )  # fmt: skip
+        if not ok:
+            I[I_STATUS] = ST_NONFINITE
+            return
+        if k == n_steps:
+            return
+        _mj_step2(mp, dp)
+        if not after_step(qpos, qvel, I, F, V6, Phi):
+            return
+        if I[I_K] == k_end and k_end < n_steps:
+            return
+
+
+def run_compiled(model, data, L: LoopData, k_end: int) -> None:
+    """Advance the compiled loop to step k_end (one numba call; MuJoCo through its C API)."""
+    _compiled_chunk(
+        model._address, data._address, k_end, data.qpos, data.qvel, data.qfrc_bias,
+        data.qfrc_applied, data.ctrl, L.I, L.F, L.V6, L.VN, L.M_RB, L.M_A, L.M_inv, L.tam,
+        L.B_eff, L.B_pinv, L.r_b, L.v_current, L.Phi, L.waypoints, L.faults, L.noise, L.act_ids,
+        L.R, L.J, L.obs, L.cmd, L.internals, L.cparams, L.cstate, L.rec,
+    )  # fmt: skip
+
+
+def run_python(model, data, L: LoopData, k_end: int, controller, internal_names) -> None:
+    """The same steps with a Python plug-in controller (``controller.step(Observation)``)."""
+    from uvdp_mj.controller import Observation
+
+    n_steps = int(L.I[I_NSTEPS])
+    while L.I[I_K] <= k_end:
+        k = int(L.I[I_K])
+        mujoco.mj_step1(model, data)
+        run = pre_control(
+            data.qpos, data.qvel, L.I, L.F, L.V6, L.VN, L.faults, L.waypoints, L.noise, L.tam,
+            L.B_eff, L.B_pinv, L.R, L.J, L.obs,
+        )  # fmt: skip
+        if run:
+            o = L.obs
+            obs = Observation(
+                t=k * L.F[F_DT], eta=o[0:6].copy(), eta_dot=o[6:12].copy(), nu=o[12:18].copy(),
+                y_ref=o[18:24].copy(), y_ref_dot=o[24:30].copy(), y_ref_ddot=o[30:36].copy(),
+                J=L.J.copy(),
+            )  # fmt: skip
+            L.cmd[:] = controller.step(obs)
+            if internal_names:
+                vals = controller.internals()
+                L.internals[:] = np.concatenate([np.ravel(vals[nm]) for nm in internal_names])
+        ok = post_control(
+            run, data.qfrc_bias, data.qfrc_applied, data.ctrl, L.I, L.F, L.V6, L.VN, L.M_RB,
+            L.M_A, L.M_inv, L.tam, L.B_eff, L.B_pinv, L.r_b, L.v_current, L.act_ids, L.R, L.cmd,
+            L.internals, L.rec,
+        )  # fmt: skip
+        if not ok:
+            L.I[I_STATUS] = ST_NONFINITE
+            return
+        if k == n_steps:
+            return
+        mujoco.mj_step2(model, data)
+        if not after_step(data.qpos, data.qvel, L.I, L.F, L.V6, L.Phi):
+            return
+        if L.I[I_K] == k_end and k_end < n_steps:
+            return

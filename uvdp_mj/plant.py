@@ -1,0 +1,234 @@
+"""The plant around MuJoCo's rigid body: Fossen's hydrodynamics, thrusters and dead-zones.
+
+MuJoCo integrates the rigid body (M_RB, C_RB and the weight W at r_g). Each physics step, between
+``mj_step1`` and ``mj_step2``, this module adds the rest of Fossen's model (Fossen 2021, eq. 10.4,
+the current model):
+
+    M_RB ν̇ + C_RB(ν)ν + M_A ν̇_r + C_A(ν_r)ν_r + D(ν_r)ν_r + g(η) = τ + τ_dist,   ν_r = ν − ν_c
+
+as a generalized force ``qfrc_applied``. Added mass is exact for any attitude: the acceleration ν̇
+is solved with (M_RB + M_A) *before* MuJoCo's step, and the force −M_A(ν̇ − ν̇_c) that makes
+MuJoCo's M_RB produce that same ν̇ is applied (DESIGN.md §3: a lagged −M_A·a_prev is unstable,
+a world-frame armature is wrong once the vehicle yaws). MuJoCo's own rigid-body bias
+(``qfrc_bias`` = Coriolis + weight, from ``mj_step1``) is used for C_RB ν + g_W, so the two
+descriptions of the rigid body cannot disagree.
+
+Free-joint coordinates (P = diag(R, I)): qvel = P·(ν₁, ν₂) up to ν₁ = Rᵀv, generalized force
+Q = P·τ_body, qacc = P·(ν̇ + [ω × ν₁; 0]), and MuJoCo's M = P M_RB Pᵀ. Hence the body-frame bias
+b = Pᵀ qfrc_bias + M_RB [ω × ν₁; 0] = C_RB(ν)ν + g_W(η).
+
+For a current constant in NED, ν_c = [Rᵀv_c, 0] and ν̇_c = [−ω × Rᵀv_c, 0].
+"""
+
+import numpy as np
+from numba import njit
+
+from uvdp_mj.kinematics import euler_from_rotation, rotation_from_quat, tzyx, wrap_angle
+
+
+@njit(cache=True)
+def cross(a, b, out):
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+
+
+@njit(cache=True)
+def kirchhoff_coriolis(M, nu, out):
+    """C(ν)ν for a symmetric 6×6 inertia M (Fossen 2021 eq. 6.43 form; parametrisation-free).
+
+    With a = M₁₁ν₁ + M₁₂ν₂ and b = M₂₁ν₁ + M₂₂ν₂:  C(ν)ν = [ν₂ × a ; ν₁ × a + ν₂ × b].
+    """
+    a = np.empty(3)
+    b = np.empty(3)
+    for i in range(3):
+        sa = 0.0
+        sb = 0.0
+        for j in range(6):
+            sa += M[i, j] * nu[j]
+            sb += M[3 + i, j] * nu[j]
+        a[i] = sa
+        b[i] = sb
+    t1 = np.empty(3)
+    t2 = np.empty(3)
+    t3 = np.empty(3)
+    cross(nu[3:], a, t1)
+    cross(nu[:3], a, t2)
+    cross(nu[3:], b, t3)
+    for i in range(3):
+        out[i] = t1[i]
+        out[3 + i] = t2[i] + t3[i]
+
+
+@njit(cache=True)
+def body_state(qpos, qvel, qpos_adr, qvel_adr, psi_prev, R, eta, nu, eta_dot):
+    """R, η (ψ continuous: unwrapped against psi_prev), ν and η̇ = J(η)ν from MuJoCo's free joint."""
+    Rq = rotation_from_quat(qpos[qpos_adr + 3 : qpos_adr + 7])
+    for i in range(3):
+        for j in range(3):
+            R[i, j] = Rq[i, j]
+    phi, theta, psi = euler_from_rotation(R)
+    psi = psi_prev + wrap_angle(psi - psi_prev)
+    for i in range(3):
+        eta[i] = qpos[qpos_adr + i]
+    eta[3] = phi
+    eta[4] = theta
+    eta[5] = psi
+    for i in range(3):
+        s = 0.0
+        for j in range(3):
+            s += R[j, i] * qvel[qvel_adr + j]  # ν₁ = Rᵀ v_world
+        nu[i] = s
+        nu[3 + i] = qvel[qvel_adr + 3 + i]
+    T = tzyx(phi, theta)
+    for i in range(3):
+        eta_dot[i] = qvel[qvel_adr + i]  # ṗ = R ν₁ = v_world
+        s = 0.0
+        for j in range(3):
+            s += T[i, j] * nu[3 + j]
+        eta_dot[3 + i] = s
+
+
+@njit(cache=True)
+def hydro_qfrc(
+    R,
+    nu,
+    qfrc_bias,
+    qvel_adr,
+    tau_thr,
+    tau_dist,
+    M_RB,
+    M_A,
+    M_inv,
+    D_l,
+    D_q,
+    r_b,
+    buoyancy,
+    v_current,
+    qfrc_out,
+    nu_dot_out,
+):
+    """Fill qfrc_out (6, MuJoCo free-joint coordinates) with Fossen's hydrodynamics + τ_dist.
+
+    tau_thr is the body wrench the actuators will apply in this step (TAM·u); nu_dot_out receives
+    the Fossen acceleration ν̇ that MuJoCo will then reproduce.
+    """
+    # current (ν_c, ν̇_c) in the body frame
+    vc_b = np.empty(3)
+    for i in range(3):
+        vc_b[i] = R[0, i] * v_current[0] + R[1, i] * v_current[1] + R[2, i] * v_current[2]
+    nu_r = nu.copy()
+    for i in range(3):
+        nu_r[i] -= vc_b[i]
+    nuc_dot = np.zeros(6)
+    tmp = np.empty(3)
+    cross(nu[3:], vc_b, tmp)
+    for i in range(3):
+        nuc_dot[i] = -tmp[i]
+    # rigid-body bias from MuJoCo: b = Pᵀ qfrc_bias + M_RB [ω × ν₁; 0]
+    w_x_v = np.empty(3)
+    cross(nu[3:], nu[:3], w_x_v)
+    b = np.empty(6)
+    for i in range(3):
+        b[i] = (
+            R[0, i] * qfrc_bias[qvel_adr]
+            + R[1, i] * qfrc_bias[qvel_adr + 1]
+            + R[2, i] * qfrc_bias[qvel_adr + 2]
+        )
+        b[3 + i] = qfrc_bias[qvel_adr + 3 + i]
+    for i in range(6):
+        s = 0.0
+        for j in range(3):
+            s += M_RB[i, j] * w_x_v[j]
+        b[i] += s
+    # added-mass Coriolis and damping on the relative velocity
+    ca = np.empty(6)
+    kirchhoff_coriolis(M_A, nu_r, ca)
+    # buoyancy B at r_b, upward (−z in NED): f_B = −B Rᵀ e_z
+    fb = np.empty(3)
+    for i in range(3):
+        fb[i] = -buoyancy * R[2, i]
+    mb = np.empty(3)
+    cross(r_b, fb, mb)
+    # τ_h without the added-inertia term
+    tau_h = np.empty(6)
+    for i in range(6):
+        tau_h[i] = tau_dist[i] - ca[i] - (D_l[i] + D_q[i] * abs(nu_r[i])) * nu_r[i]
+    for i in range(3):
+        tau_h[i] += fb[i]
+        tau_h[3 + i] += mb[i]
+    # (M_RB + M_A) ν̇ = τ_thr + τ_h − b + M_A ν̇_c
+    rhs = np.empty(6)
+    for i in range(6):
+        s = tau_thr[i] + tau_h[i] - b[i]
+        for j in range(6):
+            s += M_A[i, j] * nuc_dot[j]
+        rhs[i] = s
+    for i in range(6):
+        s = 0.0
+        for j in range(6):
+            s += M_inv[i, j] * rhs[j]
+        nu_dot_out[i] = s
+    # the added-inertia force −M_A (ν̇ − ν̇_c)
+    for i in range(6):
+        s = 0.0
+        for j in range(6):
+            s += M_A[i, j] * (nu_dot_out[j] - nuc_dot[j])
+        tau_h[i] -= s
+    # Q = P τ_h
+    for i in range(3):
+        qfrc_out[qvel_adr + i] = R[i, 0] * tau_h[0] + R[i, 1] * tau_h[1] + R[i, 2] * tau_h[2]
+        qfrc_out[qvel_adr + 3 + i] = tau_h[3 + i]
+
+
+@njit(cache=True)
+def deadzone(x, lower, upper):
+    """Eq. (26): x − d₋ below d₋, 0 inside [d₋, d₊), x − d₊ from d₊ on."""
+    if x < lower:
+        return x - lower
+    if x < upper:
+        return 0.0
+    return x - upper
+
+
+# fault kinds (plant.faults)
+FAULT_OFF = 0
+FAULT_STUCK = 1
+FAULT_EFFICIENCY = 2
+
+
+@njit(cache=True)
+def thruster_update(
+    u_cmd, dz_lo, dz_hi, u_min, u_max, lag_alpha, fault_kind, fault_value, u_motor, u_out
+):
+    """One physics step of the thrusters: dead-zone (eq. 26) → saturation → first-order lag → fault.
+
+    u_motor is the lag state (the force the healthy motor would deliver), u_out the delivered
+    force. lag_alpha = 1 − exp(−h/T) (1 = no lag). fault_kind < 0: healthy; FAULT_OFF delivers 0,
+    FAULT_STUCK delivers fault_value, FAULT_EFFICIENCY delivers fault_value·u_motor.
+    """
+    for j in range(u_cmd.shape[0]):
+        v = deadzone(u_cmd[j], dz_lo[j], dz_hi[j])
+        v = min(max(v, u_min[j]), u_max[j])
+        u_motor[j] += lag_alpha[j] * (v - u_motor[j])
+        k = fault_kind[j]
+        if k == FAULT_OFF:
+            u_motor[j] = 0.0
+            u_out[j] = 0.0
+        elif k == FAULT_STUCK:
+            u_motor[j] = fault_value[j]
+            u_out[j] = fault_value[j]
+        elif k == FAULT_EFFICIENCY:
+            u_out[j] = fault_value[j] * u_motor[j]
+        else:
+            u_out[j] = u_motor[j]
+
+
+@njit(cache=True)
+def wrench_of(tam, u, out):
+    """τ = TAM·u (body frame)."""
+    for i in range(6):
+        s = 0.0
+        for j in range(u.shape[0]):
+            s += tam[i, j] * u[j]
+        out[i] = s

@@ -1,0 +1,358 @@
+"""Build and run one scenario: model (+ overrides) → vehicle → controller → loop → Result.
+
+``run(scenario)`` chooses the compiled loop when the controller has a compiled kernel (the
+built-ins) and the Python loop otherwise (any plug-in); ``engine="python"`` forces the latter,
+which is the readable reference the compiled path is tested against.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from uvdp_mj import loop as L
+from uvdp_mj.allocation import effective_tam
+from uvdp_mj.controller import Controller, get_controller_class
+from uvdp_mj.errors import UvdpInputError
+from uvdp_mj.kinematics import quat_from_euler, rzyx, tzyx
+from uvdp_mj.reference import transition_matrices
+from uvdp_mj.result import Result
+from uvdp_mj.vehicle import VehicleDescription, describe, load_model
+
+FAULT_KINDS = {"off": 0, "stuck": 1, "efficiency": 2}
+POSITION_LIMIT = 1.0e4  # m: beyond this the run is declared diverged
+VELOCITY_LIMIT = 1.0e3  # m/s and rad/s
+CHUNK = 5000  # physics steps per compiled call (progress granularity)
+
+
+@dataclass
+class Simulation:
+    """A prepared run: MuJoCo objects, the (plant) vehicle, the controller and the loop arrays."""
+
+    scenario: Any
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    vehicle: VehicleDescription
+    controller: Controller
+    loop: L.LoopData
+    layout: dict[str, slice]
+    internal_sizes: dict[str, int]
+    n_steps: int
+    ctrl_every: int
+    rec_every: int
+
+
+def apply_overrides(model: mujoco.MjModel, overrides) -> None:
+    """[vehicle.overrides]: the plant differs from the model file (uncertainty studies)."""
+    bid = _free_body(model)
+    if overrides.mass_scale != 1.0:
+        model.body_mass[bid] *= overrides.mass_scale
+        model.body_inertia[bid] *= overrides.mass_scale
+    for key, names in (
+        ("added_mass_scale", ("added_mass",)),
+        ("damping_scale", ("damping_linear", "damping_quadratic")),
+        ("buoyancy_scale", ("volume",)),
+    ):
+        s = getattr(overrides, key)
+        if s != 1.0:
+            for nm in names:
+                model.numeric(nm).data[:] *= s
+
+
+def _free_body(model) -> int:
+    for j in range(model.njnt):
+        if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE:
+            return int(model.jnt_bodyid[j])
+    raise UvdpInputError("vehicle.model: the model has no free-floating body")
+
+
+def _per(value, n, what):
+    a = np.asarray(value, float)
+    if a.ndim == 0:
+        return np.full(n, float(a))
+    if a.shape != (n,):
+        raise UvdpInputError(f"{what}: needs 1 or {n} values, got {a.size}")
+    return a.copy()
+
+
+def build(scenario, controller: Controller | None = None) -> Simulation:
+    """Prepare a run (compiles the model, resets the controller, preallocates the record)."""
+    scn = scenario
+    model = load_model(scn.vehicle.model)
+    model.opt.timestep = scn.sim.timestep
+    model.opt.integrator = {
+        "Euler": mujoco.mjtIntegrator.mjINT_EULER,
+        "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+    }[scn.sim.integrator]
+    apply_overrides(model, scn.vehicle.overrides)
+    data = mujoco.MjData(model)
+    mujoco.mj_setConst(model, data)
+    vehicle = describe(model, str(scn.vehicle.model))
+    n = vehicle.n_thrusters
+    h = scn.sim.timestep
+    ctrl_every = int(round(scn.sim.control_period / h))
+    n_steps = int(round(scn.scenario.duration / h))
+    rec_every = int(scn.output.decimation)
+
+    # one seeded RNG, split for the controller and the sensors
+    rng = np.random.default_rng(scn.scenario.seed)
+    rng_ctrl, rng_noise = rng.spawn(2)
+
+    if controller is None:
+        cls = get_controller_class(scn.controller.name)
+        controller = cls.from_config(dict(scn.controller.params))
+    try:
+        controller.reset(vehicle, rng_ctrl, scn.sim.control_period)
+    except ValueError as exc:
+        raise UvdpInputError(f"controller.params: {exc}") from None
+    internal_sizes = dict(controller.internal_sizes())
+    n_int = sum(internal_sizes.values())
+    thrust_cmd = controller.command == "thrusts"
+    level = scn.plant.deadzone.level
+    if thrust_cmd and level == "dof":
+        raise UvdpInputError(
+            "plant.deadzone.level: 'dof' needs a controller that commands a wrench; "
+            f"'{scn.controller.name}' commands thrusts (use level = 'thruster')"
+        )
+
+    # -- initial state ------------------------------------------------------------------------
+    qa, va = vehicle.qpos_adr, vehicle.qvel_adr
+    pose = np.asarray(scn.vehicle.initial_pose, float)
+    att = np.deg2rad(pose[3:])
+    vel = np.asarray(scn.vehicle.initial_velocity, float)
+    nu0 = np.concatenate([vel[:3], np.deg2rad(vel[3:])])
+    data.qpos[qa : qa + 3] = pose[:3]
+    data.qpos[qa + 3 : qa + 7] = quat_from_euler(*att)
+    R0 = rzyx(*att)
+    data.qvel[va : va + 3] = R0 @ nu0[:3]
+    data.qvel[va + 3 : va + 6] = nu0[3:]
+    mujoco.mj_forward(model, data)
+
+    # -- loop arrays --------------------------------------------------------------------------
+    I = np.zeros(L.I_SIZE, np.int64)
+    I[L.I_QPOS], I[L.I_QVEL] = qa, va
+    I[L.I_CTRL_EVERY], I[L.I_REC_EVERY], I[L.I_NSTEPS] = ctrl_every, rec_every, n_steps
+    I[L.I_DOF_DZ] = 1 if level == "dof" else 0
+    I[L.I_REALLOC] = 1
+    I[L.I_THRUST_CMD] = 1 if thrust_cmd else 0
+    I[L.I_NINT] = n_int
+    F = np.zeros(L.F_SIZE)
+    F[L.F_DT] = h
+    F[L.F_DIST_OMEGA] = scn.plant.disturbance.omega
+    F[L.F_DIST_PHASE] = scn.plant.disturbance.phase
+    F[L.F_BUOY] = vehicle.buoyancy
+    F[L.F_LAM] = controller.lam
+    F[L.F_PSI_PREV] = att[2]
+    F[L.F_POS_LIMIT], F[L.F_VEL_LIMIT] = POSITION_LIMIT, VELOCITY_LIMIT
+
+    V6 = np.zeros((L.V_SIZE, 6))
+    V6[L.V_DL], V6[L.V_DQ] = vehicle.D_l, vehicle.D_q
+    V6[L.V_DIST] = scn.plant.disturbance.amplitude
+    if level == "dof":
+        V6[L.V_DOF_LO] = _per(scn.plant.deadzone.lower, 6, "plant.deadzone.lower")
+        V6[L.V_DOF_HI] = _per(scn.plant.deadzone.upper, 6, "plant.deadzone.upper")
+    pf = scn.reference.prefilter
+    V6[L.V_ZETA] = _per(pf.zeta, 6, "reference.prefilter.zeta")
+    V6[L.V_OMEGA] = _per(pf.omega, 6, "reference.prefilter.omega")
+    eta0 = np.concatenate([pose[:3], att])
+    eta_dot0 = np.concatenate([R0 @ nu0[:3], tzyx(att[0], att[1]) @ nu0[3:]])  # J(η₀)ν₀
+    V6[L.V_REF] = eta0
+    V6[L.V_REF_DOT] = eta_dot0
+
+    VN = np.zeros((L.N_SIZE, n))
+    VN[L.N_UMIN] = [t.min_thrust for t in vehicle.thrusters]
+    VN[L.N_UMAX] = [t.max_thrust for t in vehicle.thrusters]
+    if level == "thruster":
+        dz = scn.plant.deadzone
+        VN[L.N_DZ_LO] = (
+            _per(dz.lower, n, "plant.deadzone.lower")
+            if dz.lower is not None
+            else [t.deadzone_lower for t in vehicle.thrusters]
+        )
+        VN[L.N_DZ_HI] = (
+            _per(dz.upper, n, "plant.deadzone.upper")
+            if dz.upper is not None
+            else [t.deadzone_upper for t in vehicle.thrusters]
+        )
+    tc = scn.plant.thrusters
+    if tc.lag:
+        T = np.array([tc.time_constant or t.time_constant for t in vehicle.thrusters], float)
+        if np.any(T <= 0):
+            raise UvdpInputError("plant.thrusters.lag: a thruster has no time constant > 0")
+        VN[L.N_LAG] = 1.0 - np.exp(-h / T)
+    else:
+        VN[L.N_LAG] = 1.0
+    VN[L.N_FKIND] = -1
+    VN[L.N_LO], VN[L.N_HI] = VN[L.N_UMIN], VN[L.N_UMAX]
+    VN[L.N_EFF] = 1.0
+
+    faults = _faults(scn.plant.faults, vehicle)
+    waypoints = _waypoints(scn.reference)
+    noise = _noise(scn.plant.sensors, n_steps // ctrl_every + 1, rng_noise)
+    B_eff, B_pinv = effective_tam(vehicle.tam, np.ones(n), np.ones(n, bool))
+    M_inv = np.linalg.inv(vehicle.M_RB + vehicle.M_A)
+
+    fk = controller.fast_kernel()
+    n_cmd = fk.n_cmd if fk is not None else (n if thrust_cmd else 6)
+    n_rows = n_steps // rec_every + 1
+    layout = L.record_layout(n, n_int)
+    loopdata = L.LoopData(
+        I=I, F=F, V6=V6, VN=VN,
+        M_RB=np.ascontiguousarray(vehicle.M_RB), M_A=np.ascontiguousarray(vehicle.M_A),
+        M_inv=M_inv, tam=np.ascontiguousarray(vehicle.tam), B_eff=B_eff,
+        B_pinv=np.ascontiguousarray(B_pinv), r_b=np.asarray(vehicle.r_b, float).copy(),
+        v_current=np.asarray(scn.plant.current.velocity, float).copy(),
+        Phi=transition_matrices(V6[L.V_ZETA], V6[L.V_OMEGA], h), waypoints=waypoints,
+        faults=faults, noise=noise,
+        act_ids=np.array([t.actuator_id for t in vehicle.thrusters], np.int64),
+        R=np.eye(3), J=np.eye(6), obs=np.zeros(36), cmd=np.zeros(n_cmd),
+        internals=np.zeros(n_int),
+        cparams=fk.params if fk is not None else np.zeros(1),
+        cstate=fk.state if fk is not None else np.zeros(1),
+        rec=np.full((n_rows, layout["internals"].stop), np.nan),
+    )  # fmt: skip
+    I[L.I_KIND] = fk.kind if fk is not None else -1
+    I[L.I_NCMD] = n_cmd
+    return Simulation(
+        scn, model, data, vehicle, controller, loopdata, layout, internal_sizes, n_steps,
+        ctrl_every, rec_every,
+    )  # fmt: skip
+
+
+def _faults(faults, vehicle) -> np.ndarray:
+    names = [t.name for t in vehicle.thrusters]
+    rows = []
+    for i, f in enumerate(faults):
+        if isinstance(f.thruster, str):
+            if f.thruster not in names:
+                raise UvdpInputError(
+                    f"plant.faults[{i}].thruster: no thruster named '{f.thruster}' "
+                    f"(have {', '.join(names)})"
+                )
+            j = names.index(f.thruster)
+        else:
+            j = int(f.thruster)
+            if j >= len(names):
+                raise UvdpInputError(
+                    f"plant.faults[{i}].thruster: index {j} out of range (0..{len(names) - 1})"
+                )
+        value = 0.0 if f.value is None else float(f.value)
+        rows.append((float(f.at), j, FAULT_KINDS[f.kind], value))
+    rows.sort(key=lambda r: r[0])
+    return np.array(rows, float).reshape(-1, 4)
+
+
+def _waypoints(ref) -> np.ndarray:
+    if ref.setpoint is not None:
+        rows = [[0.0, *ref.setpoint]]
+    else:
+        rows = [list(r) for r in ref.waypoints]
+    wp = np.array(rows, float)
+    wp[:, 4:7] = np.deg2rad(wp[:, 4:7])
+    return wp
+
+
+def _noise(sensors, n_ctrl, rng) -> np.ndarray:
+    std = np.array(
+        [sensors.position_std] * 3
+        + [math.radians(sensors.attitude_std)] * 3
+        + [sensors.velocity_std] * 3
+        + [math.radians(sensors.velocity_std)] * 3
+    )
+    if not std.any():
+        return np.zeros((n_ctrl, 12))
+    return rng.standard_normal((n_ctrl, 12)) * std
+
+
+STATUS_TEXT = {
+    L.ST_NONFINITE: "a non-finite value appeared in the state or in the commands",
+    L.ST_EXPLODED: f"the state left the bounds |position| ≤ {POSITION_LIMIT:g} m, "
+    f"|velocity| ≤ {VELOCITY_LIMIT:g}",
+}
+
+
+def run(scenario, *, progress=None, engine: str = "auto", controller=None) -> Result:
+    """Run one scenario and return its Result (status 'ok' or 'diverged').
+
+    progress: optional callable(fraction_done) called between chunks of the run.
+    engine: "auto" (compiled when the controller has a kernel), "compiled" or "python".
+    """
+    sim = build(scenario, controller)
+    return execute(sim, progress=progress, engine=engine)
+
+
+def execute(sim: Simulation, *, progress=None, engine: str = "auto") -> Result:
+    """Run a prepared Simulation to the end (or to divergence)."""
+    Ld = sim.loop
+    use_compiled = engine == "compiled" or (engine == "auto" and Ld.I[L.I_KIND] >= 0)
+    if use_compiled and Ld.I[L.I_KIND] < 0:
+        raise UvdpInputError(f"controller '{sim.controller.name}' has no compiled kernel")
+    names = list(sim.internal_sizes)
+    t0 = time.perf_counter()
+    k_end = 0
+    while True:
+        k_end = min(k_end + CHUNK, sim.n_steps)
+        if use_compiled:
+            L.run_compiled(sim.model, sim.data, Ld, k_end)
+        else:
+            L.run_python(sim.model, sim.data, Ld, k_end, sim.controller, names)
+        if progress is not None:
+            progress(min(1.0, Ld.I[L.I_K] / max(sim.n_steps, 1)))
+        if Ld.I[L.I_STATUS] != L.ST_OK or k_end >= sim.n_steps:
+            break
+    wall = time.perf_counter() - t0
+    if use_compiled:
+        sim.controller.load_fast_state(Ld.cstate)
+    return _result(sim, wall)
+
+
+def _result(sim: Simulation, wall: float) -> Result:
+    Ld = sim.loop
+    lay = sim.layout
+    rows = int(Ld.I[L.I_ROW])
+    rec = Ld.rec[:rows]
+    n = sim.vehicle.n_thrusters
+    res = Result.allocate(
+        0, n, {},
+        scenario=sim.scenario.scenario.name, controller=sim.controller.name,
+        timestep=sim.scenario.sim.timestep, control_period=sim.scenario.sim.control_period,
+        record_every=sim.rec_every, thruster_names=tuple(t.name for t in sim.vehicle.thrusters),
+    )  # fmt: skip
+    for name, sl in lay.items():
+        if name == "internals":
+            continue
+        arr = np.ascontiguousarray(rec[:, sl])
+        setattr(res, name, arr[:, 0] if name == "t" else arr)
+    c = lay["internals"].start
+    for name, size in sim.internal_sizes.items():
+        res.internals[name] = np.ascontiguousarray(rec[:, c : c + size])
+        c += size
+    F = Ld.F
+    res.accum = {
+        "thrust_energy": float(F[L.F_ENERGY]),
+        "thrust_tv": float(F[L.F_TV]),
+        "max_abs_thrust": float(F[L.F_MAXU]),
+        "tau_tv": float(F[L.F_TAU_TV]),
+    }
+    status = int(Ld.I[L.I_STATUS])
+    res.n_steps = int(Ld.I[L.I_K])
+    res.wall_time = wall
+    res.lam = float(F[L.F_LAM])
+    bad_warnings = [
+        w for w in (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL,
+                    mujoco.mjtWarning.mjWARN_BADQPOS)
+        if sim.data.warning[int(w)].number > 0
+    ]  # fmt: skip
+    if status != L.ST_OK:
+        res.status = "diverged"
+        res.status_reason = STATUS_TEXT.get(status, "unknown")
+        res.diverged_at = res.n_steps * sim.scenario.sim.timestep
+    elif bad_warnings:
+        res.status = "diverged"
+        res.status_reason = f"MuJoCo reported {bad_warnings[0].name} (it reset the state)"
+    return res
