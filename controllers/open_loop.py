@@ -19,14 +19,19 @@ KIND = 4
 
 @dataclass(frozen=True)
 class OpenLoopParams:
-    """wrench: rows [t (s), X, Y, Z (N), K, M, N (N·m)]; thrust: rows [t (s), u_1 … u_n (N)]."""
+    """wrench: rows [t (s), X, Y, Z (N), K, M, N (N·m)]; thrust: rows [t (s), u_1 … u_n (N)].
+
+    Neither given: a zero wrench (the vehicle drifts under buoyancy, current and disturbance).
+    """
 
     wrench: tuple | list | None = None
     thrust: tuple | list | None = None
 
     def __post_init__(self):
-        if (self.wrench is None) == (self.thrust is None):
-            raise ValueError("give exactly one of 'wrench' or 'thrust'")
+        if self.wrench is not None and self.thrust is not None:
+            raise ValueError("give only one of 'wrench' or 'thrust'")
+        if self.wrench is None and self.thrust is None:
+            object.__setattr__(self, "wrench", ((0.0,) * 7,))
         table = np.asarray(self.wrench if self.wrench is not None else self.thrust, float)
         if table.ndim != 2 or table.shape[0] == 0:
             raise ValueError("the schedule must be a non-empty list of rows [t, values…]")
@@ -60,8 +65,6 @@ class OpenLoopController(Controller):
     Params = OpenLoopParams
 
     def __init__(self, params=None, **overrides):
-        if params is None:
-            params = OpenLoopParams(wrench=[[0.0, 0, 0, 0, 0, 0, 0]])
         super().__init__(params, **overrides)
         self.command = "wrench" if self.params.wrench is not None else "thrusts"
         self._table = np.asarray(

@@ -10,7 +10,10 @@ Per physics step k (t_k = k·h):
    saturation, lag, faults) → ``ctrl``, disturbance, Fossen hydrodynamics → ``qfrc_applied``,
    recording and full-rate accumulators, a finiteness check of everything about to be applied;
 5. ``mj_step2``: MuJoCo's actuation, acceleration and integration to t_{k+1};
-6. ``after_step``: advance the reference pre-filter, check the new state.
+6. ``after_step``: advance the reference pre-filter.
+
+Before each step ``state_ok`` checks the state (finite, within bounds): MuJoCo would otherwise
+reset a non-finite state to the model's reference pose with only a warning.
 
 The commands computed on a control step are held (zero-order hold) until the next one.
 All state lives in a few flat arrays (``LoopData``) so the same step functions serve both the
@@ -334,10 +337,15 @@ def _record(I, F, V6, VN, internals, rec, t, n):
 
 
 @njit(cache=True)
-def after_step(qpos, qvel, I, F, V6, Phi):
-    """Stage 6: advance the reference to t_{k+1}; False if the new state is non-finite/exploded."""
+def after_step(I, V6, Phi):
+    """Stage 6: advance the reference pre-filter to t_{k+1}."""
     prefilter_step(Phi, V6[V_ZETA], V6[V_OMEGA], V6[V_YD], V6[V_REF], V6[V_REF_DOT], V6[V_REF_DDOT])
     I[I_K] += 1
+
+
+@njit(cache=True)
+def state_ok(qpos, qvel, I, F):
+    """Checked before every step (so MuJoCo never sees, and silently resets, a bad state)."""
     q0, v0 = I[I_QPOS], I[I_QVEL]
     for i in range(7):
         x = qpos[q0 + i]
@@ -398,6 +406,8 @@ def _compiled_chunk(
     n_steps = I[I_NSTEPS]
     while I[I_K] <= k_end:
         k = I[I_K]
+        if not state_ok(qpos, qvel, I, F):
+            return
         _mj_step1(mp, dp)
         run = pre_control(
             qpos, qvel, I, F, V6, VN, faults, waypoints, noise, tam, B_eff, B_pinv, R, J, obs
@@ -414,8 +424,7 @@ def _compiled_chunk(
         if k == n_steps:
             return
         _mj_step2(mp, dp)
-        if not after_step(qpos, qvel, I, F, V6, Phi):
-            return
+        after_step(I, V6, Phi)
         if I[I_K] == k_end and k_end < n_steps:
             return
 
@@ -437,6 +446,8 @@ def run_python(model, data, L: LoopData, k_end: int, controller, internal_names)
     n_steps = int(L.I[I_NSTEPS])
     while L.I[I_K] <= k_end:
         k = int(L.I[I_K])
+        if not state_ok(data.qpos, data.qvel, L.I, L.F):
+            return
         mujoco.mj_step1(model, data)
         run = pre_control(
             data.qpos, data.qvel, L.I, L.F, L.V6, L.VN, L.faults, L.waypoints, L.noise, L.tam,
@@ -464,7 +475,6 @@ def run_python(model, data, L: LoopData, k_end: int, controller, internal_names)
         if k == n_steps:
             return
         mujoco.mj_step2(model, data)
-        if not after_step(data.qpos, data.qvel, L.I, L.F, L.V6, L.Phi):
-            return
+        after_step(L.I, L.V6, L.Phi)
         if L.I[I_K] == k_end and k_end < n_steps:
             return

@@ -1,0 +1,237 @@
+"""The closed-loop machinery: pre-filter, allocation, thrusters, determinism, divergence."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from uvdp_mj import sim as simmod
+from uvdp_mj.allocation import allocate, effective_tam
+from uvdp_mj.controller import Controller
+from uvdp_mj.plant import FAULT_EFFICIENCY, FAULT_OFF, FAULT_STUCK, deadzone, thruster_update
+from uvdp_mj.reference import (
+    analytic_step_response,
+    prefilter_accel,
+    prefilter_step,
+    transition_matrices,
+)
+from uvdp_mj.scenario import load_scenario
+from uvdp_mj.vehicle import describe, load_model
+
+MODEL = Path(__file__).resolve().parents[1] / "models" / "rov6dof.xml"
+
+
+@pytest.fixture(scope="module")
+def vehicle():
+    return describe(load_model(MODEL), str(MODEL))
+
+
+def _scenario(tmp_path, body, name="t"):
+    """A scenario from the text after the [scenario] name (the model path is inserted)."""
+    model = f'[vehicle]\nmodel = "{MODEL}"\n[reference]'
+    text = f'[scenario]\nname = "{name}"\n' + body.replace("[reference]", model, 1)
+    p = tmp_path / f"{name}.toml"
+    p.write_text(text)
+    return load_scenario(p)
+
+
+# -- pre-filter (eq. 6) -------------------------------------------------------------------------------
+def test_prefilter_matches_analytic_step_response():
+    h = 0.001
+    zeta, omega = 3.0, 2.0
+    step = np.array([5.0, 2.0, 5.0, 0.1, -0.1, 0.2])
+    Phi = transition_matrices(zeta, omega, h)
+    z6, w6 = np.full(6, zeta), np.full(6, omega)
+    y, yd, ydd = np.zeros(6), np.zeros(6), np.zeros(6)
+    prefilter_accel(z6, w6, step, y, yd, ydd)
+    np.testing.assert_allclose(ydd, omega**2 * step, rtol=1e-15)  # ÿ_ref(0⁺) = Ω²·step
+    worst = 0.0
+    for k in range(1, 30001):
+        prefilter_step(Phi, z6, w6, step, y, yd, ydd)
+        if k % 250 == 0:
+            a, b, c = analytic_step_response(zeta, omega, step, k * h)
+            worst = max(worst, np.abs(a - y).max(), np.abs(b - yd).max(), np.abs(c - ydd).max())
+    assert worst < 1e-6
+
+
+def test_waypoint_yaw_takes_the_short_way(tmp_path):
+    scn = _scenario(
+        tmp_path,
+        "duration = 30.0\n[reference]\n"
+        "waypoints = [[0, 0, 0, 0, 0, 0, 170], [10, 0, 0, 0, 0, 0, -170]]\n"
+        '[controller]\nname = "open_loop"\n[output]\ndecimation = 100\n',
+    )
+    res = simmod.run(scn)
+    psi_ref = np.rad2deg(res.eta_ref[:, 5])
+    # from 170° to −170° is +20° on the circle, not −340°
+    assert psi_ref.max() < 190.5 and psi_ref[-1] == pytest.approx(190.0, abs=0.5)
+
+
+# -- allocation ----------------------------------------------------------------------------------------
+def test_allocation_feasible_exact_infeasible_bounded_and_single_failures(vehicle):
+    B = vehicle.tam
+    n = B.shape[1]
+    lo = np.array([t.min_thrust for t in vehicle.thrusters])
+    hi = np.array([t.max_thrust for t in vehicle.thrusters])
+    rng = np.random.default_rng(1)
+    Bp = np.linalg.pinv(B)
+    u = np.zeros(n)
+    saturated = 0
+    for _ in range(500):
+        tau = B @ rng.uniform(lo, hi)  # feasible by construction
+        saturated += allocate(tau, B, Bp, lo, hi, u)
+        np.testing.assert_allclose(B @ u, tau, atol=1e-6)
+        assert np.all(u >= lo - 1e-9) and np.all(u <= hi + 1e-9)
+    assert saturated > 20  # the null space was needed, not just TAM⁺
+    # minimum norm when unsaturated
+    tau = B @ rng.uniform(-100, 100, n)
+    allocate(tau, B, Bp, lo, hi, u)
+    np.testing.assert_allclose(u, Bp @ tau, rtol=1e-12)
+    # infeasible: within limits, and no worse than the best scaled solution
+    for _ in range(50):
+        tau = B @ rng.uniform(-6000, 6000, n)
+        allocate(tau, B, Bp, lo, hi, u)
+        assert np.all(u >= lo - 1e-9) and np.all(u <= hi + 1e-9)
+        u0 = Bp @ tau
+        scaled = u0 * min(1.0, hi[0] / np.abs(u0).max())
+        assert np.linalg.norm(B @ u - tau) <= np.linalg.norm(B @ scaled - tau) + 1e-6
+    # any single failure: the other seven still reproduce feasible wrenches
+    for f in range(n):
+        avail = np.ones(n, bool)
+        avail[f] = False
+        Be, Bep = effective_tam(B, np.ones(n), avail)
+        lf, hf = lo.copy(), hi.copy()
+        lf[f] = hf[f] = 0.0
+        for _ in range(100):
+            u_true = rng.uniform(lo, hi) * 0.7
+            u_true[f] = 0.0
+            tau = B @ u_true
+            allocate(tau, Be, Bep, lf, hf, u)
+            assert u[f] == 0.0
+            np.testing.assert_allclose(B @ u, tau, atol=1e-6)
+
+
+# -- thrusters -----------------------------------------------------------------------------------------
+def test_deadzone_is_eq26_on_both_sides():
+    lo, hi = -300.0, 400.0
+    for x, want in [(-1000, -700), (-300.0001, -0.0001), (-300, 0), (0, 0), (399.9, 0),
+                    (400, 0), (400.5, 0.5), (1000, 600)]:  # fmt: skip
+        assert deadzone(float(x), lo, hi) == pytest.approx(want, abs=1e-9)
+
+
+def test_lagged_thruster_follows_first_order_response_and_faults():
+    h, T = 0.001, 0.05
+    n = 4
+    cmd = np.array([1000.0, -500.0, 800.0, 800.0])
+    motor, out = np.zeros(n), np.zeros(n)
+    alpha = np.full(n, 1.0 - math.exp(-h / T))
+    kinds = np.array([-1.0, -1.0, FAULT_EFFICIENCY, FAULT_STUCK])
+    vals = np.array([0.0, 0.0, 0.5, 123.0])
+    z = np.zeros(n)
+    for k in range(1, 201):
+        thruster_update(cmd, z, z, np.full(n, -2000.0), np.full(n, 2000.0), alpha, kinds, vals,
+                        motor, out)  # fmt: skip
+        want = cmd[:2] * (1.0 - math.exp(-k * h / T))
+        np.testing.assert_allclose(out[:2], want, rtol=1e-12)
+    assert out[2] == pytest.approx(0.5 * 800.0 * (1.0 - math.exp(-0.2 / T)), rel=1e-12)
+    assert out[3] == 123.0
+    kinds[0] = FAULT_OFF
+    thruster_update(cmd, z, z, np.full(n, -2000.0), np.full(n, 2000.0), alpha, kinds, vals,
+                    motor, out)  # fmt: skip
+    assert out[0] == 0.0
+
+
+# -- whole loop ----------------------------------------------------------------------------------------
+OPEN_LOOP = """duration = 3.0
+seed = 7
+[reference]
+setpoint = [1, 0, 0, 0, 0, 10]
+[plant.sensors]
+position_std = 0.01
+attitude_std = 0.1
+velocity_std = 0.01
+[plant.disturbance]
+amplitude = [50, 20, 10, 5, 5, 20]
+omega = 0.5
+[controller]
+name = "open_loop"
+[controller.params]
+wrench = [[0, 300, -100, 200, 0, 0, 80], [1.5, -100, 0, 0, 30, 0, 0]]
+[output]
+decimation = 10
+"""
+
+
+def test_same_scenario_and_seed_bit_identical(tmp_path):
+    scn = _scenario(tmp_path, OPEN_LOOP)
+    a, b = simmod.run(scn), simmod.run(scn)
+    for name, arr in a.arrays().items():
+        np.testing.assert_array_equal(arr, b.arrays()[name], err_msg=name)
+    assert a.accum == b.accum
+    other = _scenario(tmp_path, OPEN_LOOP.replace("seed = 7", "seed = 8"), name="u")
+    c = simmod.run(other)
+    assert not np.array_equal(a.eta_meas, c.eta_meas)  # the seed reaches the sensors
+
+
+def test_compiled_and_python_loops_agree(tmp_path):
+    scn = _scenario(tmp_path, OPEN_LOOP)
+    a = simmod.run(scn, engine="compiled")
+    b = simmod.run(scn, engine="python")
+    for name, arr in a.arrays().items():
+        np.testing.assert_allclose(arr, b.arrays()[name], rtol=0, atol=1e-12, err_msg=name)
+
+
+class _NaNAfter(Controller):
+    name = "nan_after"
+    Params = object
+
+    def __init__(self, t_nan):
+        self.t_nan = t_nan
+        self.params = None
+
+    def reset(self, vehicle, rng, control_period):
+        pass
+
+    def step(self, obs):
+        return np.full(6, np.nan) if obs.t >= self.t_nan else np.zeros(6)
+
+    @property
+    def lam(self):
+        return 1.0
+
+
+def test_nan_from_controller_ends_run_as_diverged(tmp_path):
+    scn = _scenario(tmp_path, OPEN_LOOP)
+    res = simmod.run(scn, controller=_NaNAfter(1.0))
+    assert res.status == "diverged"
+    assert res.diverged_at == pytest.approx(1.0, abs=2e-3)
+    assert np.all(np.isfinite(res.eta)) and res.t[-1] <= 1.0 + 1e-9
+
+
+def test_nan_injected_into_state_ends_compiled_run_as_diverged(tmp_path, monkeypatch):
+    scn = _scenario(tmp_path, OPEN_LOOP)
+    monkeypatch.setattr(simmod, "CHUNK", 500)
+    sim = simmod.build(scn)
+
+    def inject(frac):
+        if frac >= 0.5:
+            sim.data.qvel[0] = np.nan
+
+    res = simmod.execute(sim, progress=inject)
+    assert res.status == "diverged"
+    assert res.diverged_at == pytest.approx(1.5, abs=2e-3)
+    assert np.all(np.isfinite(res.eta))
+
+
+def test_thruster_failure_reallocates(tmp_path):
+    body = OPEN_LOOP.replace("[plant.sensors]", '[[plant.faults]]\nthruster = "thruster_4"\n'
+                             'at = 0.5\nkind = "off"\n[plant.sensors]')  # fmt: skip
+    res = simmod.run(_scenario(tmp_path, body))
+    after = res.t > 0.5 + 1e-9
+    j = res.thruster_names.index("thruster_4")
+    assert np.all(res.thrust[after, j] == 0.0)
+    # the other seven still produce the commanded wrench
+    np.testing.assert_allclose(res.tau_applied[after], res.tau_cmd[after], atol=1e-6)
