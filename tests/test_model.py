@@ -1,0 +1,362 @@
+"""models/rov6dof.xml and uvdp_mj.vehicle.
+
+The model compiles and steps cleanly, the description read back from it equals the published RexROV
+numbers (uuv_simulator, FLU → FRD), and the thrusters produce exactly TAM·u.
+"""
+
+import json
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+import yaml
+
+from uvdp_mj.errors import ModelError
+from uvdp_mj.vehicle import describe, format_report, load_model, rigid_body_mass_matrix
+
+ROOT = Path(__file__).resolve().parents[1]
+MODEL = ROOT / "models" / "rov6dof.xml"
+REFERENCE = Path(__file__).resolve().parents[2] / "shared" / "reference"
+
+T3 = np.diag([1.0, -1.0, -1.0])  # FLU -> FRD for 3-vectors
+T6 = np.diag([1.0, -1.0, -1.0, 1.0, -1.0, -1.0])  # ... for 6-vectors, 6×6 as T M T
+
+# published (uuv_simulator rexrov_base.xacro, Berg 2012), FLU
+MASS = 1862.87
+INERTIA_FLU = np.array([[525.39, 1.44, 33.41], [1.44, 794.20, 2.6], [33.41, 2.6, 691.23]])
+ADDED_MASS_FLU = np.array(
+    [
+        [779.79, -6.8773, -103.32, 8.5426, -165.54, -7.8033],
+        [-6.8773, 1222, 51.29, 409.44, -5.8488, 62.726],
+        [-103.32, 51.29, 3659.9, 6.1112, -386.42, 10.774],
+        [8.5426, 409.44, 6.1112, 534.9, -10.027, 21.019],
+        [-165.54, -5.8488, -386.42, -10.027, 842.69, -1.1162],
+        [-7.8033, 62.726, 10.775, 21.019, -1.1162, 224.32],
+    ]
+)
+LINEAR_DAMPING_FLU = -np.array([74.82, 69.48, 728.4, 268.8, 309.77, 105])  # Fossen's X_u, ...
+QUADRATIC_DAMPING_FLU = -np.array([748.22, 992.53, 1821.01, 672, 774.44, 523.27])
+
+
+@pytest.fixture(scope="module")
+def model():
+    return load_model(MODEL)
+
+
+@pytest.fixture(scope="module")
+def desc(model):
+    return describe(model, MODEL)
+
+
+def test_compiles_and_steps_10s_without_any_warning():
+    messages = []
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(messages.append)  # compiler and runtime warnings both go here
+    try:
+        model = load_model(MODEL)
+        data = mujoco.MjData(model)
+        mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)
+        rng = np.random.default_rng(1234)
+        lo, hi = model.actuator_ctrlrange[:, 0], model.actuator_ctrlrange[:, 1]
+        for _ in range(10_000):
+            data.ctrl[:] = rng.uniform(lo, hi)
+            mujoco.mj_step(model, data)
+    finally:
+        mujoco.set_mju_user_warning(previous)
+    assert messages == []
+    counts = {mujoco.mjtWarning(i).name: data.warning[i].number for i in range(len(data.warning))}
+    assert all(n == 0 for n in counts.values()), counts
+    assert data.time == pytest.approx(10.0)
+    assert np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))
+
+
+def test_everything_is_named(model):
+    kinds = {
+        mujoco.mjtObj.mjOBJ_BODY: range(1, model.nbody),  # 0 is the world
+        mujoco.mjtObj.mjOBJ_GEOM: range(model.ngeom),
+        mujoco.mjtObj.mjOBJ_SITE: range(model.nsite),
+        mujoco.mjtObj.mjOBJ_JOINT: range(model.njnt),
+        mujoco.mjtObj.mjOBJ_ACTUATOR: range(model.nu),
+        mujoco.mjtObj.mjOBJ_SENSOR: range(model.nsensor),
+    }
+    unnamed = [
+        f"{kind.name} {i}"
+        for kind, ids in kinds.items()
+        for i in ids
+        if not mujoco.mj_id2name(model, kind, i)
+    ]
+    assert unnamed == []
+    assert model.nkey == 1 and model.key(0).name == "home"
+    np.testing.assert_array_equal(model.key("home").qpos, [0, 0, 0, 1, 0, 0, 0])
+
+
+def test_model_conventions(model, desc):
+    np.testing.assert_array_equal(model.opt.gravity, [0, 0, 9.81])  # the world is NED
+    assert model.opt.integrator == mujoco.mjtIntegrator.mjINT_EULER
+    assert model.opt.timestep == 0.001 and desc.timestep == 0.001
+    assert model.opt.density == 0 and model.opt.viscosity == 0  # MuJoCo's fluid model is off
+    assert desc.body_name == "rov" and (desc.qpos_adr, desc.qvel_adr) == (0, 0)
+    # the hull: display (group 2, no contact) and one collision box (group 3)
+    for i in range(model.ngeom):
+        if model.geom_group[i] == 2:
+            assert model.geom_contype[i] == 0 and model.geom_conaffinity[i] == 0
+    collision = [i for i in range(model.ngeom) if model.geom_group[i] == 3]
+    assert [model.geom(i).name for i in collision] == ["hull_collision"]
+    np.testing.assert_allclose(2 * model.geom_size[collision[0]], [2.6, 1.5, 1.6])
+
+
+def test_tam_matches_uuv_reference(desc):
+    path = REFERENCE / "rexrov_TAM_uuv_simulator_FLU.yaml"
+    if not path.is_file():
+        pytest.skip(f"reference TAM not available: {path} is absent")
+    tam_flu = np.array(yaml.safe_load(path.read_text())["tam"], dtype=float)
+    assert tam_flu.shape == (6, 8)
+    expected = T6 @ tam_flu
+    assert [t.name for t in desc.thrusters] == [f"thruster_{j}" for j in range(8)]
+    assert desc.tam.shape == (6, 8)
+    for j in range(8):  # column for column, to the yaml's own rounding
+        np.testing.assert_allclose(desc.tam[:, j], expected[:, j], rtol=0, atol=1e-6)
+    print(f"max |TAM_MJCF - T TAM_uuv| = {np.abs(desc.tam - expected).max():.3e}")
+
+
+def test_thruster_specs(desc):
+    for t in desc.thrusters:
+        np.testing.assert_allclose(np.linalg.norm(t.direction), 1.0, rtol=1e-12)
+        np.testing.assert_allclose(desc.tam[:3, t.actuator_id], t.direction, atol=1e-15)
+        np.testing.assert_allclose(
+            desc.tam[3:, t.actuator_id], np.cross(t.position, t.direction), atol=1e-15
+        )
+        assert (t.min_thrust, t.max_thrust) == (-2000.0, 2000.0)
+        assert (t.deadzone_lower, t.deadzone_upper, t.time_constant) == (-60.0, 80.0, 0.05)
+        assert t.site_name == t.name
+
+
+def test_thruster_wrench_equals_tam_u(model, desc):
+    data = mujoco.MjData(model)
+    rng = np.random.default_rng(7)
+    lo, hi = model.actuator_ctrlrange[:, 0], model.actuator_ctrlrange[:, 1]
+    R = np.empty(9)
+    for _ in range(20):
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        data.qpos[:3] = rng.uniform(-50, 50, size=3)
+        data.qpos[3:7] = q
+        data.qvel[:] = rng.normal(size=6)
+        u = rng.uniform(lo, hi)
+        data.ctrl[:] = u
+        mujoco.mj_forward(model, data)
+        mujoco.mju_quat2Mat(R, q)
+        Rm = R.reshape(3, 3)
+        f = data.qfrc_actuator
+        wrench = np.concatenate([Rm.T @ f[:3], f[3:6]])  # free joint: force world, torque body
+        np.testing.assert_allclose(wrench, desc.tam @ u, rtol=1e-12, atol=1e-9)
+
+
+def _hand_m_rb(m, I_g, r):
+    """Fossen eq. 3.44 written out entry by entry (independent of vehicle.py)."""
+    x, y, z = r
+    M = np.zeros((6, 6))
+    M[0, 0] = M[1, 1] = M[2, 2] = m
+    # upper right: -m S(r_g); lower left: m S(r_g)
+    M[0, 4], M[0, 5] = m * z, -m * y
+    M[1, 3], M[1, 5] = -m * z, m * x
+    M[2, 3], M[2, 4] = m * y, -m * x
+    M[3:, :3] = M[:3, 3:].T
+    # I_o = I_g - m S(r)^2 = I_g + m (|r|^2 I - r r^T) (parallel-axis theorem)
+    M[3:, 3:] = I_g + m * (np.dot(r, r) * np.eye(3) - np.outer(r, r))
+    return M
+
+
+def test_rigid_body_mass_matrix(desc):
+    M = desc.M_RB
+    np.testing.assert_array_equal(M, M.T)
+    assert np.linalg.eigvalsh(M).min() > 0
+    np.testing.assert_allclose(M, _hand_m_rb(desc.mass, desc.inertia, desc.r_g), atol=1e-9)
+    # an off-centre CG: the formula against the hand computation and the kinetic energy
+    rng = np.random.default_rng(3)
+    r_g = np.array([0.1, -0.2, 0.3])
+    M = rigid_body_mass_matrix(desc.mass, desc.inertia, r_g)
+    np.testing.assert_allclose(M, _hand_m_rb(desc.mass, desc.inertia, r_g), rtol=1e-13, atol=1e-9)
+    for _ in range(5):
+        nu = rng.normal(size=6)
+        v_g = nu[:3] + np.cross(nu[3:], r_g)  # velocity of the CG
+        T = 0.5 * desc.mass * v_g @ v_g + 0.5 * nu[3:] @ desc.inertia @ nu[3:]
+        np.testing.assert_allclose(0.5 * nu @ M @ nu, T, rtol=1e-12)
+
+
+def test_description_equals_published_numbers(desc):
+    assert desc.mass == MASS
+    np.testing.assert_allclose(desc.inertia, T3 @ INERTIA_FLU @ T3, rtol=1e-10, atol=1e-9)
+    np.testing.assert_allclose(desc.inertia, desc.inertia.T, atol=1e-12)
+    np.testing.assert_array_equal(desc.r_g, [0, 0, 0])
+    np.testing.assert_array_equal(desc.r_b, [0, 0, -0.3])  # 0.3 m above the CG (z down)
+    assert desc.g == 9.81 and desc.rho == 1028 and desc.volume == 1.83826
+    assert desc.weight == pytest.approx(1862.87 * 9.81, rel=1e-14)
+    assert desc.buoyancy == pytest.approx(1028 * 9.81 * 1.83826, rel=1e-14)
+    assert desc.buoyancy > desc.weight  # slightly positively buoyant, as published
+    M_A = T6 @ ADDED_MASS_FLU @ T6
+    np.testing.assert_allclose(desc.M_A, 0.5 * (M_A + M_A.T), rtol=1e-14)
+    np.testing.assert_array_equal(desc.M_A, desc.M_A.T)
+    assert desc.M_A[2, 5] == 10.7745  # the published 10.774 / 10.775 asymmetry, averaged
+    assert np.linalg.eigvalsh(desc.M_RB + desc.M_A).min() > 0
+    np.testing.assert_allclose(desc.D_l, -LINEAR_DAMPING_FLU)  # diagonal: T D T = D
+    np.testing.assert_allclose(desc.D_q, -QUADRATIC_DAMPING_FLU)
+
+
+def test_report_keys_and_text(desc):
+    report = desc.report()
+    assert set(report) == {
+        "frame",
+        "mass",
+        "inertia",
+        "r_g",
+        "r_b",
+        "volume",
+        "rho",
+        "g",
+        "weight",
+        "buoyancy",
+        "M_RB",
+        "added_mass",
+        "damping_linear",
+        "damping_quadratic",
+        "thrusters",
+        "tam",
+    }
+    assert report["frame"] == "NED/FRD, SI"
+    assert set(report["thrusters"][0]) == {
+        "name",
+        "position",
+        "direction",
+        "min_thrust",
+        "max_thrust",
+        "deadzone_lower",
+        "deadzone_upper",
+        "time_constant",
+    }
+    back = json.loads(json.dumps(report, allow_nan=False))
+    np.testing.assert_array_equal(back["tam"], desc.tam)
+    text = format_report(desc)
+    assert all(t.name in text for t in desc.thrusters) and "1862.87" in text
+    with pytest.raises(AttributeError):
+        desc.mass = 1.0  # frozen
+    with pytest.raises(ValueError):
+        desc.tam[0, 0] = 1.0  # read-only arrays
+
+
+# -- errors ----------------------------------------------------------------------------------------
+
+NUMERICS = """
+  <custom>
+    <numeric name="added_mass" size="36"/>
+    <numeric name="damping_linear" size="6" data="1 1 1 1 1 1"/>
+    <numeric name="damping_quadratic" size="6" data="1 1 1 1 1 1"/>
+    <numeric name="volume" size="1" data="0.01"/>
+    <numeric name="fluid_density" size="1" data="1000"/>
+    <numeric name="center_of_buoyancy" size="3" data="0 0 -0.01"/>
+  </custom>"""
+
+BOX_THRUSTERS = """
+      <site name="t0" pos="0 0.1 0" zaxis="1 0 0"/>
+      <site name="t1" pos="0 -0.1 0" zaxis="1 0 0"/>
+      <site name="t2" pos="0.1 0 0" zaxis="0 1 0"/>
+      <site name="t3" pos="0 0 0.1" zaxis="0 1 0"/>
+      <site name="t4" pos="0.1 0 0" zaxis="0 0 1"/>
+      <site name="t5" pos="0 0.1 0" zaxis="0 0 1"/>"""
+
+BOX_MOTORS = "".join(
+    f'\n    <motor name="m{j}" site="t{j}" gear="0 0 1 0 0 0" ctrlrange="-10 10"/>'
+    for j in range(6)
+)
+
+
+def _write(tmp_path, name, sites="", actuators="", numerics=NUMERICS, user=""):
+    text = f"""<mujoco>
+  <option gravity="0 0 9.81"/>{user}{numerics}
+  <worldbody>
+    <body name="vehicle">
+      <freejoint name="root"/>
+      <geom name="hull" type="box" size="0.2 0.1 0.1" mass="10"/>{sites}
+    </body>
+  </worldbody>
+  <actuator>{actuators}
+  </actuator>
+</mujoco>
+"""
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def _error(path) -> str:
+    with pytest.raises(ModelError) as info:
+        describe(load_model(path), path)
+    message = str(info.value)
+    assert path.name in message and "\n" not in message
+    return message
+
+
+def test_tiny_valid_model(tmp_path):
+    path = _write(tmp_path, "ok.xml", BOX_THRUSTERS, BOX_MOTORS)
+    d = describe(load_model(path), path)
+    assert d.n_thrusters == 6 and np.linalg.matrix_rank(d.tam) == 6
+    assert all(t.deadzone_lower == t.deadzone_upper == t.time_constant == 0 for t in d.thrusters)
+
+
+def test_missing_file(tmp_path):
+    path = tmp_path / "nowhere.xml"
+    with pytest.raises(ModelError, match="nowhere.xml: file not found"):
+        load_model(path)
+
+
+def test_mjcf_error(tmp_path):
+    path = tmp_path / "broken.xml"
+    path.write_text("<mujoco><worldbody><geom size='x'/></worldbody></mujoco>")
+    with pytest.raises(ModelError, match="broken.xml: MJCF error") as info:
+        load_model(path)
+    assert "\n" not in str(info.value)
+
+
+def test_no_actuators(tmp_path):
+    assert "no thrusters" in _error(_write(tmp_path, "no_actuators.xml"))
+
+
+def test_parallel_thrusters_rank_deficient(tmp_path):
+    sites = "".join(
+        f'\n      <site name="t{j}" pos="0 {0.1 * j} {0.05 * j * j}" zaxis="1 0 0"/>'
+        for j in range(6)
+    )
+    message = _error(_write(tmp_path, "parallel.xml", sites, BOX_MOTORS))
+    assert "rank 3" in message
+
+
+def test_missing_and_wrong_size_numeric(tmp_path):
+    missing = NUMERICS.replace('<numeric name="volume" size="1" data="0.01"/>', "")
+    assert "volume" in _error(_write(tmp_path, "no_volume.xml", BOX_THRUSTERS, BOX_MOTORS, missing))
+    wrong = NUMERICS.replace('name="added_mass" size="36"', 'name="added_mass" size="6"')
+    message = _error(_write(tmp_path, "wrong_size.xml", BOX_THRUSTERS, BOX_MOTORS, wrong))
+    assert "added_mass" in message and "36" in message
+
+
+def test_bad_deadzone(tmp_path):
+    user = '\n  <size nuser_actuator="3"/>\n  <default><motor user="5 80 0.05"/></default>'
+    message = _error(_write(tmp_path, "deadzone.xml", BOX_THRUSTERS, BOX_MOTORS, user=user))
+    assert "dead-zone" in message
+
+
+def test_thruster_site_on_another_body(tmp_path):
+    path = _write(tmp_path, "other_body.xml", BOX_THRUSTERS, BOX_MOTORS)
+    text = path.read_text().replace(
+        "  </worldbody>",
+        '    <body name="buoy" pos="0 0 -5"><site name="s"/></body>\n  </worldbody>',
+    )
+    text = text.replace('site="t0"', 'site="s"')
+    path.write_text(text)
+    assert "not on the vehicle body" in _error(path)
+
+
+def test_no_free_body(tmp_path):
+    path = _write(tmp_path, "fixed.xml", BOX_THRUSTERS, BOX_MOTORS)
+    path.write_text(path.read_text().replace('<freejoint name="root"/>', ""))
+    assert "free joint" in _error(path)

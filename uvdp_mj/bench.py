@@ -1,0 +1,144 @@
+"""``uvdp bench``: the closed loop against bare ``mj_step`` on the same compiled model, one process.
+
+Measured (median and spread over ``repeats``):
+
+* ``bare_python``: ``mujoco.mj_step`` called from a Python loop (what a user script pays);
+* ``bare_c``: ``mj_step`` called from compiled code through MuJoCo's C API (the engine's own cost);
+* ``closed_loop``: the full scenario loop (controller every control step, exact hydrodynamics,
+  allocation, dead-zones, recording), compiled;
+* ratios closed_loop / bare for both;
+* ``end_to_end``: ``uvdp run SCENARIO --no-plots --no-rerun`` in a fresh process (start-up: import,
+  model compile, cached JIT load; writing outputs), its wall time and peak RSS.
+
+Speed is reported, never asserted in tests.
+"""
+
+from __future__ import annotations
+
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from numba import njit, types
+
+from uvdp_mj import loop as L  # registers mj_step1/mj_step2 symbols
+from uvdp_mj import sim as simmod
+from uvdp_mj.scenario import load_scenario
+
+DEFAULT_SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "paper_case.toml"
+
+L.llvm.add_symbol("mj_step", L.ctypes.cast(L._lib.mj_step, L.ctypes.c_void_p).value)
+_mj_step = types.ExternalFunction("mj_step", types.void(types.intp, types.intp))
+
+
+@njit(cache=True)
+def _bare_c(mp, dp, n):
+    for _ in range(n):
+        _mj_step(mp, dp)
+
+
+def _stats(samples: list[float], n: int) -> dict:
+    us = np.array(samples) / n * 1e6
+    return {
+        "us_per_step_median": float(np.median(us)),
+        "us_per_step_min": float(us.min()),
+        "us_per_step_max": float(us.max()),
+        "steps_per_second": float(1e6 / np.median(us)),
+    }
+
+
+def bench(scenario_path=None, repeats: int = 5, end_to_end: bool = True) -> dict:
+    """Run the benchmark; returns a JSON-ready dict."""
+    path = Path(scenario_path) if scenario_path else DEFAULT_SCENARIO
+    scn = load_scenario(path, ["output.rerun=false", "output.plots=false"])
+    sim0 = simmod.build(scn)
+    n = sim0.n_steps
+    model, data = sim0.model, sim0.data
+
+    bare_py, bare_c, closed = [], [], []
+    _bare_c(model._address, data._address, 10)  # load the compiled function
+    simmod.execute(simmod.build(load_scenario(path, ["scenario.duration=0.01"])))  # warm-up
+    for _ in range(repeats):
+        mujoco.mj_resetData(model, data)
+        t = time.perf_counter()
+        for _ in range(n):
+            mujoco.mj_step(model, data)
+        bare_py.append(time.perf_counter() - t)
+        mujoco.mj_resetData(model, data)
+        t = time.perf_counter()
+        _bare_c(model._address, data._address, n)
+        bare_c.append(time.perf_counter() - t)
+        res = simmod.execute(simmod.build(scn))
+        closed.append(res.wall_time)
+    out = {
+        "scenario": str(path),
+        "controller": scn.controller.name,
+        "n_steps": n,
+        "timestep": scn.sim.timestep,
+        "control_period": scn.sim.control_period,
+        "repeats": repeats,
+        "status": res.status,
+        "bare_python": _stats(bare_py, n),
+        "bare_c": _stats(bare_c, n),
+        "closed_loop": _stats(closed, n),
+    }
+    cl = out["closed_loop"]["us_per_step_median"]
+    out["ratio_vs_bare_python"] = cl / out["bare_python"]["us_per_step_median"]
+    out["ratio_vs_bare_c"] = cl / out["bare_c"]["us_per_step_median"]
+    if end_to_end:
+        out["end_to_end"] = _end_to_end(path)
+    return out
+
+
+def _end_to_end(path: Path) -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = [sys.executable, "-m", "uvdp_mj.cli", "run", str(path), "--out", f"{tmp}/run",
+               "--no-plots", "--no-rerun"]  # fmt: skip
+        before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+        t = time.perf_counter()
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        wall = time.perf_counter() - t
+        rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+        t = time.perf_counter()
+        subprocess.run([sys.executable, "-c", "import uvdp_mj.sim"], check=True)
+        imp = time.perf_counter() - t
+    return {
+        "wall_s": wall,
+        "import_s": imp,
+        "peak_rss_mb": max(rss, before) / 1024.0,
+        "exit_code": proc.returncode,
+    }
+
+
+def format_bench(b: dict) -> str:
+    """A short human-readable table."""
+    lines = [
+        f"scenario {b['scenario']}  controller {b['controller']}  {b['n_steps']} steps of "
+        f"{b['timestep'] * 1e3:g} ms, control every {b['control_period'] * 1e3:g} ms, "
+        f"{b['repeats']} repeats",
+        f"{'':28s}{'µs/step (median)':>18s}{'min':>8s}{'max':>8s}{'steps/s':>12s}",
+    ]
+    for key, label in (("bare_c", "bare mj_step (C loop)"), ("bare_python", "bare mj_step (Python)"),
+                       ("closed_loop", "closed loop (compiled)")):  # fmt: skip
+        s = b[key]
+        lines.append(
+            f"{label:28s}{s['us_per_step_median']:18.2f}{s['us_per_step_min']:8.2f}"
+            f"{s['us_per_step_max']:8.2f}{s['steps_per_second']:12,.0f}"
+        )
+    lines.append(
+        f"ratio closed loop / bare: {b['ratio_vs_bare_python']:.2f}× (Python mj_step), "
+        f"{b['ratio_vs_bare_c']:.2f}× (C mj_step)"
+    )
+    if "end_to_end" in b:
+        e = b["end_to_end"]
+        lines.append(
+            f"end to end `uvdp run` (no figures/recording): {e['wall_s']:.2f} s wall "
+            f"(import {e['import_s']:.2f} s), peak RSS {e['peak_rss_mb']:.0f} MB, "
+            f"exit {e['exit_code']}"
+        )
+    return "\n".join(lines)

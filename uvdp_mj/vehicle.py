@@ -1,0 +1,378 @@
+"""The vehicle description, read from the compiled MuJoCo model (never typed twice).
+
+The MJCF is the single source of truth (DESIGN.md §3): rigid-body inertia from the vehicle
+body's ``<inertial>``, hydrodynamic coefficients from ``<custom><numeric>`` elements (by name),
+thrusters from the actuators with a site transmission on the vehicle body, their dead-zone and time
+constant from the actuator ``user`` fields. Everything is in Fossen's convention: world NED, body
+FRD, SI units.
+
+Symbols (Fossen 2021): ν = [u, v, w, p, q, r] body velocity, τ = [X, Y, Z, K, M, N] body wrench
+about the body origin; M_RB about the body origin (eq. 3.44); M_A the full symmetric 6×6 added mass
+(ch. 6); D(ν_r) = diag(D_l) + diag(D_q)|ν_r| with positive coefficients (ch. 6); the restoring
+forces g(η) from W = m g at r_g and B = ρ g V at r_b (ch. 4); thrust allocation τ = T u (ch. 11),
+here ``tam``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from uvdp_mj.errors import ModelError
+
+#: custom numerics the model must define: name -> size
+NUMERICS = {
+    "added_mass": 36,
+    "damping_linear": 6,
+    "damping_quadratic": 6,
+    "volume": 1,
+    "fluid_density": 1,
+    "center_of_buoyancy": 3,
+}
+
+DOF_LABELS = ("X", "Y", "Z", "K", "M", "N")
+
+
+def _one_line(text: str) -> str:
+    return "; ".join(part.strip() for part in str(text).splitlines() if part.strip())
+
+
+def load_model(path) -> mujoco.MjModel:
+    """Compile the MJCF at ``path``; ModelError (one line, names the file) if missing or invalid."""
+    p = Path(path)
+    if not p.is_file():
+        raise ModelError(f"{p}: file not found")
+    try:
+        return mujoco.MjModel.from_xml_path(str(p))
+    except ValueError as exc:
+        raise ModelError(f"{p}: MJCF error: {_one_line(exc)}") from None
+
+
+def _frozen(a) -> np.ndarray:
+    a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True)
+class ThrusterSpec:
+    """One thruster: an actuator with a site transmission on the vehicle body.
+
+    position: site position (m, body FRD, from the body origin); direction: unit thrust direction
+    in the body frame (the force part of the site's gear); min_thrust, max_thrust: limits of the
+    command (N, from ctrlrange, tightened by forcerange if set); deadzone_lower ≤ 0 ≤ deadzone_upper
+    (N): thrust commands in between produce no thrust; time_constant (s): first-order thrust lag
+    (0 = none).
+    """
+
+    name: str
+    actuator_id: int
+    site_name: str
+    position: np.ndarray
+    direction: np.ndarray
+    min_thrust: float
+    max_thrust: float
+    deadzone_lower: float
+    deadzone_upper: float
+    time_constant: float
+
+
+@dataclass(frozen=True)
+class VehicleDescription:
+    """Fossen's parameters of the vehicle (NED/FRD, SI), as compiled by MuJoCo.
+
+    mass (kg); inertia (kg·m², 3×3 about the CG, body axes); r_g, r_b (m, CG and centre of
+    buoyancy from the body origin, body frame); volume (m³); rho (kg/m³); g (m/s², |gravity|);
+    weight = m g and buoyancy = ρ g V (N, ch. 4); M_RB (6×6 about the body origin, eq. 3.44);
+    M_A (6×6 added mass); D_l, D_q (6, positive, D(ν_r) = diag(D_l) + diag(D_q)|ν_r|); thrusters and
+    tam (6×n, τ = tam·u with u the actuator controls, N); qpos_adr/qvel_adr: the free joint's
+    addresses in qpos/qvel; timestep (s).
+    """
+
+    model_path: str | None
+    body_name: str
+    body_id: int
+    qpos_adr: int
+    qvel_adr: int
+    timestep: float
+    mass: float
+    inertia: np.ndarray
+    r_g: np.ndarray
+    r_b: np.ndarray
+    volume: float
+    rho: float
+    g: float
+    weight: float
+    buoyancy: float
+    M_RB: np.ndarray
+    M_A: np.ndarray
+    D_l: np.ndarray
+    D_q: np.ndarray
+    thrusters: tuple[ThrusterSpec, ...]
+    tam: np.ndarray
+
+    @property
+    def n_thrusters(self) -> int:
+        return len(self.thrusters)
+
+    def report(self) -> dict:
+        """JSON-ready parameters (DESIGN.md §6 ``uvdp model --json``); unbounded limits are None."""
+
+        def lim(x: float) -> float | None:
+            return float(x) if np.isfinite(x) else None
+
+        return {
+            "frame": "NED/FRD, SI",
+            "mass": self.mass,
+            "inertia": self.inertia.tolist(),
+            "r_g": self.r_g.tolist(),
+            "r_b": self.r_b.tolist(),
+            "volume": self.volume,
+            "rho": self.rho,
+            "g": self.g,
+            "weight": self.weight,
+            "buoyancy": self.buoyancy,
+            "M_RB": self.M_RB.tolist(),
+            "added_mass": self.M_A.tolist(),
+            "damping_linear": self.D_l.tolist(),
+            "damping_quadratic": self.D_q.tolist(),
+            "thrusters": [
+                {
+                    "name": t.name,
+                    "position": t.position.tolist(),
+                    "direction": t.direction.tolist(),
+                    "min_thrust": lim(t.min_thrust),
+                    "max_thrust": lim(t.max_thrust),
+                    "deadzone_lower": t.deadzone_lower,
+                    "deadzone_upper": t.deadzone_upper,
+                    "time_constant": t.time_constant,
+                }
+                for t in self.thrusters
+            ],
+            "tam": self.tam.tolist(),
+        }
+
+
+def rigid_body_mass_matrix(mass: float, inertia: np.ndarray, r_g: np.ndarray) -> np.ndarray:
+    """M_RB about the body origin (Fossen 2021 eq. 3.44).
+
+    M_RB = [[m I₃, −m S(r_g)], [m S(r_g), I_g − m S(r_g)²]] with I_g the inertia about the CG.
+    """
+    x, y, z = r_g
+    S = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    M = np.empty((6, 6))
+    M[:3, :3] = mass * np.eye(3)
+    M[:3, 3:] = -mass * S
+    M[3:, :3] = mass * S
+    M[3:, 3:] = inertia - mass * S @ S
+    return M
+
+
+def _numeric(model: mujoco.MjModel, name: str, size: int, src: str) -> np.ndarray:
+    i = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_NUMERIC, name)
+    if i < 0:
+        raise ModelError(f'{src}: missing <custom><numeric name="{name}" size="{size}">')
+    n = int(model.numeric_size[i])
+    if n != size:
+        raise ModelError(f"{src}: numeric '{name}' has size {n}, expected {size}")
+    adr = int(model.numeric_adr[i])
+    return np.array(model.numeric_data[adr : adr + n], dtype=float)
+
+
+def _vehicle_body(model: mujoco.MjModel, src: str) -> tuple[int, int]:
+    """The unique body with a free joint and that joint's id."""
+    free = [j for j in range(model.njnt) if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE]
+    bodies = sorted({int(model.jnt_bodyid[j]) for j in free})
+    if len(bodies) != 1:
+        raise ModelError(f"{src}: expected exactly one body with a free joint, found {len(bodies)}")
+    return bodies[0], free[0]
+
+
+def _thruster(
+    model: mujoco.MjModel, i: int, body: int, src: str
+) -> tuple[ThrusterSpec, np.ndarray]:
+    """ThrusterSpec of actuator i and its TAM column [f; p × f + t] (body frame, per unit ctrl)."""
+    name = model.actuator(i).name or f"actuator {i}"
+    site, refsite = (int(k) for k in model.actuator_trnid[i])
+    if int(model.site_bodyid[site]) != body:
+        raise ModelError(f"{src}: thruster '{name}' uses a site that is not on the vehicle body")
+    if refsite >= 0:
+        raise ModelError(
+            f"{src}: thruster '{name}': a site transmission with refsite is not supported"
+        )
+    direct = (
+        model.actuator_dyntype[i] == mujoco.mjtDyn.mjDYN_NONE
+        and model.actuator_gaintype[i] == mujoco.mjtGain.mjGAIN_FIXED
+        and model.actuator_biastype[i] == mujoco.mjtBias.mjBIAS_NONE
+    )
+    if not direct:
+        raise ModelError(f"{src}: thruster '{name}' must be a direct force actuator (<motor>)")
+    gain = float(model.actuator_gainprm[i, 0])
+
+    # force gear[:3] and torque gear[3:] in the site frame, applied at the site
+    R = np.empty(9)
+    mujoco.mju_quat2Mat(R, model.site_quat[site])
+    R = R.reshape(3, 3)
+    p = np.array(model.site_pos[site], dtype=float)
+    gear = np.array(model.actuator_gear[i], dtype=float)
+    f = gain * (R @ gear[:3])
+    column = np.concatenate([f, gain * (R @ gear[3:]) + np.cross(p, f)])
+    norm = float(np.linalg.norm(f))
+    direction = f / norm if norm > 0.0 else np.zeros(3)
+
+    lo, hi = -np.inf, np.inf
+    if model.actuator_ctrllimited[i]:
+        lo, hi = (float(v) for v in model.actuator_ctrlrange[i])
+    if model.actuator_forcelimited[i] and gain > 0.0:
+        flo, fhi = (float(v) / gain for v in model.actuator_forcerange[i])
+        lo, hi = max(lo, flo), min(hi, fhi)
+
+    if model.nuser_actuator >= 3:
+        dz_lo, dz_hi, tc = (float(v) for v in model.actuator_user[i, :3])
+    else:
+        dz_lo, dz_hi, tc = 0.0, 0.0, 0.0
+    if dz_lo > 0.0 or dz_hi < 0.0:
+        raise ModelError(
+            f"{src}: thruster '{name}': dead-zone [{dz_lo:g}, {dz_hi:g}] needs lower <= 0 <= upper"
+        )
+    if tc < 0.0:
+        raise ModelError(f"{src}: thruster '{name}': time constant {tc:g} s must be >= 0")
+
+    spec = ThrusterSpec(
+        name=name,
+        actuator_id=i,
+        site_name=model.site(site).name,
+        position=_frozen(p),
+        direction=_frozen(direction),
+        min_thrust=lo,
+        max_thrust=hi,
+        deadzone_lower=dz_lo,
+        deadzone_upper=dz_hi,
+        time_constant=tc,
+    )
+    return spec, column
+
+
+def describe(model: mujoco.MjModel, model_path=None) -> VehicleDescription:
+    """Read the vehicle's Fossen parameters, thrusters and TAM from a compiled model.
+
+    The rigid body is the free body's own ``<inertial>`` (child bodies must be massless). Raises
+    ModelError (one line, naming ``model_path``) when the model is not a usable vehicle.
+    """
+    src = str(model_path) if model_path is not None else "<model>"
+    body, joint = _vehicle_body(model, src)
+
+    mass = float(model.body_mass[body])
+    children = float(model.body_subtreemass[body]) - mass
+    if children > 1e-6 * mass:  # tiny helper bodies (e.g. a buoyancy site) are tolerated
+        raise ModelError(
+            f"{src}: child bodies of '{model.body(body).name}' carry {children:g} kg; "
+            "M_RB is the vehicle body's own inertial (not supported)"
+        )
+    R = np.empty(9)
+    mujoco.mju_quat2Mat(R, model.body_iquat[body])
+    R = R.reshape(3, 3)
+    inertia = R @ np.diag(model.body_inertia[body]) @ R.T  # about the CG, body axes
+    inertia = 0.5 * (inertia + inertia.T)  # exactly symmetric (round-off of the rotation)
+    r_g = np.array(model.body_ipos[body], dtype=float)
+
+    gravity = np.array(model.opt.gravity, dtype=float)
+    g = float(np.linalg.norm(gravity))
+    if g > 0.0 and not np.allclose(gravity / g, [0.0, 0.0, 1.0]):
+        raise ModelError(f"{src}: gravity {gravity.tolist()} must point along +z (NED world)")
+
+    num = {name: _numeric(model, name, size, src) for name, size in NUMERICS.items()}
+    for name in ("damping_linear", "damping_quadratic"):
+        if np.any(num[name] < 0.0):
+            raise ModelError(f"{src}: numeric '{name}' must be >= 0 (positive coefficients)")
+    volume = float(num["volume"][0])
+    rho = float(num["fluid_density"][0])
+
+    thrusters, columns = [], []
+    for i in range(model.nu):
+        if model.actuator_trntype[i] != mujoco.mjtTrn.mjTRN_SITE:
+            continue
+        spec, column = _thruster(model, i, body, src)
+        thrusters.append(spec)
+        columns.append(column)
+    body_name = model.body(body).name
+    if not thrusters:
+        raise ModelError(f"{src}: no thrusters (actuators with a site on body '{body_name}')")
+    tam = np.column_stack(columns)
+    rank = int(np.linalg.matrix_rank(tam))
+    if rank < 6:
+        raise ModelError(f"{src}: the thrust allocation matrix has rank {rank} < 6 (not 6-DOF)")
+
+    return VehicleDescription(
+        model_path=str(model_path) if model_path is not None else None,
+        body_name=body_name,
+        body_id=body,
+        qpos_adr=int(model.jnt_qposadr[joint]),
+        qvel_adr=int(model.jnt_dofadr[joint]),
+        timestep=float(model.opt.timestep),
+        mass=mass,
+        inertia=_frozen(inertia),
+        r_g=_frozen(r_g),
+        r_b=_frozen(num["center_of_buoyancy"]),
+        volume=volume,
+        rho=rho,
+        g=g,
+        weight=mass * g,
+        buoyancy=rho * g * volume,
+        M_RB=_frozen(rigid_body_mass_matrix(mass, inertia, r_g)),
+        M_A=_frozen(num["added_mass"].reshape(6, 6)),
+        D_l=_frozen(num["damping_linear"]),
+        D_q=_frozen(num["damping_quadratic"]),
+        thrusters=tuple(thrusters),
+        tam=_frozen(tam),
+    )
+
+
+def _matrix(rows: np.ndarray, labels=None, fmt: str = "{:11.4g}") -> list[str]:
+    out = []
+    for k, row in enumerate(np.atleast_2d(rows)):
+        head = f"  {labels[k]:>2} " if labels else "  "
+        out.append(head + " ".join(fmt.format(v + 0.0) for v in row))  # + 0.0: no "-0"
+    return out
+
+
+def format_report(desc: VehicleDescription) -> str:
+    """Human-readable summary of the description (``uvdp model`` without ``--json``)."""
+    vec = " ".join
+    lines = [
+        f"vehicle '{desc.body_name}' from {desc.model_path or '<model>'}  (NED/FRD, SI)",
+        f"  mass {desc.mass:.6g} kg   volume {desc.volume:.6g} m^3   rho {desc.rho:.6g} kg/m^3"
+        f"   g {desc.g:.6g} m/s^2   timestep {desc.timestep:g} s",
+        f"  weight W {desc.weight:.2f} N   buoyancy B {desc.buoyancy:.2f} N"
+        f"   B - W {desc.buoyancy - desc.weight:+.2f} N",
+        "  r_g "
+        + vec(f"{v:+.4f}" for v in desc.r_g)
+        + " m   r_b "
+        + vec(f"{v:+.4f}" for v in desc.r_b)
+        + " m",
+        "inertia about the CG (kg m^2):",
+        *_matrix(desc.inertia),
+        "M_RB about the body origin (Fossen eq. 3.44):",
+        *_matrix(desc.M_RB, DOF_LABELS),
+        "added mass M_A:",
+        *_matrix(desc.M_A, DOF_LABELS),
+        "damping (positive): D = diag(D_l) + diag(D_q)|nu_r|",
+        "  D_l " + vec(f"{v:10.6g}" for v in desc.D_l),
+        "  D_q " + vec(f"{v:10.6g}" for v in desc.D_q),
+        f"thrusters ({desc.n_thrusters}):",
+        f"  {'name':<14}{'position (m)':>26}  {'direction':>26}  {'min/max (N)':>15}"
+        f"  {'dead-zone (N)':>15}  {'tau (s)':>7}",
+    ]
+    for t in desc.thrusters:
+        lines.append(
+            f"  {t.name:<14}{vec(f'{v:+8.4f}' for v in t.position):>26}"
+            f"  {vec(f'{v:+8.4f}' for v in t.direction):>26}"
+            f"  {f'{t.min_thrust:g}/{t.max_thrust:g}':>15}"
+            f"  {f'{t.deadzone_lower:g}/{t.deadzone_upper:g}':>15}  {t.time_constant:7.3g}"
+        )
+    lines.append("thrust allocation matrix (tau = TAM u):")
+    lines.extend(_matrix(desc.tam, DOF_LABELS, "{:+9.5f}"))
+    return "\n".join(lines)
