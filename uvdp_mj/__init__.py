@@ -1,0 +1,28 @@
+"""uvdp-mj: a MuJoCo testbed for dynamic positioning of a 6-DOF underwater vehicle.
+
+Python entry points (DESIGN.md §6)::
+
+    scn = uvdp_mj.load_scenario("scenarios/paper_case.toml", overrides=["controller.params.gamma=30"])
+    result = uvdp_mj.run(scn)          # -> uvdp_mj.result.Result (named arrays)
+    env = uvdp_mj.env.load("scenarios/paper_case.toml", action="wrench")   # a dm_env environment
+"""
+
+__version__ = "0.1.0"
+
+__all__ = ["load_scenario", "run", "__version__"]
+
+
+def load_scenario(path, overrides=None):
+    """Read and validate a scenario file (see uvdp_mj.scenario)."""
+    from uvdp_mj.scenario import load_scenario as _load
+
+    return _load(path, overrides)
+
+
+def run(scenario, **kwargs):
+    """Run a scenario (a Scenario or a path) and return its Result (see uvdp_mj.sim.run)."""
+    from uvdp_mj.sim import run as _run
+
+    if not hasattr(scenario, "sim"):
+        scenario = load_scenario(scenario)
+    return _run(scenario, **kwargs)
