@@ -7,11 +7,24 @@ A plug-in from another package runs in the Python loop instead (``uvdp_mj.loop.r
 
 from numba import njit
 
+from controllers.drfnn import KIND as DRFNN
+from controllers.drfnn import drfnn_kernel
 from controllers.open_loop import KIND as OPEN_LOOP
 from controllers.open_loop import open_loop_kernel
+from controllers.pid import KIND as PID
+from controllers.pid import pid_kernel
+from controllers.smc import KIND as SMC
+from controllers.smc import smc_kernel
 
 
 @njit(cache=True)
 def controller_step(kind, t, obs, J, params, state, cmd, internals):
-    if kind == OPEN_LOOP:
+    """Run the kernel registered under ``kind`` (see each controller module's KIND)."""
+    if kind == DRFNN:
+        drfnn_kernel(t, obs, J, params, state, cmd, internals)
+    elif kind == PID:
+        pid_kernel(t, obs, J, params, state, cmd, internals)
+    elif kind == SMC:
+        smc_kernel(t, obs, J, params, state, cmd, internals)
+    elif kind == OPEN_LOOP:
         open_loop_kernel(t, obs, J, params, state, cmd, internals)

@@ -9,6 +9,8 @@ Python entry points (DESIGN.md §6)::
 
 __version__ = "0.1.0"
 
+from uvdp_mj import _jit_cache  # noqa: E402,F401  (before any numba kernel is defined)
+
 __all__ = ["load_scenario", "run", "__version__"]
 
 
