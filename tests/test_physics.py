@@ -1,0 +1,603 @@
+"""Physics verification: the MuJoCo plant moves as Fossen's 6-DOF equations say (DESIGN.md §3).
+
+The reference is an independent implementation of Fossen 2021 (the current model of ch. 10), written
+here from the equations and the vehicle description only (uvdp_mj.plant is not used):
+
+    M_RB ν̇ + C_RB(ν)ν + M_A ν̇_r + C_A(ν_r)ν_r + D(ν_r)ν_r + g(η) = τ + τ_dist,  ν_r = ν − ν_c
+
+with ν_c = [Rᵀv_c, 0], ν̇_c = [−ω × Rᵀv_c, 0] (current constant in NED), C_RB in the linear-velocity-
+independent form (Fossen 2021 eq. 3.60), C_A in the form of eq. 6.43 (full symmetric M_A), D = D_l +
+D_q|ν_r| (diagonal), and g(η) from the weight W Rᵀe_z at r_g and the buoyancy −B Rᵀe_z at r_b. The
+state is [p (NED), Θ = (φ, θ, ψ) ZYX, ν], η̇ = J(Θ)ν; it is integrated with scipy's DOP853 (rtol =
+atol = 1e-10), piecewise between the switch times of the open-loop schedule.
+
+Scenario files are written into tmp_path and run through ``uvdp_mj.sim.run(load_scenario(path))``
+with the ``open_loop`` controller and no dead-zone, so the applied wrench is exactly the schedule.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.spatial.transform import Rotation
+
+from uvdp_mj.scenario import load_scenario
+from uvdp_mj.sim import build, execute, run
+from uvdp_mj.vehicle import describe, load_model
+
+MODEL = Path(__file__).resolve().parents[1] / "models" / "rov6dof.xml"
+H = 0.001  # physics step, s
+E_Z = np.array([0.0, 0.0, 1.0])
+
+
+# -- the independent Fossen model ----------------------------------------------------------------
+def skew(a) -> np.ndarray:
+    """S(a), S(a) b = a × b (Fossen 2021 eq. 2.10)."""
+    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+
+
+def rot_zyx(phi: float, theta: float, psi: float) -> np.ndarray:
+    """R = R_z(ψ) R_y(θ) R_x(φ), body (FRD) → NED, as a product of the elementary rotations."""
+    c, s = np.cos, np.sin
+    rx = np.array([[1, 0, 0], [0, c(phi), -s(phi)], [0, s(phi), c(phi)]])
+    ry = np.array([[c(theta), 0, s(theta)], [0, 1, 0], [-s(theta), 0, c(theta)]])
+    rz = np.array([[c(psi), -s(psi), 0], [s(psi), c(psi), 0], [0, 0, 1]])
+    return rz @ ry @ rx
+
+
+def t_zyx(phi: float, theta: float) -> np.ndarray:
+    """T(Θ): ω_body → Θ̇ (Fossen 2021 eq. 2.41)."""
+    sp, cp, tt, ct = np.sin(phi), np.cos(phi), np.tan(theta), np.cos(theta)
+    return np.array([[1.0, sp * tt, cp * tt], [0.0, cp, -sp], [0.0, sp / ct, cp / ct]])
+
+
+@dataclass(frozen=True)
+class Fossen:
+    """Fossen's parameters, from the vehicle description (the plant reads the same MJCF)."""
+
+    m: float
+    r_g: np.ndarray
+    r_b: np.ndarray
+    I_o: np.ndarray  # inertia about the body origin, I_g − m S(r_g)²
+    M: np.ndarray  # M_RB + M_A
+    M_A: np.ndarray
+    D_l: np.ndarray
+    D_q: np.ndarray
+    W: float
+    B: float
+
+    @classmethod
+    def of(cls, desc, buoyancy_scale: float = 1.0) -> Fossen:
+        S = skew(desc.r_g)
+        I_o = desc.inertia - desc.mass * S @ S
+        # the description's M_RB is eq. 3.44 with these m, r_g, I_o
+        np.testing.assert_allclose(desc.M_RB[3:, 3:], I_o, rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(desc.M_RB[3:, :3], desc.mass * S, rtol=1e-12, atol=1e-9)
+        return cls(
+            m=desc.mass,
+            r_g=np.array(desc.r_g),
+            r_b=np.array(desc.r_b),
+            I_o=I_o,
+            M=desc.M_RB + desc.M_A,
+            M_A=np.array(desc.M_A),
+            D_l=np.array(desc.D_l),
+            D_q=np.array(desc.D_q),
+            W=desc.mass * desc.g,
+            B=desc.rho * desc.g * desc.volume * buoyancy_scale,
+        )
+
+    def c_rb(self, nu: np.ndarray) -> np.ndarray:
+        """C_RB(ν), Fossen 2021 eq. 3.60 (independent of the linear velocity ν₁)."""
+        m, Sg, S2 = self.m, skew(self.r_g), skew(nu[3:])
+        return np.block([[m * S2, -m * S2 @ Sg], [m * Sg @ S2, -skew(self.I_o @ nu[3:])]])
+
+    def c_a(self, nu_r: np.ndarray) -> np.ndarray:
+        """C_A(ν_r), Fossen 2021 eq. 6.43 (full symmetric M_A)."""
+        a = self.M_A[:3] @ nu_r
+        b = self.M_A[3:] @ nu_r
+        return np.block([[np.zeros((3, 3)), -skew(a)], [-skew(a), -skew(b)]])
+
+    def g(self, R: np.ndarray) -> np.ndarray:
+        """g(η): minus the wrench of W at r_g and B at r_b (Fossen eq. 4.6, vector r_g, r_b)."""
+        ez_b = R.T @ E_Z
+        f_w = self.W * ez_b
+        f_b = -self.B * ez_b
+        return -np.concatenate([f_w + f_b, np.cross(self.r_g, f_w) + np.cross(self.r_b, f_b)])
+
+    def nu_dot(self, R, nu, tau, v_current) -> np.ndarray:
+        vc_b = R.T @ v_current
+        nu_r = nu - np.concatenate([vc_b, np.zeros(3)])
+        nuc_dot = np.concatenate([-np.cross(nu[3:], vc_b), np.zeros(3)])
+        damping = (self.D_l + self.D_q * np.abs(nu_r)) * nu_r
+        rhs = (
+            tau
+            - self.c_rb(nu) @ nu
+            - self.c_a(nu_r) @ nu_r
+            - damping
+            - self.g(R)
+            + self.M_A @ nuc_dot
+        )
+        return np.linalg.solve(self.M, rhs)
+
+    def rhs(self, x, tau, v_current) -> np.ndarray:
+        """ẋ for x = [p, Θ, ν]: ṗ = R ν₁, Θ̇ = T(Θ) ν₂, ν̇ from the kinetics."""
+        phi, theta, psi = x[3:6]
+        R = rot_zyx(phi, theta, psi)
+        nu = x[6:]
+        return np.concatenate(
+            [R @ nu[:3], t_zyx(phi, theta) @ nu[3:], self.nu_dot(R, nu, tau, v_current)]
+        )
+
+
+def integrate(
+    model: Fossen,
+    x0,
+    schedule,
+    t_eval,
+    *,
+    v_current=(0.0, 0.0, 0.0),
+    dist_amp=None,
+    dist_omega=0.0,
+):
+    """x(t_eval) (rows) with τ = the schedule row held from its time on + amplitude·sin(ωt)."""
+    sched = np.asarray(schedule, float)
+    t_eval = np.asarray(t_eval, float)
+    vc = np.asarray(v_current, float)
+    amp = np.zeros(6) if dist_amp is None else np.asarray(dist_amp, float)
+    t_end = t_eval[-1]
+    breaks = [0.0] + [t for t in sched[:, 0] if 0.0 < t < t_end] + [t_end]
+    out = np.empty((t_eval.size, 12))
+    x = np.asarray(x0, float)
+    for a, b in zip(breaks[:-1], breaks[1:], strict=True):
+        rows = np.nonzero(sched[:, 0] <= a + 1e-12)[0]
+        tau0 = sched[rows[-1], 1:] if rows.size else np.zeros(6)
+        sel = np.nonzero((t_eval >= a - 1e-9) & (t_eval < b - 1e-9))[0]
+        ts = np.append(t_eval[sel], b)
+
+        def f(t, x, tau0=tau0):
+            return model.rhs(x, tau0 + amp * np.sin(dist_omega * t), vc)
+
+        sol = solve_ivp(f, (a, b), x, method="DOP853", t_eval=ts, rtol=1e-10, atol=1e-10)
+        assert sol.success, sol.message
+        out[sel] = sol.y[:, :-1].T
+        x = sol.y[:, -1]
+    out[-1] = x
+    return out
+
+
+def held(schedule, t) -> np.ndarray:
+    """The zero-order-hold value of the schedule at the times t (rows)."""
+    sched = np.asarray(schedule, float)
+    idx = np.searchsorted(sched[:, 0], np.asarray(t) + 1e-9, side="right") - 1
+    vals = sched[np.maximum(idx, 0), 1:]
+    vals[idx < 0] = 0.0
+    return vals
+
+
+def attitude_error(eta_a, eta_b) -> np.ndarray:
+    """Rotation angle (rad) between the attitudes of two pose arrays (rows [x, y, z, φ, θ, ψ])."""
+    ra = Rotation.from_euler("ZYX", eta_a[:, [5, 4, 3]])
+    rb = Rotation.from_euler("ZYX", eta_b[:, [5, 4, 3]])
+    return (ra.inv() * rb).magnitude()
+
+
+# -- scenarios -----------------------------------------------------------------------------------
+def write_scenario(
+    tmp_path: Path,
+    name: str,
+    duration: float,
+    *,
+    wrench=None,
+    thrust=None,
+    pose=(0.0,) * 6,
+    velocity=(0.0,) * 6,
+    current=(0.0, 0.0, 0.0),
+    dist_amp=None,
+    dist_omega=0.0,
+    overrides=None,
+    decimation=10,
+    model=MODEL,
+    timestep=H,
+) -> Path:
+    """A scenario file for the open-loop controller (JSON number arrays are TOML arrays)."""
+    j = json.dumps
+    params = f"wrench = {j(wrench)}" if wrench is not None else f"thrust = {j(thrust)}"
+    over = "".join(f"{k} = {v!r}\n" for k, v in (overrides or {}).items())
+    text = f"""\
+[scenario]
+name = "{name}"
+duration = {float(duration)!r}
+seed = 0
+
+[sim]
+timestep = {timestep!r}
+control_period = {timestep!r}
+
+[vehicle]
+model = "{model}"
+initial_pose = {j([float(v) for v in pose])}
+initial_velocity = {j([float(v) for v in velocity])}
+
+[vehicle.overrides]
+{over}
+[plant.deadzone]
+level = "none"
+
+[plant.current]
+velocity = {j([float(v) for v in current])}
+
+[plant.disturbance]
+amplitude = {j([float(v) for v in (dist_amp or [0.0] * 6)])}
+omega = {float(dist_omega)!r}
+
+[reference]
+setpoint = [0, 0, 0, 0, 0, 0]
+
+[controller]
+name = "open_loop"
+[controller.params]
+{params}
+
+[output]
+rerun = false
+plots = false
+decimation = {int(decimation)}
+"""
+    path = tmp_path / f"{name}.toml"
+    path.write_text(text)
+    return path
+
+
+def initial_state(pose, velocity) -> np.ndarray:
+    """x₀ = [p, Θ, ν] (SI) from a scenario's pose (m, deg) and body velocity (m/s, deg/s)."""
+    pose = np.asarray(pose, float)
+    vel = np.asarray(velocity, float)
+    return np.concatenate([pose[:3], np.deg2rad(pose[3:]), vel[:3], np.deg2rad(vel[3:])])
+
+
+@pytest.fixture(scope="module")
+def desc():
+    return describe(load_model(MODEL), str(MODEL))
+
+
+def neutral_scale(desc) -> float:
+    """buoyancy_scale that makes B = W."""
+    return desc.weight / desc.buoyancy
+
+
+# -- 0. the reference model itself ----------------------------------------------------------------
+def test_reference_model_identities(desc):
+    """The test's own Fossen model: C_RB(ν)ν is Newton–Euler about the body origin (r_g ≠ 0), C_RB
+    and C_A do no work, and without current or forcing the energy ½νᵀMν + U(η) decays at νᵀD(ν)ν
+    (U = −W z_CG + B z_CB, NED): the signs of g(η) and of the Coriolis terms are consistent."""
+    rng = np.random.default_rng(5)
+    r_g = np.array(CG_OFFSET)
+    S = skew(r_g)
+    I_o = desc.inertia - desc.mass * S @ S
+    m = desc.mass
+    M_RB = np.block([[m * np.eye(3), -m * S], [m * S, I_o]])  # Fossen 2021 eq. 3.44
+    model = Fossen(**{**Fossen.of(desc).__dict__, "r_g": r_g, "I_o": I_o, "M": M_RB + desc.M_A})
+    for _ in range(5):
+        nu = rng.normal(size=6)
+        v, w = nu[:3], nu[3:]
+        newton_euler = np.concatenate(
+            [
+                m * (np.cross(w, v) + np.cross(w, np.cross(w, r_g))),
+                np.cross(w, I_o @ w) + m * np.cross(r_g, np.cross(w, v)),
+            ]
+        )
+        np.testing.assert_allclose(model.c_rb(nu) @ nu, newton_euler, rtol=1e-12, atol=1e-9)
+        assert abs(nu @ model.c_rb(nu) @ nu) < 1e-9
+        assert abs(nu @ model.c_a(nu) @ nu) < 1e-9
+
+        # energy balance of the unforced model (M symmetric: M_RB and the symmetrised M_A)
+        x = np.concatenate([rng.normal(size=3), rng.uniform(-0.5, 0.5, 3), nu])
+        xd = model.rhs(x, np.zeros(6), np.zeros(3))
+        R_dot = rot_zyx(*x[3:6]) @ skew(w)
+        u_dot = -model.W * (xd[2] + (R_dot @ r_g)[2]) + model.B * (xd[2] + (R_dot @ model.r_b)[2])
+        e_dot = nu @ model.M @ xd[6:] + u_dot
+        dissipation = nu @ ((model.D_l + model.D_q * np.abs(nu)) * nu)
+        assert e_dot == pytest.approx(-dissipation, rel=1e-9)
+
+
+# -- 1. the central test: MuJoCo run == independent Fossen ODE -----------------------------------
+#: 60 s open-loop manoeuvre (body wrench rows [t, X, Y, Z, K, M, N], N and N·m): surge, sway and
+#: heave pushes (each braked), a yaw turn (moment, brake, coast), roll and pitch excitation, a
+#: combined heave/roll/pitch push, then coasting in the current. From ψ₀ = −26° (nose into the
+#: current) the vehicle turns to a peak of ≈ +107°, settles near +80° and ends ≈ 93° from its
+#: initial heading (the Munk moment of the current keeps turning it slowly).
+MANOEUVRE = [
+    [0.0, 400.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [4.0, -400.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [6.0, 0.0, 300.0, 0.0, 0.0, 0.0, 0.0],
+    [9.0, 0.0, -300.0, 0.0, 0.0, 0.0, 0.0],
+    [10.5, 0.0, 0.0, -600.0, 0.0, 0.0, 0.0],
+    [13.0, 0.0, 0.0, 600.0, 0.0, 0.0, 0.0],
+    [14.5, 0.0, 0.0, 0.0, 0.0, 0.0, 400.0],
+    [18.0, 0.0, 0.0, 0.0, 0.0, 0.0, -400.0],
+    [19.6, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [24.0, 0.0, 0.0, 0.0, 500.0, 0.0, 0.0],
+    [28.0, 0.0, 0.0, 0.0, -300.0, -600.0, 0.0],
+    [32.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [34.0, 0.0, 0.0, 200.0, 200.0, 300.0, 0.0],
+    [40.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+]
+CURRENT = [0.2, -0.1, 0.05]  # NED, m/s
+DIST_AMP = [60.0, 40.0, 30.0, 20.0, 25.0, 15.0]  # τ_dist = amplitude·sin(ωt), body frame
+DIST_OMEGA = 0.3
+POSE0 = [1.0, -2.0, 3.0, 2.0, -1.0, -26.0]  # m, deg
+VEL0 = [0.1, 0.0, -0.05, 0.0, 0.0, 1.0]  # m/s, deg/s
+DURATION = 60.0
+SAMPLE = 0.01  # s between recorded samples (decimation × timestep)
+CG_OFFSET = (0.04, -0.03, 0.06)  # m, a moved centre of gravity (exercises r_g)
+OVERRIDES = {
+    "mass_scale": 1.2,
+    "added_mass_scale": 0.8,
+    "damping_scale": 1.3,
+    "buoyancy_scale": 1.1,
+}
+#: the vehicle as in the model file, with its CG moved, and with [vehicle.overrides]
+VARIANTS = {"model": (None, {}), "cg_offset": (CG_OFFSET, {}), "overrides": (None, OVERRIDES)}
+
+_ODE_CACHE: dict = {}
+
+
+def reference_model(desc, overrides) -> Fossen:
+    """The independent model of the file's vehicle with [vehicle.overrides] applied here, from
+    their documented meaning (mass and inertia, M_A, D_l and D_q, displaced volume scaled)."""
+    ms = overrides.get("mass_scale", 1.0)
+    a = overrides.get("added_mass_scale", 1.0)
+    ds = overrides.get("damping_scale", 1.0)
+    f = Fossen.of(desc, overrides.get("buoyancy_scale", 1.0))
+    return dataclasses.replace(
+        f, m=f.m * ms, I_o=f.I_o * ms, M=desc.M_RB * ms + desc.M_A * a, M_A=f.M_A * a,
+        D_l=f.D_l * ds, D_q=f.D_q * ds, W=f.W * ms,
+    )  # fmt: skip
+
+
+def manoeuvre_model(tmp_path: Path, cg) -> Path:
+    """The model file, or a copy with the centre of gravity moved to cg."""
+    if cg is None:
+        return MODEL
+    xml = MODEL.read_text()
+    assert xml.count('<inertial pos="0 0 0"') == 1
+    path = tmp_path / "rov6dof_cg.xml"
+    path.write_text(xml.replace('<inertial pos="0 0 0"', '<inertial pos="{} {} {}"'.format(*cg)))
+    return path
+
+
+def manoeuvre_errors(tmp_path: Path, variant: str, timestep: float):
+    """Run the manoeuvre in MuJoCo and compare with the ODE at every sample (every 10 ms).
+
+    Returns (Result, ODE states, position error (m), attitude error (deg)) per sample.
+    """
+    cg, overrides = VARIANTS[variant]
+    model_path = manoeuvre_model(tmp_path, cg)
+    path = write_scenario(
+        tmp_path, f"manoeuvre_{timestep:g}", DURATION, wrench=MANOEUVRE, pose=POSE0,
+        velocity=VEL0, current=CURRENT, dist_amp=DIST_AMP, dist_omega=DIST_OMEGA,
+        model=model_path, timestep=timestep, decimation=int(round(SAMPLE / timestep)),
+        overrides=overrides,
+    )  # fmt: skip
+    res = run(load_scenario(path))
+    assert res.status == "ok"
+    t_samples = np.arange(int(round(DURATION / SAMPLE)) + 1) * SAMPLE
+    np.testing.assert_allclose(res.t, t_samples, rtol=0, atol=1e-9)
+    # the wrench really applied is the schedule (allocation exact, no saturation, no dead-zone)
+    np.testing.assert_allclose(res.tau_applied, held(MANOEUVRE, res.t), rtol=0, atol=1e-9)
+    if variant not in _ODE_CACHE:
+        d = describe(load_model(model_path), str(model_path))
+        if cg is not None:
+            np.testing.assert_allclose(d.r_g, cg, rtol=0, atol=1e-15)
+        _ODE_CACHE[variant] = integrate(
+            reference_model(d, overrides), initial_state(POSE0, VEL0), MANOEUVRE, t_samples,
+            v_current=CURRENT, dist_amp=DIST_AMP, dist_omega=DIST_OMEGA,
+        )  # fmt: skip
+    x = _ODE_CACHE[variant]
+    pos_err = np.linalg.norm(res.eta[:, :3] - x[:, :3], axis=1)
+    att_err = np.rad2deg(attitude_error(res.eta, x[:, :6]))
+    return res, x, pos_err, att_err
+
+
+@pytest.mark.parametrize("variant", list(VARIANTS))
+def test_open_loop_manoeuvre_matches_independent_fossen_ode(tmp_path, variant):
+    res, x, pos_err, att_err = manoeuvre_errors(tmp_path, variant, H)
+    vel_err = np.abs(res.nu - x[:, 6:]).max(axis=0)
+    yaw_turn = np.rad2deg(res.eta[-1, 5] - res.eta[0, 5])
+    yaw_turn_ode = np.rad2deg(x[-1, 5] - x[0, 5])
+    print(
+        f"\n[manoeuvre, {variant}] max position error {pos_err.max() * 1e3:.3f} mm, "
+        f"max attitude error {att_err.max():.4f} deg; max |ν error| (m/s, rad/s) "
+        f"{np.array2string(vel_err, precision=2)}; yaw turn {yaw_turn:.2f} deg "
+        f"(ODE {yaw_turn_ode:.2f}), max yaw {np.rad2deg(res.eta[:, 5]).max():.1f} deg, "
+        f"max |roll| {np.rad2deg(abs(res.eta[:, 3])).max():.1f} deg, "
+        f"max |pitch| {np.rad2deg(abs(res.eta[:, 4])).max():.1f} deg, "
+        f"max |ν| {np.array2string(abs(res.nu).max(axis=0), precision=2)}"
+    )
+    # the manoeuvre is what it claims to be (the variants change the motion, not the checks)
+    if variant == "model":
+        assert 75.0 < yaw_turn < 110.0  # ≈ 93° (ODE and MuJoCo agree)
+    assert np.rad2deg(res.eta[:, 5]).max() - POSE0[5] > 90.0
+    assert np.rad2deg(abs(res.eta[:, 3:5]).max(axis=0)).min() > 4.0  # roll and pitch excited
+    assert (abs(res.nu[:, :3]).max(axis=0) > 0.2).all()  # surge, sway, heave all moved
+    # the equivalence
+    assert pos_err.max() < 0.01
+    assert att_err.max() < 0.1
+
+
+def test_manoeuvre_error_is_the_integrators_first_order_error(tmp_path):
+    """Halving the step halves the error: what is left is Euler's O(h), not a model mismatch."""
+    _, _, pos_1, att_1 = manoeuvre_errors(tmp_path, "model", H)
+    _, _, pos_2, att_2 = manoeuvre_errors(tmp_path, "model", 2 * H)
+    r_pos = pos_2.max() / pos_1.max()
+    r_att = att_2.max() / att_1.max()
+    print(
+        f"\n[convergence] h = 2 ms: {pos_2.max() * 1e3:.3f} mm, {att_2.max():.4f} deg; "
+        f"h = 1 ms: {pos_1.max() * 1e3:.3f} mm, {att_1.max():.4f} deg; ratios {r_pos:.3f}, "
+        f"{r_att:.3f}"
+    )
+    assert 1.8 < r_pos < 2.2
+    assert 1.8 < r_att < 2.2
+
+
+# -- 2. added mass acts along the body axes ------------------------------------------------------
+def test_yawed_body_accelerates_with_body_frame_added_mass(tmp_path, desc):
+    """Yawed 90°, at rest, B = W: ν̇(0) = (M_RB + M_A)⁻¹ τ along the body axes.
+
+    A world-frame added mass (e.g. a free-joint armature) would give (M_RB + Pᵀ M_A P)⁻¹ τ with
+    P = diag(R, I): ≈ 15 % off in surge and sway here (M_A,xx = 780 kg, M_A,yy = 1222 kg).
+    """
+    tau = np.array([500.0, 300.0, 200.0, 0.0, 0.0, 0.0])
+    path = write_scenario(
+        tmp_path, "yawed", 0.02, wrench=[[0.0, *tau]], pose=[0, 0, 0, 0, 0, 90],
+        overrides={"buoyancy_scale": neutral_scale(desc)}, decimation=1,
+    )  # fmt: skip
+    res = run(load_scenario(path))
+    assert res.status == "ok"
+    # ν over the first 10 steps: the slope at t = 0 of a quadratic fit is ν̇(0) (the plain
+    # difference quotient also carries the damping that builds up, ≈ 1e-3 in roll over 10 ms)
+    n = 10
+    a_dq = (res.nu[n] - res.nu[0]) / (res.t[n] - res.t[0])
+    a_fd = np.polyfit(res.t[: n + 1], res.nu[: n + 1], 2)[1]
+    a_body = np.linalg.solve(desc.M_RB + desc.M_A, tau)
+    P = np.zeros((6, 6))
+    P[:3, :3] = rot_zyx(0.0, 0.0, np.pi / 2)
+    P[3:, 3:] = np.eye(3)
+    a_world = np.linalg.solve(desc.M_RB + P.T @ desc.M_A @ P, tau)
+    rel = np.abs(a_fd / a_body - 1.0)
+    print(
+        f"\n[yawed] ν̇ measured {np.array2string(a_fd, precision=6)} (Δν/Δt over 10 steps "
+        f"{np.array2string(a_dq, precision=6)})\n"
+        f"        (M_RB+M_A)⁻¹τ {np.array2string(a_body, precision=6)}  max rel. error "
+        f"{rel.max():.2e}\n        world-frame M_A would give "
+        f"{np.array2string(a_world, precision=6)}"
+    )
+    np.testing.assert_allclose(a_fd, a_body, rtol=1e-3)
+    np.testing.assert_allclose(a_dq[:3], a_body[:3], rtol=1e-3)
+    # the check discriminates: the world-frame prediction is far outside the tolerance
+    assert np.abs(a_fd[:2] / a_world[:2] - 1.0).max() > 0.05
+
+
+# -- 3. hydrostatic roll stiffness and roll inertia ----------------------------------------------
+def numerical_jacobian(f, x0, eps=1e-6) -> np.ndarray:
+    J = np.empty((x0.size, x0.size))
+    for i in range(x0.size):
+        dx = np.zeros_like(x0)
+        dx[i] = eps
+        J[:, i] = (f(x0 + dx) - f(x0 - dx)) / (2 * eps)
+    return J
+
+
+def zero_crossings(t, y) -> np.ndarray:
+    """Times where y changes sign (linear interpolation between samples)."""
+    i = np.nonzero((y[:-1] > 0) != (y[1:] > 0))[0]
+    return t[i] - y[i] * (t[i + 1] - t[i]) / (y[i + 1] - y[i])
+
+
+def test_roll_righting_period_matches_linearised_fossen_model(tmp_path, desc):
+    """B = W, released at rest with 10° roll: period from the zero-crossings of φ vs. the damped
+    period 2π/|Im λ| of the roll mode of the independent model linearised about upright rest."""
+    scale = neutral_scale(desc)
+    path = write_scenario(
+        tmp_path, "roll", 14.0, wrench=[[0.0] * 7], pose=[0, 0, 0, 10, 0, 0],
+        overrides={"buoyancy_scale": scale}, decimation=1,
+    )  # fmt: skip
+    res = run(load_scenario(path))
+    assert res.status == "ok"
+    tc = zero_crossings(res.t, res.eta[:, 3])
+    assert tc.size >= 9
+    t_meas = (tc[8] - tc[0]) / 4.0  # four full cycles
+
+    model = Fossen.of(desc, scale)
+    assert model.B == pytest.approx(model.W, rel=1e-12)
+    J = numerical_jacobian(lambda x: model.rhs(x, np.zeros(6), np.zeros(3)), np.zeros(12))
+    lam, vec = np.linalg.eig(J)
+    osc = np.nonzero(lam.imag > 1e-6)[0]
+    share = np.abs(vec[3, osc]) / np.linalg.norm(vec[3:6, osc], axis=0)  # roll share of attitude
+    k = osc[np.argmax(share)]
+    t_pred = 2 * np.pi / abs(lam[k].imag)
+    zeta = -lam[k].real / abs(lam[k])
+    bg = desc.r_g[2] - desc.r_b[2]
+    t_simple = 2 * np.pi * np.sqrt((desc.inertia[0, 0] + desc.M_A[3, 3]) / (desc.weight * bg))
+    print(
+        f"\n[roll] measured period {t_meas:.4f} s (half-periods "
+        f"{np.array2string(np.diff(tc[:9]), precision=4)}), linearised model {t_pred:.4f} s "
+        f"(λ = {lam[k]:.4f}, ζ = {zeta:.3f}, roll share {share.max():.3f}), "
+        f"relative difference {t_meas / t_pred - 1.0:+.3%}; "
+        f"2π√((I_xx+A_pp)/(W·BG)) = {t_simple:.4f} s"
+    )
+    assert abs(t_meas / t_pred - 1.0) < 0.02
+
+
+# -- 4. buoyancy and heave damping ---------------------------------------------------------------
+def test_terminal_rise_speed(tmp_path, desc):
+    """Positively buoyant (B − W ≈ 263 N), released upright at rest: w → −w_t with
+    D_l w_t + D_q w_t² = B − W."""
+    path = write_scenario(tmp_path, "rise", 60.0, wrench=[[0.0] * 7], decimation=100)
+    res = run(load_scenario(path))
+    assert res.status == "ok"
+    net = desc.buoyancy - desc.weight
+    dl, dq = desc.D_l[2], desc.D_q[2]
+    w_pred = -(-dl + np.sqrt(dl * dl + 4.0 * dq * net)) / (2.0 * dq)  # negative: up (NED)
+    w_end = res.nu[-1, 2]
+    i50 = int(np.argmin(abs(res.t - 50.0)))
+    print(
+        f"\n[rise] B − W = {net:.3f} N, predicted terminal w = {w_pred:.6f} m/s, measured "
+        f"w(60 s) = {w_end:.6f} m/s (w(50 s) = {res.nu[i50, 2]:.6f}), relative difference "
+        f"{w_end / w_pred - 1.0:+.2e}; rose {res.eta[0, 2] - res.eta[-1, 2]:.3f} m, "
+        f"final roll/pitch {np.rad2deg(res.eta[-1, 3:5])} deg"
+    )
+    assert net > 0.0 and w_end < 0.0
+    assert abs(w_end / w_pred - 1.0) < 0.01
+    assert abs(res.eta[-1, 2] - res.eta[0, 2]) > 10.0  # it did rise (≈ 0.23 m/s for ≈ 1 min)
+
+
+# -- 5. thrusters ----------------------------------------------------------------------------------
+def test_thruster_wrench_is_tam_times_thrust_in_closed_loop(tmp_path, desc):
+    """A random thrust schedule (no dead-zone, within limits): the recorded wrench is TAM·u at every
+    sample, MuJoCo's actuator force is TAM·u, and the motion is Fossen's with τ = TAM·u."""
+    rng = np.random.default_rng(2024)
+    n = desc.n_thrusters
+    limit = min(min(-t.min_thrust, t.max_thrust) for t in desc.thrusters)
+    rows = [[0.25 * k, *rng.uniform(-0.4 * limit, 0.4 * limit, n)] for k in range(16)]
+    path = write_scenario(tmp_path, "thrust", 4.0, thrust=rows, decimation=1)
+    sim = build(load_scenario(path))
+    res = execute(sim)
+    assert res.status == "ok"
+    tam = np.asarray(desc.tam)
+    np.testing.assert_allclose(res.thrust, held(rows, res.t), rtol=1e-12, atol=0)
+    np.testing.assert_allclose(res.tau_applied, res.thrust @ tam.T, rtol=1e-12, atol=1e-9)
+
+    # what MuJoCo applies (free joint: world force, body torque about the body origin)
+    model, data = sim.model, sim.data
+    mujoco.mj_forward(model, data)
+    qa, va = desc.qpos_adr, desc.qvel_adr
+    R = np.empty(9)
+    mujoco.mju_quat2Mat(R, data.qpos[qa + 3 : qa + 7])
+    R = R.reshape(3, 3)
+    q = data.qfrc_actuator[va : va + 6]
+    wrench_mj = np.concatenate([R.T @ q[:3], q[3:]])
+    u = np.array([data.ctrl[t.actuator_id] for t in desc.thrusters])
+    np.testing.assert_allclose(u, res.thrust[-1], rtol=0, atol=0)
+    np.testing.assert_allclose(wrench_mj, tam @ u, rtol=1e-12, atol=1e-9)
+
+    # closed-loop motion with τ = TAM·u
+    wrench_rows = [[r[0], *(tam @ np.asarray(r[1:]))] for r in rows]
+    x = integrate(Fossen.of(desc), np.zeros(12), wrench_rows, res.t)
+    pos_err = np.linalg.norm(res.eta[:, :3] - x[:, :3], axis=1).max()
+    att_err = np.rad2deg(attitude_error(res.eta, x[:, :6])).max()
+    print(
+        f"\n[thrust] max |τ_applied − TAM·u| "
+        f"{np.abs(res.tau_applied - res.thrust @ tam.T).max():.2e}, MuJoCo actuator wrench vs "
+        f"TAM·u {np.abs(wrench_mj - tam @ u).max():.2e}; motion vs ODE (τ = TAM·u): "
+        f"{pos_err * 1e3:.3f} mm, {att_err:.4f} deg"
+    )
+    assert pos_err < 0.01
+    assert att_err < 0.1
