@@ -1,0 +1,842 @@
+"""The seed paper's controller: DRFNN-based robust adaptive DP control, fuzzy dead-zone compensator.
+
+Equation numbers refer to the seed paper (``seed/000_5dfaedc32f9263c4.txt``); see DESIGN.md §5.
+
+Per DOF i (the SISO split of eq. 5), every control step k (period h):
+
+* tracking error e = y_ref − y (angles wrapped to (−π, π]), ė = ẏ_ref − η̇ (measured η̇: DVL/IMU);
+  extensional error z = ė + λe (eq. 7);
+* DRFNN (eqs. 14–17), inputs x = [y_i, y_ref_i]·input_scale_i, m rules:
+
+    ρ_l(k) = Π_j exp(−((x_j − c_lj)/b_lj)²)         Gaussian fuzzy layer × product rule layer
+    α_l(k) = 1/(1 + exp(−μ(f_l + ρ_l(k) − 0.5)))      recurrent rule node, with
+      f_l = w^R_l α_l(k−1)        recurrence = "self" (default: one self-loop per rule)
+      f_l = Σ_j w^R_j α_j(k−1)    recurrence = "global" (the literal sum of eq. 17, same for all l)
+    ᾱ_l = α_l / Σ_j α_j                                normalisation (eq. 16)
+    y_DRFNN = Σ_l W_l ᾱ_l (eq. 15),  û_r = output_scale_i · y_DRFNN  (output_scale = 1: the paper)
+
+  One network per DOF (6 networks of 2 inputs, 10 rules, 1 output). The alternative reading of
+  Fig. 1 is a single MIMO network with 12 inputs [y, y_ref] and 6 outputs sharing one rule layer;
+  the per-DOF form follows the SISO design of §3 (each sub-system has its own E_i, eqs. 18–25) and
+  needs 2-D instead of 12-D membership grids.
+* adaptive law (eq. 25), E = [W, W^R]: Ė = γ(z ∂y_DRFNN/∂E − σ|z|E), with the exact partial
+  derivatives of the one-step map (α(k−1) held fixed: a truncated, depth-1 real-time-recurrent
+  gradient), through the sigmoid and the normalisation:
+
+    ∂y/∂W_l   = ᾱ_l
+    ∂y/∂α_l   = (W_l − y)/Σα,   ∂α_l/∂f_l = μ α_l(1 − α_l)
+    ∂y/∂w^R_l = ∂y/∂α_l · μα_l(1−α_l) · α_l(k−1)             ("self")
+    ∂y/∂w^R_j = α_j(k−1) · Σ_l ∂y/∂α_l · μα_l(1−α_l)          ("global")
+
+  output_scale is a fixed post-gain outside the network, so the gradient is that of y_DRFNN
+  (eq. 25 as written). With this leakage |W_l| ≲ ᾱ_l/σ, hence |û_r| ≲ output_scale/σ (≈ 0.16 N for
+  σ = 6.2): the paper's NN contributes almost nothing in newtons; measure it (internal "u_r").
+* fuzzy dead-zone compensator (eqs. 28–29, 32), at the plant input:
+
+    τ_F = d̂₊ if τ ≥ 0 else d̂₋  (X₊(τ) = 1 for τ ≥ 0, eq. 28),   τ̄ = τ + τ_F
+    d̂̇₊ = γ_d(z X₊(τ) − σ_d|z| d̂₊),   d̂̇₋ = γ_d(z X₋(τ) − σ_d|z| d̂₋)
+
+  τ is the pre-compensation command. compensator_at = "dof" (the paper's case study: one
+  compensator per body-frame DOF command) or "thruster" (the design card's dead-zone on each
+  thruster): the controller then allocates u = TAM⁺ τ_body itself (Moore–Penrose pseudo-inverse of
+  vehicle.tam), compensates every thrust, u_j + (d̂₊ⱼ if u_j ≥ 0 else d̂₋ⱼ), and returns thrusts
+  (command = "thrusts"). Thruster-space adaptation signal: a thrust deficit d̃ (n) is a body
+  wrench deficit TAM·d̃, so the Lyapunov cross term is z_bodyᵀ·TAM·d̃ = (TAMᵀ z_body)ᵀ d̃; the
+  per-thruster error is therefore s = TAMᵀ z_body and d̂̇ⱼ = γ_d(s_j X(u_j) − σ_d|s_j| d̂ⱼ), the
+  DOF rule with z → s (thruster_error = "transpose"). That derivation weights the DOF errors
+  with the identity, whereas their true weighting (the unknown J M⁻¹ and the deg/m units) is not;
+  TAM·TAMᵀ is far from diagonal for RexROV (a pitch error in degrees drives surge thrust
+  patterns), and on a Fossen model of RexROV (thruster dead-zone −300/400 N, feedback = "paper",
+  γ_d = 150) TAMᵀz diverged in yaw. The default thruster_error = "pinv" uses s = TAM⁺ z_body =
+  TAMᵀ(TAM TAMᵀ)⁻¹ z_body: the thrust pattern the allocation uses for a wrench ∝ z, so each
+  DOF's error acts on its own DOF as in the SISO design (the same cross term with the DOF
+  weighting (TAM TAMᵀ)⁻¹); it converged in the same test.
+  membership = "smooth" replaces the crisp X(τ) by X₊ = (1 + tanh(τ/tau_width))/2 (a fuzzy
+  partition in the proper sense). Reason: with crisp memberships and σ_d = 0, d̂ integrates z
+  through the start-up transient, d̂± reach ≈ 4× the real dead-zone on the Fossen RexROV model
+  and τ_F becomes a ±1.6 kN relay switching every 1–2 control steps near τ = 0 (the pose
+  converges, the command chatters). Smooth memberships make τ_F continuous (chattering gone;
+  slower convergence, cm-level residual). σ_d > 0 bounds d̂ ≲ 1/σ_d: it must stay below
+  1/(dead-zone width) (≈ 0.0025) or it removes the compensation.
+* robust term (eqs. 34–35): u_s = z|z|Δ̂/(z² + δ), Δ̂̇ = γ_Δ|z|, δ̇ = −γ_Δ|z|Δ̂/(z² + δ), with δ
+  projected onto [delta_min, ∞) after every Euler step (explicit Euler alone can cross zero, and
+  δ ≤ 0 makes u_s singular). robust_abs = "tanh" replaces |z| = z·sign(z) by z·tanh(z/eps_tanh)
+  everywhere in eqs. 34–35 (the paper's remark against chattering). robust_variant = "leakage"
+  uses Δ̂̇ = γ_Δ(|z| − σ_Δ Δ̂) (a documented departure: in the paper Δ̂ only grows, so under sensor
+  noise it grows forever; with leakage Δ̂ stays near mean|z|/σ_Δ).
+* final law (eq. 36): τ̄ = λKe + û_r + u_s + τ_F. feedback = "kz" uses K·z = K(ė + λe) instead of
+  λKe (the explicit K ė part of the ideal law, eq. 9, which eq. 36 leaves to the NN; without it
+  all damping comes from the vehicle's hydrodynamics). With use_nn, use_compensator and
+  use_robust all False the law is exactly λKe.
+* frame = "body" (the paper): the per-DOF command is the body-frame τ. frame = "earth": the
+  per-DOF law (feedback + NN + robust) is an η-space force τ_η and τ_body = J(η)ᵀ τ_η
+  (power-conjugate to η̇ = Jν); the compensator stays at the plant input (body DOF command or
+  thrusts, where the dead-zone acts) and adapts with z_body = J(η)⁻¹ z (J⁻¹ = diag(Rᵀ, T⁻¹)), the
+  velocity-like error that the body forces see.
+
+Units. angle_unit = "deg" (default): the attitude components (3–5) of e, ė, y, y_ref, hence z
+and the NN inputs, are in degrees inside the law, so K = 300 means 300 N·m per degree (DESIGN §5:
+the case study is in engineering units; in radians the attitude loop is 57× weaker and the
+vehicle tumbles). Commands are always SI (N, N·m; thrusts in N). "rad" keeps radians.
+
+Integration. Every adaptive law is integrated by explicit Euler over the control period h with
+the values of step k; the command of step k uses the state before the update, and internals()
+exports those values. Explicit Euler of the NN leakage is stable only while h·γ·σ·|z| < 2
+(|z| < 16 m/s or deg/s at h = 1 ms with the paper's γ, σ); beyond that W oscillates with growing
+amplitude. leakage_update = "implicit" treats every leakage term implicitly,
+E ← (E + hγ z ∂y/∂E)/(1 + hγσ|z|), likewise d̂ and Δ̂: identical to first order, unconditionally
+stable. The default is "euler", as specified.
+
+Values the paper does not give (every one is a Params field):
+
+=================  ==========  ================================================================
+field              default     reason
+=================  ==========  ================================================================
+angle_unit         "deg"       the case study's engineering units (see Units)
+recurrence         "self"      eq. 17's sum is ambiguous; a self-loop per rule is the usual
+                               DRFNN (Zhang, the paper's ref. [15]); "global" is the literal sum
+mu                 1.0         sigmoid slope, not given; with ρ ∈ [0, 1], f = 0: α ∈ [0.38, 0.62]
+centre_span        10.0        centres c_l = linspace(−10, 10, m) on both inputs (the diagonal
+                               y = y_ref, where a tracking loop lives): ±10 m and ±10° at
+                               input_scale = 1, the case study's 0 → 5 with margin
+widths             spacing     b = 2·centre_span/(m − 1) ≈ 2.22 on both inputs: neighbours
+                               overlap at exp(−1/4) ≈ 0.78 per input
+input_scale        1.0         maps each DOF's operating range onto the grid (per DOF or scalar)
+output_scale       1.0         the paper (no output gain)
+W0, WR0            0.0         no prior knowledge; û_r(0) = 0
+alpha0             0.5         the sigmoid midpoint (α for ρ = 0.5 and no feedback): a neutral
+                               memory; makes ∂y/∂W^R non-zero from the first step
+gamma_d            150.0       DESIGN §5: γ_d ≈ 100–200 converged on RexROV dynamics (degrees),
+                               500 diverged
+sigma_d            0.0         DESIGN §5: σ_d = 0 worked; leakage biases d̂ below the width
+d_plus0, d_minus0  0.0         nothing known about the dead-zone
+delta_min          1e-6        projection floor of δ (> 0 keeps u_s finite)
+eps_tanh           0.01        tanh width (m/s, deg/s): |z| ≫ 0.01 behaves like sign
+sigma_Delta        0.01        leakage variant only: Δ̂ relaxes with time constant
+                               1/(γ_Δ σ_Δ) = 1000 s
+feedback           "paper"     eq. 36 as written
+frame              "body"      the paper; "earth" keeps working at large yaw
+compensator_at     "dof"       the paper's case study
+thruster_error     "pinv"      s = TAM⁺ z_body (see the compensator above; "transpose" = TAMᵀ)
+membership         "crisp"     eq. 28 as written; "smooth" removes the relay chattering
+tau_width          50.0        "smooth" only: N (N·m), ≈ 1/8 of the case study's dead-zone width
+leakage_update     "euler"     explicit Euler, as specified; see Integration
+=================  ==========  ================================================================
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from typing import ClassVar
+
+import numpy as np
+from numba import njit
+
+from uvdp_mj.controller import Controller, FastKernel, Observation
+from uvdp_mj.kinematics import wrap_angle
+
+KIND = 1
+
+_CHOICES = {
+    "angle_unit": ("deg", "rad"),
+    "recurrence": ("self", "global"),
+    "robust_abs": ("abs", "tanh"),
+    "robust_variant": ("paper", "leakage"),
+    "feedback": ("paper", "kz"),
+    "frame": ("body", "earth"),
+    "compensator_at": ("dof", "thruster"),
+    "leakage_update": ("euler", "implicit"),
+    "thruster_error": ("pinv", "transpose"),
+    "membership": ("crisp", "smooth"),
+}
+
+
+def _per_dof(name: str, value, n: int = 6) -> tuple[float, ...]:
+    """A scalar or a length-n sequence → a length-n tuple of floats (ValueError names the field)."""
+    arr = np.atleast_1d(np.asarray(value, dtype=float))
+    if arr.ndim != 1 or arr.size not in (1, n):
+        raise ValueError(f"{name}: expected a number or {n} numbers, got {value!r}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name}: must be finite, got {value!r}")
+    return tuple(float(v) for v in np.broadcast_to(arr, (n,)))
+
+
+@dataclass(frozen=True)
+class DRFNNParams:
+    """Parameters of the DRFNN controller; defaults are the paper's case study (§5) where given.
+
+    Units: "controller units" are m, m/s for positions and deg, deg/s (angle_unit = "deg") for
+    attitudes; commands are SI.
+    """
+
+    # -- final law (eq. 36) and error (eq. 7) --
+    #: λ of z = ė + λe (eq. 7) and of λKe (eq. 36), 1/s (paper §5)
+    lam: float = 0.7
+    #: K_i (eq. 36): N per m (positions), N·m per deg (attitudes, angle_unit = "deg") (paper §5)
+    K: tuple[float, ...] = (300.0, 200.0, 200.0, 300.0, 200.0, 200.0)
+    #: "paper": λKe (eq. 36) | "kz": K·z (adds the K ė of eq. 9)
+    feedback: str = "paper"
+    #: "body": the paper (eq. 5) | "earth": per-DOF law in η-space, τ_body = J(η)ᵀ τ_η
+    frame: str = "body"
+    #: "deg" | "rad": unit of the attitude components of e, ė, y, y_ref inside the law
+    angle_unit: str = "deg"
+    use_nn: bool = True  #: DRFNN term û_r (eqs. 14–17, 25)
+    use_compensator: bool = True  #: dead-zone compensator τ_F (eqs. 28–29, 32)
+    use_robust: bool = True  #: robust term u_s (eqs. 34–35)
+    # -- DRFNN (eqs. 14–17) and adaptation (eq. 25) --
+    n_rules: int = 10  #: rule nodes m (paper §5)
+    mu: float = 1.0  #: sigmoid slope μ of eq. 17 (not given)
+    #: "self": f_l = w^R_l α_l(k−1) | "global": f_l = Σ_j w^R_j α_j(k−1) (eq. 17 literally)
+    recurrence: str = "self"
+    #: default centres linspace(−span, span, m) on both inputs, in scaled input units
+    centre_span: float = 10.0
+    centres: tuple[tuple[float, float], ...] | None = None  #: explicit (m × 2) centres c_lj
+    widths: tuple[tuple[float, float], ...] | None = None  #: explicit (m × 2) widths b_lj > 0
+    #: x^N = [y_i, y_ref_i]·input_scale_i (per DOF or scalar), 1/(controller unit)
+    input_scale: float | tuple[float, ...] = 1.0
+    #: û_r = output_scale_i·y_DRFNN (per DOF or scalar), N or N·m (1 = the paper)
+    output_scale: float | tuple[float, ...] = 1.0
+    gamma: float = 20.0  #: γ of eq. 25 (paper §5)
+    sigma: float = 6.2  #: σ of eq. 25 (paper §5)
+    W0: float = 0.0  #: initial output weights W_l
+    WR0: float = 0.0  #: initial recurrent weights w^R_l
+    alpha0: float = 0.5  #: initial rule memory α_l(−1)
+    # -- dead-zone compensator (eqs. 28–29, 32) --
+    #: "dof": on each DOF command τ_i (the paper) | "thruster": on each allocated thrust
+    compensator_at: str = "dof"
+    #: "thruster" only: the thruster-space error s = TAM⁺ z_body ("pinv") or TAMᵀ z_body
+    thruster_error: str = "pinv"
+    #: X(τ) of eq. 28: "crisp" (the paper) | "smooth": X₊ = (1 + tanh(τ/tau_width))/2
+    membership: str = "crisp"
+    tau_width: float = 50.0  #: width of the "smooth" memberships, N (N·m)
+    gamma_d: float = 150.0  #: γ_d of eq. 32, N per (controller unit of z)·s
+    sigma_d: float = 0.0  #: σ_d of eq. 32 (leakage), 1/(controller unit of z)
+    d_plus0: float = 0.0  #: initial d̂₊, N (N·m)
+    d_minus0: float = 0.0  #: initial d̂₋, N (N·m)
+    # -- robust term (eqs. 34–35) --
+    gamma_Delta: float = 0.1  #: γ_Δ of eq. 35 (paper §5)
+    Delta0: float = 0.0  #: Δ̂(0), N (N·m) (paper §5)
+    delta0: float = 0.5  #: δ(0) (paper §5), (controller unit of z)²
+    delta_min: float = 1e-6  #: projection floor of δ (> 0)
+    robust_abs: str = "abs"  #: "abs": |z| | "tanh": z·tanh(z/eps_tanh) (the paper's remark)
+    eps_tanh: float = 0.01  #: tanh width, controller units of z
+    robust_variant: str = "paper"  #: "paper": Δ̂̇ = γ_Δ|z| | "leakage": γ_Δ(|z| − σ_Δ Δ̂)
+    sigma_Delta: float = 0.01  #: σ_Δ of the leakage variant, (controller unit of z) per N
+    # -- numerics --
+    #: "euler" | "implicit": leakage terms treated implicitly (see the module docstring)
+    leakage_update: str = "euler"
+
+    def __post_init__(self) -> None:
+        for name, allowed in _CHOICES.items():
+            if getattr(self, name) not in allowed:
+                raise ValueError(f"{name}: must be one of {allowed}, got {getattr(self, name)!r}")
+        object.__setattr__(self, "K", _per_dof("K", self.K))
+        for name in ("input_scale", "output_scale"):
+            v = getattr(self, name)
+            if not np.isscalar(v):
+                object.__setattr__(self, name, _per_dof(name, v))
+        if int(self.n_rules) != self.n_rules or self.n_rules < 1:
+            raise ValueError(f"n_rules: must be a positive integer, got {self.n_rules!r}")
+        for name in ("centres", "widths"):
+            v = getattr(self, name)
+            if v is not None:
+                arr = np.asarray(v, dtype=float)
+                if arr.shape != (self.n_rules, 2) or not np.all(np.isfinite(arr)):
+                    raise ValueError(f"{name}: expected {self.n_rules}×2 finite numbers")
+                if name == "widths" and np.any(arr <= 0):
+                    raise ValueError("widths: must be > 0")
+                object.__setattr__(self, name, tuple(tuple(float(c) for c in r) for r in arr))
+        positive = ("lam", "mu", "gamma", "sigma", "gamma_d", "gamma_Delta", "delta0", "delta_min")
+        positive += ("eps_tanh", "centre_span", "tau_width")
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name}: must be > 0, got {getattr(self, name)!r}")
+        for name in ("sigma_d", "sigma_Delta", "Delta0"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"{name}: must be >= 0, got {getattr(self, name)!r}")
+        if self.delta0 < self.delta_min:
+            raise ValueError("delta0: must be >= delta_min")
+        if self.n_rules == 1 and self.centres is None:
+            raise ValueError("n_rules: 1 rule needs explicit centres and widths")
+
+    def rule_grid(self) -> tuple[np.ndarray, np.ndarray]:
+        """Centres c (m×2) and widths b (m×2) of the Gaussian memberships (defaults: docstring)."""
+        m = self.n_rules
+        if self.centres is None:
+            c = np.linspace(-self.centre_span, self.centre_span, m)
+            centres = np.stack([c, c], axis=1)
+        else:
+            centres = np.asarray(self.centres, dtype=float)
+        if self.widths is None:
+            spacing = 2.0 * self.centre_span / (m - 1) if m > 1 else self.centre_span
+            widths = np.full((m, 2), spacing)
+        else:
+            widths = np.asarray(self.widths, dtype=float)
+        return centres, widths
+
+
+# ================================================================================================
+# The network, layer by layer (numpy; leading axis = DOF). Readable reference for the kernel.
+# ================================================================================================
+
+
+def memberships(x: np.ndarray, centres: np.ndarray, widths: np.ndarray) -> np.ndarray:
+    """Fuzzy layer × product rule layer (eq. 17, first line): ρ_l = Π_j exp(−((x_j − c_lj)/b_lj)²).
+
+    x: (..., 2) inputs; centres, widths: (m, 2). Returns ρ: (..., m). Computed as exp(−Σ_j …).
+    """
+    d = (x[..., None, :] - centres) / widths
+    return np.exp(-np.sum(d * d, axis=-1))
+
+
+def rule_activations(
+    rho: np.ndarray, WR: np.ndarray, alpha_prev: np.ndarray, mu: float, recurrence: str
+) -> np.ndarray:
+    """Recurrent rule nodes (eq. 17): α_l(k) = 1/(1 + exp(−μ(f_l + ρ_l(k) − 0.5))).
+
+    f_l = w^R_l α_l(k−1) ("self") or Σ_j w^R_j α_j(k−1) ("global").
+    """
+    if recurrence == "self":
+        f = WR * alpha_prev
+    else:
+        f = np.sum(WR * alpha_prev, axis=-1, keepdims=True)
+    return 1.0 / (1.0 + np.exp(-mu * (f + rho - 0.5)))
+
+
+def normalise(alpha: np.ndarray) -> np.ndarray:
+    """Normalisation layer (eq. 16): ᾱ_l = α_l / Σ_j α_j (α > 0 always: a sigmoid)."""
+    return alpha / np.sum(alpha, axis=-1, keepdims=True)
+
+
+def drfnn_forward(
+    x: np.ndarray,
+    W: np.ndarray,
+    WR: np.ndarray,
+    alpha_prev: np.ndarray,
+    centres: np.ndarray,
+    widths: np.ndarray,
+    mu: float,
+    recurrence: str,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """One step of the DRFNN (eqs. 14–17): returns (y_DRFNN, α(k), ᾱ(k), ρ(k))."""
+    rho = memberships(x, centres, widths)
+    alpha = rule_activations(rho, WR, alpha_prev, mu, recurrence)
+    alpha_bar = normalise(alpha)
+    y = np.sum(W * alpha_bar, axis=-1)  # eq. 15
+    return y, alpha, alpha_bar, rho
+
+
+def drfnn_gradient(
+    W: np.ndarray, alpha_prev: np.ndarray, alpha: np.ndarray, mu: float, recurrence: str
+) -> tuple[np.ndarray, np.ndarray]:
+    """∂y_DRFNN/∂W and ∂y_DRFNN/∂W^R of the one-step map, α(k−1) held fixed (depth-1 truncation)."""
+    S = np.sum(alpha, axis=-1, keepdims=True)
+    alpha_bar = alpha / S
+    y = np.sum(W * alpha_bar, axis=-1, keepdims=True)
+    dy_dalpha = (W - y) / S  # through the normalisation
+    g = dy_dalpha * (mu * alpha * (1.0 - alpha))  # through the sigmoid: ∂y/∂(f_l)
+    dy_dW = alpha_bar
+    if recurrence == "self":
+        dy_dWR = g * alpha_prev
+    else:
+        dy_dWR = np.sum(g, axis=-1, keepdims=True) * alpha_prev
+    return dy_dW, dy_dWR
+
+
+def compensator_rule(
+    tau: np.ndarray, d_plus: np.ndarray, d_minus: np.ndarray, width: float = 0.0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Fuzzy rules (eqs. 28–29): τ_F = d̂₊X₊(τ) + d̂₋X₋(τ), X₋ = 1 − X₊.
+
+    width = 0: the paper's crisp memberships, X₊ = 1 for τ ≥ 0 (τ = 0 belongs to X₊), else 0.
+    width > 0: smooth memberships X₊ = (1 + tanh(τ/width))/2.
+    """
+    if width > 0.0:
+        X_plus = 0.5 * (1.0 + np.tanh(tau / width))
+    else:
+        X_plus = (tau >= 0.0).astype(float)
+    X_minus = 1.0 - X_plus
+    return d_plus * X_plus + d_minus * X_minus, X_plus, X_minus
+
+
+def _wrap(a: np.ndarray) -> np.ndarray:
+    """wrap_angle for arrays (same formula as uvdp_mj.kinematics.wrap_angle)."""
+    return a - 2.0 * math.pi * np.ceil((a - math.pi) / (2.0 * math.pi))
+
+
+def t_inverse(phi: float, theta: float) -> np.ndarray:
+    """T(Θ)⁻¹: Euler-angle rates → body angular velocity (Fossen 2021 eq. 2.42)."""
+    cphi, sphi = math.cos(phi), math.sin(phi)
+    cth, sth = math.cos(theta), math.sin(theta)
+    return np.array([[1.0, 0.0, -sth], [0.0, cphi, cth * sphi], [0.0, -sphi, cth * cphi]])
+
+
+def earth_to_body_rate(J: np.ndarray, eta: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """J(η)⁻¹ v = [Rᵀ v₁, T⁻¹ v₂] for an η̇-like vector v (R = J[:3, :3])."""
+    return np.concatenate([J[:3, :3].T @ v[:3], t_inverse(eta[3], eta[4]) @ v[3:]])
+
+
+def error_signals(obs: Observation, unit: np.ndarray, lam: float):
+    """e = y_ref − y (angles wrapped), ė = ẏ_ref − η̇, z = ė + λe (eq. 7), in controller units."""
+    e = obs.y_ref - obs.eta
+    e[3:] = _wrap(e[3:])
+    e = unit * e
+    e_dot = unit * (obs.y_ref_dot - obs.eta_dot)
+    return e, e_dot, e_dot + lam * e
+
+
+def angle_factors(angle_unit: str) -> np.ndarray:
+    """Per-DOF factor SI → controller units: 1 for positions, 180/π for attitudes in degrees."""
+    c = 180.0 / math.pi if angle_unit == "deg" else 1.0
+    return np.array([1.0, 1.0, 1.0, c, c, c])
+
+
+# ================================================================================================
+# The controller
+# ================================================================================================
+
+
+@dataclass
+class DRFNNState:
+    """Explicit adaptive state. Compensator arrays have one entry per DOF ("dof") or thruster."""
+
+    W: np.ndarray  #: (6, m) output weights
+    WR: np.ndarray  #: (6, m) recurrent weights
+    alpha: np.ndarray  #: (6, m) α(k−1)
+    d_plus: np.ndarray  #: (nc,) d̂₊
+    d_minus: np.ndarray  #: (nc,) d̂₋
+    Delta_hat: np.ndarray  #: (6,) Δ̂
+    delta: np.ndarray  #: (6,) δ
+
+    def flat(self) -> np.ndarray:
+        return np.concatenate([getattr(self, f.name).ravel() for f in fields(self)])
+
+    def load(self, flat: np.ndarray) -> None:
+        i = 0
+        for f in fields(self):
+            a = getattr(self, f.name)
+            a[...] = np.asarray(flat[i : i + a.size]).reshape(a.shape)
+            i += a.size
+
+
+# flat params layout (header; then K, input_scale, output_scale, centres, 1/widths, S, TAM⁺)
+P_M, P_NC, P_NT, P_H, P_LAM, P_MU, P_GAMMA, P_SIGMA = 0, 1, 2, 3, 4, 5, 6, 7
+P_GAMMA_D, P_SIGMA_D, P_GAMMA_DELTA, P_SIGMA_DELTA, P_DELTA_MIN, P_EPS = 8, 9, 10, 11, 12, 13
+P_USE_NN, P_USE_COMP, P_USE_ROBUST, P_RECUR, P_ABS, P_VARIANT = 14, 15, 16, 17, 18, 19
+P_FEEDBACK, P_FRAME, P_COMP_AT, P_ANGLE, P_IMPLICIT, P_TAU_WIDTH = 20, 21, 22, 23, 24, 25
+P_HEADER = 26
+
+
+class DRFNNController(Controller):
+    """The paper's controller (eq. 36); see the module docstring for every equation and choice."""
+
+    name: ClassVar[str] = "drfnn"
+    Params: ClassVar[type] = DRFNNParams
+
+    def __init__(self, params: DRFNNParams | None = None, **overrides) -> None:
+        super().__init__(params, **overrides)
+        self.command = "thrusts" if self.params.compensator_at == "thruster" else "wrench"
+        self.state: DRFNNState | None = None
+        self._last: dict[str, np.ndarray] = {}
+
+    # -- protocol ---------------------------------------------------------------------------------
+    def reset(self, vehicle, rng: np.random.Generator, control_period: float) -> None:
+        p = self.params
+        self.h = float(control_period)
+        self.tam = np.asarray(vehicle.tam, dtype=float)
+        self.n_thrusters = int(vehicle.n_thrusters)
+        if self.tam.shape != (6, self.n_thrusters):
+            raise ValueError(f"vehicle.tam: expected 6×{self.n_thrusters}, got {self.tam.shape}")
+        self.tam_pinv = np.linalg.pinv(self.tam)
+        # thruster-space error map (n×6): s = S z_body
+        self.s_map = self.tam_pinv if p.thruster_error == "pinv" else self.tam.T.copy()
+        self.unit = angle_factors(p.angle_unit)
+        self.K = np.asarray(p.K)
+        self.input_scale = np.broadcast_to(np.asarray(p.input_scale, float), (6,)).copy()
+        self.output_scale = np.broadcast_to(np.asarray(p.output_scale, float), (6,)).copy()
+        self.centres, self.widths = p.rule_grid()
+        self.nc = self.n_thrusters if p.compensator_at == "thruster" else 6
+        m, nc = p.n_rules, self.nc
+        self.state = DRFNNState(
+            W=np.full((6, m), p.W0),
+            WR=np.full((6, m), p.WR0),
+            alpha=np.full((6, m), p.alpha0),
+            d_plus=np.full(nc, p.d_plus0),
+            d_minus=np.full(nc, p.d_minus0),
+            Delta_hat=np.full(6, p.Delta0),
+            delta=np.full(6, p.delta0),
+        )
+        self._last = self._exported(np.zeros(6), np.zeros(6), np.zeros(nc))
+
+    def _abs_z(self, z: np.ndarray) -> np.ndarray:
+        """|z| of eqs. 34–35, or its smooth version z·tanh(z/ε)."""
+        if self.params.robust_abs == "tanh":
+            return z * np.tanh(z / self.params.eps_tanh)
+        return np.abs(z)
+
+    def _leak(self, E, drive, gain, leak_rate):
+        """One Euler step of Ė = gain·(drive − leak_rate·E), leak_rate ≥ 0, explicit or implicit."""
+        if self.params.leakage_update == "implicit":
+            return (E + self.h * gain * drive) / (1.0 + self.h * gain * leak_rate)
+        return E + self.h * gain * (drive - leak_rate * E)
+
+    def step(self, obs: Observation) -> np.ndarray:
+        p, s = self.params, self.state
+        # eq. 7 in controller units (deg for attitudes by default)
+        e, _, z = error_signals(obs, self.unit, p.lam)
+        abs_z = np.abs(z)
+
+        # feedback part of eq. 36
+        tau_fb = p.lam * self.K * e if p.feedback == "paper" else self.K * z
+
+        # DRFNN û_r (eqs. 14–17) and its adaptation (eq. 25)
+        u_r = np.zeros(6)
+        if p.use_nn:
+            x = np.stack([self.unit * obs.eta, self.unit * obs.y_ref], axis=1)
+            x = x * self.input_scale[:, None]
+            y_nn, alpha, _, _ = drfnn_forward(
+                x, s.W, s.WR, s.alpha, self.centres, self.widths, p.mu, p.recurrence
+            )
+            u_r = self.output_scale * y_nn
+            dW, dWR = drfnn_gradient(s.W, s.alpha, alpha, p.mu, p.recurrence)
+            zc, az = z[:, None], abs_z[:, None]
+            W_new = self._leak(s.W, zc * dW, p.gamma, p.sigma * az)
+            WR_new = self._leak(s.WR, zc * dWR, p.gamma, p.sigma * az)
+        # robust term u_s (eqs. 34–35)
+        u_s = np.zeros(6)
+        if p.use_robust:
+            a = self._abs_z(z)
+            ratio = s.Delta_hat / (z * z + s.delta)
+            u_s = z * a * ratio
+            leak = p.sigma_Delta if p.robust_variant == "leakage" else 0.0
+            Delta_new = self._leak(s.Delta_hat, a, p.gamma_Delta, leak)
+            delta_new = np.maximum(s.delta - self.h * p.gamma_Delta * a * ratio, p.delta_min)
+
+        # pre-compensation command τ = λKe + û_r + u_s, in the law's frame, then at the plant input
+        tau = tau_fb + u_r + u_s
+        if p.frame == "earth":
+            tau_b = obs.J.T @ tau
+            z_b = earth_to_body_rate(obs.J, obs.eta, z)
+        else:
+            tau_b, z_b = tau, z
+        if p.compensator_at == "thruster":
+            v = self.tam_pinv @ tau_b  # allocated thrusts u = TAM⁺ τ
+            s_err = self.s_map @ z_b  # thruster-space error s = TAM⁺ z_body (or TAMᵀ z_body)
+        else:
+            v, s_err = tau_b, z_b
+
+        # fuzzy dead-zone compensator (eqs. 28–29, 32)
+        tau_F = np.zeros(self.nc)
+        if p.use_compensator:
+            width = p.tau_width if p.membership == "smooth" else 0.0
+            tau_F, X_plus, X_minus = compensator_rule(v, s.d_plus, s.d_minus, width)
+            abs_s = np.abs(s_err)
+            dp_new = self._leak(s.d_plus, s_err * X_plus, p.gamma_d, p.sigma_d * abs_s)
+            dm_new = self._leak(s.d_minus, s_err * X_minus, p.gamma_d, p.sigma_d * abs_s)
+        cmd = v + tau_F
+
+        # export the values this command used, then commit the Euler step
+        self._last = self._exported(u_r, u_s, tau_F)
+        if p.use_nn:
+            s.alpha[...] = alpha
+            s.W[...] = W_new
+            s.WR[...] = WR_new
+        if p.use_robust:
+            s.Delta_hat[...] = Delta_new
+            s.delta[...] = delta_new
+        if p.use_compensator:
+            s.d_plus[...] = dp_new
+            s.d_minus[...] = dm_new
+        return cmd
+
+    def _exported(self, u_r, u_s, tau_F) -> dict[str, np.ndarray]:
+        s = self.state
+        return {
+            "u_r": np.array(u_r, dtype=float),
+            "u_s": np.array(u_s, dtype=float),
+            "tau_F": np.array(tau_F, dtype=float),
+            "d_hat_plus": s.d_plus.copy(),
+            "d_hat_minus": s.d_minus.copy(),
+            "Delta_hat": s.Delta_hat.copy(),
+            "delta": s.delta.copy(),
+            "W_norm": np.linalg.norm(s.W, axis=1),
+            "WR_norm": np.linalg.norm(s.WR, axis=1),
+        }
+
+    def internal_sizes(self) -> dict[str, int]:
+        if self.state is None and self.params.compensator_at == "thruster":
+            raise RuntimeError("internal_sizes: call reset() first (thruster count unknown)")
+        nc = 6 if self.state is None else self.nc
+        return {
+            "u_r": 6,
+            "u_s": 6,
+            "tau_F": nc,
+            "d_hat_plus": nc,
+            "d_hat_minus": nc,
+            "Delta_hat": 6,
+            "delta": 6,
+            "W_norm": 6,
+            "WR_norm": 6,
+        }
+
+    def internals(self) -> dict[str, np.ndarray]:
+        """The values used by the last command (before reset: the initial state)."""
+        return {k: v.copy() for k, v in self._last.items()}
+
+    # -- compiled loop ----------------------------------------------------------------------------
+    def fast_params(self) -> np.ndarray:
+        """The flat parameter vector of drfnn_kernel (layout P_*)."""
+        p = self.params
+        header = np.zeros(P_HEADER)
+        header[P_M], header[P_NC], header[P_NT] = p.n_rules, self.nc, self.n_thrusters
+        header[P_H], header[P_LAM], header[P_MU] = self.h, p.lam, p.mu
+        header[P_GAMMA], header[P_SIGMA] = p.gamma, p.sigma
+        header[P_GAMMA_D], header[P_SIGMA_D] = p.gamma_d, p.sigma_d
+        header[P_GAMMA_DELTA] = p.gamma_Delta
+        header[P_SIGMA_DELTA] = p.sigma_Delta if p.robust_variant == "leakage" else 0.0
+        header[P_DELTA_MIN], header[P_EPS] = p.delta_min, p.eps_tanh
+        header[P_USE_NN], header[P_USE_COMP] = float(p.use_nn), float(p.use_compensator)
+        header[P_USE_ROBUST] = float(p.use_robust)
+        header[P_RECUR] = float(p.recurrence == "global")
+        header[P_ABS] = float(p.robust_abs == "tanh")
+        header[P_VARIANT] = float(p.robust_variant == "leakage")
+        header[P_FEEDBACK] = float(p.feedback == "kz")
+        header[P_FRAME] = float(p.frame == "earth")
+        header[P_COMP_AT] = float(p.compensator_at == "thruster")
+        header[P_ANGLE] = self.unit[3]
+        header[P_IMPLICIT] = float(p.leakage_update == "implicit")
+        header[P_TAU_WIDTH] = p.tau_width if p.membership == "smooth" else 0.0
+        return np.concatenate(
+            [
+                header,
+                self.K,
+                self.input_scale,
+                self.output_scale,
+                self.centres.ravel(),
+                (1.0 / self.widths).ravel(),
+                self.s_map.ravel(),
+                self.tam_pinv.ravel(),
+            ]
+        )
+
+    def fast_kernel(self) -> FastKernel:
+        if self.state is None:
+            raise RuntimeError("fast_kernel: call reset() first")
+        scratch = np.zeros(24 + self.params.n_rules + self.n_thrusters)
+        return FastKernel(
+            kind=KIND,
+            params=self.fast_params(),
+            state=np.concatenate([self.state.flat(), scratch]),
+            n_cmd=self.nc,
+            internal_sizes=self.internal_sizes(),
+        )
+
+    def load_fast_state(self, state: np.ndarray) -> None:
+        self.state.load(state)
+
+
+# ================================================================================================
+# numba kernel: exactly step(), scalar loops, no allocation
+# ================================================================================================
+
+
+@njit(cache=True, error_model="numpy")
+def _leak_step(E, drive, gain, leak_rate, h, implicit):
+    if implicit:
+        return (E + h * gain * drive) / (1.0 + h * gain * leak_rate)
+    return E + h * gain * (drive - leak_rate * E)
+
+
+@njit(cache=True, error_model="numpy")
+def drfnn_kernel(t, obs, J, params, state, cmd, internals):
+    """The DRFNN controller step (same as DRFNNController.step) on flat arrays; mutates state."""
+    m = int(params[P_M])
+    nc = int(params[P_NC])
+    nt = int(params[P_NT])
+    h = params[P_H]
+    lam = params[P_LAM]
+    mu = params[P_MU]
+    gamma = params[P_GAMMA]
+    sigma = params[P_SIGMA]
+    gamma_d = params[P_GAMMA_D]
+    sigma_d = params[P_SIGMA_D]
+    gamma_D = params[P_GAMMA_DELTA]
+    sigma_D = params[P_SIGMA_DELTA]
+    delta_min = params[P_DELTA_MIN]
+    eps = params[P_EPS]
+    use_nn = params[P_USE_NN] != 0.0
+    use_comp = params[P_USE_COMP] != 0.0
+    use_rob = params[P_USE_ROBUST] != 0.0
+    glob = params[P_RECUR] != 0.0
+    use_tanh = params[P_ABS] != 0.0
+    kz = params[P_FEEDBACK] != 0.0
+    earth = params[P_FRAME] != 0.0
+    at_thr = params[P_COMP_AT] != 0.0
+    ang = params[P_ANGLE]
+    implicit = params[P_IMPLICIT] != 0.0
+    tau_width = params[P_TAU_WIDTH]
+    # params offsets
+    oK = P_HEADER
+    oIS = oK + 6
+    oOS = oIS + 6
+    oC = oOS + 6
+    oIB = oC + 2 * m
+    oSMAP = oIB + 2 * m
+    oPINV = oSMAP + 6 * nt
+    # state offsets (scratch after the adaptive state)
+    sW = 0
+    sWR = 6 * m
+    sA = 12 * m
+    sDP = 18 * m
+    sDM = sDP + nc
+    sDEL = sDM + nc
+    sdel = sDEL + 6
+    sTAU = sdel + 6
+    sZ = sTAU + 6
+    sTB = sZ + 6
+    sZB = sTB + 6
+    sAN = sZB + 6
+    # internals offsets
+    iUR = 0
+    iUS = 6
+    iTF = 12
+    iDP = 12 + nc
+    iDM = 12 + 2 * nc
+    iDEL = 12 + 3 * nc
+    idel = 18 + 3 * nc
+    iWN = 24 + 3 * nc
+    iWRN = 30 + 3 * nc
+
+    for i in range(6):
+        f = 1.0 if i < 3 else ang
+        e = obs[18 + i] - obs[i]
+        if i >= 3:
+            e = wrap_angle(e)
+        e = f * e
+        e_dot = f * (obs[24 + i] - obs[6 + i])
+        z = e_dot + lam * e
+        az = abs(z)
+        state[sZ + i] = z
+        Ki = params[oK + i]
+        tau = lam * Ki * e if not kz else Ki * z
+
+        # exported norms (values used by this command)
+        wn = 0.0
+        wrn = 0.0
+        for l in range(m):
+            wn += state[sW + i * m + l] ** 2
+            wrn += state[sWR + i * m + l] ** 2
+        internals[iWN + i] = math.sqrt(wn)
+        internals[iWRN + i] = math.sqrt(wrn)
+
+        u_r = 0.0
+        if use_nn:
+            base = i * m
+            x1 = f * obs[i] * params[oIS + i]
+            x2 = f * obs[18 + i] * params[oIS + i]
+            fglob = 0.0
+            if glob:
+                for l in range(m):
+                    fglob += state[sWR + base + l] * state[sA + base + l]
+            S = 0.0
+            for l in range(m):
+                d1 = (x1 - params[oC + 2 * l]) * params[oIB + 2 * l]
+                d2 = (x2 - params[oC + 2 * l + 1]) * params[oIB + 2 * l + 1]
+                rho = math.exp(-(d1 * d1 + d2 * d2))
+                fl = fglob if glob else state[sWR + base + l] * state[sA + base + l]
+                al = 1.0 / (1.0 + math.exp(-mu * (fl + rho - 0.5)))
+                state[sAN + l] = al
+                S += al
+            inv_S = 1.0 / S
+            y = 0.0
+            for l in range(m):
+                y += state[sW + base + l] * (state[sAN + l] * inv_S)
+            u_r = params[oOS + i] * y
+            G = 0.0
+            if glob:
+                for l in range(m):
+                    al = state[sAN + l]
+                    G += (state[sW + base + l] - y) * inv_S * (mu * al * (1.0 - al))
+            for l in range(m):
+                al = state[sAN + l]
+                Wl = state[sW + base + l]
+                if glob:
+                    dWR = G * state[sA + base + l]
+                else:
+                    dWR = (Wl - y) * inv_S * (mu * al * (1.0 - al)) * state[sA + base + l]
+                dW = al * inv_S
+                state[sW + base + l] = _leak_step(Wl, z * dW, gamma, sigma * az, h, implicit)
+                WRl = state[sWR + base + l]
+                state[sWR + base + l] = _leak_step(WRl, z * dWR, gamma, sigma * az, h, implicit)
+                state[sA + base + l] = al
+        internals[iUR + i] = u_r
+
+        u_s = 0.0
+        Dh = state[sDEL + i]
+        dl = state[sdel + i]
+        internals[iDEL + i] = Dh
+        internals[idel + i] = dl
+        if use_rob:
+            a = z * math.tanh(z / eps) if use_tanh else az
+            ratio = Dh / (z * z + dl)
+            u_s = z * a * ratio
+            state[sDEL + i] = _leak_step(Dh, a, gamma_D, sigma_D, h, implicit)
+            dnew = dl - h * gamma_D * a * ratio
+            state[sdel + i] = dnew if dnew > delta_min else delta_min
+        internals[iUS + i] = u_s
+        state[sTAU + i] = tau + u_r + u_s
+
+    # to the plant input: τ_body = Jᵀ τ_η and z_body = J⁻¹ z (earth) or unchanged (body)
+    if earth:
+        for j in range(6):
+            acc = 0.0
+            for i in range(6):
+                acc += J[i, j] * state[sTAU + i]
+            state[sTB + j] = acc
+        for j in range(3):
+            acc = 0.0
+            for i in range(3):
+                acc += J[i, j] * state[sZ + i]
+            state[sZB + j] = acc
+        cphi = math.cos(obs[3])
+        sphi = math.sin(obs[3])
+        cth = math.cos(obs[4])
+        sth = math.sin(obs[4])
+        z3 = state[sZ + 3]
+        z4 = state[sZ + 4]
+        z5 = state[sZ + 5]
+        state[sZB + 3] = z3 - sth * z5
+        state[sZB + 4] = cphi * z4 + cth * sphi * z5
+        state[sZB + 5] = -sphi * z4 + cth * cphi * z5
+    else:
+        for j in range(6):
+            state[sTB + j] = state[sTAU + j]
+            state[sZB + j] = state[sZ + j]
+
+    for j in range(nc):
+        if at_thr:
+            v = 0.0
+            s_err = 0.0
+            for i in range(6):
+                v += params[oPINV + j * 6 + i] * state[sTB + i]
+                s_err += params[oSMAP + j * 6 + i] * state[sZB + i]
+        else:
+            v = state[sTB + j]
+            s_err = state[sZB + j]
+        dp = state[sDP + j]
+        dm = state[sDM + j]
+        internals[iDP + j] = dp
+        internals[iDM + j] = dm
+        tF = 0.0
+        if use_comp:
+            if tau_width > 0.0:
+                xp = 0.5 * (1.0 + math.tanh(v / tau_width))
+            else:
+                xp = 1.0 if v >= 0.0 else 0.0
+            tF = dp * xp + dm * (1.0 - xp)
+            leak = sigma_d * abs(s_err)
+            state[sDP + j] = _leak_step(dp, s_err * xp, gamma_d, leak, h, implicit)
+            state[sDM + j] = _leak_step(dm, s_err * (1.0 - xp), gamma_d, leak, h, implicit)
+        internals[iTF + j] = tF
+        cmd[j] = v + tF

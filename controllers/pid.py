@@ -1,0 +1,140 @@
+"""PID baseline: per-DOF PID on the η-space error, mapped to the body frame.
+
+    e = y_ref − y (angles wrapped),   ė = ẏ_ref − η̇,   I(k) = clamp(I(k−1) + h e(k), ±I_max)
+    τ_η = Kp e + Ki I + Kd ė
+    τ_body = J(η)ᵀ τ_η (frame = "earth", default)   or   τ_η (frame = "body")
+
+Units (angle_unit = "deg", default, as in the DRFNN controller): e in m and deg, ė in m/s and
+deg/s, I in m·s and deg·s, so Kp is N/m and N·m/deg, Kd N·s/m and N·m·s/deg, Ki N/(m·s) and
+N·m/(deg·s). Commands are SI.
+
+Anti-windup: the integral state is clamped so that |Ki·I| ≤ integral_limit (N, N·m), i.e.
+I_max = integral_limit/Ki.
+
+Default gains, for a RexROV-sized vehicle (m ≈ 1863 kg; effective surge/sway/heave masses
+≈ 2640/3090/5520 kg with added mass; roll/pitch/yaw inertia with added inertia ≈ 1060/1640/915
+kg·m²; righting moment B·BG ≈ 97 N·m/deg): Kp gives a closed-loop natural frequency ωn ≈ 0.85
+rad/s in translation and ≈ 5 rad/s in rotation, Kd a damping ratio ≈ 1; the integral time Kp/Ki
+= 5 s (translation), 3.3 s (rotation) removes the net buoyancy (≈ 260 N) and the righting moment
+at 5° roll/pitch (≈ 490 N·m), and tracks the paper's slow disturbance (200 N at 0.05 rad/s) to a
+few cm. Checked on a Fossen model of RexROV (no dead-zone, the paper's disturbance, pre-filter
+ξ = 3, Ω = 2, thrusts clipped at ±2000 N): final error < 1 mm / 0.01° after 100 s; |z| < 1 % of
+the step after 15–20 s, except sway and yaw (disturbance-driven, ≈ 80 s). integral_limit = 2000 N
+(N·m) is above those loads and below the thrusters' capacity.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+from numba import njit
+
+from controllers.drfnn import _per_dof, angle_factors, error_signals
+from uvdp_mj.controller import Controller, FastKernel, Observation
+from uvdp_mj.kinematics import wrap_angle
+
+KIND = 2
+
+
+@dataclass(frozen=True)
+class PIDParams:
+    """PID gains per DOF (x, y, z, φ, θ, ψ); units for angle_unit = "deg" (see module docstring)."""
+
+    Kp: tuple[float, ...] = (2000.0, 2000.0, 4000.0, 500.0, 500.0, 500.0)  #: N/m, N·m/deg
+    Ki: tuple[float, ...] = (400.0, 400.0, 800.0, 150.0, 150.0, 150.0)  #: N/(m·s), N·m/(deg·s)
+    Kd: tuple[float, ...] = (5000.0, 6000.0, 10000.0, 200.0, 250.0, 200.0)  #: N·s/m, N·m·s/deg
+    integral_limit: tuple[float, ...] = (2000.0,) * 6  #: |Ki·I| ≤ limit, N and N·m (anti-windup)
+    frame: str = "earth"  #: "earth": τ_body = J(η)ᵀ τ_η | "body": τ_body = τ_η
+    angle_unit: str = "deg"  #: "deg" | "rad": attitude unit of e, ė, I inside the law
+
+    def __post_init__(self) -> None:
+        for name in ("Kp", "Ki", "Kd", "integral_limit"):
+            v = _per_dof(name, getattr(self, name))
+            if min(v) < 0:
+                raise ValueError(f"{name}: must be >= 0")
+            object.__setattr__(self, name, v)
+        if self.frame not in ("earth", "body"):
+            raise ValueError(f"frame: must be 'earth' or 'body', got {self.frame!r}")
+        if self.angle_unit not in ("deg", "rad"):
+            raise ValueError(f"angle_unit: must be 'deg' or 'rad', got {self.angle_unit!r}")
+
+
+# flat params: [h, earth, angle factor, Kp(6), Ki(6), Kd(6), I_max(6)]
+_P_H, _P_FRAME, _P_ANGLE, _P_HEADER = 0, 1, 2, 3
+
+
+class PIDController(Controller):
+    """Per-DOF PID in η-space with a clamped integral (baseline)."""
+
+    name: ClassVar[str] = "pid"
+    Params: ClassVar[type] = PIDParams
+
+    def reset(self, vehicle, rng: np.random.Generator, control_period: float) -> None:
+        p = self.params
+        self.h = float(control_period)
+        self.unit = angle_factors(p.angle_unit)
+        self.Kp, self.Ki, self.Kd = np.asarray(p.Kp), np.asarray(p.Ki), np.asarray(p.Kd)
+        Ki_pos = np.where(self.Ki > 0, self.Ki, 1.0)
+        self.I_max = np.where(self.Ki > 0, np.asarray(p.integral_limit) / Ki_pos, np.inf)
+        self.integral = np.zeros(6)
+
+    def step(self, obs: Observation) -> np.ndarray:
+        e, e_dot, _ = error_signals(obs, self.unit, 1.0)
+        self.integral = np.clip(self.integral + self.h * e, -self.I_max, self.I_max)
+        tau_eta = self.Kp * e + self.Ki * self.integral + self.Kd * e_dot
+        return obs.J.T @ tau_eta if self.params.frame == "earth" else tau_eta
+
+    def internal_sizes(self) -> dict[str, int]:
+        return {"integral": 6}
+
+    def internals(self) -> dict[str, np.ndarray]:
+        return {"integral": self.integral.copy()}
+
+    def fast_kernel(self) -> FastKernel:
+        header = np.array([self.h, float(self.params.frame == "earth"), self.unit[3]])
+        params = np.concatenate([header, self.Kp, self.Ki, self.Kd, self.I_max])
+        return FastKernel(
+            kind=KIND,
+            params=params,
+            state=np.concatenate([self.integral, np.zeros(6)]),  # integral, scratch τ_η
+            n_cmd=6,
+            internal_sizes=self.internal_sizes(),
+        )
+
+    def load_fast_state(self, state: np.ndarray) -> None:
+        self.integral = np.array(state[:6], dtype=float)
+
+
+@njit(cache=True)
+def pid_kernel(t, obs, J, params, state, cmd, internals):
+    """PIDController.step on flat arrays (state = [integral(6), scratch(6)])."""
+    h = params[_P_H]
+    earth = params[_P_FRAME] != 0.0
+    ang = params[_P_ANGLE]
+    o = _P_HEADER
+    for i in range(6):
+        f = 1.0 if i < 3 else ang
+        e = obs[18 + i] - obs[i]
+        if i >= 3:
+            e = wrap_angle(e)
+        e = f * e
+        e_dot = f * (obs[24 + i] - obs[6 + i])
+        I_max = params[o + 18 + i]
+        integ = state[i] + h * e
+        if integ > I_max:
+            integ = I_max
+        elif integ < -I_max:
+            integ = -I_max
+        state[i] = integ
+        internals[i] = integ
+        state[6 + i] = params[o + i] * e + params[o + 6 + i] * integ + params[o + 12 + i] * e_dot
+    for j in range(6):
+        if earth:
+            acc = 0.0
+            for i in range(6):
+                acc += J[i, j] * state[6 + i]
+            cmd[j] = acc
+        else:
+            cmd[j] = state[6 + j]

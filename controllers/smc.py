@@ -1,0 +1,143 @@
+"""Sliding-mode baseline: per-DOF sliding surface with a boundary layer, mapped to the body frame.
+
+    e = y_ref − y (angles wrapped),   ė = ẏ_ref − η̇,   s = ė + λe   (the surface of eq. 7)
+    τ_η = K_s·sat(s/φ) + K_d·s,   sat(x) = min(1, max(−1, x))
+    τ_body = J(η)ᵀ τ_η (frame = "earth", default)   or   τ_η (frame = "body")
+
+Units (angle_unit = "deg", default, as in the DRFNN controller): s and φ in m/s and deg/s, K_s in
+N and N·m, K_d in N·s/m and N·m·s/deg. Commands are SI.
+
+Default gains, for a RexROV-sized vehicle (see controllers/pid.py): λ = 0.7 1/s (the DRFNN's λ,
+so the recorded z are comparable; on the surface e decays with time constant 1.4 s, faster than
+the pre-filter's slow 2.9 s pole); K_d ≈ the PID's Kd (outside the layer M ṡ ≈ −K_d s − …); the
+switching gain K_s (400 N; 600 N in heave for the net buoyancy ≈ 260 N; 800 N·m in roll/pitch for
+the righting moment at 5°, ≈ 490 N·m) is above the steady loads plus the paper's disturbance
+amplitudes; the boundary layer φ (0.02 m/s, 0.2 deg/s) leaves a residual s ≈ load/(K_s/φ + K_d),
+≈ 0.1–0.2° of attitude error (no integral action: the layer carries the steady righting moment).
+Inside the layer the loop bandwidth (K_s/φ + K_d)/M is high (≈ 9 rad/s in surge, ≈ 200 rad/s in
+roll): with a thruster lag τ_lag, widen φ until it is below ≈ 1/τ_lag. Checked on a Fossen model
+of RexROV (no dead-zone, the paper's disturbance): positions within 1.5 cm and attitudes within
+0.2° after 100 s.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+from numba import njit
+
+from controllers.drfnn import _per_dof, angle_factors, error_signals
+from uvdp_mj.controller import Controller, FastKernel, Observation
+from uvdp_mj.kinematics import wrap_angle
+
+KIND = 3
+
+
+@dataclass(frozen=True)
+class SMCParams:
+    """SMC gains per DOF (x, y, z, φ, θ, ψ); units for angle_unit = "deg" (see module docstring)."""
+
+    lam: float = 0.7  #: λ of s = ė + λe, 1/s
+    K_s: tuple[float, ...] = (400.0, 400.0, 600.0, 800.0, 800.0, 400.0)  #: switching gain, N, N·m
+    phi: tuple[float, ...] = (0.02, 0.02, 0.02, 0.2, 0.2, 0.2)  #: boundary layer, m/s, deg/s
+    K_d: tuple[float, ...] = (3000.0, 3500.0, 6000.0, 200.0, 250.0, 200.0)  #: N·s/m, N·m·s/deg
+    frame: str = "earth"  #: "earth": τ_body = J(η)ᵀ τ_η | "body": τ_body = τ_η
+    angle_unit: str = "deg"  #: "deg" | "rad": attitude unit of e, ė, s inside the law
+
+    def __post_init__(self) -> None:
+        if not self.lam > 0:
+            raise ValueError(f"lam: must be > 0, got {self.lam!r}")
+        for name in ("K_s", "phi", "K_d"):
+            v = _per_dof(name, getattr(self, name))
+            if min(v) < 0 or (name == "phi" and min(v) <= 0):
+                raise ValueError(f"{name}: must be {'> 0' if name == 'phi' else '>= 0'}")
+            object.__setattr__(self, name, v)
+        if self.frame not in ("earth", "body"):
+            raise ValueError(f"frame: must be 'earth' or 'body', got {self.frame!r}")
+        if self.angle_unit not in ("deg", "rad"):
+            raise ValueError(f"angle_unit: must be 'deg' or 'rad', got {self.angle_unit!r}")
+
+
+# flat params: [lam, earth, angle factor, K_s(6), 1/phi(6), K_d(6)]
+_P_LAM, _P_FRAME, _P_ANGLE, _P_HEADER = 0, 1, 2, 3
+
+
+def sat(x: np.ndarray) -> np.ndarray:
+    """The boundary-layer saturation sat(x) = min(1, max(−1, x))."""
+    return np.clip(x, -1.0, 1.0)
+
+
+class SMCController(Controller):
+    """Per-DOF boundary-layer sliding-mode control in η-space (baseline)."""
+
+    name: ClassVar[str] = "smc"
+    Params: ClassVar[type] = SMCParams
+
+    def reset(self, vehicle, rng: np.random.Generator, control_period: float) -> None:
+        p = self.params
+        self.h = float(control_period)
+        self.unit = angle_factors(p.angle_unit)
+        self.K_s, self.K_d = np.asarray(p.K_s), np.asarray(p.K_d)
+        self.phi = np.asarray(p.phi)
+        self.s = np.zeros(6)
+
+    def step(self, obs: Observation) -> np.ndarray:
+        _, _, s = error_signals(obs, self.unit, self.params.lam)
+        self.s = s
+        tau_eta = self.K_s * sat(s * (1.0 / self.phi)) + self.K_d * s
+        return obs.J.T @ tau_eta if self.params.frame == "earth" else tau_eta
+
+    def internal_sizes(self) -> dict[str, int]:
+        return {"s": 6}
+
+    def internals(self) -> dict[str, np.ndarray]:
+        return {"s": self.s.copy()}
+
+    def fast_kernel(self) -> FastKernel:
+        p = self.params
+        header = np.array([p.lam, float(p.frame == "earth"), self.unit[3]])
+        params = np.concatenate([header, self.K_s, 1.0 / self.phi, self.K_d])
+        return FastKernel(
+            kind=KIND,
+            params=params,
+            state=np.zeros(6),
+            n_cmd=6,
+            internal_sizes=self.internal_sizes(),
+        )
+
+    def load_fast_state(self, state: np.ndarray) -> None:
+        """No adaptive state (the flat state is scratch only)."""
+
+
+@njit(cache=True)
+def smc_kernel(t, obs, J, params, state, cmd, internals):
+    """SMCController.step on flat arrays (state = scratch τ_η (6))."""
+    lam = params[_P_LAM]
+    earth = params[_P_FRAME] != 0.0
+    ang = params[_P_ANGLE]
+    o = _P_HEADER
+    for i in range(6):
+        f = 1.0 if i < 3 else ang
+        e = obs[18 + i] - obs[i]
+        if i >= 3:
+            e = wrap_angle(e)
+        e = f * e
+        e_dot = f * (obs[24 + i] - obs[6 + i])
+        s = e_dot + lam * e
+        internals[i] = s
+        x = s * params[o + 6 + i]
+        if x > 1.0:
+            x = 1.0
+        elif x < -1.0:
+            x = -1.0
+        state[i] = params[o + i] * x + params[o + 12 + i] * s
+    for j in range(6):
+        if earth:
+            acc = 0.0
+            for i in range(6):
+                acc += J[i, j] * state[i]
+            cmd[j] = acc
+        else:
+            cmd[j] = state[j]
