@@ -1,0 +1,284 @@
+"""The ``uvdp`` command line: exit codes, one-line errors, run/compare/list/model."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from conftest import BASE_TOML, REPO, Analytic, make_result
+
+from uvdp_mj import cli
+
+
+def uvdp(*args, cwd=None, timeout=300):
+    return subprocess.run(
+        [sys.executable, "-m", "uvdp_mj.cli", *map(str, args)],
+        capture_output=True, text=True, cwd=cwd or REPO, timeout=timeout,
+    )  # fmt: skip
+
+
+def assert_input_error(proc, *needles):
+    assert proc.returncode == 2, (proc.returncode, proc.stdout, proc.stderr)
+    err = proc.stderr.strip()
+    assert "Traceback" not in proc.stderr
+    assert len(err.splitlines()) == 1, err
+    assert err.startswith("uvdp: error: "), err
+    for n in needles:
+        assert n in err, (n, err)
+    return err
+
+
+def _scenario(tmp_path: Path, text: str = BASE_TOML, controller: str | None = "pid") -> Path:
+    """A scenario file; ``controller`` replaces the dummy controller (None: keep it, params too)."""
+    (tmp_path / "dummy_model.xml").write_text("<mujoco/>\n")
+    if controller is not None:
+        block = 'name = "dummy"\n[controller.params]\ngain = 2.0'
+        text = text.replace(block, f'name = "{controller}"')
+    p = tmp_path / "scn.toml"
+    p.write_text(text)
+    return p
+
+
+# -- bad input → exit 2, one line, no traceback ------------------------------------------------
+def test_unknown_key(tmp_path):
+    p = _scenario(tmp_path, BASE_TOML.replace("seed = 3", "seed = 3\nsede = 4"))
+    assert_input_error(uvdp("run", p), str(p), "scenario.sede", "unknown key")
+
+
+def test_out_of_range_nested(tmp_path):
+    p = _scenario(tmp_path, BASE_TOML.replace("mass_scale = 1.1", "mass_scale = -1.1"))
+    assert_input_error(uvdp("run", p, "--no-plots"), str(p), "vehicle.overrides.mass_scale")
+
+
+def test_bad_set_value_and_syntax(tmp_path):
+    p = _scenario(tmp_path)
+    assert_input_error(uvdp("run", p, "--set", "sim.timestep=-1"), "sim.timestep")
+    assert_input_error(uvdp("run", p, "--set", "sim.timestep"), "expected KEY=VALUE")
+    err = assert_input_error(
+        uvdp("run", p, "--set", "scenario.duration=__import__('os').system('echo pwned')"),
+        "scenario.duration",
+    )
+    assert "pwned" not in err.replace("echo pwned", "")
+
+
+def test_unknown_controller(tmp_path):
+    p = _scenario(tmp_path, controller="nonexistent")
+    assert_input_error(uvdp("run", p), "controller.name", "unknown controller")
+    q = _scenario(tmp_path)
+    assert_input_error(uvdp("compare", q, "--controllers", "pid,bogus"), "bogus")
+
+
+def test_toml_syntax_error(tmp_path):
+    p = tmp_path / "broken.toml"
+    p.write_text("[scenario\nname = 1\n")
+    assert_input_error(uvdp("run", p), str(p), "TOML syntax error", "line 1")
+
+
+def test_missing_files(tmp_path):
+    assert_input_error(uvdp("run", tmp_path / "nope.toml"), "nope.toml", "not found")
+    assert_input_error(uvdp("model", tmp_path / "nope.xml"), "nope.xml", "not found")
+    assert_input_error(uvdp("bench", tmp_path / "nope.toml"), "nope.toml", "not found")
+
+
+def test_bad_usage():
+    assert_input_error(uvdp("frobnicate"), "invalid choice")
+    assert_input_error(uvdp("run"), "required")
+    assert_input_error(uvdp("compare", "x.toml"), "--controllers")
+
+
+def test_bad_model_file(tmp_path):
+    if importlib.util.find_spec("uvdp_mj.vehicle") is None:
+        pytest.skip("uvdp_mj.vehicle not there yet")
+    bad = tmp_path / "bad.xml"
+    bad.write_text("<mujoco><worldbody><body><freejoint/></body></worldbody></mujoco>")
+    assert_input_error(uvdp("model", bad), str(bad))
+
+
+# -- list / model ---------------------------------------------------------------------------------
+def test_list_shows_controllers_and_scenarios():
+    proc = uvdp("list")
+    assert proc.returncode == 0, proc.stderr
+    for name in ("drfnn", "pid", "smc", "open_loop"):
+        assert name in proc.stdout
+    assert "controllers:" in proc.stdout and "scenarios" in proc.stdout
+
+
+def test_list_scenario_folder(tmp_path):
+    (tmp_path / "a.toml").write_text(
+        '[scenario]\nname = "a"\nduration = 5\ndescription = "first"\n[controller]\nname = "pid"\n'
+    )
+    (tmp_path / "s.toml").write_text('base = "a.toml"\nsamples = 10\n')
+    (tmp_path / "bad.toml").write_text("[x\n")
+    items = {it["file"]: it for it in cli.list_scenarios(tmp_path)}
+    assert items["a.toml"]["name"] == "a" and items["a.toml"]["controller"] == "pid"
+    assert items["s.toml"]["kind"] == "sweep"
+    assert "error" in items["bad.toml"]
+
+
+def test_model_json():
+    if importlib.util.find_spec("uvdp_mj.vehicle") is None:
+        pytest.skip("uvdp_mj.vehicle not there yet")
+    proc = uvdp("model", REPO / "models" / "rov6dof.xml", "--json")
+    assert proc.returncode == 0, proc.stderr
+    rep = json.loads(proc.stdout)
+    assert rep["mass"] > 0 and len(rep["thrusters"]) == len(rep["tam"][0])
+
+
+# -- run / compare in-process with a synthetic result (no physics needed) -----------------------
+@pytest.fixture
+def fake_sim(monkeypatch):
+    calls = []
+
+    def fake(scn, source):
+        calls.append(scn)
+        tau = 1.0 if scn.controller.name == "pid" else 3.0
+        spec = Analytic(duration=scn.scenario.duration, tau=tau)
+        r = make_result(spec)
+        r.controller = scn.controller.name
+        return r
+
+    monkeypatch.setattr(cli, "_simulate", fake)
+    return calls
+
+
+def test_run_writes_directory_and_exit_code(tmp_path, fake_sim, capsys, dummy_controller):
+    p = _scenario(tmp_path, controller="dummy")  # 10 s: τ = 3 s leaves ≈ 0.18 m / 0.18°
+    out = tmp_path / "out"
+    assert cli.main(["run", str(p), "--out", str(out), "--no-rerun", "--no-plots"]) == 1
+    text = capsys.readouterr().out
+    assert "status: expectation_failed" in text and "summary.json" in text
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "expectation_failed"
+    rc = cli.main(
+        [
+            "run",
+            str(p),
+            "--out",
+            str(out),
+            "--no-rerun",
+            "--no-plots",
+            "--set",
+            "expect.final_pose_error_max=[1, 1, 1, 1, 1, 1]",
+        ]
+    )
+    assert rc == 0
+    assert json.loads((out / "summary.json").read_text())["passed"] is True
+
+
+def test_run_default_out_dir(tmp_path, fake_sim, monkeypatch, dummy_controller):
+    p = _scenario(tmp_path, controller="dummy")
+    monkeypatch.chdir(tmp_path)
+    cli.main(["run", str(p), "--no-rerun", "--no-plots"])
+    assert (tmp_path / "runs" / "unit_case" / "summary.json").is_file()
+
+
+def test_compare(tmp_path, fake_sim, capsys, dummy_controller):
+    pytest.importorskip("controllers.pid")
+    p = _scenario(tmp_path, BASE_TOML.replace("gain = 2.0", "gain = 3.0"), controller=None)
+    out = tmp_path / "cmp"
+    rc = cli.main(
+        ["compare", str(p), "--controllers", "dummy,pid", "--out", str(out), "--no-rerun"]
+    )
+    assert rc in (0, 1)
+    assert [s.controller.name for s in fake_sim] == ["dummy", "pid"]
+    assert fake_sim[0].controller.params == {"gain": 3.0}  # the scenario's own controller
+    assert fake_sim[1].controller.params == {}  # the others start from their defaults
+    data = json.loads((out / "compare.json").read_text())
+    assert [r["controller"] for r in data["rows"]] == ["dummy", "pid"]
+    assert (out / "dummy" / "summary.json").is_file() and (out / "pid" / "summary.json").is_file()
+    assert len(list((out / "figures").glob("*.png"))) == 5
+    assert "pid" in capsys.readouterr().out
+
+
+def test_interrupt_exits_130_without_run_dir(tmp_path, monkeypatch, dummy_controller):
+    import uvdp_mj.figures
+
+    p = _scenario(tmp_path, controller="dummy")
+    out = tmp_path / "runs" / "x"
+
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "_simulate", interrupted)
+    assert cli.main(["run", str(p), "--out", str(out)]) == 130
+    assert not out.exists()
+    monkeypatch.setattr(cli, "_simulate", lambda scn, src: make_result(Analytic(duration=2.0)))
+    monkeypatch.setattr(uvdp_mj.figures, "write_figures", interrupted)
+    assert cli.main(["run", str(p), "--out", str(out), "--no-rerun"]) == 130
+    assert not out.exists() and list(out.parent.iterdir()) == []
+
+
+# -- the real thing (needs the simulation) ---------------------------------------------------------
+def test_run_paper_case_short(tmp_path):
+    if importlib.util.find_spec("uvdp_mj.sim") is None:
+        pytest.skip("uvdp_mj.sim not there yet")
+    scn = REPO / "scenarios" / "paper_case.toml"
+    if not scn.is_file():
+        pytest.skip("no paper_case scenario yet")
+    out = tmp_path / "run"
+    proc = uvdp(
+        "run", scn, "--out", out, "--set", "scenario.duration=0.5", "--no-plots", timeout=600
+    )
+    assert proc.returncode in (0, 1), proc.stderr
+    assert "Traceback" not in proc.stderr
+    s = json.loads((out / "summary.json").read_text())
+    assert s["n_steps"] == 500 and s["scenario"] == "paper_case"
+    assert (out / "recording.rrd").stat().st_size > 0
+
+
+# -- sweep -----------------------------------------------------------------------------------------
+def test_sweep_in_process(tmp_path, monkeypatch, dummy_controller, capsys):
+    sim = pytest.importorskip("uvdp_mj.sim")
+    import pyarrow.parquet as pq
+
+    def fake_run(scn, progress=None):
+        r = make_result(
+            Analytic(duration=scn.scenario.duration, tau=scn.vehicle.overrides.mass_scale)
+        )
+        r.controller = scn.controller.name
+        return r
+
+    monkeypatch.setattr(sim, "run", fake_run)
+    _scenario(tmp_path, controller=None)
+    sweep = tmp_path / "sw.toml"
+    sweep.write_text(
+        'base = "scn.toml"\nsamples = 6\nseed = 2\n[parameters]\n'
+        '"vehicle.overrides.mass_scale" = { uniform = [0.5, 2.0] }\n'
+        '"plant.disturbance.omega" = { choice = [0.05, 1] }\n'
+        '"controller.params.gain" = { normal = [1.0, 2.0] }\n'  # some draws are invalid (≤ 0)
+    )
+    out = tmp_path / "sweep_out"
+    rc = cli.main(["sweep", str(sweep), "--out", str(out)])
+    assert rc in (0, 1)
+    table = pq.read_table(out / "results.parquet").to_pylist()
+    assert [r["index"] for r in table] == list(range(6))
+    assert all(r["plant.disturbance.omega"] in (0.05, 1.0) for r in table)
+    statuses = {r["status"] for r in table}
+    assert statuses <= {"ok", "expectation_failed", "invalid"}
+    for r in table:
+        if r["status"] == "invalid":
+            assert "controller.params" in r["error"] and r["final_pose_error_x"] is None
+        else:
+            assert r["final_pose_error_x"] is not None
+    agg = json.loads((out / "aggregate.json").read_text())
+    assert agg["samples"] == 6 and sum(agg["status_counts"].values()) == 6
+    assert "final_pose_error_x" in agg["metrics"]
+    assert "results.parquet" in capsys.readouterr().out
+    # same file, same campaign
+    out2 = tmp_path / "again"
+    cli.main(["sweep", str(sweep), "--out", str(out2)])
+    assert pq.read_table(out2 / "results.parquet").to_pylist() == table
+
+
+def test_sweep_bad_input(tmp_path, dummy_controller):
+    _scenario(tmp_path, controller="pid")
+    sweep = tmp_path / "sw.toml"
+    sweep.write_text(
+        'base = "scn.toml"\nsamples = 2\n[parameters]\n"plant.bogus" = { uniform = [0, 1] }\n'
+    )
+    assert_input_error(uvdp("sweep", sweep), "no valid sample", "plant.bogus", "unknown key")
+    assert_input_error(uvdp("sweep", sweep, "--set", "samples=0"), "samples")

@@ -1,0 +1,394 @@
+"""Scenario files: typed validation, one-line errors naming file and key, --set overrides."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+from conftest import BASE_TOML, REPO
+
+from uvdp_mj.errors import UvdpInputError
+from uvdp_mj.scenario import (
+    Scenario,
+    apply_overrides,
+    load_scenario,
+    scenario_to_dict,
+    validate_scenario,
+)
+
+
+def edit(text: str, old: str, new: str) -> str:
+    assert old in text, old
+    return text.replace(old, new, 1)
+
+
+def expect_error(path: Path, key: str, overrides=None, match: str | None = None) -> str:
+    with pytest.raises(UvdpInputError) as info:
+        load_scenario(path, overrides)
+    msg = str(info.value)
+    assert "\n" not in msg
+    assert msg.startswith(f"{path}: "), msg
+    assert f": {key}: " in msg or msg.endswith(f": {key}"), msg
+    if match:
+        assert re.search(match, msg), msg
+    return msg
+
+
+# -- a valid scenario ------------------------------------------------------------------------------
+def test_valid_scenario_loads_with_types_and_defaults(scenario_file, tmp_path):
+    scn = load_scenario(scenario_file())
+    assert isinstance(scn, Scenario)
+    assert scn.scenario.name == "unit_case" and scn.scenario.seed == 3
+    assert isinstance(scn.scenario.duration, float) and scn.scenario.duration == 10.0
+    assert scn.sim.steps_per_control == 2
+    assert scn.sim.integrator == "Euler"
+    assert scn.vehicle.model == (tmp_path / "dummy_model.xml").resolve()
+    assert scn.vehicle.model.is_absolute()
+    assert scn.vehicle.initial_pose == (0, 0, 0, 0, 0, 10.0)
+    assert scn.vehicle.initial_pose_si()[5] == pytest.approx(0.17453292519943295)
+    assert scn.vehicle.overrides.mass_scale == 1.1
+    assert scn.vehicle.overrides.damping_scale == 1.0
+    assert scn.plant.deadzone.level == "dof"
+    assert scn.plant.deadzone.lower == -300.0
+    assert scn.plant.disturbance.amplitude == (200, 200, 100, 100, 100, 200)
+    assert [f.kind for f in scn.plant.faults] == ["off", "efficiency"]
+    assert scn.plant.faults[1].thruster == "thr5" and scn.plant.faults[1].value == 0.5
+    assert scn.plant.current.velocity == (0.0, 0.0, 0.0)
+    assert scn.reference.setpoint == (5, 2, 5, 5, 5, 5)
+    assert scn.reference.prefilter.zeta_vec().tolist() == [3.0] * 6
+    assert scn.controller.name == "dummy" and scn.controller.params == {"gain": 2.0}
+    assert scn.expect.final_pose_error_max[3] == 0.1
+    assert scn.expect.status == "ok"
+    assert scn.output.decimation == 5 and scn.output.rerun is True
+    assert scn.source == scenario_file().resolve()
+
+
+def test_scenario_is_frozen(scenario_file):
+    scn = load_scenario(scenario_file())
+    from pydantic import ValidationError
+
+    with pytest.raises(ValidationError, match="frozen"):
+        scn.scenario.name = "other"
+
+
+def test_round_trip_through_dict(scenario_file):
+    scn = load_scenario(scenario_file())
+    d = scenario_to_dict(scn)
+    json.dumps(d)  # JSON-ready
+    assert d["source"] == str(scn.source)
+    d.pop("source")
+    again = validate_scenario(d, source=scn.source)
+    assert again == scn
+    assert scenario_to_dict(again) == scenario_to_dict(scn)
+
+
+def test_waypoints_instead_of_setpoint(scenario_file):
+    text = edit(
+        BASE_TOML,
+        "setpoint = [5, 2, 5, 5, 5, 5]",
+        "waypoints = [[0, 0, 0, 5, 0, 0, 0], [40, 10, 0, 5, 0, 0, 90]]",
+    )
+    scn = load_scenario(scenario_file(text))
+    times, poses = scn.reference.waypoints_si()
+    assert times.tolist() == [0.0, 40.0]
+    assert poses[1, 5] == pytest.approx(3.141592653589793 / 2)
+
+
+def test_minimal_scenario_gets_defaults(scenario_file):
+    text = """\
+    [scenario]
+    name = "mini"
+    duration = 1
+    [vehicle]
+    model = "dummy_model.xml"
+    [reference]
+    setpoint = [0, 0, 0, 0, 0, 0]
+    [controller]
+    name = "dummy"
+    """
+    scn = load_scenario(scenario_file(text))
+    assert scn.sim.timestep == 0.001 and scn.plant.deadzone.level == "none"
+    assert scn.plant.faults == [] and scn.output.z_tolerance == 0.01
+    assert scn.reference.prefilter.omega == 2.0
+
+
+def test_repository_scenarios_load():
+    files = sorted((REPO / "scenarios").glob("*.toml"))
+    files = [f for f in files if "[scenario]" in f.read_text()]
+    if not files:
+        pytest.skip("no scenario files in the repository yet")
+    pytest.importorskip("controllers.drfnn")
+    for f in files:
+        load_scenario(f)
+
+
+# -- bad input: one line naming file and key ------------------------------------------------------
+@pytest.mark.parametrize(
+    "old, new, key, match",
+    [
+        ("seed = 3", "seed = 3\nbogus = 1", "scenario.bogus", "unknown key"),
+        ("[output]", "[bogus_table]\nx = 1\n[output]", "bogus_table", "unknown key"),
+        (
+            "mass_scale = 1.1",
+            "mass_scale = 1.1\nmas_scale = 2",
+            "vehicle.overrides.mas_scale",
+            "unknown key",
+        ),
+        ("duration = 10.0", 'duration = "ten"', "scenario.duration", "valid number"),
+        ("seed = 3", "seed = 3.5", "scenario.seed", "valid integer"),
+        ("seed = 3", "seed = -1", "scenario.seed", "greater than or equal to 0"),
+        ("decimation = 5", "decimation = true", "output.decimation", "valid integer"),
+        ("mass_scale = 1.1", "mass_scale = -1.0", "vehicle.overrides.mass_scale", "greater than 0"),
+        ("lower = -300.0", "lower = 50.0", "plant.deadzone.lower", "less than or equal to 0"),
+        ("lower = -300.0", "lower = [-1, -2, -3]", "plant.deadzone.lower", "6 values"),
+        (
+            "upper = 400.0",
+            "upper = [1, 2, 3, 4, 5, -6]",
+            "plant.deadzone.upper[5]",
+            "greater than or equal to 0",
+        ),
+        ('level = "dof"', 'level = "dofs"', "plant.deadzone.level", "'dof', 'thruster' or 'none'"),
+        ("timestep = 0.001", "timestep = 0.0", "sim.timestep", "greater than 0"),
+        ("timestep = 0.001", "timestep = -0.001", "sim.timestep", "greater than 0"),
+        (
+            "control_period = 0.002",
+            "control_period = 0.0025",
+            "sim.control_period",
+            "whole multiple",
+        ),
+        (
+            "control_period = 0.002",
+            "control_period = 0.0004",
+            "sim.control_period",
+            "whole multiple",
+        ),
+        ('model = "dummy_model.xml"', 'model = "missing.xml"', "vehicle.model", "not found"),
+        ('model = "dummy_model.xml"', "model = 5", "vehicle.model", "path"),
+        (
+            "initial_pose = [0, 0, 0, 0, 0, 10]",
+            "initial_pose = [0, 0, 10]",
+            "vehicle.initial_pose",
+            "needs 6 values, has 3",
+        ),
+        (
+            "setpoint = [5, 2, 5, 5, 5, 5]",
+            "setpoint = [5, 2, 5, 5, 5, 5]\nwaypoints = [[0, 0, 0, 0, 0, 0, 0]]",
+            "reference",
+            "exactly one",
+        ),
+        ("setpoint = [5, 2, 5, 5, 5, 5]", "", "reference", "exactly one"),
+        (
+            "setpoint = [5, 2, 5, 5, 5, 5]",
+            "waypoints = [[1, 0, 0, 0, 0, 0, 0]]",
+            "reference.waypoints",
+            "t = 0",
+        ),
+        (
+            "setpoint = [5, 2, 5, 5, 5, 5]",
+            "waypoints = [[0, 0, 0, 0, 0, 0, 0], [5, 1, 0, 0, 0, 0, 0], [5, 2, 0, 0, 0, 0, 0]]",
+            "reference.waypoints",
+            "strictly increase",
+        ),
+        (
+            "setpoint = [5, 2, 5, 5, 5, 5]",
+            "waypoints = [[0, 0, 0, 0, 0, 0]]",
+            "reference.waypoints[0]",
+            "needs 7 values, has 6",
+        ),
+        ('name = "dummy"', 'name = "nonexistent"', "controller.name", "unknown controller"),
+        ("gain = 2.0", "gian = 2.0", "controller.params.gian", "unknown parameter"),
+        ("gain = 2.0", "gain = -2.0", "controller.params", "gain must be > 0"),
+        ('kind = "off"', 'kind = "off"\nvalue = 3.0', "plant.faults[0].value", "must not"),
+        (
+            'kind = "efficiency"\nvalue = 0.5',
+            'kind = "efficiency"',
+            "plant.faults[1].value",
+            "required",
+        ),
+        ("value = 0.5", "value = 1.5", "plant.faults[1].value", r"\[0, 1\]"),
+        ('kind = "off"', 'kind = "broken"', "plant.faults[0].kind", "'off', 'stuck'"),
+        ("thruster = 2", "thruster = -2", "plant.faults[0].thruster", "greater than"),
+        ("omega = 0.05", "omega = -0.05", "plant.disturbance.omega", "greater than or equal"),
+        ("omega = 0.05", "omega = nan", "plant.disturbance.omega", "finite"),
+        (
+            "prefilter = { zeta = 3.0, omega = 2.0 }",
+            "prefilter = { zeta = 0, omega = 2.0 }",
+            "reference.prefilter.zeta",
+            "greater than 0",
+        ),
+        ('name = "unit_case"', 'name = "a/b"', "scenario.name", "pattern"),
+        ("[expect]", '[expect]\nstatus = "maybe"', "expect.status", "'ok' or 'diverged'"),
+    ],
+)
+def test_bad_values_name_file_and_key(scenario_file, old, new, key, match):
+    path = scenario_file(edit(BASE_TOML, old, new))
+    expect_error(path, key, match=match)
+
+
+def test_missing_required_table(scenario_file):
+    text = BASE_TOML.replace('[controller]\nname = "dummy"\n[controller.params]\ngain = 2.0\n', "")
+    expect_error(scenario_file(text), "controller", match="Field required")
+
+
+def test_several_errors_are_counted(scenario_file):
+    text = edit(BASE_TOML, "seed = 3", "seed = -1\nbogus = 2")
+    text = edit(text, "mass_scale = 1.1", "mass_scale = 0")
+    msg = expect_error(scenario_file(text), "scenario.seed")
+    assert "and 2 more errors" in msg
+
+
+def test_toml_syntax_error_names_file_and_line(scenario_file):
+    path = scenario_file(edit(BASE_TOML, "seed = 3", "seed = = 3"))
+    with pytest.raises(UvdpInputError) as info:
+        load_scenario(path)
+    msg = str(info.value)
+    assert msg.startswith(f"{path}: TOML syntax error") and "line 4" in msg
+
+
+def test_missing_scenario_file(tmp_path):
+    path = tmp_path / "nope.toml"
+    with pytest.raises(UvdpInputError, match=rf"^{re.escape(str(path))}: file not found"):
+        load_scenario(path)
+
+
+# -- --set overrides -------------------------------------------------------------------------------
+def test_overrides_numbers_lists_strings_tables(scenario_file):
+    scn = load_scenario(
+        scenario_file(),
+        [
+            "scenario.duration=30",
+            "plant.deadzone.upper=[1, 2, 3, 4, 5, 6]",
+            "scenario.description=just some words",  # not TOML → bare string
+            'scenario.name="renamed"',
+            "plant.current.velocity=[0.1, 0, 0]",  # a new nested table
+            "plant.sensors.position_std=0.01",
+            "controller.params.lam=0.5",
+            "reference.prefilter={ zeta = 2.0, omega = [1, 1, 1, 2, 2, 2] }",
+            "plant.faults.0.at=5.5",
+            "output.rerun=false",
+        ],
+    )
+    assert scn.scenario.duration == 30.0
+    assert scn.plant.deadzone.upper == [1, 2, 3, 4, 5, 6]
+    assert scn.scenario.description == "just some words"
+    assert scn.scenario.name == "renamed"
+    assert scn.plant.current.velocity == (0.1, 0, 0)
+    assert scn.plant.sensors.position_std == 0.01
+    assert scn.controller.params == {"gain": 2.0, "lam": 0.5}
+    assert scn.reference.prefilter.zeta == 2.0 and scn.reference.prefilter.omega[5] == 2.0
+    assert scn.plant.faults[0].at == 5.5
+    assert scn.output.rerun is False
+
+
+def test_override_dict_form_and_new_keys_are_validated(scenario_file):
+    path = scenario_file()
+    scn = load_scenario(path, {"controller.params": {}, "sim.integrator": "implicitfast"})
+    assert scn.controller.params == {} and scn.sim.integrator == "implicitfast"
+    expect_error(path, "plant.deadzone.bogus", ["plant.deadzone.bogus=1"], "unknown key")
+    expect_error(path, "sim.timestep", ["sim.timestep=-1"], "greater than 0")
+
+
+def test_override_values_are_never_evaluated(scenario_file, tmp_path):
+    marker = tmp_path / "pwned"
+    payload = f"__import__('pathlib').Path({str(marker)!r}).touch()"
+    scn = load_scenario(scenario_file(), [f"scenario.description={payload}"])
+    assert scn.scenario.description == payload  # stayed a string
+    expect_error(scenario_file(), "scenario.name", [f"scenario.name={payload}"], "pattern|at most")
+    expect_error(
+        scenario_file(), "scenario.duration", [f"scenario.duration={payload}"], "valid number"
+    )
+    assert not marker.exists()
+
+
+def test_bad_override_syntax(scenario_file):
+    path = scenario_file()
+    with pytest.raises(UvdpInputError, match="expected KEY=VALUE"):
+        load_scenario(path, ["scenario.duration"])
+    with pytest.raises(UvdpInputError, match=r"scenario.name is a value"):
+        load_scenario(path, ["scenario.name.sub=1"])
+    with pytest.raises(UvdpInputError, match=r"index out of range"):
+        load_scenario(path, ["plant.faults.7.at=1"])
+
+
+def test_apply_overrides_creates_tables():
+    d: dict = {}
+    apply_overrides(d, ["a.b.c=1", "a.b.d='x'", "a.e=[1, 2]"])
+    assert d == {"a": {"b": {"c": 1, "d": "x"}, "e": [1, 2]}}
+
+
+# -- sweep files ----------------------------------------------------------------------------------
+SWEEP = """\
+base = "scn.toml"
+samples = 50
+seed = 7
+[parameters]
+"plant.deadzone.upper" = { uniform = [200, 600] }
+"plant.disturbance.omega" = { loguniform = [0.01, 0.5] }
+"vehicle.overrides.mass_scale" = { normal = [1.0, 0.1] }
+"controller.name" = { choice = ["drfnn", "pid"] }
+"""
+
+
+def test_sweep_file_draws_reproducibly(scenario_file, tmp_path):
+    from uvdp_mj.scenario import load_sweep
+
+    scenario_file()
+    p = tmp_path / "sweep.toml"
+    p.write_text(SWEEP)
+    cfg = load_sweep(p)
+    assert cfg.name == "sweep" and cfg.base == (tmp_path / "scn.toml").resolve()
+    a, b = cfg.draw(), load_sweep(p).draw()
+    assert a == b and len(a) == 50
+    up = [s["plant.deadzone.upper"] for s in a]
+    om = [s["plant.disturbance.omega"] for s in a]
+    assert 200 <= min(up) and max(up) <= 600 and 0.01 <= min(om) and max(om) <= 0.5
+    assert {s["controller.name"] for s in a} == {"drfnn", "pid"}
+    assert len({s["scenario.seed"] for s in a}) == 50
+    assert len(load_sweep(p, ["samples=3"]).draw()) == 3
+
+
+@pytest.mark.parametrize(
+    "old, new, key, match",
+    [
+        ("samples = 50", "samples = 0", "samples", "greater than or equal to 1"),
+        ("samples = 50", "samples = 50\nbogus = 1", "bogus", "unknown key"),
+        ('base = "scn.toml"', 'base = "nope.toml"', "base", "not found"),
+        (
+            "uniform = [200, 600]",
+            "uniform = [600, 200]",
+            'parameters."plant.deadzone.upper".uniform',
+            "low < high",
+        ),
+        (
+            "loguniform = [0.01, 0.5]",
+            "loguniform = [0, 0.5]",
+            'parameters."plant.disturbance.omega".loguniform',
+            "0 < low",
+        ),
+        (
+            "{ normal = [1.0, 0.1] }",
+            "{ gauss = [1.0, 0.1] }",
+            'parameters."vehicle.overrides.mass_scale"',
+            "expected one of",
+        ),
+        (
+            'choice = ["drfnn", "pid"]',
+            "choice = []",
+            'parameters."controller.name".choice',
+            "needs 1 values",
+        ),
+    ],
+)
+def test_bad_sweep_files(scenario_file, tmp_path, old, new, key, match):
+    from uvdp_mj.scenario import load_sweep
+
+    scenario_file()
+    p = tmp_path / "sweep.toml"
+    p.write_text(edit(SWEEP, old, new))
+    with pytest.raises(UvdpInputError) as info:
+        load_sweep(p)
+    msg = str(info.value)
+    assert msg.startswith(f"{p}: {key}: "), msg
+    assert re.search(match, msg), msg

@@ -1,0 +1,626 @@
+"""``uvdp`` — the command line (DESIGN.md §6).
+
+::
+
+    uvdp run SCENARIO [--out DIR] [--set KEY=VALUE ...] [--no-rerun] [--no-plots]
+    uvdp compare SCENARIO --controllers drfnn,pid,smc [--out DIR] [--set KEY=VALUE ...]
+    uvdp sweep SWEEP.toml [--workers N] [--scheduler ADDRESS] [--out DIR] [--set samples=20]
+    uvdp model MODEL.xml [--json]
+    uvdp bench [SCENARIO] [--json] [--repeats N]
+    uvdp list
+
+Exit codes: 0 success; 1 the run finished but diverged or failed an expectation; 2 bad input (one
+line ``uvdp: error: <file>: <key>: <message>`` on stderr, no traceback); 130 interrupted (Ctrl-C;
+no half-written run directory is left behind).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+from uvdp_mj.errors import UvdpInputError
+
+EXIT_OK, EXIT_FAILED, EXIT_INPUT, EXIT_INTERRUPTED, EXIT_BROKEN_PIPE = 0, 1, 2, 130, 141
+REPO = Path(__file__).resolve().parents[1]
+SCENARIO_DIR = REPO / "scenarios"
+#: the progress bar appears only once a run has taken this long (wall seconds)
+PROGRESS_DELAY = 2.0
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with bad usage reported as exit 2 in the one-line format."""
+
+    def error(self, message: str):
+        raise UvdpInputError(f"{message} (see {self.prog} --help)")
+
+
+def _with_file(exc: UvdpInputError, path: str | Path | None) -> str:
+    msg = str(exc)
+    if path is not None and not msg.startswith(str(path)):
+        msg = f"{path}: {msg}"
+    return msg
+
+
+# -- run ------------------------------------------------------------------------------------------
+def _progress(scn):
+    """A tqdm progress callback when stderr is a terminal, else (None, None); the bar shows up
+    only when the run lasts longer than PROGRESS_DELAY."""
+    if not sys.stderr.isatty():
+        return None, None
+    from tqdm import tqdm
+
+    bar = tqdm(
+        total=round(scn.scenario.duration, 6),
+        unit="sim s",
+        desc=scn.scenario.name,
+        delay=PROGRESS_DELAY,
+        leave=False,
+        file=sys.stderr,
+        bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} sim s "
+        "[{elapsed}<{remaining}]",
+    )
+
+    def cb(fraction: float) -> None:
+        bar.update(min(bar.total, float(fraction) * bar.total) - bar.n)
+
+    return cb, bar
+
+
+def _simulate(scn, source) -> Any:
+    from uvdp_mj import sim
+
+    cb, bar = _progress(scn)
+    try:
+        return sim.run(scn, progress=cb)
+    except UvdpInputError as exc:
+        raise UvdpInputError(_with_file(exc, source)) from None
+    finally:
+        if bar is not None:
+            bar.close()
+
+
+def _run_paths(out: Path, summary: dict) -> list[str]:
+    files = summary.get("files", {})
+    lines = [f"summary:   {out / files.get('summary', 'summary.json')}"]
+    lines.append(f"series:    {out / files.get('timeseries', 'timeseries.npz')}")
+    if "recording" in files:
+        lines.append(
+            f"recording: {out / files['recording']}   (open with: rerun {out / files['recording']})"
+        )
+    if "figures" in files:
+        lines.append(f"figures:   {out / 'figures'}/ ({len(files['figures'])} PNG)")
+    return lines
+
+
+def cmd_run(args) -> int:
+    from uvdp_mj.metrics import format_table
+    from uvdp_mj.output import read_summary, write_run
+    from uvdp_mj.scenario import load_scenario
+
+    scn = load_scenario(args.scenario, overrides=args.set)
+    rerun = scn.output.rerun and not args.no_rerun
+    plots = scn.output.plots and not args.no_plots
+    if plots:
+        from uvdp_mj.figures import require_matplotlib
+
+        require_matplotlib()
+    out = Path(args.out) if args.out else Path("runs") / scn.scenario.name
+    result = _simulate(scn, args.scenario)
+    out = write_run(result, scn, out, rerun=rerun, plots=plots)
+    summary = read_summary(out)
+    print(
+        f"{scn.scenario.name} — controller {scn.controller.name}, "
+        f"{scn.scenario.duration:g} s at {scn.sim.timestep * 1e3:g} ms"
+    )
+    print(format_table(summary))
+    print("\n".join(_run_paths(out, summary)))
+    return EXIT_OK if summary["passed"] else EXIT_FAILED
+
+
+# -- compare --------------------------------------------------------------------------------------
+def _compare_row(name: str, s: dict) -> dict:
+    import math
+
+    fe = s["final_pose_error"]
+
+    def norm(v):
+        if any(x is None for x in v):
+            return None
+        return math.sqrt(sum(x * x for x in v))
+
+    def total(v):
+        return None if any(x is None for x in v) else sum(v)
+
+    return {
+        "controller": name,
+        "status": s["status"],
+        "passed": s["passed"],
+        "final_position_error": norm(fe[:3]),
+        "final_attitude_error": norm(fe[3:]),
+        "z_settle_time": s["z_settle_time"]["max"],
+        "iae_position": total(s["iae"][:3]),
+        "iae_attitude": total(s["iae"][3:]),
+        "max_abs_thrust": s.get("max_abs_thrust"),
+        "thrust_energy": s.get("thrust_energy"),
+        "thrust_tv": s.get("thrust_tv"),
+        "steps_per_second": s.get("steps_per_second"),
+    }
+
+
+def format_compare(rows: list[dict]) -> str:
+    def f(v, fmt="{:.4g}"):
+        return "—" if v is None else fmt.format(v)
+
+    head = (
+        f"{'controller':<12} {'status':<19} {'|e_pos| m':>10} {'|e_att| deg':>11} "
+        f"{'z settle s':>10} {'IAE pos':>9} {'IAE att':>9} {'max|u| N':>9} {'energy':>10}"
+    )
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        lines.append(
+            f"{r['controller']:<12} {r['status']:<19} {f(r['final_position_error']):>10} "
+            f"{f(r['final_attitude_error']):>11} {f(r['z_settle_time']):>10} "
+            f"{f(r['iae_position']):>9} {f(r['iae_attitude']):>9} "
+            f"{f(r['max_abs_thrust'], '{:.1f}'):>9} {f(r['thrust_energy'], '{:.3g}'):>10}"
+        )
+    lines.append("units: IAE pos m·s (sum over x, y, z), IAE att deg·s; energy N²·s")
+    return "\n".join(lines)
+
+
+def cmd_compare(args) -> int:
+    from uvdp_mj.controller import registry
+    from uvdp_mj.metrics import clean
+    from uvdp_mj.output import read_summary, write_json, write_run
+    from uvdp_mj.scenario import load_scenario
+
+    names = [c.strip() for c in args.controllers.split(",") if c.strip()]
+    if not names:
+        raise UvdpInputError("--controllers: give at least one controller name")
+    reg = registry()
+    for c in names:
+        if c not in reg:
+            raise UvdpInputError(
+                f"--controllers: unknown controller '{c}' (registered: {', '.join(sorted(reg))})"
+            )
+    base = load_scenario(args.scenario, overrides=args.set)
+    scns = {}
+    for c in names:
+        extra = [f'controller.name="{c}"']
+        if c != base.controller.name:  # the scenario's parameters belong to its own controller
+            extra.append("controller.params={}")
+        scns[c] = load_scenario(args.scenario, overrides=list(args.set or []) + extra)
+    out = Path(args.out) if args.out else Path("runs") / f"{base.scenario.name}_compare"
+    plots = base.output.plots and not args.no_plots
+    if plots:
+        from uvdp_mj.figures import require_matplotlib
+
+        require_matplotlib()
+    results, rows = {}, []
+    for c, scn in scns.items():
+        print(f"running {c} ...", file=sys.stderr, flush=True)
+        results[c] = _simulate(scn, args.scenario)
+        run_dir = write_run(
+            results[c], scn, out / c, rerun=base.output.rerun and not args.no_rerun, plots=False
+        )
+        rows.append(_compare_row(c, read_summary(run_dir)))
+    figs = []
+    if plots:
+        from uvdp_mj.figures import write_figures
+
+        first, *others = names
+        figs = write_figures(
+            results[first], out / "figures", compare={c: results[c] for c in others}
+        )
+    write_json(
+        out / "compare.json",
+        clean(
+            {
+                "scenario": base.scenario.name,
+                "controllers": names,
+                "rows": rows,
+                "runs": {c: str(out / c) for c in names},
+            }
+        ),
+    )
+    print(format_compare(rows))
+    print(f"compare:   {out / 'compare.json'}")
+    for c in names:
+        print(f"run:       {out / c}")
+    if figs:
+        print(f"figures:   {out / 'figures'}/ ({len(figs)} PNG)")
+    return EXIT_OK if all(r["passed"] for r in rows) else EXIT_FAILED
+
+
+# -- model, bench, list, sweep --------------------------------------------------------------------
+def cmd_model(args) -> int:
+    from uvdp_mj import vehicle
+
+    path = Path(args.model)
+    if not path.is_file():
+        raise UvdpInputError(f"{path}: file not found")
+    desc = vehicle.describe(vehicle.load_model(path), path)
+    if args.json:
+        print(json.dumps(desc.report(), indent=2, allow_nan=False))
+    else:
+        print(vehicle.format_report(desc))
+    return EXIT_OK
+
+
+def cmd_bench(args) -> int:
+    from uvdp_mj import bench
+
+    if args.scenario is not None and not Path(args.scenario).is_file():
+        raise UvdpInputError(f"{args.scenario}: file not found")
+    if args.repeats < 1:
+        raise UvdpInputError("--repeats: must be >= 1")
+    report = bench.bench(args.scenario, repeats=args.repeats)
+    if args.json:
+        from uvdp_mj.metrics import clean
+
+        print(json.dumps(clean(report), indent=2, allow_nan=False))
+    else:
+        print(bench.format_bench(report))
+    return EXIT_OK
+
+
+def list_scenarios(folder: Path = SCENARIO_DIR) -> list[dict]:
+    """The scenario files of a folder (name, duration, controller, description), read as TOML."""
+    from uvdp_mj.scenario import read_toml
+
+    out = []
+    for p in sorted(folder.glob("*.toml")):
+        try:
+            d = read_toml(p)
+        except UvdpInputError as exc:
+            out.append({"file": p.name, "error": str(exc)})
+            continue
+        if "scenario" not in d:  # e.g. a sweep file
+            kind = "sweep" if "base" in d else "other"
+            out.append(
+                {"file": p.name, "kind": kind, "base": d.get("base"), "samples": d.get("samples")}
+            )
+            continue
+        sc = d.get("scenario", {})
+        out.append({
+            "file": p.name,
+            "kind": "scenario",
+            "name": sc.get("name", "?"),
+            "duration": sc.get("duration"),
+            "controller": d.get("controller", {}).get("name", "?"),
+            "description": sc.get("description", ""),
+        })  # fmt: skip
+    return out
+
+
+def cmd_list(args) -> int:
+    from uvdp_mj.controller import registry
+
+    folder = Path(args.dir) if args.dir else SCENARIO_DIR
+    items = list_scenarios(folder)
+    print(f"scenarios ({folder}):")
+    if not items:
+        print("  (none)")
+    for it in items:
+        if "error" in it:
+            print(f"  {it['file']:<28} INVALID: {it['error']}")
+        elif it["kind"] == "sweep":
+            print(f"  {it['file']:<28} sweep over {it['base']} ({it['samples']} samples)")
+        elif it["kind"] == "scenario":
+            dur = f"{it['duration']:g} s" if isinstance(it["duration"], int | float) else "?"
+            print(f"  {it['name']:<28} {dur:>8}  {it['controller']:<10} {it['description']}")
+    print("controllers:")
+    for name, target in sorted(registry().items()):
+        print(f"  {name:<12} {target}")
+    return EXIT_OK
+
+
+# -- sweep ----------------------------------------------------------------------------------------
+#: per-DOF metrics flattened into results.parquet columns as <metric>_<dof>
+_SWEEP_PER_DOF = ("final_pose_error", "iae", "rms_error", "settling_time")
+_SWEEP_SCALARS = ("max_abs_thrust", "thrust_energy", "thrust_tv", "n_steps", "wall_time")
+
+
+def sweep_sample(base: str, overrides: dict, index: int, columns: tuple[str, ...] = ()) -> dict:
+    """Run one sample of a sweep (in a worker process): the results.parquet row.
+
+    ``columns``: the sampled keys recorded in the row. A sample whose sampled values are invalid
+    (e.g. a negative scale drawn from a normal) is not fatal: its row has status ``"invalid"``
+    and the message in ``error``.
+    """
+    from uvdp_mj.metrics import summarize
+    from uvdp_mj.scenario import DOF_NAMES, load_scenario
+
+    row: dict[str, Any] = {"index": index, "seed": overrides.get("scenario.seed")}
+    row.update({k: overrides.get(k) for k in columns})
+    try:
+        scn = load_scenario(base, overrides=overrides)
+        from uvdp_mj import sim
+
+        s = summarize(sim.run(scn), scn)
+    except UvdpInputError as exc:
+        row.update(status="invalid", passed=False, error=str(exc))
+        return row
+    row.update(status=s["status"], passed=s["passed"], error="")
+    for key in _SWEEP_PER_DOF:
+        for j, dof in enumerate(DOF_NAMES):
+            row[f"{key}_{dof}"] = s[key][j]
+    row["z_settle_time"] = s["z_settle_time"]["max"]
+    for key in _SWEEP_SCALARS:
+        row[key] = s.get(key)
+    return row
+
+
+def aggregate(rows: list[dict], params: list[str]) -> dict:
+    """aggregate.json: status counts, pass rate and statistics of every numeric metric column."""
+    import numpy as np
+
+    counts: dict[str, int] = {}
+    for r in rows:
+        counts[r["status"]] = counts.get(r["status"], 0) + 1
+    skip = {"index", "seed", "passed", *params}
+    stats = {}
+    numeric = [k for k in rows[0] if k not in skip] if rows else []
+    for key in numeric:
+        vals = [r.get(key) for r in rows]
+        if not all(v is None or isinstance(v, int | float) for v in vals):
+            continue
+        x = np.array([v for v in vals if v is not None], dtype=float)
+        x = x[np.isfinite(x)]
+        stats[key] = {"count": int(x.size)}
+        if x.size:
+            stats[key].update(
+                mean=x.mean(), std=x.std(), min=x.min(), p05=np.percentile(x, 5),
+                p50=np.median(x), p95=np.percentile(x, 95), max=x.max(),
+            )  # fmt: skip
+    n = len(rows)
+    return {
+        "samples": n,
+        "status_counts": counts,
+        "pass_rate": sum(bool(r["passed"]) for r in rows) / n if n else None,
+        "metrics": stats,
+    }
+
+
+def _parquet_table(rows: list[dict], columns: list[str]):
+    """rows → a pyarrow Table; a sampled column of mixed ints/floats becomes float, of mixed
+    kinds (e.g. strings and numbers from a ``choice``) becomes strings."""
+    import pyarrow as pa
+
+    from uvdp_mj.metrics import clean
+
+    rows = clean(rows)
+    for key in columns:
+        vals = [r.get(key) for r in rows]
+        kinds = {type(v) for v in vals if v is not None}
+        if kinds <= {int, float} and len(kinds) > 1:
+            conv = float
+        elif len(kinds) > 1 or kinds & {list, dict}:
+            conv = json.dumps if kinds & {list, dict} else str
+        else:
+            continue
+        for r in rows:
+            if r.get(key) is not None:
+                r[key] = conv(r[key])
+    return pa.Table.from_pylist(rows)
+
+
+def _run_samples(base: str, campaign: list[tuple[int, dict]], workers, scheduler, columns):
+    """Yield rows as samples finish: in-process (1 worker), a process pool, or a Dask cluster."""
+    jobs = [(base, ov, i, tuple(columns)) for i, ov in campaign]
+    if scheduler:
+        try:
+            from dask.distributed import Client, as_completed
+        except ImportError:
+            raise UvdpInputError("--scheduler: needs Dask: pip install 'uvdp-mj[dask]'") from None
+        # the base scenario and its model must be readable at the same path on every worker
+        with Client(scheduler) as client:
+            futures = client.map(sweep_sample, *zip(*jobs, strict=True), pure=False)
+            for fut in as_completed(futures):
+                yield fut.result()
+        return
+    if workers <= 1:
+        for job in jobs:
+            yield sweep_sample(*job)
+        return
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+        futures = [pool.submit(sweep_sample, *job) for job in jobs]
+        try:
+            for fut in as_completed(futures):
+                yield fut.result()
+        except BaseException:
+            for fut in futures:
+                fut.cancel()
+            raise
+
+
+def cmd_sweep(args) -> int:
+    import shutil
+    import time
+
+    from uvdp_mj.output import write_json
+    from uvdp_mj.scenario import load_scenario, load_sweep, read_toml, scenario_to_dict
+
+    cfg = load_sweep(args.sweep_file, overrides=args.set)
+    if args.workers < 1:
+        raise UvdpInputError("--workers: must be >= 1")
+    base = str(cfg.base)
+    own = read_toml(base).get("controller", {}).get("name")
+    # as in `uvdp compare`: another controller starts from its own defaults, not from the base's
+    # parameters (sampled controller.params.* keys still apply: they come after)
+    campaign = [
+        {"controller.params": {}, **ov}
+        if ov.get("controller.name", own) != own and "controller.params" not in ov
+        else ov
+        for ov in cfg.draw()
+    ]
+    # validate every sample up front: an invalid draw (e.g. a negative scale from a normal) becomes
+    # an "invalid" row; a campaign in which no sample is valid (an unknown key, a wrong type) is
+    # bad input
+    first, invalid = None, {}
+    for i, ov in enumerate(campaign):
+        try:
+            scn = load_scenario(base, overrides=ov)
+            first = first or scn
+        except UvdpInputError as exc:
+            invalid[i] = str(exc)
+    if first is None:
+        raise UvdpInputError(f"{args.sweep_file}: no valid sample; sample 0: {invalid[0]}")
+    columns = tuple(cfg.parameters)
+    try:
+        import pyarrow.parquet as pq
+    except ImportError:
+        raise UvdpInputError("uvdp sweep needs pyarrow: pip install 'uvdp-mj[dask]'") from None
+
+    out = (Path(args.out) if args.out else Path("runs") / cfg.name).resolve()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.parent / f".{out.name}.tmp-{os.getpid()}"
+    shutil.rmtree(tmp, ignore_errors=True)
+    bar = None
+    if sys.stderr.isatty():
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(campaign), unit="sample", desc=cfg.name, file=sys.stderr)
+    t0 = time.perf_counter()
+    rows = []
+    for i, msg in invalid.items():
+        row = {"index": i, "seed": campaign[i].get("scenario.seed")}
+        row.update({k: campaign[i].get(k) for k in columns})
+        rows.append({**row, "status": "invalid", "passed": False, "error": msg})
+    todo = [(i, ov) for i, ov in enumerate(campaign) if i not in invalid]
+    try:
+        for row in _run_samples(base, todo, args.workers, args.scheduler, columns):
+            rows.append(row)
+            if bar is not None:
+                bar.update(1)
+        rows.sort(key=lambda r: r["index"])
+        # every row has every column (invalid rows: metrics None), in the order of a full row
+        keys = max((list(r) for r in rows), key=len)
+        rows = [{k: r.get(k) for k in keys} for r in rows]
+        wall = time.perf_counter() - t0
+        tmp.mkdir()
+        pq.write_table(_parquet_table(rows, list(cfg.parameters)), tmp / "results.parquet")
+        agg = aggregate(rows, list(cfg.parameters))
+        agg.update(
+            sweep=cfg.name, sweep_file=str(Path(args.sweep_file).resolve()), base=base,
+            seed=cfg.seed, parameters={k: d.model_dump() for k, d in cfg.parameters.items()},
+            wall_time=wall, workers=args.workers, scheduler=args.scheduler,
+            base_config=scenario_to_dict(first),
+        )  # fmt: skip
+        write_json(tmp / "aggregate.json", agg)
+        if out.exists():
+            shutil.rmtree(out)
+        tmp.rename(out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    finally:
+        if bar is not None:
+            bar.close()
+    counts = ", ".join(f"{k}: {v}" for k, v in sorted(agg["status_counts"].items()))
+    print(f"{cfg.name}: {len(rows)} samples of {cfg.base.name} in {wall:.1f} s ({counts})")
+    print(f"pass rate: {agg['pass_rate']:.1%}")
+    for key in ("final_pose_error_x", "final_pose_error_z", "final_pose_error_yaw",
+                "z_settle_time", "max_abs_thrust"):  # fmt: skip
+        st = agg["metrics"].get(key, {})
+        if st.get("count"):
+            print(f"  {key:<22} p50 {st['p50']:.4g}  p95 {st['p95']:.4g}  max {st['max']:.4g}")
+    print(f"results:   {out / 'results.parquet'}")
+    print(f"aggregate: {out / 'aggregate.json'}")
+    return EXIT_OK if agg["pass_rate"] == 1.0 else EXIT_FAILED
+
+
+# -- main -----------------------------------------------------------------------------------------
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="uvdp", description="MuJoCo testbed for dynamic positioning of an ROV.")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    def add_set(sp):
+        sp.add_argument(
+            "--set", action="append", default=[], metavar="KEY=VALUE",
+            help="override a scenario key (VALUE parsed as TOML, never evaluated); repeatable",
+        )  # fmt: skip
+
+    r = sub.add_parser("run", help="run one scenario: summary, timeseries, recording, figures")
+    r.add_argument("scenario", help="scenario file (TOML)")
+    r.add_argument("--out", help="run directory (default: runs/<scenario name>)")
+    add_set(r)
+    r.add_argument("--no-rerun", action="store_true", help="do not write recording.rrd")
+    r.add_argument("--no-plots", action="store_true", help="do not write figures")
+    r.set_defaults(func=cmd_run)
+
+    c = sub.add_parser("compare", help="run several controllers on the same plant")
+    c.add_argument("scenario")
+    c.add_argument("--controllers", required=True, help="comma-separated, e.g. drfnn,pid,smc")
+    c.add_argument("--out", help="output directory (default: runs/<scenario name>_compare)")
+    add_set(c)
+    c.add_argument("--no-rerun", action="store_true")
+    c.add_argument("--no-plots", action="store_true")
+    c.set_defaults(func=cmd_compare)
+
+    s = sub.add_parser("sweep", help="Monte-Carlo campaign over scenario keys")
+    s.add_argument("sweep_file")
+    s.add_argument("--workers", type=int, default=1)
+    s.add_argument("--scheduler", help="Dask scheduler address (default: local processes)")
+    s.add_argument("--out", help="output directory (default: runs/<sweep name>)")
+    add_set(s)
+    s.set_defaults(func=cmd_sweep)
+
+    m = sub.add_parser("model", help="the vehicle's Fossen parameters and TAM")
+    m.add_argument("model")
+    m.add_argument("--json", action="store_true")
+    m.set_defaults(func=cmd_model)
+
+    b = sub.add_parser("bench", help="closed loop vs bare mj_step, one process")
+    b.add_argument("scenario", nargs="?")
+    b.add_argument("--json", action="store_true")
+    b.add_argument("--repeats", type=int, default=5)
+    b.set_defaults(func=cmd_bench)
+
+    li = sub.add_parser("list", help="scenarios and registered controllers")
+    li.add_argument("--dir", help=argparse.SUPPRESS)
+    li.set_defaults(func=cmd_list)
+    return p
+
+
+def _error(msg: str) -> int:
+    msg = " ".join(str(msg).split())  # one line
+    print(f"uvdp: error: {msg}", file=sys.stderr)
+    return EXIT_INPUT
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        return int(args.func(args))
+    except KeyboardInterrupt:
+        print("uvdp: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except BrokenPipeError:  # e.g. `uvdp model x.xml | head`: stop quietly
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
+    except UvdpInputError as exc:
+        return _error(str(exc))
+    except FileNotFoundError as exc:
+        name = exc.filename or ""
+        return _error(f"{name}: {exc.strerror or 'file not found'}" if name else str(exc))
+    except Exception as exc:
+        from pydantic import ValidationError
+
+        if isinstance(exc, ValidationError):
+            first = exc.errors(include_url=False)[0]
+            loc = ".".join(str(x) for x in first["loc"])
+            return _error(f"{exc.title}: {loc}: {first['msg']}")
+        raise
+
+
+if __name__ == "__main__":
+    sys.exit(main())

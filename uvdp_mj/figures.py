@@ -1,0 +1,208 @@
+"""Static figures of a run (matplotlib, Agg; the ``plots`` extra), after the paper's Figs. 4–8.
+
+=======================  ===================================================================
+file                     content
+=======================  ===================================================================
+fig4_reference.png       y_ref per DOF (pre-filter output) with the setpoint y_d dashed
+fig5_trajectory3d.png    the 3-D path η[:3] and the y_ref path, NED with z down
+fig6_pose.png            η vs y_ref per DOF (6 subplots); ``compare`` runs overlaid
+fig7_z.png               the extensional error z = ė + λe per DOF; ``compare`` runs overlaid
+fig8_inputs.png          τ_cmd and τ_applied per DOF, and the thrusts
+=======================  ===================================================================
+
+Angles are plotted in degrees (axis labels carry units: m, deg, m/s, deg/s, N, N·m). Figures are
+drawn on ``matplotlib.figure.Figure`` with the Agg canvas: no pyplot, no global backend change.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from uvdp_mj.errors import UvdpInputError
+
+DOF_LABELS = ("x", "y", "z", "φ (roll)", "θ (pitch)", "ψ (yaw)")
+POSE_UNITS = ("m", "m", "m", "deg", "deg", "deg")
+RATE_UNITS = ("m/s", "m/s", "m/s", "deg/s", "deg/s", "deg/s")
+FORCE_LABELS = ("X (surge)", "Y (sway)", "Z (heave)", "K (roll)", "M (pitch)", "N (yaw)")
+FORCE_UNITS = ("N", "N", "N", "N·m", "N·m", "N·m")
+DPI = 110
+#: fixed margins (fractions of the figure) instead of constrained layout: ~40 % faster to draw
+MARGINS = dict(left=0.08, right=0.985, bottom=0.07, top=0.93, wspace=0.22, hspace=0.16)
+#: at most this many points per line (a stride; a figure is ~1200 px wide)
+MAX_POINTS = 4000
+
+
+def require_matplotlib() -> None:
+    """Raise a clear UvdpInputError when matplotlib (the ``plots`` extra) is not installed."""
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        raise UvdpInputError(
+            "figures need matplotlib: pip install 'uvdp-mj[plots]' (or run with --no-plots)"
+        ) from None
+
+
+def _figure(figsize, **margins):
+    require_matplotlib()
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=figsize, dpi=DPI)
+    FigureCanvasAgg(fig)
+    fig.subplots_adjust(**{**MARGINS, **margins})
+    return fig
+
+
+def _deg(a: np.ndarray) -> np.ndarray:
+    out = np.array(a, dtype=float)
+    out[:, 3:6] = np.rad2deg(out[:, 3:6])
+    return out
+
+
+def _save(fig, path: Path) -> Path:
+    fig.savefig(path, dpi=DPI)
+    return path
+
+
+class _Thin:
+    """A read-only view of a Result with every array strided to at most MAX_POINTS rows."""
+
+    def __init__(self, result):
+        self._r = result
+        self._k = max(1, int(np.ceil(len(result.t) / MAX_POINTS)))
+
+    def __getattr__(self, name):
+        v = getattr(self._r, name)
+        if isinstance(v, np.ndarray) and v.ndim >= 1 and len(v) == len(self._r.t):
+            if self._k > 1:
+                idx = np.r_[np.arange(0, len(v), self._k), len(v) - 1]
+                return v[idx]
+        return v
+
+
+def _runs(result, compare) -> list[tuple[str, object]]:
+    main = f"{result.controller}" if result.controller else "run"
+    runs = [(main, result)]
+    for label, res in (compare or {}).items():
+        runs.append((label, _Thin(res)))
+    return runs
+
+
+def fig_reference(result, path: Path) -> Path:
+    fig = _figure((10, 7))
+    axes = fig.subplots(3, 2, sharex=True).T.ravel()
+    ref, sp = _deg(result.eta_ref), _deg(result.setpoint)
+    for j, ax in enumerate(axes):
+        ax.plot(result.t, ref[:, j], color="C0", label="y_ref")
+        ax.plot(result.t, sp[:, j], color="k", ls="--", lw=0.8, label="y_d")
+        ax.set_ylabel(f"{DOF_LABELS[j]} ({POSE_UNITS[j]})")
+        ax.grid(alpha=0.3)
+    for ax in (axes[2], axes[5]):
+        ax.set_xlabel("time (s)")
+    axes[0].legend(loc="lower right", fontsize=8)
+    fig.suptitle(f"Fig. 4 — reference trajectory y_ref ({result.scenario})")
+    return _save(fig, path)
+
+
+def fig_trajectory3d(result, path: Path, compare=None) -> Path:
+    fig = _figure((8, 7), left=0.02, right=0.95, bottom=0.04, top=0.95)
+    ax = fig.add_subplot(projection="3d")
+    for i, (label, res) in enumerate(_runs(result, compare)):
+        ax.plot(res.eta[:, 0], res.eta[:, 1], res.eta[:, 2], color=f"C{i}", label=label)
+    ax.plot(
+        result.eta_ref[:, 0],
+        result.eta_ref[:, 1],
+        result.eta_ref[:, 2],
+        color="0.5",
+        ls="--",
+        lw=1,
+        label="y_ref",
+    )
+    ax.scatter(*result.eta[0, :3], color="k", marker="o", label="start")
+    sp = result.setpoint[-1]
+    ax.scatter(sp[0], sp[1], sp[2], color="r", marker="*", s=80, label="y_d")
+    ax.set_xlabel("x north (m)")
+    ax.set_ylabel("y east (m)")
+    ax.set_zlabel("z down (m)")
+    ax.invert_zaxis()  # NED: depth grows downwards
+    ax.legend(fontsize=8)
+    ax.set_title(f"Fig. 5 — 3-D trajectory, NED ({result.scenario})")
+    return _save(fig, path)
+
+
+def fig_pose(result, path: Path, compare=None) -> Path:
+    fig = _figure((11, 8))
+    axes = fig.subplots(3, 2, sharex=True).T.ravel()
+    ref = _deg(result.eta_ref)
+    runs = [(label, _deg(res.eta), res.t) for label, res in _runs(result, compare)]
+    for j, ax in enumerate(axes):
+        ax.plot(result.t, ref[:, j], color="k", ls="--", lw=1, label="y_ref")
+        for i, (label, eta, t) in enumerate(runs):
+            ax.plot(t, eta[:, j], color=f"C{i}", lw=1.2, label=f"η ({label})")
+        ax.set_ylabel(f"{DOF_LABELS[j]} ({POSE_UNITS[j]})")
+        ax.grid(alpha=0.3)
+    for ax in (axes[2], axes[5]):
+        ax.set_xlabel("time (s)")
+    axes[0].legend(loc="lower right", fontsize=8)
+    fig.suptitle(f"Fig. 6 — pose η vs reference y_ref ({result.scenario})")
+    return _save(fig, path)
+
+
+def fig_z(result, path: Path, compare=None) -> Path:
+    fig = _figure((11, 8))
+    axes = fig.subplots(3, 2, sharex=True).T.ravel()
+    runs = [(label, _deg(res.z), res.t) for label, res in _runs(result, compare)]
+    for j, ax in enumerate(axes):
+        for i, (label, z, t) in enumerate(runs):
+            ax.plot(t, z[:, j], color=f"C{i}", lw=1.1, label=label)
+        ax.axhline(0.0, color="k", lw=0.6)
+        ax.set_ylabel(f"z {DOF_LABELS[j]} ({RATE_UNITS[j]})")
+        ax.grid(alpha=0.3)
+    for ax in (axes[2], axes[5]):
+        ax.set_xlabel("time (s)")
+    axes[0].legend(loc="upper right", fontsize=8)
+    fig.suptitle(f"Fig. 7 — extensional error z = ė + λe ({result.scenario})")
+    return _save(fig, path)
+
+
+def fig_inputs(result, path: Path) -> Path:
+    fig = _figure((11, 10), hspace=0.22, bottom=0.06, top=0.94)
+    grid = fig.add_gridspec(4, 2)
+    for j in range(6):
+        ax = fig.add_subplot(grid[j % 3, j // 3])
+        ax.plot(result.t, result.tau_cmd[:, j], color="C0", lw=1.0, label="τ_cmd")
+        ax.plot(result.t, result.tau_applied[:, j], color="C1", lw=1.0, ls="--", label="τ_applied")
+        ax.set_ylabel(f"{FORCE_LABELS[j]} ({FORCE_UNITS[j]})")
+        ax.grid(alpha=0.3)
+        if j == 0:
+            ax.legend(loc="upper right", fontsize=8)
+    ax = fig.add_subplot(grid[3, :])
+    for i, name in enumerate(result.thruster_names):
+        ax.plot(result.t, result.thrust[:, i], lw=0.9, label=name)
+    ax.set_ylabel("thrust (N)")
+    ax.set_xlabel("time (s)")
+    ax.grid(alpha=0.3)
+    if result.thruster_names:
+        ax.legend(loc="upper right", fontsize=7, ncols=min(8, len(result.thruster_names)))
+    fig.suptitle(f"Fig. 8 — control inputs ({result.scenario}, {result.controller})")
+    return _save(fig, path)
+
+
+def write_figures(result, out_dir: str | Path, *, compare: dict | None = None) -> list[Path]:
+    """Write Figs. 4–8 into ``out_dir`` (created); ``compare`` = {label: Result} overlaid on 5–7.
+
+    Returns the written paths. Raises UvdpInputError when matplotlib is missing.
+    """
+    require_matplotlib()
+    result = _Thin(result)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    return [
+        fig_reference(result, out / "fig4_reference.png"),
+        fig_trajectory3d(result, out / "fig5_trajectory3d.png", compare),
+        fig_pose(result, out / "fig6_pose.png", compare),
+        fig_z(result, out / "fig7_z.png", compare),
+        fig_inputs(result, out / "fig8_inputs.png"),
+    ]

@@ -1,0 +1,203 @@
+"""The run directory, written atomically.
+
+``write_run`` builds everything in a hidden sibling ``.<name>.tmp-<pid>`` and renames it to the
+output directory only when every file is complete; an existing output directory is replaced only
+after that success. On any failure (including Ctrl-C) the temporary directory is removed and
+nothing at the output path changes, so a directory that exists always is a complete run.
+
+Contents:
+
+``summary.json``
+    metrics, expectations and status (``uvdp_mj.metrics.summarize``), ``config`` (the resolved
+    scenario, ``scenario_to_dict``), ``versions`` (uvdp_mj, mujoco, numpy, rerun, python) and
+    ``files`` (the written files, relative).
+    JSON without NaN/inf (``null`` instead).
+``timeseries.npz``
+    ``np.load`` without pickles. Keys (N = recorded rows, n = thrusters; SI, angles in **radians**):
+    ``t`` (N,) s; ``eta``, ``nu``, ``eta_dot``, ``eta_meas``, ``eta_ref``, ``eta_ref_dot``,
+    ``eta_ref_ddot``, ``setpoint``, ``e``, ``z``, ``tau_cmd``, ``tau_applied``, ``tau_dist`` (N, 6);
+    ``thrust_cmd``, ``thrust`` (N, n) N; ``ctrl_<name>`` (N, k) each exported controller state;
+    ``thruster_names`` (n,) str; ``units`` — a JSON string {key: unit}; ``meta`` — a JSON string
+    (scenario, controller, timestep, control_period, record_every, lam, status, n_steps).
+    Read the JSON strings with ``json.loads(str(npz["units"]))``.
+``recording.rrd``
+    the rerun recording (``uvdp_mj.rerun_sink``), if requested.
+``figures/*.png``
+    Figs. 4–8 (``uvdp_mj.figures``), if requested.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import shutil
+import warnings
+from contextlib import suppress
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from uvdp_mj.metrics import clean, summarize
+from uvdp_mj.result import ARRAYS
+from uvdp_mj.scenario import scenario_to_dict
+
+SUMMARY = "summary.json"
+TIMESERIES = "timeseries.npz"
+RECORDING = "recording.rrd"
+FIGURES = "figures"
+
+
+def versions() -> dict[str, str | None]:
+    """Versions of the software that produced a run."""
+
+    def ver(dist: str) -> str | None:
+        try:
+            return metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            return None
+
+    out = {
+        "uvdp_mj": ver("uvdp-mj"),
+        "mujoco": ver("mujoco"),
+        "numpy": np.__version__,
+        "rerun_sdk": ver("rerun-sdk"),
+        "python": platform.python_version(),
+    }
+    return out
+
+
+def build_summary(result, scenario) -> dict[str, Any]:
+    """summary.json content: metrics + expectations + scenario echo + versions."""
+    s = summarize(result, scenario)
+    s["config"] = scenario_to_dict(scenario)
+    s["versions"] = versions()
+    return clean(s)
+
+
+def write_json(path: str | Path, obj: Any) -> None:
+    """JSON (no NaN/inf: ``clean`` first), written to a temporary file and renamed into place."""
+    path = Path(path)
+    text = json.dumps(clean(obj), indent=2, allow_nan=False, ensure_ascii=False) + "\n"
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        tmp.write_text(text, encoding="utf-8")
+        os.replace(tmp, path)
+    except BaseException:
+        with suppress(FileNotFoundError):
+            tmp.unlink()
+        raise
+
+
+def write_timeseries(result, path: Path) -> None:
+    """timeseries.npz (keys in the module docstring); uncompressed for speed."""
+    arrays = result.arrays()
+    units = {k: u for k, (u, _) in ARRAYS.items()}
+    units.update({f"ctrl_{k}": "controller-defined" for k in result.internals})
+    meta = {
+        "scenario": result.scenario,
+        "controller": result.controller,
+        "timestep": result.timestep,
+        "control_period": result.control_period,
+        "record_every": result.record_every,
+        "lam": result.lam,
+        "status": result.status,
+        "status_reason": result.status_reason,
+        "n_steps": result.n_steps,
+        "angles": "rad",
+    }
+    np.savez(
+        path,
+        **arrays,
+        thruster_names=np.array(result.thruster_names, dtype=str),
+        units=np.array(json.dumps(units)),
+        meta=np.array(json.dumps(clean(meta))),
+    )
+
+
+def vehicle_geometry(scenario) -> dict | None:
+    """Thruster positions/directions (body frame) for the recording, from ``uvdp_mj.vehicle``.
+
+    Decoration only: returns None (with a warning) when the description is unavailable.
+    """
+    try:
+        from uvdp_mj import vehicle
+
+        path = scenario.vehicle.model
+        rep = vehicle.describe(vehicle.load_model(path), path).report()
+        thr = rep["thrusters"]
+        return {
+            "thruster_positions": np.array([t["position"] for t in thr], dtype=float),
+            "thruster_directions": np.array([t["direction"] for t in thr], dtype=float),
+        }
+    except Exception as exc:  # the recording works without arrows
+        warnings.warn(f"recording without thruster arrows: {exc}", stacklevel=2)
+        return None
+
+
+def _rmtree(path: Path) -> None:
+    with suppress(FileNotFoundError):
+        shutil.rmtree(path)
+
+
+def write_run(
+    result,
+    scenario,
+    out_dir: str | Path,
+    *,
+    rerun: bool = True,
+    plots: bool = True,
+    geometry: dict | None = None,
+    compare: dict | None = None,
+) -> Path:
+    """Write the run directory atomically (see the module docstring); returns ``out_dir``.
+
+    geometry: thruster geometry for the recording (default: from the scenario's model file);
+    compare: {label: Result} overlaid on the figures.
+    """
+    out_dir = Path(out_dir).resolve()
+    parent = out_dir.parent
+    parent.mkdir(parents=True, exist_ok=True)
+    tmp = parent / f".{out_dir.name}.tmp-{os.getpid()}"
+    old = parent / f".{out_dir.name}.old-{os.getpid()}"
+    _rmtree(tmp)
+    try:
+        tmp.mkdir()
+        summary = build_summary(result, scenario)
+        files = {"summary": SUMMARY, "timeseries": TIMESERIES}
+        write_timeseries(result, tmp / TIMESERIES)
+        if rerun:
+            from uvdp_mj.rerun_sink import write_recording
+
+            geom = geometry if geometry is not None else vehicle_geometry(scenario)
+            write_recording(result, tmp / RECORDING, vehicle_geometry=geom)
+            files["recording"] = RECORDING
+        if plots:
+            from uvdp_mj.figures import write_figures
+
+            figs = write_figures(result, tmp / FIGURES, compare=compare)
+            files["figures"] = [f"{FIGURES}/{p.name}" for p in figs]
+        summary["files"] = files
+        write_json(tmp / SUMMARY, summary)
+        # swap in: an existing directory is moved aside only now, and restored if the swap fails
+        if out_dir.exists():
+            _rmtree(old)
+            out_dir.rename(old)
+            try:
+                tmp.rename(out_dir)
+            except BaseException:
+                old.rename(out_dir)
+                raise
+            _rmtree(old)
+        else:
+            tmp.rename(out_dir)
+    except BaseException:
+        _rmtree(tmp)
+        raise
+    return out_dir
+
+
+def read_summary(run_dir: str | Path) -> dict[str, Any]:
+    return json.loads((Path(run_dir) / SUMMARY).read_text(encoding="utf-8"))

@@ -1,0 +1,789 @@
+"""Scenario files (TOML): one file describes one run; typed and validated by pydantic.
+
+Every table and key of the file is a model / attribute below, one to one. Unknown keys, wrong types
+and out-of-range values are errors that name the file and the dotted key path
+(``paper_case.toml: plant.deadzone.lower: Input should be less than or equal to 0 (got 5)``); the
+CLI prints that one line and exits 2.
+
+Units follow DESIGN.md §1: SI everywhere, except that **angles in scenario files are degrees**
+(pose angles, angular velocities, attitude noise, angle tolerances). The models keep the values as
+written in the file (degrees); ``pose_to_si`` and the ``*_si()`` helpers convert them for the loop.
+
+========================================  =========================  ===========  ==================
+key                                       type                       unit         default
+========================================  =========================  ===========  ==================
+scenario.name                             str ([A-Za-z0-9_.-]+)      —            required
+scenario.duration                         float > 0                  s            required
+scenario.seed                             int ≥ 0                    —            0
+scenario.description                      str                        —            ""
+sim.timestep                              float > 0                  s            0.001
+sim.control_period                        float > 0, k·timestep      s            0.001
+sim.integrator                            "Euler" | "implicitfast"   —            "Euler"
+vehicle.model                             path (rel. to the file)    —            required
+vehicle.initial_pose                      6 floats                   m, deg       zeros
+vehicle.initial_velocity                  6 floats (body ν)          m/s, deg/s   zeros
+vehicle.overrides.mass_scale              float > 0                  —            1.0
+vehicle.overrides.added_mass_scale        float > 0                  —            1.0
+vehicle.overrides.damping_scale           float > 0                  —            1.0
+vehicle.overrides.buoyancy_scale          float > 0                  —            1.0
+plant.deadzone.level                      "dof"|"thruster"|"none"    —            "none"
+plant.deadzone.lower                      float ≤ 0 | list | None    N, N·m       None (model's)
+plant.deadzone.upper                      float ≥ 0 | list | None    N, N·m       None (model's)
+plant.disturbance.amplitude               6 floats (body frame)      N, N·m       zeros
+plant.disturbance.omega                   float ≥ 0                  rad/s        0.0
+plant.disturbance.phase                   float                      rad          0.0
+plant.current.velocity                    3 floats (NED)             m/s          zeros
+plant.sensors.position_std                float ≥ 0                  m            0.0
+plant.sensors.attitude_std                float ≥ 0                  deg          0.0
+plant.sensors.velocity_std                float ≥ 0                  m/s, deg/s   0.0
+plant.thrusters.lag                       bool                       —            false
+plant.thrusters.time_constant             float > 0 | None           s            None (model's)
+plant.faults[i].thruster                  int ≥ 0 | str (name)       —            required
+plant.faults[i].at                        float ≥ 0                  s            required
+plant.faults[i].kind                      "off"|"stuck"|"efficiency" —            required
+plant.faults[i].value                     float | None               N or 0..1    None
+reference.setpoint                        6 floats | None            m, deg       None
+reference.waypoints                       7-float rows [t, η]        s, m, deg    None
+reference.prefilter.zeta                  float > 0 | 6 floats > 0   —            3.0
+reference.prefilter.omega                 float > 0 | 6 floats > 0   rad/s        2.0
+controller.name                           registered name            —            required
+controller.params                         table (controller's)       see class    {}
+expect.final_pose_error_max               6 floats ≥ 0 | None        m, deg       None
+expect.z_settle_time_max                  float ≥ 0 | None           s            None
+expect.iae_max                            6 floats ≥ 0 | None        m·s, deg·s   None
+expect.max_abs_thrust_max                 float ≥ 0 | None           N            None
+expect.status                             "ok" | "diverged"          —            "ok"
+output.rerun                              bool                       —            true
+output.plots                              bool                       —            true
+output.decimation                         int ≥ 1                    steps        10
+output.z_tolerance                        float > 0                  fraction     0.01
+========================================  =========================  ===========  ==================
+
+Notes
+
+* ``sim.control_period`` must be a whole multiple of ``sim.timestep`` (relative tolerance 1e-9).
+* ``plant.deadzone``: at level ``"dof"`` the bounds act on the 6 generalized forces (the paper's
+  case study) and are required (a scalar or 6 values); at level ``"thruster"`` they act on each
+  thruster (a scalar, one value per thruster — the count is checked at run time — or None for the
+  model's per-thruster values); at level ``"none"`` they are ignored.
+* ``plant.faults``: ``value`` is the stuck thrust (N) for ``"stuck"``, the efficiency in [0, 1] for
+  ``"efficiency"``, and must be absent for ``"off"``.
+* ``reference``: exactly one of ``setpoint`` / ``waypoints``; waypoint times strictly increase
+  from 0, each row is held from its time until the next, and goes through the pre-filter (eq. 6).
+* ``controller.params`` is validated by the controller class's ``from_config`` at load time.
+* ``output.z_tolerance``: the "|z_i| stays below" metric uses z_tolerance × |step_i| (m or deg; a
+  DOF with a zero step uses z_tolerance × 1 m or 1°).
+* Command-line overrides ``--set a.b.c=VALUE``: VALUE is parsed as a TOML value (``30``,
+  ``[1, 2]``, ``"text"``, ``{ zeta = 2 }``, ``true``); if it is not valid TOML it is taken as a bare
+  string. Values are never evaluated. Intermediate tables are created; ``plant.faults.0.at=5``
+  indexes a list.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import numpy as np
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Discriminator,
+    Field,
+    PrivateAttr,
+    Strict,
+    StrictBool,
+    StrictInt,
+    StrictStr,
+    Tag,
+    ValidationError,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
+
+from uvdp_mj.errors import UvdpInputError
+
+__all__ = [
+    "Scenario",
+    "load_scenario",
+    "scenario_to_dict",
+    "apply_overrides",
+    "pose_to_si",
+    "DOF_NAMES",
+]
+
+DOF_NAMES = ("x", "y", "z", "roll", "pitch", "yaw")
+
+# -- field types -----------------------------------------------------------------------------------
+#: a finite float; ints are accepted (TOML ``5`` for ``5.0``), bools and strings are not
+Float = Annotated[float, Strict(), Field(allow_inf_nan=False)]
+PosFloat = Annotated[float, Strict(), Field(gt=0, allow_inf_nan=False)]
+NonNegFloat = Annotated[float, Strict(), Field(ge=0, allow_inf_nan=False)]
+NonPosFloat = Annotated[float, Strict(), Field(le=0, allow_inf_nan=False)]
+Vec3 = Annotated[tuple[Float, ...], Field(min_length=3, max_length=3)]
+Vec6 = Annotated[tuple[Float, ...], Field(min_length=6, max_length=6)]
+PosVec6 = Annotated[tuple[PosFloat, ...], Field(min_length=6, max_length=6)]
+NonNegVec6 = Annotated[tuple[NonNegFloat, ...], Field(min_length=6, max_length=6)]
+Row7 = Annotated[tuple[Float, ...], Field(min_length=7, max_length=7)]
+
+ZEROS3 = (0.0, 0.0, 0.0)
+ZEROS6 = (0.0,) * 6
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=False)
+
+
+# -- tables ----------------------------------------------------------------------------------------
+class ScenarioMeta(_Model):
+    """[scenario]: identity of the run."""
+
+    name: Annotated[StrictStr, Field(pattern=r"^[A-Za-z0-9_.\-]+$", max_length=100)]
+    duration: PosFloat  # s
+    seed: Annotated[StrictInt, Field(ge=0)] = 0
+    description: StrictStr = ""
+
+
+class SimConfig(_Model):
+    """[sim]: physics step, control period (a whole multiple of it), MuJoCo integrator."""
+
+    timestep: PosFloat = 0.001  # s
+    control_period: PosFloat = 0.001  # s
+    integrator: Literal["Euler", "implicitfast"] = "Euler"
+
+    @field_validator("control_period")
+    @classmethod
+    def _multiple_of_timestep(cls, cp: float, info: ValidationInfo) -> float:
+        ts = info.data.get("timestep")
+        if ts is None:  # timestep itself is invalid; that error is reported
+            return cp
+        k = round(cp / ts)
+        if k < 1 or not math.isclose(k * ts, cp, rel_tol=1e-9, abs_tol=0.0):
+            raise ValueError(f"must be a whole multiple of sim.timestep = {ts} s (got {cp} s)")
+        return cp
+
+    @property
+    def steps_per_control(self) -> int:
+        """Physics steps per control step."""
+        return round(self.control_period / self.timestep)
+
+
+class Overrides(_Model):
+    """[vehicle.overrides]: the plant differs from the model file (uncertainty studies)."""
+
+    mass_scale: PosFloat = 1.0  # mass and rigid-body inertia
+    added_mass_scale: PosFloat = 1.0
+    damping_scale: PosFloat = 1.0  # linear and quadratic damping
+    buoyancy_scale: PosFloat = 1.0
+
+
+class VehicleConfig(_Model):
+    """[vehicle]: model file (resolved relative to the scenario file) and initial state."""
+
+    model: Path
+    initial_pose: Vec6 = ZEROS6  # m (NED), deg
+    initial_velocity: Vec6 = ZEROS6  # body ν: m/s, deg/s
+    overrides: Overrides = Overrides()
+
+    @field_validator("model", mode="before")
+    @classmethod
+    def _model_is_str(cls, v: Any) -> Any:
+        if not isinstance(v, str | Path):
+            raise ValueError(f"must be a path string (got {v!r})")
+        return v
+
+    @field_validator("model")
+    @classmethod
+    def _resolve_model(cls, v: Path, info: ValidationInfo) -> Path:
+        base = (info.context or {}).get("base_dir")
+        p = Path(v).expanduser()
+        if not p.is_absolute() and base is not None:
+            p = Path(base) / p
+        p = p.resolve()
+        if not p.is_file():
+            raise ValueError(f"model file not found: {p}")
+        return p
+
+    def initial_pose_si(self) -> np.ndarray:
+        """η₀ in m and rad."""
+        return pose_to_si(self.initial_pose)
+
+    def initial_velocity_si(self) -> np.ndarray:
+        """ν₀ in m/s and rad/s."""
+        return pose_to_si(self.initial_velocity)
+
+
+class DeadzoneConfig(_Model):
+    """[plant.deadzone]: where the dead-zone acts and its bounds (N or N·m)."""
+
+    level: Literal["dof", "thruster", "none"] = "none"
+    lower: NonPosFloat | list[NonPosFloat] | None = Field(default=None, validate_default=True)
+    upper: NonNegFloat | list[NonNegFloat] | None = Field(default=None, validate_default=True)
+
+    @field_validator("lower", "upper")
+    @classmethod
+    def _check_bound(cls, v: Any, info: ValidationInfo) -> Any:
+        level = info.data.get("level")
+        if isinstance(v, list):
+            if len(v) == 0:
+                raise ValueError("must not be an empty list")
+            if level == "dof" and len(v) != 6:
+                raise ValueError(f"needs 6 values (one per DOF) at level 'dof', got {len(v)}")
+        if v is None and level == "dof":
+            raise ValueError("required at level 'dof' (a scalar or 6 values, N and N·m)")
+        return v
+
+    def bounds(self, n: int) -> tuple[np.ndarray, np.ndarray] | None:
+        """(lower, upper) as arrays of length n, or None where the model's values apply."""
+        if self.lower is None or self.upper is None:
+            return None
+        return np.broadcast_to(np.asarray(self.lower, float), (n,)).copy(), np.broadcast_to(
+            np.asarray(self.upper, float), (n,)
+        ).copy()
+
+
+class DisturbanceConfig(_Model):
+    """[plant.disturbance]: τ_dist = amplitude·sin(omega·t + phase), body frame."""
+
+    amplitude: Vec6 = ZEROS6  # N, N·m
+    omega: NonNegFloat = 0.0  # rad/s
+    phase: Float = 0.0  # rad
+
+
+class CurrentConfig(_Model):
+    """[plant.current]: constant current, NED."""
+
+    velocity: Vec3 = ZEROS3  # m/s
+
+
+class SensorConfig(_Model):
+    """[plant.sensors]: white noise on the measured η and η̇ (seeded from scenario.seed)."""
+
+    position_std: NonNegFloat = 0.0  # m
+    attitude_std: NonNegFloat = 0.0  # deg
+    velocity_std: NonNegFloat = 0.0  # m/s and deg/s
+
+
+class ThrusterConfig(_Model):
+    """[plant.thrusters]: optional first-order lag."""
+
+    lag: StrictBool = False
+    time_constant: PosFloat | None = None  # s; None = each thruster's value from the model
+
+
+class FaultConfig(_Model):
+    """[[plant.faults]]: a thruster failure from time ``at`` on."""
+
+    thruster: Annotated[StrictInt, Field(ge=0)] | StrictStr
+    at: NonNegFloat  # s
+    kind: Literal["off", "stuck", "efficiency"]
+    value: Float | None = Field(default=None, validate_default=True)
+
+    @field_validator("value")
+    @classmethod
+    def _check_value(cls, v: float | None, info: ValidationInfo) -> float | None:
+        kind = info.data.get("kind")
+        if kind is None:
+            return v
+        if kind == "off" and v is not None:
+            raise ValueError("must not be given for kind = 'off'")
+        if kind in ("stuck", "efficiency") and v is None:
+            unit = "the stuck thrust, N" if kind == "stuck" else "the efficiency, 0..1"
+            raise ValueError(f"required for kind = '{kind}' ({unit})")
+        if kind == "efficiency" and not 0.0 <= v <= 1.0:
+            raise ValueError(f"efficiency must be in [0, 1] (got {v})")
+        return v
+
+
+class PlantConfig(_Model):
+    """[plant]: what the vehicle meets beyond the model file."""
+
+    deadzone: DeadzoneConfig = DeadzoneConfig()
+    disturbance: DisturbanceConfig = DisturbanceConfig()
+    current: CurrentConfig = CurrentConfig()
+    sensors: SensorConfig = SensorConfig()
+    thrusters: ThrusterConfig = ThrusterConfig()
+    faults: list[FaultConfig] = []
+
+
+class PrefilterConfig(_Model):
+    """reference.prefilter: ÿ_ref = Ω²(y_d − y_ref) − 2ξΩ ẏ_ref (eq. 6), scalars or one per DOF."""
+
+    zeta: PosFloat | PosVec6 = 3.0
+    omega: PosFloat | PosVec6 = 2.0  # rad/s
+
+    def zeta_vec(self) -> np.ndarray:
+        return np.broadcast_to(np.asarray(self.zeta, float), (6,)).copy()
+
+    def omega_vec(self) -> np.ndarray:
+        return np.broadcast_to(np.asarray(self.omega, float), (6,)).copy()
+
+
+class ReferenceConfig(_Model):
+    """[reference]: a setpoint or timed waypoints (m, deg), through the shared pre-filter."""
+
+    setpoint: Vec6 | None = None
+    waypoints: list[Row7] | None = None
+    prefilter: PrefilterConfig = PrefilterConfig()
+
+    @field_validator("waypoints")
+    @classmethod
+    def _check_waypoints(cls, rows: list[tuple[float, ...]] | None) -> Any:
+        if rows is None:
+            return rows
+        if len(rows) == 0:
+            raise ValueError("needs at least one row [t, x, y, z, φ, θ, ψ]")
+        if rows[0][0] != 0.0:
+            raise ValueError(f"the first waypoint must be at t = 0 (got {rows[0][0]})")
+        for i in range(1, len(rows)):
+            if not rows[i][0] > rows[i - 1][0]:
+                raise ValueError(f"times must strictly increase (row {i}: t = {rows[i][0]})")
+        return rows
+
+    @model_validator(mode="after")
+    def _exactly_one(self) -> ReferenceConfig:
+        if (self.setpoint is None) == (self.waypoints is None):
+            raise ValueError("give exactly one of 'setpoint' and 'waypoints'")
+        return self
+
+    def setpoint_si(self) -> np.ndarray | None:
+        """y_d in m and rad (None with waypoints)."""
+        return None if self.setpoint is None else pose_to_si(self.setpoint)
+
+    def waypoints_si(self) -> tuple[np.ndarray, np.ndarray]:
+        """(times (k,), poses (k, 6) in m and rad); a setpoint is one waypoint at t = 0."""
+        if self.waypoints is None:
+            return np.zeros(1), pose_to_si(self.setpoint)[None, :]
+        rows = np.asarray(self.waypoints, float)
+        return rows[:, 0].copy(), pose_to_si(rows[:, 1:])
+
+
+class ControllerConfig(_Model):
+    """[controller]: a registered controller and its parameter table."""
+
+    name: StrictStr
+    params: dict[str, Any] = {}
+
+    @field_validator("name")
+    @classmethod
+    def _registered(cls, name: str) -> str:
+        from uvdp_mj.controller import registry
+
+        reg = registry()
+        if name not in reg:
+            raise ValueError(f"unknown controller '{name}' (registered: {', '.join(sorted(reg))})")
+        return name
+
+
+class ExpectConfig(_Model):
+    """[expect]: acceptance limits checked after the run (None = not checked)."""
+
+    final_pose_error_max: NonNegVec6 | None = None  # m, deg
+    z_settle_time_max: NonNegFloat | None = None  # s
+    iae_max: NonNegVec6 | None = None  # m·s, deg·s
+    max_abs_thrust_max: NonNegFloat | None = None  # N
+    status: Literal["ok", "diverged"] = "ok"
+
+
+class OutputConfig(_Model):
+    """[output]: what a run writes."""
+
+    rerun: StrictBool = True
+    plots: StrictBool = True
+    decimation: Annotated[StrictInt, Field(ge=1)] = 10  # record every N physics steps
+    z_tolerance: PosFloat = 0.01  # fraction of each DOF's step
+
+
+class Scenario(_Model):
+    """One run. ``source`` is the file it was loaded from (not a TOML key)."""
+
+    scenario: ScenarioMeta
+    sim: SimConfig = SimConfig()
+    vehicle: VehicleConfig
+    plant: PlantConfig = PlantConfig()
+    reference: ReferenceConfig
+    controller: ControllerConfig
+    expect: ExpectConfig = ExpectConfig()
+    output: OutputConfig = OutputConfig()
+
+    _source: Path | None = PrivateAttr(default=None)
+
+    def model_post_init(self, context: Any) -> None:
+        if isinstance(context, dict) and context.get("source") is not None:
+            self._source = Path(context["source"])
+
+    @property
+    def source(self) -> Path | None:
+        """The scenario file (absolute), or None when built from a dict without one."""
+        return self._source
+
+    @property
+    def name(self) -> str:
+        return self.scenario.name
+
+
+# -- helpers ---------------------------------------------------------------------------------------
+def pose_to_si(values: Any) -> np.ndarray:
+    """A pose-like 6-vector (or rows of them) in m and deg → m and rad (last three columns)."""
+    a = np.array(values, dtype=float)
+    a[..., 3:6] = np.deg2rad(a[..., 3:6])
+    return a
+
+
+def _parse_value(text: str) -> Any:
+    """A --set value: TOML if it parses, else the bare string. Never evaluated."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def _split_override(item: str) -> tuple[str, Any]:
+    key, sep, value = item.partition("=")
+    key = key.strip()
+    if not sep or not key:
+        raise UvdpInputError(f"--set {item!r}: expected KEY=VALUE (e.g. controller.params.K=300)")
+    return key, _parse_value(value.strip())
+
+
+def apply_overrides(data: dict, overrides: list[str] | dict[str, Any] | None) -> dict:
+    """Apply dotted-key overrides to a (nested dict) TOML document, in place; returns it.
+
+    ``overrides`` is a list of ``"a.b.c=VALUE"`` strings (VALUE parsed as TOML) or a mapping
+    ``{"a.b.c": value}`` of already-typed values (used by sweeps and ``uvdp compare``).
+    """
+    if not overrides:
+        return data
+    items = overrides.items() if isinstance(overrides, dict) else map(_split_override, overrides)
+    for key, value in items:
+        parts = [p.strip() for p in key.split(".")]
+        if any(not p for p in parts):
+            raise UvdpInputError(f"--set {key}: empty key segment")
+        cur: Any = data
+        for i, part in enumerate(parts):
+            last = i == len(parts) - 1
+            where = ".".join(parts[: i + 1])
+            if isinstance(cur, list):
+                if not part.isdigit() or int(part) >= len(cur):
+                    raise UvdpInputError(
+                        f"--set {key}: {where}: index out of range (list has {len(cur)} items)"
+                    )
+                idx = int(part)
+                if last:
+                    cur[idx] = value
+                else:
+                    cur = cur[idx]
+            elif isinstance(cur, dict):
+                if last:
+                    cur[part] = value
+                else:
+                    nxt = cur.setdefault(part, {})
+                    if not isinstance(nxt, dict | list):
+                        raise UvdpInputError(
+                            f"--set {key}: {where} is a value ({nxt!r}), not a table"
+                        )
+                    cur = nxt
+            else:  # pragma: no cover - guarded above
+                raise UvdpInputError(f"--set {key}: {where} is not a table")
+    return data
+
+
+def _is_union_tag(item: Any, cur: Any) -> bool:
+    return isinstance(item, str) and not isinstance(cur, dict)
+
+
+def _error_path(loc: tuple, data: Any) -> tuple[str, tuple]:
+    """Dotted path of a pydantic error location, walking the input (drops union-member tags).
+
+    Returns (path, group): errors of one (untagged) union share a group (the path up to the tag).
+    Keys that contain a dot are quoted (``parameters."plant.deadzone.upper"``).
+    """
+    parts: list[str] = []
+    cur: Any = data
+    group: tuple | None = None
+    for k, item in enumerate(loc):
+        nxt = loc[k + 1] if k + 1 < len(loc) else None
+        if isinstance(item, int):
+            parts.append(f"[{item}]")
+            cur = cur[item] if isinstance(cur, list | tuple) and item < len(cur) else None
+        elif isinstance(cur, dict):
+            child = cur.get(item)
+            if (
+                isinstance(nxt, str)
+                and nxt in cur
+                and not (isinstance(child, dict) and nxt in child)
+            ):
+                continue  # a tagged-union tag that happens to equal a key of this table
+            parts.append(f'"{item}"' if "." in item else item)
+            cur = child
+        elif group is None:  # a union member tag like 'constrained-float'
+            group = tuple(parts)
+    path = ".".join(parts).replace(".[", "[")
+    return path, (group if group is not None else tuple(parts) + ("#",))
+
+
+def _format_validation_error(exc: ValidationError, data: dict, file: str) -> str:
+    errors = exc.errors(include_url=False)
+    # one representative per location; within a union prefer a value error over a type mismatch
+    best: dict[tuple, tuple[tuple, str]] = {}
+    order: list[tuple] = []
+    for err in errors:
+        path, group = _error_path(err["loc"], data)
+        msg = err["msg"].removeprefix("Value error, ").removeprefix("Assertion failed, ")
+        ctx = err.get("ctx") or {}
+        if err["type"] == "too_short":
+            msg = f"needs {ctx.get('min_length')} values, has {ctx.get('actual_length')}"
+        elif err["type"] == "too_long":
+            msg = f"needs at most {ctx.get('max_length')} values, has {ctx.get('actual_length')}"
+        if err["type"] not in ("missing", "extra_forbidden", "value_error") and "input" in err:
+            inp = err["input"]
+            if not isinstance(inp, dict) and "(got " not in msg:
+                text = repr(inp)
+                msg = f"{msg} (got {text if len(text) <= 60 else text[:57] + '...'})"
+        if err["type"] == "extra_forbidden":
+            msg = "unknown key"
+        score = (not err["type"].endswith("_type"), path.count(".") + path.count("["))
+        if group not in best:
+            order.append(group)
+            best[group] = (score, f"{path or '<top level>'}: {msg}")
+        elif score > best[group][0]:
+            best[group] = (score, f"{path or '<top level>'}: {msg}")
+    line = f"{file}: {best[order[0]][1]}"
+    if len(order) > 1:
+        more = len(order) - 1
+        line += f" (and {more} more error{'s' if more > 1 else ''})"
+    return line
+
+
+def validate_scenario(data: dict, source: str | Path | None = None) -> Scenario:
+    """Validate a TOML document (nested dict) into a Scenario; errors → one-line UvdpInputError.
+
+    The controller's parameter table is checked with its class's ``from_config`` too.
+    """
+    file = str(source) if source is not None else "<scenario>"
+    base_dir = Path(source).resolve().parent if source is not None else Path.cwd()
+    context = {"base_dir": base_dir, "source": Path(source).resolve() if source else None}
+    try:
+        scn = Scenario.model_validate(data, context=context)
+    except ValidationError as exc:
+        raise UvdpInputError(_format_validation_error(exc, data, file)) from None
+    _check_controller_params(scn, file)
+    return scn
+
+
+def _check_controller_params(scn: Scenario, file: str) -> None:
+    from uvdp_mj.controller import get_controller_class, registry
+
+    name = scn.controller.name
+    try:
+        cls = get_controller_class(name)
+    except UvdpInputError as exc:
+        raise UvdpInputError(f"{file}: {exc}") from None
+    except Exception as exc:  # a registered plug-in that cannot be imported
+        raise UvdpInputError(
+            f"{file}: controller.name: cannot load controller '{name}' "
+            f"({registry()[name]}): {type(exc).__name__}: {exc}"
+        ) from None
+    try:
+        cls.from_config(dict(scn.controller.params))
+    except UvdpInputError as exc:
+        msg = str(exc)
+        if not msg.startswith("controller."):
+            msg = f"controller.params: {msg}"
+        raise UvdpInputError(f"{file}: {msg}") from None
+
+
+def read_toml(path: str | Path) -> dict:
+    """A TOML file as a dict; missing file and syntax errors → UvdpInputError naming the file."""
+    p = Path(path)
+    try:
+        with p.open("rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise UvdpInputError(f"{p}: file not found") from None
+    except IsADirectoryError:
+        raise UvdpInputError(f"{p}: is a directory, not a scenario file") from None
+    except PermissionError:
+        raise UvdpInputError(f"{p}: permission denied") from None
+    except UnicodeDecodeError as exc:
+        raise UvdpInputError(f"{p}: not UTF-8 text ({exc.reason})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise UvdpInputError(f"{p}: TOML syntax error: {exc}") from None
+
+
+def load_scenario(
+    path: str | Path, overrides: list[str] | dict[str, Any] | None = None
+) -> Scenario:
+    """Read, override (``--set``), validate. Every input problem is one ``UvdpInputError`` line
+    ``"<file>: <dotted.key.path>: <message>"``."""
+    data = read_toml(path)
+    try:
+        apply_overrides(data, overrides)
+    except UvdpInputError as exc:
+        raise UvdpInputError(f"{path}: {exc}") from None
+    return validate_scenario(data, source=path)
+
+
+def scenario_to_dict(scn: Scenario) -> dict[str, Any]:
+    """The resolved configuration (JSON-ready, defaults filled in) plus ``source``."""
+    out = scn.model_dump(mode="json")
+    out["source"] = str(scn.source) if scn.source is not None else None
+    return out
+
+
+# -- sweep files -----------------------------------------------------------------------------------
+Pair = Annotated[tuple[Float, ...], Field(min_length=2, max_length=2)]
+
+
+class Uniform(_Model):
+    """{ uniform = [low, high] }"""
+
+    uniform: Pair
+
+    @field_validator("uniform")
+    @classmethod
+    def _ordered(cls, v):
+        if not v[0] < v[1]:
+            raise ValueError(f"needs low < high (got {list(v)})")
+        return v
+
+    def sample(self, rng: np.random.Generator, n: int) -> list:
+        return [float(x) for x in rng.uniform(self.uniform[0], self.uniform[1], n)]
+
+
+class LogUniform(_Model):
+    """{ loguniform = [low, high] }, 0 < low < high"""
+
+    loguniform: Pair
+
+    @field_validator("loguniform")
+    @classmethod
+    def _ordered(cls, v):
+        if not 0 < v[0] < v[1]:
+            raise ValueError(f"needs 0 < low < high (got {list(v)})")
+        return v
+
+    def sample(self, rng: np.random.Generator, n: int) -> list:
+        lo, hi = np.log(self.loguniform[0]), np.log(self.loguniform[1])
+        return [float(x) for x in np.exp(rng.uniform(lo, hi, n))]
+
+
+class Normal(_Model):
+    """{ normal = [mean, std] }, std ≥ 0"""
+
+    normal: Pair
+
+    @field_validator("normal")
+    @classmethod
+    def _std(cls, v):
+        if v[1] < 0:
+            raise ValueError(f"needs std >= 0 (got {v[1]})")
+        return v
+
+    def sample(self, rng: np.random.Generator, n: int) -> list:
+        return [float(x) for x in rng.normal(self.normal[0], self.normal[1], n)]
+
+
+class Choice(_Model):
+    """{ choice = [a, b, …] } (any TOML values; uniform over the list)"""
+
+    choice: Annotated[list[Any], Field(min_length=1)]
+
+    def sample(self, rng: np.random.Generator, n: int) -> list:
+        return [self.choice[int(i)] for i in rng.integers(0, len(self.choice), n)]
+
+
+def _distribution_kind(v: Any) -> str | None:
+    if isinstance(v, dict):
+        kinds = [k for k in ("uniform", "loguniform", "normal", "choice") if k in v]
+        return kinds[0] if len(kinds) == 1 else None
+    return getattr(v, "kind", None)
+
+
+Distribution = Annotated[
+    Annotated[Uniform, Tag("uniform")]
+    | Annotated[LogUniform, Tag("loguniform")]
+    | Annotated[Normal, Tag("normal")]
+    | Annotated[Choice, Tag("choice")],
+    Discriminator(
+        _distribution_kind,
+        custom_error_type="distribution",
+        custom_error_message="expected one of { uniform = [lo, hi] }, { loguniform = [lo, hi] }, "
+        "{ normal = [mean, std] }, { choice = [...] }",
+    ),
+]
+
+
+class SweepConfig(_Model):
+    """A Monte-Carlo campaign (``uvdp sweep``): a base scenario and distributions over its keys.
+
+    ========== ======================================= ===============================
+    key        type                                    default
+    ========== ======================================= ===============================
+    base       path to a scenario (rel. to this file)  required
+    name       str                                     the sweep file's stem
+    samples    int ≥ 1                                 required
+    seed       int ≥ 0                                 0
+    parameters { "dotted.key" = distribution }         {}
+    ========== ======================================= ===============================
+
+    Distributions: ``{ uniform = [low, high] }``, ``{ loguniform = [low, high] }``,
+    ``{ normal = [mean, std] }``, ``{ choice = [v1, v2, …] }``. Sample i gets scenario.seed from
+    ``SeedSequence(seed)`` (unless ``scenario.seed`` is itself a parameter); samples are drawn per
+    parameter in file order from ``default_rng(seed)``, so the same file gives the same campaign.
+    """
+
+    base: Path
+    name: Annotated[StrictStr, Field(pattern=r"^[A-Za-z0-9_.\-]+$")] | None = None
+    samples: Annotated[StrictInt, Field(ge=1)]
+    seed: Annotated[StrictInt, Field(ge=0)] = 0
+    parameters: dict[str, Distribution] = {}
+
+    @field_validator("base")
+    @classmethod
+    def _resolve_base(cls, v: Path, info: ValidationInfo) -> Path:
+        base = (info.context or {}).get("base_dir")
+        p = Path(v).expanduser()
+        if not p.is_absolute() and base is not None:
+            p = Path(base) / p
+        p = p.resolve()
+        if not p.is_file():
+            raise ValueError(f"base scenario not found: {p}")
+        return p
+
+    def draw(self) -> list[dict[str, Any]]:
+        """The campaign: one ``{dotted key: value}`` override mapping per sample."""
+        rng = np.random.default_rng(self.seed)
+        columns = {k: d.sample(rng, self.samples) for k, d in self.parameters.items()}
+        seeds = [
+            int(s.generate_state(1)[0])
+            for s in np.random.SeedSequence(self.seed).spawn(self.samples)
+        ]
+        out = []
+        for i in range(self.samples):
+            ov = {"scenario.seed": seeds[i]}
+            ov.update({k: v[i] for k, v in columns.items()})
+            out.append(ov)
+        return out
+
+
+def load_sweep(
+    path: str | Path, overrides: list[str] | dict[str, Any] | None = None
+) -> SweepConfig:
+    """Read and validate a sweep file (``--set samples=20`` overrides its keys)."""
+    data = read_toml(path)
+    try:
+        apply_overrides(data, overrides)
+    except UvdpInputError as exc:
+        raise UvdpInputError(f"{path}: {exc}") from None
+    context = {"base_dir": Path(path).resolve().parent}
+    try:
+        cfg = SweepConfig.model_validate(data, context=context)
+    except ValidationError as exc:
+        raise UvdpInputError(_format_validation_error(exc, data, str(path))) from None
+    if cfg.name is None:
+        cfg = cfg.model_copy(update={"name": Path(path).stem})
+    return cfg
