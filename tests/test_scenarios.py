@@ -1,0 +1,77 @@
+"""CI regression: every scenario in scenarios/ runs, meets its own [expect] limits, and does not
+drift from its golden summary (tests/golden/<name>.json).
+
+Refresh the golden summaries on purpose (after a deliberate change of behaviour) with
+
+    UVDP_UPDATE_GOLDEN=1 .venv/bin/python -m pytest tests/test_scenarios.py
+
+and commit the diff of tests/golden/ with the reason.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from uvdp_mj.metrics import check_expectations, summarize
+from uvdp_mj.scenario import load_scenario
+from uvdp_mj.sim import run
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIOS = sorted((ROOT / "scenarios").glob("*.toml"))
+GOLDEN = Path(__file__).resolve().parent / "golden"
+UPDATE = os.environ.get("UVDP_UPDATE_GOLDEN") == "1"
+
+# what the golden file holds, and how far each may drift: (absolute, relative) tolerance
+TOLERANCE = {
+    "final_pose_error": (2e-4, 0.05),  # m / deg
+    "iae": (1e-3, 0.01),
+    "rms_error": (1e-4, 0.01),
+    "max_abs_thrust": (1.0, 0.01),  # N
+    "thrust_energy": (0.0, 0.02),
+    "n_steps": (0, 0.0),
+}
+
+
+def _golden_view(summary: dict) -> dict:
+    return {key: summary[key] for key in TOLERANCE}
+
+
+@pytest.fixture(scope="module", params=SCENARIOS, ids=[p.stem for p in SCENARIOS])
+def outcome(request):
+    scn = load_scenario(request.param, ["output.rerun=false", "output.plots=false"])
+    result = run(scn)
+    summary = summarize(result, scn)
+    return scn, result, summary
+
+
+def test_scenario_meets_its_expectations(outcome):
+    scn, result, summary = outcome
+    checks = check_expectations(summary, scn.expect)
+    failed = [c for c in checks if not c["passed"]]
+    assert len(checks) > 1, f"{scn.name}: declares no [expect] limit besides the status"
+    assert not failed, f"{scn.name}: {failed}"
+    for name, arr in result.arrays().items():
+        assert np.all(np.isfinite(arr)), f"{scn.name}: non-finite values in {name}"
+
+
+def test_scenario_matches_golden_summary(outcome):
+    scn, _, summary = outcome
+    path = GOLDEN / f"{scn.name}.json"
+    view = _golden_view(summary)
+    if UPDATE:
+        GOLDEN.mkdir(exist_ok=True)
+        path.write_text(json.dumps(view, indent=2) + "\n")
+        pytest.skip(f"golden summary refreshed: {path.name}")
+    assert path.exists(), (
+        f"no golden summary for {scn.name}: run UVDP_UPDATE_GOLDEN=1 pytest tests/test_scenarios.py"
+    )
+    golden = json.loads(path.read_text())
+    for key, (atol, rtol) in TOLERANCE.items():
+        want = np.asarray(golden[key], float)
+        got = np.asarray(view[key], float)
+        np.testing.assert_allclose(got, want, atol=atol, rtol=rtol, err_msg=f"{scn.name}: {key}")
