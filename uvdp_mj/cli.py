@@ -111,13 +111,20 @@ def cmd_run(args) -> int:
         require_matplotlib()
     out = Path(args.out) if args.out else Path("runs") / scn.scenario.name
     result = _simulate(scn, args.scenario)
-    out = write_run(result, scn, out, rerun=rerun, plots=plots)
+    variants = {}
+    for label, extra in scn.output.compare.items():
+        ovs = list(args.set or []) + list(extra) + ["output.compare={}"]
+        variants[label] = _simulate(load_scenario(args.scenario, overrides=ovs), args.scenario)
+    out = write_run(result, scn, out, rerun=rerun, plots=plots, compare=variants or None)
     summary = read_summary(out)
     print(
         f"{scn.scenario.name} — controller {scn.controller.name}, "
         f"{scn.scenario.duration:g} s at {scn.sim.timestep * 1e3:g} ms"
     )
     print(format_table(summary))
+    for label, v in summary.get("variants", {}).items():
+        ratio = ", ".join("—" if r is None else f"{r:.2f}" for r in v["iae_ratio_vs_main"])
+        print(f"{label}: status {v['status']}, IAE ratio vs this run per DOF [{ratio}]")
     print("\n".join(_run_paths(out, summary)))
     return EXIT_OK if summary["passed"] else EXIT_FAILED
 

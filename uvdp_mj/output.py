@@ -155,7 +155,8 @@ def write_run(
     """Write the run directory atomically (see the module docstring); returns ``out_dir``.
 
     geometry: thruster geometry for the recording (default: from the scenario's model file);
-    compare: {label: Result} overlaid on the figures.
+    compare: {label: Result} overlaid on the figures and summarised under "variants" in
+    summary.json (e.g. the paper case without its compensator, Figs. 6–7).
     """
     out_dir = Path(out_dir).resolve()
     parent = out_dir.parent
@@ -180,6 +181,10 @@ def write_run(
             figs = write_figures(result, tmp / FIGURES, compare=compare)
             files["figures"] = [f"{FIGURES}/{p.name}" for p in figs]
         summary["files"] = files
+        if compare:
+            summary["variants"] = {
+                label: _variant_summary(res, scenario, summary) for label, res in compare.items()
+            }
         write_json(tmp / SUMMARY, summary)
         # swap in: an existing directory is moved aside only now, and restored if the swap fails
         if out_dir.exists():
@@ -197,6 +202,18 @@ def write_run(
         _rmtree(tmp)
         raise
     return out_dir
+
+
+def _variant_summary(res, scenario, main: dict) -> dict[str, Any]:
+    """The headline metrics of a comparison variant, and the IAE ratio variant / main per DOF."""
+    s = build_summary(res, scenario)
+    keys = ("status", "final_pose_error", "iae", "z_settle_time", "max_abs_thrust", "thrust_tv")
+    out = {k: s[k] for k in keys}
+    out["status"] = res.status  # the run's own status: the main run's [expect] is not its contract
+    out["iae_ratio_vs_main"] = [
+        None if (a is None or b in (None, 0)) else a / b for a, b in zip(s["iae"], main["iae"])
+    ]
+    return out
 
 
 def read_summary(run_dir: str | Path) -> dict[str, Any]:

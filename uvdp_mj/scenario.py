@@ -395,6 +395,9 @@ class OutputConfig(_Model):
     plots: StrictBool = True
     decimation: Annotated[StrictInt, Field(ge=1)] = 10  # record every N physics steps
     z_tolerance: PosFloat = 0.01  # fraction of each DOF's step
+    # label → overrides (--set syntax) of variants run alongside for the figures and the summary,
+    # e.g. {"without compensator" = ["controller.params.use_compensator=false"]}
+    compare: dict[str, list[str]] = {}
 
 
 class Scenario(_Model):
