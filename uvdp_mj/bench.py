@@ -97,8 +97,19 @@ def bench(scenario_path=None, repeats: int = 5, end_to_end: bool = True) -> dict
 
 def _end_to_end(path: Path) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
-        cmd = [sys.executable, "-m", "uvdp_mj.cli", "run", str(path), "--out", f"{tmp}/run",
-               "--no-plots", "--no-rerun", "--set", "output.compare={}"]  # one run: no variants
+        cmd = [
+            sys.executable,
+            "-m",
+            "uvdp_mj.cli",
+            "run",
+            str(path),
+            "--out",
+            f"{tmp}/run",
+            "--no-plots",
+            "--no-rerun",
+            "--set",
+            "output.compare={}",
+        ]  # one run: no variants
         before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
         t = time.perf_counter()
         proc = subprocess.run(cmd, capture_output=True, text=True)

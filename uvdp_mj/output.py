@@ -211,7 +211,8 @@ def _variant_summary(res, scenario, main: dict) -> dict[str, Any]:
     out = {k: s[k] for k in keys}
     out["status"] = res.status  # the run's own status: the main run's [expect] is not its contract
     out["iae_ratio_vs_main"] = [
-        None if (a is None or b in (None, 0)) else a / b for a, b in zip(s["iae"], main["iae"])
+        None if (a is None or b in (None, 0)) else a / b
+        for a, b in zip(s["iae"], main["iae"], strict=True)
     ]
     return out
 
