@@ -235,3 +235,26 @@ def test_thruster_failure_reallocates(tmp_path):
     assert np.all(res.thrust[after, j] == 0.0)
     # the other seven still produce the commanded wrench
     np.testing.assert_allclose(res.tau_applied[after], res.tau_cmd[after], atol=1e-6)
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [[], ['controller.params.compensator_at="thruster"', 'plant.deadzone.level="thruster"',
+          "plant.deadzone.lower=-60.0", "plant.deadzone.upper=80.0",
+          'controller.params.frame="earth"']],
+    ids=["paper_case", "thruster_compensator_earth"],
+)  # fmt: skip
+def test_compiled_drfnn_loop_equals_python_reference(overrides):
+    """The compiled closed loop (numba kernel) against the readable numpy ``step()`` in the Python
+    loop, through the same plant, over 2 s of the paper case (2000 control steps)."""
+    paper = Path(__file__).resolve().parents[1] / "scenarios" / "paper_case.toml"
+    scn = load_scenario(
+        paper, ["scenario.duration=2.0", "output.compare={}", "output.decimation=1", *overrides]
+    )
+    a = simmod.run(scn, engine="compiled")
+    b = simmod.run(scn, engine="python")
+    assert a.status == b.status == "ok"
+    for name, arr in a.arrays().items():
+        np.testing.assert_allclose(arr, b.arrays()[name], rtol=0, atol=1e-9, err_msg=name)
+    # τ is O(10³) N: 1e-9 absolute is ~1e-12 relative
+    np.testing.assert_allclose(a.eta, b.eta, rtol=0, atol=1e-12)
