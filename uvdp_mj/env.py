@@ -18,6 +18,7 @@ import collections
 import copy
 import os
 
+import mujoco
 import numpy as np
 
 # headless by default: dm_control otherwise probes GLFW/X11 on import and warns without a display
@@ -160,7 +161,10 @@ def load(scenario_path, action: str = "wrench", overrides=None) -> control.Envir
     holder = _ActionHolder(action, 6 if action == "wrench" else n)
     sim = simmod.build(scn, controller=holder)
     physics = DPPhysics.from_model(dm_mujoco.wrapper.MjModel(sim.model))
-    # the Physics must step the Simulation's own model/data
+    # the Physics must step the Simulation's own model/data, from the scenario's initial state
+    physics.data.qpos[:] = sim.data.qpos
+    physics.data.qvel[:] = sim.data.qvel
+    mujoco.mj_forward(physics.model.ptr, physics.data.ptr)
     sim.model, sim.data = physics.model.ptr, physics.data.ptr
     physics.attach(sim, holder)
     task = DPTask(scn, action, n, random=scn.scenario.seed)

@@ -1,0 +1,314 @@
+"""``uvdp sweep SWEEP.toml [--workers N] [--scheduler ADDRESS]`` end to end (real runs, short):
+results.parquet and aggregate.json, determinism from the seed, ``--set``, bad input, Dask."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pq = pytest.importorskip("pyarrow.parquet")
+
+REPO = Path(__file__).resolve().parents[1]
+MODEL = REPO / "models" / "rov6dof.xml"
+DOFS = ("x", "y", "z", "roll", "pitch", "yaw")
+PARAMS = ("plant.disturbance.omega", "vehicle.overrides.mass_scale", "controller.name")
+OMEGA_RANGE = (0.01, 0.5)
+CONTROLLERS = ("pid", "smc")
+#: measured, not a function of the seed
+NONDETERMINISTIC = ("wall_time",)
+
+BASE = f"""\
+[scenario]
+name = "sweep_base"
+duration = 2.0
+seed = 0
+
+[sim]
+timestep = 0.001
+control_period = 0.001
+
+[vehicle]
+model = "{MODEL}"
+
+[plant.disturbance]
+amplitude = [50, 50, 20, 10, 10, 20]
+omega = 0.1
+
+[reference]
+setpoint = [0.5, 0.2, 0.3, 0, 0, 5]
+
+[controller]
+name = "pid"
+
+[output]
+rerun = false
+plots = false
+"""
+
+SWEEP = """\
+base = "base.toml"
+samples = 6
+seed = 0
+[parameters]
+"plant.disturbance.omega" = { loguniform = [0.01, 0.5] }
+"vehicle.overrides.mass_scale" = { normal = [1.0, 0.05] }
+"controller.name" = { choice = ["pid", "smc"] }
+"""
+
+
+def uvdp(*args, cwd, timeout=120):
+    return subprocess.run(
+        [sys.executable, "-m", "uvdp_mj.cli", *map(str, args)],
+        capture_output=True, text=True, cwd=cwd, timeout=timeout,
+    )  # fmt: skip
+
+
+def assert_ok(proc):
+    assert proc.returncode == 0, (proc.returncode, proc.stdout, proc.stderr)
+    assert "Traceback" not in proc.stderr
+
+
+def assert_input_error(proc, *needles):
+    assert proc.returncode == 2, (proc.returncode, proc.stdout, proc.stderr)
+    assert "Traceback" not in proc.stderr, proc.stderr
+    err = proc.stderr.strip()
+    assert len(err.splitlines()) == 1, err
+    assert err.startswith("uvdp: error: "), err
+    for n in needles:
+        assert n in err, (n, err)
+    return err
+
+
+def write_sweep(folder: Path, sweep: str = SWEEP, base: str | None = BASE) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    if base is not None:
+        (folder / "base.toml").write_text(base)
+    p = folder / "sweep.toml"
+    p.write_text(sweep)
+    return p
+
+
+def rows_of(out: Path, drop=NONDETERMINISTIC) -> list[dict]:
+    rows = pq.read_table(out / "results.parquet").to_pylist()
+    return [{k: v for k, v in r.items() if k not in drop} for r in rows]
+
+
+@pytest.fixture(scope="module")
+def campaign(tmp_path_factory):
+    """The sweep run twice with 2 workers, once in-process, and with --set samples=3."""
+    d = tmp_path_factory.mktemp("campaign")
+    sweep = write_sweep(d)
+    procs = {}
+    for name, extra in {
+        "first": ["--workers", 2],
+        "second": ["--workers", 2],
+        "inproc": ["--workers", 1],
+        "three": ["--workers", 2, "--set", "samples=3"],
+    }.items():
+        procs[name] = uvdp("sweep", sweep, "--out", d / name, *extra, cwd=d)
+    return d, sweep, procs
+
+
+# -- results.parquet ---------------------------------------------------------------------------------
+def test_sweep_exits_0_and_writes_both_files(campaign):
+    d, _, procs = campaign
+    for name, proc in procs.items():
+        assert_ok(proc)
+        assert (d / name / "results.parquet").is_file(), name
+        assert (d / name / "aggregate.json").is_file(), name
+        assert str(d / name / "results.parquet") in proc.stdout
+    # no temporary directory left behind
+    assert not [p.name for p in d.iterdir() if p.name.startswith(".")]
+
+
+def test_results_have_one_row_per_sample_with_the_documented_columns(campaign):
+    d, _, _ = campaign
+    table = pq.read_table(d / "first" / "results.parquet")
+    assert table.num_rows == 6
+    cols = set(table.column_names)
+    assert {"index", "seed", *PARAMS, "status", "passed"} <= cols
+    # summary metrics: per DOF and scalars
+    for metric in ("final_pose_error", "iae", "rms_error"):
+        assert {f"{metric}_{dof}" for dof in DOFS} <= cols, metric
+    assert {"max_abs_thrust", "thrust_energy", "n_steps"} <= cols
+    rows = table.to_pylist()
+    assert [r["index"] for r in rows] == list(range(6))
+    for r in rows:
+        assert r["status"] == "ok" and r["passed"] is True, r
+        assert isinstance(r["seed"], int) and r["seed"] >= 0
+        assert r["n_steps"] == 2000  # 2 s at 1 ms
+        for metric in ("final_pose_error", "iae", "rms_error"):
+            for dof in DOFS:
+                v = r[f"{metric}_{dof}"]
+                assert v is not None and math.isfinite(v), (metric, dof, v)
+                if metric != "final_pose_error":  # that one is signed (y_d − η)
+                    assert v >= 0, (metric, dof, v)
+        assert r["max_abs_thrust"] > 0 and r["thrust_energy"] > 0
+    # every sample has its own seed
+    assert len({r["seed"] for r in rows}) == 6
+
+
+def test_sampled_values_lie_in_their_supports(campaign):
+    d, _, _ = campaign
+    table = pq.read_table(d / "first" / "results.parquet")
+    omega = table.column("plant.disturbance.omega").to_pylist()
+    mass = table.column("vehicle.overrides.mass_scale").to_pylist()
+    name = table.column("controller.name").to_pylist()
+    assert all(isinstance(v, float) and OMEGA_RANGE[0] <= v <= OMEGA_RANGE[1] for v in omega)
+    # normal(1, 0.05): any finite real; drawn values are not all the mean, and none absurd
+    assert all(isinstance(v, float) and math.isfinite(v) for v in mass)
+    assert len(set(mass)) == 6 and all(abs(v - 1.0) < 0.05 * 6 for v in mass)
+    assert all(v in CONTROLLERS for v in name)
+    assert len(set(omega)) == 6  # continuous draws differ
+
+
+def test_a_row_is_the_run_of_its_sampled_values(campaign):
+    """Re-run two samples (one per controller if both were drawn) in-process: same metrics."""
+    from uvdp_mj import sim
+    from uvdp_mj.metrics import summarize
+    from uvdp_mj.scenario import load_scenario
+
+    d, _, _ = campaign
+    rows = rows_of(d / "first")
+    picked = {r["controller.name"]: r for r in reversed(rows)}
+    for r in picked.values():
+        ov = {"scenario.seed": r["seed"], **{k: r[k] for k in PARAMS}}
+        scn = load_scenario(d / "base.toml", overrides=ov)
+        assert scn.controller.name == r["controller.name"]
+        s = summarize(sim.run(scn), scn)
+        for metric in ("final_pose_error", "iae", "rms_error"):
+            for j, dof in enumerate(DOFS):
+                assert r[f"{metric}_{dof}"] == pytest.approx(s[metric][j], rel=1e-12, abs=0)
+        assert r["thrust_energy"] == pytest.approx(s["thrust_energy"], rel=1e-12)
+
+
+def test_aggregate_counts_match_the_rows(campaign):
+    d, sweep, _ = campaign
+    rows = rows_of(d / "first", drop=())
+    agg = json.loads((d / "first" / "aggregate.json").read_text())
+    assert agg["samples"] == len(rows) == 6
+    assert agg["status_counts"] == dict(Counter(r["status"] for r in rows))
+    assert sum(agg["status_counts"].values()) == 6
+    assert agg["pass_rate"] == pytest.approx(sum(r["passed"] for r in rows) / 6)
+    assert agg["seed"] == 0
+    assert set(agg["parameters"]) == set(PARAMS)
+    assert Path(agg["base"]) == (d / "base.toml").resolve()
+    for key in ("final_pose_error_x", "iae_yaw", "max_abs_thrust"):
+        st = agg["metrics"][key]
+        x = np.array([r[key] for r in rows if r[key] is not None], float)
+        assert st["count"] == x.size == 6
+        assert st["mean"] == pytest.approx(x.mean(), rel=1e-12)
+        assert st["min"] == pytest.approx(x.min()) and st["max"] == pytest.approx(x.max())
+        assert st["min"] <= st["p05"] <= st["p50"] <= st["p95"] <= st["max"]
+    # the sampled keys are not summarized as metrics
+    assert not set(PARAMS) & set(agg["metrics"])
+    agg3 = json.loads((d / "three" / "aggregate.json").read_text())
+    assert agg3["samples"] == 3 and sum(agg3["status_counts"].values()) == 3
+
+
+# -- determinism and --set ---------------------------------------------------------------------------
+def test_same_sweep_twice_gives_identical_results(campaign):
+    d, _, _ = campaign
+    first = pq.read_table(d / "first" / "results.parquet")
+    second = pq.read_table(d / "second" / "results.parquet")
+    assert first.schema == second.schema
+    assert first.num_rows == second.num_rows == 6
+    assert rows_of(d / "first") == rows_of(d / "second")
+    keep = [c for c in first.column_names if c not in NONDETERMINISTIC]
+    assert first.select(keep).equals(second.select(keep))
+
+
+def test_process_pool_and_in_process_give_the_same_rows(campaign):
+    d, _, _ = campaign
+    assert rows_of(d / "first") == rows_of(d / "inproc")
+
+
+def test_set_samples_overrides_the_sweep_file(campaign):
+    d, _, _ = campaign
+    rows = rows_of(d / "three")
+    assert len(rows) == 3
+    assert [r["index"] for r in rows] == [0, 1, 2]
+    six = rows_of(d / "first")
+    # sample i's seed does not depend on how many samples are drawn
+    assert [r["seed"] for r in rows] == [r["seed"] for r in six[:3]]
+
+
+def test_another_seed_gives_another_campaign(campaign, tmp_path):
+    d, sweep, _ = campaign
+    proc = uvdp(
+        "sweep", sweep, "--out", tmp_path / "s1", "--set", "seed=1", "--set", "samples=3", cwd=d
+    )
+    assert_ok(proc)
+    other = rows_of(tmp_path / "s1")
+    six = rows_of(d / "first")
+    assert len(other) == 3
+    assert [r["plant.disturbance.omega"] for r in other] != [
+        r["plant.disturbance.omega"] for r in six[:3]
+    ]
+    assert {r["seed"] for r in other}.isdisjoint({r["seed"] for r in six})
+
+
+# -- bad input -------------------------------------------------------------------------------------
+BAD_SWEEPS = {
+    "unknown-distribution": (
+        SWEEP.replace("normal = [1.0, 0.05]", "gaussian = [1.0, 0.05]"),
+        ("sweep.toml", "vehicle.overrides.mass_scale"),
+    ),
+    "not-a-scenario-key": (
+        SWEEP.replace('"plant.disturbance.omega"', '"plant.disturbance.omegga"'),
+        ("sweep.toml", "plant.disturbance.omegga", "unknown key"),
+    ),
+    "bad-distribution-bounds": (
+        SWEEP.replace("loguniform = [0.01, 0.5]", "loguniform = [0.0, 0.5]"),
+        ("sweep.toml", "plant.disturbance.omega"),
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_SWEEPS))
+def test_bad_sweep_input_exits_2_with_one_line(tmp_path, case):
+    text, needles = BAD_SWEEPS[case]
+    sweep = write_sweep(tmp_path, text)
+    out = tmp_path / "out"
+    assert_input_error(uvdp("sweep", sweep, "--out", out, "--workers", 2, cwd=tmp_path), *needles)
+    assert not out.exists()
+    assert not [p.name for p in tmp_path.iterdir() if p.name.startswith(".")]
+
+
+def test_missing_base_file_exits_2_naming_it(tmp_path):
+    sweep = write_sweep(tmp_path, SWEEP.replace("base.toml", "missing_base.toml"), base=None)
+    out = tmp_path / "out"
+    assert_input_error(
+        uvdp("sweep", sweep, "--out", out, cwd=tmp_path), "sweep.toml", "base", "missing_base.toml"
+    )
+    assert not out.exists()
+
+
+def test_missing_sweep_file_and_bad_workers_exit_2(tmp_path):
+    assert_input_error(uvdp("sweep", tmp_path / "nope.toml", cwd=tmp_path), "nope.toml")
+    sweep = write_sweep(tmp_path)
+    assert_input_error(uvdp("sweep", sweep, "--workers", 0, cwd=tmp_path), "--workers")
+
+
+# -- Dask --------------------------------------------------------------------------------------------
+def test_dask_scheduler_gives_the_same_rows(campaign, tmp_path):
+    pytest.importorskip("dask.distributed")
+    from distributed import LocalCluster
+
+    d, sweep, _ = campaign
+    with LocalCluster(
+        n_workers=1, processes=False, threads_per_worker=1, dashboard_address=None
+    ) as cluster:
+        address = cluster.scheduler_address
+        proc = uvdp("sweep", sweep, "--out", tmp_path / "dask", "--scheduler", address, cwd=d)
+    assert_ok(proc)
+    assert rows_of(tmp_path / "dask") == rows_of(d / "first")
+    agg = json.loads((tmp_path / "dask" / "aggregate.json").read_text())
+    assert agg["scheduler"] == address
