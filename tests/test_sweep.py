@@ -303,8 +303,15 @@ def test_dask_scheduler_gives_the_same_rows(campaign, tmp_path):
     from distributed import LocalCluster
 
     d, sweep, _ = campaign
+    # a TCP scheduler on loopback: the sweep runs in another process (an inproc address is not
+    # reachable from there)
     with LocalCluster(
-        n_workers=1, processes=False, threads_per_worker=1, dashboard_address=None
+        n_workers=1,
+        processes=False,
+        threads_per_worker=1,
+        protocol="tcp",
+        host="127.0.0.1",
+        dashboard_address=None,
     ) as cluster:
         address = cluster.scheduler_address
         proc = uvdp("sweep", sweep, "--out", tmp_path / "dask", "--scheduler", address, cwd=d)
@@ -312,3 +319,12 @@ def test_dask_scheduler_gives_the_same_rows(campaign, tmp_path):
     assert rows_of(tmp_path / "dask") == rows_of(d / "first")
     agg = json.loads((tmp_path / "dask" / "aggregate.json").read_text())
     assert agg["scheduler"] == address
+
+
+def test_unreachable_scheduler_is_bad_input(campaign, tmp_path):
+    pytest.importorskip("dask.distributed")
+    d, sweep, _ = campaign
+    proc = uvdp("sweep", sweep, "--out", tmp_path / "x", "--scheduler", "tcp://127.0.0.1:9", cwd=d)
+    assert proc.returncode == 2, proc.stderr
+    assert "--scheduler" in proc.stderr and "Traceback" not in proc.stderr
+    assert not (tmp_path / "x").exists()

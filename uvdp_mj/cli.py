@@ -425,7 +425,11 @@ def _run_samples(base: str, campaign: list[tuple[int, dict]], workers, scheduler
         except ImportError:
             raise UvdpInputError("--scheduler: needs Dask: pip install 'uvdp-mj[dask]'") from None
         # the base scenario and its model must be readable at the same path on every worker
-        with Client(scheduler) as client:
+        try:
+            client = Client(scheduler, timeout="10s")
+        except (OSError, ValueError, TimeoutError) as exc:
+            raise UvdpInputError(f"--scheduler: cannot connect to {scheduler}: {exc}") from None
+        with client:
             futures = client.map(sweep_sample, *zip(*jobs, strict=True), pure=False)
             for fut in as_completed(futures):
                 yield fut.result()
