@@ -31,9 +31,9 @@ from typing import ClassVar
 import numpy as np
 from numba import njit
 
+from controllers.common import dof_error
 from controllers.drfnn import _per_dof, angle_factors, error_signals
 from uvdp_mj.controller import Controller, FastKernel, Observation
-from uvdp_mj.kinematics import wrap_angle
 
 KIND = 2
 
@@ -115,12 +115,7 @@ def pid_kernel(t, obs, J, params, state, cmd, internals):
     ang = params[_P_ANGLE]
     o = _P_HEADER
     for i in range(6):
-        f = 1.0 if i < 3 else ang
-        e = obs[18 + i] - obs[i]
-        if i >= 3:
-            e = wrap_angle(e)
-        e = f * e
-        e_dot = f * (obs[24 + i] - obs[6 + i])
+        e, e_dot = dof_error(obs, i, ang)
         I_max = params[o + 18 + i]
         integ = state[i] + h * e
         if integ > I_max:
