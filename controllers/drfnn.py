@@ -58,6 +58,40 @@ Per DOF i (the SISO split of eq. 5), every control step k (period h):
   converges, the command chatters). Smooth memberships make τ_F continuous (chattering gone;
   slower convergence, cm-level residual). σ_d > 0 bounds d̂ ≲ 1/σ_d: it must stay below
   1/(dead-zone width) (≈ 0.0025) or it removes the compensation.
+
+  Why d̂ overestimates (σ_d = 0). Write d̂± = m̂ ± ĥ. Eq. 32 gives dm̂/dt = γ_d z/2 and
+  dĥ/dt = γ_d z(X₊ − X₋)/2. While sign τ = sign e (τ ≈ λKe, û_r and u_s small), z·sign(e) =
+  λ|e| + d|e|/dt, so d̂₊ − d̂₋ = γ_d(λ∫|e|dt + |e|): the estimated total width integrates every
+  tracking error (transient, B − W, restoring moments, Δf) and never decreases, ≈ γ_d λ·IAE at the
+  end (MuJoCo paper case, surge: 150·0.7·30 m·s = 3150 vs 3190 N measured). m̂ = γ_d(e + λ∫e)/2
+  is the loop's only integral action and carries the steady loads. The crisp compensator is
+  therefore an integrator plus a relay of amplitude ĥ: its sliding mode on τ = 0 gives both the
+  3e-5 m accuracy and the ±1.2 kN chatter. On the paper case (MuJoCo, 100 s) the variants
+  measure: d_max = 500 (projecting d̂± one by one also caps m̂): 0.4–1.9 m / 0.6–2° errors;
+  width_max (bounds ĥ only, m̂ free): position loops oscillate, no settling within 100 s; σ_d
+  (0.001 to 0.0025): cm to m errors; adapting only outside a band in |τ| (5 or 50 N) or |z|
+  (0.01 or 0.05): no effect, since the wind-up happens at large |τ| and |z|, so these are not
+  options.
+  The smooth memberships are a boundary layer: within |τ| ≲ tau_width the compensated map
+  τ → τ + τ_F has slope S ≈ 1 + (d̂₊ − d̂₋)/(2·tau_width), an in-band gain S on the feedback,
+  which needs feedback = "kz" (with λKe alone there is no damping and the loop diverges). The
+  residual error is about tau_width/(λK), and the loop chatters once S·K·h/M (M the DOF's mass
+  or inertia, unknown to the controller) approaches the discrete limit: positions held S ≈ 3700
+  (and chattered at 11000), attitudes (K per degree) only ≈ 70–200. Hence tau_width may be given
+  per channel. Since d̂₊ − d̂₋ grows without end, S does too: d_max bounds it
+  (S ≤ d_max/tau_width) and bounds the thrust. d_max must exceed the width plus the steady load
+  m̂ carries, and gamma_b takes that load off the attitudes.
+* offset estimate (gamma_b > 0, a departure from the paper): τ = λKe + û_r + u_s + b̂ with
+  b̂̇ = γ_b z per DOF of the law (explicit Euler, no leakage). It is an integral action kept
+  separate from the widths. In roll and pitch it carries the restoring moment at 5° (≈ 480 N·m,
+  which never crosses zero), so those DOFs run outside the band with S = 1. Position loops cannot
+  take it: with λK = 140–210 N/m on 2600–5500 kg, and damping only from K ė (feedback = "kz")
+  plus hydrodynamics, Routh allows γ_b ≲ 20–50. γ_b = 20 on every DOF left 1–2 mm position
+  errors and a heave oscillation. γ_b = 150 on every DOF (with d_max = 500) left 0.7–1.6 m errors
+  and saturated the thrusters. So the recommended variant (paper_case_projected) uses γ_b = 150
+  on the attitudes only. In yaw the load (Δf) crosses zero: when it does, b̂ hands its share over
+  to the band, which costs a ≈ 0.25° bump for a few seconds. Yaw without b̂ needs
+  tau_width ≲ 5 for 0.05°, which is too close to the chatter limit once d̂ has grown.
 * robust term (eqs. 34–35): u_s = z|z|Δ̂/(z² + δ), Δ̂̇ = γ_Δ|z|, δ̇ = −γ_Δ|z|Δ̂/(z² + δ), with δ
   projected onto [delta_min, ∞) after every Euler step (explicit Euler alone can cross zero, and
   δ ≤ 0 makes u_s singular). robust_abs = "tanh" replaces |z| = z·sign(z) by z·tanh(z/eps_tanh)
@@ -119,7 +153,17 @@ frame              "body"      the paper; "earth" keeps working at large yaw
 compensator_at     "dof"       the paper's case study
 thruster_error     "pinv"      s = TAM⁺ z_body (see the compensator above; "transpose" = TAMᵀ)
 membership         "crisp"     eq. 28 as written; "smooth" removes the relay chattering
-tau_width          50.0        "smooth" only: N (N·m), ≈ 1/8 of the case study's dead-zone width
+tau_width          50.0        "smooth" only: N (N·m), ≈ 1/8 of the case study's dead-zone width;
+                               a number or one per channel (paper_case_projected: 0.3 N for
+                               positions, 10 N·m for attitudes, see the boundary layer above)
+d_max              0.0         off (eq. 32 as written). > 0: d̂₊ ∈ [0, d_max], d̂₋ ∈ [−d_max, 0]
+                               after every step (projection with a known bound). Applied after
+                               width_max. paper_case_projected: 1000 N = 2.5× the widths, leaving
+                               room for B − W (263 N) and Δf in heave
+width_max          0.0         off. > 0: d̂₊ − d̂₋ projected onto [0, width_max] keeping
+                               (d̂₊ + d̂₋)/2 (the integral part); measured, not recommended
+gamma_b            0.0         off (the paper has no offset term); a number or one per DOF, N per
+                               (unit of z)·s. paper_case_projected: [0, 0, 0, 150, 150, 150]
 leakage_update     "euler"     explicit Euler, as specified; see Integration
 =================  ==========  ================================================================
 """
@@ -209,11 +253,20 @@ class DRFNNParams:
     thruster_error: str = "pinv"
     #: X(τ) of eq. 28: "crisp" (the paper) | "smooth": X₊ = (1 + tanh(τ/tau_width))/2
     membership: str = "crisp"
-    tau_width: float = 50.0  #: width of the "smooth" memberships, N (N·m)
+    #: width of the "smooth" memberships, N (N·m): a number, or one per compensator channel (6 per
+    #: DOF for "dof", n_thrusters for "thruster")
+    tau_width: float | tuple[float, ...] = 50.0
     gamma_d: float = 150.0  #: γ_d of eq. 32, N per (controller unit of z)·s
     sigma_d: float = 0.0  #: σ_d of eq. 32 (leakage), 1/(controller unit of z)
     d_plus0: float = 0.0  #: initial d̂₊, N (N·m)
     d_minus0: float = 0.0  #: initial d̂₋, N (N·m)
+    #: projection bound: d̂₊ ∈ [0, d_max], d̂₋ ∈ [−d_max, 0] after every step, N (N·m); 0 = off
+    d_max: float = 0.0
+    #: projection of the estimated total width: d̂₊ − d̂₋ ∈ [0, width_max] with the common mode
+    #: (d̂₊ + d̂₋)/2 kept, N (N·m); 0 = off
+    width_max: float = 0.0
+    #: γ_b of the offset estimate b̂ (b̂̇ = γ_b z, added to τ), N per (unit of z)·s; 0 = off
+    gamma_b: float | tuple[float, ...] = 0.0
     # -- robust term (eqs. 34–35) --
     gamma_Delta: float = 0.1  #: γ_Δ of eq. 35 (paper §5)
     Delta0: float = 0.0  #: Δ̂(0), N (N·m) (paper §5)
@@ -236,6 +289,17 @@ class DRFNNParams:
             v = getattr(self, name)
             if not np.isscalar(v):
                 object.__setattr__(self, name, _per_dof(name, v))
+        if not np.isscalar(self.gamma_b):
+            object.__setattr__(self, "gamma_b", _per_dof("gamma_b", self.gamma_b))
+        if not np.all(np.asarray(self.gamma_b) >= 0):
+            raise ValueError(f"gamma_b: must be >= 0, got {self.gamma_b!r}")
+        tw = np.atleast_1d(np.asarray(self.tau_width, dtype=float))
+        if tw.ndim != 1 or tw.size == 0 or not np.all(np.isfinite(tw)) or not np.all(tw > 0):
+            raise ValueError(
+                f"tau_width: must be > 0 (a number or a sequence), got {self.tau_width!r}"
+            )
+        if not np.isscalar(self.tau_width):
+            object.__setattr__(self, "tau_width", tuple(float(v) for v in tw))
         if int(self.n_rules) != self.n_rules or self.n_rules < 1:
             raise ValueError(f"n_rules: must be a positive integer, got {self.n_rules!r}")
         for name in ("centres", "widths"):
@@ -248,13 +312,19 @@ class DRFNNParams:
                     raise ValueError("widths: must be > 0")
                 object.__setattr__(self, name, tuple(tuple(float(c) for c in r) for r in arr))
         positive = ("lam", "mu", "gamma", "sigma", "gamma_d", "gamma_Delta", "delta0", "delta_min")
-        positive += ("eps_tanh", "centre_span", "tau_width")
+        positive += ("eps_tanh", "centre_span")
         for name in positive:
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}: must be > 0, got {getattr(self, name)!r}")
-        for name in ("sigma_d", "sigma_Delta", "Delta0"):
+        for name in ("sigma_d", "sigma_Delta", "Delta0", "d_max", "width_max"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name}: must be >= 0, got {getattr(self, name)!r}")
+        if self.width_max > 0 and not 0 <= self.d_plus0 - self.d_minus0 <= self.width_max:
+            raise ValueError("d_plus0 - d_minus0: must lie in [0, width_max]")
+        if self.d_max > 0 and not (
+            0 <= self.d_plus0 <= self.d_max and -self.d_max <= self.d_minus0 <= 0
+        ):
+            raise ValueError("d_plus0, d_minus0: must lie in [0, d_max] and [-d_max, 0]")
         if self.delta0 < self.delta_min:
             raise ValueError("delta0: must be >= delta_min")
         if self.n_rules == 1 and self.centres is None:
@@ -345,14 +415,14 @@ def drfnn_gradient(
 
 
 def compensator_rule(
-    tau: np.ndarray, d_plus: np.ndarray, d_minus: np.ndarray, width: float = 0.0
+    tau: np.ndarray, d_plus: np.ndarray, d_minus: np.ndarray, width: float | np.ndarray = 0.0
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Fuzzy rules (eqs. 28–29): τ_F = d̂₊X₊(τ) + d̂₋X₋(τ), X₋ = 1 − X₊.
 
     width = 0: the paper's crisp memberships, X₊ = 1 for τ ≥ 0 (τ = 0 belongs to X₊), else 0.
-    width > 0: smooth memberships X₊ = (1 + tanh(τ/width))/2.
+    width > 0 (a number or one per channel): smooth memberships X₊ = (1 + tanh(τ/width))/2.
     """
-    if width > 0.0:
+    if np.all(np.asarray(width) > 0.0):
         X_plus = 0.5 * (1.0 + np.tanh(tau / width))
     else:
         X_plus = (tau >= 0.0).astype(float)
@@ -408,6 +478,7 @@ class DRFNNState:
     d_minus: np.ndarray  #: (nc,) d̂₋
     Delta_hat: np.ndarray  #: (6,) Δ̂
     delta: np.ndarray  #: (6,) δ
+    b_hat: np.ndarray  #: (6,) offset estimate b̂ (gamma_b > 0), law frame
 
     def flat(self) -> np.ndarray:
         return np.concatenate([getattr(self, f.name).ravel() for f in fields(self)])
@@ -420,12 +491,14 @@ class DRFNNState:
             i += a.size
 
 
-# flat params layout (header; then K, input_scale, output_scale, centres, 1/widths, S, TAM⁺)
+# flat params layout (header; then K, input_scale, output_scale, centres, 1/widths, S, TAM⁺,
+# tau_width per compensator channel, γ_b per DOF)
 P_M, P_NC, P_NT, P_H, P_LAM, P_MU, P_GAMMA, P_SIGMA = 0, 1, 2, 3, 4, 5, 6, 7
 P_GAMMA_D, P_SIGMA_D, P_GAMMA_DELTA, P_SIGMA_DELTA, P_DELTA_MIN, P_EPS = 8, 9, 10, 11, 12, 13
 P_USE_NN, P_USE_COMP, P_USE_ROBUST, P_RECUR, P_ABS, P_VARIANT = 14, 15, 16, 17, 18, 19
-P_FEEDBACK, P_FRAME, P_COMP_AT, P_ANGLE, P_IMPLICIT, P_TAU_WIDTH = 20, 21, 22, 23, 24, 25
-P_HEADER = 26
+P_FEEDBACK, P_FRAME, P_COMP_AT, P_ANGLE, P_IMPLICIT, P_SMOOTH = 20, 21, 22, 23, 24, 25
+P_D_MAX, P_WIDTH_MAX, P_OFFSET = 26, 27, 28
+P_HEADER = 29
 
 
 class DRFNNController(Controller):
@@ -455,8 +528,16 @@ class DRFNNController(Controller):
         self.K = np.asarray(p.K)
         self.input_scale = np.broadcast_to(np.asarray(p.input_scale, float), (6,)).copy()
         self.output_scale = np.broadcast_to(np.asarray(p.output_scale, float), (6,)).copy()
+        self.gamma_b = np.broadcast_to(np.asarray(p.gamma_b, float), (6,)).copy()
+        self.use_offset = bool(np.any(self.gamma_b > 0.0))
         self.centres, self.widths = p.rule_grid()
         self.nc = self.n_thrusters if p.compensator_at == "thruster" else 6
+        tw = np.atleast_1d(np.asarray(p.tau_width, dtype=float))
+        if tw.size not in (1, self.nc):
+            raise ValueError(
+                f"tau_width: expected a number or {self.nc} numbers, got {p.tau_width!r}"
+            )
+        self.tau_width = np.broadcast_to(tw, (self.nc,)).copy()
         m, nc = p.n_rules, self.nc
         self.state = DRFNNState(
             W=np.full((6, m), p.W0),
@@ -466,6 +547,7 @@ class DRFNNController(Controller):
             d_minus=np.full(nc, p.d_minus0),
             Delta_hat=np.full(6, p.Delta0),
             delta=np.full(6, p.delta0),
+            b_hat=np.zeros(6),
         )
         self._last = self._exported(np.zeros(6), np.zeros(6), np.zeros(nc))
 
@@ -513,8 +595,12 @@ class DRFNNController(Controller):
             Delta_new = self._leak(s.Delta_hat, a, p.gamma_Delta, leak)
             delta_new = np.maximum(s.delta - self.h * p.gamma_Delta * a * ratio, p.delta_min)
 
-        # pre-compensation command τ = λKe + û_r + u_s, in the law's frame, then at the plant input
+        # pre-compensation command τ = λKe + û_r + u_s (+ b̂), in the law's frame, then at the plant
+        # input
         tau = tau_fb + u_r + u_s
+        if self.use_offset:
+            tau = tau + s.b_hat
+            b_new = s.b_hat + self.h * self.gamma_b * z
         if p.frame == "earth":
             tau_b = obs.J.T @ tau
             z_b = earth_to_body_rate(obs.J, obs.eta, z)
@@ -529,11 +615,18 @@ class DRFNNController(Controller):
         # fuzzy dead-zone compensator (eqs. 28–29, 32)
         tau_F = np.zeros(self.nc)
         if p.use_compensator:
-            width = p.tau_width if p.membership == "smooth" else 0.0
+            width = self.tau_width if p.membership == "smooth" else 0.0
             tau_F, X_plus, X_minus = compensator_rule(v, s.d_plus, s.d_minus, width)
             abs_s = np.abs(s_err)
             dp_new = self._leak(s.d_plus, s_err * X_plus, p.gamma_d, p.sigma_d * abs_s)
             dm_new = self._leak(s.d_minus, s_err * X_minus, p.gamma_d, p.sigma_d * abs_s)
+            if p.width_max > 0.0:
+                mid = 0.5 * (dp_new + dm_new)
+                half = 0.5 * np.minimum(np.maximum(dp_new - dm_new, 0.0), p.width_max)
+                dp_new, dm_new = mid + half, mid - half
+            if p.d_max > 0.0:
+                dp_new = np.minimum(np.maximum(dp_new, 0.0), p.d_max)
+                dm_new = np.minimum(np.maximum(dm_new, -p.d_max), 0.0)
         cmd = v + tau_F
 
         # export the values this command used, then commit the Euler step
@@ -548,6 +641,8 @@ class DRFNNController(Controller):
         if p.use_compensator:
             s.d_plus[...] = dp_new
             s.d_minus[...] = dm_new
+        if self.use_offset:
+            s.b_hat[...] = b_new
         return cmd
 
     def _exported(self, u_r, u_s, tau_F) -> dict[str, np.ndarray]:
@@ -562,6 +657,7 @@ class DRFNNController(Controller):
             "delta": s.delta.copy(),
             "W_norm": np.linalg.norm(s.W, axis=1),
             "WR_norm": np.linalg.norm(s.WR, axis=1),
+            "b_hat": s.b_hat.copy(),
         }
 
     def internal_sizes(self) -> dict[str, int]:
@@ -578,6 +674,7 @@ class DRFNNController(Controller):
             "delta": 6,
             "W_norm": 6,
             "WR_norm": 6,
+            "b_hat": 6,
         }
 
     def internals(self) -> dict[str, np.ndarray]:
@@ -606,7 +703,9 @@ class DRFNNController(Controller):
         header[P_COMP_AT] = float(p.compensator_at == "thruster")
         header[P_ANGLE] = self.unit[3]
         header[P_IMPLICIT] = float(p.leakage_update == "implicit")
-        header[P_TAU_WIDTH] = p.tau_width if p.membership == "smooth" else 0.0
+        header[P_SMOOTH] = float(p.membership == "smooth")
+        header[P_D_MAX], header[P_WIDTH_MAX] = p.d_max, p.width_max
+        header[P_OFFSET] = float(self.use_offset)
         return np.concatenate(
             [
                 header,
@@ -617,6 +716,8 @@ class DRFNNController(Controller):
                 (1.0 / self.widths).ravel(),
                 self.s_map.ravel(),
                 self.tam_pinv.ravel(),
+                self.tau_width,
+                self.gamma_b,
             ]
         )
 
@@ -675,7 +776,10 @@ def drfnn_kernel(t, obs, J, params, state, cmd, internals):
     at_thr = params[P_COMP_AT] != 0.0
     ang = params[P_ANGLE]
     implicit = params[P_IMPLICIT] != 0.0
-    tau_width = params[P_TAU_WIDTH]
+    smooth = params[P_SMOOTH] != 0.0
+    d_max = params[P_D_MAX]
+    use_offset = params[P_OFFSET] != 0.0
+    width_max = params[P_WIDTH_MAX]
     # params offsets
     oK = P_HEADER
     oIS = oK + 6
@@ -684,6 +788,8 @@ def drfnn_kernel(t, obs, J, params, state, cmd, internals):
     oIB = oC + 2 * m
     oSMAP = oIB + 2 * m
     oPINV = oSMAP + 6 * nt
+    oTW = oPINV + 6 * nt
+    oGB = oTW + nc
     # state offsets (scratch after the adaptive state)
     sW = 0
     sWR = 6 * m
@@ -692,7 +798,8 @@ def drfnn_kernel(t, obs, J, params, state, cmd, internals):
     sDM = sDP + nc
     sDEL = sDM + nc
     sdel = sDEL + 6
-    sTAU = sdel + 6
+    sB = sdel + 6
+    sTAU = sB + 6
     sZ = sTAU + 6
     sTB = sZ + 6
     sZB = sTB + 6
@@ -707,6 +814,7 @@ def drfnn_kernel(t, obs, J, params, state, cmd, internals):
     idel = 18 + 3 * nc
     iWN = 24 + 3 * nc
     iWRN = 30 + 3 * nc
+    iB = 36 + 3 * nc
 
     for i in range(6):
         f = 1.0 if i < 3 else ang
@@ -785,7 +893,13 @@ def drfnn_kernel(t, obs, J, params, state, cmd, internals):
             dnew = dl - h * gamma_D * a * ratio
             state[sdel + i] = dnew if dnew > delta_min else delta_min
         internals[iUS + i] = u_s
-        state[sTAU + i] = tau + u_r + u_s
+        bh = state[sB + i]
+        internals[iB + i] = bh
+        if use_offset:
+            state[sTAU + i] = tau + u_r + u_s + bh
+            state[sB + i] = bh + h * params[oGB + i] * z
+        else:
+            state[sTAU + i] = tau + u_r + u_s
 
     # to the plant input: τ_body = Jᵀ τ_η and z_body = J⁻¹ z (earth) or unchanged (body)
     if earth:
@@ -830,13 +944,23 @@ def drfnn_kernel(t, obs, J, params, state, cmd, internals):
         internals[iDM + j] = dm
         tF = 0.0
         if use_comp:
-            if tau_width > 0.0:
-                xp = 0.5 * (1.0 + math.tanh(v / tau_width))
+            if smooth:
+                xp = 0.5 * (1.0 + math.tanh(v / params[oTW + j]))
             else:
                 xp = 1.0 if v >= 0.0 else 0.0
             tF = dp * xp + dm * (1.0 - xp)
             leak = sigma_d * abs(s_err)
-            state[sDP + j] = _leak_step(dp, s_err * xp, gamma_d, leak, h, implicit)
-            state[sDM + j] = _leak_step(dm, s_err * (1.0 - xp), gamma_d, leak, h, implicit)
+            dp = _leak_step(dp, s_err * xp, gamma_d, leak, h, implicit)
+            dm = _leak_step(dm, s_err * (1.0 - xp), gamma_d, leak, h, implicit)
+            if width_max > 0.0:
+                mid = 0.5 * (dp + dm)
+                half = 0.5 * min(max(dp - dm, 0.0), width_max)
+                dp = mid + half
+                dm = mid - half
+            if d_max > 0.0:
+                dp = min(max(dp, 0.0), d_max)
+                dm = min(max(dm, -d_max), 0.0)
+            state[sDP + j] = dp
+            state[sDM + j] = dm
         internals[iTF + j] = tF
         cmd[j] = v + tF

@@ -205,6 +205,86 @@ def test_smooth_memberships():
     np.testing.assert_allclose(tau_F[[0, 2, 4]], [-300.0, 50.0, 400.0], atol=1e-6)
 
 
+def test_smooth_memberships_per_channel_width():
+    tau = np.array([-20.0, -1.0, 0.0, 1.0, 20.0, 3.0])
+    width = np.array([0.3, 0.3, 0.3, 10.0, 10.0, 10.0])
+    tau_F, Xp, _ = compensator_rule(tau, np.full(6, 400.0), np.full(6, -300.0), width=width)
+    np.testing.assert_allclose(Xp, 0.5 * (1 + np.tanh(tau / width)))
+    # a per-DOF width in the controller is the same rule channel by channel
+    zero = np.zeros(6)
+    c = _comp_only(membership="smooth", tau_width=tuple(width), d_plus0=400.0, d_minus0=-300.0)
+    obs = observation(zero, zero, [0.01, -0.02, 0.0, 0.001, -0.002, 0.003], zero)
+    cmd = c.step(obs)
+    tau = 0.7 * np.asarray(c.params.K) * c.unit * obs.y_ref
+    np.testing.assert_allclose(cmd, tau + compensator_rule(tau, 400.0, -300.0, width)[0])
+    with pytest.raises(ValueError, match="tau_width"):
+        make(membership="smooth", tau_width=(1.0, 2.0))  # 2 widths for 6 channels
+    with pytest.raises(ValueError, match="tau_width"):
+        DRFNNParams(tau_width=(1.0, 0.0, 1.0, 1.0, 1.0, 1.0))
+
+
+def test_projection_d_max():
+    """d̂₊ ∈ [0, d_max], d̂₋ ∈ [−d_max, 0] after every step, however long z pushes."""
+    zero = np.zeros(6)
+    ahead = observation(zero, zero, [1.0, 1.0, 1.0, 0.1, 0.1, 0.1], zero)  # τ > 0, z > 0
+    c = _comp_only(d_max=50.0)
+    for _ in range(1000):  # d̂₊ grows by hγ_d z ≥ 0.105 a step
+        c.step(ahead)
+    np.testing.assert_array_equal(c.state.d_plus, 50.0)
+    np.testing.assert_array_equal(c.state.d_minus, 0.0)
+    np.testing.assert_array_equal(c.step(ahead) - c.step(ahead), 0.0)  # τ_F = d_max, frozen
+    # behind with d̂₊ = d_max: z < 0 brings d̂₊ down, d̂₋ to −d_max; d̂₋ never crosses 0
+    behind = observation(zero, zero, -np.asarray(ahead.y_ref), zero)
+    for _ in range(1000):
+        c.step(behind)
+    np.testing.assert_array_equal(c.state.d_minus, -50.0)
+    assert np.all(c.state.d_plus == 50.0)  # τ < 0: X₊ = 0, d̂₊ untouched
+    # unprojected, the same pushes go far beyond
+    free = _comp_only()
+    for _ in range(1000):
+        free.step(ahead)
+    assert np.all(free.state.d_plus > 50.0)
+    with pytest.raises(ValueError, match="d_max"):
+        DRFNNParams(d_max=10.0, d_plus0=20.0)
+
+
+def test_width_projection_keeps_the_common_mode():
+    """width_max bounds d̂₊ − d̂₋ and leaves (d̂₊ + d̂₋)/2, the integral part, as eq. 32 has it."""
+    zero = np.zeros(6)
+    obs = observation(zero, zero, [0.1, 0.1, 0.1, 0.01, 0.01, 0.01], zero)  # τ > 0, z > 0
+    c = _comp_only(width_max=200.0, d_plus0=100.0, d_minus0=-100.0)
+    c.step(obs)
+    z = c.unit * 0.7 * np.asarray(obs.y_ref)
+    step = H * 150.0 * z  # eq. 32 would give d̂₊ = 100 + step, d̂₋ = −100
+    np.testing.assert_allclose(c.state.d_plus - c.state.d_minus, 200.0)
+    np.testing.assert_allclose(c.state.d_plus + c.state.d_minus, step, rtol=1e-9)
+    with pytest.raises(ValueError, match="width_max"):
+        DRFNNParams(width_max=100.0, d_plus0=80.0, d_minus0=-80.0)
+
+
+def test_offset_estimate():
+    """b̂̇ = γ_b z per DOF, added to τ (before the compensator); γ_b = 0 keeps b̂ = 0."""
+    zero = np.zeros(6)
+    gb = (0.0, 0.0, 0.0, 150.0, 100.0, 50.0)
+    c = make(use_nn=False, use_robust=False, use_compensator=False, gamma_b=gb)
+    assert c.params.gamma_b == gb
+    obs = observation(zero, zero, [0.1, 0.1, 0.1, 0.01, 0.01, 0.01], zero)
+    tau0 = c.step(obs)
+    np.testing.assert_array_equal(c.internals()["b_hat"], 0.0)  # b̂(0) used by step 0
+    z = c.unit * 0.7 * np.asarray(obs.y_ref)
+    np.testing.assert_allclose(c.state.b_hat, H * np.asarray(gb) * z)
+    tau1 = c.step(obs)
+    np.testing.assert_allclose(tau1 - tau0, c.internals()["b_hat"])
+    assert np.all(c.state.b_hat[:3] == 0.0) and np.all(c.state.b_hat[3:] > 0.0)
+    # a scalar γ_b acts on every DOF; the paper has none
+    assert DRFNNParams().gamma_b == 0.0
+    c = make(use_nn=False, use_robust=False, use_compensator=False, gamma_b=10.0)
+    c.step(obs)
+    np.testing.assert_allclose(c.state.b_hat, H * 10.0 * z)
+    with pytest.raises(ValueError, match="gamma_b"):
+        DRFNNParams(gamma_b=(1.0, -1.0, 0.0, 0.0, 0.0, 0.0))
+
+
 @pytest.mark.parametrize("thruster_error", ["pinv", "transpose"])
 def test_thruster_compensator_error_map(thruster_error):
     c = _comp_only(compensator_at="thruster", thruster_error=thruster_error)
@@ -365,6 +445,24 @@ KERNEL_CASES = [
     dict(use_nn=False, compensator_at="thruster", frame="earth", thruster_error="transpose"),
     dict(membership="smooth", compensator_at="thruster", robust_abs="tanh"),
     dict(membership="smooth", tau_width=5.0, recurrence="global", frame="earth"),
+    # paper_case_projected: per-DOF widths, projection (active: the init d̂₊ = 20 is near d_max),
+    # attitude offset estimate
+    dict(
+        membership="smooth",
+        feedback="kz",
+        tau_width=(0.3, 0.3, 0.3, 10.0, 10.0, 10.0),
+        d_max=25.0,
+        gamma_b=(0.0, 0.0, 0.0, 150.0, 150.0, 150.0),
+    ),
+    dict(d_max=25.0, width_max=35.0, gamma_b=5.0, frame="earth"),
+    dict(
+        compensator_at="thruster",
+        membership="smooth",
+        tau_width=(1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0),
+        width_max=32.0,
+        gamma_b=(1.0, 2.0, 3.0, 4.0, 5.0, 6.0),
+        leakage_update="implicit",
+    ),
 ]
 
 
