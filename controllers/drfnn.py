@@ -177,8 +177,8 @@ from typing import ClassVar
 import numpy as np
 from numba import njit
 
+from controllers.common import dof_error
 from uvdp_mj.controller import Controller, FastKernel, Observation
-from uvdp_mj.kinematics import wrap_angle
 
 KIND = 1
 
@@ -817,12 +817,8 @@ def drfnn_kernel(t, obs, J, params, state, cmd, internals):
     iB = 36 + 3 * nc
 
     for i in range(6):
-        f = 1.0 if i < 3 else ang
-        e = obs[18 + i] - obs[i]
-        if i >= 3:
-            e = wrap_angle(e)
-        e = f * e
-        e_dot = f * (obs[24 + i] - obs[6 + i])
+        f = 1.0 if i < 3 else ang  # controller units of y, y_ref (the NN inputs)
+        e, e_dot = dof_error(obs, i, ang)
         z = e_dot + lam * e
         az = abs(z)
         state[sZ + i] = z

@@ -258,3 +258,12 @@ def test_compiled_drfnn_loop_equals_python_reference(overrides):
         np.testing.assert_allclose(arr, b.arrays()[name], rtol=0, atol=1e-9, err_msg=name)
     # τ is O(10³) N: 1e-9 absolute is ~1e-12 relative
     np.testing.assert_allclose(a.eta, b.eta, rtol=0, atol=1e-12)
+
+
+def test_allocation_passes_a_diverging_command_on_as_nan(vehicle):
+    B = vehicle.tam
+    lo, hi = np.full(8, -2000.0), np.full(8, 2000.0)
+    u = np.zeros(8)
+    for tau in (np.array([np.nan, 0, 0, 0, 0, 0]), np.array([0, 0, 0, 8e302, 0, 0])):
+        allocate(tau, B, np.linalg.pinv(B), lo, hi, u)
+        assert np.all(np.isnan(u))  # the loop's guard then ends the run as diverged

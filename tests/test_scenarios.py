@@ -53,7 +53,8 @@ def test_scenario_meets_its_expectations(outcome):
     scn, result, summary = outcome
     checks = check_expectations(summary, scn.expect)
     failed = [c for c in checks if not c["passed"]]
-    assert len(checks) > 1, f"{scn.name}: declares no [expect] limit besides the status"
+    if scn.expect.status == "ok":
+        assert len(checks) > 1, f"{scn.name}: declares no [expect] limit besides the status"
     assert not failed, f"{scn.name}: {failed}"
     for name, arr in result.arrays().items():
         assert np.all(np.isfinite(arr)), f"{scn.name}: non-finite values in {name}"
@@ -72,6 +73,9 @@ def test_scenario_matches_golden_summary(outcome):
     )
     golden = json.loads(path.read_text())
     for key, (atol, rtol) in TOLERANCE.items():
-        want = np.asarray(golden[key], float)
-        got = np.asarray(view[key], float)
-        np.testing.assert_allclose(got, want, atol=atol, rtol=rtol, err_msg=f"{scn.name}: {key}")
+        # None (a metric that does not exist, e.g. after a divergence) must stay None
+        want = np.array(golden[key], dtype=float)
+        got = np.array(view[key], dtype=float)
+        np.testing.assert_allclose(
+            got, want, atol=atol, rtol=rtol, equal_nan=True, err_msg=f"{scn.name}: {key}"
+        )

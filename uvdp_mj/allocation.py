@@ -115,6 +115,10 @@ def allocate(tau, B, B_pinv, lo, hi, u_out):
     B is the effective TAM (failed columns scaled/zeroed by the caller), B_pinv its pseudo-inverse.
     """
     n = B.shape[1]
+    for i in range(6):
+        if not np.isfinite(tau[i]):  # a diverging controller: pass it on, the loop's guard stops
+            u_out[:] = np.nan
+            return 0
     inside = True
     for j in range(n):
         s = 0.0
@@ -129,6 +133,9 @@ def allocate(tau, B, B_pinv, lo, hi, u_out):
     for j in range(n):
         H[j, j] += EPS_NORM
     f = -W_WRENCH * (B.T @ tau)
+    if not np.all(np.isfinite(f)):  # an absurd wrench (|τ| ≈ 1e300): no allocation exists
+        u_out[:] = np.nan
+        return 1
     start = np.minimum(np.maximum(u_out, lo), hi)
     u = _solve_box_qp(H, f, lo, hi, start, 8 * n + 20)
     for j in range(n):

@@ -56,7 +56,7 @@ I_DOF_DZ, I_REALLOC, I_KIND, I_NCMD, I_THRUST_CMD = 5, 6, 7, 8, 9
 I_STATUS, I_K, I_WP, I_FAULT, I_ROW, I_NINT, I_SATURATED = 10, 11, 12, 13, 14, 15, 16
 I_SIZE = 17
 # status codes
-ST_OK, ST_NONFINITE, ST_EXPLODED, ST_MUJOCO = 0, 1, 2, 3
+ST_OK, ST_NONFINITE, ST_EXPLODED, ST_NUMERICAL = 0, 1, 2, 3
 
 # -- float scalars (F) -------------------------------------------------------------------------------
 F_DT, F_DIST_OMEGA, F_DIST_PHASE, F_BUOY, F_LAM, F_PSI_PREV = 0, 1, 2, 3, 4, 5
@@ -282,7 +282,12 @@ def post_control(
     )  # fmt: skip
     for j in range(n):
         ctrl[act_ids[j]] = VN[N_OUT, j]
-    ok = _finite6(VN[N_OUT]) and _finite6(qfrc_applied) and _finite6(V6[V_TAU_CMD])
+    ok = (
+        _finite6(VN[N_OUT])
+        and _finite6(qfrc_applied)
+        and _finite6(V6[V_TAU_CMD])
+        and _finite6(internals)
+    )
     # full-rate accumulators (not decimated): energy ∫Σu²dt, total variations, max |u|
     if k > 0:
         for j in range(n):
@@ -297,7 +302,7 @@ def post_control(
         VN[N_PREV_U, j] = VN[N_OUT, j]
     for i in range(6):
         V6[V_PREV_TAU, i] = V6[V_TAU_CMD, i]
-    if k % I[I_REC_EVERY] == 0:
+    if ok and k % I[I_REC_EVERY] == 0:  # a non-finite step is never recorded
         _record(I, F, V6, VN, internals, rec, t, n)
     return ok
 

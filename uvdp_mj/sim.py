@@ -45,6 +45,7 @@ class Simulation:
     n_steps: int
     ctrl_every: int
     rec_every: int
+    numerical_error: str = ""
 
 
 def apply_overrides(model: mujoco.MjModel, overrides) -> None:
@@ -270,6 +271,7 @@ def _noise(sensors, n_ctrl, rng) -> np.ndarray:
 
 
 STATUS_TEXT = {
+    L.ST_NUMERICAL: "a numerical error inside a step",
     L.ST_NONFINITE: "a non-finite value appeared in the state or in the commands",
     L.ST_EXPLODED: f"the state left the bounds |position| ≤ {POSITION_LIMIT:g} m, "
     f"|velocity| ≤ {VELOCITY_LIMIT:g}",
@@ -297,10 +299,15 @@ def execute(sim: Simulation, *, progress=None, engine: str = "auto") -> Result:
     k_end = 0
     while True:
         k_end = min(k_end + CHUNK, sim.n_steps)
-        if use_compiled:
-            L.run_compiled(sim.model, sim.data, Ld, k_end)
-        else:
-            L.run_python(sim.model, sim.data, Ld, k_end, sim.controller, names)
+        try:
+            if use_compiled:
+                L.run_compiled(sim.model, sim.data, Ld, k_end)
+            else:
+                L.run_python(sim.model, sim.data, Ld, k_end, sim.controller, names)
+        except (np.linalg.LinAlgError, ZeroDivisionError, FloatingPointError) as exc:
+            # numerical breakdown inside a step (e.g. a singular J(η) at θ = ±90°): a divergence
+            Ld.I[L.I_STATUS] = L.ST_NUMERICAL
+            sim.numerical_error = f"{type(exc).__name__}: {exc}"
         if progress is not None:
             progress(min(1.0, Ld.I[L.I_K] / max(sim.n_steps, 1)))
         if Ld.I[L.I_STATUS] != L.ST_OK or k_end >= sim.n_steps:
@@ -351,6 +358,8 @@ def _result(sim: Simulation, wall: float) -> Result:
     if status != L.ST_OK:
         res.status = "diverged"
         res.status_reason = STATUS_TEXT.get(status, "unknown")
+        if sim.numerical_error:
+            res.status_reason += f" ({sim.numerical_error})"
         res.diverged_at = res.n_steps * sim.scenario.sim.timestep
     elif bad_warnings:
         res.status = "diverged"
