@@ -13,6 +13,7 @@ import pytest
 from conftest import THRUSTERS, Analytic, make_result
 
 from uvdp_mj import output
+from uvdp_mj.errors import UvdpInputError
 from uvdp_mj.metrics import check_expectations, compute_metrics, format_table, summarize
 from uvdp_mj.scenario import load_scenario
 
@@ -234,12 +235,24 @@ def test_failed_write_leaves_nothing(scenario, tmp_path, monkeypatch, exc):
 def test_existing_run_replaced_only_on_success(scenario, tmp_path):
     existing = tmp_path / "runs" / "run"
     existing.mkdir(parents=True)
+    (existing / "summary.json").write_text('{"old": true}')  # an earlier run
     (existing / "stale.txt").write_text("old")
     out = output.write_run(
         make_result(Analytic(duration=2.0)), scenario, existing, rerun=False, plots=False
     )
     assert sorted(p.name for p in out.iterdir()) == ["summary.json", "timeseries.npz"]
     assert [p.name for p in existing.parent.iterdir()] == ["run"]
+
+
+def test_a_directory_that_is_not_a_run_is_never_replaced(scenario, tmp_path):
+    mine = tmp_path / "mine"
+    (mine / "sub").mkdir(parents=True)
+    (mine / "notes.txt").write_text("precious")
+    with pytest.raises(UvdpInputError, match="not an earlier uvdp output"):
+        output.write_run(make_result(Analytic(duration=2.0)), scenario, mine, rerun=False,
+                         plots=False)  # fmt: skip
+    assert (mine / "notes.txt").read_text() == "precious" and (mine / "sub").is_dir()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".mine")]  # no temporary left
 
 
 # -- rerun recording -------------------------------------------------------------------------------

@@ -99,7 +99,7 @@ def _run_paths(out: Path, summary: dict) -> list[str]:
 
 def cmd_run(args) -> int:
     from uvdp_mj.metrics import format_table
-    from uvdp_mj.output import read_summary, write_run
+    from uvdp_mj.output import check_replaceable, read_summary, write_run
     from uvdp_mj.scenario import load_scenario
 
     scn = load_scenario(args.scenario, overrides=args.set)
@@ -110,6 +110,7 @@ def cmd_run(args) -> int:
 
         require_matplotlib()
     out = Path(args.out) if args.out else Path("runs") / scn.scenario.name
+    check_replaceable(out, "summary.json")  # before any work
     result = _simulate(scn, args.scenario)
     variants = {}
     for label, extra in scn.output.compare.items():
@@ -456,7 +457,7 @@ def cmd_sweep(args) -> int:
     import shutil
     import time
 
-    from uvdp_mj.output import write_json
+    from uvdp_mj.output import check_replaceable, swap_in, write_json
     from uvdp_mj.scenario import load_scenario, load_sweep, read_toml, scenario_to_dict
 
     cfg = load_sweep(args.sweep_file, overrides=args.set)
@@ -491,6 +492,7 @@ def cmd_sweep(args) -> int:
         raise UvdpInputError("uvdp sweep needs pyarrow: pip install 'uvdp-mj[dask]'") from None
 
     out = (Path(args.out) if args.out else Path("runs") / cfg.name).resolve()
+    check_replaceable(out, "aggregate.json")  # before any work
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.parent / f".{out.name}.tmp-{os.getpid()}"
     shutil.rmtree(tmp, ignore_errors=True)
@@ -526,9 +528,7 @@ def cmd_sweep(args) -> int:
             base_config=scenario_to_dict(first),
         )  # fmt: skip
         write_json(tmp / "aggregate.json", agg)
-        if out.exists():
-            shutil.rmtree(out)
-        tmp.rename(out)
+        swap_in(tmp, out, "aggregate.json")
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

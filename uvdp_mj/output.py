@@ -40,6 +40,7 @@ from typing import Any
 
 import numpy as np
 
+from uvdp_mj.errors import UvdpInputError
 from uvdp_mj.metrics import clean, summarize
 from uvdp_mj.result import ARRAYS
 from uvdp_mj.scenario import scenario_to_dict
@@ -159,10 +160,10 @@ def write_run(
     summary.json (e.g. the paper case without its compensator, Figs. 6–7).
     """
     out_dir = Path(out_dir).resolve()
+    check_replaceable(out_dir, SUMMARY)
     parent = out_dir.parent
     parent.mkdir(parents=True, exist_ok=True)
     tmp = parent / f".{out_dir.name}.tmp-{os.getpid()}"
-    old = parent / f".{out_dir.name}.old-{os.getpid()}"
     _rmtree(tmp)
     try:
         tmp.mkdir()
@@ -186,22 +187,42 @@ def write_run(
                 label: _variant_summary(res, scenario, summary) for label, res in compare.items()
             }
         write_json(tmp / SUMMARY, summary)
-        # swap in: an existing directory is moved aside only now, and restored if the swap fails
-        if out_dir.exists():
-            _rmtree(old)
-            out_dir.rename(old)
-            try:
-                tmp.rename(out_dir)
-            except BaseException:
-                old.rename(out_dir)
-                raise
-            _rmtree(old)
-        else:
-            tmp.rename(out_dir)
+        swap_in(tmp, out_dir, SUMMARY)
     except BaseException:
         _rmtree(tmp)
         raise
     return out_dir
+
+
+def check_replaceable(out_dir: Path, marker: str) -> None:
+    """An existing ``out_dir`` may be replaced only if it is empty or an earlier output of ours
+    (it holds ``marker``): ``--out .`` or ``--out ~`` must never delete a user's files."""
+    out_dir = Path(out_dir)
+    if out_dir.exists() and (
+        not out_dir.is_dir() or (any(out_dir.iterdir()) and not (out_dir / marker).exists())
+    ):
+        raise UvdpInputError(
+            f"{out_dir}: --out: exists and is not an earlier uvdp output (no {marker}); "
+            "choose another directory or remove it"
+        )
+
+
+def swap_in(tmp: Path, out_dir: Path, marker: str) -> None:
+    """Rename the finished ``tmp`` to ``out_dir``; an earlier output is moved aside only now and
+    restored if the swap fails."""
+    check_replaceable(out_dir, marker)
+    if out_dir.exists():
+        old = out_dir.parent / f".{out_dir.name}.old-{os.getpid()}"
+        _rmtree(old)
+        out_dir.rename(old)
+        try:
+            tmp.rename(out_dir)
+        except BaseException:
+            old.rename(out_dir)
+            raise
+        _rmtree(old)
+    else:
+        tmp.rename(out_dir)
 
 
 def _variant_summary(res, scenario, main: dict) -> dict[str, Any]:
