@@ -267,3 +267,30 @@ def test_allocation_passes_a_diverging_command_on_as_nan(vehicle):
     for tau in (np.array([np.nan, 0, 0, 0, 0, 0]), np.array([0, 0, 0, 8e302, 0, 0])):
         allocate(tau, B, np.linalg.pinv(B), lo, hi, u)
         assert np.all(np.isnan(u))  # the loop's guard then ends the run as diverged
+
+
+def test_final_state_recorded_and_accumulators_cover_every_applied_step(tmp_path):
+    """Duration 1.005 s with decimation 10: the last row is t = 1.005 s. A 1500 N kick in the first
+    step only: max |u| = 1500, energy = Σ u²·h over the 1005 applied steps (hand computation)."""
+    scn = _scenario(
+        tmp_path,
+        "duration = 1.005\n[reference]\nsetpoint = [0, 0, 0, 0, 0, 0]\n"
+        '[controller]\nname = "open_loop"\n[controller.params]\n'
+        "thrust = [[0, 1500, 0, 0, 0, 0, 0, 0, 0], [0.001, 100, 0, 0, 0, 0, 0, 0, 0]]\n"
+        "[output]\ndecimation = 10\n",
+    )
+    res = simmod.run(scn)
+    assert res.t[-1] == pytest.approx(1.005, abs=1e-12) and res.t[-2] == pytest.approx(1.0)
+    assert res.accum["max_abs_thrust"] == 1500.0
+    h = 0.001
+    assert res.accum["thrust_energy"] == pytest.approx((1500.0**2 + 1004 * 100.0**2) * h, rel=1e-12)
+    assert res.accum["thrust_tv"] == pytest.approx(1500.0 + 1400.0, rel=1e-12)
+
+
+def test_duration_must_be_whole_steps(tmp_path):
+    from uvdp_mj.errors import UvdpInputError
+
+    for bad in ("0.0004", "0.0015"):
+        with pytest.raises(UvdpInputError, match="scenario.duration"):
+            _scenario(tmp_path, f"duration = {bad}\n[reference]\nsetpoint = [0, 0, 0, 0, 0, 0]\n"
+                      '[controller]\nname = "open_loop"\n')  # fmt: skip

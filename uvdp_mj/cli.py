@@ -196,9 +196,16 @@ def cmd_compare(args) -> int:
                 f"--controllers: unknown controller '{c}' (registered: {', '.join(sorted(reg))})"
             )
     base = load_scenario(args.scenario, overrides=args.set)
+    # one z = ė + λe for every row: the scenario controller's λ
+    from uvdp_mj.controller import get_controller_class
+
+    lam = base.output.z_lambda
+    if lam is None:
+        base_cls = get_controller_class(base.controller.name)
+        lam = base_cls.from_config(dict(base.controller.params)).lam
     scns = {}
     for c in names:
-        extra = [f'controller.name="{c}"']
+        extra = [f'controller.name="{c}"', f"output.z_lambda={lam!r}"]
         if c != base.controller.name:  # the scenario's parameters belong to its own controller
             extra.append("controller.params={}")
         scns[c] = load_scenario(args.scenario, overrides=list(args.set or []) + extra)

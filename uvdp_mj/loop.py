@@ -288,8 +288,9 @@ def post_control(
         and _finite6(V6[V_TAU_CMD])
         and _finite6(internals)
     )
-    # full-rate accumulators (not decimated): energy ∫Σu²dt, total variations, max |u|
-    if k > 0:
+    # full-rate accumulators over the applied steps k = 0 … N−1 (not decimated): energy ∫Σu²dt,
+    # total variations (from rest: the previous u and τ start at 0), max |u|
+    if k < I[I_NSTEPS]:
         for j in range(n):
             u = VN[N_OUT, j]
             F[F_ENERGY] += u * u * F[F_DT]
@@ -302,7 +303,8 @@ def post_control(
         VN[N_PREV_U, j] = VN[N_OUT, j]
     for i in range(6):
         V6[V_PREV_TAU, i] = V6[V_TAU_CMD, i]
-    if ok and k % I[I_REC_EVERY] == 0:  # a non-finite step is never recorded
+    # every record_every-th step and the final state; a non-finite step is never recorded
+    if ok and (k % I[I_REC_EVERY] == 0 or k == I[I_NSTEPS]):
         _record(I, F, V6, VN, internals, rec, t, n)
     return ok
 

@@ -106,11 +106,17 @@ def _trapz(y: np.ndarray, t: np.ndarray) -> np.ndarray:
     return np.trapezoid(y, t, axis=0)
 
 
-def settle_time(t: np.ndarray, err: np.ndarray, band: np.ndarray) -> list[float | None]:
+MIN_DWELL = 1.0  # s: a settle time needs the band to hold at least this long before the end
+
+
+def settle_time(
+    t: np.ndarray, err: np.ndarray, band: np.ndarray, min_dwell: float = MIN_DWELL
+) -> list[float | None]:
     """Per column: the first time after which |err| ≤ band for the rest of the run (None: never).
 
-    Returns t[k+1] where k is the last sample outside the band (t[0] if never outside).
-    A non-finite error counts as outside.
+    Returns t[k+1] where k is the last sample outside the band (t[0] if never outside). A band
+    entered less than ``min_dwell`` before the end does not count as settled (None): one sample
+    inside at the last instant is not settling. A non-finite error counts as outside.
     """
     out: list[float | None] = []
     if len(t) == 0:
@@ -121,6 +127,8 @@ def settle_time(t: np.ndarray, err: np.ndarray, band: np.ndarray) -> list[float 
         if idx.size == 0:
             out.append(float(t[0]))
         elif idx[-1] == len(t) - 1:
+            out.append(None)
+        elif t[-1] - t[idx[-1] + 1] < min_dwell:
             out.append(None)
         else:
             out.append(float(t[idx[-1] + 1]))

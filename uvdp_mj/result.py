@@ -1,7 +1,8 @@
 """The result of one closed-loop run: preallocated named arrays (python-control style).
 
 Sinks (summary, npz, rerun, figures) only read a Result. Arrays are sampled every
-``record_every`` physics steps (row 0 is the initial state at t = 0); SI units, angles in radians.
+``record_every`` physics steps (row 0 is the initial state at t = 0; the last row is always the final
+state at t = duration); SI units, angles in radians.
 """
 
 from __future__ import annotations

@@ -57,6 +57,8 @@ output.rerun                              bool                       —        
 output.plots                              bool                       —            true
 output.decimation                         int ≥ 1                    steps        10
 output.z_tolerance                        float > 0                  fraction     0.01
+output.z_lambda                           float > 0 | none           1/s          controller's λ
+output.compare                            {label = [overrides]}      —            {}
 ========================================  =========================  ===========  ==================
 
 Notes
@@ -395,6 +397,9 @@ class OutputConfig(_Model):
     plots: StrictBool = True
     decimation: Annotated[StrictInt, Field(ge=1)] = 10  # record every N physics steps
     z_tolerance: PosFloat = 0.01  # fraction of each DOF's step
+    # λ of the recorded z = ė + λe (1/s); None: the controller's own λ (1.0 if it has none).
+    # `uvdp compare` sets it to the scenario controller's λ so every row measures the same z.
+    z_lambda: PosFloat | None = None
     # label → overrides (--set syntax) of variants run alongside for the figures and the summary,
     # e.g. {"without compensator" = ["controller.params.use_compensator=false"]}
     compare: dict[str, list[str]] = {}
@@ -573,8 +578,19 @@ def validate_scenario(data: dict, source: str | Path | None = None) -> Scenario:
         scn = Scenario.model_validate(data, context=context)
     except ValidationError as exc:
         raise UvdpInputError(_format_validation_error(exc, data, file)) from None
+    _check_cross_keys(scn, file)
     _check_controller_params(scn, file)
     return scn
+
+
+def _check_cross_keys(scn: Scenario, file: str) -> None:
+    """Constraints between sections (the duration is a whole number of physics steps, ≥ 1)."""
+    steps = scn.scenario.duration / scn.sim.timestep
+    if round(steps) < 1 or abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
+        raise UvdpInputError(
+            f"{file}: scenario.duration: must be a whole number (≥ 1) of sim.timestep = "
+            f"{scn.sim.timestep:g} s (got {scn.scenario.duration:g} s = {steps:g} steps)"
+        )
 
 
 def _check_controller_params(scn: Scenario, file: str) -> None:

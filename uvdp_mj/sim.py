@@ -147,7 +147,7 @@ def build(scenario, controller: Controller | None = None) -> Simulation:
     F[L.F_DIST_OMEGA] = scn.plant.disturbance.omega
     F[L.F_DIST_PHASE] = scn.plant.disturbance.phase
     F[L.F_BUOY] = vehicle.buoyancy
-    F[L.F_LAM] = controller.lam
+    F[L.F_LAM] = scn.output.z_lambda if scn.output.z_lambda is not None else controller.lam
     F[L.F_PSI_PREV] = att[2]
     F[L.F_POS_LIMIT], F[L.F_VEL_LIMIT] = POSITION_LIMIT, VELOCITY_LIMIT
 
@@ -200,7 +200,7 @@ def build(scenario, controller: Controller | None = None) -> Simulation:
 
     fk = controller.fast_kernel()
     n_cmd = fk.n_cmd if fk is not None else (n if thrust_cmd else 6)
-    n_rows = n_steps // rec_every + 1
+    n_rows = n_steps // rec_every + 1 + (1 if n_steps % rec_every else 0)  # + the final state
     layout = L.record_layout(n, n_int)
     loopdata = L.LoopData(
         I=I, F=F, V6=V6, VN=VN,
