@@ -294,3 +294,25 @@ def test_duration_must_be_whole_steps(tmp_path):
         with pytest.raises(UvdpInputError, match="scenario.duration"):
             _scenario(tmp_path, f"duration = {bad}\n[reference]\nsetpoint = [0, 0, 0, 0, 0, 0]\n"
                       '[controller]\nname = "open_loop"\n')  # fmt: skip
+
+
+def test_out_of_range_fault_and_pitch_are_bad_input(tmp_path):
+    from uvdp_mj.errors import UvdpInputError
+
+    body = ("duration = 1.0\n[reference]\nsetpoint = [0, 0, 0, 0, 0, 0]\n"
+            '[[plant.faults]]\nthruster = 0\nat = 0.5\nkind = "stuck"\nvalue = 1e12\n'
+            '[controller]\nname = "open_loop"\n')  # fmt: skip
+    with pytest.raises(UvdpInputError, match=r"plant.faults\[0\].value"):
+        simmod.run(_scenario(tmp_path, body))
+    body = "duration = 1.0\n[reference]\nsetpoint = [0, 0, 0, 0, 0, 0]\n" + (
+        '[controller]\nname = "open_loop"\n'
+    )
+    text = body.replace(
+        "[reference]", "[vehicle]\ninitial_pose = [0, 0, 0, 0, 100, 0]\n[reference]"
+    )
+    p = tmp_path / "p.toml"
+    p.write_text(
+        f'[scenario]\nname = "p"\n{text}'.replace("[vehicle]\n", f'[vehicle]\nmodel = "{MODEL}"\n')
+    )
+    with pytest.raises(UvdpInputError, match="vehicle.initial_pose"):
+        load_scenario(p)

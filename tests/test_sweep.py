@@ -236,8 +236,22 @@ def test_set_samples_overrides_the_sweep_file(campaign):
     assert len(rows) == 3
     assert [r["index"] for r in rows] == [0, 1, 2]
     six = rows_of(d / "first")
-    # sample i's seed does not depend on how many samples are drawn
-    assert [r["seed"] for r in rows] == [r["seed"] for r in six[:3]]
+    # sample i (its seed and its sampled values, hence its whole row) does not depend on how
+    # many samples are drawn: a short preview is a prefix of the full campaign
+    assert rows == six[:3]
+
+
+def test_a_sample_does_not_depend_on_the_order_of_the_parameters(tmp_path):
+    from uvdp_mj.scenario import load_sweep
+
+    lines = SWEEP.splitlines()
+    start = lines.index("[parameters]") + 1
+    params = [ln for ln in lines[start:] if ln.strip() and not ln.startswith("[")]
+    assert len(params) > 1
+    reordered = "\n".join(lines[:start] + params[::-1] + lines[start + len(params) :]) + "\n"
+    a = load_sweep(write_sweep(tmp_path / "a", SWEEP)).draw()
+    b = load_sweep(write_sweep(tmp_path / "b", reordered)).draw()
+    assert a == b
 
 
 def test_another_seed_gives_another_campaign(campaign, tmp_path):

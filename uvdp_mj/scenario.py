@@ -85,6 +85,7 @@ from __future__ import annotations
 
 import math
 import tomllib
+import zlib
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -208,6 +209,15 @@ class VehicleConfig(_Model):
         if not p.is_file():
             raise ValueError(f"model file not found: {p}")
         return p
+
+    @field_validator("initial_pose")
+    @classmethod
+    def _pitch_in_range(cls, v: tuple) -> tuple:
+        # ZYX Euler angles are singular at θ = ±90° (T(Θ), Fossen eq. 2.41); beyond, the pose is
+        # another (φ ± 180°, 180° − θ, ψ ± 180°) and the run would silently start elsewhere
+        if not -90.0 < v[4] < 90.0:
+            raise ValueError(f"pitch θ = {v[4]:g}° must lie strictly within (−90°, 90°)")
+        return v
 
     def initial_pose_si(self) -> np.ndarray:
         """η₀ in m and rad."""
@@ -775,16 +785,16 @@ class SweepConfig(_Model):
 
     def draw(self) -> list[dict[str, Any]]:
         """The campaign: one ``{dotted key: value}`` override mapping per sample."""
-        rng = np.random.default_rng(self.seed)
-        columns = {k: d.sample(rng, self.samples) for k, d in self.parameters.items()}
-        seeds = [
-            int(s.generate_state(1)[0])
-            for s in np.random.SeedSequence(self.seed).spawn(self.samples)
-        ]
+        # each (sample, parameter) has its own stream, keyed by the sample index and the key's
+        # name: sample i is the same whatever `samples` is and whatever the order of the keys
         out = []
         for i in range(self.samples):
-            ov = {"scenario.seed": seeds[i]}
-            ov.update({k: v[i] for k, v in columns.items()})
+            seq = np.random.SeedSequence(self.seed, spawn_key=(i,))
+            ov: dict[str, Any] = {"scenario.seed": int(seq.generate_state(1)[0])}
+            for k, d in self.parameters.items():
+                key = zlib.crc32(k.encode())
+                rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(i, key)))
+                ov[k] = d.sample(rng, 1)[0]
             out.append(ov)
         return out
 

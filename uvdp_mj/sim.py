@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
@@ -94,6 +95,18 @@ def build(scenario, controller: Controller | None = None) -> Simulation:
     data = mujoco.MjData(model)
     mujoco.mj_setConst(model, data)
     vehicle = describe(model, str(scn.vehicle.model))
+    # the controller is given the nominal vehicle (the model file), never the perturbed plant
+    ov = scn.vehicle.overrides
+    perturbed = any(
+        getattr(ov, k) != 1.0
+        for k in ("mass_scale", "added_mass_scale", "damping_scale", "buoyancy_scale")
+    )
+    if perturbed:
+        nominal_model = load_model(scn.vehicle.model)
+        nominal_model.opt.timestep = scn.sim.timestep
+        nominal = describe(nominal_model, str(scn.vehicle.model))
+    else:
+        nominal = vehicle
     n = vehicle.n_thrusters
     h = scn.sim.timestep
     ctrl_every = int(round(scn.sim.control_period / h))
@@ -108,7 +121,7 @@ def build(scenario, controller: Controller | None = None) -> Simulation:
         cls = get_controller_class(scn.controller.name)
         controller = cls.from_config(dict(scn.controller.params))
     try:
-        controller.reset(vehicle, rng_ctrl, scn.sim.control_period)
+        controller.reset(nominal, rng_ctrl, scn.sim.control_period)
     except ValueError as exc:
         raise UvdpInputError(f"controller.params: {exc}") from None
     internal_sizes = dict(controller.internal_sizes())
@@ -193,6 +206,12 @@ def build(scenario, controller: Controller | None = None) -> Simulation:
     VN[L.N_EFF] = 1.0
 
     faults = _faults(scn.plant.faults, vehicle)
+    if thrust_cmd and len(faults):
+        warnings.warn(
+            f"controller '{scn.controller.name}' commands thrusts itself: its thrusts are applied "
+            "as commanded, without re-allocation around the failed thruster",
+            stacklevel=2,
+        )
     waypoints = _waypoints(scn.reference)
     noise = _noise(scn.plant.sensors, n_steps // ctrl_every + 1, rng_noise)
     B_eff, B_pinv = effective_tam(vehicle.tam, np.ones(n), np.ones(n, bool))
@@ -243,6 +262,12 @@ def _faults(faults, vehicle) -> np.ndarray:
                     f"plant.faults[{i}].thruster: index {j} out of range (0..{len(names) - 1})"
                 )
         value = 0.0 if f.value is None else float(f.value)
+        t = vehicle.thrusters[j]
+        if f.kind == "stuck" and not t.min_thrust <= value <= t.max_thrust:
+            raise UvdpInputError(
+                f"plant.faults[{i}].value: a thruster stuck at {value:g} N is outside its limits "
+                f"[{t.min_thrust:g}, {t.max_thrust:g}] N"
+            )
         rows.append((float(f.at), j, FAULT_KINDS[f.kind], value))
     rows.sort(key=lambda r: r[0])
     return np.array(rows, float).reshape(-1, 4)
