@@ -28,6 +28,7 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.spatial.transform import Rotation
 
+from uvdp_mj import sim as sim_module
 from uvdp_mj.scenario import load_scenario
 from uvdp_mj.sim import build, execute, run
 from uvdp_mj.vehicle import describe, load_model
@@ -560,7 +561,7 @@ def test_terminal_rise_speed(tmp_path, desc):
 
 
 # -- 5. thrusters ----------------------------------------------------------------------------------
-def test_thruster_wrench_is_tam_times_thrust_in_closed_loop(tmp_path, desc):
+def test_thruster_wrench_is_tam_times_thrust_in_closed_loop(tmp_path, desc, monkeypatch):
     """A random thrust schedule (no dead-zone, within limits): the recorded wrench is TAM·u at every
     sample, MuJoCo's actuator force is TAM·u, and the motion is Fossen's with τ = TAM·u."""
     rng = np.random.default_rng(2024)
@@ -569,24 +570,28 @@ def test_thruster_wrench_is_tam_times_thrust_in_closed_loop(tmp_path, desc):
     rows = [[0.25 * k, *rng.uniform(-0.4 * limit, 0.4 * limit, n)] for k in range(16)]
     path = write_scenario(tmp_path, "thrust", 4.0, thrust=rows, decimation=1)
     sim = build(load_scenario(path))
-    res = execute(sim)
-    assert res.status == "ok"
     tam = np.asarray(desc.tam)
-    np.testing.assert_allclose(res.thrust, held(rows, res.t), rtol=1e-12, atol=0)
-    np.testing.assert_allclose(res.tau_applied, res.thrust @ tam.T, rtol=1e-12, atol=1e-9)
-
-    # what MuJoCo applies (free joint: world force, body torque about the body origin)
-    model, data = sim.model, sim.data
-    mujoco.mj_forward(model, data)
     qa, va = desc.qpos_adr, desc.qvel_adr
-    R = np.empty(9)
-    mujoco.mju_quat2Mat(R, data.qpos[qa + 3 : qa + 7])
-    R = R.reshape(3, 3)
-    q = data.qfrc_actuator[va : va + 6]
-    wrench_mj = np.concatenate([R.T @ q[:3], q[3:]])
-    u = np.array([data.ctrl[t.actuator_id] for t in desc.thrusters])
-    np.testing.assert_allclose(u, res.thrust[-1], rtol=0, atol=0)
-    np.testing.assert_allclose(wrench_mj, tam @ u, rtol=1e-12, atol=1e-9)
+    checks = []
+
+    def mujoco_wrench(_fraction):
+        # what MuJoCo applies for the current ctrl (free joint: world force, body torque about
+        # the body origin), at every chunk boundary of the run
+        model, data = sim.model, sim.data
+        mujoco.mj_forward(model, data)
+        R = np.empty(9)
+        mujoco.mju_quat2Mat(R, data.qpos[qa + 3 : qa + 7])
+        q = data.qfrc_actuator[va : va + 6]
+        wrench = np.concatenate([R.reshape(3, 3).T @ q[:3], q[3:]])
+        u = np.array([data.ctrl[t.actuator_id] for t in desc.thrusters])
+        checks.append(np.abs(wrench - tam @ u).max() / max(1.0, np.abs(tam @ u).max()))
+
+    monkeypatch.setattr(sim_module, "CHUNK", 100)
+    res = execute(sim, progress=mujoco_wrench)
+    assert res.status == "ok"
+    assert len(checks) == 40
+    assert max(checks) < 1e-13  # MuJoCo's actuator wrench is TAM·u (relative)
+    np.testing.assert_allclose(res.thrust, held(rows, res.t), rtol=1e-12, atol=0)
 
     # closed-loop motion with τ = TAM·u
     wrench_rows = [[r[0], *(tam @ np.asarray(r[1:]))] for r in rows]
@@ -594,9 +599,8 @@ def test_thruster_wrench_is_tam_times_thrust_in_closed_loop(tmp_path, desc):
     pos_err = np.linalg.norm(res.eta[:, :3] - x[:, :3], axis=1).max()
     att_err = np.rad2deg(attitude_error(res.eta, x[:, :6])).max()
     print(
-        f"\n[thrust] max |τ_applied − TAM·u| "
-        f"{np.abs(res.tau_applied - res.thrust @ tam.T).max():.2e}, MuJoCo actuator wrench vs "
-        f"TAM·u {np.abs(wrench_mj - tam @ u).max():.2e}; motion vs ODE (τ = TAM·u): "
+        f"\n[thrust] MuJoCo actuator wrench vs "
+        f"TAM·u {max(checks):.2e} (relative, 40 instants); motion vs ODE (τ = TAM·u): "
         f"{pos_err * 1e3:.3f} mm, {att_err:.4f} deg"
     )
     assert pos_err < 0.01

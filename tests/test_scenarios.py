@@ -28,17 +28,22 @@ UPDATE = os.environ.get("UVDP_UPDATE_GOLDEN") == "1"
 
 # what the golden file holds, and how far each may drift: (absolute, relative) tolerance
 TOLERANCE = {
-    "final_pose_error": (2e-4, 0.05),  # m / deg
+    "final_pose_error": (2e-6, 0.05),  # m / deg: the paper case ends at 3e-5 m
     "iae": (1e-3, 0.01),
     "rms_error": (1e-4, 0.01),
+    "settling_time": (0.05, 0.01),  # s
+    "z_settle_time": (0.05, 0.01),  # s, per DOF
     "max_abs_thrust": (1.0, 0.01),  # N
     "thrust_energy": (0.0, 0.02),
+    "thrust_tv": (1.0, 0.05),  # N: chattering shows here first
     "n_steps": (0, 0.0),
 }
 
 
 def _golden_view(summary: dict) -> dict:
-    return {key: summary[key] for key in TOLERANCE}
+    view = {key: summary[key] for key in TOLERANCE}
+    view["z_settle_time"] = summary["z_settle_time"]["per_dof"]
+    return view
 
 
 @pytest.fixture(scope="module", params=SCENARIOS, ids=[p.stem for p in SCENARIOS])
