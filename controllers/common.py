@@ -1,4 +1,4 @@
-"""Kernel helpers shared by the built-in controllers."""
+"""Helpers shared by the built-in controllers (parameter checks, kernel error signals)."""
 
 from numba import njit
 
@@ -17,3 +17,11 @@ def dof_error(obs, i, angle_factor):
     if i >= 3:
         e = wrap_angle(e)
     return f * e, f * (obs[24 + i] - obs[6 + i])
+
+
+def check_frame_and_unit(frame: str, angle_unit: str) -> None:
+    """The two options every built-in η-space controller has (Params.__post_init__)."""
+    if frame not in ("earth", "body"):
+        raise ValueError(f"frame: must be 'earth' or 'body', got {frame!r}")
+    if angle_unit not in ("deg", "rad"):
+        raise ValueError(f"angle_unit: must be 'deg' or 'rad', got {angle_unit!r}")

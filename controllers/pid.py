@@ -31,7 +31,7 @@ from typing import ClassVar
 import numpy as np
 from numba import njit
 
-from controllers.common import dof_error
+from controllers.common import check_frame_and_unit, dof_error
 from controllers.drfnn import _per_dof, angle_factors, error_signals
 from uvdp_mj.controller import Controller, FastKernel, Observation
 
@@ -55,10 +55,7 @@ class PIDParams:
             if min(v) < 0:
                 raise ValueError(f"{name}: must be >= 0")
             object.__setattr__(self, name, v)
-        if self.frame not in ("earth", "body"):
-            raise ValueError(f"frame: must be 'earth' or 'body', got {self.frame!r}")
-        if self.angle_unit not in ("deg", "rad"):
-            raise ValueError(f"angle_unit: must be 'deg' or 'rad', got {self.angle_unit!r}")
+        check_frame_and_unit(self.frame, self.angle_unit)
 
 
 # flat params: [h, earth, angle factor, Kp(6), Ki(6), Kd(6), I_max(6)]

@@ -28,7 +28,7 @@ from typing import ClassVar
 import numpy as np
 from numba import njit
 
-from controllers.common import dof_error
+from controllers.common import check_frame_and_unit, dof_error
 from controllers.drfnn import _per_dof, angle_factors, error_signals
 from uvdp_mj.controller import Controller, FastKernel, Observation
 
@@ -54,10 +54,7 @@ class SMCParams:
             if min(v) < 0 or (name == "phi" and min(v) <= 0):
                 raise ValueError(f"{name}: must be {'> 0' if name == 'phi' else '>= 0'}")
             object.__setattr__(self, name, v)
-        if self.frame not in ("earth", "body"):
-            raise ValueError(f"frame: must be 'earth' or 'body', got {self.frame!r}")
-        if self.angle_unit not in ("deg", "rad"):
-            raise ValueError(f"angle_unit: must be 'deg' or 'rad', got {self.angle_unit!r}")
+        check_frame_and_unit(self.frame, self.angle_unit)
 
 
 # flat params: [lam, earth, angle factor, K_s(6), 1/phi(6), K_d(6)]

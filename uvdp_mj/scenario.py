@@ -183,6 +183,18 @@ class Overrides(_Model):
     buoyancy_scale: PosFloat = 1.0
 
 
+def _existing_file(v: Path, info: ValidationInfo, what: str) -> Path:
+    """A path relative to the file being read (context "base_dir"), which must exist."""
+    base = (info.context or {}).get("base_dir")
+    p = Path(v).expanduser()
+    if not p.is_absolute() and base is not None:
+        p = Path(base) / p
+    p = p.resolve()
+    if not p.is_file():
+        raise ValueError(f"{what} not found: {p}")
+    return p
+
+
 class VehicleConfig(_Model):
     """[vehicle]: model file (resolved relative to the scenario file) and initial state."""
 
@@ -201,14 +213,7 @@ class VehicleConfig(_Model):
     @field_validator("model")
     @classmethod
     def _resolve_model(cls, v: Path, info: ValidationInfo) -> Path:
-        base = (info.context or {}).get("base_dir")
-        p = Path(v).expanduser()
-        if not p.is_absolute() and base is not None:
-            p = Path(base) / p
-        p = p.resolve()
-        if not p.is_file():
-            raise ValueError(f"model file not found: {p}")
-        return p
+        return _existing_file(v, info, "model file")
 
     @field_validator("initial_pose")
     @classmethod
@@ -774,14 +779,7 @@ class SweepConfig(_Model):
     @field_validator("base")
     @classmethod
     def _resolve_base(cls, v: Path, info: ValidationInfo) -> Path:
-        base = (info.context or {}).get("base_dir")
-        p = Path(v).expanduser()
-        if not p.is_absolute() and base is not None:
-            p = Path(base) / p
-        p = p.resolve()
-        if not p.is_file():
-            raise ValueError(f"base scenario not found: {p}")
-        return p
+        return _existing_file(v, info, "base scenario")
 
     def draw(self) -> list[dict[str, Any]]:
         """The campaign: one ``{dotted key: value}`` override mapping per sample."""
