@@ -436,14 +436,28 @@ def _compiled_chunk(
             return
 
 
-def run_compiled(model, data, L: LoopData, k_end: int) -> None:
-    """Advance the compiled loop to step k_end (one numba call; MuJoCo through its C API)."""
-    _compiled_chunk(
+def _compiled_args(model, data, L: LoopData, k_end: int) -> tuple:
+    # fmt: off
+    return (
         model._address, data._address, k_end, data.qpos, data.qvel, data.qfrc_bias,
         data.qfrc_applied, data.ctrl, L.I, L.F, L.V6, L.VN, L.M_RB, L.M_A, L.M_inv, L.tam,
         L.B_eff, L.B_pinv, L.r_b, L.v_current, L.Phi, L.waypoints, L.faults, L.noise, L.act_ids,
         L.R, L.J, L.obs, L.cmd, L.internals, L.cparams, L.cstate, L.rec,
-    )  # fmt: skip
+    )
+    # fmt: on
+
+
+def prepare_compiled(model, data, L: LoopData) -> None:
+    """Compile (or load from the on-disk cache) the loop for these argument types, without
+    running it, so that the run's wall time measures the loop only."""
+    from numba import typeof
+
+    _compiled_chunk.compile(tuple(typeof(a) for a in _compiled_args(model, data, L, 0)))
+
+
+def run_compiled(model, data, L: LoopData, k_end: int) -> None:
+    """Advance the compiled loop to step k_end (one numba call; MuJoCo through its C API)."""
+    _compiled_chunk(*_compiled_args(model, data, L, k_end))
 
 
 def run_python(model, data, L: LoopData, k_end: int, controller, internal_names) -> None:

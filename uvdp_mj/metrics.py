@@ -59,6 +59,7 @@ UNITS = {
     "thrust_tv": "N",
     "tau_tv": "N, N·m",
     "wall_time": "s",
+    "jit_time": "s",
     "steps_per_second": "1/s",
 }
 
@@ -200,6 +201,7 @@ def compute_metrics(result, z_tolerance: float = 0.01) -> dict[str, Any]:
     m["n_samples"] = n
     m["sim_time"] = float(t[-1]) if n else 0.0
     m["wall_time"] = float(result.wall_time)
+    m["jit_time"] = float(getattr(result, "jit_time", 0.0))
     m["steps_per_second"] = result.n_steps / result.wall_time if result.wall_time > 0 else None
     return m
 

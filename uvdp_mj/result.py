@@ -71,6 +71,7 @@ class Result:
     diverged_at: float | None = None
     n_steps: int = 0  # physics steps actually taken
     wall_time: float = 0.0  # s, the loop only
+    jit_time: float = 0.0  # s, compiling or loading the compiled loop before it ran
     lam: float = 1.0  # λ used for z in this result
 
     @classmethod

@@ -320,6 +320,10 @@ def execute(sim: Simulation, *, progress=None, engine: str = "auto") -> Result:
     if use_compiled and Ld.I[L.I_KIND] < 0:
         raise UvdpInputError(f"controller '{sim.controller.name}' has no compiled kernel")
     names = list(sim.internal_sizes)
+    t_jit = time.perf_counter()
+    if use_compiled:
+        L.prepare_compiled(sim.model, sim.data, Ld)
+    jit_time = time.perf_counter() - t_jit
     t0 = time.perf_counter()
     k_end = 0
     while True:
@@ -340,7 +344,9 @@ def execute(sim: Simulation, *, progress=None, engine: str = "auto") -> Result:
     wall = time.perf_counter() - t0
     if use_compiled:
         sim.controller.load_fast_state(Ld.cstate)
-    return _result(sim, wall)
+    res = _result(sim, wall)
+    res.jit_time = jit_time
+    return res
 
 
 def _result(sim: Simulation, wall: float) -> Result:
