@@ -282,3 +282,29 @@ def test_sweep_bad_input(tmp_path, dummy_controller):
     )
     assert_input_error(uvdp("sweep", sweep), "no valid sample", "plant.bogus", "unknown key")
     assert_input_error(uvdp("sweep", sweep, "--set", "samples=0"), "samples")
+
+
+def test_bench_report_is_complete_and_consistent(tmp_path):
+    """The benchmark's structure, not its speed: every figure present, the end-to-end split adds
+    up to the wall time, and the peak RSS is the run's own (well below the bench process's)."""
+    bench = pytest.importorskip("uvdp_mj.bench")
+    text = (REPO / "scenarios" / "paper_case.toml").read_text()
+    text = text.replace('model = "../models/rov6dof.xml"', f'model = "{REPO}/models/rov6dof.xml"')
+    text = text.replace("duration = 100.0", "duration = 0.2")
+    p = tmp_path / "short.toml"
+    p.write_text(text)
+    b = bench.bench(p, repeats=2)
+    assert b["n_steps"] == 200 and b["status"] == "ok"
+    for k in ("bare_c", "bare_python", "closed_loop"):
+        s = b[k]
+        assert 0 < s["us_per_step_min"] <= s["us_per_step_median"] <= s["us_per_step_max"]
+        assert s["steps_per_second"] == pytest.approx(1e6 / s["us_per_step_median"])
+    assert b["ratio_vs_bare_c"] == pytest.approx(
+        b["closed_loop"]["us_per_step_median"] / b["bare_c"]["us_per_step_median"]
+    )
+    e = b["end_to_end"]
+    assert e["exit_code"] in (0, 1)  # 1: ran, but a 0.2 s run misses the [expect] limits
+    assert e["import_s"] + e["jit_s"] + e["loop_s"] + e["other_s"] == pytest.approx(e["wall_s"])
+    assert min(e["jit_s"], e["loop_s"]) >= 0
+    assert 50 < e["peak_rss_mb"] < 2000
+    assert "ratio closed loop / bare" in bench.format_bench(b)

@@ -8,14 +8,18 @@ Measured (median and spread over ``repeats``):
   allocation, dead-zones, recording), compiled;
 * ratios closed_loop / bare for both;
 * ``end_to_end``: ``uvdp run SCENARIO --no-plots --no-rerun`` in a fresh process (start-up: import,
-  model compile, cached JIT load; writing outputs), its wall time and peak RSS.
+  model compile, cached JIT load; writing outputs), its wall time and peak RSS, split into import,
+  JIT load, loop and the rest (scenario, model compile, outputs) from the run's own summary;
+* ``end_to_end_cold`` (``cold=True``): the same with an empty numba cache, i.e. the first run after
+  installing or editing the sources, which compiles the kernels.
 
 Speed is reported, never asserted in tests.
 """
 
 from __future__ import annotations
 
-import resource
+import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -52,8 +56,11 @@ def _stats(samples: list[float], n: int) -> dict:
     }
 
 
-def bench(scenario_path=None, repeats: int = 5, end_to_end: bool = True) -> dict:
-    """Run the benchmark; returns a JSON-ready dict."""
+def bench(
+    scenario_path=None, repeats: int = 5, end_to_end: bool = True, cold: bool = False
+) -> dict:
+    """Run the benchmark; returns a JSON-ready dict. ``cold`` adds an end-to-end run with an
+    empty JIT cache (≈ 20–40 s on a 2-core machine)."""
     path = Path(scenario_path) if scenario_path else DEFAULT_SCENARIO
     scn = load_scenario(path, ["output.rerun=false", "output.plots=false"])
     sim0 = simmod.build(scn)
@@ -92,11 +99,16 @@ def bench(scenario_path=None, repeats: int = 5, end_to_end: bool = True) -> dict
     out["ratio_vs_bare_c"] = cl / out["bare_c"]["us_per_step_median"]
     if end_to_end:
         out["end_to_end"] = _end_to_end(path)
+    if cold:
+        out["end_to_end_cold"] = _end_to_end(path, cold=True)
     return out
 
 
-def _end_to_end(path: Path) -> dict:
+def _end_to_end(path: Path, cold: bool = False) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
+        env = dict(os.environ)
+        if cold:  # an empty cache folder: numba compiles every kernel
+            env["UVDP_CACHE_DIR"] = f"{tmp}/cache"
         cmd = [
             sys.executable,
             "-m",
@@ -110,19 +122,35 @@ def _end_to_end(path: Path) -> dict:
             "--set",
             "output.compare={}",
         ]  # one run: no variants
-        before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+        # Linux carries a process's peak RSS across fork and exec, so a child forked from this
+        # (large) process would report at least our own peak. A small launcher process forks the
+        # run and reports the run's own peak (kB) on its last line.
+        launcher = (
+            "import resource, subprocess, sys; r = subprocess.run(sys.argv[1:]).returncode; "
+            "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss); sys.exit(r)"
+        )
         t = time.perf_counter()
-        proc = subprocess.run(cmd, capture_output=True, text=True)
+        proc = subprocess.run(
+            [sys.executable, "-c", launcher, *cmd], capture_output=True, text=True, env=env
+        )
         wall = time.perf_counter() - t
-        rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+        code = proc.returncode
+        peak_kb = int(proc.stdout.strip().splitlines()[-1])
         t = time.perf_counter()
-        subprocess.run([sys.executable, "-c", "import uvdp_mj.sim"], check=True)
+        subprocess.run([sys.executable, "-c", "import uvdp_mj.sim"], check=True, env=env)
         imp = time.perf_counter() - t
+        summary = Path(tmp) / "run" / "summary.json"
+        s = json.loads(summary.read_text()) if summary.is_file() else {}
+    jit, loop = s.get("jit_time"), s.get("wall_time")
+    rest = wall - imp - jit - loop if jit is not None and loop is not None else None
     return {
         "wall_s": wall,
         "import_s": imp,
-        "peak_rss_mb": max(rss, before) / 1024.0,
-        "exit_code": proc.returncode,
+        "jit_s": jit,
+        "loop_s": loop,
+        "other_s": rest,
+        "peak_rss_mb": peak_kb / 1024.0,
+        "exit_code": code,
     }
 
 
@@ -145,11 +173,18 @@ def format_bench(b: dict) -> str:
         f"ratio closed loop / bare: {b['ratio_vs_bare_python']:.2f}× (Python mj_step), "
         f"{b['ratio_vs_bare_c']:.2f}× (C mj_step)"
     )
-    if "end_to_end" in b:
-        e = b["end_to_end"]
+    for key, label in (("end_to_end", "cached JIT"), ("end_to_end_cold", "empty JIT cache")):
+        if key not in b:
+            continue
+        e = b[key]
+        parts = f"import {e['import_s']:.2f} s"
+        if e["jit_s"] is not None:
+            parts += (
+                f", JIT {e['jit_s']:.2f} s, loop {e['loop_s']:.2f} s, "
+                f"model + outputs {e['other_s']:.2f} s"
+            )
         lines.append(
-            f"end to end `uvdp run` (no figures/recording): {e['wall_s']:.2f} s wall "
-            f"(import {e['import_s']:.2f} s), peak RSS {e['peak_rss_mb']:.0f} MB, "
-            f"exit {e['exit_code']}"
+            f"end to end `uvdp run`, {label} (no figures/recording): {e['wall_s']:.2f} s wall "
+            f"({parts}), peak RSS {e['peak_rss_mb']:.0f} MB, exit {e['exit_code']}"
         )
     return "\n".join(lines)

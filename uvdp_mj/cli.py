@@ -6,7 +6,7 @@
     uvdp compare SCENARIO --controllers drfnn,pid,smc [--out DIR] [--set KEY=VALUE ...]
     uvdp sweep SWEEP.toml [--workers N] [--scheduler ADDRESS] [--out DIR] [--set samples=20]
     uvdp model MODEL.xml [--json]
-    uvdp bench [SCENARIO] [--json] [--repeats N]
+    uvdp bench [SCENARIO] [--json] [--repeats N] [--cold]
     uvdp list
 
 Exit codes: 0 success; 1 the run finished but diverged or failed an expectation; 2 bad input (one
@@ -273,7 +273,7 @@ def cmd_bench(args) -> int:
         raise UvdpInputError(f"{args.scenario}: file not found")
     if args.repeats < 1:
         raise UvdpInputError("--repeats: must be >= 1")
-    report = bench.bench(args.scenario, repeats=args.repeats)
+    report = bench.bench(args.scenario, repeats=args.repeats, cold=args.cold)
     if args.json:
         from uvdp_mj.metrics import clean
 
@@ -476,6 +476,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("scenario", nargs="?")
     b.add_argument("--json", action="store_true")
     b.add_argument("--repeats", type=int, default=5)
+    b.add_argument("--cold", action="store_true", help="also time a run with an empty JIT cache")
     b.set_defaults(func=cmd_bench)
 
     li = sub.add_parser("list", help="scenarios and registered controllers")
