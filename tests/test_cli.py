@@ -93,9 +93,39 @@ def test_bad_usage():
 def test_bad_model_file(tmp_path):
     if importlib.util.find_spec("uvdp_mj.vehicle") is None:
         pytest.skip("uvdp_mj.vehicle not there yet")
-    bad = tmp_path / "bad.xml"
+    from test_model import BOX_MOTORS, _write
+
+    bad = tmp_path / "bad.xml"  # MuJoCo's own compile error, passed on in one line
     bad.write_text("<mujoco><worldbody><body><freejoint/></body></worldbody></mujoco>")
-    assert_input_error(uvdp("model", bad), str(bad))
+    assert_input_error(uvdp("model", bad), str(bad), "MJCF error")
+    bare = _write(tmp_path, "no_actuators.xml")
+    assert_input_error(uvdp("model", bare), str(bare), "no thrusters")
+    sites = "".join(  # six parallel thrusters: the TAM has rank 3
+        f'\n      <site name="t{j}" pos="0 {0.1 * j} {0.05 * j * j}" zaxis="1 0 0"/>'
+        for j in range(6)
+    )
+    parallel = _write(tmp_path, "parallel.xml", sites, BOX_MOTORS)
+    assert_input_error(uvdp("model", parallel), str(parallel), "rank 3")
+
+
+@pytest.mark.parametrize(
+    "old, new, key",
+    [
+        ("seed = 3", 'seed = "three"', "scenario.seed"),  # wrong type
+        ("lower = -300.0", "lower = 10.0", "plant.deadzone.lower"),  # lower dead-zone > 0
+        ("timestep = 0.001", "timestep = 0.0", "sim.timestep"),  # non-positive timestep
+        ("control_period = 0.002", "control_period = 0.0015", "sim.control_period"),
+        ('model = "dummy_model.xml"', 'model = "nowhere.xml"', "vehicle.model"),  # missing file
+    ],
+    ids=["wrong_type", "lower_deadzone_positive", "zero_timestep", "period_not_multiple",
+         "missing_model"],
+)  # fmt: skip
+def test_bad_scenario_values_exit_2_naming_the_key(tmp_path, old, new, key):
+    assert old in BASE_TOML
+    p = _scenario(tmp_path, BASE_TOML.replace(old, new))
+    out = tmp_path / "run"
+    assert_input_error(uvdp("run", p, "--out", out), str(p), key)
+    assert not out.exists()
 
 
 # -- list / model ---------------------------------------------------------------------------------

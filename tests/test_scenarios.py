@@ -84,3 +84,20 @@ def test_scenario_matches_golden_summary(outcome):
         np.testing.assert_allclose(
             got, want, atol=atol, rtol=rtol, equal_nan=True, err_msg=f"{scn.name}: {key}"
         )
+
+
+def test_paper_case_nn_contribution_is_negligible():
+    """The measured finding the README states: with σ = 6.2 the DRFNN term û_r stays below 0.1 N
+    while τ̄ is 10²–10³ N, and removing it changes the IAE by < 1 % on every DOF. If a change makes
+    the network contribute, this fails on purpose: update the README's claim with the new numbers."""
+    path = ROOT / "scenarios" / "paper_case.toml"
+    base = ["output.rerun=false", "output.plots=false"]
+    full = run(load_scenario(path, base))
+    no_nn = run(load_scenario(path, [*base, "controller.params.use_nn=false"]))
+    u_r = np.abs(full.internals["u_r"])
+    assert u_r.max() < 0.1
+    assert np.median(np.abs(full.tau_cmd)) > 100.0
+    assert np.all(no_nn.internals["u_r"] == 0.0)
+    iae = summarize(full, load_scenario(path, base))["iae"]
+    iae_no = summarize(no_nn, load_scenario(path, base))["iae"]
+    np.testing.assert_allclose(iae_no, iae, rtol=0.01)

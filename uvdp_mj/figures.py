@@ -90,6 +90,12 @@ def _runs(result, compare) -> list[tuple[str, object]]:
     return runs
 
 
+def _style(i: int) -> dict:
+    """Run i's line style: the main run solid, compare variants dashed on top of it, so a variant
+    that coincides with the main run (e.g. the paper case without its NN) stays visible as such."""
+    return {"color": f"C{i}", "ls": "-" if i == 0 else (0, (5, 3))}
+
+
 def fig_reference(result, path: Path) -> Path:
     fig = _figure((10, 7))
     axes = fig.subplots(3, 2, sharex=True).T.ravel()
@@ -110,7 +116,7 @@ def fig_trajectory3d(result, path: Path, compare=None) -> Path:
     fig = _figure((8, 7), left=0.02, right=0.95, bottom=0.04, top=0.95)
     ax = fig.add_subplot(projection="3d")
     for i, (label, res) in enumerate(_runs(result, compare)):
-        ax.plot(res.eta[:, 0], res.eta[:, 1], res.eta[:, 2], color=f"C{i}", label=label)
+        ax.plot(res.eta[:, 0], res.eta[:, 1], res.eta[:, 2], **_style(i), label=label)
     ax.plot(
         result.eta_ref[:, 0],
         result.eta_ref[:, 1],
@@ -140,7 +146,7 @@ def fig_pose(result, path: Path, compare=None) -> Path:
     for j, ax in enumerate(axes):
         ax.plot(result.t, ref[:, j], color="k", ls="--", lw=1, label="y_ref")
         for i, (label, eta, t) in enumerate(runs):
-            ax.plot(t, eta[:, j], color=f"C{i}", lw=1.2, label=f"η ({label})")
+            ax.plot(t, eta[:, j], **_style(i), lw=1.2, label=f"η ({label})")
         ax.set_ylabel(f"{DOF_LABELS[j]} ({POSE_UNITS[j]})")
         ax.grid(alpha=0.3)
     for ax in (axes[2], axes[5]):
@@ -156,7 +162,7 @@ def fig_z(result, path: Path, compare=None) -> Path:
     runs = [(label, _deg(res.z), res.t) for label, res in _runs(result, compare)]
     for j, ax in enumerate(axes):
         for i, (label, z, t) in enumerate(runs):
-            ax.plot(t, z[:, j], color=f"C{i}", lw=1.1, label=label)
+            ax.plot(t, z[:, j], **_style(i), lw=1.1, label=label)
         ax.axhline(0.0, color="k", lw=0.6)
         ax.set_ylabel(f"z {DOF_LABELS[j]} ({RATE_UNITS[j]})")
         ax.grid(alpha=0.3)

@@ -74,6 +74,8 @@ def build_summary(result, scenario) -> dict[str, Any]:
     """summary.json content: metrics + expectations + scenario echo + versions."""
     s = summarize(result, scenario)
     s["config"] = scenario_to_dict(scenario)
+    # every parameter the controller ran with, defaults included (the file may give only some)
+    s["controller_params"] = dict(getattr(result, "controller_params", {}) or {})
     s["versions"] = versions()
     return clean(s)
 

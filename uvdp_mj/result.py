@@ -73,6 +73,8 @@ class Result:
     wall_time: float = 0.0  # s, the loop only
     jit_time: float = 0.0  # s, compiling or loading the compiled loop before it ran
     lam: float = 1.0  # λ used for z in this result
+    #: the controller's parameters as resolved (defaults filled in), for the summary
+    controller_params: dict = field(default_factory=dict)
 
     @classmethod
     def allocate(

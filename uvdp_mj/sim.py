@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 import time
 import warnings
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, is_dataclass
 from typing import Any
 
 import mujoco
@@ -346,6 +346,9 @@ def execute(sim: Simulation, *, progress=None, engine: str = "auto") -> Result:
         sim.controller.load_fast_state(Ld.cstate)
     res = _result(sim, wall)
     res.jit_time = jit_time
+    params = getattr(sim.controller, "params", None)
+    if is_dataclass(params):
+        res.controller_params = asdict(params)
     return res
 
 
