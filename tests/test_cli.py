@@ -332,6 +332,12 @@ def test_bench_report_is_complete_and_consistent(tmp_path):
     assert b["ratio_vs_bare_c"] == pytest.approx(
         b["closed_loop"]["us_per_step_median"] / b["bare_c"]["us_per_step_median"]
     )
+    st = b["stages_us"]
+    assert all(st[k] > 0 for k in bench.STAGES)
+    assert sum(st[k] for k in (*bench.STAGES, "other")) == pytest.approx(
+        b["closed_loop"]["us_per_step_median"]
+    )
+    assert 0.0 <= st["allocation_saturated_share"] <= 1.0
     e = b["end_to_end"]
     assert e["exit_code"] in (0, 1)  # 1: ran, but a 0.2 s run misses the [expect] limits
     assert e["import_s"] + e["jit_s"] + e["loop_s"] + e["other_s"] == pytest.approx(e["wall_s"])

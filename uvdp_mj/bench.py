@@ -10,6 +10,12 @@ Measured (median and spread over ``repeats``):
 * ``end_to_end``: ``uvdp run SCENARIO --no-plots --no-rerun`` in a fresh process (start-up: import,
   model compile, cached JIT load; writing outputs), its wall time and peak RSS, split into import,
   JIT load, loop and the rest (scenario, model compile, outputs) from the run's own summary;
+* ``stages``: each stage of one closed-loop step repeated in a compiled loop on the state of the
+  scenario at ``stage_time`` (mid-transient): MuJoCo's ``mj_step1`` + ``mj_step2``, ``pre_control``
+  (pose, J(η), observation), the controller kernel, allocation (over the run's own sequence of
+  dead-zoned commands, so the share of saturated QP solves is the real one), thrusters + wrench, and
+  the hydrodynamics; "other" is the closed loop minus their sum (disturbance, recording, checks,
+  accumulators, pre-filter, loop overhead);
 * ``end_to_end_cold`` (``cold=True``): the same with an empty numba cache, i.e. the first run after
   installing or editing the sources, which compiles the kernels.
 
@@ -46,6 +52,48 @@ def _bare_c(mp, dp, n):
         _mj_step(mp, dp)
 
 
+STAGES = ("mujoco", "pre_control", "controller", "allocation", "thrusters", "hydrodynamics")
+
+
+@njit(cache=True)
+def _stage(stage, reps, mp, dp, k_end, qpos, qvel, qfrc_bias, qfrc_applied, ctrl, I, F, V6, VN,
+           M_RB, M_A, M_inv, tam, B_eff, B_pinv, r_b, v_current, Phi, waypoints, faults, noise,
+           act_ids, R, J, obs, cmd, internals, cparams, cstate, rec):  # fmt: skip
+    """Repeat one stage of ``loop._compiled_chunk`` ``reps`` times (arguments as there)."""
+    t = I[L.I_K] * F[L.F_DT]
+    for _ in range(reps):
+        if stage == 0:
+            L._mj_step1(mp, dp)
+            L._mj_step2(mp, dp)
+        elif stage == 1:
+            L.pre_control(
+                qpos, qvel, I, F, V6, VN, faults, waypoints, noise, tam, B_eff, B_pinv, R, J, obs
+            )
+        elif stage == 2:
+            L.controller_step(I[L.I_KIND], t, obs, J, cparams, cstate, cmd, internals)
+        elif stage == 4:
+            L.thruster_update(
+                VN[L.N_THRUST_CMD], VN[L.N_DZ_LO], VN[L.N_DZ_HI], VN[L.N_UMIN], VN[L.N_UMAX],
+                VN[L.N_LAG], VN[L.N_FKIND], VN[L.N_FVAL], VN[L.N_MOTOR], VN[L.N_OUT],
+            )  # fmt: skip
+            L.wrench_of(tam, VN[L.N_OUT], V6[L.V_TAU_APP])
+        elif stage == 5:
+            L.hydro_qfrc(
+                R, V6[L.V_NU], qfrc_bias, I[L.I_QVEL], V6[L.V_TAU_APP], V6[L.V_TAU_DIST], M_RB,
+                M_A, M_inv, V6[L.V_DL], V6[L.V_DQ], r_b, F[L.F_BUOY], v_current, qfrc_applied,
+                V6[L.V_NU_DOT],
+            )  # fmt: skip
+
+
+@njit(cache=True)
+def _allocation(taus, reps, B_eff, B_pinv, lo, hi, out):
+    """Allocate each row of ``taus`` (cycling) ``reps`` times; returns how many saturated."""
+    sat = 0
+    for r in range(reps):
+        sat += L.allocate(taus[r % taus.shape[0]], B_eff, B_pinv, lo, hi, out)
+    return sat
+
+
 def _stats(samples: list[float], n: int) -> dict:
     us = np.array(samples) / n * 1e6
     return {
@@ -56,8 +104,47 @@ def _stats(samples: list[float], n: int) -> dict:
     }
 
 
+def stages(scenario_path, reps: int = 100_000) -> dict:
+    """µs per call of each stage of one closed-loop step (see the module docstring)."""
+    sim = simmod.build(load_scenario(Path(scenario_path), ["output.rerun=false"]))
+    res = simmod.execute(sim)  # leaves the loop's state at the end of the run
+    Ld = sim.loop
+    args = L._compiled_args(sim.model, sim.data, Ld, 0)
+    out = {}
+    # MuJoCo last: repeating mj_step moves the state the other stages are timed on
+    for code in (1, 2, 3, 4, 5, 0):
+        name = STAGES[code]
+        if name == "allocation":
+            taus = res.tau_cmd[np.all(np.isfinite(res.tau_cmd), axis=1)]
+            if Ld.I[L.I_DOF_DZ] == 1:  # what the allocator sees: the DOF dead-zone of eq. 26
+                lo6, hi6 = Ld.V6[L.V_DOF_LO], Ld.V6[L.V_DOF_HI]
+                taus = np.where(taus < lo6, taus - lo6, np.where(taus < hi6, 0.0, taus - hi6))
+            taus = np.ascontiguousarray(taus)
+            u = np.zeros(Ld.VN.shape[1])
+            lo, hi = Ld.VN[L.N_LO].copy(), Ld.VN[L.N_HI].copy()
+            _allocation(taus, 10, Ld.B_eff, Ld.B_pinv, lo, hi, u)  # load the compiled function
+            t = time.perf_counter()
+            sat = _allocation(taus, reps, Ld.B_eff, Ld.B_pinv, lo, hi, u)
+            out[name] = (time.perf_counter() - t) / reps * 1e6
+            out["allocation_saturated_share"] = sat / reps
+            continue
+        if name == "controller" and Ld.I[L.I_KIND] < 0:
+            out[name] = None  # a Python plug-in: not a compiled stage
+            continue
+        _stage(code, 10, *args)
+        t = time.perf_counter()
+        _stage(code, reps, *args)
+        out[name] = (time.perf_counter() - t) / reps * 1e6
+    out["stage_time"] = float(res.t[-1])
+    return out
+
+
 def bench(
-    scenario_path=None, repeats: int = 5, end_to_end: bool = True, cold: bool = False
+    scenario_path=None,
+    repeats: int = 5,
+    end_to_end: bool = True,
+    cold: bool = False,
+    profile_stages: bool = True,
 ) -> dict:
     """Run the benchmark; returns a JSON-ready dict. ``cold`` adds an end-to-end run with an
     empty JIT cache (≈ 20–40 s on a 2-core machine)."""
@@ -97,6 +184,11 @@ def bench(
     cl = out["closed_loop"]["us_per_step_median"]
     out["ratio_vs_bare_python"] = cl / out["bare_python"]["us_per_step_median"]
     out["ratio_vs_bare_c"] = cl / out["bare_c"]["us_per_step_median"]
+    if profile_stages:
+        st = stages(path)
+        parts = sum(v for k, v in st.items() if k in STAGES and v is not None)
+        st["other"] = cl - parts
+        out["stages_us"] = st
     if end_to_end:
         out["end_to_end"] = _end_to_end(path)
     if cold:
@@ -173,6 +265,13 @@ def format_bench(b: dict) -> str:
         f"ratio closed loop / bare: {b['ratio_vs_bare_python']:.2f}× (Python mj_step), "
         f"{b['ratio_vs_bare_c']:.2f}× (C mj_step)"
     )
+    if "stages_us" in b:
+        st = b["stages_us"]
+        parts = ", ".join(f"{k} {st[k]:.2f}" for k in (*STAGES, "other") if st.get(k) is not None)
+        lines.append(
+            f"closed-loop step by stage (µs, state at t = {st['stage_time']:g} s): {parts}; "
+            f"{100 * st['allocation_saturated_share']:.0f} % of allocations hit a limit"
+        )
     for key, label in (("end_to_end", "cached JIT"), ("end_to_end_cold", "empty JIT cache")):
         if key not in b:
             continue
