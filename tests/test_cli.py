@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import subprocess
 import sys
@@ -91,8 +90,6 @@ def test_bad_usage():
 
 
 def test_bad_model_file(tmp_path):
-    if importlib.util.find_spec("uvdp_mj.vehicle") is None:
-        pytest.skip("uvdp_mj.vehicle not there yet")
     from test_model import BOX_MOTORS, _write
 
     bad = tmp_path / "bad.xml"  # MuJoCo's own compile error, passed on in one line
@@ -150,8 +147,6 @@ def test_list_scenario_folder(tmp_path):
 
 
 def test_model_json():
-    if importlib.util.find_spec("uvdp_mj.vehicle") is None:
-        pytest.skip("uvdp_mj.vehicle not there yet")
     proc = uvdp("model", REPO / "models" / "rov6dof.xml", "--json")
     assert proc.returncode == 0, proc.stderr
     rep = json.loads(proc.stdout)
@@ -207,7 +202,6 @@ def test_run_default_out_dir(tmp_path, fake_sim, monkeypatch, dummy_controller):
 
 
 def test_compare(tmp_path, fake_sim, capsys, dummy_controller):
-    pytest.importorskip("controllers.pid")
     p = _scenario(tmp_path, BASE_TOML.replace("gain = 2.0", "gain = 3.0"), controller=None)
     out = tmp_path / "cmp"
     rc = cli.main(
@@ -244,11 +238,7 @@ def test_interrupt_exits_130_without_run_dir(tmp_path, monkeypatch, dummy_contro
 
 # -- the real thing (needs the simulation) ---------------------------------------------------------
 def test_run_paper_case_short(tmp_path):
-    if importlib.util.find_spec("uvdp_mj.sim") is None:
-        pytest.skip("uvdp_mj.sim not there yet")
     scn = REPO / "scenarios" / "paper_case.toml"
-    if not scn.is_file():
-        pytest.skip("no paper_case scenario yet")
     out = tmp_path / "run"
     proc = uvdp(
         "run", scn, "--out", out, "--set", "scenario.duration=0.5", "--no-plots", timeout=600
@@ -262,8 +252,9 @@ def test_run_paper_case_short(tmp_path):
 
 # -- sweep -----------------------------------------------------------------------------------------
 def test_sweep_in_process(tmp_path, monkeypatch, dummy_controller, capsys):
-    sim = pytest.importorskip("uvdp_mj.sim")
     import pyarrow.parquet as pq
+
+    from uvdp_mj import sim
 
     def fake_run(scn, progress=None):
         r = make_result(
@@ -317,7 +308,8 @@ def test_sweep_bad_input(tmp_path, dummy_controller):
 def test_bench_report_is_complete_and_consistent(tmp_path):
     """The benchmark's structure, not its speed: every figure present, the end-to-end split adds
     up to the wall time, and the peak RSS is the run's own (well below the bench process's)."""
-    bench = pytest.importorskip("uvdp_mj.bench")
+    from uvdp_mj import bench
+
     text = (REPO / "scenarios" / "paper_case.toml").read_text()
     text = text.replace('model = "../models/rov6dof.xml"', f'model = "{REPO}/models/rov6dof.xml"')
     text = text.replace("duration = 100.0", "duration = 0.2")

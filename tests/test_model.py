@@ -17,7 +17,8 @@ from uvdp_mj.vehicle import describe, format_report, load_model, rigid_body_mass
 
 ROOT = Path(__file__).resolve().parents[1]
 MODEL = ROOT / "models" / "rov6dof.xml"
-REFERENCE = Path(__file__).resolve().parents[2] / "shared" / "reference"
+#: uuv_simulator's published TAM, copied into the repository (tests/data/README.md)
+REFERENCE_TAM = ROOT / "tests" / "data" / "rexrov_TAM_uuv_simulator_FLU.yaml"
 
 T3 = np.diag([1.0, -1.0, -1.0])  # FLU -> FRD for 3-vectors
 T6 = np.diag([1.0, -1.0, -1.0, 1.0, -1.0, -1.0])  # ... for 6-vectors, 6×6 as T M T
@@ -107,10 +108,7 @@ def test_model_conventions(model, desc):
 
 
 def test_tam_matches_uuv_reference(desc):
-    path = REFERENCE / "rexrov_TAM_uuv_simulator_FLU.yaml"
-    if not path.is_file():
-        pytest.skip(f"reference TAM not available: {path} is absent")
-    tam_flu = np.array(yaml.safe_load(path.read_text())["tam"], dtype=float)
+    tam_flu = np.array(yaml.safe_load(REFERENCE_TAM.read_text())["tam"], dtype=float)
     assert tam_flu.shape == (6, 8)
     expected = T6 @ tam_flu
     assert [t.name for t in desc.thrusters] == [f"thruster_{j}" for j in range(8)]

@@ -117,9 +117,7 @@ def test_minimal_scenario_gets_defaults(scenario_file):
 def test_repository_scenarios_load():
     files = sorted((REPO / "scenarios").glob("*.toml"))
     files = [f for f in files if "[scenario]" in f.read_text()]
-    if not files:
-        pytest.skip("no scenario files in the repository yet")
-    pytest.importorskip("controllers.drfnn")
+    assert len(files) >= 10
     for f in files:
         load_scenario(f)
 

@@ -11,9 +11,8 @@ from collections import Counter
 from pathlib import Path
 
 import numpy as np
+import pyarrow.parquet as pq
 import pytest
-
-pq = pytest.importorskip("pyarrow.parquet")
 
 REPO = Path(__file__).resolve().parents[1]
 MODEL = REPO / "models" / "rov6dof.xml"
@@ -313,7 +312,6 @@ def test_missing_sweep_file_and_bad_workers_exit_2(tmp_path):
 
 # -- Dask --------------------------------------------------------------------------------------------
 def test_dask_scheduler_gives_the_same_rows(campaign, tmp_path):
-    pytest.importorskip("dask.distributed")
     from distributed import LocalCluster
 
     d, sweep, _ = campaign
@@ -336,7 +334,6 @@ def test_dask_scheduler_gives_the_same_rows(campaign, tmp_path):
 
 
 def test_unreachable_scheduler_is_bad_input(campaign, tmp_path):
-    pytest.importorskip("dask.distributed")
     d, sweep, _ = campaign
     proc = uvdp("sweep", sweep, "--out", tmp_path / "x", "--scheduler", "tcp://127.0.0.1:9", cwd=d)
     assert proc.returncode == 2, proc.stderr
