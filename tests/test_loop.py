@@ -144,6 +144,17 @@ def test_lagged_thruster_follows_first_order_response_and_faults():
     assert out[0] == 0.0
 
 
+def test_thruster_deadzone_then_saturation():
+    """The thruster layer's order (plant.thruster_update): eq. 26 on the command, then the limit."""
+    cmd = np.array([50.0, 100.0, -100.0, -50.0, 3000.0, -3000.0, 2080.0, 2100.0])
+    n = cmd.size
+    lo, hi = np.full(n, -60.0), np.full(n, 80.0)
+    out, motor = np.zeros(n), np.zeros(n)
+    thruster_update(cmd, lo, hi, np.full(n, -2000.0), np.full(n, 2000.0), np.ones(n),
+                    np.full(n, -1.0), np.zeros(n), motor, out)  # fmt: skip
+    np.testing.assert_array_equal(out, [0.0, 20.0, -40.0, 0.0, 2000.0, -2000.0, 2000.0, 2000.0])
+
+
 # -- whole loop ----------------------------------------------------------------------------------------
 OPEN_LOOP = """duration = 3.0
 seed = 7
@@ -224,6 +235,37 @@ def test_nan_injected_into_state_ends_compiled_run_as_diverged(tmp_path, monkeyp
     assert res.status == "diverged"
     assert res.diverged_at == pytest.approx(1.5, abs=2e-3)
     assert np.all(np.isfinite(res.eta))
+
+
+def test_state_out_of_bounds_ends_run_as_diverged_with_the_reason(tmp_path, monkeypatch):
+    scn = _scenario(tmp_path, OPEN_LOOP)
+    monkeypatch.setattr(simmod, "CHUNK", 500)
+    sim = simmod.build(scn)
+
+    def kick(frac):
+        if frac >= 0.5:
+            sim.data.qvel[1] = 2.0 * simmod.VELOCITY_LIMIT
+
+    res = simmod.execute(sim, progress=kick)
+    assert res.status == "diverged"
+    assert res.diverged_at == pytest.approx(1.5, abs=2e-3)
+    assert "left the bounds" in res.status_reason
+    assert np.all(np.isfinite(res.nu)) and np.abs(res.nu).max() < simmod.VELOCITY_LIMIT
+
+
+def test_dof_deadzone_and_allocation_in_the_closed_loop():
+    """Paper case (DOF dead-zone [−300, 400]): on every recorded step where no thruster is at its
+    limit, the wrench the thrusters produce is exactly D(τ_cmd) per DOF (eq. 26), and TAM·u."""
+    path = Path(__file__).resolve().parents[1] / "scenarios" / "paper_case.toml"
+    scn = load_scenario(path, ["scenario.duration=20", "output.rerun=false"])
+    res = simmod.run(scn)
+    tam = describe(load_model(MODEL), str(MODEL)).tam
+    free = np.all(np.abs(res.thrust) < 2000.0 - 1e-6, axis=1)
+    assert 0.3 < free.mean() < 1.0  # both kinds of step occur in the first 20 s
+    dz = np.vectorize(deadzone)(res.tau_cmd, -300.0, 400.0)
+    np.testing.assert_allclose(res.tau_applied[free], dz[free], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(res.tau_applied, res.thrust @ tam.T, rtol=1e-12, atol=1e-9)
+    assert np.all(np.abs(res.thrust) <= 2000.0 + 1e-9)
 
 
 def test_thruster_failure_reallocates(tmp_path):
