@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from conftest import BASE_TOML, REPO, Analytic, make_result
 
@@ -248,6 +249,20 @@ def test_run_paper_case_short(tmp_path):
     s = json.loads((out / "summary.json").read_text())
     assert s["n_steps"] == 500 and s["scenario"] == "paper_case"
     assert (out / "recording.rrd").stat().st_size > 0
+    assert s["controller_params"]["sigma"] == 6.2 and s["controller_params"]["mu"] == 1.0
+    # the DRFNN's internals are exported every recorded step, and eq. 36 rebuilds the command
+    # from them: τ = λ K e + û_r + u_s + τ_F (+ b̂, zero here), e in m and deg
+    z = np.load(out / "timeseries.npz")
+    names = ("u_r", "u_s", "tau_F", "d_hat_plus", "d_hat_minus", "Delta_hat", "delta", "W_norm",
+             "WR_norm", "b_hat")  # fmt: skip
+    for name in names:
+        assert z[f"ctrl_{name}"].shape == (51, 6), name
+    assert np.all(z["ctrl_delta"] > 0) and np.all(z["ctrl_b_hat"] == 0)
+    e = z["e"].copy()
+    e[:, 3:] = np.degrees(e[:, 3:])
+    K = np.array(s["controller_params"]["K"])
+    rebuilt = 0.7 * K * e + sum(z[f"ctrl_{n}"] for n in ("u_r", "u_s", "tau_F", "b_hat"))
+    np.testing.assert_allclose(rebuilt, z["tau_cmd"], rtol=1e-12, atol=1e-9)
 
 
 # -- sweep -----------------------------------------------------------------------------------------
