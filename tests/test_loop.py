@@ -222,35 +222,28 @@ def test_nan_from_controller_ends_run_as_diverged(tmp_path):
     assert np.all(np.isfinite(res.eta)) and res.t[-1] <= 1.0 + 1e-9
 
 
-def test_nan_injected_into_state_ends_compiled_run_as_diverged(tmp_path, monkeypatch):
+@pytest.mark.parametrize(
+    "value, reason",
+    [(np.nan, "non-finite"), (2.0 * simmod.VELOCITY_LIMIT, "left the bounds")],
+    ids=["nan", "out_of_bounds"],
+)
+def test_bad_state_injected_mid_run_ends_compiled_run_as_diverged(
+    tmp_path, monkeypatch, value, reason
+):
     scn = _scenario(tmp_path, OPEN_LOOP)
     monkeypatch.setattr(simmod, "CHUNK", 500)
     sim = simmod.build(scn)
 
     def inject(frac):
         if frac >= 0.5:
-            sim.data.qvel[0] = np.nan
+            sim.data.qvel[1] = value
 
     res = simmod.execute(sim, progress=inject)
     assert res.status == "diverged"
     assert res.diverged_at == pytest.approx(1.5, abs=2e-3)
-    assert np.all(np.isfinite(res.eta))
-
-
-def test_state_out_of_bounds_ends_run_as_diverged_with_the_reason(tmp_path, monkeypatch):
-    scn = _scenario(tmp_path, OPEN_LOOP)
-    monkeypatch.setattr(simmod, "CHUNK", 500)
-    sim = simmod.build(scn)
-
-    def kick(frac):
-        if frac >= 0.5:
-            sim.data.qvel[1] = 2.0 * simmod.VELOCITY_LIMIT
-
-    res = simmod.execute(sim, progress=kick)
-    assert res.status == "diverged"
-    assert res.diverged_at == pytest.approx(1.5, abs=2e-3)
-    assert "left the bounds" in res.status_reason
-    assert np.all(np.isfinite(res.nu)) and np.abs(res.nu).max() < simmod.VELOCITY_LIMIT
+    assert reason in res.status_reason
+    assert np.all(np.isfinite(res.eta)) and np.all(np.isfinite(res.nu))
+    assert np.abs(res.nu).max() < simmod.VELOCITY_LIMIT  # the bad state is never recorded
 
 
 def test_dof_deadzone_and_allocation_in_the_closed_loop():
