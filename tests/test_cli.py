@@ -212,6 +212,11 @@ def test_compare(tmp_path, fake_sim, capsys, dummy_controller):
     assert [s.controller.name for s in fake_sim] == ["dummy", "pid"]
     assert fake_sim[0].controller.params == {"gain": 3.0}  # the scenario's own controller
     assert fake_sim[1].controller.params == {}  # the others start from their defaults
+    # ... and are held only to finishing without divergence, not to the scenario's [expect]
+    assert fake_sim[0].expect.final_pose_error_max is not None
+    assert fake_sim[1].expect.final_pose_error_max is None and fake_sim[1].expect.status == "ok"
+    for c in ("dummy", "pid"):  # every controller's run has its own figures (Fig. 8: its inputs)
+        assert len(list((out / c / "figures").glob("*.png"))) == 5
     data = json.loads((out / "compare.json").read_text())
     assert [r["controller"] for r in data["rows"]] == ["dummy", "pid"]
     assert (out / "dummy" / "summary.json").is_file() and (out / "pid" / "summary.json").is_file()

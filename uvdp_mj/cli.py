@@ -206,8 +206,10 @@ def cmd_compare(args) -> int:
     scns = {}
     for c in names:
         extra = [f'controller.name="{c}"', f"output.z_lambda={lam!r}"]
-        if c != base.controller.name:  # the scenario's parameters belong to its own controller
-            extra.append("controller.params={}")
+        if c != base.controller.name:
+            # the scenario's parameters and [expect] limits belong to its own controller; another
+            # controller is only expected to finish without diverging
+            extra += ["controller.params={}", "expect={}"]
         scns[c] = load_scenario(args.scenario, overrides=list(args.set or []) + extra)
     out = Path(args.out) if args.out else Path("runs") / f"{base.scenario.name}_compare"
     plots = base.output.plots and not args.no_plots
@@ -215,14 +217,15 @@ def cmd_compare(args) -> int:
         from uvdp_mj.figures import require_matplotlib
 
         require_matplotlib()
-    results, rows = {}, []
+    results, rows, summaries = {}, [], {}
     for c, scn in scns.items():
         print(f"running {c} ...", file=sys.stderr, flush=True)
         results[c] = _simulate(scn, args.scenario)
         run_dir = write_run(
-            results[c], scn, out / c, rerun=base.output.rerun and not args.no_rerun, plots=False
+            results[c], scn, out / c, rerun=base.output.rerun and not args.no_rerun, plots=plots
         )
-        rows.append(_compare_row(c, read_summary(run_dir)))
+        summaries[c] = read_summary(run_dir)
+        rows.append(_compare_row(c, summaries[c]))
     figs = []
     if plots:
         from uvdp_mj.figures import write_figures
@@ -243,9 +246,15 @@ def cmd_compare(args) -> int:
         ),
     )
     print(format_compare(rows))
+    for c, summ in summaries.items():
+        own = "the scenario's [expect]" if c == base.controller.name else "no divergence"
+        for e in summ.get("expectations", []):
+            if not e["passed"]:
+                v = f"{e['value']:.4g}" if isinstance(e["value"], float) else e["value"]
+                print(f"{c}: FAILED {e['name']}: {v} (limit {e['limit']}; checked: {own})")
     print(f"compare:   {out / 'compare.json'}")
     for c in names:
-        print(f"run:       {out / c}")
+        print(f"run:       {out / c}" + ("   (figures/ inside)" if plots else ""))
     if figs:
         print(f"figures:   {out / 'figures'}/ ({len(figs)} PNG)")
     return EXIT_OK if all(r["passed"] for r in rows) else EXIT_FAILED
