@@ -24,8 +24,8 @@ class OpenLoopParams:
     Neither given: a zero wrench (the vehicle drifts under buoyancy, current and disturbance).
     """
 
-    wrench: tuple | list | None = None
-    thrust: tuple | list | None = None
+    wrench: tuple[tuple[float, ...], ...] | None = None
+    thrust: tuple[tuple[float, ...], ...] | None = None
 
     def __post_init__(self):
         if self.wrench is not None and self.thrust is not None:

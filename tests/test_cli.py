@@ -65,6 +65,22 @@ def test_bad_set_value_and_syntax(tmp_path):
     assert "pwned" not in err.replace("echo pwned", "")
 
 
+@pytest.mark.parametrize(
+    "name, value, where, needle",
+    [
+        ("Ki", '"400"', "Ki", "an array"),  # a string is neither a number nor coerced into one
+        ("Ki", '[1, 2, "x", 4, 5, 6]', "Ki[2]", "valid number"),
+        ("Kp", "[1, 2, true, 4, 5, 6]", "Kp[2]", "valid number"),  # no bool → 1.0
+        ("frame", "abc", "frame:", "must be"),  # --set: not TOML, so the string "abc"; then Params
+        ("frame", "3", "frame", "valid string"),
+    ],
+)  # fmt: skip
+def test_controller_params_are_typed_strictly(tmp_path, name, value, where, needle):
+    p = _scenario(tmp_path)  # the PID
+    proc = uvdp("run", p, "--out", tmp_path / "run", "--set", f"controller.params.{name}={value}")
+    assert_input_error(proc, str(p), f"controller.params.{where}", needle)
+
+
 def test_unknown_controller(tmp_path):
     p = _scenario(tmp_path, controller="nonexistent")
     assert_input_error(uvdp("run", p), "controller.name", "unknown controller")

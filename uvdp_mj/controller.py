@@ -113,10 +113,14 @@ class Controller:
                 f"controller.params.{unknown[0]}: unknown parameter of '{cls.name}' "
                 f"(known: {', '.join(sorted(fields))})"
             )
+        values = {k: _checked(cls.Params, k, v) for k, v in config.items()}
         try:
-            return cls(cls.Params(**config))
+            return cls(cls.Params(**values))
         except (TypeError, ValueError) as exc:
-            raise UvdpInputError(f"controller.params: {exc}") from None
+            # the Params checks say "field: problem"; make that the key path
+            field = str(exc).split(":", 1)[0]
+            sep = "." if field in fields else ": "
+            raise UvdpInputError(f"controller.params{sep}{exc}") from None
 
     # -- protocol ---------------------------------------------------------------------------------
     def reset(self, vehicle, rng: np.random.Generator, control_period: float) -> None:
@@ -141,6 +145,27 @@ class Controller:
     def lam(self) -> float:
         """λ of z = ė + λe (eq. 7) used for the recorded z; 1.0 unless the controller defines one."""
         return float(getattr(self.params, "lam", 1.0))
+
+
+def _as_tuples(v: Any) -> Any:
+    return tuple(_as_tuples(x) for x in v) if isinstance(v, list) else v
+
+
+def _checked(params_cls: type, key: str, value: Any) -> Any:
+    """One ``[controller.params]`` value against its dataclass annotation, strictly (pydantic: no
+    "400" → 400.0, no true → 1.0, no 10.0 → 10 rules; TOML arrays are the annotated tuples)."""
+    import typing
+
+    from pydantic import ConfigDict, TypeAdapter, ValidationError
+
+    hint = typing.get_type_hints(params_cls).get(key, Any)
+    try:
+        return TypeAdapter(hint, config=ConfigDict(strict=True)).validate_python(_as_tuples(value))
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        where = "".join(f"[{i}]" for i in err["loc"] if isinstance(i, int))
+        msg = err["msg"].replace("a valid tuple", "an array [...]")  # TOML's word for it
+        raise UvdpInputError(f"controller.params.{key}{where}: {msg} (got {value!r})") from None
 
 
 def registry() -> dict[str, str]:
