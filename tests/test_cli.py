@@ -81,6 +81,17 @@ def test_controller_params_are_typed_strictly(tmp_path, name, value, where, need
     assert_input_error(proc, str(p), f"controller.params.{where}", needle)
 
 
+def test_fault_after_the_end_is_a_one_line_warning(tmp_path):
+    model = REPO / "models" / "rov6dof.xml"
+    text = BASE_TOML.replace('"dummy_model.xml"', f'"{model}"').replace('"thr5"', '"thruster_5"')
+    p = _scenario(tmp_path, text)  # faults at 3 s and 4 s
+    proc = uvdp("run", p, "--out", tmp_path / "run", "--no-plots", "--no-rerun",
+                "--set", "scenario.duration=3.5")  # fmt: skip
+    assert proc.returncode in (0, 1), proc.stderr
+    warn = [ln for ln in proc.stderr.splitlines() if ln.startswith("uvdp: warning:")]
+    assert len(warn) == 1 and "plant.faults[1].at = 4 s" in warn[0] and "never happens" in warn[0]
+
+
 def test_unknown_controller(tmp_path):
     p = _scenario(tmp_path, controller="nonexistent")
     assert_input_error(uvdp("run", p), "controller.name", "unknown controller")

@@ -195,6 +195,24 @@ def test_repository_scenarios_load():
             "reference.waypoints[0]",
             "needs 7 values, has 6",
         ),
+        (
+            "setpoint = [5, 2, 5, 5, 5, 5]",
+            "setpoint = [5, 2, 5, 5, 95, 5]",
+            "reference.setpoint",
+            "(−90°, 90°)",
+        ),  # ZYX Euler singular at θ = ±90°
+        (
+            "setpoint = [5, 2, 5, 5, 5, 5]",
+            "waypoints = [[0, 0, 0, 0, 0, 0, 0], [5, 0, 0, 0, 0, -90, 0]]",
+            "reference.waypoints",
+            "row 1: pitch",
+        ),
+        (
+            "initial_pose = [0, 0, 0, 0, 0, 10]",
+            "initial_pose = [0, 0, 0, 0, 90, 10]",
+            "vehicle.initial_pose",
+            "(−90°, 90°)",
+        ),
         ('name = "dummy"', 'name = "nonexistent"', "controller.name", "unknown controller"),
         ("gain = 2.0", "gian = 2.0", "controller.params.gian", "unknown parameter"),
         ("gain = 2.0", "gain = -2.0", "controller.params", "gain must be > 0"),

@@ -20,6 +20,7 @@ import argparse
 import json
 import os
 import sys
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -500,7 +501,13 @@ def _error(msg: str) -> int:
     return EXIT_INPUT
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    # one line, like the errors; no source location (it is the tool speaking, not a script)
+    print(f"uvdp: warning: {message}", file=sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> int:
+    warnings.showwarning = _show_warning
     try:
         args = build_parser().parse_args(argv)
         return int(args.func(args))

@@ -218,10 +218,7 @@ class VehicleConfig(_Model):
     @field_validator("initial_pose")
     @classmethod
     def _pitch_in_range(cls, v: tuple) -> tuple:
-        # ZYX Euler angles are singular at θ = ±90° (T(Θ), Fossen eq. 2.41); beyond, the pose is
-        # another (φ ± 180°, 180° − θ, ψ ± 180°) and the run would silently start elsewhere
-        if not -90.0 < v[4] < 90.0:
-            raise ValueError(f"pitch θ = {v[4]:g}° must lie strictly within (−90°, 90°)")
+        _check_pitch(v[4])
         return v
 
     def initial_pose_si(self) -> np.ndarray:
@@ -358,7 +355,16 @@ class ReferenceConfig(_Model):
         for i in range(1, len(rows)):
             if not rows[i][0] > rows[i - 1][0]:
                 raise ValueError(f"times must strictly increase (row {i}: t = {rows[i][0]})")
+        for i, row in enumerate(rows):
+            _check_pitch(row[5], f"row {i}: ")
         return rows
+
+    @field_validator("setpoint")
+    @classmethod
+    def _setpoint_pitch(cls, v: tuple | None) -> tuple | None:
+        if v is not None:
+            _check_pitch(v[4])
+        return v
 
     @model_validator(mode="after")
     def _exactly_one(self) -> ReferenceConfig:
@@ -449,6 +455,13 @@ class Scenario(_Model):
 
 
 # -- helpers ---------------------------------------------------------------------------------------
+def _check_pitch(theta: float, where: str = "") -> None:
+    # ZYX Euler angles are singular at θ = ±90° (T(Θ), Fossen eq. 2.41); beyond, the pose is
+    # another (φ ± 180°, 180° − θ, ψ ± 180°): a run would start, or aim, somewhere else
+    if not -90.0 < theta < 90.0:
+        raise ValueError(f"{where}pitch θ = {theta:g}° must lie strictly within (−90°, 90°)")
+
+
 def pose_to_si(values: Any) -> np.ndarray:
     """A pose-like 6-vector (or rows of them) in m and deg → m and rad (last three columns)."""
     a = np.array(values, dtype=float)

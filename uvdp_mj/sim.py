@@ -206,6 +206,13 @@ def build(scenario, controller: Controller | None = None) -> Simulation:
     VN[L.N_EFF] = 1.0
 
     faults = _faults(scn.plant.faults, vehicle)
+    for i, f in enumerate(scn.plant.faults):
+        if f.at >= scn.scenario.duration:
+            warnings.warn(
+                f"plant.faults[{i}].at = {f.at:g} s is not before the end of the run "
+                f"(scenario.duration = {scn.scenario.duration:g} s): the fault never happens",
+                stacklevel=2,
+            )
     if thrust_cmd and len(faults):
         warnings.warn(
             f"controller '{scn.controller.name}' commands thrusts itself: its thrusts are applied "
