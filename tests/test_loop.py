@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -351,3 +352,14 @@ def test_out_of_range_fault_and_pitch_are_bad_input(tmp_path):
     )
     with pytest.raises(UvdpInputError, match="vehicle.initial_pose"):
         load_scenario(p)
+
+
+def test_body_frame_beyond_its_measured_heading_warns():
+    path = Path(__file__).resolve().parents[1] / "scenarios" / "paper_case.toml"
+    far = ["reference.setpoint=[5, 2, 5, 5, 5, 30]"]
+    with pytest.warns(UserWarning, match='frame = "body" with a heading of 30°'):
+        simmod.build(load_scenario(path, far))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        simmod.build(load_scenario(path))  # ψ_d = 5°
+        simmod.build(load_scenario(path, [*far, 'controller.params.frame="earth"']))

@@ -82,6 +82,26 @@ def _per(value, n, what):
     return a.copy()
 
 
+#: beyond this heading (deg) a per-DOF law in the body frame (the paper's eq. 5 split) stopped
+#: converging on the paper case (README "Large headings": fine at 20°, 1.7 m off at 25°)
+BODY_FRAME_MAX_HEADING = 20.0
+
+
+def _warn_body_frame_heading(scn, controller: Controller) -> None:
+    if getattr(controller.params, "frame", None) != "body":
+        return
+    _, poses = scn.reference.waypoints_si()
+    headings = np.degrees(np.abs(np.r_[poses[:, 5], scn.vehicle.initial_pose_si()[5]]))
+    worst = float(np.max(np.minimum(headings % 360.0, 360.0 - headings % 360.0)))
+    if worst > BODY_FRAME_MAX_HEADING:
+        warnings.warn(
+            f'controller.params.frame = "body" with a heading of {worst:g}°: the paper\'s per-DOF '
+            f"split (eq. 5) converged only up to {BODY_FRAME_MAX_HEADING:g}° on the paper case; "
+            'frame = "earth" holds at any heading',
+            stacklevel=3,
+        )
+
+
 def build(scenario, controller: Controller | None = None) -> Simulation:
     """Prepare a run (compiles the model, resets the controller, preallocates the record)."""
     scn = scenario
@@ -220,6 +240,7 @@ def build(scenario, controller: Controller | None = None) -> Simulation:
             stacklevel=2,
         )
     waypoints = _waypoints(scn.reference)
+    _warn_body_frame_heading(scn, controller)
     noise = _noise(scn.plant.sensors, n_steps // ctrl_every + 1, rng_noise)
     B_eff, B_pinv = effective_tam(vehicle.tam, np.ones(n), np.ones(n, bool))
     M_inv = np.linalg.inv(vehicle.M_RB + vehicle.M_A)
