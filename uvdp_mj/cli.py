@@ -73,8 +73,15 @@ def _progress(scn):
 
 
 def _simulate(scn, source) -> Any:
-    from uvdp_mj import sim
+    from uvdp_mj import loop, sim
 
+    if not loop.compiled_loop_cached():
+        print(
+            "uvdp: compiling the closed loop (first run after installing or changing a source: "
+            "≈ 20–30 s, cached afterwards) …",
+            file=sys.stderr,
+            flush=True,
+        )
     cb, bar = _progress(scn)
     try:
         return sim.run(scn, progress=cb)
@@ -83,6 +90,14 @@ def _simulate(scn, source) -> Any:
     finally:
         if bar is not None:
             bar.close()
+
+
+def _note_replacing(out: Path, marker: str) -> None:
+    if (out / marker).exists():
+        print(
+            f"uvdp: {out}: an earlier output is there; it is replaced when this run completes",
+            file=sys.stderr,
+        )
 
 
 def _run_paths(out: Path, summary: dict) -> list[str]:
@@ -112,6 +127,7 @@ def cmd_run(args) -> int:
         require_matplotlib()
     out = Path(args.out) if args.out else Path("runs") / scn.scenario.name
     check_replaceable(out, "summary.json")  # before any work
+    _note_replacing(out, "summary.json")
     result = _simulate(scn, args.scenario)
     variants = {}
     for label, extra in scn.output.compare.items():
@@ -213,6 +229,10 @@ def cmd_compare(args) -> int:
             extra += ["controller.params={}", "expect={}"]
         scns[c] = load_scenario(args.scenario, overrides=list(args.set or []) + extra)
     out = Path(args.out) if args.out else Path("runs") / f"{base.scenario.name}_compare"
+    from uvdp_mj.output import check_replaceable
+
+    check_replaceable(out, "compare.json")  # never write into a directory that is not ours
+    _note_replacing(out, "compare.json")
     plots = base.output.plots and not args.no_plots
     if plots:
         from uvdp_mj.figures import require_matplotlib
@@ -442,8 +462,21 @@ def cmd_sweep(args) -> int:
 
 
 # -- main -----------------------------------------------------------------------------------------
+def _version_line() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    def v(dist: str) -> str:
+        try:
+            return version(dist)
+        except PackageNotFoundError:
+            return "not installed"
+
+    return f"uvdp-mj {v('uvdp-mj')} (mujoco {v('mujoco')}, numba {v('numba')}, rerun-sdk {v('rerun-sdk')})"
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="uvdp", description="MuJoCo testbed for dynamic positioning of an ROV.")
+    p.add_argument("--version", action="version", version=_version_line())
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     def add_set(sp):

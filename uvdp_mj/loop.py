@@ -447,6 +447,14 @@ def _compiled_args(model, data, L: LoopData, k_end: int) -> tuple:
     # fmt: on
 
 
+def compiled_loop_cached() -> bool:
+    """Whether the on-disk cache (``_jit_cache``) already holds a compiled closed loop for this
+    version of the sources (else the next compiled run first compiles it, ≈ 20–30 s)."""
+    from uvdp_mj._jit_cache import CACHE_DIR
+
+    return any(CACHE_DIR.glob("*/loop._compiled_chunk-*.nbi"))
+
+
 def prepare_compiled(model, data, L: LoopData) -> None:
     """Compile (or load from the on-disk cache) the loop for these argument types, without
     running it, so that the run's wall time measures the loop only."""

@@ -1,4 +1,4 @@
-"""A rerun (0.41) recording of one Result, sent column-wise (one ``send_columns`` per entity).
+"""A rerun recording of one Result, sent column-wise (one ``send_columns`` per entity; rerun-sdk ≥ 0.41).
 
 Nothing here is logged per step: the Result's arrays are already buffered, so every time-varying
 entity is one ``rr.send_columns`` call with a duration time column ``sim_time`` (s). The cost is a
