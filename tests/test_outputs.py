@@ -226,7 +226,7 @@ def test_failed_write_leaves_nothing(scenario, tmp_path, monkeypatch, exc):
     (existing / "summary.json").write_text('{"old": true}')
     before = sorted(p.name for p in existing.iterdir())
     with pytest.raises(type(exc)):
-        output.write_run(r, scenario, existing, rerun=False, plots=True)
+        output.write_run(r, scenario, existing, rerun=False, plots=True, geometry={})
     assert sorted(p.name for p in existing.iterdir()) == before
     assert (existing / "summary.json").read_text() == '{"old": true}'
     assert [p.name for p in runs.iterdir()] == ["old_run"]

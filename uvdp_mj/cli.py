@@ -250,10 +250,14 @@ def cmd_compare(args) -> int:
     figs = []
     if plots:
         from uvdp_mj.figures import write_figures
+        from uvdp_mj.output import vehicle_geometry
 
         first, *others = names
         figs = write_figures(
-            results[first], out / "figures", compare={c: results[c] for c in others}
+            results[first],
+            out / "figures",
+            compare={c: results[c] for c in others},
+            vehicle=vehicle_geometry(scns[first]),
         )
     write_json(
         out / "compare.json",

@@ -173,8 +173,11 @@ def fig_z(result, path: Path, compare=None) -> Path:
     return _save(fig, path)
 
 
-def fig_inputs(result, path: Path) -> Path:
-    fig = _figure((11, 10), hspace=0.22, bottom=0.06, top=0.94)
+def fig_inputs(result, path: Path, vehicle: dict | None = None) -> Path:
+    """Fig. 8. ``vehicle`` (optional, ``output.vehicle_geometry``): thrust limits drawn as dotted
+    lines and fault onsets as vertical lines."""
+    vehicle = vehicle or {}
+    fig = _figure((11, 10.5), hspace=0.22, bottom=0.1, top=0.94)
     grid = fig.add_gridspec(4, 2)
     for j in range(6):
         ax = fig.add_subplot(grid[j % 3, j // 3])
@@ -187,17 +190,27 @@ def fig_inputs(result, path: Path) -> Path:
     ax = fig.add_subplot(grid[3, :])
     for i, name in enumerate(result.thruster_names):
         ax.plot(result.t, result.thrust[:, i], lw=0.9, label=name)
+    bounds = {b for pair in vehicle.get("thrust_limits", []) for b in pair if b is not None}
+    for k, b in enumerate(sorted(bounds)):
+        ax.axhline(b, color="k", ls=":", lw=1.0, label="thrust limit" if k == 0 else None)
+    for k, (at, thruster, kind) in enumerate(vehicle.get("faults", [])):
+        ax.axvline(at, color="r", ls="--", lw=1.0, label="fault" if k == 0 else None)
+        ax.annotate(f" {thruster} {kind}", (at, 1.0), xycoords=("data", "axes fraction"),
+                    va="top", fontsize=7, color="r")  # fmt: skip
     ax.set_ylabel("thrust (N)")
     ax.set_xlabel("time (s)")
     ax.grid(alpha=0.3)
-    if result.thruster_names:
-        ax.legend(loc="upper right", fontsize=7, ncols=min(8, len(result.thruster_names)))
+    if result.thruster_names:  # below the axes: the thrusts fill the plot
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.28), fontsize=7, ncols=5)
     fig.suptitle(f"Fig. 8 — control inputs ({result.scenario}, {result.controller})")
     return _save(fig, path)
 
 
-def write_figures(result, out_dir: str | Path, *, compare: dict | None = None) -> list[Path]:
-    """Write Figs. 4–8 into ``out_dir`` (created); ``compare`` = {label: Result} overlaid on 5–7.
+def write_figures(
+    result, out_dir: str | Path, *, compare: dict | None = None, vehicle: dict | None = None
+) -> list[Path]:
+    """Write Figs. 4–8 into ``out_dir`` (created); ``compare`` = {label: Result} overlaid on 5–7;
+    ``vehicle`` (thrust limits, faults) annotates Fig. 8.
 
     Returns the written paths. Raises UvdpInputError when matplotlib is missing.
     """
@@ -210,5 +223,5 @@ def write_figures(result, out_dir: str | Path, *, compare: dict | None = None) -
         fig_trajectory3d(result, out / "fig5_trajectory3d.png", compare),
         fig_pose(result, out / "fig6_pose.png", compare),
         fig_z(result, out / "fig7_z.png", compare),
-        fig_inputs(result, out / "fig8_inputs.png"),
+        fig_inputs(result, out / "fig8_inputs.png", vehicle),
     ]

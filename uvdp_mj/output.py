@@ -134,9 +134,12 @@ def vehicle_geometry(scenario) -> dict | None:
         return {
             "thruster_positions": np.array([t["position"] for t in thr], dtype=float),
             "thruster_directions": np.array([t["direction"] for t in thr], dtype=float),
+            # for Fig. 8: the limits (None = unbounded) and when each fault starts
+            "thrust_limits": [(t["min_thrust"], t["max_thrust"]) for t in thr],
+            "faults": [(f.at, f.thruster, f.kind) for f in scenario.plant.faults],
         }
-    except Exception as exc:  # the recording works without arrows
-        warnings.warn(f"recording without thruster arrows: {exc}", stacklevel=2)
+    except Exception as exc:  # recording and figures work without it
+        warnings.warn(f"recording and Fig. 8 without thruster geometry: {exc}", stacklevel=2)
         return None
 
 
@@ -157,7 +160,8 @@ def write_run(
 ) -> Path:
     """Write the run directory atomically (see the module docstring); returns ``out_dir``.
 
-    geometry: thruster geometry for the recording (default: from the scenario's model file);
+    geometry: thruster geometry, limits and faults for the recording and Fig. 8 (default: from the
+    scenario's model file, see ``vehicle_geometry``);
     compare: {label: Result} overlaid on the figures and summarised under "variants" in
     summary.json (e.g. the paper case without its compensator, Figs. 6–7).
     """
@@ -172,16 +176,18 @@ def write_run(
         summary = build_summary(result, scenario)
         files = {"summary": SUMMARY, "timeseries": TIMESERIES}
         write_timeseries(result, tmp / TIMESERIES)
+        if (rerun or plots) and geometry is None:
+            geometry = vehicle_geometry(scenario)
+        geom = geometry
         if rerun:
             from uvdp_mj.rerun_sink import write_recording
 
-            geom = geometry if geometry is not None else vehicle_geometry(scenario)
             write_recording(result, tmp / RECORDING, vehicle_geometry=geom)
             files["recording"] = RECORDING
         if plots:
             from uvdp_mj.figures import write_figures
 
-            figs = write_figures(result, tmp / FIGURES, compare=compare)
+            figs = write_figures(result, tmp / FIGURES, compare=compare, vehicle=geom)
             files["figures"] = [f"{FIGURES}/{p.name}" for p in figs]
         summary["files"] = files
         if compare:
