@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import sys
 import types
 
 import numpy as np
@@ -154,3 +155,27 @@ def test_smc_reaches_the_boundary_layer():
     err = STEP - y
     err[3:] = np.degrees(err[3:])
     assert np.all(np.abs(err) < 5 * phi / c.params.lam)  # residual |e| ≲ |s|/λ
+
+
+def test_controllers_are_found_through_the_entry_point_group(monkeypatch):
+    """The installed package declares the built-ins under ``uvdp_mj.controllers`` (pyproject), and
+    a third-party plug-in registered there is found by name without touching the built-ins."""
+    from importlib.metadata import EntryPoint, entry_points
+
+    import uvdp_mj.controller as ctl
+
+    declared = {ep.name: ep.value for ep in entry_points(group=ctl.ENTRY_POINT_GROUP)}
+    assert {"drfnn", "pid", "smc", "open_loop"} <= set(declared)
+    for name, value in declared.items():
+        assert ctl.registry()[name] == value
+
+    class ThirdParty(ctl.Controller):
+        name = "third_party"
+
+    mod = types.ModuleType("uvdp_third_party_plugin")
+    mod.ThirdParty = ThirdParty
+    monkeypatch.setitem(sys.modules, mod.__name__, mod)
+    plugin = EntryPoint("third_party", f"{mod.__name__}:ThirdParty", ctl.ENTRY_POINT_GROUP)
+    monkeypatch.setattr(ctl, "entry_points", lambda group: [*entry_points(group=group), plugin])
+    assert ctl.get_controller_class("third_party") is ThirdParty
+    assert ctl.get_controller_class("pid").__name__ == "PIDController"
