@@ -10,8 +10,8 @@ Measured (median and spread over ``repeats``):
 * ``end_to_end``: ``uvdp run SCENARIO --no-plots --no-rerun`` in a fresh process (start-up: import,
   model compile, cached JIT load; writing outputs), its wall time and peak RSS, split into import,
   JIT load, loop and the rest (scenario, model compile, outputs) from the run's own summary;
-* ``stages``: each stage of one closed-loop step repeated in a compiled loop on the state of the
-  scenario at ``stage_time`` (mid-transient): MuJoCo's ``mj_step1`` + ``mj_step2``, ``pre_control``
+* ``stages_us``: each stage of one closed-loop step repeated in a compiled loop on the state the
+  last closed-loop repeat ended in (``stage_time``): MuJoCo's ``mj_step1`` + ``mj_step2``, ``pre_control``
   (pose, J(η), observation), the controller kernel, allocation (over the run's own sequence of
   dead-zoned commands, so the share of saturated QP solves is the real one), thrusters + wrench, and
   the hydrodynamics; "other" is the closed loop minus their sum (disturbance, recording, checks,
@@ -104,10 +104,9 @@ def _stats(samples: list[float], n: int) -> dict:
     }
 
 
-def stages(scenario_path, reps: int = 100_000) -> dict:
-    """µs per call of each stage of one closed-loop step (see the module docstring)."""
-    sim = simmod.build(load_scenario(Path(scenario_path), ["output.rerun=false"]))
-    res = simmod.execute(sim)  # leaves the loop's state at the end of the run
+def stages(sim, res, reps: int = 100_000) -> dict:
+    """µs per call of each stage of one closed-loop step (see the module docstring), on the state a
+    finished run ``sim`` (with its result ``res``) ended in."""
     Ld = sim.loop
     args = L._compiled_args(sim.model, sim.data, Ld, 0)
     out = {}
@@ -117,8 +116,7 @@ def stages(scenario_path, reps: int = 100_000) -> dict:
         if name == "allocation":
             taus = res.tau_cmd[np.all(np.isfinite(res.tau_cmd), axis=1)]
             if Ld.I[L.I_DOF_DZ] == 1:  # what the allocator sees: the DOF dead-zone of eq. 26
-                lo6, hi6 = Ld.V6[L.V_DOF_LO], Ld.V6[L.V_DOF_HI]
-                taus = np.where(taus < lo6, taus - lo6, np.where(taus < hi6, 0.0, taus - hi6))
+                taus = np.vectorize(L.deadzone)(taus, Ld.V6[L.V_DOF_LO], Ld.V6[L.V_DOF_HI])
             taus = np.ascontiguousarray(taus)
             u = np.zeros(Ld.VN.shape[1])
             lo, hi = Ld.VN[L.N_LO].copy(), Ld.VN[L.N_HI].copy()
@@ -167,7 +165,8 @@ def bench(
         t = time.perf_counter()
         _bare_c(model._address, data._address, n)
         bare_c.append(time.perf_counter() - t)
-        res = simmod.execute(simmod.build(scn))
+        sim = simmod.build(scn)
+        res = simmod.execute(sim)
         closed.append(res.wall_time)
     out = {
         "scenario": str(path),
@@ -185,7 +184,7 @@ def bench(
     out["ratio_vs_bare_python"] = cl / out["bare_python"]["us_per_step_median"]
     out["ratio_vs_bare_c"] = cl / out["bare_c"]["us_per_step_median"]
     if profile_stages:
-        st = stages(path)
+        st = stages(sim, res)
         parts = sum(v for k, v in st.items() if k in STAGES and v is not None)
         st["other"] = cl - parts
         out["stages_us"] = st

@@ -199,8 +199,14 @@ def format_compare(rows: list[dict]) -> str:
 
 def cmd_compare(args) -> int:
     from uvdp_mj.controller import registry
-    from uvdp_mj.metrics import clean
-    from uvdp_mj.output import read_summary, write_json, write_run
+    from uvdp_mj.metrics import clean, failed_checks
+    from uvdp_mj.output import (
+        check_replaceable,
+        read_summary,
+        vehicle_geometry,
+        write_json,
+        write_run,
+    )
     from uvdp_mj.scenario import load_scenario
 
     names = [c.strip() for c in args.controllers.split(",") if c.strip()]
@@ -229,8 +235,6 @@ def cmd_compare(args) -> int:
             extra += ["controller.params={}", "expect={}"]
         scns[c] = load_scenario(args.scenario, overrides=list(args.set or []) + extra)
     out = Path(args.out) if args.out else Path("runs") / f"{base.scenario.name}_compare"
-    from uvdp_mj.output import check_replaceable
-
     check_replaceable(out, "compare.json")  # never write into a directory that is not ours
     _note_replacing(out, "compare.json")
     plots = base.output.plots and not args.no_plots
@@ -238,26 +242,26 @@ def cmd_compare(args) -> int:
         from uvdp_mj.figures import require_matplotlib
 
         require_matplotlib()
+    rerun = base.output.rerun and not args.no_rerun
+    # one vehicle for every controller: its geometry, limits and faults are read once
+    geometry = (vehicle_geometry(base) or {}) if (rerun or plots) else None  # {}: none to draw
     results, rows, summaries = {}, [], {}
     for c, scn in scns.items():
         print(f"running {c} ...", file=sys.stderr, flush=True)
         results[c] = _simulate(scn, args.scenario)
-        run_dir = write_run(
-            results[c], scn, out / c, rerun=base.output.rerun and not args.no_rerun, plots=plots
-        )
+        run_dir = write_run(results[c], scn, out / c, rerun=rerun, plots=plots, geometry=geometry)
         summaries[c] = read_summary(run_dir)
         rows.append(_compare_row(c, summaries[c]))
     figs = []
     if plots:
         from uvdp_mj.figures import write_figures
-        from uvdp_mj.output import vehicle_geometry
 
         first, *others = names
         figs = write_figures(
             results[first],
             out / "figures",
             compare={c: results[c] for c in others},
-            vehicle=vehicle_geometry(scns[first]),
+            vehicle=geometry,
         )
     write_json(
         out / "compare.json",
@@ -273,10 +277,8 @@ def cmd_compare(args) -> int:
     print(format_compare(rows))
     for c, summ in summaries.items():
         own = "the scenario's [expect]" if c == base.controller.name else "no divergence"
-        for e in summ.get("expectations", []):
-            if not e["passed"]:
-                v = f"{e['value']:.4g}" if isinstance(e["value"], float) else e["value"]
-                print(f"{c}: FAILED {e['name']}: {v} (limit {e['limit']}; checked: {own})")
+        for line in failed_checks(summ):
+            print(f"{c}: {line} (checked: {own})")
     print(f"compare:   {out / 'compare.json'}")
     for c in names:
         print(f"run:       {out / c}" + ("   (figures/ inside)" if plots else ""))

@@ -22,7 +22,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from importlib.metadata import entry_points
-from typing import Any, ClassVar
+from typing import Any, ClassVar, get_type_hints
 
 import numpy as np
 
@@ -113,7 +113,8 @@ class Controller:
                 f"controller.params.{unknown[0]}: unknown parameter of '{cls.name}' "
                 f"(known: {', '.join(sorted(fields))})"
             )
-        values = {k: _checked(cls.Params, k, v) for k, v in config.items()}
+        hints = get_type_hints(cls.Params)
+        values = {k: _checked(k, hints.get(k, Any), v) for k, v in config.items()}
         try:
             return cls(cls.Params(**values))
         except (TypeError, ValueError) as exc:
@@ -151,14 +152,11 @@ def _as_tuples(v: Any) -> Any:
     return tuple(_as_tuples(x) for x in v) if isinstance(v, list) else v
 
 
-def _checked(params_cls: type, key: str, value: Any) -> Any:
+def _checked(key: str, hint: Any, value: Any) -> Any:
     """One ``[controller.params]`` value against its dataclass annotation, strictly (pydantic: no
     "400" → 400.0, no true → 1.0, no 10.0 → 10 rules; TOML arrays are the annotated tuples)."""
-    import typing
-
     from pydantic import ConfigDict, TypeAdapter, ValidationError
 
-    hint = typing.get_type_hints(params_cls).get(key, Any)
     try:
         return TypeAdapter(hint, config=ConfigDict(strict=True)).validate_python(_as_tuples(value))
     except ValidationError as exc:

@@ -211,6 +211,16 @@ def _limit_entry(name: str, value: Any, limit: float) -> dict[str, Any]:
     return {"name": name, "value": value, "limit": limit, "passed": bool(ok)}
 
 
+def failed_checks(summary: dict[str, Any]) -> list[str]:
+    """One line per failed ``[expect]`` check of a summary: ``FAILED name: value (limit …)``."""
+    out = []
+    for e in summary.get("expectations", []):
+        if not e["passed"]:
+            v = f"{e['value']:.4g}" if isinstance(e["value"], float) else e["value"]
+            out.append(f"FAILED {e['name']}: {v} (limit {e['limit']})")
+    return out
+
+
 def check_expectations(summary: dict[str, Any], expect) -> list[dict[str, Any]]:
     """Each [expect] limit → ``{name, value, limit, passed}`` (per-DOF limits: one entry per DOF,
     named e.g. ``final_pose_error.x``; values compared by absolute value, None fails).
@@ -310,11 +320,7 @@ def format_table(summary: dict[str, Any]) -> str:
         f"{f(summary['z_settle_time']['max'])} s; {summary.get('n_steps')} steps in "
         f"{f(summary.get('wall_time'), '{:.2f}')} s ({f(sps, '{:,.0f}')} steps/s)"
     )
-    failed = [e for e in summary.get("expectations", []) if not e["passed"]]
-    for e in failed:
-        v = e["value"]
-        v = f"{v:.4g}" if isinstance(v, float) else v
-        lines.append(f"FAILED {e['name']}: {v} (limit {e['limit']})")
+    lines += failed_checks(summary)
     status = summary["status"]
     if summary.get("status_reason"):
         status += f" ({summary['status_reason']})"

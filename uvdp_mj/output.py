@@ -178,16 +178,15 @@ def write_run(
         write_timeseries(result, tmp / TIMESERIES)
         if (rerun or plots) and geometry is None:
             geometry = vehicle_geometry(scenario)
-        geom = geometry
         if rerun:
             from uvdp_mj.rerun_sink import write_recording
 
-            write_recording(result, tmp / RECORDING, vehicle_geometry=geom)
+            write_recording(result, tmp / RECORDING, vehicle_geometry=geometry)
             files["recording"] = RECORDING
         if plots:
             from uvdp_mj.figures import write_figures
 
-            figs = write_figures(result, tmp / FIGURES, compare=compare, vehicle=geom)
+            figs = write_figures(result, tmp / FIGURES, compare=compare, vehicle=geometry)
             files["figures"] = [f"{FIGURES}/{p.name}" for p in figs]
         summary["files"] = files
         if compare:

@@ -20,7 +20,7 @@ from uvdp_mj import loop as L
 from uvdp_mj.allocation import effective_tam
 from uvdp_mj.controller import Controller, get_controller_class
 from uvdp_mj.errors import UvdpInputError
-from uvdp_mj.kinematics import quat_from_euler, rzyx, tzyx
+from uvdp_mj.kinematics import quat_from_euler, rzyx, tzyx, wrap_angle
 from uvdp_mj.reference import transition_matrices
 from uvdp_mj.result import Result
 from uvdp_mj.vehicle import VehicleDescription, describe, load_model
@@ -91,8 +91,8 @@ def _warn_body_frame_heading(scn, controller: Controller) -> None:
     if getattr(controller.params, "frame", None) != "body":
         return
     _, poses = scn.reference.waypoints_si()
-    headings = np.degrees(np.abs(np.r_[poses[:, 5], scn.vehicle.initial_pose_si()[5]]))
-    worst = float(np.max(np.minimum(headings % 360.0, 360.0 - headings % 360.0)))
+    psis = np.r_[poses[:, 5], scn.vehicle.initial_pose_si()[5]]
+    worst = max(math.degrees(abs(wrap_angle(float(psi)))) for psi in psis)
     if worst > BODY_FRAME_MAX_HEADING:
         warnings.warn(
             f'controller.params.frame = "body" with a heading of {worst:g}°: the paper\'s per-DOF '
@@ -372,15 +372,10 @@ def execute(sim: Simulation, *, progress=None, engine: str = "auto") -> Result:
     wall = time.perf_counter() - t0
     if use_compiled:
         sim.controller.load_fast_state(Ld.cstate)
-    res = _result(sim, wall)
-    res.jit_time = jit_time
-    params = getattr(sim.controller, "params", None)
-    if is_dataclass(params):
-        res.controller_params = asdict(params)
-    return res
+    return _result(sim, wall, jit_time)
 
 
-def _result(sim: Simulation, wall: float) -> Result:
+def _result(sim: Simulation, wall: float, jit_time: float) -> Result:
     Ld = sim.loop
     lay = sim.layout
     rows = int(Ld.I[L.I_ROW])
@@ -411,6 +406,10 @@ def _result(sim: Simulation, wall: float) -> Result:
     status = int(Ld.I[L.I_STATUS])
     res.n_steps = int(Ld.I[L.I_K])
     res.wall_time = wall
+    res.jit_time = jit_time
+    params = getattr(sim.controller, "params", None)
+    if is_dataclass(params):
+        res.controller_params = asdict(params)
     res.lam = float(F[L.F_LAM])
     bad_warnings = [
         w for w in (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL,
