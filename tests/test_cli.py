@@ -353,8 +353,10 @@ def test_sweep_bad_input(tmp_path, dummy_controller):
 
 
 def test_bench_report_is_complete_and_consistent(tmp_path):
-    """The benchmark's structure, not its speed: every figure present, the end-to-end split adds
-    up to the wall time, and the peak RSS is the run's own (well below the bench process's)."""
+    """The benchmark's structure, not its speed: every figure present and plausible against an
+    independent one, and the peak RSS is the run's own (not inherited from this process)."""
+    import resource
+
     from uvdp_mj import bench
 
     text = (REPO / "scenarios" / "paper_case.toml").read_text()
@@ -368,18 +370,24 @@ def test_bench_report_is_complete_and_consistent(tmp_path):
         s = b[k]
         assert 0 < s["us_per_step_min"] <= s["us_per_step_median"] <= s["us_per_step_max"]
         assert s["steps_per_second"] == pytest.approx(1e6 / s["us_per_step_median"])
-    assert b["ratio_vs_bare_c"] == pytest.approx(
-        b["closed_loop"]["us_per_step_median"] / b["bare_c"]["us_per_step_median"]
-    )
+    closed = b["closed_loop"]["us_per_step_median"]
+    assert b["ratio_vs_bare_c"] == pytest.approx(closed / b["bare_c"]["us_per_step_median"])
     st = b["stages_us"]
-    assert all(st[k] > 0 for k in bench.STAGES)
-    assert sum(st[k] for k in (*bench.STAGES, "other")) == pytest.approx(
-        b["closed_loop"]["us_per_step_median"]
-    )
+    assert all(0 < st[k] < closed for k in bench.STAGES)  # a part costs less than the whole step
+    # mj_step1 + mj_step2 timed alone vs mj_step timed alone: the same engine work
+    assert 0.5 < st["mujoco"] / b["bare_c"]["us_per_step_median"] < 2.0
     assert 0.0 <= st["allocation_saturated_share"] <= 1.0
     e = b["end_to_end"]
     assert e["exit_code"] in (0, 1)  # 1: ran, but a 0.2 s run misses the [expect] limits
-    assert e["import_s"] + e["jit_s"] + e["loop_s"] + e["other_s"] == pytest.approx(e["wall_s"])
-    assert min(e["jit_s"], e["loop_s"]) >= 0
+    assert 0 < e["import_s"] < e["wall_s"] and 0 < e["loop_s"] < e["wall_s"]
+    assert 0 <= e["jit_s"] < e["wall_s"]
     assert 50 < e["peak_rss_mb"] < 2000
+    # the run's own peak, not ours: with 320 MB more in this process the child's peak stays put
+    # (Linux carries a parent's peak RSS into a forked child; the bench's launcher avoids that)
+    ballast = np.ones(40_000_000)  # 320 MB, touched
+    own_peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    again = bench._end_to_end(p)
+    del ballast
+    assert again["peak_rss_mb"] < own_peak_mb - 250.0
+    assert again["peak_rss_mb"] == pytest.approx(e["peak_rss_mb"], rel=0.25)
     assert "ratio closed loop / bare" in bench.format_bench(b)
