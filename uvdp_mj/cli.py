@@ -294,6 +294,12 @@ def cmd_model(args) -> int:
     path = Path(args.model)
     if not path.is_file():
         raise UvdpInputError(f"{path}: file not found")
+    if args.check:
+        desc, summary = vehicle.check(path)
+        if args.json:
+            print(json.dumps(desc.report(), indent=2, allow_nan=False))
+        print(summary, file=sys.stderr if args.json else sys.stdout)
+        return EXIT_OK
     desc = vehicle.describe(vehicle.load_model(path), path)
     if args.json:
         print(json.dumps(desc.report(), indent=2, allow_nan=False))
@@ -519,6 +525,11 @@ def build_parser() -> argparse.ArgumentParser:
     m = sub.add_parser("model", help="the vehicle's Fossen parameters and TAM")
     m.add_argument("model")
     m.add_argument("--json", action="store_true")
+    m.add_argument(
+        "--check",
+        action="store_true",
+        help="validate the file as a vehicle: one-line OK (exit 0) or error (exit 2)",
+    )
     m.set_defaults(func=cmd_model)
 
     b = sub.add_parser("bench", help="closed loop vs bare mj_step, one process")

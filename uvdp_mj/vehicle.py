@@ -3,8 +3,9 @@
 The MJCF is the single source of truth (DESIGN.md §3): rigid-body inertia from the vehicle
 body's ``<inertial>``, hydrodynamic coefficients from ``<custom><numeric>`` elements (by name),
 thrusters from the actuators with a site transmission on the vehicle body, their dead-zone and time
-constant from the actuator ``user`` fields. Everything is in Fossen's convention: world NED, body
-FRD, SI units.
+constant, thruster model (``linear`` | ``t200``) and rotor dynamics from the actuator ``user``
+fields (layout: ``USER_FIELDS``; models/README.md, "Bring your own vehicle"). Everything is in
+Fossen's convention: world NED, body FRD, SI units.
 
 Symbols (Fossen 2021): ν = [u, v, w, p, q, r] body velocity, τ = [X, Y, Z, K, M, N] body wrench
 about the body origin; M_RB about the body origin (eq. 3.44); M_A the full symmetric 6×6 added mass
@@ -21,6 +22,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from uvdp_mj import thruster_models as tm
 from uvdp_mj.errors import ModelError
 
 #: custom numerics the model must define: name -> size
@@ -34,6 +36,22 @@ NUMERICS = {
 }
 
 DOF_LABELS = ("X", "Y", "Z", "K", "M", "N")
+
+#: actuator user fields, in order (a model may give fewer: the rest read as 0, i.e. a linear
+#: thruster with a first-order lag of time_constant, 0 = none; models/README.md)
+USER_FIELDS = (
+    "deadzone_lower",  # N, <= 0 (linear only)
+    "deadzone_upper",  # N, >= 0 (linear only)
+    "time_constant",  # s, first-order lag (0: none, or K(s)'s dominant lag if fields 7-11 are set)
+    "model",  # 0 = linear, 1 = t200
+    "deadband",  # normalised command d, 0 <= d < 1 (t200 only)
+    "dynamics",  # 0 = none, 1 = first-order lag, 3 = third-order K(s) of fields 7-11
+    "tf_b1",  # K(s) = (b1 s + b0) / (s^3 + a2 s^2 + a1 s + a0)
+    "tf_b0",
+    "tf_a2",
+    "tf_a1",
+    "tf_a0",
+)
 
 
 def _one_line(text: str) -> str:
@@ -65,7 +83,16 @@ class ThrusterSpec:
     in the body frame (the force part of the site's gear); min_thrust, max_thrust: limits of the
     command (N, from ctrlrange, tightened by forcerange if set); deadzone_lower ≤ 0 ≤ deadzone_upper
     (N): thrust commands in between produce no thrust; time_constant (s): first-order thrust lag
-    (0 = none).
+    (0 = none; for the third-order dynamics its dominant time constant, which the current loop's
+    first-order lag uses).
+
+    model: ``linear`` (the command is the thrust, N) or ``t200`` (a normalised command u ∈ [−1, 1],
+    F(u) = k₊(u − d)² / −k₋(u + d)² outside the dead-band |u| ≤ d = ``deadband_command``, with
+    F(±1) = max_thrust / min_thrust; uvdp_mj.thruster_models). For a t200, deadzone_lower/upper are
+    derived: −d·max_thrust_reverse and d·max_thrust_forward (N), the dead-zone a controller meets
+    when it commands u = F/F_max as if the thruster were linear. dynamics: DYN_NONE,
+    DYN_FIRST_ORDER (time_constant) or DYN_THIRD_ORDER (tf_num/tf_den, s-polynomials, highest
+    power first, unity DC gain). gain: actuator force per unit ctrl.
     """
 
     name: str
@@ -78,6 +105,43 @@ class ThrusterSpec:
     deadzone_lower: float
     deadzone_upper: float
     time_constant: float
+    model: str = "linear"
+    deadband_command: float = 0.0
+    dynamics: int = tm.DYN_FIRST_ORDER
+    tf_num: tuple = ()
+    tf_den: tuple = ()
+    gain: float = 1.0
+
+    @property
+    def max_thrust_forward(self) -> float:
+        """Largest forward thrust (N, positive)."""
+        return self.max_thrust
+
+    @property
+    def max_thrust_reverse(self) -> float:
+        """Largest reverse thrust (N, positive): −min_thrust."""
+        return -self.min_thrust
+
+    @property
+    def deadband(self) -> tuple[float, float]:
+        """(lower, upper) of the dead-band in ``deadband_unit``: command units for a t200
+        (±d), N for a linear thruster (its dead-zone)."""
+        if self.model == "t200":
+            return (-self.deadband_command, self.deadband_command)
+        return (self.deadzone_lower, self.deadzone_upper)
+
+    @property
+    def deadband_unit(self) -> str:
+        return "command" if self.model == "t200" else "N"
+
+    @property
+    def thrust_coefficients(self) -> tuple[float, float] | None:
+        """(k₊, k₋) of a t200 (N per squared command unit), else None."""
+        if self.model != "t200":
+            return None
+        return tm.t200_gains(
+            self.max_thrust_forward, self.max_thrust_reverse, self.deadband_command
+        )
 
 
 @dataclass(frozen=True)
@@ -149,6 +213,18 @@ class VehicleDescription:
                     "deadzone_lower": t.deadzone_lower,
                     "deadzone_upper": t.deadzone_upper,
                     "time_constant": t.time_constant,
+                    "model": t.model,
+                    "max_thrust_forward": lim(t.max_thrust_forward),
+                    "max_thrust_reverse": lim(t.max_thrust_reverse),
+                    "deadband": list(t.deadband),
+                    "deadband_unit": t.deadband_unit,
+                    "dynamics": tm.DYNAMICS[t.dynamics],
+                    "transfer_function": (
+                        {"num": list(t.tf_num), "den": list(t.tf_den)} if t.tf_den else None
+                    ),
+                    "thrust_coefficients": (
+                        list(t.thrust_coefficients) if t.thrust_coefficients else None
+                    ),
                 }
                 for t in self.thrusters
             ],
@@ -230,16 +306,75 @@ def _thruster(
         flo, fhi = (float(v) / gain for v in model.actuator_forcerange[i])
         lo, hi = max(lo, flo), min(hi, fhi)
 
-    if model.nuser_actuator >= 3:
-        dz_lo, dz_hi, tc = (float(v) for v in model.actuator_user[i, :3])
-    else:
-        dz_lo, dz_hi, tc = 0.0, 0.0, 0.0
-    if dz_lo > 0.0 or dz_hi < 0.0:
+    fields = np.zeros(len(USER_FIELDS))
+    nu = min(int(model.nuser_actuator), len(USER_FIELDS))
+    fields[:nu] = model.actuator_user[i, :nu]
+    dz_lo, dz_hi, tc, code, d, dyn = (float(v) for v in fields[:6])
+    b1, b0, a2, a1, a0 = (float(v) for v in fields[6:11])
+    where = f"{src}: thruster '{name}'"
+    if code not in tm.MODEL_NAMES:
+        known = ", ".join(f"{v} = {k}" for k, v in tm.MODELS.items())
+        raise ModelError(f"{where}: unknown thruster model {code:g} (user field 4: {known})")
+    kind = tm.MODEL_NAMES[int(code)]
+    if nu < 6:  # older layout (3 fields): a first-order lag of time_constant (0 = none)
+        dyn = float(tm.DYN_FIRST_ORDER)
+    if dyn not in tm.DYNAMICS:
         raise ModelError(
-            f"{src}: thruster '{name}': dead-zone [{dz_lo:g}, {dz_hi:g}] needs lower <= 0 <= upper"
+            f"{where}: unknown dynamics {dyn:g} (user field 6: 0 = none, 1 = first-order, "
+            "3 = third-order K(s))"
         )
+    dyn = int(dyn)
     if tc < 0.0:
-        raise ModelError(f"{src}: thruster '{name}': time constant {tc:g} s must be >= 0")
+        raise ModelError(f"{where}: time constant {tc:g} s must be >= 0")
+    num: tuple = ()
+    den: tuple = ()
+    if any(v != 0.0 for v in (b1, b0, a2, a1, a0)):
+        num, den = (b1, b0), (1.0, a2, a1, a0)
+        try:
+            tau_k = tm.dominant_time_constant(den)
+        except ValueError:
+            raise ModelError(f"{where}: K(s) (user fields 7-11) has an unstable pole") from None
+        if a0 <= 0.0 or abs(b0 / a0 - 1.0) > 1e-9:
+            raise ModelError(
+                f"{where}: K(s) (user fields 7-11) must have unity DC gain (b0 = a0), "
+                f"got b0/a0 = {b0 / a0 if a0 else float('inf'):g}"
+            )
+    if dyn == tm.DYN_THIRD_ORDER:
+        if nu < len(USER_FIELDS) or not den:
+            raise ModelError(
+                f"{where}: dynamics 3 needs K(s) in user fields 7-11 "
+                f'(<size nuser_actuator="{len(USER_FIELDS)}"/>)'
+            )
+        if tc != 0.0:
+            raise ModelError(
+                f"{where}: time_constant (user field 3) must be 0 with dynamics 3: "
+                "it is derived from K(s)"
+            )
+        tc = tau_k
+    elif dyn == tm.DYN_FIRST_ORDER:
+        if tc == 0.0 and den:
+            tc = tau_k  # K(s)'s dominant first-order lag
+    else:
+        tc = 0.0
+    if kind == "t200":
+        if dz_lo != 0.0 or dz_hi != 0.0:
+            raise ModelError(
+                f"{where}: a t200 has its dead-band in user field 5 (command units); "
+                "dead-zone fields 1-2 (N) must be 0"
+            )
+        if not 0.0 <= d < 1.0:
+            raise ModelError(f"{where}: t200 dead-band {d:g} must be in [0, 1) (user field 5)")
+        if not (np.isfinite(lo) and np.isfinite(hi) and lo < 0.0 < hi):
+            raise ModelError(
+                f'{where}: a t200 needs ctrlrange="-reverse forward" (N) with reverse, forward > 0'
+            )
+        dz_lo, dz_hi = d * lo, d * hi  # the linear-equivalent dead-zone (N)
+    else:
+        if d != 0.0:
+            raise ModelError(f"{where}: dead-band (user field 5) is for t200 thrusters only")
+        d = 0.0
+    if dz_lo > 0.0 or dz_hi < 0.0:
+        raise ModelError(f"{where}: dead-zone [{dz_lo:g}, {dz_hi:g}] needs lower <= 0 <= upper")
 
     spec = ThrusterSpec(
         name=name,
@@ -252,6 +387,12 @@ def _thruster(
         deadzone_lower=dz_lo,
         deadzone_upper=dz_hi,
         time_constant=tc,
+        model=kind,
+        deadband_command=d,
+        dynamics=dyn,
+        tf_num=num,
+        tf_den=den,
+        gain=gain,
     )
     return spec, column
 
@@ -284,6 +425,13 @@ def describe(model: mujoco.MjModel, model_path=None) -> VehicleDescription:
     if g > 0.0 and not np.allclose(gravity / g, [0.0, 0.0, 1.0]):
         raise ModelError(f"{src}: gravity {gravity.tolist()} must point along +z (NED world)")
 
+    missing = [
+        f'<numeric name="{name}" size="{size}">'
+        for name, size in NUMERICS.items()
+        if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_NUMERIC, name) < 0
+    ]
+    if missing:
+        raise ModelError(f"{src}: missing <custom> " + ", ".join(missing))
     num = {name: _numeric(model, name, size, src) for name, size in NUMERICS.items()}
     for name in ("damping_linear", "damping_quadratic"):
         if np.any(num[name] < 0.0):
@@ -339,6 +487,17 @@ def _matrix(rows: np.ndarray, labels=None, fmt: str = "{:11.4g}") -> list[str]:
     return out
 
 
+def _model_text(t: ThrusterSpec) -> str:
+    dyn = {
+        tm.DYN_NONE: "no lag",
+        tm.DYN_FIRST_ORDER: f"lag {t.time_constant:.3g} s" if t.time_constant else "no lag",
+        tm.DYN_THIRD_ORDER: "K(s) 3rd order",
+    }[t.dynamics]
+    if t.model == "t200":
+        return f"t200 |u|<={t.deadband_command:g} dead, {dyn}"
+    return f"linear, {dyn}"
+
+
 def format_report(desc: VehicleDescription) -> str:
     """Human-readable summary of the description (``uvdp model`` without ``--json``)."""
     vec = " ".join
@@ -364,15 +523,60 @@ def format_report(desc: VehicleDescription) -> str:
         "  D_q " + vec(f"{v:10.6g}" for v in desc.D_q),
         f"thrusters ({desc.n_thrusters}):",
         f"  {'name':<14}{'position (m)':>26}  {'direction':>26}  {'min/max (N)':>15}"
-        f"  {'dead-zone (N)':>15}  {'tau (s)':>7}",
+        f"  {'dead-zone (N)':>15}  {'tau (s)':>7}  model",
     ]
     for t in desc.thrusters:
         lines.append(
             f"  {t.name:<14}{vec(f'{v:+8.4f}' for v in t.position):>26}"
             f"  {vec(f'{v:+8.4f}' for v in t.direction):>26}"
             f"  {f'{t.min_thrust:g}/{t.max_thrust:g}':>15}"
-            f"  {f'{t.deadzone_lower:g}/{t.deadzone_upper:g}':>15}  {t.time_constant:7.3g}"
+            f"  {f'{t.deadzone_lower:.3g}/{t.deadzone_upper:.3g}':>15}  {t.time_constant:7.3g}"
+            f"  {_model_text(t)}"
         )
     lines.append("thrust allocation matrix (tau = TAM u):")
     lines.extend(_matrix(desc.tam, DOF_LABELS, "{:+9.5f}"))
     return "\n".join(lines)
+
+
+def check(path) -> tuple[VehicleDescription, str]:
+    """Validate a user's MJCF as a vehicle (``uvdp model --check``): (description, one-line OK).
+
+    On top of ``describe``: the free body has an explicit ``<inertial>`` with positive mass and
+    inertia (else MuJoCo would take them from the display geoms), volume, density and g are > 0,
+    M_A is symmetric and M_RB + M_A positive definite. Raises ModelError, one line naming the file.
+    """
+    p = Path(path)
+    model = load_model(p)
+    src = str(p)
+    body, _ = _vehicle_body(model, src)
+    name = model.body(body).name
+    try:
+        spec = mujoco.MjSpec.from_file(str(p))
+        sbody = spec.body(name) if name else None
+        explicit = bool(sbody.explicitinertial) if sbody is not None else True
+    except Exception:  # noqa: BLE001 - the compiled model is authoritative; the spec only adds info
+        explicit = True
+    if not explicit:
+        raise ModelError(
+            f"{src}: body '{name}' has no <inertial> (mass and inertia would come from its geoms)"
+        )
+    desc = describe(model, p)
+    if not desc.mass > 0.0 or np.linalg.eigvalsh(desc.inertia).min() <= 0.0:
+        raise ModelError(f"{src}: body '{name}' needs a mass and an inertia > 0")
+    for label, value in (("volume", desc.volume), ("fluid_density", desc.rho)):
+        if not value > 0.0:
+            raise ModelError(f"{src}: numeric '{label}' must be > 0, got {value:g}")
+    if not desc.g > 0.0:
+        raise ModelError(f'{src}: <option gravity="0 0 g"> needs g > 0 (NED: down is +z)')
+    scale = max(1.0, float(np.abs(desc.M_A).max()))
+    if np.abs(desc.M_A - desc.M_A.T).max() > 1e-9 * scale:
+        raise ModelError(f"{src}: numeric 'added_mass' must be symmetric (M_A = M_A^T)")
+    if np.linalg.eigvalsh(desc.M_RB + desc.M_A).min() <= 0.0:
+        raise ModelError(f"{src}: M_RB + M_A is not positive definite")
+    models = sorted({t.model for t in desc.thrusters})
+    summary = (
+        f"{src}: OK: vehicle '{desc.body_name}', {desc.mass:g} kg, "
+        f"B - W {desc.buoyancy - desc.weight:+.3g} N, {desc.n_thrusters} thrusters "
+        f"({', '.join(models)}), TAM rank 6"
+    )
+    return desc, summary
