@@ -1,10 +1,14 @@
-"""models/rov6dof.xml and uvdp_mj.vehicle.
+"""models/rov6dof.xml, models/bluerov2_heavy.xml and uvdp_mj.vehicle.
 
-The model compiles and steps cleanly, the description read back from it equals the published RexROV
-numbers (uuv_simulator, FLU → FRD), and the thrusters produce exactly TAM·u.
+Both models compile and step cleanly, the descriptions read back from them equal the published
+numbers (RexROV: uuv_simulator, FLU → FRD; BlueROV2 Heavy: von Benzon 2022 Table A1 and the T200
+datasheet, /work/shared/reference/bluerov2_heavy.md), the thrusters produce exactly TAM·u, and
+``uvdp model --check`` rejects broken vehicles with one line each.
 """
 
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import mujoco
@@ -12,11 +16,15 @@ import numpy as np
 import pytest
 import yaml
 
+from uvdp_mj import thruster_models as tm
+from uvdp_mj.cli import main as uvdp_main
 from uvdp_mj.errors import ModelError
-from uvdp_mj.vehicle import describe, format_report, load_model, rigid_body_mass_matrix
+from uvdp_mj.vehicle import check, describe, format_report, load_model, rigid_body_mass_matrix
 
 ROOT = Path(__file__).resolve().parents[1]
 MODEL = ROOT / "models" / "rov6dof.xml"
+BLUEROV2 = ROOT / "models" / "bluerov2_heavy.xml"
+VEHICLES = pytest.mark.parametrize("path", [MODEL, BLUEROV2], ids=["rexrov", "bluerov2"])
 #: uuv_simulator's published TAM, copied into the repository (tests/data/README.md)
 REFERENCE_TAM = ROOT / "tests" / "data" / "rexrov_TAM_uuv_simulator_FLU.yaml"
 
@@ -50,12 +58,13 @@ def desc(model):
     return describe(model, MODEL)
 
 
-def test_compiles_and_steps_10s_without_any_warning():
+@VEHICLES
+def test_compiles_and_steps_10s_without_any_warning(path):
     messages = []
     previous = mujoco.get_mju_user_warning()
     mujoco.set_mju_user_warning(messages.append)  # compiler and runtime warnings both go here
     try:
-        model = load_model(MODEL)
+        model = load_model(path)
         data = mujoco.MjData(model)
         mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)
         rng = np.random.default_rng(1234)
@@ -72,7 +81,9 @@ def test_compiles_and_steps_10s_without_any_warning():
     assert np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))
 
 
-def test_everything_is_named(model):
+@VEHICLES
+def test_everything_is_named(path):
+    model = load_model(path)
     kinds = {
         mujoco.mjtObj.mjOBJ_BODY: range(1, model.nbody),  # 0 is the world
         mujoco.mjtObj.mjOBJ_GEOM: range(model.ngeom),
@@ -92,19 +103,36 @@ def test_everything_is_named(model):
     np.testing.assert_array_equal(model.key("home").qpos, [0, 0, 0, 1, 0, 0, 0])
 
 
-def test_model_conventions(model, desc):
-    np.testing.assert_array_equal(model.opt.gravity, [0, 0, 9.81])  # the world is NED
+#: per model: |gravity| (the world is NED: gravity along +z), body name, collision box (m)
+CONVENTIONS = {
+    "rov6dof.xml": (9.81, "rov", [2.6, 1.5, 1.6]),
+    "bluerov2_heavy.xml": (
+        9.82,
+        "bluerov2",
+        [0.457, 0.575, 0.254],
+    ),  # von Benzon's g; Heavy outline
+}
+
+
+@VEHICLES
+def test_model_conventions(path):
+    model = load_model(path)
+    desc = describe(model, path)
+    g, body, box = CONVENTIONS[path.name]
+    np.testing.assert_array_equal(model.opt.gravity, [0, 0, g])  # the world is NED
+    assert desc.g == g
     assert model.opt.integrator == mujoco.mjtIntegrator.mjINT_EULER
     assert model.opt.timestep == 0.001 and desc.timestep == 0.001
     assert model.opt.density == 0 and model.opt.viscosity == 0  # MuJoCo's fluid model is off
-    assert desc.body_name == "rov" and (desc.qpos_adr, desc.qvel_adr) == (0, 0)
+    assert desc.body_name == body and (desc.qpos_adr, desc.qvel_adr) == (0, 0)
     # the hull: display (group 2, no contact) and one collision box (group 3)
     for i in range(model.ngeom):
         if model.geom_group[i] == 2:
             assert model.geom_contype[i] == 0 and model.geom_conaffinity[i] == 0
     collision = [i for i in range(model.ngeom) if model.geom_group[i] == 3]
     assert [model.geom(i).name for i in collision] == ["hull_collision"]
-    np.testing.assert_allclose(2 * model.geom_size[collision[0]], [2.6, 1.5, 1.6])
+    np.testing.assert_allclose(2 * model.geom_size[collision[0]], box)
+    assert mujoco.MjSpec.from_file(str(path)).body(body).explicitinertial
 
 
 def test_tam_matches_uuv_reference(desc):
@@ -130,7 +158,10 @@ def test_thruster_specs(desc):
         assert t.site_name == t.name
 
 
-def test_thruster_wrench_equals_tam_u(model, desc):
+@VEHICLES
+def test_thruster_wrench_equals_tam_u(path):
+    model = load_model(path)
+    desc = describe(model, path)
     data = mujoco.MjData(model)
     rng = np.random.default_rng(7)
     lo, hi = model.actuator_ctrlrange[:, 0], model.actuator_ctrlrange[:, 1]
@@ -166,7 +197,9 @@ def _hand_m_rb(m, I_g, r):
     return M
 
 
-def test_rigid_body_mass_matrix(desc):
+@VEHICLES
+def test_rigid_body_mass_matrix(path):
+    desc = describe(load_model(path), path)
     M = desc.M_RB
     np.testing.assert_array_equal(M, M.T)
     assert np.linalg.eigvalsh(M).min() > 0
@@ -232,7 +265,23 @@ def test_report_keys_and_text(desc):
         "deadzone_lower",
         "deadzone_upper",
         "time_constant",
+        "model",
+        "max_thrust_forward",
+        "max_thrust_reverse",
+        "deadband",
+        "deadband_unit",
+        "dynamics",
+        "transfer_function",
+        "thrust_coefficients",
     }
+    t = report["thrusters"][0]
+    assert (t["model"], t["deadband"], t["deadband_unit"]) == ("linear", [-60.0, 80.0], "N")
+    assert (t["max_thrust_forward"], t["max_thrust_reverse"]) == (2000.0, 2000.0)
+    assert (t["dynamics"], t["time_constant"], t["transfer_function"]) == (
+        "first_order",
+        0.05,
+        None,
+    )
     back = json.loads(json.dumps(report, allow_nan=False))
     np.testing.assert_array_equal(back["tam"], desc.tam)
     text = format_report(desc)
@@ -358,3 +407,242 @@ def test_no_free_body(tmp_path):
     path = _write(tmp_path, "fixed.xml", BOX_THRUSTERS, BOX_MOTORS)
     path.write_text(path.read_text().replace('<freejoint name="root"/>', ""))
     assert "free joint" in _error(path)
+
+
+# -- BlueROV2 Heavy: von Benzon 2022 Table A1 (Heavy), T200 datasheet ------------------------------
+
+#: /work/shared/reference/bluerov2_heavy.md §1 (von Benzon 2022, Heavy), NED/FRD, magnitudes
+BLUE = {
+    "mass": 13.5,
+    "volume": 0.0134,
+    "rho": 1000.0,
+    "g": 9.82,
+    "r_g": [0.0, 0.0, 0.0],
+    "r_b": [0.0, 0.0, -0.01],
+    "inertia": [0.26, 0.23, 0.37],
+    "added_mass": [6.36, 7.12, 18.68, 0.189, 0.135, 0.222],
+    "damping_linear": [13.7, 0.0, 33.0, 0.0, 0.8, 0.0],
+    "damping_quadratic": [141.0, 217.0, 190.0, 1.19, 0.47, 1.5],
+}
+#: §2: positions (m) and unit directions of positive thrust, T1..T8
+BLUE_THRUSTERS = [
+    ((0.156, 0.111, 0.085), (0.7071, -0.7071, 0.0)),
+    ((0.156, -0.111, 0.085), (0.7071, 0.7071, 0.0)),
+    ((-0.156, 0.111, 0.085), (-0.7071, -0.7071, 0.0)),
+    ((-0.156, -0.111, 0.085), (-0.7071, 0.7071, 0.0)),
+    ((0.120, 0.218, 0.0), (0.0, 0.0, -1.0)),
+    ((0.120, -0.218, 0.0), (0.0, 0.0, -1.0)),
+    ((-0.120, 0.218, 0.0), (0.0, 0.0, -1.0)),
+    ((-0.120, -0.218, 0.0), (0.0, 0.0, -1.0)),
+]
+
+
+@pytest.fixture(scope="module")
+def blue_json():
+    """What ``uvdp model models/bluerov2_heavy.xml --json`` prints (in a subprocess)."""
+    out = subprocess.run(
+        [sys.executable, "-m", "uvdp_mj.cli", "model", str(BLUEROV2), "--json"],
+        capture_output=True, text=True, check=True, cwd=ROOT,
+    )  # fmt: skip
+    return json.loads(out.stdout)
+
+
+def test_bluerov2_json_equals_von_benzon(blue_json):
+    r = blue_json
+    close = {"rtol": 0.02, "atol": 0.0}  # within 2 % of the reference table
+    np.testing.assert_allclose(r["mass"], BLUE["mass"], **close)
+    np.testing.assert_allclose(r["volume"], BLUE["volume"], **close)
+    assert (r["rho"], r["g"]) == (BLUE["rho"], BLUE["g"])
+    np.testing.assert_allclose(r["inertia"], np.diag(BLUE["inertia"]), **close)
+    np.testing.assert_allclose(r["added_mass"], np.diag(BLUE["added_mass"]), **close)
+    np.testing.assert_allclose(r["damping_linear"], BLUE["damping_linear"], **close)
+    np.testing.assert_allclose(r["damping_quadratic"], BLUE["damping_quadratic"], **close)
+    np.testing.assert_allclose(r["r_g"], BLUE["r_g"], atol=1e-12)
+    np.testing.assert_allclose(r["r_b"], BLUE["r_b"], atol=1e-12)
+    # W − B as published: 132.6 − 131.6 ≈ 1 N heavy (it sinks slowly)
+    w_minus_b = r["weight"] - r["buoyancy"]
+    assert r["weight"] == pytest.approx(132.6, abs=0.05)
+    assert r["buoyancy"] == pytest.approx(131.6, abs=0.05)
+    assert 0.9 < w_minus_b < 1.1
+    # T200 at 16 V: 51.5 N forward, 40.2 N reverse (within 3 %), dead-band 0.075 command units
+    assert len(r["thrusters"]) == 8
+    for t in r["thrusters"]:
+        assert t["model"] == "t200"
+        assert t["max_thrust_forward"] == pytest.approx(51.5, rel=0.03)
+        assert t["max_thrust_reverse"] == pytest.approx(40.2, rel=0.03)
+        assert (t["max_thrust"], t["min_thrust"]) == (t["max_thrust_forward"], -40.2)
+        assert t["deadband"] == [-0.075, 0.075] and t["deadband_unit"] == "command"
+        assert t["dynamics"] == "third_order"
+        assert t["transfer_function"] == {
+            "num": [6136.0, 108700.0],
+            "den": [1.0, 89.0, 9258.0, 108700.0],
+        }
+        assert t["time_constant"] == pytest.approx(0.0760, abs=5e-4)  # dominant pole −13.16 rad/s
+        k_pos, k_neg = t["thrust_coefficients"]
+        assert k_pos * (1 - 0.075) ** 2 == pytest.approx(51.5) and k_neg * 0.925**2 == 40.2
+        # the linear-equivalent dead-zone (N): d·F_max
+        assert t["deadzone_upper"] == pytest.approx(0.075 * 51.5)
+        assert t["deadzone_lower"] == pytest.approx(-0.075 * 40.2)
+    assert np.linalg.matrix_rank(np.array(r["tam"])) == 6
+
+
+def test_bluerov2_tam_against_hand_computation(blue_json):
+    """TAM column j = [d_j; r_j × d_j] from the reference table (B[:3] = d, B[3:] = r × d)."""
+    tam = np.array(blue_json["tam"])
+    assert tam.shape == (6, 8)
+    for j, ((x, y, z), (dx, dy, dz)) in enumerate(BLUE_THRUSTERS):
+        expected = [dx, dy, dz, y * dz - z * dy, z * dx - x * dz, x * dy - y * dx]
+        np.testing.assert_allclose(tam[:, j], expected, rtol=0, atol=2e-5)  # table: 4 digits
+    names = [t["name"] for t in blue_json["thrusters"]]
+    assert names == [f"thruster_{j}" for j in range(1, 9)]
+    # the vertical thrusters push up (−z) and the horizontals do not heave
+    assert np.all(tam[2, 4:] == -1.0) and np.abs(tam[2, :4]).max() < 1e-15
+
+
+def test_bluerov2_thruster_specs():
+    desc = describe(load_model(BLUEROV2), BLUEROV2)
+    for t in desc.thrusters:
+        assert t.site_name == t.name and t.gain == 1.0
+        assert (t.min_thrust, t.max_thrust) == (-40.2, 51.5)
+        assert t.deadband == (-0.075, 0.075) and t.dynamics == tm.DYN_THIRD_ORDER
+        np.testing.assert_allclose(desc.tam[3:, t.actuator_id], np.cross(t.position, t.direction))
+    text = format_report(desc)
+    assert "t200" in text and "13.5" in text
+
+
+# -- uvdp model --check ----------------------------------------------------------------------------
+
+INERTIAL = '\n      <inertial pos="0 0 0" mass="10" diaginertia="0.1 0.2 0.3"/>'
+T200_USER = '\n  <size nuser_actuator="11"/>'
+
+
+def _vehicle(tmp_path, name, *, sites=BOX_THRUSTERS, motors=BOX_MOTORS, numerics=NUMERICS,
+             user="", inertial=INERTIAL, edit=None):  # fmt: skip
+    """A small valid vehicle (6 thrusters, rank 6), optionally broken by ``edit(text)``."""
+    path = _write(tmp_path, name, sites, motors, numerics, user)
+    text = path.read_text().replace(
+        '<freejoint name="root"/>', '<freejoint name="root"/>' + inertial
+    )
+    path.write_text(edit(text) if edit else text)
+    return path
+
+
+def _check_cli(capsys, path) -> tuple[int, str, str]:
+    code = uvdp_main(["model", "--check", str(path)])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@VEHICLES
+def test_check_ok(capsys, path):
+    code, out, err = _check_cli(capsys, path)
+    assert code == 0 and err == ""
+    assert out.count("\n") == 1 and "OK" in out and path.name in out and "TAM rank 6" in out
+
+
+def test_check_ok_tiny(tmp_path, capsys):
+    code, out, _ = _check_cli(capsys, _vehicle(tmp_path, "tiny.xml"))
+    assert code == 0 and "6 thrusters (linear)" in out
+
+
+def _t200_motors(user: str) -> str:
+    return "".join(
+        f'\n    <motor name="m{j}" site="t{j}" gear="0 0 1 0 0 0" ctrlrange="-40 50" user="{user}"/>'
+        for j in range(6)
+    )
+
+
+#: broken model -> the text its one-line error must contain
+BROKEN = {
+    "no_free_body": (
+        {"edit": lambda s: s.replace('<freejoint name="root"/>', "")},
+        "exactly one body with a free joint",
+    ),
+    "no_thrusters": ({"sites": "", "motors": ""}, "no thrusters"),
+    "no_volume": (
+        {"numerics": NUMERICS.replace('<numeric name="volume" size="1" data="0.01"/>', "")},
+        'missing <custom> <numeric name="volume"',
+    ),
+    "no_added_mass": (
+        {"numerics": NUMERICS.replace('<numeric name="added_mass" size="36"/>', "")},
+        'missing <custom> <numeric name="added_mass"',
+    ),
+    "no_damping": (
+        {
+            "numerics": NUMERICS.replace(
+                '<numeric name="damping_linear" size="6" data="1 1 1 1 1 1"/>', ""
+            ).replace('<numeric name="damping_quadratic" size="6" data="1 1 1 1 1 1"/>', "")
+        },
+        "damping_linear",
+    ),
+    "no_inertial": ({"inertial": ""}, "has no <inertial>"),
+    "zero_inertia": (
+        {"inertial": '\n      <inertial pos="0 0 0" mass="10" diaginertia="0 0 0"/>'},
+        "inertia",
+    ),
+    "zero_volume": (
+        {"numerics": NUMERICS.replace('data="0.01"', 'data="0"')},
+        "'volume' must be > 0",
+    ),
+    "rank_deficient": (
+        {"sites": BOX_THRUSTERS.replace('zaxis="0 0 1"', 'zaxis="1 0 0"')},
+        "rank 4 < 6",
+    ),
+    "unknown_model": (
+        {"user": T200_USER, "motors": _t200_motors("0 0 0 7")},
+        "unknown thruster model 7",
+    ),
+    "t200_no_range": (
+        {
+            "user": T200_USER,
+            "motors": _t200_motors("0 0 0 1 0.075 1").replace(' ctrlrange="-40 50"', ""),
+        },
+        "needs ctrlrange",
+    ),
+    "t200_third_order_without_tf": (
+        {"user": T200_USER, "motors": _t200_motors("0 0 0 1 0.075 3")},
+        "dynamics 3 needs K(s)",
+    ),
+    "tf_not_unity_dc_gain": (
+        {"user": T200_USER, "motors": _t200_motors("0 0 0 1 0.075 3 6136 1000 89 9258 108700")},
+        "unity DC gain",
+    ),
+    "asymmetric_added_mass": (
+        {
+            "numerics": NUMERICS.replace(
+                '<numeric name="added_mass" size="36"/>',
+                '<numeric name="added_mass" size="36" data="1 2 0 0 0 0  0 1"/>',
+            )
+        },
+        "symmetric",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(BROKEN))
+def test_check_rejects_broken_models(tmp_path, capsys, case):
+    kwargs, expected = BROKEN[case]
+    path = _vehicle(tmp_path, f"{case}.xml", **kwargs)
+    code, out, err = _check_cli(capsys, path)
+    print(f"\n[{case}] {err.strip()}")
+    assert code == 2 and out == ""
+    assert err.count("\n") == 1 and err.startswith("uvdp: error: ") and "Traceback" not in err
+    assert path.name in err and expected in err
+
+
+def test_check_t200_variants(tmp_path):
+    """A t200 with the first-order option takes K(s)'s dominant lag (field 3 = 0), or field 3."""
+    k = "6136 108700 89 9258 108700"
+    path = _vehicle(
+        tmp_path, "first.xml", user=T200_USER, motors=_t200_motors(f"0 0 0 1 0.1 1 {k}")
+    )
+    d, _ = check(path)
+    t = d.thrusters[0]
+    assert (t.model, t.dynamics, t.deadband_command) == ("t200", tm.DYN_FIRST_ORDER, 0.1)
+    assert t.time_constant == pytest.approx(1 / 13.15988109, rel=1e-8)
+    assert (t.max_thrust_forward, t.max_thrust_reverse) == (50.0, 40.0)
+    path = _vehicle(tmp_path, "tau.xml", user=T200_USER, motors=_t200_motors("0 0 0.2 1 0.1 1"))
+    assert check(path)[0].thrusters[0].time_constant == 0.2
+    path = _vehicle(tmp_path, "none.xml", user=T200_USER, motors=_t200_motors("0 0 0.2 1 0.1 0"))
+    t = check(path)[0].thrusters[0]
+    assert (t.dynamics, t.time_constant) == (tm.DYN_NONE, 0.0)

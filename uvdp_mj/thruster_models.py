@@ -223,7 +223,15 @@ def first_order(tau: float, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarra
         raise ValueError(f"time constant {tau:g} must be >= 0")
     if tau == 0.0:
         return discretise([1.0], [1.0], h)
-    return discretise([1.0 / tau], [1.0, 1.0 / tau], h)
+    if not h > 0.0:
+        raise ValueError(f"time step {h!r} must be > 0")
+    Ad = np.zeros((NSTATE, NSTATE))
+    Bd = np.zeros(NSTATE)
+    C = np.zeros(NSTATE)
+    Ad[0, 0] = np.exp(-h / tau)
+    Bd[0] = -np.expm1(-h / tau)  # α = 1 − e^(−h/τ), the plant's lag_alpha
+    C[0] = 1.0  # the state is the delivered thrust
+    return Ad, Bd, C, 0.0
 
 
 def poles(den) -> np.ndarray:
