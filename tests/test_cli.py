@@ -87,7 +87,10 @@ def test_fault_after_the_end_is_a_one_line_warning(tmp_path):
     p = _scenario(tmp_path, text)  # faults at 3 s and 4 s
     proc = uvdp("run", p, "--out", tmp_path / "run", "--no-plots", "--no-rerun",
                 "--set", "scenario.duration=3.5")  # fmt: skip
-    assert proc.returncode in (0, 1), proc.stderr
+    # 1: the run finishes (status ok) but misses the 1 cm [expect] limit 3.5 s into a 5 m step
+    assert proc.returncode == 1, proc.stderr
+    s = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert s["status"] == "expectation_failed"
     warn = [ln for ln in proc.stderr.splitlines() if ln.startswith("uvdp: warning:")]
     assert len(warn) == 1 and "plant.faults[1].at = 4 s" in warn[0] and "never happens" in warn[0]
 
@@ -225,7 +228,7 @@ def test_run_writes_directory_and_exit_code(tmp_path, fake_sim, capsys, dummy_co
 def test_run_default_out_dir(tmp_path, fake_sim, monkeypatch, dummy_controller):
     p = _scenario(tmp_path, controller="dummy")
     monkeypatch.chdir(tmp_path)
-    cli.main(["run", str(p), "--no-rerun", "--no-plots"])
+    assert cli.main(["run", str(p), "--no-rerun", "--no-plots"]) == 1  # as above: τ = 3 s
     assert (tmp_path / "runs" / "unit_case" / "summary.json").is_file()
 
 
@@ -235,7 +238,8 @@ def test_compare(tmp_path, fake_sim, capsys, dummy_controller):
     rc = cli.main(
         ["compare", str(p), "--controllers", "dummy,pid", "--out", str(out), "--no-rerun"]
     )
-    assert rc in (0, 1)
+    # 1: the scenario's own controller (τ = 3 s) misses its [expect]; the PID only has to finish
+    assert rc == 1
     assert [s.controller.name for s in fake_sim] == ["dummy", "pid"]
     assert fake_sim[0].controller.params == {"gain": 3.0}  # the scenario's own controller
     assert fake_sim[1].controller.params == {}  # the others start from their defaults
@@ -246,6 +250,10 @@ def test_compare(tmp_path, fake_sim, capsys, dummy_controller):
         assert len(list((out / c / "figures").glob("*.png"))) == 5
     data = json.loads((out / "compare.json").read_text())
     assert [r["controller"] for r in data["rows"]] == ["dummy", "pid"]
+    assert [(r["status"], r["passed"]) for r in data["rows"]] == [
+        ("expectation_failed", False),
+        ("ok", True),
+    ]
     assert (out / "dummy" / "summary.json").is_file() and (out / "pid" / "summary.json").is_file()
     assert len(list((out / "figures").glob("*.png"))) == 5
     assert "pid" in capsys.readouterr().out
@@ -276,9 +284,11 @@ def test_run_paper_case_short(tmp_path):
     proc = uvdp(
         "run", scn, "--out", out, "--set", "scenario.duration=0.5", "--no-plots", timeout=600
     )
-    assert proc.returncode in (0, 1), proc.stderr
+    # 1: the run is fine but 0.5 s into a 5 m step it misses the paper case's 1 cm [expect]
+    assert proc.returncode == 1, proc.stderr
     assert "Traceback" not in proc.stderr
     s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "expectation_failed"
     assert s["n_steps"] == 500 and s["scenario"] == "paper_case"
     assert (out / "recording.rrd").stat().st_size > 0
     assert s["controller_params"]["sigma"] == 6.2 and s["controller_params"]["mu"] == 1.0
@@ -321,12 +331,13 @@ def test_sweep_in_process(tmp_path, monkeypatch, dummy_controller, capsys):
     )
     out = tmp_path / "sweep_out"
     rc = cli.main(["sweep", str(sweep), "--out", str(out)])
-    assert rc in (0, 1)
+    # 1: not every sample passed (the normal draws of gain include invalid ones, checked below)
+    assert rc == 1
     table = pq.read_table(out / "results.parquet").to_pylist()
     assert [r["index"] for r in table] == list(range(6))
     assert all(r["plant.disturbance.omega"] in (0.05, 1.0) for r in table)
     statuses = {r["status"] for r in table}
-    assert statuses <= {"ok", "expectation_failed", "invalid"}
+    assert statuses <= {"ok", "expectation_failed", "invalid"} and "invalid" in statuses
     for r in table:
         if r["status"] == "invalid":
             assert "controller.params" in r["error"] and r["final_pose_error_x"] is None
@@ -338,7 +349,7 @@ def test_sweep_in_process(tmp_path, monkeypatch, dummy_controller, capsys):
     assert "results.parquet" in capsys.readouterr().out
     # same file, same campaign
     out2 = tmp_path / "again"
-    cli.main(["sweep", str(sweep), "--out", str(out2)])
+    assert cli.main(["sweep", str(sweep), "--out", str(out2)]) == 1
     assert pq.read_table(out2 / "results.parquet").to_pylist() == table
 
 
@@ -378,7 +389,7 @@ def test_bench_report_is_complete_and_consistent(tmp_path):
     assert 0.5 < st["mujoco"] / b["bare_c"]["us_per_step_median"] < 2.0
     assert 0.0 <= st["allocation_saturated_share"] <= 1.0
     e = b["end_to_end"]
-    assert e["exit_code"] in (0, 1)  # 1: ran, but a 0.2 s run misses the [expect] limits
+    assert e["exit_code"] == 1  # ran (status ok), but a 0.2 s run misses the [expect] limits
     assert 0 < e["import_s"] < e["wall_s"] and 0 < e["loop_s"] < e["wall_s"]
     assert 0 <= e["jit_s"] < e["wall_s"]
     assert 50 < e["peak_rss_mb"] < 2000
