@@ -76,14 +76,44 @@ def test_scenario_matches_golden_summary(outcome):
     assert path.exists(), (
         f"no golden summary for {scn.name}: run UVDP_UPDATE_GOLDEN=1 pytest tests/test_scenarios.py"
     )
-    golden = json.loads(path.read_text())
-    for key, (atol, rtol) in TOLERANCE.items():
-        # None (a metric that does not exist, e.g. after a divergence) must stay None
-        want = np.array(golden[key], dtype=float)
-        got = np.array(view[key], dtype=float)
-        np.testing.assert_allclose(
-            got, want, atol=atol, rtol=rtol, equal_nan=True, err_msg=f"{scn.name}: {key}"
+    differences = golden_differences(view, json.loads(path.read_text()))
+    if differences:
+        pytest.fail(
+            f"{scn.name}: {len(differences)} value(s) drifted from {path.name}:\n  "
+            + "\n  ".join(differences),
+            pytrace=False,
         )
+
+
+def golden_differences(view: dict, golden: dict) -> list[str]:
+    """Every value of ``view`` outside the tolerance of ``golden`` (TOLERANCE), one line each:
+    name, value, golden, tolerance. None (a metric that does not exist, e.g. after a divergence)
+    must stay None, and a number must stay a number. Empty when all match."""
+    out = []
+    for key, (atol, rtol) in TOLERANCE.items():
+        if key not in golden:
+            out.append(f"{key}: missing from the golden summary")
+            continue
+        want = np.atleast_1d(np.array(golden[key], dtype=float))
+        got = np.atleast_1d(np.array(view[key], dtype=float))
+        if got.shape != want.shape:
+            out.append(f"{key}: shape {got.shape}, golden {want.shape}")
+            continue
+        for i, (g, w) in enumerate(zip(got, want, strict=True)):
+            name = key if want.size == 1 and np.ndim(golden[key]) == 0 else f"{key}[{i}]"
+            tol = atol + rtol * abs(w)
+            if np.isnan(g) and np.isnan(w):
+                continue
+            if np.isnan(g) or np.isnan(w) or not abs(g - w) <= tol:
+                out.append(
+                    f"{name}: value {_fmt(g)}, golden {_fmt(w)}, tolerance ±{tol:.6g} "
+                    f"(atol {atol:g} + rtol {rtol:g}·|golden|)"
+                )
+    return out
+
+
+def _fmt(x: float) -> str:
+    return "None" if np.isnan(x) else f"{x:.10g}"
 
 
 def test_paper_case_nn_contribution_is_negligible():
