@@ -390,3 +390,21 @@ def test_constant_current():
     v = np.empty(3)
     oc.current_update(cur.initial_state(), cur.params, cur.key_u64, 0, 0.01, v)
     np.testing.assert_allclose(v, [0.0, 0.4, 0.0], atol=1e-16)
+
+
+@njit(cache=True)
+def _sincos_error(x):
+    e = 0.0
+    for v in x:
+        s, c = oc.sincos(v)
+        e = max(e, abs(s - math.sin(v)), abs(c - math.cos(v)))
+    return e
+
+
+def test_sincos_accuracy():
+    rng = np.random.default_rng(0)
+    for span in (1.0, 10.0, 1e3, 1.6e6):
+        x = rng.uniform(-span, span, 200_000)
+        assert _sincos_error(x) < 5e-16, span
+    k = np.arange(-8, 9) * (math.pi / 4)  # quadrant boundaries and the octant points
+    assert _sincos_error(np.concatenate([k, k + 1e-9, k - 1e-9])) < 5e-16
