@@ -33,7 +33,13 @@ from uvdp_mj.scenario import load_scenario
 from uvdp_mj.sim import build, execute, run
 from uvdp_mj.vehicle import describe, load_model
 
-MODEL = Path(__file__).resolve().parents[1] / "models" / "rov6dof.xml"
+MODELS = Path(__file__).resolve().parents[1] / "models"
+MODEL = MODELS / "rov6dof.xml"
+BLUEROV2 = MODELS / "bluerov2_heavy.xml"
+#: the vehicles every physics test runs on (RexROV: large, slow; BlueROV2: small inertia, large
+#: damping, 1 cm BG)
+VEHICLE_PATHS = {"rexrov": MODEL, "bluerov2": BLUEROV2}
+VEHICLES = pytest.mark.parametrize("vehicle", list(VEHICLE_PATHS))
 H = 0.001  # physics step, s
 E_Z = np.array([0.0, 0.0, 1.0])
 
@@ -263,9 +269,19 @@ def initial_state(pose, velocity) -> np.ndarray:
     return np.concatenate([pose[:3], np.deg2rad(pose[3:]), vel[:3], np.deg2rad(vel[3:])])
 
 
+_DESC: dict = {}
+
+
+def describe_vehicle(vehicle: str):
+    if vehicle not in _DESC:
+        path = VEHICLE_PATHS[vehicle]
+        _DESC[vehicle] = describe(load_model(path), str(path))
+    return _DESC[vehicle]
+
+
 @pytest.fixture(scope="module")
 def desc():
-    return describe(load_model(MODEL), str(MODEL))
+    return describe_vehicle("rexrov")
 
 
 def neutral_scale(desc) -> float:
@@ -309,11 +325,13 @@ def test_reference_model_identities(desc):
 
 
 # -- 1. the central test: MuJoCo run == independent Fossen ODE -----------------------------------
-#: 60 s open-loop manoeuvre (body wrench rows [t, X, Y, Z, K, M, N], N and N·m): surge, sway and
-#: heave pushes (each braked), a yaw turn (moment, brake, coast), roll and pitch excitation, a
-#: combined heave/roll/pitch push, then coasting in the current. From ψ₀ = −26° (nose into the
-#: current) the vehicle turns to a peak of ≈ +107°, settles near +80° and ends ≈ 93° from its
-#: initial heading (the Munk moment of the current keeps turning it slowly).
+#: 60 s open-loop manoeuvre, written for the RexROV (body wrench rows [t, X, Y, Z, K, M, N], N and
+#: N·m): surge, sway and heave pushes (each braked), a yaw turn (moment, brake, coast), roll and pitch
+#: excitation, a combined heave/roll/pitch push, then coasting in the current. Other vehicles get the
+#: same schedule with each DOF's column scaled (``manoeuvre_scale``). The heading starts at 150° and
+#: the turn carries it past ±180° (to ≈ 283° peak, ≈ 243° at the end for the RexROV; the current
+#: is rotated with the start heading, so the body-frame motion is the one of a start at −26°, nose
+#: into the current): a wrapped or badly unwrapped heading fails the heading comparison.
 MANOEUVRE = [
     [0.0, 400.0, 0.0, 0.0, 0.0, 0.0, 0.0],
     [4.0, -400.0, 0.0, 0.0, 0.0, 0.0, 0.0],
@@ -330,14 +348,20 @@ MANOEUVRE = [
     [34.0, 0.0, 0.0, 200.0, 200.0, 300.0, 0.0],
     [40.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
 ]
-CURRENT = [0.2, -0.1, 0.05]  # NED, m/s
-DIST_AMP = [60.0, 40.0, 30.0, 20.0, 25.0, 15.0]  # τ_dist = amplitude·sin(ωt), body frame
+PSI0 = 150.0  # deg, start heading
+_ROT = np.deg2rad(PSI0 - (-26.0))  # the RexROV manoeuvre was designed from ψ₀ = −26°
+CURRENT = (
+    rot_zyx(0.0, 0.0, _ROT) @ np.array([0.2, -0.1, 0.05])
+).tolist()  # NED, m/s: 0.2 / −0.1 / 0.05 rotated with the start heading
+DIST_AMP = [60.0, 40.0, 30.0, 20.0, 25.0, 15.0]  # τ_dist = amplitude·sin(ωt), body frame (RexROV)
 DIST_OMEGA = 0.3
-POSE0 = [1.0, -2.0, 3.0, 2.0, -1.0, -26.0]  # m, deg
+POSE0 = [1.0, -2.0, 3.0, 2.0, -1.0, PSI0]  # m, deg
 VEL0 = [0.1, 0.0, -0.05, 0.0, 0.0, 1.0]  # m/s, deg/s
 DURATION = 60.0
 SAMPLE = 0.01  # s between recorded samples (decimation × timestep)
-CG_OFFSET = (0.04, -0.03, 0.06)  # m, a moved centre of gravity (exercises r_g)
+#: a moved centre of gravity (exercises r_g), per vehicle (about 2 % of the hull length)
+CG_OFFSETS = {"rexrov": (0.04, -0.03, 0.06), "bluerov2": (0.006, -0.004, 0.008)}
+CG_OFFSET = CG_OFFSETS["rexrov"]
 OVERRIDES = {
     "mass_scale": 1.2,
     "added_mass_scale": 0.8,
@@ -345,9 +369,56 @@ OVERRIDES = {
     "buoyancy_scale": 1.1,
 }
 #: the vehicle as in the model file, with its CG moved, and with [vehicle.overrides]
-VARIANTS = {"model": (None, {}), "cg_offset": (CG_OFFSET, {}), "overrides": (None, OVERRIDES)}
+VARIANTS = {"model": False, "cg_offset": False, "overrides": True}
+#: physics step of the equivalence runs: the BlueROV2 (inertia/damping time constants of ≈ 0.1 s
+#: in yaw) needs a finer step than the RexROV for the same accuracy; see EQUIVALENCE_BOUNDS
+STEPS = {"rexrov": 0.001, "bluerov2": 0.0005}
+#: (max position error m, max attitude error deg, max heading error deg) over the manoeuvre,
+#: ≈ 1.5× what was measured (in the comments, MuJoCo 4.1.0), per vehicle and variant
+EQUIVALENCE_BOUNDS = {
+    ("rexrov", "model"): (1.2e-3, 0.052, 0.052),  # measured 0.773 mm, 0.0345°, 0.0345°
+    ("rexrov", "cg_offset"): (0.85e-3, 0.053, 0.053),  # measured 0.562 mm, 0.0349°, 0.0348°
+    ("rexrov", "overrides"): (1.55e-3, 0.042, 0.042),  # measured 1.026 mm, 0.0281°, 0.0281°
+    # at 1 ms the BlueROV2 gives 1.150 mm / 0.0529° (model), 1.256 mm / 0.0645° (cg_offset),
+    # 0.470 mm / 0.0433° (overrides): over 1 mm / 0.05°, hence h = 0.5 ms (errors halve)
+    ("bluerov2", "model"): (0.86e-3, 0.040, 0.040),  # measured 0.574 mm, 0.0264°, 0.0261°
+    ("bluerov2", "cg_offset"): (0.95e-3, 0.048, 0.049),  # measured 0.628 mm, 0.0322°, 0.0325°
+    ("bluerov2", "overrides"): (0.36e-3, 0.033, 0.031),  # measured 0.235 mm, 0.0217°, 0.0207°
+}
 
 _ODE_CACHE: dict = {}
+
+
+def manoeuvre_scale(desc) -> np.ndarray:
+    """Per-DOF factor from the RexROV's manoeuvre to this vehicle's (6; ones for the RexROV).
+
+    X, Y, Z: half the ratio of the forces that hold 0.5 m/s against each vehicle's damping
+    (D_l v + D_q v²); N: the ratio of the moments that hold 0.3 rad/s; K, M: the ratio of the
+    hydrostatic stiffnesses W·BG. With the full force ratio the BlueROV2 reaches 0.94 m/s and its
+    Munk moments (≈ (Z_ẇ − X_u̇) u w ≈ 5 N·m against a righting stiffness W·BG = 1.3 N·m/rad) roll
+    and pitch it by 60°; with half it moves like the RexROV (peak surge 0.71 vs 0.66 m/s, roll and
+    pitch ≈ 21–23° vs 10–11°, a 139° turn vs 133°).
+    """
+    rex = describe_vehicle("rexrov")
+    if desc.model_path == rex.model_path:
+        return np.ones(6)
+
+    def hold(d):
+        v = np.array([0.5, 0.5, 0.5, 0.0, 0.0, 0.3])
+        return d.D_l * v + d.D_q * v * v
+
+    def stiffness(d):
+        return d.weight * (d.r_g[2] - d.r_b[2])
+
+    s = hold(desc) / np.where(hold(rex) > 0, hold(rex), 1.0)
+    s[:3] *= 0.5
+    s[3:5] = stiffness(desc) / stiffness(rex)
+    return s
+
+
+def manoeuvre_for(desc) -> list:
+    s = manoeuvre_scale(desc)
+    return [[row[0], *(np.asarray(row[1:]) * s).tolist()] for row in MANOEUVRE]
 
 
 def reference_model(desc, overrides) -> Fossen:
@@ -363,27 +434,34 @@ def reference_model(desc, overrides) -> Fossen:
     )  # fmt: skip
 
 
-def manoeuvre_model(tmp_path: Path, cg) -> Path:
+def manoeuvre_model(tmp_path: Path, vehicle: str, cg) -> Path:
     """The model file, or a copy with the centre of gravity moved to cg."""
+    path = VEHICLE_PATHS[vehicle]
     if cg is None:
-        return MODEL
-    xml = MODEL.read_text()
+        return path
+    xml = path.read_text()
     assert xml.count('<inertial pos="0 0 0"') == 1
-    path = tmp_path / "rov6dof_cg.xml"
-    path.write_text(xml.replace('<inertial pos="0 0 0"', '<inertial pos="{} {} {}"'.format(*cg)))
-    return path
+    out = tmp_path / f"{path.stem}_cg.xml"
+    out.write_text(xml.replace('<inertial pos="0 0 0"', '<inertial pos="{} {} {}"'.format(*cg)))
+    return out
 
 
-def manoeuvre_errors(tmp_path: Path, variant: str, timestep: float):
+def manoeuvre_errors(tmp_path: Path, variant: str, timestep: float, vehicle: str = "rexrov"):
     """Run the manoeuvre in MuJoCo and compare with the ODE at every sample (every 10 ms).
 
-    Returns (Result, ODE states, position error (m), attitude error (deg)) per sample.
+    Returns (Result, ODE states, position error (m), attitude error (deg), heading error (deg))
+    per sample; the heading error compares the continuous (unwrapped) ψ of both.
     """
-    cg, overrides = VARIANTS[variant]
-    model_path = manoeuvre_model(tmp_path, cg)
+    cg = CG_OFFSETS[vehicle] if variant == "cg_offset" else None
+    overrides = OVERRIDES if VARIANTS[variant] else {}
+    desc = describe_vehicle(vehicle)
+    scale = manoeuvre_scale(desc)
+    schedule = manoeuvre_for(desc)
+    dist_amp = (np.asarray(DIST_AMP) * scale).tolist()
+    model_path = manoeuvre_model(tmp_path, vehicle, cg)
     path = write_scenario(
-        tmp_path, f"manoeuvre_{timestep:g}", DURATION, wrench=MANOEUVRE, pose=POSE0,
-        velocity=VEL0, current=CURRENT, dist_amp=DIST_AMP, dist_omega=DIST_OMEGA,
+        tmp_path, f"manoeuvre_{vehicle}_{timestep:g}", DURATION, wrench=schedule, pose=POSE0,
+        velocity=VEL0, current=CURRENT, dist_amp=dist_amp, dist_omega=DIST_OMEGA,
         model=model_path, timestep=timestep, decimation=int(round(SAMPLE / timestep)),
         overrides=overrides,
     )  # fmt: skip
@@ -392,57 +470,68 @@ def manoeuvre_errors(tmp_path: Path, variant: str, timestep: float):
     t_samples = np.arange(int(round(DURATION / SAMPLE)) + 1) * SAMPLE
     np.testing.assert_allclose(res.t, t_samples, rtol=0, atol=1e-9)
     # the wrench really applied is the schedule (allocation exact, no saturation, no dead-zone)
-    np.testing.assert_allclose(res.tau_applied, held(MANOEUVRE, res.t), rtol=0, atol=1e-9)
-    if variant not in _ODE_CACHE:
+    np.testing.assert_allclose(res.tau_applied, held(schedule, res.t), rtol=0, atol=1e-9)
+    key = (vehicle, variant)
+    if key not in _ODE_CACHE:
         d = describe(load_model(model_path), str(model_path))
         if cg is not None:
             np.testing.assert_allclose(d.r_g, cg, rtol=0, atol=1e-15)
-        _ODE_CACHE[variant] = integrate(
-            reference_model(d, overrides), initial_state(POSE0, VEL0), MANOEUVRE, t_samples,
-            v_current=CURRENT, dist_amp=DIST_AMP, dist_omega=DIST_OMEGA,
+        _ODE_CACHE[key] = integrate(
+            reference_model(d, overrides), initial_state(POSE0, VEL0), schedule, t_samples,
+            v_current=CURRENT, dist_amp=dist_amp, dist_omega=DIST_OMEGA,
         )  # fmt: skip
-    x = _ODE_CACHE[variant]
+    x = _ODE_CACHE[key]
     pos_err = np.linalg.norm(res.eta[:, :3] - x[:, :3], axis=1)
     att_err = np.rad2deg(attitude_error(res.eta, x[:, :6]))
-    return res, x, pos_err, att_err
+    psi_err = np.rad2deg(np.abs(res.eta[:, 5] - x[:, 5]))
+    return res, x, pos_err, att_err, psi_err
 
 
+@VEHICLES
 @pytest.mark.parametrize("variant", list(VARIANTS))
-def test_open_loop_manoeuvre_matches_independent_fossen_ode(tmp_path, variant):
-    res, x, pos_err, att_err = manoeuvre_errors(tmp_path, variant, H)
+def test_open_loop_manoeuvre_matches_independent_fossen_ode(tmp_path, vehicle, variant):
+    h = STEPS[vehicle]
+    res, x, pos_err, att_err, psi_err = manoeuvre_errors(tmp_path, variant, h, vehicle)
     vel_err = np.abs(res.nu - x[:, 6:]).max(axis=0)
-    yaw_turn = np.rad2deg(res.eta[-1, 5] - res.eta[0, 5])
+    yaw = np.rad2deg(res.eta[:, 5])
+    yaw_turn = yaw[-1] - yaw[0]
     yaw_turn_ode = np.rad2deg(x[-1, 5] - x[0, 5])
     print(
-        f"\n[manoeuvre, {variant}] max position error {pos_err.max() * 1e3:.3f} mm, "
-        f"max attitude error {att_err.max():.4f} deg; max |ν error| (m/s, rad/s) "
+        f"\n[manoeuvre, {vehicle}, {variant}, h = {h * 1e3:g} ms] max position error "
+        f"{pos_err.max() * 1e3:.3f} mm, max attitude error {att_err.max():.4f} deg, max heading "
+        f"error {psi_err.max():.4f} deg; max |ν error| (m/s, rad/s) "
         f"{np.array2string(vel_err, precision=2)}; yaw turn {yaw_turn:.2f} deg "
-        f"(ODE {yaw_turn_ode:.2f}), max yaw {np.rad2deg(res.eta[:, 5]).max():.1f} deg, "
+        f"(ODE {yaw_turn_ode:.2f}), yaw {yaw[0]:.1f} → max {yaw.max():.1f} → {yaw[-1]:.1f} deg, "
         f"max |roll| {np.rad2deg(abs(res.eta[:, 3])).max():.1f} deg, "
         f"max |pitch| {np.rad2deg(abs(res.eta[:, 4])).max():.1f} deg, "
         f"max |ν| {np.array2string(abs(res.nu).max(axis=0), precision=2)}"
     )
     # the manoeuvre is what it claims to be (the variants change the motion, not the checks)
-    if variant == "model":
-        assert 75.0 < yaw_turn < 110.0  # ≈ 93° (ODE and MuJoCo agree)
-    assert np.rad2deg(res.eta[:, 5]).max() - POSE0[5] > 90.0
+    if variant == "model" and vehicle == "rexrov":
+        assert 75.0 < yaw_turn < 110.0  # ≈ 93° (ODE and MuJoCo agree); ends past 180°
+    assert yaw.max() - POSE0[5] > 60.0  # a turn of ≥ 84° (RexROV ≥ 128°)
+    assert yaw.max() > 200.0  # the heading crossed ±180° (the BlueROV2 also crosses back)
     assert np.rad2deg(abs(res.eta[:, 3:5]).max(axis=0)).min() > 4.0  # roll and pitch excited
     assert (abs(res.nu[:, :3]).max(axis=0) > 0.2).all()  # surge, sway, heave all moved
     # the equivalence
-    assert pos_err.max() < 0.01
-    assert att_err.max() < 0.1
+    pos_max, att_max, psi_max = EQUIVALENCE_BOUNDS[vehicle, variant]
+    assert pos_err.max() < pos_max
+    assert att_err.max() < att_max
+    assert psi_err.max() < psi_max
 
 
-def test_manoeuvre_error_is_the_integrators_first_order_error(tmp_path):
+@VEHICLES
+def test_manoeuvre_error_is_the_integrators_first_order_error(tmp_path, vehicle):
     """Halving the step halves the error: what is left is Euler's O(h), not a model mismatch."""
-    _, _, pos_1, att_1 = manoeuvre_errors(tmp_path, "model", H)
-    _, _, pos_2, att_2 = manoeuvre_errors(tmp_path, "model", 2 * H)
+    h = STEPS[vehicle]
+    _, _, pos_1, att_1, _ = manoeuvre_errors(tmp_path, "model", h, vehicle)
+    _, _, pos_2, att_2, _ = manoeuvre_errors(tmp_path, "model", 2 * h, vehicle)
     r_pos = pos_2.max() / pos_1.max()
     r_att = att_2.max() / att_1.max()
     print(
-        f"\n[convergence] h = 2 ms: {pos_2.max() * 1e3:.3f} mm, {att_2.max():.4f} deg; "
-        f"h = 1 ms: {pos_1.max() * 1e3:.3f} mm, {att_1.max():.4f} deg; ratios {r_pos:.3f}, "
-        f"{r_att:.3f}"
+        f"\n[convergence, {vehicle}] h = {2 * h * 1e3:g} ms: {pos_2.max() * 1e3:.3f} mm, "
+        f"{att_2.max():.4f} deg; h = {h * 1e3:g} ms: {pos_1.max() * 1e3:.3f} mm, "
+        f"{att_1.max():.4f} deg; ratios {r_pos:.3f}, {r_att:.3f}"
     )
     assert 1.8 < r_pos < 2.2
     assert 1.8 < r_att < 2.2
@@ -502,13 +591,23 @@ def zero_crossings(t, y) -> np.ndarray:
     return t[i] - y[i] * (t[i + 1] - t[i]) / (y[i + 1] - y[i])
 
 
-def test_roll_righting_period_matches_linearised_fossen_model(tmp_path, desc):
+#: per vehicle: (duration s (≥ 4 periods), bound on |T_measured/T_linearised − 1|, ≈ 1.5× measured)
+ROLL = {
+    "rexrov": (14.0, 0.0012),  # measured +0.081 % (2.6948 s vs 2.6926 s)
+    "bluerov2": (20.0, 0.0012),  # measured +0.080 % (3.6596 s vs 3.6566 s; ζ = 0: D_l,p = 0)
+}
+
+
+@VEHICLES
+def test_roll_righting_period_matches_linearised_fossen_model(tmp_path, vehicle):
     """B = W, released at rest with 10° roll: period from the zero-crossings of φ vs. the damped
     period 2π/|Im λ| of the roll mode of the independent model linearised about upright rest."""
+    desc = describe_vehicle(vehicle)
+    duration, bound = ROLL[vehicle]
     scale = neutral_scale(desc)
     path = write_scenario(
-        tmp_path, "roll", 14.0, wrench=[[0.0] * 7], pose=[0, 0, 0, 10, 0, 0],
-        overrides={"buoyancy_scale": scale}, decimation=1,
+        tmp_path, "roll", duration, wrench=[[0.0] * 7], pose=[0, 0, 0, 10, 0, 0],
+        overrides={"buoyancy_scale": scale}, decimation=1, model=VEHICLE_PATHS[vehicle],
     )  # fmt: skip
     res = run(load_scenario(path))
     assert res.status == "ok"
@@ -528,47 +627,78 @@ def test_roll_righting_period_matches_linearised_fossen_model(tmp_path, desc):
     bg = desc.r_g[2] - desc.r_b[2]
     t_simple = 2 * np.pi * np.sqrt((desc.inertia[0, 0] + desc.M_A[3, 3]) / (desc.weight * bg))
     print(
-        f"\n[roll] measured period {t_meas:.4f} s (half-periods "
+        f"\n[roll, {vehicle}] measured period {t_meas:.4f} s (half-periods "
         f"{np.array2string(np.diff(tc[:9]), precision=4)}), linearised model {t_pred:.4f} s "
         f"(λ = {lam[k]:.4f}, ζ = {zeta:.3f}, roll share {share.max():.3f}), "
         f"relative difference {t_meas / t_pred - 1.0:+.3%}; "
         f"2π√((I_xx+A_pp)/(W·BG)) = {t_simple:.4f} s"
     )
-    assert abs(t_meas / t_pred - 1.0) < 0.02
+    assert abs(t_meas / t_pred - 1.0) < bound
 
 
 # -- 4. buoyancy and heave damping ---------------------------------------------------------------
-def test_terminal_rise_speed(tmp_path, desc):
-    """Positively buoyant (B − W ≈ 263 N), released upright at rest: w → −w_t with
-    D_l w_t + D_q w_t² = B − W."""
-    path = write_scenario(tmp_path, "rise", 60.0, wrench=[[0.0] * 7], decimation=100)
+#: per vehicle: (duration s, bound on |w_measured/w_predicted − 1|, ≈ 1.5× measured)
+TERMINAL = {
+    "rexrov": (60.0, 2.0e-5),  # measured −1.36e-5 (−0.229771 vs −0.229774 m/s, still settling)
+    # measured −3.0e-12 (+0.025896 m/s: settled to round-off, time constant ≈ 0.75 s); the bound
+    # is a round-off floor, not 1.5× that
+    "bluerov2": (20.0, 1.0e-10),
+}
+
+
+@VEHICLES
+def test_terminal_vertical_speed(tmp_path, vehicle):
+    """Released upright at rest with its own B − W (RexROV ≈ 264 N buoyant: it rises; BlueROV2
+    ≈ 1 N heavy: it sinks): w → w_t with D_l |w_t| + D_q w_t² = |B − W|, w_t < 0 (up) if B > W."""
+    desc = describe_vehicle(vehicle)
+    duration, bound = TERMINAL[vehicle]
+    path = write_scenario(
+        tmp_path, "vertical", duration, wrench=[[0.0] * 7], decimation=100,
+        model=VEHICLE_PATHS[vehicle],
+    )  # fmt: skip
     res = run(load_scenario(path))
     assert res.status == "ok"
     net = desc.buoyancy - desc.weight
     dl, dq = desc.D_l[2], desc.D_q[2]
-    w_pred = -(-dl + np.sqrt(dl * dl + 4.0 * dq * net)) / (2.0 * dq)  # negative: up (NED)
+    speed = (-dl + np.sqrt(dl * dl + 4.0 * dq * abs(net))) / (2.0 * dq)
+    w_pred = -np.sign(net) * speed  # NED: negative = up
     w_end = res.nu[-1, 2]
-    i50 = int(np.argmin(abs(res.t - 50.0)))
+    i_late = int(np.argmin(abs(res.t - (duration - 10.0))))
+    dz = res.eta[-1, 2] - res.eta[0, 2]
     print(
-        f"\n[rise] B − W = {net:.3f} N, predicted terminal w = {w_pred:.6f} m/s, measured "
-        f"w(60 s) = {w_end:.6f} m/s (w(50 s) = {res.nu[i50, 2]:.6f}), relative difference "
-        f"{w_end / w_pred - 1.0:+.2e}; rose {res.eta[0, 2] - res.eta[-1, 2]:.3f} m, "
-        f"final roll/pitch {np.rad2deg(res.eta[-1, 3:5])} deg"
+        f"\n[vertical, {vehicle}] B − W = {net:.3f} N, predicted terminal w = {w_pred:.6f} m/s, "
+        f"measured w({duration:g} s) = {w_end:.6f} m/s (w({res.t[i_late]:g} s) = "
+        f"{res.nu[i_late, 2]:.6f}), relative difference {w_end / w_pred - 1.0:+.2e}; "
+        f"moved {dz:+.3f} m (z, down +), final roll/pitch {np.rad2deg(res.eta[-1, 3:5])} deg"
     )
-    assert net > 0.0 and w_end < 0.0
-    assert abs(w_end / w_pred - 1.0) < 0.01
-    assert abs(res.eta[-1, 2] - res.eta[0, 2]) > 10.0  # it did rise (≈ 0.23 m/s for ≈ 1 min)
+    assert np.sign(w_end) == np.sign(w_pred) != 0.0
+    assert abs(w_end / w_pred - 1.0) < bound
+    assert dz / (w_pred * duration) > 0.8  # it did move at about w_t for the whole run
 
 
 # -- 5. thrusters ----------------------------------------------------------------------------------
-def test_thruster_wrench_is_tam_times_thrust_in_closed_loop(tmp_path, desc, monkeypatch):
+#: per vehicle: (thrust as a fraction of the smaller limit, physics step s, bounds (m, deg) on the
+#: motion vs the ODE, ≈ 1.5× measured)
+THRUST_RUN = {
+    "rexrov": (0.4, 0.001, 0.28e-3, 0.030),  # measured 0.188 mm, 0.0199°
+    "bluerov2": (0.4, 0.0005, 0.62e-3, 0.14),  # measured 0.411 mm, 0.0922°
+}
+
+
+@VEHICLES
+def test_thruster_wrench_is_tam_times_thrust_in_closed_loop(tmp_path, vehicle, monkeypatch):
     """A random thrust schedule (no dead-zone, within limits): the recorded wrench is TAM·u at every
     sample, MuJoCo's actuator force is TAM·u, and the motion is Fossen's with τ = TAM·u."""
+    desc = describe_vehicle(vehicle)
+    fraction, h, pos_bound, att_bound = THRUST_RUN[vehicle]
     rng = np.random.default_rng(2024)
     n = desc.n_thrusters
     limit = min(min(-t.min_thrust, t.max_thrust) for t in desc.thrusters)
-    rows = [[0.25 * k, *rng.uniform(-0.4 * limit, 0.4 * limit, n)] for k in range(16)]
-    path = write_scenario(tmp_path, "thrust", 4.0, thrust=rows, decimation=1)
+    rows = [[0.25 * k, *rng.uniform(-fraction * limit, fraction * limit, n)] for k in range(16)]
+    path = write_scenario(
+        tmp_path, "thrust", 4.0, thrust=rows, decimation=int(round(0.001 / h)),
+        model=VEHICLE_PATHS[vehicle], timestep=h,
+    )  # fmt: skip
     sim = build(load_scenario(path))
     tam = np.asarray(desc.tam)
     qa, va = desc.qpos_adr, desc.qvel_adr
@@ -586,7 +716,7 @@ def test_thruster_wrench_is_tam_times_thrust_in_closed_loop(tmp_path, desc, monk
         u = np.array([data.ctrl[t.actuator_id] for t in desc.thrusters])
         checks.append(np.abs(wrench - tam @ u).max() / max(1.0, np.abs(tam @ u).max()))
 
-    monkeypatch.setattr(sim_module, "CHUNK", 100)
+    monkeypatch.setattr(sim_module, "CHUNK", int(round(0.1 / h)))
     res = execute(sim, progress=mujoco_wrench)
     assert res.status == "ok"
     assert len(checks) == 40
@@ -599,9 +729,9 @@ def test_thruster_wrench_is_tam_times_thrust_in_closed_loop(tmp_path, desc, monk
     pos_err = np.linalg.norm(res.eta[:, :3] - x[:, :3], axis=1).max()
     att_err = np.rad2deg(attitude_error(res.eta, x[:, :6])).max()
     print(
-        f"\n[thrust] MuJoCo actuator wrench vs "
+        f"\n[thrust, {vehicle}] MuJoCo actuator wrench vs "
         f"TAM·u {max(checks):.2e} (relative, 40 instants); motion vs ODE (τ = TAM·u): "
         f"{pos_err * 1e3:.3f} mm, {att_err:.4f} deg"
     )
-    assert pos_err < 0.01
-    assert att_err < 0.1
+    assert pos_err < pos_bound
+    assert att_err < att_bound
