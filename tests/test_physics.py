@@ -500,12 +500,19 @@ def test_open_loop_manoeuvre_matches_independent_fossen_ode(tmp_path, vehicle, v
         f"\n[manoeuvre, {vehicle}, {variant}, h = {h * 1e3:g} ms] max position error "
         f"{pos_err.max() * 1e3:.3f} mm, max attitude error {att_err.max():.4f} deg, max heading "
         f"error {psi_err.max():.4f} deg; max |ν error| (m/s, rad/s) "
-        f"{np.array2string(vel_err, precision=2)}; yaw turn {yaw_turn:.2f} deg "
+        f"{np.array2string(vel_err, formatter={'float_kind': '{:.1e}'.format})}; yaw turn "
+        f"{yaw_turn:.2f} deg "
         f"(ODE {yaw_turn_ode:.2f}), yaw {yaw[0]:.1f} → max {yaw.max():.1f} → {yaw[-1]:.1f} deg, "
         f"max |roll| {np.rad2deg(abs(res.eta[:, 3])).max():.1f} deg, "
         f"max |pitch| {np.rad2deg(abs(res.eta[:, 4])).max():.1f} deg, "
         f"max |ν| {np.array2string(abs(res.nu).max(axis=0), precision=2)}"
     )
+    # the equivalence (ψ compared unwrapped: a heading that wraps or unwraps wrongly at ±180° is
+    # off by 360° here, while the rotation-based attitude error cannot see it)
+    pos_max, att_max, psi_max = EQUIVALENCE_BOUNDS[vehicle, variant]
+    assert psi_err.max() < psi_max
+    assert pos_err.max() < pos_max
+    assert att_err.max() < att_max
     # the manoeuvre is what it claims to be (the variants change the motion, not the checks)
     if variant == "model" and vehicle == "rexrov":
         assert 75.0 < yaw_turn < 110.0  # ≈ 93° (ODE and MuJoCo agree); ends past 180°
@@ -513,11 +520,6 @@ def test_open_loop_manoeuvre_matches_independent_fossen_ode(tmp_path, vehicle, v
     assert yaw.max() > 200.0  # the heading crossed ±180° (the BlueROV2 also crosses back)
     assert np.rad2deg(abs(res.eta[:, 3:5]).max(axis=0)).min() > 4.0  # roll and pitch excited
     assert (abs(res.nu[:, :3]).max(axis=0) > 0.2).all()  # surge, sway, heave all moved
-    # the equivalence
-    pos_max, att_max, psi_max = EQUIVALENCE_BOUNDS[vehicle, variant]
-    assert pos_err.max() < pos_max
-    assert att_err.max() < att_max
-    assert psi_err.max() < psi_max
 
 
 @VEHICLES
