@@ -25,3 +25,30 @@ def check_frame_and_unit(frame: str, angle_unit: str) -> None:
         raise ValueError(f"frame: must be 'earth' or 'body', got {frame!r}")
     if angle_unit not in ("deg", "rad"):
         raise ValueError(f"angle_unit: must be 'deg' or 'rad', got {angle_unit!r}")
+
+
+def vehicle_scales(vehicle):
+    """Per-DOF scales of a vehicle description, for presets whose gains follow the vehicle.
+
+    Returns (mass, capacity, thrust):
+
+    * mass (6): the diagonal of M_RB + M_A (kg, kg·m²), the inertia each DOF's loop moves;
+    * capacity (6): the largest |τ_i| (N, N·m) the minimum-norm allocation TAM⁺ delivers for a
+      wrench on DOF i alone within every thruster's limits, the smaller of the two signs;
+    * thrust (n): each thruster's smaller limit, min(max_thrust, −min_thrust) (N).
+    """
+    import numpy as np
+
+    tam = np.asarray(vehicle.tam, float)
+    lo = np.array([t.min_thrust for t in vehicle.thrusters], float)
+    hi = np.array([t.max_thrust for t in vehicle.thrusters], float)
+    pinv = np.linalg.pinv(tam)
+    capacity = np.empty(6)
+    for i in range(6):
+        col = pinv[:, i]  # thrusts per unit τ_i
+        with np.errstate(divide="ignore"):
+            up = np.where(col > 0, hi / col, np.where(col < 0, lo / col, np.inf))
+            down = np.where(col > 0, -lo / col, np.where(col < 0, -hi / col, np.inf))
+        capacity[i] = min(up.min(), down.min())
+    mass = np.diag(np.asarray(vehicle.M_RB) + np.asarray(vehicle.M_A)).copy()
+    return mass, capacity, np.minimum(hi, -lo)

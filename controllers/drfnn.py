@@ -113,13 +113,27 @@ and the NN inputs, are in degrees inside the law, so K = 300 means 300 N·m per 
 the case study is in engineering units; in radians the attitude loop is 57× weaker and the
 vehicle tumbles). Commands are always SI (N, N·m; thrusts in N). "rad" keeps radians.
 
-Integration. Every adaptive law is integrated by explicit Euler over the control period h with
-the values of step k; the command of step k uses the state before the update, and internals()
-exports those values. Explicit Euler of the NN leakage is stable only while h·γ·σ·|z| < 2
-(|z| < 16 m/s or deg/s at h = 1 ms with the paper's γ, σ); beyond that W oscillates with growing
-amplitude. leakage_update = "implicit" treats every leakage term implicitly,
-E ← (E + hγ z ∂y/∂E)/(1 + hγσ|z|), likewise d̂ and Δ̂: identical to first order, unconditionally
-stable. The default is "euler", as specified.
+Integration. The paper gives continuous-time laws; their discretisation over the control period
+h is ours, and it must not add instabilities the continuous law does not have. Each law with a
+leakage, Ė = g(drive − λE) (E, Eᴿ: g = γ, λ = σ|z|; d̂±: γ_d, σ_d|z|; Δ̂ (leakage variant):
+γ_Δ, σ_Δ), is advanced with its inputs held over the period (zero-order hold, the values of step
+k). leakage_update selects how:
+
+* "exact" (default): the exact solution of the held linear ODE,
+  E ← E·e^(−x) + h·g·drive·(1 − e^(−x))/x with x = h·g·λ (→ Euler as x → 0). Unconditionally
+  stable, first-order accurate like Euler, and never overshoots the equilibrium drive/λ.
+* "implicit": E ← (E + h·g·drive)/(1 + x). Also unconditionally stable, first order.
+* "euler": E ← E + h·g·(drive − λE), the naive explicit step. It is an artefact, kept for
+  comparison only: it is unstable once x = hγσ|z| > 2 (|z| > 16 m/s or deg/s at h = 1 ms with the
+  paper's γ, σ), which the continuous law never is; on main it diverged to NaN on 3 of 4 plants
+  nobody tuned it on, and on the paper case itself with use_robust = false (23 s) or h = 10 ms.
+
+δ of eq. 35, δ̇ = −γ_Δ a Δ̂/(z² + δ) (a = |z| or z·tanh(z/ε)), with z and Δ̂ held: d(z² + δ)²/dt =
+−2γ_Δ a Δ̂, so "exact" sets (z² + δ)² ← (z² + δ)² − 2hγ_Δ a Δ̂ (the square root of a clipped
+difference); "euler" and "implicit" take the explicit step. Both are projected onto [delta_min, ∞).
+b̂ (b̂̇ = γ_b z, no leakage) and Δ̂ of the paper's variant (Δ̂̇ = γ_Δ|z|) are exact by Euler. The
+recurrent memory α(k) is a discrete map (eq. 17) and needs no integration. The command of step k
+uses the state before the update, and internals() exports those values.
 
 Values the paper does not give (every one is a Params field):
 
@@ -164,7 +178,7 @@ width_max          0.0         off. > 0: d̂₊ − d̂₋ projected onto [0, wi
                                (d̂₊ + d̂₋)/2 (the integral part); measured, not recommended
 gamma_b            0.0         off (the paper has no offset term); a number or one per DOF, N per
                                (unit of z)·s. paper_case_projected: [0, 0, 0, 150, 150, 150]
-leakage_update     "euler"     explicit Euler, as specified; see Integration
+leakage_update     "exact"     the paper is silent; "exact" is stable for any h (see Integration)
 =================  ==========  ================================================================
 """
 
@@ -177,8 +191,8 @@ from typing import ClassVar
 import numpy as np
 from numba import njit
 
-from controllers.common import dof_error
-from uvdp_mj.controller import Controller, FastKernel, Observation
+from controllers.common import dof_error, vehicle_scales
+from uvdp_mj.controller import Controller, ControllerContext, FastKernel, Observation, Preset
 
 KIND = 1
 
@@ -189,8 +203,8 @@ _CHOICES = {
     "robust_variant": ("paper", "leakage"),
     "feedback": ("paper", "kz"),
     "frame": ("body", "earth"),
-    "compensator_at": ("dof", "thruster"),
-    "leakage_update": ("euler", "implicit"),
+    "compensator_at": ("dof", "thruster", "auto"),
+    "leakage_update": ("exact", "implicit", "euler"),
     "thruster_error": ("pinv", "transpose"),
     "membership": ("crisp", "smooth"),
 }
@@ -247,7 +261,8 @@ class DRFNNParams:
     WR0: float = 0.0  #: initial recurrent weights w^R_l
     alpha0: float = 0.5  #: initial rule memory α_l(−1)
     # -- dead-zone compensator (eqs. 28–29, 32) --
-    #: "dof": on each DOF command τ_i (the paper) | "thruster": on each allocated thrust
+    #: "dof": on each DOF command τ_i (the paper) | "thruster": on each allocated thrust |
+    #: "auto": where the plant's dead-zone is (plant.deadzone.level; "dof" when there is none)
     compensator_at: str = "dof"
     #: "thruster" only: the thruster-space error s = TAM⁺ z_body ("pinv") or TAMᵀ z_body
     thruster_error: str = "pinv"
@@ -260,8 +275,9 @@ class DRFNNParams:
     sigma_d: float = 0.0  #: σ_d of eq. 32 (leakage), 1/(controller unit of z)
     d_plus0: float = 0.0  #: initial d̂₊, N (N·m)
     d_minus0: float = 0.0  #: initial d̂₋, N (N·m)
-    #: projection bound: d̂₊ ∈ [0, d_max], d̂₋ ∈ [−d_max, 0] after every step, N (N·m); 0 = off
-    d_max: float = 0.0
+    #: projection bound: d̂₊ ∈ [0, d_max], d̂₋ ∈ [−d_max, 0] after every step, N (N·m); 0 = off;
+    #: a number or one per compensator channel (like tau_width)
+    d_max: float | tuple[float, ...] = 0.0
     #: projection of the estimated total width: d̂₊ − d̂₋ ∈ [0, width_max] with the common mode
     #: (d̂₊ + d̂₋)/2 kept, N (N·m); 0 = off
     width_max: float = 0.0
@@ -277,8 +293,8 @@ class DRFNNParams:
     robust_variant: str = "paper"  #: "paper": Δ̂̇ = γ_Δ|z| | "leakage": γ_Δ(|z| − σ_Δ Δ̂)
     sigma_Delta: float = 0.01  #: σ_Δ of the leakage variant, (controller unit of z) per N
     # -- numerics --
-    #: "euler" | "implicit": leakage terms treated implicitly (see the module docstring)
-    leakage_update: str = "euler"
+    #: "exact" | "implicit" | "euler": discretisation of the leakage laws (module docstring)
+    leakage_update: str = "exact"
 
     def __post_init__(self) -> None:
         for name, allowed in _CHOICES.items():
@@ -316,14 +332,18 @@ class DRFNNParams:
         for name in positive:
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}: must be > 0, got {getattr(self, name)!r}")
-        for name in ("sigma_d", "sigma_Delta", "Delta0", "d_max", "width_max"):
+        dm = np.atleast_1d(np.asarray(self.d_max, dtype=float))
+        if dm.ndim != 1 or dm.size == 0 or not np.all(np.isfinite(dm)) or not np.all(dm >= 0):
+            raise ValueError(f"d_max: must be >= 0 (a number or a sequence), got {self.d_max!r}")
+        if not np.isscalar(self.d_max):
+            object.__setattr__(self, "d_max", tuple(float(v) for v in dm))
+        for name in ("sigma_d", "sigma_Delta", "Delta0", "width_max"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name}: must be >= 0, got {getattr(self, name)!r}")
         if self.width_max > 0 and not 0 <= self.d_plus0 - self.d_minus0 <= self.width_max:
             raise ValueError("d_plus0 - d_minus0: must lie in [0, width_max]")
-        if self.d_max > 0 and not (
-            0 <= self.d_plus0 <= self.d_max and -self.d_max <= self.d_minus0 <= 0
-        ):
+        dmin = float(dm.min())
+        if dmin > 0 and not (0 <= self.d_plus0 <= dmin and -dmin <= self.d_minus0 <= 0):
             raise ValueError("d_plus0, d_minus0: must lie in [0, d_max] and [-d_max, 0]")
         if self.delta0 < self.delta_min:
             raise ValueError("delta0: must be >= delta_min")
@@ -430,6 +450,32 @@ def compensator_rule(
     return d_plus * X_plus + d_minus * X_minus, X_plus, X_minus
 
 
+#: leakage_update → the kernel's mode code
+UPDATE_CODES = {"euler": 0, "implicit": 1, "exact": 2}
+
+
+def leak_update(E, drive, hg, leak_rate, mode: str):
+    """One control period of Ė = g(drive − λE), λ = leak_rate ≥ 0, hg = h·g (see Integration)."""
+    E, drive, x = np.asarray(E, float), np.asarray(drive, float), hg * np.asarray(leak_rate, float)
+    if mode == "exact":
+        small = x <= 1e-12
+        phi = np.where(small, 1.0, -np.expm1(-x) / np.where(small, 1.0, x))
+        return E * np.exp(-x) + hg * drive * phi
+    if mode == "implicit":
+        return (E + hg * drive) / (1.0 + x)
+    return E + hg * (drive - np.asarray(leak_rate, float) * E)
+
+
+def delta_update(delta, z, a, Delta_hat, h_gain, delta_min: float, mode: str):
+    """One control period of eq. 35's δ̇ = −γ_Δ a Δ̂/(z² + δ), h_gain = h·γ_Δ (see Integration)."""
+    if mode == "exact":
+        q2 = (delta + z * z) ** 2 - 2.0 * h_gain * (a * Delta_hat)
+        new = np.sqrt(np.maximum(q2, 0.0)) - z * z
+    else:
+        new = delta - h_gain * a * (Delta_hat / (z * z + delta))
+    return np.maximum(new, delta_min)
+
+
 def _wrap(a: np.ndarray) -> np.ndarray:
     """wrap_angle for arrays (same formula as uvdp_mj.kinematics.wrap_angle)."""
     return a - 2.0 * math.pi * np.ceil((a - math.pi) / (2.0 * math.pi))
@@ -463,6 +509,93 @@ def angle_factors(angle_unit: str) -> np.ndarray:
 
 
 # ================================================================================================
+# Presets ([controller] preset = "NAME"; uvdp_mj.controller.Preset)
+# ================================================================================================
+
+
+def paper_preset(context: ControllerContext) -> dict:
+    """§5 of the paper as specified: what ``scenarios/paper_case.toml`` writes out.
+
+    Not scaled with the vehicle, by design: these numbers *are* the specification (K in N/m and
+    N·m/deg, read on the RexROV). The paper's open choices are the DRFNNParams defaults;
+    compensator_at = "auto" puts the compensator where the plant's dead-zone is.
+    """
+    return {
+        "lam": 0.7,
+        "K": (300.0, 200.0, 200.0, 300.0, 200.0, 200.0),
+        "feedback": "paper",
+        "frame": "body",
+        "n_rules": 10,
+        "gamma": 20.0,
+        "sigma": 6.2,
+        "membership": "crisp",
+        "gamma_Delta": 0.1,
+        "Delta0": 0.0,
+        "delta0": 0.5,
+        "compensator_at": "auto",
+    }
+
+
+#: the robust preset's rule constants (see robust_preset)
+ROBUST = {
+    "k_pos": 0.1,  # 1/s: K_i = k·m_i on x, y, z
+    "k_att": 10.0,  # 1/s: K_i = k·m_i on φ, θ, ψ (N·m·s/rad, then per degree)
+    "d_frac": 0.2,  # d_max = 0.2 × capacity (DOF channels) or × thrust limit (thrusters)
+    "chatter": 0.1,  # boundary-layer limit c of S·K·h/m (module docstring)
+    "gd_frac": 0.03,  # γ_d = 0.03 × the smallest translational capacity, N per (unit z)·s
+    "gb_ratio": 0.75,  # γ_b = 0.75·K on the attitudes (offset estimate b̂)
+}
+
+
+def robust_preset(context: ControllerContext) -> dict:
+    """The project's recommendation for plants nobody tuned it on (README "Presets").
+
+    Structure (each a DRFNNParams option): K·z feedback (the K·ė of eq. 9), the per-DOF law in the
+    earth frame (any heading), smooth memberships with d̂± projected on ±d_max, an offset estimate b̂
+    on the attitudes, the leakage variant of Δ̂, and the exact discretisation. Gains with units
+    follow the vehicle (``controllers.common.vehicle_scales``: m_i = diag(M_RB + M_A), the
+    per-DOF capacity c_i of the allocation, the thrust limits u_j), with the constants ``ROBUST``:
+
+    * K_i = k·m_i (k = 0.1 1/s on positions, 10 1/s on attitudes; N·s/m, N·m·s/deg);
+    * d_max = 0.2·c_i per DOF channel, 0.2·u_j per thruster channel (N, N·m);
+    * tau_width = d_max·K_i·h/(m_i·c), c = 0.1: the boundary layer's in-band gain S ≈ d_max/w
+      keeps S·K·h/m below the discrete chatter limit (module docstring); ∝ the control period h;
+      thruster channels use k = 0.1 1/s;
+    * γ_d = 0.03·min(c_x, c_y, c_z); γ_b = 0.75·K_i on φ, θ, ψ, 0 on positions.
+    """
+    mass, capacity, thrust = vehicle_scales(context.vehicle)
+    h = float(context.control_period)
+    R = ROBUST
+    deg = math.pi / 180.0
+    k = np.r_[np.full(3, R["k_pos"]), np.full(3, R["k_att"])]
+    K_si = k * mass  # N·s/m, N·m·s/rad
+    K = K_si * np.r_[np.ones(3), np.full(3, deg)]  # controller units (deg)
+    thruster = context.deadzone_level == "thruster"
+    if thruster:
+        d_max = R["d_frac"] * thrust
+        width = d_max * R["k_pos"] * h / R["chatter"]
+    else:
+        d_max = R["d_frac"] * capacity
+        width = d_max * K_si * h / (mass * R["chatter"])
+    gamma_b = np.r_[np.zeros(3), R["gb_ratio"] * K[3:]]
+    return {
+        "lam": 0.7,
+        "K": tuple(float(v) for v in K),
+        "feedback": "kz",
+        "frame": "earth",
+        "membership": "smooth",
+        "tau_width": tuple(float(v) for v in width),
+        "d_max": tuple(float(v) for v in d_max),
+        "gamma_d": float(R["gd_frac"] * capacity[:3].min()),
+        "sigma_d": 0.0,
+        "gamma_b": tuple(float(v) for v in gamma_b),
+        "robust_variant": "leakage",
+        "leakage_update": "exact",
+        "compensator_at": "auto",
+    }
+
+
+# ================================================================================================
 # The controller
 # ================================================================================================
 
@@ -492,11 +625,11 @@ class DRFNNState:
 
 
 # flat params layout (header; then K, input_scale, output_scale, centres, 1/widths, S, TAM⁺,
-# tau_width per compensator channel, γ_b per DOF)
+# tau_width per compensator channel, γ_b per DOF, d_max per compensator channel)
 P_M, P_NC, P_NT, P_H, P_LAM, P_MU, P_GAMMA, P_SIGMA = 0, 1, 2, 3, 4, 5, 6, 7
 P_GAMMA_D, P_SIGMA_D, P_GAMMA_DELTA, P_SIGMA_DELTA, P_DELTA_MIN, P_EPS = 8, 9, 10, 11, 12, 13
 P_USE_NN, P_USE_COMP, P_USE_ROBUST, P_RECUR, P_ABS, P_VARIANT = 14, 15, 16, 17, 18, 19
-P_FEEDBACK, P_FRAME, P_COMP_AT, P_ANGLE, P_IMPLICIT, P_SMOOTH = 20, 21, 22, 23, 24, 25
+P_FEEDBACK, P_FRAME, P_COMP_AT, P_ANGLE, P_UPDATE, P_SMOOTH = 20, 21, 22, 23, 24, 25
 P_D_MAX, P_WIDTH_MAX, P_OFFSET = 26, 27, 28
 P_HEADER = 29
 
@@ -507,6 +640,22 @@ class DRFNNController(Controller):
     name: ClassVar[str] = "drfnn"
     Params: ClassVar[type] = DRFNNParams
 
+    presets: ClassVar[dict[str, Preset]] = {
+        "paper": Preset(
+            "§5 of the paper as specified (K, λ, γ, σ, γ_Δ, δ(0) literal)", paper_preset
+        ),
+        "robust": Preset(
+            "recommended for plants nobody tuned it on; gains from the vehicle", robust_preset
+        ),
+    }
+
+    @classmethod
+    def resolve_auto(cls, values, context: ControllerContext):
+        if values.get("compensator_at", DRFNNParams.compensator_at) == "auto":
+            level = "thruster" if context.deadzone_level == "thruster" else "dof"
+            values = {**values, "compensator_at": level}
+        return values
+
     def __init__(self, params: DRFNNParams | None = None, **overrides) -> None:
         super().__init__(params, **overrides)
         self.command = "thrusts" if self.params.compensator_at == "thruster" else "wrench"
@@ -516,6 +665,11 @@ class DRFNNController(Controller):
     # -- protocol ---------------------------------------------------------------------------------
     def reset(self, vehicle, rng: np.random.Generator, control_period: float) -> None:
         p = self.params
+        if p.compensator_at == "auto":
+            raise ValueError(
+                "compensator_at: 'auto' follows plant.deadzone.level and is resolved when a "
+                "scenario is built; give 'dof' or 'thruster' to a controller made by hand"
+            )
         self.h = float(control_period)
         self.tam = np.asarray(vehicle.tam, dtype=float)
         self.n_thrusters = int(vehicle.n_thrusters)
@@ -538,6 +692,10 @@ class DRFNNController(Controller):
                 f"tau_width: expected a number or {self.nc} numbers, got {p.tau_width!r}"
             )
         self.tau_width = np.broadcast_to(tw, (self.nc,)).copy()
+        dmx = np.atleast_1d(np.asarray(p.d_max, dtype=float))
+        if dmx.size not in (1, self.nc):
+            raise ValueError(f"d_max: expected a number or {self.nc} numbers, got {p.d_max!r}")
+        self.d_max = np.broadcast_to(dmx, (self.nc,)).copy()
         m, nc = p.n_rules, self.nc
         self.state = DRFNNState(
             W=np.full((6, m), p.W0),
@@ -558,10 +716,8 @@ class DRFNNController(Controller):
         return np.abs(z)
 
     def _leak(self, E, drive, gain, leak_rate):
-        """One Euler step of Ė = gain·(drive − leak_rate·E), leak_rate ≥ 0, explicit or implicit."""
-        if self.params.leakage_update == "implicit":
-            return (E + self.h * gain * drive) / (1.0 + self.h * gain * leak_rate)
-        return E + self.h * gain * (drive - leak_rate * E)
+        """One control period of Ė = gain·(drive − leak_rate·E), leak_rate ≥ 0 (see Integration)."""
+        return leak_update(E, drive, self.h * gain, leak_rate, self.params.leakage_update)
 
     def step(self, obs: Observation) -> np.ndarray:
         p, s = self.params, self.state
@@ -593,7 +749,9 @@ class DRFNNController(Controller):
             u_s = z * a * ratio
             leak = p.sigma_Delta if p.robust_variant == "leakage" else 0.0
             Delta_new = self._leak(s.Delta_hat, a, p.gamma_Delta, leak)
-            delta_new = np.maximum(s.delta - self.h * p.gamma_Delta * a * ratio, p.delta_min)
+            delta_new = delta_update(
+                s.delta, z, a, s.Delta_hat, self.h * p.gamma_Delta, p.delta_min, p.leakage_update
+            )
 
         # pre-compensation command τ = λKe + û_r + u_s (+ b̂), in the law's frame, then at the plant
         # input
@@ -624,9 +782,9 @@ class DRFNNController(Controller):
                 mid = 0.5 * (dp_new + dm_new)
                 half = 0.5 * np.minimum(np.maximum(dp_new - dm_new, 0.0), p.width_max)
                 dp_new, dm_new = mid + half, mid - half
-            if p.d_max > 0.0:
-                dp_new = np.minimum(np.maximum(dp_new, 0.0), p.d_max)
-                dm_new = np.minimum(np.maximum(dm_new, -p.d_max), 0.0)
+            on = self.d_max > 0.0
+            dp_new = np.where(on, np.clip(dp_new, 0.0, self.d_max), dp_new)
+            dm_new = np.where(on, np.clip(dm_new, -self.d_max, 0.0), dm_new)
         cmd = v + tau_F
 
         # export the values this command used, then commit the Euler step
@@ -702,9 +860,9 @@ class DRFNNController(Controller):
         header[P_FRAME] = float(p.frame == "earth")
         header[P_COMP_AT] = float(p.compensator_at == "thruster")
         header[P_ANGLE] = self.unit[3]
-        header[P_IMPLICIT] = float(p.leakage_update == "implicit")
+        header[P_UPDATE] = float(UPDATE_CODES[p.leakage_update])
         header[P_SMOOTH] = float(p.membership == "smooth")
-        header[P_D_MAX], header[P_WIDTH_MAX] = p.d_max, p.width_max
+        header[P_D_MAX], header[P_WIDTH_MAX] = float(self.d_max.max()), p.width_max
         header[P_OFFSET] = float(self.use_offset)
         return np.concatenate(
             [
@@ -718,6 +876,7 @@ class DRFNNController(Controller):
                 self.tam_pinv.ravel(),
                 self.tau_width,
                 self.gamma_b,
+                self.d_max,
             ]
         )
 
@@ -743,10 +902,29 @@ class DRFNNController(Controller):
 
 
 @njit(cache=True, error_model="numpy")
-def _leak_step(E, drive, gain, leak_rate, h, implicit):
-    if implicit:
-        return (E + h * gain * drive) / (1.0 + h * gain * leak_rate)
-    return E + h * gain * (drive - leak_rate * E)
+def _leak_step(E, drive, gain, leak_rate, h, mode):
+    """leak_update for scalars (mode: UPDATE_CODES)."""
+    hg = h * gain
+    if mode == 2:  # exact
+        x = hg * leak_rate
+        if x > 1e-12:
+            return E * math.exp(-x) - hg * drive * (math.expm1(-x) / x)
+        return E + hg * drive
+    if mode == 1:
+        return (E + hg * drive) / (1.0 + hg * leak_rate)
+    return E + hg * (drive - leak_rate * E)
+
+
+@njit(cache=True, error_model="numpy")
+def _delta_step(delta, z, a, Delta_hat, h_gain, delta_min, mode):
+    """delta_update for scalars (mode: UPDATE_CODES)."""
+    if mode == 2:
+        q = delta + z * z
+        q2 = q * q - 2.0 * h_gain * (a * Delta_hat)
+        dnew = (math.sqrt(q2) if q2 > 0.0 else 0.0) - z * z
+    else:
+        dnew = delta - h_gain * a * (Delta_hat / (z * z + delta))
+    return dnew if dnew > delta_min else delta_min
 
 
 @njit(cache=True, error_model="numpy")
@@ -775,7 +953,7 @@ def drfnn_kernel(t, obs, J, params, state, cmd, internals):
     earth = params[P_FRAME] != 0.0
     at_thr = params[P_COMP_AT] != 0.0
     ang = params[P_ANGLE]
-    implicit = params[P_IMPLICIT] != 0.0
+    update = int(params[P_UPDATE])
     smooth = params[P_SMOOTH] != 0.0
     d_max = params[P_D_MAX]
     use_offset = params[P_OFFSET] != 0.0
@@ -790,6 +968,7 @@ def drfnn_kernel(t, obs, J, params, state, cmd, internals):
     oPINV = oSMAP + 6 * nt
     oTW = oPINV + 6 * nt
     oGB = oTW + nc
+    oDMX = oGB + 6
     # state offsets (scratch after the adaptive state)
     sW = 0
     sWR = 6 * m
@@ -870,9 +1049,9 @@ def drfnn_kernel(t, obs, J, params, state, cmd, internals):
                 else:
                     dWR = (Wl - y) * inv_S * (mu * al * (1.0 - al)) * state[sA + base + l]
                 dW = al * inv_S
-                state[sW + base + l] = _leak_step(Wl, z * dW, gamma, sigma * az, h, implicit)
+                state[sW + base + l] = _leak_step(Wl, z * dW, gamma, sigma * az, h, update)
                 WRl = state[sWR + base + l]
-                state[sWR + base + l] = _leak_step(WRl, z * dWR, gamma, sigma * az, h, implicit)
+                state[sWR + base + l] = _leak_step(WRl, z * dWR, gamma, sigma * az, h, update)
                 state[sA + base + l] = al
         internals[iUR + i] = u_r
 
@@ -885,9 +1064,8 @@ def drfnn_kernel(t, obs, J, params, state, cmd, internals):
             a = z * math.tanh(z / eps) if use_tanh else az
             ratio = Dh / (z * z + dl)
             u_s = z * a * ratio
-            state[sDEL + i] = _leak_step(Dh, a, gamma_D, sigma_D, h, implicit)
-            dnew = dl - h * gamma_D * a * ratio
-            state[sdel + i] = dnew if dnew > delta_min else delta_min
+            state[sDEL + i] = _leak_step(Dh, a, gamma_D, sigma_D, h, update)
+            state[sdel + i] = _delta_step(dl, z, a, Dh, h * gamma_D, delta_min, update)
         internals[iUS + i] = u_s
         bh = state[sB + i]
         internals[iB + i] = bh
@@ -946,16 +1124,17 @@ def drfnn_kernel(t, obs, J, params, state, cmd, internals):
                 xp = 1.0 if v >= 0.0 else 0.0
             tF = dp * xp + dm * (1.0 - xp)
             leak = sigma_d * abs(s_err)
-            dp = _leak_step(dp, s_err * xp, gamma_d, leak, h, implicit)
-            dm = _leak_step(dm, s_err * (1.0 - xp), gamma_d, leak, h, implicit)
+            dp = _leak_step(dp, s_err * xp, gamma_d, leak, h, update)
+            dm = _leak_step(dm, s_err * (1.0 - xp), gamma_d, leak, h, update)
             if width_max > 0.0:
                 mid = 0.5 * (dp + dm)
                 half = 0.5 * min(max(dp - dm, 0.0), width_max)
                 dp = mid + half
                 dm = mid - half
-            if d_max > 0.0:
-                dp = min(max(dp, 0.0), d_max)
-                dm = min(max(dm, -d_max), 0.0)
+            dmx = params[oDMX + j]
+            if d_max > 0.0 and dmx > 0.0:
+                dp = min(max(dp, 0.0), dmx)
+                dm = min(max(dm, -dmx), 0.0)
             state[sDP + j] = dp
             state[sDM + j] = dm
         internals[iTF + j] = tF

@@ -25,15 +25,16 @@ the step after 15–20 s, except sway and yaw (disturbance-driven, ≈ 80 s). in
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
 from numba import njit
 
-from controllers.common import check_frame_and_unit, dof_error
+from controllers.common import check_frame_and_unit, dof_error, vehicle_scales
 from controllers.drfnn import _per_dof, angle_factors, error_signals
-from uvdp_mj.controller import Controller, FastKernel, Observation
+from uvdp_mj.controller import Controller, ControllerContext, FastKernel, Observation, Preset
 
 KIND = 2
 
@@ -62,11 +63,35 @@ class PIDParams:
 _P_H, _P_FRAME, _P_ANGLE, _P_HEADER = 0, 1, 2, 3
 
 
+def default_preset(context: ControllerContext) -> dict:
+    """Gains from the vehicle by the rule of the module docstring (``controllers.common.vehicle_scales``):
+
+    per DOF with m_i = diag(M_RB + M_A) and the allocation's capacity c_i, a critically damped
+    loop (ζ = 1) of natural frequency ω_n = 0.85 rad/s in translation and 5 rad/s in rotation:
+    Kp = m ω_n², Kd = 2ζ m ω_n, Ki = Kp/T_i with T_i = 5 s (translation) and 3.3 s (rotation),
+    converted to per-degree units on the attitudes; anti-windup integral_limit = 0.4·c_i.
+    """
+    mass, capacity, _ = vehicle_scales(context.vehicle)
+    wn = np.r_[np.full(3, 0.85), np.full(3, 5.0)]
+    Ti = np.r_[np.full(3, 5.0), np.full(3, 3.3)]
+    per = np.r_[np.ones(3), np.full(3, math.pi / 180.0)]  # N per rad → N per deg
+    Kp = mass * wn**2 * per
+    Kd = 2.0 * mass * wn * per
+
+    def t(a):
+        return tuple(float(v) for v in a)
+
+    return {"Kp": t(Kp), "Ki": t(Kp / Ti), "Kd": t(Kd), "integral_limit": t(0.4 * capacity)}
+
+
 class PIDController(Controller):
     """Per-DOF PID in η-space with a clamped integral (baseline)."""
 
     name: ClassVar[str] = "pid"
     Params: ClassVar[type] = PIDParams
+    presets: ClassVar[dict[str, Preset]] = {
+        "default": Preset("critically damped per DOF, gains from the vehicle", default_preset)
+    }
 
     def reset(self, vehicle, rng: np.random.Generator, control_period: float) -> None:
         p = self.params

@@ -22,15 +22,16 @@ of RexROV (no dead-zone, the paper's disturbance): positions within 1.5 cm and a
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
 from numba import njit
 
-from controllers.common import check_frame_and_unit, dof_error
+from controllers.common import check_frame_and_unit, dof_error, vehicle_scales
 from controllers.drfnn import _per_dof, angle_factors, error_signals
-from uvdp_mj.controller import Controller, FastKernel, Observation
+from uvdp_mj.controller import Controller, ControllerContext, FastKernel, Observation, Preset
 
 KIND = 3
 
@@ -66,11 +67,36 @@ def sat(x: np.ndarray) -> np.ndarray:
     return np.clip(x, -1.0, 1.0)
 
 
+def default_preset(context: ControllerContext) -> dict:
+    """Gains from the vehicle (``controllers.common.vehicle_scales``), the rule behind the
+    module docstring's RexROV values: K_d = 1.1·m_i (translation) and 10·m_i (rotation, per degree),
+    m_i = diag(M_RB + M_A); K_s = 0.08·c_i (the allocation's capacity) plus, on roll and pitch, the
+    righting moment at 10° (B·BG·sin 10°, BG the vertical distance of r_b above r_g); λ = 0.7 and
+    the boundary layer φ = 0.02 m/s, 0.2 deg/s are velocity tolerances, not scaled.
+    """
+    v = context.vehicle
+    mass, capacity, _ = vehicle_scales(v)
+    per = np.r_[np.ones(3), np.full(3, math.pi / 180.0)]
+    K_d = mass * np.r_[np.full(3, 1.1), np.full(3, 10.0)] * per
+    bg = abs(float(np.asarray(v.r_g)[2] - np.asarray(v.r_b)[2]))
+    K_s = 0.08 * capacity
+    K_s[3:5] += float(v.buoyancy) * bg * math.sin(math.radians(10.0))
+    return {
+        "lam": 0.7,
+        "K_s": tuple(float(x) for x in K_s),
+        "phi": (0.02, 0.02, 0.02, 0.2, 0.2, 0.2),
+        "K_d": tuple(float(x) for x in K_d),
+    }
+
+
 class SMCController(Controller):
     """Per-DOF boundary-layer sliding-mode control in η-space (baseline)."""
 
     name: ClassVar[str] = "smc"
     Params: ClassVar[type] = SMCParams
+    presets: ClassVar[dict[str, Preset]] = {
+        "default": Preset("boundary-layer SMC, gains from the vehicle", default_preset)
+    }
 
     def reset(self, vehicle, rng: np.random.Generator, control_period: float) -> None:
         p = self.params

@@ -126,7 +126,7 @@ CASES = {
     ),
     "model_rank_deficient_tam": ("rank_4", PID, "", ("rank_4.xml", "rank 4"), "pid,smc"),
     "model_without_free_body": (
-        "no_free_body", PID, "", ("vehicle.model", "free-floating"), "pid,smc",
+        "no_free_body", PID, "", ("no_free_body.xml", "free joint"), "pid,smc",
     ),
     "model_missing_numeric": (
         "no_damping_numeric", PID, "", ("no_damping_numeric.xml", "damping_linear"), "pid,smc",
@@ -136,36 +136,26 @@ CASES = {
     ),
 }  # fmt: skip
 
-#: found by these tests: a real bug, fixed by the integrator (see the reasons)
-XFAIL = {
-    "model_missing_numeric_with_override": (
-        "no_added_mass",
-        PID,
-        "\n[vehicle.overrides]\nadded_mass_scale = 1.1\n",
-        ("no_added_mass.xml", "added_mass"),
-        "pid,smc",
-    ),
-}
-XFAIL_REASON = {
-    "model_missing_numeric_with_override": (
-        "sim.apply_overrides calls model.numeric('added_mass') before describe() has checked the "
-        "model: a model without that numeric and added_mass_scale != 1 ends in a KeyError "
-        "traceback (exit 1); describe the nominal model before applying the overrides"
-    ),
-}
+#: found by these tests as a bug (a KeyError traceback), fixed: describe() checks the model first
+CASES.update(
+    {
+        "model_missing_numeric_with_override": (
+            "no_added_mass",
+            PID,
+            "\n[vehicle.overrides]\nadded_mass_scale = 1.1\n",
+            ("no_added_mass.xml", "added_mass"),
+            "pid,smc",
+        ),
+    }
+)
 
 
 def _params():
-    out = [pytest.param(k, id=k) for k in CASES]
-    for k in XFAIL:
-        mark = pytest.mark.xfail(strict=True, raises=(AssertionError, KeyError),
-                                 reason=XFAIL_REASON[k])  # fmt: skip
-        out.append(pytest.param(k, id=k, marks=mark))
-    return out
+    return [pytest.param(k, id=k) for k in CASES]
 
 
 def _case(key: str) -> tuple:
-    return CASES[key] if key in CASES else XFAIL[key]
+    return CASES[key]
 
 
 def write_case(folder: Path, key: str) -> tuple[Path, tuple[str, ...], str]:
@@ -204,7 +194,7 @@ def one_error_line(err: str, *needles: str, allowed=()) -> str:
 
 @pytest.fixture
 def quiet_compile(monkeypatch):
-    """No "compiling the closed loop" note (it depends on the JIT cache; see the xfail below)."""
+    """No "compiling the closed loop" note (it depends on the JIT cache; tested on its own below)."""
     monkeypatch.setattr(loop, "compiled_loop_cached", lambda: True)
 
 
@@ -238,22 +228,10 @@ def test_compare_exits_2(tmp_path, capsys, quiet_compile, key):
     cap = capsys.readouterr()
     assert rc == 2, (rc, cap.out, cap.err)
     assert cap.out == ""
-    # the progress note of the first controller may come before the error (see the xfail below)
-    one_error_line(cap.err, str(p), *needles, allowed=(r"running \w+ \.\.\.",))
+    one_error_line(cap.err, str(p), *needles)
     _assert_nothing_written(runs)
 
 
-SWEEP_XFAIL = pytest.mark.xfail(
-    strict=True,
-    raises=(AssertionError, KeyError),  # KeyError: the case of XFAIL_REASON
-    reason="cmd_sweep validates each sample with load_scenario only; an error found while "
-    "building (sweep.sweep_sample catches it) makes every row 'invalid' and the sweep exits 1 "
-    "with results written. Fix: validate each sample with sim.build too (cheap, no physics) in "
-    "the up-front loop of cmd_sweep, so a campaign with no buildable sample is bad input",
-)
-
-
-@SWEEP_XFAIL
 @pytest.mark.parametrize("key", _params())
 def test_sweep_exits_2(tmp_path, capsys, quiet_compile, key):
     p, needles, _ = write_case(tmp_path, key)
@@ -297,12 +275,6 @@ def test_sweep_build_error_in_some_samples_gives_invalid_rows(tmp_path, capsys, 
     assert agg["status_counts"] == {"ok": drawn.count(1), "invalid": drawn.count(99)}
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="sweep.sweep_sample: a build-time error's message lacks the base file (a load-time "
-    "one has it); prefix it as cli._with_file does",
-)
 def test_sweep_invalid_row_names_the_base_file(tmp_path):
     from uvdp_mj.sweep import sweep_sample
 
@@ -313,14 +285,7 @@ def test_sweep_invalid_row_names_the_base_file(tmp_path):
     assert str(p) in row["error"], row["error"]
 
 
-# -- what the build-time errors still get wrong (xfail: the integrator fixes them) -----------------
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="cmd_compare runs (and writes) each controller before building the next: an error of "
-    "the scenario's own controller listed second leaves <out>/pid behind. Fix: sim.build every "
-    "controller's scenario before running any (and before the 'running …' notes)",
-)
+# -- found by these tests as bugs, fixed: every simulation is built before anything runs ------------
 def test_compare_error_in_a_later_controller_writes_nothing(tmp_path, capsys, quiet_compile):
     p, needles, _ = write_case(tmp_path, "drfnn_tau_width_count_dof")
     runs = tmp_path / "runs"
@@ -329,17 +294,10 @@ def test_compare_error_in_a_later_controller_writes_nothing(tmp_path, capsys, qu
     rc = cli.main([*argv, "--no-plots", "--no-rerun"])
     cap = capsys.readouterr()
     assert rc == 2, (rc, cap.out, cap.err)
-    one_error_line(cap.err, str(p), *needles, allowed=(r"running \w+ \.\.\.",))
+    one_error_line(cap.err, str(p), *needles)
     _assert_nothing_written(runs)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="uvdp compare prints 'running <controller> ...' (and, with figures or a recording, a "
-    "geometry warning for a broken model) before the build finds the error: stderr is not one "
-    "line. Fix: build every controller's simulation before any note",
-)
 @pytest.mark.parametrize(
     "key, flags",
     [("fault_unknown_thruster_name", ["--no-plots", "--no-rerun"]), ("model_mjcf_error", [])],
@@ -356,13 +314,6 @@ def test_compare_stderr_is_one_line(tmp_path, capsys, quiet_compile, key, flags)
     one_error_line(err, str(p), *needles)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="cli._simulate prints the 'compiling the closed loop' note (cold JIT cache) before "
-    "sim.run has built the simulation, so a build-time error comes as a second line. Fix: "
-    "sim.build first, then the note, then sim.execute",
-)
 def test_run_stderr_is_one_line_with_a_cold_jit_cache(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(loop, "compiled_loop_cached", lambda: False)
     p, needles, _ = write_case(tmp_path, "fault_unknown_thruster_name")
@@ -371,12 +322,6 @@ def test_run_stderr_is_one_line_with_a_cold_jit_cache(tmp_path, capsys, monkeypa
     assert len(err.strip().splitlines()) == 1, err
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="cmd_bench passes a build-time UvdpInputError on without the scenario file (the line "
-    "names only the key). Fix: wrap it with cli._with_file(exc, args.scenario)",
-)
 def test_bench_build_error_names_the_file(tmp_path, capsys, quiet_compile):
     p, needles, _ = write_case(tmp_path, "fault_unknown_thruster_name")
     assert cli.main(["bench", str(p), "--repeats", "1"]) == 2
@@ -412,7 +357,7 @@ def test_run_without_flags_and_a_compare_variant(tmp_path, capsys, quiet_compile
 
 
 # -- end to end, in a subprocess ---------------------------------------------------------------------
-#: the JIT note depends on the cache state; the in-process xfail above holds it to one line
+#: the JIT note depends on the cache state (the in-process test above holds it to one line)
 COMPILE_NOTE = r"uvdp: compiling the closed loop .*"
 
 
@@ -431,5 +376,5 @@ def test_end_to_end_exits_2(tmp_path, command, key):
     )  # fmt: skip
     assert proc.returncode == 2, (proc.returncode, proc.stdout, proc.stderr)
     assert proc.stdout == ""
-    one_error_line(proc.stderr, str(p), *needles, allowed=(COMPILE_NOTE, r"running \w+ \.\.\."))
+    one_error_line(proc.stderr, str(p), *needles, allowed=(COMPILE_NOTE,))
     _assert_nothing_written(runs)

@@ -189,7 +189,7 @@ def test_model_json():
 def fake_sim(monkeypatch):
     calls = []
 
-    def fake(scn, source):
+    def fake(scn, source, prepared=None):
         calls.append(scn)
         tau = 1.0 if scn.controller.name == "pid" else 3.0
         spec = Analytic(duration=scn.scenario.duration, tau=tau)
@@ -198,6 +198,7 @@ def fake_sim(monkeypatch):
         return r
 
     monkeypatch.setattr(cli, "_simulate", fake)
+    monkeypatch.setattr(cli, "_build", lambda scn, source: None)  # nothing to build: no physics
     return calls
 
 
@@ -269,9 +270,10 @@ def test_interrupt_exits_130_without_run_dir(tmp_path, monkeypatch, dummy_contro
         raise KeyboardInterrupt
 
     monkeypatch.setattr(cli, "_simulate", interrupted)
+    monkeypatch.setattr(cli, "_build", lambda scn, source: None)
     assert cli.main(["run", str(p), "--out", str(out)]) == 130
     assert not out.exists()
-    monkeypatch.setattr(cli, "_simulate", lambda scn, src: make_result(Analytic(duration=2.0)))
+    monkeypatch.setattr(cli, "_simulate", lambda *a: make_result(Analytic(duration=2.0)))
     monkeypatch.setattr(uvdp_mj.figures, "write_figures", interrupted)
     assert cli.main(["run", str(p), "--out", str(out), "--no-rerun"]) == 130
     assert not out.exists() and list(out.parent.iterdir()) == []
@@ -321,6 +323,7 @@ def test_sweep_in_process(tmp_path, monkeypatch, dummy_controller, capsys):
         return r
 
     monkeypatch.setattr(sim, "run", fake_run)
+    monkeypatch.setattr(sim, "build", lambda scn: None)  # the up-front build check: no physics
     _scenario(tmp_path, controller=None)
     sweep = tmp_path / "sw.toml"
     sweep.write_text(

@@ -72,9 +72,21 @@ def _progress(scn):
     return cb, bar
 
 
-def _simulate(scn, source) -> Any:
+def _build(scn, source) -> Any:
+    """sim.build, its input errors naming the scenario file (nothing has been written yet)."""
+    from uvdp_mj import sim
+
+    try:
+        return sim.build(scn)
+    except UvdpInputError as exc:
+        raise UvdpInputError(_with_file(exc, source)) from None
+
+
+def _simulate(scn, source, prepared=None) -> Any:
+    """Build (unless ``prepared``) and run one scenario, with a progress bar on a terminal."""
     from uvdp_mj import loop, sim
 
+    prepared = prepared if prepared is not None else _build(scn, source)
     if not loop.compiled_loop_cached():
         print(
             "uvdp: compiling the closed loop (first run after installing or changing a source: "
@@ -84,7 +96,7 @@ def _simulate(scn, source) -> Any:
         )
     cb, bar = _progress(scn)
     try:
-        return sim.run(scn, progress=cb)
+        return sim.execute(prepared, progress=cb)
     except UvdpInputError as exc:
         raise UvdpInputError(_with_file(exc, source)) from None
     finally:
@@ -128,11 +140,16 @@ def cmd_run(args) -> int:
     out = Path(args.out) if args.out else Path("runs") / scn.scenario.name
     check_replaceable(out, "summary.json")  # before any work
     _note_replacing(out, "summary.json")
-    result = _simulate(scn, args.scenario)
-    variants = {}
+    # every simulation is built before any runs: a build-time input error leaves nothing behind
+    prepared = _build(scn, args.scenario)
+    others = {}
     for label, extra in scn.output.compare.items():
         ovs = list(args.set or []) + list(extra) + ["output.compare={}"]
-        variants[label] = _simulate(load_scenario(args.scenario, overrides=ovs), args.scenario)
+        v = load_scenario(args.scenario, overrides=ovs)
+        others[label] = (v, _build(v, args.scenario))
+    result = _simulate(scn, args.scenario, prepared)
+    del prepared
+    variants = {label: _simulate(v, args.scenario, b) for label, (v, b) in others.items()}
     out = write_run(result, scn, out, rerun=rerun, plots=plots, compare=variants or None)
     summary = read_summary(out)
     print(
@@ -234,6 +251,9 @@ def cmd_compare(args) -> int:
             # controller is only expected to finish without diverging
             extra += ["controller.params={}", "expect={}"]
         scns[c] = load_scenario(args.scenario, overrides=list(args.set or []) + extra)
+    # every controller's simulation is built before anything runs or is written: a build-time
+    # input error in the last one leaves no run directory of the first behind
+    prepared = {c: _build(scn, args.scenario) for c, scn in scns.items()}
     out = Path(args.out) if args.out else Path("runs") / f"{base.scenario.name}_compare"
     check_replaceable(out, "compare.json")  # never write into a directory that is not ours
     _note_replacing(out, "compare.json")
@@ -248,7 +268,7 @@ def cmd_compare(args) -> int:
     results, rows, summaries = {}, [], {}
     for c, scn in scns.items():
         print(f"running {c} ...", file=sys.stderr, flush=True)
-        results[c] = _simulate(scn, args.scenario)
+        results[c] = _simulate(scn, args.scenario, prepared.pop(c))
         run_dir = write_run(results[c], scn, out / c, rerun=rerun, plots=plots, geometry=geometry)
         summaries[c] = read_summary(run_dir)
         rows.append(_compare_row(c, summaries[c]))
@@ -315,7 +335,10 @@ def cmd_bench(args) -> int:
         raise UvdpInputError(f"{args.scenario}: file not found")
     if args.repeats < 1:
         raise UvdpInputError("--repeats: must be >= 1")
-    report = bench.bench(args.scenario, repeats=args.repeats, cold=args.cold)
+    try:
+        report = bench.bench(args.scenario, repeats=args.repeats, cold=args.cold)
+    except UvdpInputError as exc:
+        raise UvdpInputError(_with_file(exc, args.scenario)) from None
     if args.json:
         from uvdp_mj.metrics import clean
 
@@ -355,7 +378,7 @@ def list_scenarios(folder: Path = SCENARIO_DIR) -> list[dict]:
 
 
 def cmd_list(args) -> int:
-    from uvdp_mj.controller import registry
+    from uvdp_mj.controller import get_controller_class, registry
 
     folder = Path(args.dir) if args.dir else SCENARIO_DIR
     items = list_scenarios(folder)
@@ -370,9 +393,16 @@ def cmd_list(args) -> int:
         elif it["kind"] == "scenario":
             dur = f"{it['duration']:g} s" if isinstance(it["duration"], int | float) else "?"
             print(f"  {it['name']:<28} {dur:>8}  {it['controller']:<10} {it['description']}")
-    print("controllers:")
+    print('controllers:  (presets: [controller] preset = "NAME")')
     for name, target in sorted(registry().items()):
         print(f"  {name:<12} {target}")
+        try:
+            presets = get_controller_class(name).presets
+        except Exception as exc:  # a registered plug-in that cannot be imported
+            print(f"    (cannot load: {type(exc).__name__}: {exc})")
+            continue
+        for pname, preset in sorted(presets.items()):
+            print(f"    preset {pname:<10} {preset.doc}")
     return EXIT_OK
 
 
@@ -410,6 +440,24 @@ def cmd_sweep(args) -> int:
             invalid[i] = str(exc)
     if first is None:
         raise UvdpInputError(f"{args.sweep_file}: no valid sample; sample 0: {invalid[0]}")
+    # a campaign of which no sample can be built (a fault on a missing thruster, …) is bad input
+    # too: build samples in order until one builds (the rest are checked when they run)
+    from uvdp_mj import sim
+
+    build_errors = {}
+    for i, ov in enumerate(campaign):
+        if i in invalid:
+            continue
+        try:
+            sim.build(load_scenario(base, overrides=ov))
+            break
+        except UvdpInputError as exc:
+            build_errors[i] = _with_file(exc, base)
+    else:
+        i0 = min(build_errors)
+        raise UvdpInputError(
+            f"{args.sweep_file}: no sample builds; sample {i0}: {build_errors[i0]}"
+        )
     columns = tuple(cfg.parameters)
     try:
         import pyarrow.parquet as pq

@@ -15,11 +15,20 @@ A controller is a class with
 
 Registration: entry-point group ``uvdp_mj.controllers`` (``name = "package.module:Class"``), so other
 packages add theirs without touching this one.
+
+Presets (``[controller] preset = "NAME"``): a controller class may ship named parameter sets in
+``presets`` (name → ``Preset``). A preset is a *rule*: a function of the ``ControllerContext`` (the
+nominal vehicle description, the control period, the plant's dead-zone level) that returns
+parameter values, so gains with units follow the vehicle and one name works on any vehicle.
+``[controller.params]`` keys override the preset's values; ``resolve_auto`` then replaces values
+such as ``compensator_at = "auto"`` that follow the plant. ``sim.build`` resolves them (the vehicle
+is known there); ``summary.json`` records the preset and the resolved parameters.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass
 from importlib.metadata import entry_points
 from typing import Any, ClassVar, get_type_hints
@@ -89,12 +98,72 @@ class FastKernel:
     internal_sizes: dict[str, int]
 
 
+@dataclass(frozen=True)
+class ControllerContext:
+    """What a preset rule may read (everything in SI).
+
+    vehicle: the nominal ``VehicleDescription`` (the model file, never the perturbed plant);
+    control_period: s; deadzone_level: the plant's ``"dof" | "thruster" | "none"``.
+    """
+
+    vehicle: Any
+    control_period: float
+    deadzone_level: str = "none"
+
+
+@dataclass(frozen=True)
+class Preset:
+    """A named parameter set: ``rule(context)`` → {field: value}; ``doc``: one line for ``uvdp list``
+    (the rule itself is documented in its docstring)."""
+
+    doc: str
+    rule: Callable[[ControllerContext], dict[str, Any]]
+
+
 class Controller:
     """Base class; see the module docstring for the protocol."""
 
     name: ClassVar[str] = ""
     Params: ClassVar[type] = object
+    presets: ClassVar[dict[str, Preset]] = {}
     command: str = "wrench"
+    preset: str | None = None  #: the preset this instance's parameters came from (set by build)
+
+    @classmethod
+    def resolve(
+        cls, preset: str | None, params: dict[str, Any], context: ControllerContext
+    ) -> dict[str, Any]:
+        """The parameter table of a run: the preset's values, overridden by ``params``, with the
+        plant-dependent values (``resolve_auto``) filled in."""
+        values: dict[str, Any] = {}
+        if preset is not None:
+            if preset not in cls.presets:
+                known = ", ".join(sorted(cls.presets)) or "none"
+                raise UvdpInputError(
+                    f"controller.preset: '{cls.name}' has no preset '{preset}' (presets: {known})"
+                )
+            values = dict(cls.presets[preset].rule(context))
+        values.update(params)
+        return cls.resolve_auto(values, context)
+
+    @classmethod
+    def resolve_auto(cls, values: dict[str, Any], context: ControllerContext) -> dict[str, Any]:
+        """Replace parameter values that follow the plant (none by default)."""
+        return values
+
+    @classmethod
+    def check_keys(cls, config: dict[str, Any]) -> None:
+        """Unknown keys and wrong types of a ``[controller.params]`` table (no construction)."""
+        fields = {f.name for f in dataclasses.fields(cls.Params)}
+        unknown = sorted(set(config) - fields)
+        if unknown:
+            raise UvdpInputError(
+                f"controller.params.{unknown[0]}: unknown parameter of '{cls.name}' "
+                f"(known: {', '.join(sorted(fields))})"
+            )
+        hints = get_type_hints(cls.Params)
+        for k, v in config.items():
+            _checked(k, hints.get(k, Any), v)
 
     def __init__(self, params: Any = None, **overrides: Any) -> None:
         if params is None:
@@ -106,13 +175,8 @@ class Controller:
     @classmethod
     def from_config(cls, config: dict[str, Any]) -> Controller:
         """Build from a ``[controller.params]`` table; unknown keys are errors."""
+        cls.check_keys(config)
         fields = {f.name for f in dataclasses.fields(cls.Params)}
-        unknown = sorted(set(config) - fields)
-        if unknown:
-            raise UvdpInputError(
-                f"controller.params.{unknown[0]}: unknown parameter of '{cls.name}' "
-                f"(known: {', '.join(sorted(fields))})"
-            )
         hints = get_type_hints(cls.Params)
         values = {k: _checked(k, hints.get(k, Any), v) for k, v in config.items()}
         try:

@@ -77,7 +77,19 @@ V_ETA, V_NU, V_ETA_DOT, V_ETA_MEAS, V_ETA_DOT_MEAS, V_NU_MEAS, V_NU_DOT, V_PREV_
     21,
     22,
 )
-V_SIZE = 23
+# full-rate motion metrics (SI, rad): e and z of this step, ∫|e|dt and ∫e²dt (trapezoid), the
+# settling and z bands, the last step k outside each band (−1: never)
+V_E, V_Z, V_IAE, V_ISE, V_SETTLE_BAND, V_Z_BAND, V_LAST_OUT, V_LAST_OUT_Z = (
+    23,
+    24,
+    25,
+    26,
+    27,
+    28,
+    29,
+    30,
+)
+V_SIZE = 31
 
 # -- n-vectors (VN rows) -----------------------------------------------------------------------------
 N_UMIN, N_UMAX, N_DZ_LO, N_DZ_HI, N_LAG, N_THRUST_CMD, N_MOTOR, N_OUT = 0, 1, 2, 3, 4, 5, 6, 7
@@ -303,10 +315,39 @@ def post_control(
         VN[N_PREV_U, j] = VN[N_OUT, j]
     for i in range(6):
         V6[V_PREV_TAU, i] = V6[V_TAU_CMD, i]
+    if ok:
+        motion_metrics(k, F[F_DT], F[F_LAM], V6)
     # every record_every-th step and the final state; a non-finite step is never recorded
     if ok and (k % I[I_REC_EVERY] == 0 or k == I[I_NSTEPS]):
         _record(I, F, V6, VN, internals, rec, t, n)
     return ok
+
+
+@njit(cache=True)
+def motion_metrics(k, h, lam, V6):
+    """The tracking metrics of the motion, at every physics step k = 0 … N (never decimated).
+
+    e = y_ref − η (angles wrapped), z = ė + λe (eq. 7) of the true state; IAE = ∫|e|dt and
+    ISE = ∫e²dt by the trapezoid rule over the steps; the last step outside the settling band
+    (|y_d − η| vs V_SETTLE_BAND) and outside the z band (|z| vs V_Z_BAND).
+    """
+    for i in range(6):
+        e = V6[V_REF, i] - V6[V_ETA, i]
+        d = V6[V_YD, i] - V6[V_ETA, i]
+        if i >= 3:
+            e = wrap_angle(e)
+            d = wrap_angle(d)
+        z = (V6[V_REF_DOT, i] - V6[V_ETA_DOT, i]) + lam * e
+        if k > 0:
+            e0 = V6[V_E, i]
+            V6[V_IAE, i] += 0.5 * h * (abs(e0) + abs(e))
+            V6[V_ISE, i] += 0.5 * h * (e0 * e0 + e * e)
+        V6[V_E, i] = e
+        V6[V_Z, i] = z
+        if not abs(d) <= V6[V_SETTLE_BAND, i]:
+            V6[V_LAST_OUT, i] = k
+        if not abs(z) <= V6[V_Z_BAND, i]:
+            V6[V_LAST_OUT_Z, i] = k
 
 
 @njit(cache=True)
@@ -322,13 +363,9 @@ def _record(I, F, V6, VN, internals, rec, t, n):
         for i in range(6):
             row[c + i] = V6[v, i]
         c += 6
-    lam = F[F_LAM]
-    for i in range(6):
-        e = V6[V_REF, i] - V6[V_ETA, i]
-        if i >= 3:
-            e = wrap_angle(e)
-        row[c + i] = e
-        row[c + 6 + i] = (V6[V_REF_DOT, i] - V6[V_ETA_DOT, i]) + lam * e
+    for i in range(6):  # e and z of this step (motion_metrics)
+        row[c + i] = V6[V_E, i]
+        row[c + 6 + i] = V6[V_Z, i]
     c += 12
     for v in (V_TAU_CMD, V_TAU_APP, V_TAU_DIST):
         for i in range(6):

@@ -9,8 +9,8 @@ deg/s …) for the last three.
 key                    definition
 =====================  ==========================================================================
 final_pose_error       y_d(T) − η(T) per DOF (angles wrapped to (−180°, 180°]); m, deg
-rms_error              sqrt(∫ e² dt / T) of e = y_ref − y (the recorded ``e``, wrapped); m, deg
-iae                    ∫ |e| dt (trapezoid over the recorded samples); m·s, deg·s
+rms_error              sqrt(∫ e² dt / T) of e = y_ref − y (angles wrapped); m, deg
+iae                    ∫ |e| dt (trapezoid over every physics step); m·s, deg·s
 settling_time          first time after which |y_d − y| stays within 2 % of the step |y_d(T) − y(0)|
                        (1 cm / 0.1° when the step is 0); s, None if it never settles
 z_settle_time          per_dof: first time after which |z_i| stays below output.z_tolerance·|step_i|
@@ -22,8 +22,13 @@ thrust_tv              Σ_k Σ_i |u_i(k) − u_i(k−1)| (total variation); N
 tau_tv                 the same for τ_cmd, summed over the 6 DOF; N and N·m mixed
 =====================  ==========================================================================
 
-The thrust figures come from ``result.accum`` (full rate, every physics step) when present, else
-from the recorded (decimated) arrays — then ``thrust_source`` says ``"recorded"``.
+**Metrics describe the motion, not the recording.** IAE, RMS, settling and z-settle times are
+accumulated in the loop at every physics step (``uvdp_mj.loop.motion_metrics``), and the thrust
+figures too, so none of them depends on ``output.decimation``: a chattering excursion between two
+recorded samples still counts. A settle time is (k + 1)·h for the last step k outside the band,
+None if that is the final step, if the band held less than 1 s before the end, or if the run
+diverged. Only a Result built by hand (no ``accum``) falls back to the recorded samples;
+``motion_metrics`` / ``thrust_source`` then say so.
 
 **No NaN or inf ever reaches the JSON**: every non-finite number becomes ``None`` (JSON ``null``),
 see ``clean``. A diverged run is summarised over the rows it recorded before stopping.
@@ -161,6 +166,58 @@ def _thrust_metrics(result) -> dict[str, Any]:
     return out
 
 
+def _motion_metrics(result, acc) -> dict[str, Any]:
+    """IAE, RMS, settling and z-settle times from the loop's full-rate accumulators."""
+    h = result.timestep
+    k_end = int(result.n_steps)
+    T = k_end * h
+    deg = np.r_[np.ones(3), np.full(3, 180.0 / math.pi)]
+
+    def settled(last_out) -> list[float | None]:
+        if result.status != "ok":
+            return [None] * 6  # a run that did not finish has not settled
+        out: list[float | None] = []
+        for k in np.asarray(last_out, float):
+            t_in = 0.0 if k < 0 else (k + 1) * h
+            out.append(None if k >= k_end or T - t_in < MIN_DWELL else float(t_in))
+        return out
+
+    z_per = settled(acc["z_last_out"])
+    return {
+        "iae": np.asarray(acc["iae"]) * deg,
+        "rms_error": np.sqrt(np.asarray(acc["ise"]) / T) * deg if T > 0 else np.zeros(6),
+        "settling_time": settled(acc["settle_last_out"]),
+        "z_settle_time": {
+            "per_dof": z_per,
+            "max": None if any(v is None for v in z_per) else max(z_per),
+            "tolerance": np.asarray(acc["z_band"]) * deg,
+        },
+        "motion_metrics": "full rate (every physics step)",
+    }
+
+
+def _recorded_motion_metrics(result, t, T, step, z_tolerance) -> dict[str, Any]:
+    """The same metrics from the recorded (possibly decimated) samples."""
+    e_deg = to_deg(result.e)
+    dist = pose_diff(result.setpoint, result.eta)
+    band = np.where(step > 1e-12, SETTLE_FRACTION * step, ZERO_STEP_BAND)
+    zscale = np.where(step > 1e-12, step, 1.0)
+    z_per = settle_time(t, to_deg(result.z), z_tolerance * zscale)
+    return {
+        "iae": _trapz(np.abs(e_deg), t),
+        "rms_error": (
+            np.sqrt(_trapz(e_deg**2, t) / T) if T > 0 else np.sqrt(np.mean(e_deg**2, axis=0))
+        ),
+        "settling_time": settle_time(t, dist, band),
+        "z_settle_time": {
+            "per_dof": z_per,
+            "max": None if any(v is None for v in z_per) else max(z_per),
+            "tolerance": z_tolerance * zscale,
+        },
+        "motion_metrics": "recorded samples",
+    }
+
+
 def compute_metrics(result, z_tolerance: float = 0.01) -> dict[str, Any]:
     """The per-DOF and thrust metrics of a Result (see the module docstring); not yet cleaned."""
     t = np.asarray(result.t, float)
@@ -178,24 +235,13 @@ def compute_metrics(result, z_tolerance: float = 0.01) -> dict[str, Any]:
         )
     else:
         m["final_pose_error"] = pose_diff(result.setpoint[-1], result.eta[-1])
-        e_deg = to_deg(result.e)
-        m["iae"] = _trapz(np.abs(e_deg), t)
-        m["rms_error"] = (
-            np.sqrt(_trapz(e_deg**2, t) / T) if T > 0 else np.sqrt(np.mean(e_deg**2, axis=0))
-        )
-        # settling: distance to the active setpoint, band from the overall step
-        dist = pose_diff(result.setpoint, result.eta)
         step = np.abs(pose_diff(result.setpoint[-1], result.eta[0]))
-        band = np.where(step > 1e-12, SETTLE_FRACTION * step, ZERO_STEP_BAND)
-        m["settling_time"] = settle_time(t, dist, band)
         m["step"] = step
-        zscale = np.where(step > 1e-12, step, 1.0)
-        z_per = settle_time(t, to_deg(result.z), z_tolerance * zscale)
-        m["z_settle_time"] = {
-            "per_dof": z_per,
-            "max": None if any(v is None for v in z_per) else max(z_per),
-            "tolerance": z_tolerance * zscale,
-        }
+        acc = result.accum or {}
+        if "iae" in acc:
+            m.update(_motion_metrics(result, acc))
+        else:  # a Result built by hand: from the recorded samples
+            m.update(_recorded_motion_metrics(result, t, T, step, z_tolerance))
     m.update(_thrust_metrics(result))
     m["n_steps"] = int(result.n_steps)
     m["n_samples"] = n

@@ -75,6 +75,7 @@ def build_summary(result, scenario) -> dict[str, Any]:
     s = summarize(result, scenario)
     s["config"] = scenario_to_dict(scenario)
     # every parameter the controller ran with, defaults included (the file may give only some)
+    s["controller_preset"] = getattr(result, "controller_preset", None)
     s["controller_params"] = dict(getattr(result, "controller_params", {}) or {})
     s["versions"] = versions()
     return clean(s)

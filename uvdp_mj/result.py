@@ -39,7 +39,9 @@ class Result:
     ``internals`` holds each exported controller state (e.g. ``"d_hat_plus"``: (N, 6)).
     ``accum`` holds full-rate accumulators (every physics step, not decimated):
     ``thrust_energy`` (N²·s, ∫Σu² dt), ``thrust_tv`` (N, Σ|Δu|), ``max_abs_thrust`` (N),
-    ``tau_tv`` (N, Σ|Δτ_cmd| over the 6 DOF).
+    ``tau_tv`` (N, Σ|Δτ_cmd| over the 6 DOF); per DOF (lists of 6, SI, rad): ``iae`` (∫|e|dt),
+    ``ise`` (∫e²dt), ``settle_last_out`` / ``z_last_out`` (the last step k outside the settling /
+    z band, −1 if never) and ``z_band`` (uvdp_mj.loop.motion_metrics).
     """
 
     scenario: str
@@ -65,7 +67,7 @@ class Result:
     thrust_cmd: np.ndarray
     thrust: np.ndarray
     internals: dict[str, np.ndarray] = field(default_factory=dict)
-    accum: dict[str, float] = field(default_factory=dict)
+    accum: dict[str, float | list[float]] = field(default_factory=dict)
     status: str = "ok"  # "ok" | "diverged" (expectation_failed is set by the scenario checks)
     status_reason: str = ""
     diverged_at: float | None = None
@@ -75,6 +77,7 @@ class Result:
     lam: float = 1.0  # λ used for z in this result
     #: the controller's parameters as resolved (defaults filled in), for the summary
     controller_params: dict = field(default_factory=dict)
+    controller_preset: str | None = None  #: the [controller] preset the parameters came from
 
     @classmethod
     def allocate(

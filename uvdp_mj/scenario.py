@@ -47,6 +47,7 @@ reference.waypoints                       7-float rows [t, η]        s, m, deg 
 reference.prefilter.zeta                  float > 0 | 6 floats > 0   —            3.0
 reference.prefilter.omega                 float > 0 | 6 floats > 0   rad/s        2.0
 controller.name                           registered name            —            required
+controller.preset                         str (the class's presets)  —            None
 controller.params                         table (controller's)       see class    {}
 expect.final_pose_error_max               6 floats ≥ 0 | None        m, deg       None
 expect.z_settle_time_max                  float ≥ 0 | None           s            None
@@ -73,6 +74,8 @@ Notes
 * ``reference``: exactly one of ``setpoint`` / ``waypoints``; waypoint times strictly increase
   from 0, each row is held from its time until the next, and goes through the pre-filter (eq. 6).
 * ``controller.params`` is validated by the controller class's ``from_config`` at load time.
+  With ``controller.preset``, the preset's values depend on the vehicle: the keys and types of
+  ``params`` are checked at load time, the resolved table when the run is built (still exit 2).
 * ``output.z_tolerance``: the "|z_i| stays below" metric uses z_tolerance × |step_i| (m or deg; a
   DOF with a zero step uses z_tolerance × 1 m or 1°).
 * Command-line overrides ``--set a.b.c=VALUE``: VALUE is parsed as a TOML value (``30``,
@@ -388,6 +391,9 @@ class ControllerConfig(_Model):
     """[controller]: a registered controller and its parameter table."""
 
     name: StrictStr
+    # a named parameter set of the controller (its class's ``presets``), resolved for the vehicle
+    # when the run is built; ``params`` override it
+    preset: StrictStr | None = None
     params: dict[str, Any] = {}
 
     @field_validator("name")
@@ -634,8 +640,17 @@ def _check_controller_params(scn: Scenario, file: str) -> None:
             f"{file}: controller.name: cannot load controller '{name}' "
             f"({registry()[name]}): {type(exc).__name__}: {exc}"
         ) from None
+    preset = scn.controller.preset
     try:
-        cls.from_config(dict(scn.controller.params))
+        if preset is not None and preset not in cls.presets:
+            known = ", ".join(sorted(cls.presets)) or "none"
+            raise UvdpInputError(
+                f"controller.preset: '{name}' has no preset '{preset}' (presets: {known})"
+            )
+        if preset is None:
+            cls.from_config(dict(scn.controller.params))
+        else:  # the preset's values need the vehicle: the whole table is checked at build
+            cls.check_keys(dict(scn.controller.params))
     except UvdpInputError as exc:
         msg = str(exc)
         if not msg.startswith("controller."):

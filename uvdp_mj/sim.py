@@ -18,9 +18,11 @@ import numpy as np
 
 from uvdp_mj import loop as L
 from uvdp_mj.allocation import effective_tam
-from uvdp_mj.controller import Controller, get_controller_class
+from uvdp_mj.controller import Controller, ControllerContext, get_controller_class
 from uvdp_mj.errors import UvdpInputError
 from uvdp_mj.kinematics import quat_from_euler, rzyx, tzyx, wrap_angle
+from uvdp_mj.metrics import SETTLE_FRACTION, ZERO_STEP_BAND
+from uvdp_mj.metrics import wrap_rad as wrap_angle_array
 from uvdp_mj.reference import transition_matrices
 from uvdp_mj.result import Result
 from uvdp_mj.vehicle import VehicleDescription, describe, load_model
@@ -63,7 +65,12 @@ def apply_overrides(model: mujoco.MjModel, overrides) -> None:
         s = getattr(overrides, key)
         if s != 1.0:
             for nm in names:
-                model.numeric(nm).data[:] *= s
+                try:
+                    model.numeric(nm).data[:] *= s
+                except KeyError:
+                    raise UvdpInputError(
+                        f'vehicle.overrides.{key}: the model has no <numeric name="{nm}"> to scale'
+                    ) from None
 
 
 def _free_body(model) -> int:
@@ -111,22 +118,18 @@ def build(scenario, controller: Controller | None = None) -> Simulation:
         "Euler": mujoco.mjtIntegrator.mjINT_EULER,
         "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
     }[scn.sim.integrator]
-    apply_overrides(model, scn.vehicle.overrides)
-    data = mujoco.MjData(model)
-    mujoco.mj_setConst(model, data)
-    vehicle = describe(model, str(scn.vehicle.model))
-    # the controller is given the nominal vehicle (the model file), never the perturbed plant
+    # the controller is given the nominal vehicle (the model file), never the perturbed plant;
+    # describing it first also checks the model before the overrides touch its numerics
+    nominal = describe(model, str(scn.vehicle.model))
     ov = scn.vehicle.overrides
     perturbed = any(
         getattr(ov, k) != 1.0
         for k in ("mass_scale", "added_mass_scale", "damping_scale", "buoyancy_scale")
     )
-    if perturbed:
-        nominal_model = load_model(scn.vehicle.model)
-        nominal_model.opt.timestep = scn.sim.timestep
-        nominal = describe(nominal_model, str(scn.vehicle.model))
-    else:
-        nominal = vehicle
+    apply_overrides(model, ov)
+    data = mujoco.MjData(model)
+    mujoco.mj_setConst(model, data)
+    vehicle = describe(model, str(scn.vehicle.model)) if perturbed else nominal
     n = vehicle.n_thrusters
     h = scn.sim.timestep
     ctrl_every = int(round(scn.sim.control_period / h))
@@ -139,7 +142,10 @@ def build(scenario, controller: Controller | None = None) -> Simulation:
 
     if controller is None:
         cls = get_controller_class(scn.controller.name)
-        controller = cls.from_config(dict(scn.controller.params))
+        context = ControllerContext(nominal, scn.sim.control_period, scn.plant.deadzone.level)
+        values = cls.resolve(scn.controller.preset, dict(scn.controller.params), context)
+        controller = cls.from_config(values)
+        controller.preset = scn.controller.preset
     try:
         controller.reset(nominal, rng_ctrl, scn.sim.control_period)
     except ValueError as exc:
@@ -197,6 +203,10 @@ def build(scenario, controller: Controller | None = None) -> Simulation:
     eta_dot0 = np.concatenate([R0 @ nu0[:3], tzyx(att[0], att[1]) @ nu0[3:]])  # J(η₀)ν₀
     V6[L.V_REF] = eta0
     V6[L.V_REF_DOT] = eta_dot0
+    V6[L.V_SETTLE_BAND], V6[L.V_Z_BAND] = metric_bands(
+        _final_setpoint(scn.reference, n_steps * h), eta0, scn.output.z_tolerance
+    )
+    V6[L.V_LAST_OUT] = V6[L.V_LAST_OUT_Z] = -1.0
 
     VN = np.zeros((L.N_SIZE, n))
     VN[L.N_UMIN] = [t.min_thrust for t in vehicle.thrusters]
@@ -301,6 +311,29 @@ def _faults(faults, vehicle) -> np.ndarray:
     return np.array(rows, float).reshape(-1, 4)
 
 
+def _final_setpoint(ref, t_end: float) -> np.ndarray:
+    """y_d active at t_end (m, rad)."""
+    wp = _waypoints(ref)
+    return wp[np.flatnonzero(wp[:, 0] <= t_end + 1e-12)[-1], 1:]
+
+
+def metric_bands(y_final: np.ndarray, eta0: np.ndarray, z_tolerance: float):
+    """(settling band, z band) per DOF in SI/rad, from the overall step |y_d(T) − η(0)|.
+
+    Settling: SETTLE_FRACTION·step (ZERO_STEP_BAND when the step is 0); z: z_tolerance·step in m
+    and deg (z_tolerance·1 m or 1° when the step is 0). See uvdp_mj.metrics.
+    """
+    step = np.abs(y_final - eta0)
+    step[3:] = np.abs(wrap_angle_array(y_final[3:] - eta0[3:]))
+    zero = step <= np.r_[np.full(3, 1e-12), np.full(3, math.radians(1e-12))]
+    settle = np.where(
+        zero, np.r_[ZERO_STEP_BAND[:3], np.deg2rad(ZERO_STEP_BAND[3:])], SETTLE_FRACTION * step
+    )
+    unit = np.r_[np.ones(3), np.full(3, math.radians(1.0))]
+    z_band = z_tolerance * np.where(zero, unit, step)
+    return settle, z_band
+
+
 def _waypoints(ref) -> np.ndarray:
     if ref.setpoint is not None:
         rows = [[0.0, *ref.setpoint]]
@@ -402,6 +435,12 @@ def _result(sim: Simulation, wall: float, jit_time: float) -> Result:
         "thrust_tv": float(F[L.F_TV]),
         "max_abs_thrust": float(F[L.F_MAXU]),
         "tau_tv": float(F[L.F_TAU_TV]),
+        # motion metrics (motion_metrics: every physics step; SI, rad)
+        "iae": Ld.V6[L.V_IAE].tolist(),
+        "ise": Ld.V6[L.V_ISE].tolist(),
+        "settle_last_out": Ld.V6[L.V_LAST_OUT].tolist(),
+        "z_last_out": Ld.V6[L.V_LAST_OUT_Z].tolist(),
+        "z_band": Ld.V6[L.V_Z_BAND].tolist(),
     }
     status = int(Ld.I[L.I_STATUS])
     res.n_steps = int(Ld.I[L.I_K])
@@ -410,6 +449,7 @@ def _result(sim: Simulation, wall: float, jit_time: float) -> Result:
     params = getattr(sim.controller, "params", None)
     if is_dataclass(params):
         res.controller_params = asdict(params)
+    res.controller_preset = getattr(sim.controller, "preset", None)
     res.lam = float(F[L.F_LAM])
     bad_warnings = [
         w for w in (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL,

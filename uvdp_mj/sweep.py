@@ -35,7 +35,10 @@ def sweep_sample(base: str, overrides: dict, index: int, columns: tuple[str, ...
 
         s = summarize(sim.run(scn), scn)
     except UvdpInputError as exc:
-        row.update(status="invalid", passed=False, error=str(exc))
+        msg = str(exc)
+        if not msg.startswith(str(base)):
+            msg = f"{base}: {msg}"
+        row.update(status="invalid", passed=False, error=msg)
         return row
     row.update(status=s["status"], passed=s["passed"], error="")
     for key in _SWEEP_PER_DOF:

@@ -1,0 +1,239 @@
+"""Issue 9: stable discretisation of the adaptive laws, metrics from the motion, presets.
+
+Each test compares against theory or an independent computation: the analytic solution of the
+held leakage ODE, an ODE solver for eq. 35's δ, the measured convergence order of two
+discretisations, a trapezoid over the full-rate record, and the presets' documented rules.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import uvdp_mj
+from controllers.drfnn import DRFNNController, delta_update, leak_update, robust_preset
+from controllers.pid import PIDController
+from uvdp_mj.controller import ControllerContext
+from uvdp_mj.errors import UvdpInputError
+from uvdp_mj.metrics import settle_time, summarize
+from uvdp_mj.vehicle import describe, load_model
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "scenarios" / "paper_case.toml"
+ROV = ROOT / "models" / "rov6dof.xml"
+
+
+def _run(path, sets):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        scn = uvdp_mj.load_scenario(path, sets)
+        return scn, uvdp_mj.run(scn)
+
+
+# -- discretisation ------------------------------------------------------------------------------
+@pytest.mark.parametrize("x", [1e-6, 0.5, 3.0, 100.0])
+def test_exact_leakage_is_the_solution_for_any_step(x):
+    """Ė = g(d − λE) with d held: E(t) = d/λ + (E0 − d/λ)e^(−gλt), whatever h·g·λ = x."""
+    g, lam, d, E0, n = 2.0, 0.7, 1.3, -4.0, 20
+    h = x / (g * lam)
+    E = np.array([E0])
+    for _ in range(n):
+        E = leak_update(E, d, h * g, lam, "exact")
+    t = n * h
+    expected = d / lam + (E0 - d / lam) * math.exp(-g * lam * t)
+    assert E[0] == pytest.approx(expected, rel=1e-12, abs=1e-12)
+    # the implicit form is stable too; explicit Euler is stable only for x < 2
+    Ei = np.array([E0])
+    Ee = np.array([E0])
+    for _ in range(n):
+        Ei = leak_update(Ei, d, h * g, lam, "implicit")
+        Ee = leak_update(Ee, d, h * g, lam, "euler")
+    assert abs(Ei[0] - d / lam) <= abs(E0 - d / lam)
+    if x > 2.0:
+        assert abs(Ee[0] - d / lam) > 1e3 * abs(E0 - d / lam)  # Euler's artefact: it blows up
+
+
+@pytest.mark.parametrize("z, Dhat", [(0.3, 2.0), (0.01, 50.0), (1.5, 0.1)])
+def test_exact_delta_matches_an_ode_solver(z, Dhat):
+    """δ̇ = −γ_Δ|z|Δ̂/(z² + δ) over one period with z, Δ̂ held, against DOP853."""
+    gamma, h, delta0, dmin = 0.1, 0.05, 0.5, 1e-6
+    sol = solve_ivp(
+        lambda t, d: [-gamma * abs(z) * Dhat / (z * z + d[0])],
+        (0.0, h),
+        [delta0],
+        method="DOP853",
+        rtol=1e-12,
+        atol=1e-14,
+    )
+    exact = delta_update(np.array([delta0]), z, abs(z), Dhat, h * gamma, dmin, "exact")[0]
+    assert exact == pytest.approx(max(sol.y[0, -1], dmin), rel=1e-9)
+    euler = delta_update(np.array([delta0]), z, abs(z), Dhat, h * gamma, dmin, "euler")[0]
+    assert abs(euler - sol.y[0, -1]) > abs(exact - sol.y[0, -1])
+
+
+def test_default_update_and_euler_agree_to_first_order():
+    """On the paper case (1 s, timestep = control period = h), the difference between the exact
+    and the Euler discretisation of the NN weights and of δ halves with h: measured order ≈ 1
+    (0.99–1.06 when written)."""
+    diffs = []
+    for h in (0.002, 0.001, 0.0005):
+        sets = [f"sim.timestep={h}", f"sim.control_period={h}", "scenario.duration=1.0"]
+        sets += ["output.compare={}", "output.decimation=1"]
+        _, a = _run(PAPER, [*sets, 'controller.params.leakage_update="exact"'])
+        _, b = _run(PAPER, [*sets, 'controller.params.leakage_update="euler"'])
+        diffs.append(
+            [np.max(np.abs(a.internals[k][-1] - b.internals[k][-1])) for k in ("W_norm", "delta")]
+        )
+    d = np.array(diffs)
+    assert np.all(d > 0)
+    order = np.log2(d[:-1] / d[1:])
+    assert np.all((order > 0.85) & (order < 1.2)), order
+
+
+@pytest.mark.parametrize(
+    "control_period, heading",
+    [(0.01, 5.0), (0.005, 5.0), (0.001, 120.0), (0.001, 180.0), (0.01, 180.0)],
+)
+def test_paper_preset_stays_finite(control_period, heading):
+    """No non-finite value with the paper preset for control periods up to 10 ms and heading
+    steps up to 180° (explicit Euler diverged to NaN at 4.35 s with h = 10 ms). The paper's
+    body-frame split does not converge at 180° (README: beyond 20°); it must stay finite."""
+    sets = [
+        'controller.preset="paper"',
+        "controller.params={}",
+        f"sim.control_period={control_period}",
+        f"reference.setpoint=[5, 2, 5, 5, 5, {heading}]",
+        "output.compare={}",
+        "scenario.duration=60.0",
+    ]
+    scn, res = _run(PAPER, sets)
+    assert res.status == "ok", res.status_reason
+    for name, arr in res.arrays().items():
+        assert np.all(np.isfinite(arr)), name
+    if heading <= 5.0:  # the paper's own set-point still converges
+        s = summarize(res, scn)
+        assert max(abs(v) for v in s["final_pose_error"][:3]) < 0.01
+
+
+# -- metrics from the motion ---------------------------------------------------------------------
+def test_metrics_do_not_depend_on_decimation():
+    sums = []
+    for dec in (1, 100):
+        scn, res = _run(PAPER, [f"output.decimation={dec}", "output.compare={}"])
+        sums.append(summarize(res, scn))
+    a, b = sums
+    assert a["motion_metrics"].startswith("full rate")
+    np.testing.assert_allclose(a["iae"], b["iae"], rtol=1e-9, atol=0)
+    np.testing.assert_allclose(a["rms_error"], b["rms_error"], rtol=1e-9, atol=0)
+    assert a["settling_time"] == b["settling_time"]
+    assert a["z_settle_time"] == b["z_settle_time"]
+
+
+def test_full_rate_metrics_equal_an_independent_computation():
+    """With decimation 1 the record holds every step: a trapezoid over it and settle_time() on it
+    give the loop's accumulators."""
+    scn, res = _run(PAPER, ["output.decimation=1", "output.compare={}", "scenario.duration=40.0"])
+    s = summarize(res, scn)
+    e = res.e.copy()
+    e[:, 3:] = np.rad2deg(e[:, 3:])
+    np.testing.assert_allclose(s["iae"], np.trapezoid(np.abs(e), res.t, axis=0), rtol=1e-9)
+    z = res.z.copy()
+    z[:, 3:] = np.rad2deg(z[:, 3:])
+    tol = np.asarray(s["z_settle_time"]["tolerance"])
+    assert settle_time(res.t, z, tol) == s["z_settle_time"]["per_dof"]
+
+
+# -- presets --------------------------------------------------------------------------------------
+def _rexrov():
+    return describe(load_model(ROV), str(ROV))
+
+
+def _scaled(v, mass=1.0, thrust=1.0):
+    thrusters = tuple(
+        dataclasses.replace(t, min_thrust=t.min_thrust * thrust, max_thrust=t.max_thrust * thrust)
+        for t in v.thrusters
+    )
+    return dataclasses.replace(v, M_RB=v.M_RB * mass, M_A=v.M_A * mass, thrusters=thrusters)
+
+
+def test_robust_preset_follows_its_rule():
+    v = _rexrov()
+    h = 0.001
+    p = robust_preset(ControllerContext(v, h, "dof"))
+    m = np.diag(v.M_RB + v.M_A)
+    K_expected = np.r_[0.1 * m[:3], 10.0 * m[3:] * math.pi / 180.0]
+    np.testing.assert_allclose(p["K"], K_expected, rtol=1e-12)
+    # twice the mass: twice K; the boundary layer (∝ K/m) and the projection (∝ capacity) stay
+    p2 = robust_preset(ControllerContext(_scaled(v, mass=2.0), h, "dof"))
+    np.testing.assert_allclose(p2["K"], 2.0 * np.asarray(p["K"]), rtol=1e-12)
+    np.testing.assert_allclose(p2["tau_width"], p["tau_width"], rtol=1e-12)
+    np.testing.assert_allclose(p2["d_max"], p["d_max"], rtol=1e-12)
+    # half the thrust: half the projection bound, half the width, half γ_d
+    p3 = robust_preset(ControllerContext(_scaled(v, thrust=0.5), h, "dof"))
+    np.testing.assert_allclose(p3["d_max"], 0.5 * np.asarray(p["d_max"]), rtol=1e-9)
+    np.testing.assert_allclose(p3["tau_width"], 0.5 * np.asarray(p["tau_width"]), rtol=1e-9)
+    assert p3["gamma_d"] == pytest.approx(0.5 * p["gamma_d"], rel=1e-9)
+    # the width follows the control period
+    p4 = robust_preset(ControllerContext(v, 10 * h, "dof"))
+    np.testing.assert_allclose(p4["tau_width"], 10 * np.asarray(p["tau_width"]), rtol=1e-12)
+    # thruster level: one channel per thruster, from each thruster's limit
+    pt = robust_preset(ControllerContext(v, h, "thruster"))
+    assert len(pt["d_max"]) == len(pt["tau_width"]) == v.n_thrusters
+    np.testing.assert_allclose(pt["d_max"], 0.2 * 2000.0)
+
+
+def test_pid_default_preset_follows_its_rule():
+    v = _scaled(_rexrov(), mass=3.0)
+    p = PIDController.presets["default"].rule(ControllerContext(v, 0.001))
+    m = np.diag(v.M_RB + v.M_A)
+    wn = np.r_[np.full(3, 0.85), np.full(3, 5.0)]
+    per = np.r_[np.ones(3), np.full(3, math.pi / 180.0)]
+    np.testing.assert_allclose(p["Kp"], m * wn**2 * per, rtol=1e-12)
+    np.testing.assert_allclose(p["Kd"], 2 * m * wn * per, rtol=1e-12)
+
+
+def test_preset_in_a_scenario_params_override_and_auto(tmp_path):
+    text = PAPER.read_text()
+    start = text.index("[controller]")
+    end = text.index("[expect]")
+    body = text[:start] + '[controller]\nname = "drfnn"\npreset = "robust"\n[controller.params]\n'
+    body += "K = [1, 2, 3, 4, 5, 6]\n\n" + text[end:]
+    body = body.replace("../models/", f"{ROOT}/models/")
+    p = tmp_path / "s.toml"
+    p.write_text(body)
+    from uvdp_mj import sim
+
+    b = sim.build(uvdp_mj.load_scenario(p, ["scenario.duration=0.01", "output.compare={}"]))
+    assert b.controller.params.K == (1.0, 2.0, 3.0, 4.0, 5.0, 6.0)  # the override wins
+    assert b.controller.params.membership == "smooth"  # the preset's value
+    assert b.controller.params.compensator_at == "dof"  # "auto" at a DOF-level dead-zone
+    scn = uvdp_mj.load_scenario(p, ['plant.deadzone={ level = "thruster" }', "output.compare={}"])
+    b = sim.build(scn)
+    assert b.controller.params.compensator_at == "thruster" and b.controller.command == "thrusts"
+    with pytest.raises(UvdpInputError, match=r"controller\.preset: 'drfnn' has no preset 'nope'"):
+        uvdp_mj.load_scenario(p, ['controller.preset="nope"'])
+    with pytest.raises(UvdpInputError, match=r"controller\.params\.bogus"):
+        uvdp_mj.load_scenario(p, ["controller.params.bogus=1"])
+
+
+def test_auto_must_be_resolved_before_reset():
+    c = DRFNNController(compensator_at="auto")
+    with pytest.raises(ValueError, match="compensator_at"):
+        c.reset(_rexrov(), np.random.default_rng(0), 0.001)
+
+
+# -- the robustness cases -------------------------------------------------------------------------
+ROBUSTNESS = sorted((ROOT / "scenarios" / "robustness").glob("*.toml"))
+
+
+@pytest.mark.parametrize("path", ROBUSTNESS, ids=[p.stem for p in ROBUSTNESS])
+def test_robustness_case_holds_its_expectations(path):
+    scn, res = _run(path, ["output.compare={}"])
+    s = summarize(res, scn)
+    assert s["passed"], [e for e in s["expectations"] if not e["passed"]]
