@@ -137,14 +137,19 @@ class Controller:
         plant-dependent values (``resolve_auto``) filled in."""
         values: dict[str, Any] = {}
         if preset is not None:
-            if preset not in cls.presets:
-                known = ", ".join(sorted(cls.presets)) or "none"
-                raise UvdpInputError(
-                    f"controller.preset: '{cls.name}' has no preset '{preset}' (presets: {known})"
-                )
-            values = dict(cls.presets[preset].rule(context))
+            values = dict(cls.get_preset(preset).rule(context))
         values.update(params)
         return cls.resolve_auto(values, context)
+
+    @classmethod
+    def get_preset(cls, preset: str) -> Preset:
+        """The preset named ``preset``; an input error naming ``controller.preset`` if unknown."""
+        if preset not in cls.presets:
+            known = ", ".join(sorted(cls.presets)) or "none"
+            raise UvdpInputError(
+                f"controller.preset: '{cls.name}' has no preset '{preset}' (presets: {known})"
+            )
+        return cls.presets[preset]
 
     @classmethod
     def resolve_auto(cls, values: dict[str, Any], context: ControllerContext) -> dict[str, Any]:

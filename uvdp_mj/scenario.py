@@ -642,11 +642,8 @@ def _check_controller_params(scn: Scenario, file: str) -> None:
         ) from None
     preset = scn.controller.preset
     try:
-        if preset is not None and preset not in cls.presets:
-            known = ", ".join(sorted(cls.presets)) or "none"
-            raise UvdpInputError(
-                f"controller.preset: '{name}' has no preset '{preset}' (presets: {known})"
-            )
+        if preset is not None:
+            cls.get_preset(preset)
         if preset is None:
             cls.from_config(dict(scn.controller.params))
         else:  # the preset's values need the vehicle: the whole table is checked at build
