@@ -463,6 +463,13 @@ KERNEL_CASES = [
         gamma_b=(1.0, 2.0, 3.0, 4.0, 5.0, 6.0),
         leakage_update="implicit",
     ),
+    dict(membership="smooth", tau_width=3.0, membership_filter=0.02, adapt_band=0.03),
+    dict(
+        compensator_at="thruster",
+        membership="crisp",
+        membership_filter=0.005,
+        adapt_band=(0.0, 0.01, 0.02, 0.03, 0.04, 0.05, 0.06, 0.07),
+    ),
 ]
 
 
@@ -560,3 +567,31 @@ def test_closed_loop_double_integrators_with_deadzone():
     assert np.all(np.abs(z_on[-5000:]) < tol)  # and stays there for the last 5 s
     assert np.all(iae_on < iae_off), (iae_on, iae_off)
     assert not np.all(np.abs(z_off[-1]) < tol)  # without the compensator the dead-zone wins
+
+
+def test_membership_filter_is_the_exact_first_order_lag_and_adapt_band_freezes_d_hat():
+    """A held τ: τ_f(t) = τ(1 − e^(−t/T)) exactly at every step; |s| ≤ band: d̂± never move."""
+    T, n = 0.05, 120
+    c = make(
+        use_nn=False,
+        use_robust=False,
+        membership="smooth",
+        tau_width=5.0,
+        membership_filter=T,
+        adapt_band=1.0,
+    )
+    obs = observation(
+        [0, 0, 0, 0, 0, 0], np.zeros(6), [0.1, -0.2, 0.3, 1e-3, 2e-3, -3e-3], np.zeros(6)
+    )
+    tau = c.step(obs) - c.internals()["tau_F"]  # the pre-compensation command (held)
+    for _ in range(n - 1):
+        c.step(obs)
+    np.testing.assert_allclose(c.state.v_filt, tau * -np.expm1(-n * H / T), rtol=1e-12)
+    # |z| = λ|e| ≤ 0.7·0.3 m (and ≤ 0.12 deg) < band = 1: no adaptation at all
+    np.testing.assert_array_equal(c.state.d_plus, 0.0)
+    np.testing.assert_array_equal(c.state.d_minus, 0.0)
+    # without the band the same run adapts
+    c2 = make(use_nn=False, use_robust=False, membership="smooth", tau_width=5.0)
+    for _ in range(n):
+        c2.step(obs)
+    assert np.all(np.abs(c2.state.d_plus - c2.state.d_minus) > 0)

@@ -182,10 +182,12 @@ def test_robust_preset_follows_its_rule():
     # the width follows the control period
     p4 = robust_preset(ControllerContext(v, 10 * h, "dof"))
     np.testing.assert_allclose(p4["tau_width"], 10 * np.asarray(p["tau_width"]), rtol=1e-12)
-    # thruster level: one channel per thruster, from each thruster's limit
+    # a dead-zone on each thruster: the same DOF-space compensator (measured better, see the rule)
     pt = robust_preset(ControllerContext(v, h, "thruster"))
-    assert len(pt["d_max"]) == len(pt["tau_width"]) == v.n_thrusters
-    np.testing.assert_allclose(pt["d_max"], 0.2 * 2000.0)
+    assert pt["compensator_at"] == "dof" and pt["tau_width"] == p["tau_width"]
+    assert p["membership_filter"] == 0.0  # noise-free sensors: no filter
+    pn = robust_preset(ControllerContext(v, h, "dof", (0.005, 0.05, 0.01)))
+    assert pn["membership_filter"] == pytest.approx(0.03)
 
 
 def test_pid_default_preset_follows_its_rule():
@@ -212,9 +214,14 @@ def test_preset_in_a_scenario_params_override_and_auto(tmp_path):
     b = sim.build(uvdp_mj.load_scenario(p, ["scenario.duration=0.01", "output.compare={}"]))
     assert b.controller.params.K == (1.0, 2.0, 3.0, 4.0, 5.0, 6.0)  # the override wins
     assert b.controller.params.membership == "smooth"  # the preset's value
-    assert b.controller.params.compensator_at == "dof"  # "auto" at a DOF-level dead-zone
-    scn = uvdp_mj.load_scenario(p, ['plant.deadzone={ level = "thruster" }', "output.compare={}"])
-    b = sim.build(scn)
+    thr = ['plant.deadzone={ level = "thruster" }', "output.compare={}"]
+    b = sim.build(uvdp_mj.load_scenario(p, thr))
+    assert b.controller.params.compensator_at == "dof" and b.controller.command == "wrench"
+    # the paper preset's compensator_at = "auto" follows the plant's dead-zone level
+    paper = ['controller.preset="paper"', "controller.params={}"]
+    b = sim.build(uvdp_mj.load_scenario(p, paper + ["output.compare={}"]))
+    assert b.controller.params.compensator_at == "dof"
+    b = sim.build(uvdp_mj.load_scenario(p, paper + thr))
     assert b.controller.params.compensator_at == "thruster" and b.controller.command == "thrusts"
     with pytest.raises(UvdpInputError, match=r"controller\.preset: 'drfnn' has no preset 'nope'"):
         uvdp_mj.load_scenario(p, ['controller.preset="nope"'])

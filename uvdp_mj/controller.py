@@ -103,12 +103,15 @@ class ControllerContext:
     """What a preset rule may read (everything in SI).
 
     vehicle: the nominal ``VehicleDescription`` (the model file, never the perturbed plant);
-    control_period: s; deadzone_level: the plant's ``"dof" | "thruster" | "none"``.
+    control_period: s; deadzone_level: the plant's ``"dof" | "thruster" | "none"``;
+    sensor_noise: the sensor specification a designer knows, (position m, attitude deg, velocity
+    m/s and deg/s) standard deviations (``[plant.sensors]``; zeros = noise-free).
     """
 
     vehicle: Any
     control_period: float
     deadzone_level: str = "none"
+    sensor_noise: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)

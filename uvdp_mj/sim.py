@@ -142,7 +142,11 @@ def build(scenario, controller: Controller | None = None) -> Simulation:
 
     if controller is None:
         cls = get_controller_class(scn.controller.name)
-        context = ControllerContext(nominal, scn.sim.control_period, scn.plant.deadzone.level)
+        sn = scn.plant.sensors
+        noise = (sn.position_std, sn.attitude_std, sn.velocity_std)
+        context = ControllerContext(
+            nominal, scn.sim.control_period, scn.plant.deadzone.level, noise
+        )
         values = cls.resolve(scn.controller.preset, dict(scn.controller.params), context)
         controller = cls.from_config(values)
         controller.preset = scn.controller.preset
