@@ -6,8 +6,9 @@ Per physics step k (t_k = k·h):
 2. ``pre_control``: body state (η, ν, η̇), faults that become active, the active set-point,
    and — on a control step — the measured observation (η, η̇ with seeded noise) for the controller;
 3. the controller (compiled kernel, or the plug-in's Python ``step``) on control steps;
-4. ``post_control``: DOF-level dead-zone, allocation (TAM⁺ with limits), thrusters (dead-zone,
-   saturation, lag, faults) → ``ctrl``, disturbance, Fossen hydrodynamics → ``qfrc_applied``,
+4. ``post_control``: DOF-level dead-zone, allocation (TAM⁺ with limits), thrusters (linear:
+   dead-zone, saturation, lag, faults; t200: thrust → command u → curve → rotor dynamics, faults;
+   ``t200_thrusters``) → ``ctrl``, disturbance, Fossen hydrodynamics → ``qfrc_applied``,
    recording and full-rate accumulators, a finiteness check of everything about to be applied;
 5. ``mj_step2``: MuJoCo's actuation, acceleration and integration to t_{k+1};
 6. ``after_step``: advance the reference pre-filter.
@@ -36,8 +37,18 @@ from numba import njit, types
 from controllers.kernels import controller_step
 from uvdp_mj.allocation import allocate
 from uvdp_mj.kinematics import jacobian, wrap_angle
-from uvdp_mj.plant import body_state, deadzone, hydro_qfrc, thruster_update, wrench_of
+from uvdp_mj.plant import (
+    FAULT_EFFICIENCY,
+    FAULT_OFF,
+    FAULT_STUCK,
+    body_state,
+    deadzone,
+    hydro_qfrc,
+    thruster_update,
+    wrench_of,
+)
 from uvdp_mj.reference import activate_setpoint, prefilter_accel, prefilter_step
+from uvdp_mj.thruster_models import MODEL_T200, t200_command, t200_thrust
 
 # -- MuJoCo's C API for the compiled loop -----------------------------------------------------------
 # Registered by name so the numba cache stays valid across processes (addresses differ per process).
@@ -54,7 +65,8 @@ _mj_step2 = types.ExternalFunction("mj_step2", _sig)
 I_QPOS, I_QVEL, I_CTRL_EVERY, I_REC_EVERY, I_NSTEPS = 0, 1, 2, 3, 4
 I_DOF_DZ, I_REALLOC, I_KIND, I_NCMD, I_THRUST_CMD = 5, 6, 7, 8, 9
 I_STATUS, I_K, I_WP, I_FAULT, I_ROW, I_NINT, I_SATURATED = 10, 11, 12, 13, 14, 15, 16
-I_SIZE = 17
+I_T200 = 17  # 1 if any thruster is a t200 (t200_thrusters runs after thruster_update)
+I_SIZE = 18
 # status codes
 ST_OK, ST_NONFINITE, ST_EXPLODED, ST_NUMERICAL = 0, 1, 2, 3
 
@@ -94,7 +106,13 @@ V_SIZE = 31
 # -- n-vectors (VN rows) -----------------------------------------------------------------------------
 N_UMIN, N_UMAX, N_DZ_LO, N_DZ_HI, N_LAG, N_THRUST_CMD, N_MOTOR, N_OUT = 0, 1, 2, 3, 4, 5, 6, 7
 N_FKIND, N_FVAL, N_LO, N_HI, N_EFF, N_PREV_U = 8, 9, 10, 11, 12, 13
-N_SIZE = 14
+# t200 thrusters (uvdp_mj.thruster_models; rows unused by linear thrusters): the model code, the
+# thrust → command map (0: the inverse curve, 1: u = F/F_max, the dead-band left to the controller),
+# the curve's d, k₊, k₋, the command u and the static thrust F(u) of this step, and the exactly
+# discretised rotor dynamics x ← Ad x + Bd F(u), y = C x + D F(u) (Ad row-major, NSTATE = 3 states)
+N_MODEL, N_MAP, N_TD, N_TKP, N_TKN, N_UCMD, N_FSTATIC, N_DD = 14, 15, 16, 17, 18, 19, 20, 21
+N_AD, N_BD, N_CD, N_X = 22, 31, 34, 37
+N_SIZE = 40
 
 # -- record columns (REC) ----------------------------------------------------------------------------
 REC_6 = (
@@ -284,6 +302,8 @@ def post_control(
         VN[N_THRUST_CMD], VN[N_DZ_LO], VN[N_DZ_HI], VN[N_UMIN], VN[N_UMAX], VN[N_LAG],
         VN[N_FKIND], VN[N_FVAL], VN[N_MOTOR], VN[N_OUT],
     )  # fmt: skip
+    if I[I_T200] == 1:  # t200 thrusters replace what thruster_update gave them
+        t200_thrusters(VN)
     wrench_of(tam, VN[N_OUT], V6[V_TAU_APP])
     s = math.sin(F[F_DIST_OMEGA] * t + F[F_DIST_PHASE])
     for i in range(6):
@@ -321,6 +341,76 @@ def post_control(
     if ok and (k % I[I_REC_EVERY] == 0 or k == I[I_NSTEPS]):
         _record(I, F, V6, VN, internals, rec, t, n)
     return ok
+
+
+@njit(cache=True)
+def t200_thrusters(VN):
+    """One physics step of every t200 thruster (VN[N_MODEL] == MODEL_T200); others untouched.
+
+    The desired thrust F* (N_THRUST_CMD: the allocation's, within the asymmetric limits, or the
+    controller's own) → the command u ∈ [−1, 1] (N_UCMD) → the static thrust F(u) of the curve with
+    its hard dead-band (N_FSTATIC) → the rotor dynamics (N_AD…N_X) → the delivered thrust, kept
+    within the limits (N_MOTOR) → the fault (N_OUT), as in plant.thruster_update. The map F* → u:
+
+    * N_MAP = 0: the inverse curve, u = t200_command(clip(F*)): the dead-band is compensated by the
+      model, F(u) = F* (a thrust command meets no dead-zone);
+    * N_MAP = 1 (plant.deadzone.level = "thruster"): the loop inverts the curve's shape but not its
+      dead-band: u = t200_command(clip(DZ(F*))) with DZ eq. 26 of edges D± = d·F_max± (the
+      linear-equivalent dead-band, ThrusterSpec.deadzone_lower/upper), and u = d·F*/D± inside
+      them; so F(u) = clip(DZ(F*)): a thrust command meets exactly eq. 26 with the t200's
+      dead-band thrust, the same order as a linear thruster's (dead-zone, then the limits).
+    """
+    for j in range(VN.shape[1]):
+        if VN[N_MODEL, j] != MODEL_T200:
+            continue
+        lo = VN[N_UMIN, j]
+        hi = VN[N_UMAX, j]
+        fc = VN[N_THRUST_CMD, j]
+        d = VN[N_TD, j]
+        kp = VN[N_TKP, j]
+        kn = VN[N_TKN, j]
+        if VN[N_MAP, j] == 0.0:
+            u = t200_command(min(max(fc, lo), hi), d, kp, kn)
+        else:  # eq. 26 with the dead-band thrust D± = d·F_max± (the loop does not invert it)
+            dlo = d * lo
+            dhi = d * hi
+            f = min(max(deadzone(fc, dlo, dhi), lo), hi)
+            if f != 0.0:
+                u = t200_command(f, d, kp, kn)
+            elif fc >= 0.0:
+                u = d * fc / dhi if dhi > 0.0 else 0.0
+            else:
+                u = -d * fc / dlo if dlo < 0.0 else 0.0
+        VN[N_UCMD, j] = u
+        fs = t200_thrust(u, d, kp, kn)
+        VN[N_FSTATIC, j] = fs
+        x0 = VN[N_X, j]
+        x1 = VN[N_X + 1, j]
+        x2 = VN[N_X + 2, j]
+        y = VN[N_DD, j] * fs
+        for a in range(3):
+            s = VN[N_BD + a, j] * fs
+            s += VN[N_AD + 3 * a, j] * x0
+            s += VN[N_AD + 3 * a + 1, j] * x1
+            s += VN[N_AD + 3 * a + 2, j] * x2
+            VN[N_X + a, j] = s
+            y += VN[N_CD + a, j] * s
+        y = min(max(y, lo), hi)
+        kind = VN[N_FKIND, j]
+        if kind == FAULT_OFF:
+            for a in range(3):
+                VN[N_X + a, j] = 0.0
+            VN[N_MOTOR, j] = 0.0
+            VN[N_OUT, j] = 0.0
+        elif kind == FAULT_STUCK:
+            VN[N_MOTOR, j] = VN[N_FVAL, j]
+            VN[N_OUT, j] = VN[N_FVAL, j]
+        elif kind == FAULT_EFFICIENCY:
+            VN[N_MOTOR, j] = y
+            VN[N_OUT, j] = VN[N_FVAL, j] * y
+        else:
+            VN[N_MOTOR, j] = y
+            VN[N_OUT, j] = y
 
 
 @njit(cache=True)

@@ -17,6 +17,7 @@ import mujoco
 import numpy as np
 
 from uvdp_mj import loop as L
+from uvdp_mj import thruster_models as tm
 from uvdp_mj.allocation import effective_tam
 from uvdp_mj.controller import Controller, ControllerContext, get_controller_class
 from uvdp_mj.errors import UvdpInputError
@@ -238,6 +239,7 @@ def build(scenario, controller: Controller | None = None) -> Simulation:
     VN[L.N_FKIND] = -1
     VN[L.N_LO], VN[L.N_HI] = VN[L.N_UMIN], VN[L.N_UMAX]
     VN[L.N_EFF] = 1.0
+    I[L.I_T200] = _t200_rows(VN, vehicle, scn.plant, h)
 
     faults = _faults(scn.plant.faults, vehicle)
     for i, f in enumerate(scn.plant.faults):
@@ -284,6 +286,47 @@ def build(scenario, controller: Controller | None = None) -> Simulation:
         scn, model, data, vehicle, controller, loopdata, layout, internal_sizes, n_steps,
         ctrl_every, rec_every,
     )  # fmt: skip
+
+
+def _t200_rows(VN: np.ndarray, vehicle, plant, h: float) -> int:
+    """Fill the t200 rows of VN (loop.t200_thrusters); returns 1 if the vehicle has a t200.
+
+    A t200's dead-band is its curve's (user field 5), never eq. 26: its dead-zone and lag rows of
+    plant.thruster_update are neutral (0, 0, α = 1). plant.deadzone.level = "thruster" leaves the
+    dead-band to the controller (a thrust command meets eq. 26 with D± = d·F_max±, the thruster's
+    deadzone_lower/upper); otherwise the loop inverts the curve (no dead-zone left). Rotor
+    dynamics: the model's (user field 6), or with plant.thrusters.lag a first-order lag of
+    plant.thrusters.time_constant (default: the thruster's, for K(s) its dominant lag).
+    """
+    is_t200 = [t.model == "t200" for t in vehicle.thrusters]
+    if not any(is_t200):
+        return 0
+    dz = plant.deadzone
+    if dz.level == "thruster" and (dz.lower is not None or dz.upper is not None):
+        raise UvdpInputError(
+            "plant.deadzone.lower/upper: a t200 thruster's dead-band is its curve's (the model's "
+            "user field 5); at level 'thruster' leave the bounds out"
+        )
+    bank = tm.bank(vehicle.thrusters, h)
+    tc = plant.thrusters
+    for j, t in enumerate(vehicle.thrusters):
+        if not is_t200[j]:
+            continue
+        d, k_pos, k_neg, _ = bank["params"][j]
+        VN[L.N_MODEL, j] = tm.MODEL_T200
+        VN[L.N_MAP, j] = 1.0 if dz.level == "thruster" else 0.0
+        VN[L.N_TD, j], VN[L.N_TKP, j], VN[L.N_TKN, j] = d, k_pos, k_neg
+        VN[L.N_DZ_LO, j] = VN[L.N_DZ_HI, j] = 0.0
+        VN[L.N_LAG, j] = 1.0
+        if tc.lag:
+            Ad, Bd, C, D = tm.first_order(tc.time_constant or t.time_constant, h)
+        else:
+            Ad, Bd, C, D = bank["Ad"][j], bank["Bd"][j], bank["C"][j], bank["D"][j]
+        VN[L.N_AD : L.N_AD + 9, j] = np.ravel(Ad)
+        VN[L.N_BD : L.N_BD + 3, j] = Bd
+        VN[L.N_CD : L.N_CD + 3, j] = C
+        VN[L.N_DD, j] = D
+    return 1
 
 
 def _faults(faults, vehicle) -> np.ndarray:
