@@ -16,6 +16,7 @@ scenario.name                             str ([A-Za-z0-9_.-]+)      —        
 scenario.duration                         float > 0                  s            required
 scenario.seed                             int ≥ 0                    —            0
 scenario.description                      str                        —            ""
+scenario.split                            "train" | "test"           —            None (no suite)
 sim.timestep                              float > 0                  s            0.001
 sim.control_period                        float > 0, k·timestep      s            0.001
 sim.integrator                            "Euler" | "implicitfast"   —            "Euler"
@@ -151,6 +152,8 @@ class ScenarioMeta(_Model):
     duration: PosFloat  # s
     seed: Annotated[StrictInt, Field(ge=0)] = 0
     description: StrictStr = ""
+    #: benchmark-suite split (``uvdp suite`` / ``uvdp tune``): tuned on "train", reported on "test"
+    split: Literal["train", "test"] | None = None
 
 
 class SimConfig(_Model):
