@@ -11,16 +11,14 @@ N·m/(deg·s). Commands are SI.
 Anti-windup: the integral state is clamped so that |Ki·I| ≤ integral_limit (N, N·m), i.e.
 I_max = integral_limit/Ki.
 
-Default gains, for a RexROV-sized vehicle (m ≈ 1863 kg; effective surge/sway/heave masses
-≈ 2640/3090/5520 kg with added mass; roll/pitch/yaw inertia with added inertia ≈ 1060/1640/915
-kg·m²; righting moment B·BG ≈ 97 N·m/deg): Kp gives a closed-loop natural frequency ωn ≈ 0.85
-rad/s in translation and ≈ 5 rad/s in rotation, Kd a damping ratio ≈ 1; the integral time Kp/Ki
-= 5 s (translation), 3.3 s (rotation) removes the net buoyancy (≈ 260 N) and the righting moment
-at 5° roll/pitch (≈ 490 N·m), and tracks the paper's slow disturbance (200 N at 0.05 rad/s) to a
-few cm. Checked on a Fossen model of RexROV (no dead-zone, the paper's disturbance, pre-filter
-ξ = 3, Ω = 2, thrusts clipped at ±2000 N): final error < 1 mm / 0.01° after 100 s; |z| < 1 % of
-the step after 15–20 s, except sway and yaw (disturbance-driven, ≈ 80 s). integral_limit = 2000 N
-(N·m) is above those loads and below the thrusters' capacity.
+Gains. ``preset = "default"`` derives them from the vehicle (``default_preset``): per DOF a
+critically damped loop (ζ = 1) of natural frequency ω_n = 0.85 rad/s in translation and 5 rad/s
+in rotation on m_i = diag(M_RB + M_A), integral times 5 s / 3.3 s (they remove the net buoyancy
+and the righting moments, and track a slow disturbance), and an anti-windup limit of 0.4 × the
+allocation's capacity per DOF. The dataclass defaults are *not* a rule: they are one vehicle's
+hand-tuned values (a ≈ 2 t work-class ROV, the repository's scenarios that give no preset), kept
+so that those runs stay as they are; ``reset`` warns when they are used on a vehicle whose thrust
+capacity they exceed. Use the preset (or your own gains) on any other vehicle.
 """
 
 from __future__ import annotations
@@ -32,7 +30,12 @@ from typing import ClassVar
 import numpy as np
 from numba import njit
 
-from controllers.common import check_frame_and_unit, dof_error, vehicle_scales
+from controllers.common import (
+    check_frame_and_unit,
+    dof_error,
+    vehicle_scales,
+    warn_hand_tuned_defaults,
+)
 from controllers.drfnn import _per_dof, angle_factors, error_signals
 from uvdp_mj.controller import Controller, ControllerContext, FastKernel, Observation, Preset
 
@@ -95,6 +98,7 @@ class PIDController(Controller):
 
     def reset(self, vehicle, rng: np.random.Generator, control_period: float) -> None:
         p = self.params
+        warn_hand_tuned_defaults(self, vehicle, PIDParams(), p.integral_limit)
         self.h = float(control_period)
         self.unit = angle_factors(p.angle_unit)
         self.Kp, self.Ki, self.Kd = np.asarray(p.Kp), np.asarray(p.Ki), np.asarray(p.Kd)

@@ -7,17 +7,17 @@
 Units (angle_unit = "deg", default, as in the DRFNN controller): s and φ in m/s and deg/s, K_s in
 N and N·m, K_d in N·s/m and N·m·s/deg. Commands are SI.
 
-Default gains, for a RexROV-sized vehicle (see controllers/pid.py): λ = 0.7 1/s (the DRFNN's λ,
-so the recorded z are comparable; on the surface e decays with time constant 1.4 s, faster than
-the pre-filter's slow 2.9 s pole); K_d ≈ the PID's Kd (outside the layer M ṡ ≈ −K_d s − …); the
-switching gain K_s (400 N; 600 N in heave for the net buoyancy ≈ 260 N; 800 N·m in roll/pitch for
-the righting moment at 5°, ≈ 490 N·m) is above the steady loads plus the paper's disturbance
-amplitudes; the boundary layer φ (0.02 m/s, 0.2 deg/s) leaves a residual s ≈ load/(K_s/φ + K_d),
-≈ 0.1–0.2° of attitude error (no integral action: the layer carries the steady righting moment).
-Inside the layer the loop bandwidth (K_s/φ + K_d)/M is high (≈ 9 rad/s in surge, ≈ 200 rad/s in
-roll): with a thruster lag τ_lag, widen φ until it is below ≈ 1/τ_lag. Checked on a Fossen model
-of RexROV (no dead-zone, the paper's disturbance): positions within 1.5 cm and attitudes within
-0.2° after 100 s.
+Gains. ``preset = "default"`` derives them from the vehicle (``default_preset``). λ = 0.7 1/s
+(the DRFNN's λ, so the recorded z are comparable); K_d ∝ m_i = diag(M_RB + M_A) (outside the
+layer M ṡ ≈ −K_d s − …); the switching gain K_s a fraction of the allocation's capacity, plus the
+righting moment at 10° on roll and pitch, above the steady loads; the boundary layer φ leaves a
+residual s ≈ load/(K_s/φ + K_d) (no integral action: the layer carries the steady loads). Inside
+the layer the loop bandwidth (K_s/φ + K_d)/m is high; with rotor dynamics of time constant τ it
+must stay below ≈ 1/τ or the loop chatters, so the preset widens φ to keep it there (thrusters
+whose model brings dynamics, ``controllers.common.rotor_time_constant``). The dataclass defaults
+are *not* a rule: one vehicle's hand-tuned values (a ≈ 2 t work-class ROV, the repository's
+scenarios that give no preset); ``reset`` warns when they are used on a vehicle whose thrust
+capacity they exceed. Use the preset (or your own gains) on any other vehicle.
 """
 
 from __future__ import annotations
@@ -29,7 +29,13 @@ from typing import ClassVar
 import numpy as np
 from numba import njit
 
-from controllers.common import check_frame_and_unit, dof_error, vehicle_scales
+from controllers.common import (
+    check_frame_and_unit,
+    dof_error,
+    rotor_time_constant,
+    vehicle_scales,
+    warn_hand_tuned_defaults,
+)
 from controllers.drfnn import _per_dof, angle_factors, error_signals
 from uvdp_mj.controller import Controller, ControllerContext, FastKernel, Observation, Preset
 
@@ -68,11 +74,14 @@ def sat(x: np.ndarray) -> np.ndarray:
 
 
 def default_preset(context: ControllerContext) -> dict:
-    """Gains from the vehicle (``controllers.common.vehicle_scales``), the rule behind the
-    module docstring's RexROV values: K_d = 1.1·m_i (translation) and 10·m_i (rotation, per degree),
-    m_i = diag(M_RB + M_A); K_s = 0.08·c_i (the allocation's capacity) plus, on roll and pitch, the
-    righting moment at 10° (B·BG·sin 10°, BG the vertical distance of r_b above r_g); λ = 0.7 and
-    the boundary layer φ = 0.02 m/s, 0.2 deg/s are velocity tolerances, not scaled.
+    """Gains from the vehicle (``controllers.common.vehicle_scales``): K_d = 1.1·m_i
+    (translation) and 10·m_i (rotation, per degree), m_i = diag(M_RB + M_A); K_s = 0.08·c_i (the
+    allocation's capacity) plus, on roll and pitch, the righting moment at 10° (B·BG·sin 10°, BG
+    the vertical distance of r_b above r_g); λ = 0.7; the boundary layer φ = 0.02 m/s, 0.2 deg/s
+    (velocity tolerances, not scaled), widened where needed so that the in-layer bandwidth
+    (K_s/φ + K_d)/m stays below 1/τ of the rotor dynamics the thrusters bring
+    (``controllers.common.rotor_time_constant``; none for linear thrusters, whose lag is the
+    scenario's): φ ≥ K_s/(m/τ − K_d) (with m/τ − K_d at least 0.1·m/τ).
     """
     v = context.vehicle
     mass, capacity, _ = vehicle_scales(v)
@@ -81,10 +90,16 @@ def default_preset(context: ControllerContext) -> dict:
     bg = abs(float(np.asarray(v.r_g)[2] - np.asarray(v.r_b)[2]))
     K_s = 0.08 * capacity
     K_s[3:5] += float(v.buoyancy) * bg * math.sin(math.radians(10.0))
+    phi = np.array([0.02, 0.02, 0.02, 0.2, 0.2, 0.2])
+    tau = rotor_time_constant(v)
+    if tau > 0.0:  # keep the in-layer bandwidth (K_s/φ + K_d)/m below the rotor's 1/τ
+        room = mass * per / tau - K_d
+        need = K_s / np.maximum(room, 0.1 * mass * per / tau)
+        phi = np.maximum(phi, need)
     return {
         "lam": 0.7,
         "K_s": tuple(float(x) for x in K_s),
-        "phi": (0.02, 0.02, 0.02, 0.2, 0.2, 0.2),
+        "phi": tuple(float(x) for x in phi),
         "K_d": tuple(float(x) for x in K_d),
     }
 
@@ -100,6 +115,7 @@ class SMCController(Controller):
 
     def reset(self, vehicle, rng: np.random.Generator, control_period: float) -> None:
         p = self.params
+        warn_hand_tuned_defaults(self, vehicle, SMCParams(), p.K_s)
         self.h = float(control_period)
         self.unit = angle_factors(p.angle_unit)
         self.K_s, self.K_d = np.asarray(p.K_s), np.asarray(p.K_d)
