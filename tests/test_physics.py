@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -35,7 +36,22 @@ from uvdp_mj.vehicle import describe, load_model
 
 MODELS = Path(__file__).resolve().parents[1] / "models"
 MODEL = MODELS / "rov6dof.xml"
-BLUEROV2 = MODELS / "bluerov2_heavy.xml"
+
+
+def _without_rotor_dynamics(path: Path) -> Path:
+    """A copy of a T200 model with the rotor dynamics off (user field 6 = 0): these tests check the
+    rigid body and the hydrodynamics against Fossen's ODE driven by the commanded wrench, so the
+    thrusters must deliver it at once (the T200 curve and its inverse still run, exactly; K(s) is
+    tested in tests/test_bluerov2_loop.py)."""
+    xml = path.read_text()
+    old = 'user="0 0 0 1 0.075 3 '
+    assert xml.count(old) == 1, "the BlueROV2's thruster default class changed"
+    out = Path(tempfile.mkdtemp(prefix="uvdp_physics_")) / path.name
+    out.write_text(xml.replace(old, 'user="0 0 0 1 0.075 0 '))
+    return out
+
+
+BLUEROV2 = _without_rotor_dynamics(MODELS / "bluerov2_heavy.xml")
 #: the vehicles every physics test runs on (RexROV: large, slow; BlueROV2: small inertia, large
 #: damping, 1 cm BG)
 VEHICLE_PATHS = {"rexrov": MODEL, "bluerov2": BLUEROV2}
