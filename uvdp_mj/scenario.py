@@ -69,7 +69,16 @@ Notes
 * ``plant.deadzone``: at level ``"dof"`` the bounds act on the 6 generalized forces (the paper's
   case study) and are required (a scalar or 6 values); at level ``"thruster"`` they act on each
   thruster (a scalar, one value per thruster — the count is checked at run time — or None for the
-  model's per-thruster values); at level ``"none"`` they are ignored.
+  model's per-thruster values); at level ``"none"`` they are ignored. A ``t200`` thruster
+  (models/README.md) has its own hard dead-band and is never given eq. 26 from these bounds: at
+  level ``"none"`` (or ``"dof"``) the loop maps each desired thrust through the inverse of the
+  T200 curve, so the dead-band is compensated by the model; at level ``"thruster"`` the loop
+  inverts the curve's shape but not its dead-band, so a thrust command meets eq. 26 with the
+  dead-band thrust d·F_max (the model's deadzone_lower/upper; bounds given here are an error).
+* ``plant.thrusters``: a ``linear`` thruster has no lag unless ``lag = true`` (first order, the
+  model's or this ``time_constant``); a ``t200`` runs its model's rotor dynamics (user field 6:
+  none, first order or von Benzon's K(s)), which ``lag = true`` replaces by a first-order lag of
+  ``time_constant`` (default: the thruster's, K(s)'s dominant 0.076 s for the BlueROV2).
 * ``plant.faults``: ``value`` is the stuck thrust (N) for ``"stuck"``, the efficiency in [0, 1] for
   ``"efficiency"``, and must be absent for ``"off"``.
 * ``reference``: exactly one of ``setpoint`` / ``waypoints``; waypoint times strictly increase
@@ -288,7 +297,7 @@ class SensorConfig(_Model):
 
 
 class ThrusterConfig(_Model):
-    """[plant.thrusters]: optional first-order lag."""
+    """[plant.thrusters]: optional first-order lag (replaces a t200's own rotor dynamics)."""
 
     lag: StrictBool = False
     time_constant: PosFloat | None = None  # s; None = each thruster's value from the model

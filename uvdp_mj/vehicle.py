@@ -83,14 +83,15 @@ class ThrusterSpec:
     in the body frame (the force part of the site's gear); min_thrust, max_thrust: limits of the
     command (N, from ctrlrange, tightened by forcerange if set); deadzone_lower ≤ 0 ≤ deadzone_upper
     (N): thrust commands in between produce no thrust; time_constant (s): first-order thrust lag
-    (0 = none; for the third-order dynamics its dominant time constant, which the current loop's
-    first-order lag uses).
+    (0 = none; for the third-order dynamics its dominant time constant, which a scenario's
+    ``[plant.thrusters] lag = true`` uses instead of K(s)).
 
     model: ``linear`` (the command is the thrust, N) or ``t200`` (a normalised command u ∈ [−1, 1],
     F(u) = k₊(u − d)² / −k₋(u + d)² outside the dead-band |u| ≤ d = ``deadband_command``, with
     F(±1) = max_thrust / min_thrust; uvdp_mj.thruster_models). For a t200, deadzone_lower/upper are
-    derived: −d·max_thrust_reverse and d·max_thrust_forward (N), the dead-zone a controller meets
-    when it commands u = F/F_max as if the thruster were linear. dynamics: DYN_NONE,
+    derived: −d·max_thrust_reverse and d·max_thrust_forward (N), the dead-band's thrust: the
+    eq.-26 dead-zone a thrust command meets when the loop leaves the dead-band to the controller
+    (``plant.deadzone.level = "thruster"``, uvdp_mj.loop.t200_thrusters). dynamics: DYN_NONE,
     DYN_FIRST_ORDER (time_constant) or DYN_THIRD_ORDER (tf_num/tf_den, s-polynomials, highest
     power first, unity DC gain). gain: actuator force per unit ctrl.
     """
