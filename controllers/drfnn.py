@@ -195,7 +195,14 @@ import numpy as np
 from numba import njit
 
 from controllers.common import dof_error, vehicle_scales
-from uvdp_mj.controller import Controller, ControllerContext, FastKernel, Observation, Preset
+from uvdp_mj.controller import (
+    Controller,
+    ControllerContext,
+    FastKernel,
+    Observation,
+    Preset,
+    Search,
+)
 
 KIND = 1
 
@@ -673,6 +680,15 @@ class DRFNNController(Controller):
         "robust": Preset(
             "recommended for plants nobody tuned it on; gains from the vehicle", robust_preset
         ),
+    }
+    #: ``uvdp tune``: multipliers of the preset's values (uvdp_mj.controller.Search)
+    search_space: ClassVar[dict[str, Search]] = {
+        "K_pos": Search("K", 0.2, 5.0, index=(0, 1, 2)),
+        "K_att": Search("K", 0.2, 5.0, index=(3, 4, 5)),
+        "lam": Search("lam", 0.3, 3.0),
+        "gamma_d": Search("gamma_d", 0.1, 10.0),
+        "tau_width": Search("tau_width", 0.3, 10.0),
+        "gamma_b_att": Search("gamma_b", 0.2, 5.0, index=(3, 4, 5)),
     }
 
     @classmethod

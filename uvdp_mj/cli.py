@@ -5,6 +5,8 @@
     uvdp run SCENARIO [--out DIR] [--set KEY=VALUE ...] [--no-rerun] [--no-plots]
     uvdp compare SCENARIO --controllers drfnn,pid,smc [--out DIR] [--set KEY=VALUE ...]
     uvdp sweep SWEEP.toml [--workers N] [--scheduler ADDRESS] [--out DIR] [--set samples=20]
+    uvdp suite [DIR] --controllers a,b:preset [--out DIR] [--workers N | --scheduler ADDRESS]
+    uvdp tune SCENARIO|DIR --controller NAME [--preset P] --trials N --seed S --out DIR
     uvdp model MODEL.xml [--json]
     uvdp bench [SCENARIO] [--json] [--repeats N] [--cold]
     uvdp list
@@ -521,6 +523,148 @@ def cmd_sweep(args) -> int:
     return EXIT_OK if agg["pass_rate"] == 1.0 else EXIT_FAILED
 
 
+# -- suite and tune (uvdp_mj.study) -----------------------------------------------------------------
+def _bar(total: int, unit: str, desc: str):
+    if not sys.stderr.isatty():
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit=unit, desc=desc, file=sys.stderr)
+
+
+def cmd_suite(args) -> int:
+    import math
+
+    from uvdp_mj import study
+    from uvdp_mj.metrics import clean
+    from uvdp_mj.output import check_replaceable, staged_dir, write_json
+
+    if args.workers < 1:
+        raise UvdpInputError("--workers: must be >= 1")
+    folder = Path(args.dir) if args.dir else SCENARIO_DIR / "suite"
+    files = study.suite_files(folder)
+    specs = study.parse_specs(args.controllers)
+    out = Path(args.out) if args.out else Path("runs") / "suite"
+    check_replaceable(out, "leaderboard.json")  # before any work
+    n = len(files) * (len(specs) + (study.ANCHOR not in specs))
+    bar = _bar(n, "run", "suite")
+
+    def progress(done, total, row):
+        if bar is not None:
+            bar.update(1)
+        else:
+            label = study.spec_label(row["controller"], row["preset"])
+            print(f"[{done}/{total}] {row['scenario']} {label}: {row['status']}", file=sys.stderr)
+
+    try:
+        board = study.run_suite(
+            files, specs, workers=args.workers, scheduler=args.scheduler, sets=args.set,
+            progress=progress,
+        )  # fmt: skip
+    finally:
+        if bar is not None:
+            bar.close()
+    board["suite"] = str(folder.resolve())
+    md = study.format_leaderboard(board)
+    with staged_dir(out, "leaderboard.json") as tmp:
+        write_json(tmp / "leaderboard.json", clean(board))
+        (tmp / "leaderboard.md").write_text(md)
+        try:
+            study.leaderboard_figure(board, tmp / "leaderboard.png")
+        except ImportError:
+            print("uvdp: warning: no matplotlib: leaderboard.png not written", file=sys.stderr)
+    for split, table in board["ranking"].items():
+        print(f"{split} split:")
+        for k, t in enumerate(table, 1):
+            sc = t["aggregate_score"]
+            sc = "inf (diverged)" if sc == math.inf else f"{sc:.3g}"
+            print(
+                f"  {k}. {t['controller']:<18} score {sc:<16} diverged {t['diverged']}/{t['scenarios']}"
+            )
+    print(f"score: {board['definition']}")
+    print(f"leaderboard: {out / 'leaderboard.json'}  ({out / 'leaderboard.md'})")
+    return EXIT_OK if all(r["run_status"] != "diverged" for r in board["rows"]) else EXIT_FAILED
+
+
+def cmd_tune(args) -> int:
+    import time
+
+    from uvdp_mj import study
+    from uvdp_mj.metrics import clean
+    from uvdp_mj.output import check_replaceable, staged_dir, write_json
+
+    if args.workers < 1:
+        raise UvdpInputError("--workers: must be >= 1")
+    target = Path(args.target)
+    if target.is_dir():
+        files = [f for f in study.suite_files(target) if _split_of(f) == "train"]
+        if not files:
+            raise UvdpInputError(f"{target}: no scenario with scenario.split = 'train'")
+    elif target.is_file():
+        files = [target]
+    else:
+        raise UvdpInputError(f"{target}: file or directory not found")
+    name, preset = study.parse_spec(args.controller + (f":{args.preset}" if args.preset else ""))
+    out = Path(args.out)
+    check_replaceable(out, "best.toml")
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        raise UvdpInputError("uvdp tune needs pyarrow: pip install 'uvdp-mj[dask]'") from None
+    bar = _bar(args.trials, "trial", f"tune {study.spec_label(name, preset)}")
+
+    def progress(k, total, obj, best):
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(best=f"{best:.4g}")
+        else:
+            print(f"trial {k}/{total}: objective {obj:.4g} (best {best:.4g})", file=sys.stderr)
+
+    t0 = time.perf_counter()
+    try:
+        res = study.tune(
+            files, name, preset, trials=args.trials, seed=args.seed, workers=args.workers,
+            scheduler=args.scheduler, sets=args.set, progress=progress,
+        )  # fmt: skip
+    finally:
+        if bar is not None:
+            bar.close()
+    wall = time.perf_counter() - t0
+    if res["best"] is None:
+        print("uvdp tune: every trial diverged", file=sys.stderr)
+        return EXIT_FAILED
+    with staged_dir(out, "best.toml") as tmp:
+        (tmp / "best.toml").write_text(study.best_toml(res))
+        pq.write_table(pa.Table.from_pylist(res["trials"]), tmp / "trials.parquet")
+        write_json(
+            tmp / "tune.json",
+            clean({k: res[k] for k in ("controller", "preset", "seed", "best_objective",
+                                        "start_objective", "definition")}
+                  | {"scale": res["best"]["scale"], "train": [str(f) for f in files],
+                     "trials": len(res["trials"]), "wall_time": wall}),
+        )  # fmt: skip
+        try:
+            study.tune_figure(res, tmp / "convergence.png")
+        except ImportError:
+            print("uvdp: warning: no matplotlib: convergence.png not written", file=sys.stderr)
+    print(
+        f"tune {study.spec_label(name, preset)}: {len(res['trials'])} trials on {len(files)} "
+        f"scenario(s) in {wall:.0f} s; objective {res['start_objective']:.4g} (start) → "
+        f"{res['best_objective']:.4g} (best)"
+    )
+    print("multipliers: " + ", ".join(f"{k} {v:.4g}" for k, v in res["best"]["scale"].items()))
+    print(f"best:   {out / 'best.toml'}")
+    print(f"trials: {out / 'trials.parquet'}")
+    return EXIT_OK
+
+
+def _split_of(path: Path) -> str | None:
+    from uvdp_mj.scenario import read_toml
+
+    return read_toml(path).get("scenario", {}).get("split")
+
+
 # -- main -----------------------------------------------------------------------------------------
 def _version_line() -> str:
     from importlib.metadata import PackageNotFoundError, version
@@ -569,6 +713,29 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", help="output directory (default: runs/<sweep name>)")
     add_set(s)
     s.set_defaults(func=cmd_sweep)
+
+    su = sub.add_parser("suite", help="benchmark suite: every controller on every scenario")
+    su.add_argument("dir", nargs="?", help="suite folder (default: scenarios/suite)")
+    su.add_argument(
+        "--controllers", required=True, help="comma-separated NAME or NAME:PRESET, e.g. pid:default"
+    )
+    su.add_argument("--out", help="output directory (default: runs/suite)")
+    su.add_argument("--workers", type=int, default=1)
+    su.add_argument("--scheduler", help="Dask scheduler address (default: local processes)")
+    add_set(su)
+    su.set_defaults(func=cmd_suite)
+
+    t = sub.add_parser("tune", help="tune a controller's search space on the train split (Optuna)")
+    t.add_argument("target", help="a scenario file, or a suite folder (its train split)")
+    t.add_argument("--controller", required=True)
+    t.add_argument("--preset", help="the starting preset (trial 0)")
+    t.add_argument("--trials", type=int, required=True)
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--out", required=True, help="output directory")
+    t.add_argument("--workers", type=int, default=1)
+    t.add_argument("--scheduler", help="Dask scheduler address (default: local processes)")
+    add_set(t)
+    t.set_defaults(func=cmd_tune)
 
     m = sub.add_parser("model", help="the vehicle's Fossen parameters and TAM")
     m.add_argument("model")

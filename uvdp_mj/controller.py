@@ -45,6 +45,7 @@ _BUILTINS = {
     "pid": "controllers.pid:PIDController",
     "smc": "controllers.smc:SMCController",
     "open_loop": "controllers.open_loop:OpenLoopController",
+    "ctpid": "controllers.ctpid:CTPIDController",
 }
 
 #: layout of the flat observation vector given to compiled kernels
@@ -115,6 +116,48 @@ class ControllerContext:
 
 
 @dataclass(frozen=True)
+class Search:
+    """One dimension of a controller's tuning space (``uvdp tune``), declared on a Params field.
+
+    The sampled value is a *multiplier* of the field's starting value (the preset's, else the
+    dataclass default), so one space fits every vehicle the way the preset rules do. param: the
+    Params field; index: the elements of a per-DOF tuple it scales (None: all / the scalar);
+    low, high: bounds of the multiplier; log: sample log-uniformly.
+    """
+
+    param: str
+    low: float
+    high: float
+    log: bool = True
+    index: tuple[int, ...] | None = None
+
+
+def apply_scale(cls: type, values: dict[str, Any], scale: dict[str, float]) -> dict[str, Any]:
+    """``values`` with each ``scale`` label's field multiplied (``cls.search_space``)."""
+    out = dict(values)
+    defaults = {f.name: f.default for f in dataclasses.fields(cls.Params)}
+    for label, mult in scale.items():
+        if label not in cls.search_space:
+            known = ", ".join(sorted(cls.search_space)) or "none"
+            raise UvdpInputError(f"scale.{label}: not in {cls.name}'s search space ({known})")
+        sp = cls.search_space[label]
+        v = out.get(sp.param, defaults.get(sp.param))
+        if isinstance(v, bool) or v is None:
+            raise UvdpInputError(f"scale.{label}: {sp.param} is not numeric")
+        if np.isscalar(v):
+            if sp.index is not None:
+                v = np.full(6, float(v))  # a scalar given per DOF: expand, then scale elements
+            else:
+                out[sp.param] = float(v) * mult
+                continue
+        arr = np.array(v, dtype=float)
+        idx = list(range(arr.size)) if sp.index is None else list(sp.index)
+        arr[idx] *= mult
+        out[sp.param] = tuple(float(x) for x in arr)
+    return out
+
+
+@dataclass(frozen=True)
 class Preset:
     """A named parameter set: ``rule(context)`` → {field: value}; ``doc``: one line for ``uvdp list``
     (the rule itself is documented in its docstring)."""
@@ -129,19 +172,28 @@ class Controller:
     name: ClassVar[str] = ""
     Params: ClassVar[type] = object
     presets: ClassVar[dict[str, Preset]] = {}
+    #: the tuning space (label → Search); ``uvdp tune`` samples multipliers of the start values
+    search_space: ClassVar[dict[str, Search]] = {}
     command: str = "wrench"
     preset: str | None = None  #: the preset this instance's parameters came from (set by build)
 
     @classmethod
     def resolve(
-        cls, preset: str | None, params: dict[str, Any], context: ControllerContext
+        cls,
+        preset: str | None,
+        params: dict[str, Any],
+        context: ControllerContext,
+        scale: dict[str, float] | None = None,
     ) -> dict[str, Any]:
-        """The parameter table of a run: the preset's values, overridden by ``params``, with the
+        """The parameter table of a run: the preset's values, overridden by ``params``, then
+        multiplied by ``scale`` (a point of ``search_space``, see ``uvdp tune``), with the
         plant-dependent values (``resolve_auto``) filled in."""
         values: dict[str, Any] = {}
         if preset is not None:
             values = dict(cls.get_preset(preset).rule(context))
         values.update(params)
+        if scale:
+            values = apply_scale(cls, values, scale)
         return cls.resolve_auto(values, context)
 
     @classmethod

@@ -33,7 +33,8 @@ import os
 import platform
 import shutil
 import warnings
-from contextlib import suppress
+from collections.abc import Iterator
+from contextlib import contextmanager, suppress
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -231,6 +232,25 @@ def swap_in(tmp: Path, out_dir: Path, marker: str) -> None:
         _rmtree(old)
     else:
         tmp.rename(out_dir)
+
+
+@contextmanager
+def staged_dir(out_dir: str | Path, marker: str) -> Iterator[Path]:
+    """Write an output directory atomically: yields a hidden sibling ``.<name>.tmp-<pid>`` to
+    fill; on success it replaces ``out_dir`` (only an earlier output holding ``marker``), on any
+    failure it is removed and ``out_dir`` is untouched."""
+    out_dir = Path(out_dir).resolve()
+    check_replaceable(out_dir, marker)
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out_dir.parent / f".{out_dir.name}.tmp-{os.getpid()}"
+    _rmtree(tmp)
+    tmp.mkdir()
+    try:
+        yield tmp
+        swap_in(tmp, out_dir, marker)
+    except BaseException:
+        _rmtree(tmp)
+        raise
 
 
 def _variant_summary(res, scenario, main: dict) -> dict[str, Any]:

@@ -1,0 +1,521 @@
+"""Studies: one scenario for another controller, benchmark suites and equal-budget tuning.
+
+``uvdp_mj.cli`` only parses and prints; the orchestration is here.
+
+**Deriving a scenario for a controller** (``derive``, the one rule of ``uvdp compare``, ``uvdp suite``
+and ``uvdp tune``): a controller spec is ``NAME`` or ``NAME:PRESET``. When the spec is the scenario's
+own controller (same name, and the same preset or none given) the scenario is unchanged. Otherwise
+its ``[controller]`` table is replaced by ``{name, preset}`` (the scenario's parameters belong to its
+own controller) and its ``[expect]`` limits are dropped (another controller is only expected not to
+diverge). ``output.compare`` variants are never run by a study.
+
+**The suite score** (``cell_score``, ``aggregate_score``): each scenario is also run with the
+anchor ``ctpid:default`` (the computed-torque PID on the vehicle's Fossen model). A cell's score is
+
+    s = geomean_i( IAE_i / IAE_anchor,i ) · max(1, TV / (10·TV_anchor))     (i over the 6 DOF)
+
+so 1 means "as good as the model-based anchor", 0.5 "half its integrated error"; thrust total
+variation above 10× the anchor's counts against it linearly (a chattering command is not a win). A
+diverged cell scores ∞. A controller's aggregate is the geometric mean of its cell scores over the
+split; any divergence makes it ∞, and controllers are ranked by (divergences, aggregate). IAE_anchor,i
+is floored at 1e-6 (m·s or deg·s) so that a DOF the manoeuvre does not move cannot dominate.
+
+**Tuning** (``tune``): Optuna's TPE sampler, seeded; the first trial is the starting parameters
+(every multiplier 1: the preset as shipped). A trial samples the multipliers of the controller's
+``search_space`` (``uvdp_mj.controller.Search``: multipliers of the preset's values, so the result is
+a vehicle-aware rule again), runs every scenario of the train split and scores the aggregate above
+(∞ → 1e6 for Optuna). Trials run one after another (the sampler's sequence, hence the result, does
+not depend on ``workers``); the scenarios of a trial run in parallel.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from collections.abc import Callable, Iterable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from uvdp_mj.errors import UvdpInputError
+
+ANCHOR = ("ctpid", "default")
+#: TV above this multiple of the anchor's counts against a cell's score
+TV_ALLOWANCE = 10.0
+IAE_FLOOR = 1e-6
+#: what Optuna is told for a diverged (∞) objective
+WORST = 1e6
+PER_DOF = ("final_pose_error", "iae", "rms_error", "settling_time")
+
+
+# -- controller specs and the one derive rule -----------------------------------------------------
+def parse_spec(spec: str) -> tuple[str, str | None]:
+    """``"pid"`` → ("pid", None); ``"drfnn:robust"`` → ("drfnn", "robust"); checked against the
+    registry and the class's presets (input errors name ``--controllers``)."""
+    from uvdp_mj.controller import get_controller_class
+
+    name, _, preset = spec.strip().partition(":")
+    if not name:
+        raise UvdpInputError(f"--controllers: empty controller name in '{spec}'")
+    try:
+        cls = get_controller_class(name)
+        if preset:
+            cls.get_preset(preset)
+    except UvdpInputError as exc:
+        raise UvdpInputError(f"--controllers: {exc}") from None
+    return name, (preset or None)
+
+
+def parse_specs(text: str) -> list[tuple[str, str | None]]:
+    specs = [parse_spec(s) for s in text.split(",") if s.strip()]
+    if not specs:
+        raise UvdpInputError("--controllers: give at least one controller (NAME or NAME:PRESET)")
+    return specs
+
+
+def spec_label(name: str, preset: str | None) -> str:
+    return name if preset is None else f"{name}:{preset}"
+
+
+def derive_data(data: dict, name: str, preset: str | None) -> dict:
+    """The derive rule (module docstring) on a TOML document (mutated and returned)."""
+    own = data.get("controller", {})
+    same = own.get("name") == name and (preset is None or preset == own.get("preset"))
+    if not same:
+        data["controller"] = {"name": name} | ({"preset": preset} if preset else {})
+        data.pop("expect", None)
+    data.setdefault("output", {})["compare"] = {}
+    return data
+
+
+def derive(path: str | Path, name: str, preset: str | None = None, sets=None):
+    """The scenario at ``path`` (with ``--set`` overrides) for controller ``name[:preset]``."""
+    from uvdp_mj.scenario import apply_overrides, read_toml, validate_scenario
+
+    data = read_toml(path)
+    try:
+        apply_overrides(data, sets)
+    except UvdpInputError as exc:
+        raise UvdpInputError(f"{path}: {exc}") from None
+    return validate_scenario(derive_data(data, name, preset), source=path)
+
+
+def controller_for(scn, scale: dict[str, float] | None = None):
+    """The scenario's controller, its preset resolved for the scenario's vehicle and multiplied by
+    ``scale`` (a point of the class's search space)."""
+    from uvdp_mj.controller import ControllerContext, get_controller_class
+    from uvdp_mj.vehicle import describe, load_model
+
+    cls = get_controller_class(scn.controller.name)
+    model = load_model(scn.vehicle.model)
+    model.opt.timestep = scn.sim.timestep
+    nominal = describe(model, str(scn.vehicle.model))
+    sn = scn.plant.sensors
+    ctx = ControllerContext(
+        nominal,
+        scn.sim.control_period,
+        scn.plant.deadzone.level,
+        (sn.position_std, sn.attitude_std, sn.velocity_std),
+    )
+    values = cls.resolve(scn.controller.preset, dict(scn.controller.params), ctx, scale)
+    ctrl = cls.from_config(values)
+    ctrl.preset = scn.controller.preset
+    return ctrl
+
+
+# -- one cell ---------------------------------------------------------------------------------------
+def run_cell(path: str, name: str, preset: str | None, sets=None, scale=None) -> dict:
+    """Run scenario ``path`` with ``name[:preset]`` (and multipliers ``scale``): a leaderboard row.
+
+    The row's metrics are ``summary.json``'s for the same run, so a row equals ``uvdp run`` of the
+    derived scenario exactly.
+    """
+    from uvdp_mj import sim
+    from uvdp_mj.metrics import summarize
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # hand-tuned-default warnings are in the summary's params
+        scn = derive(path, name, preset, sets)
+        ctrl = controller_for(scn, scale) if scale else None
+        try:
+            result = sim.run(scn, controller=ctrl)
+        except UvdpInputError as exc:
+            raise UvdpInputError(f"{path}: {exc}") from None
+        s = summarize(result, scn)
+    row: dict[str, Any] = {
+        "scenario": scn.scenario.name,
+        "file": str(path),
+        "controller": name,
+        "preset": preset,
+        "split": scn.scenario.split,
+        "status": s["status"],
+        "run_status": s["run_status"],
+        "diverged_at": s["diverged_at"],
+    }
+    for key in PER_DOF:
+        row[key] = s[key]
+    row["z_settle_time"] = s["z_settle_time"]
+    for key in ("thrust_energy", "max_abs_thrust", "thrust_tv", "tau_tv", "wall_time"):
+        row[key] = s.get(key)
+    row["controller_params"] = result.controller_params
+    if scale:
+        row["scale"] = dict(scale)
+    return row
+
+
+def _run_cell_job(job: tuple) -> dict:
+    return run_cell(*job)
+
+
+def map_jobs(
+    fn: Callable[[Any], dict], jobs: list, workers: int = 1, scheduler: str | None = None
+) -> Iterator[tuple[int, dict]]:
+    """(index, fn(job)) as jobs finish: in-process (1 worker), a spawn process pool or a Dask
+    scheduler at ``scheduler``. ``fn`` must be importable (a module-level function)."""
+    if scheduler:
+        try:
+            from dask.distributed import Client, as_completed
+        except ImportError:
+            raise UvdpInputError("--scheduler: needs Dask: pip install 'uvdp-mj[dask]'") from None
+        try:
+            client = Client(scheduler, timeout="10s")
+        except (OSError, ValueError, TimeoutError) as exc:
+            raise UvdpInputError(f"--scheduler: cannot connect to {scheduler}: {exc}") from None
+        with client:
+            futures = client.map(fn, jobs, pure=False)
+            index = {f.key: i for i, f in enumerate(futures)}
+            for fut in as_completed(futures):
+                yield index[fut.key], fut.result()
+        return
+    if workers <= 1:
+        for i, job in enumerate(jobs):
+            yield i, fn(job)
+        return
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+        futures = {pool.submit(fn, job): i for i, job in enumerate(jobs)}
+        try:
+            for fut in as_completed(futures):
+                yield futures[fut], fut.result()
+        except BaseException:
+            for fut in futures:
+                fut.cancel()
+            raise
+
+
+# -- scores -----------------------------------------------------------------------------------------
+def cell_score(row: dict, anchor: dict | None) -> float:
+    """The cell score of the module docstring (∞ for a divergence or a diverged anchor)."""
+    if row["run_status"] == "diverged" or anchor is None or anchor["run_status"] == "diverged":
+        return math.inf
+    iae = np.array([np.nan if v is None else v for v in row["iae"]], float)
+    ref = np.array([np.nan if v is None else v for v in anchor["iae"]], float)
+    if not (np.all(np.isfinite(iae)) and np.all(np.isfinite(ref))):
+        return math.inf
+    ratio = np.maximum(iae, IAE_FLOOR) / np.maximum(ref, IAE_FLOOR)
+    score = float(np.exp(np.mean(np.log(ratio))))
+    tv, tv_ref = row.get("thrust_tv"), anchor.get("thrust_tv")
+    if tv is not None and tv_ref:
+        score *= max(1.0, tv / (TV_ALLOWANCE * tv_ref))
+    return score
+
+
+def aggregate_score(scores: Iterable[float]) -> float:
+    s = np.asarray(list(scores), float)
+    if s.size == 0:
+        return math.nan
+    if not np.all(np.isfinite(s)):
+        return math.inf
+    return float(np.exp(np.mean(np.log(s))))
+
+
+SCORE_DEFINITION = (
+    "score per cell = geometric mean over the 6 DOF of IAE / IAE of ctpid:default on the same "
+    f"scenario, × max(1, thrust TV / ({TV_ALLOWANCE:g} × anchor TV)); diverged = ∞. Aggregate = "
+    "geometric mean over the split's scenarios; ranked by (divergences, aggregate); lower is better."
+)
+
+
+# -- suite ------------------------------------------------------------------------------------------
+def suite_files(folder: str | Path) -> list[Path]:
+    """The scenario files of a suite folder (each must say its split)."""
+    from uvdp_mj.scenario import read_toml
+
+    d = Path(folder)
+    if not d.is_dir():
+        raise UvdpInputError(f"{d}: not a directory")
+    files = sorted(d.glob("*.toml"))
+    if not files:
+        raise UvdpInputError(f"{d}: no scenario files (*.toml)")
+    for f in files:
+        split = read_toml(f).get("scenario", {}).get("split")
+        if split not in ("train", "test"):
+            raise UvdpInputError(f"{f}: scenario.split: a suite scenario says 'train' or 'test'")
+    return files
+
+
+def run_suite(
+    files: list[Path],
+    specs: list[tuple[str, str | None]],
+    *,
+    workers: int = 1,
+    scheduler: str | None = None,
+    sets=None,
+    progress: Callable[[int, int, dict], None] | None = None,
+) -> dict:
+    """Every (scenario, controller) cell plus the anchor; rows with scores, and the ranking."""
+    cells = list(specs)
+    if ANCHOR not in cells:
+        cells.append(ANCHOR)
+    # every scenario is derived (validated) for every controller before anything runs
+    for f in files:
+        for name, preset in cells:
+            derive(f, name, preset, sets)
+    jobs = [(str(f), name, preset, sets) for f in files for name, preset in cells]
+    rows: list[dict | None] = [None] * len(jobs)
+    for done, (i, row) in enumerate(map_jobs(_run_cell_job, jobs, workers, scheduler), 1):
+        rows[i] = row
+        if progress is not None:
+            progress(done, len(jobs), row)
+    return leaderboard([r for r in rows if r is not None])
+
+
+def leaderboard(rows: list[dict]) -> dict:
+    """Scores for rows (which include the anchor's), and the per-split ranking."""
+    anchors = {r["file"]: r for r in rows if (r["controller"], r["preset"]) == ANCHOR}
+    for r in rows:
+        r["score"] = cell_score(r, anchors.get(r["file"]))
+    ranking: dict[str, list[dict]] = {}
+    for split in sorted({r["split"] for r in rows}, key=str):
+        by: dict[str, list[dict]] = {}
+        for r in rows:
+            if r["split"] == split:
+                by.setdefault(spec_label(r["controller"], r["preset"]), []).append(r)
+        table = []
+        for label, rs in by.items():
+            div = sum(r["run_status"] == "diverged" for r in rs)
+            table.append(
+                {
+                    "controller": label,
+                    "scenarios": len(rs),
+                    "diverged": div,
+                    "aggregate_score": aggregate_score(r["score"] for r in rs),
+                }
+            )
+        table.sort(key=lambda t: (t["diverged"], t["aggregate_score"]))
+        ranking[str(split)] = table
+    return {"definition": SCORE_DEFINITION, "anchor": spec_label(*ANCHOR), "rows": rows,
+            "ranking": ranking}  # fmt: skip
+
+
+def format_leaderboard(board: dict) -> str:
+    """Markdown: the ranking per split, then the cells (score, final error, IAE, TV, max thrust)."""
+
+    def f(v, fmt="{:.3g}"):
+        return "—" if v is None or (isinstance(v, float) and math.isnan(v)) else fmt.format(v)
+
+    def score(v):
+        return "∞ (diverged)" if v == math.inf else f(v)
+
+    out = [f"Score: {board['definition']}", ""]
+    for split, table in board["ranking"].items():
+        out += [f"**{split} split**", "", "| rank | controller | aggregate score | diverged |"]
+        out.append("|---|---|---|---|")
+        for k, t in enumerate(table, 1):
+            out.append(
+                f"| {k} | {t['controller']} | {score(t['aggregate_score'])} "
+                f"| {t['diverged']}/{t['scenarios']} |"
+            )
+        out.append("")
+    out += [
+        "| scenario | split | controller | status | score | final \\|e_pos\\| (m) "
+        "| final \\|e_att\\| (deg) | IAE pos (m·s) | IAE att (deg·s) | thrust TV (N) | max \\|u\\| (N) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in sorted(board["rows"], key=lambda r: (str(r["split"]), r["scenario"])):
+        fe = [math.nan if v is None else v for v in r["final_pose_error"]]
+        iae = [math.nan if v is None else v for v in r["iae"]]
+        out.append(
+            f"| {r['scenario']} | {r['split']} | {spec_label(r['controller'], r['preset'])} "
+            f"| {r['status']} | {score(r['score'])} | {f(math.hypot(*fe[:3]))} "
+            f"| {f(math.hypot(*fe[3:]))} | {f(sum(iae[:3]))} | {f(sum(iae[3:]))} "
+            f"| {f(r['thrust_tv'])} | {f(r['max_abs_thrust'], '{:.0f}')} |"
+        )
+    return "\n".join(out) + "\n"
+
+
+def leaderboard_figure(board: dict, path: Path) -> Path:
+    """A scenario × controller heat map of log₂(cell score) (0 = the anchor; ✗ = diverged)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = board["rows"]
+    scen = sorted({(str(r["split"]), r["scenario"]) for r in rows})
+    ctrls = sorted({spec_label(r["controller"], r["preset"]) for r in rows})
+    Z = np.full((len(scen), len(ctrls)), np.nan)
+    for r in rows:
+        i = scen.index((str(r["split"]), r["scenario"]))
+        j = ctrls.index(spec_label(r["controller"], r["preset"]))
+        Z[i, j] = math.log2(r["score"]) if math.isfinite(r["score"]) else np.nan
+    fig, ax = plt.subplots(figsize=(1.6 + 1.3 * len(ctrls), 0.9 + 0.42 * len(scen)))
+    lim = max(1.0, float(np.nanmax(np.abs(Z)))) if np.any(np.isfinite(Z)) else 1.0
+    im = ax.imshow(Z, cmap="RdYlGn_r", vmin=-lim, vmax=lim, aspect="auto")
+    for i in range(len(scen)):
+        for j in range(len(ctrls)):
+            txt = "✗" if np.isnan(Z[i, j]) else f"{2 ** Z[i, j]:.2f}"
+            ax.text(j, i, txt, ha="center", va="center", fontsize=8)
+    ax.set_xticks(range(len(ctrls)), ctrls, rotation=30, ha="right")
+    ax.set_yticks(range(len(scen)), [f"{s} ({sp})" for sp, s in scen])
+    fig.colorbar(im, ax=ax, label="log₂ score (IAE vs ctpid:default)")
+    ax.set_title("score per cell (lower is better; 1 = ctpid:default)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+# -- tune -------------------------------------------------------------------------------------------
+def tune(
+    files: list[Path],
+    name: str,
+    preset: str | None,
+    *,
+    trials: int,
+    seed: int,
+    workers: int = 1,
+    scheduler: str | None = None,
+    sets=None,
+    progress: Callable[[int, int, float, float], None] | None = None,
+) -> dict:
+    """Equal-budget tuning (module docstring): trials, the best point, and the anchor rows."""
+    try:
+        import optuna
+    except ImportError:
+        raise UvdpInputError("uvdp tune needs Optuna: pip install 'uvdp-mj[tune]'") from None
+    from uvdp_mj.controller import get_controller_class
+
+    cls = get_controller_class(name)
+    space = cls.search_space
+    if not space:
+        raise UvdpInputError(f"--controller: '{name}' declares no search_space")
+    if trials < 1:
+        raise UvdpInputError("--trials: must be >= 1")
+    for f in files:
+        derive(f, name, preset, sets)
+    # the anchor once per scenario
+    anchors: dict[str, dict] = {}
+    jobs = [(str(f), *ANCHOR, sets) for f in files]
+    for i, row in map_jobs(_run_cell_job, jobs, workers, scheduler):
+        anchors[jobs[i][0]] = row
+    dists = {
+        label: optuna.distributions.FloatDistribution(sp.low, sp.high, log=sp.log)
+        for label, sp in space.items()
+    }
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    sampler = optuna.samplers.TPESampler(seed=seed)
+    study = optuna.create_study(direction="minimize", sampler=sampler)
+    study.enqueue_trial({label: 1.0 for label in space})  # the starting parameters
+    records, best = [], (math.inf, None)
+    for k in range(trials):
+        t0 = time.perf_counter()
+        trial = study.ask(dists)
+        scale = {label: float(trial.params[label]) for label in space}
+        jobs = [(str(f), name, preset, sets, scale) for f in files]
+        rows = [None] * len(jobs)
+        for i, row in map_jobs(_run_cell_job, jobs, workers, scheduler):
+            rows[i] = row
+        scores = [cell_score(r, anchors[r["file"]]) for r in rows]
+        obj = aggregate_score(scores)
+        study.tell(trial, obj if math.isfinite(obj) else WORST)
+        div = sum(r["run_status"] == "diverged" for r in rows)
+        records.append(
+            {
+                "trial": k,
+                **{f"scale_{lb}": v for lb, v in scale.items()},
+                "objective": obj,
+                "status": "ok" if div == 0 else f"diverged {div}/{len(rows)}",
+                "wall_time": time.perf_counter() - t0,
+            }  # fmt: skip
+        )
+        if obj < best[0]:
+            best = (obj, {"scale": scale, "rows": rows})
+        if progress is not None:
+            progress(k + 1, trials, obj, best[0])
+    return {
+        "controller": name,
+        "preset": preset,
+        "seed": seed,
+        "trials": records,
+        "best_objective": best[0],
+        "start_objective": records[0]["objective"],
+        "best": best[1],
+        "anchors": anchors,
+        "definition": SCORE_DEFINITION,
+    }
+
+
+def best_toml(result: dict) -> str:
+    """``best.toml``: a ``[controller]`` table (name, preset, params resolved for the first train
+    scenario's vehicle) and the multipliers that reproduce it on any vehicle."""
+    best = result["best"]
+    params = best["rows"][0]["controller_params"]
+    lines = [
+        f"# uvdp tune: best of {len(result['trials'])} trials (seed {result['seed']}), objective "
+        f"{result['best_objective']:.6g} (start {result['start_objective']:.6g}; "
+        "lower is better, see uvdp_mj/study.py)",
+        "# multipliers of the preset's values (vehicle-aware form): "
+        + ", ".join(f"{k} = {v:.6g}" for k, v in best["scale"].items()),
+        "[controller]",
+        f'name = "{result["controller"]}"',
+    ]
+    if result["preset"]:
+        lines.append(f'preset = "{result["preset"]}"')
+    lines.append("")
+    lines.append("[controller.params]")
+    for k, v in params.items():
+        lines.append(f"{k} = {_toml_value(v)}")
+    return "\n".join(lines) + "\n"
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int | float):
+        return repr(float(v)) if isinstance(v, float) else str(v)
+    if isinstance(v, str):
+        return f'"{v}"'
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if v is None:
+        raise UvdpInputError("best.toml: a parameter is None (TOML has no null)")
+    return repr(v)
+
+
+def tune_figure(result: dict, path: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    obj = np.array([t["objective"] for t in result["trials"]], float)
+    shown = np.where(np.isfinite(obj), obj, np.nan)
+    best = np.minimum.accumulate(np.where(np.isfinite(obj), obj, np.inf))
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    ax.plot(np.arange(len(obj)), shown, "o", ms=3, label="trial")
+    ax.step(np.arange(len(obj)), np.where(np.isfinite(best), best, np.nan), where="post",
+            label="best so far")  # fmt: skip
+    ax.set_xlabel("trial")
+    ax.set_ylabel("suite score (train split)")
+    ax.set_yscale("log")
+    ax.set_title(f"uvdp tune {spec_label(result['controller'], result['preset'])}")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
