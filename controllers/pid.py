@@ -37,7 +37,14 @@ from controllers.common import (
     warn_hand_tuned_defaults,
 )
 from controllers.drfnn import _per_dof, angle_factors, error_signals
-from uvdp_mj.controller import Controller, ControllerContext, FastKernel, Observation, Preset
+from uvdp_mj.controller import (
+    Controller,
+    ControllerContext,
+    FastKernel,
+    Observation,
+    Preset,
+    Search,
+)
 
 KIND = 2
 
@@ -94,6 +101,15 @@ class PIDController(Controller):
     Params: ClassVar[type] = PIDParams
     presets: ClassVar[dict[str, Preset]] = {
         "default": Preset("critically damped per DOF, gains from the vehicle", default_preset)
+    }
+    #: ``uvdp tune``: multipliers of the preset's values (uvdp_mj.controller.Search)
+    search_space: ClassVar[dict[str, Search]] = {
+        "Kp_pos": Search("Kp", 0.2, 5.0, index=(0, 1, 2)),
+        "Kp_att": Search("Kp", 0.2, 5.0, index=(3, 4, 5)),
+        "Kd_pos": Search("Kd", 0.2, 5.0, index=(0, 1, 2)),
+        "Kd_att": Search("Kd", 0.2, 5.0, index=(3, 4, 5)),
+        "Ki_pos": Search("Ki", 0.1, 10.0, index=(0, 1, 2)),
+        "Ki_att": Search("Ki", 0.1, 10.0, index=(3, 4, 5)),
     }
 
     def reset(self, vehicle, rng: np.random.Generator, control_period: float) -> None:

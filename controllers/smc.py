@@ -37,7 +37,14 @@ from controllers.common import (
     warn_hand_tuned_defaults,
 )
 from controllers.drfnn import _per_dof, angle_factors, error_signals
-from uvdp_mj.controller import Controller, ControllerContext, FastKernel, Observation, Preset
+from uvdp_mj.controller import (
+    Controller,
+    ControllerContext,
+    FastKernel,
+    Observation,
+    Preset,
+    Search,
+)
 
 KIND = 3
 
@@ -111,6 +118,14 @@ class SMCController(Controller):
     Params: ClassVar[type] = SMCParams
     presets: ClassVar[dict[str, Preset]] = {
         "default": Preset("boundary-layer SMC, gains from the vehicle", default_preset)
+    }
+    #: ``uvdp tune``: multipliers of the preset's values (uvdp_mj.controller.Search)
+    search_space: ClassVar[dict[str, Search]] = {
+        "lam": Search("lam", 0.3, 3.0),
+        "K_d_pos": Search("K_d", 0.2, 5.0, index=(0, 1, 2)),
+        "K_d_att": Search("K_d", 0.2, 5.0, index=(3, 4, 5)),
+        "K_s": Search("K_s", 0.2, 5.0),
+        "phi": Search("phi", 0.2, 5.0),
     }
 
     def reset(self, vehicle, rng: np.random.Generator, control_period: float) -> None:

@@ -479,6 +479,8 @@ def best_toml(result: dict) -> str:
     lines.append("")
     lines.append("[controller.params]")
     for k, v in params.items():
+        if v is None:  # TOML has no null: the field keeps its default (None = derived)
+            continue
         lines.append(f"{k} = {_toml_value(v)}")
     return "\n".join(lines) + "\n"
 

@@ -1,0 +1,207 @@
+"""Issue 10: the computed-torque anchor, the derive rule, suite cells, Dask, tuning, search spaces.
+
+Compared against theory (the designed linear error dynamics of a feedback-linearised vehicle) or an
+independent path (a single ``uvdp run`` of the same cell, the in-process pool vs a Dask cluster).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import uvdp_mj
+from uvdp_mj import cli, study
+from uvdp_mj.controller import Search, apply_scale, get_controller_class, registry
+from uvdp_mj.errors import UvdpInputError
+
+ROOT = Path(__file__).resolve().parents[1]
+SUITE = ROOT / "scenarios" / "suite"
+CALM = SUITE / "calm_station_keeping.toml"
+SHORT = ["scenario.duration=4.0"]
+
+ROV_HOLD = """
+[scenario]
+name = "ct_release"
+duration = 6.0
+[sim]
+timestep = 0.001
+control_period = 0.001
+[vehicle]
+model = "{model}"
+initial_pose = [0, 0, 5, 0, 0, 0]
+initial_velocity = [0.1, 0, 0, 0, 0, 2.0]   # m/s, deg/s (body)
+[reference]
+setpoint = [0, 0, 5, 0, 0, 0]
+[controller]
+name = "ctpid"
+[controller.params]
+Ti = [0, 0, 0, 0, 0, 0]                       # no integral: a pure PD on the linearised plant
+[output]
+rerun = false
+plots = false
+decimation = 1
+"""
+
+
+def _released(controller=None, h=0.001):
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d) / "s.toml"
+        p.write_text(ROV_HOLD.format(model=ROOT / "models" / "rov6dof.xml"))
+        scn = uvdp_mj.load_scenario(p, [f"sim.timestep={h}", f"sim.control_period={h}"])
+        r = uvdp_mj.run(scn, controller=controller)
+    assert r.status == "ok"
+    return r
+
+
+def test_ctpid_linearises_the_fossen_plant():
+    """With the exact nominal model the tracking error obeys ë + 2ωė + ω²e = 0 from e(0) = ė(0) = 0
+    (the pre-filter starts at the released vehicle's η and η̇), i.e. e ≡ 0: what remains is the
+    first-order mismatch between the reference's and MuJoCo's integrators, so e(h) ∝ h and the
+    Richardson extrapolation 2e(h/2) − e(h) vanishes. A model without its damping term does not."""
+    base = get_controller_class("ctpid")
+
+    class NoDamping(base):
+        def reset(self, vehicle, rng, control_period):
+            super().reset(vehicle, rng, control_period)
+            self.D_l = np.zeros(6)
+            self.D_q = np.zeros(6)
+
+    def extrapolated(make):
+        r1, r2 = _released(make(), 0.001), _released(make(), 0.0005)
+        motion = np.abs(r1.eta - r1.eta[0]).max(axis=0)
+        e1, e2 = r1.e, r2.e[::2]
+        return np.abs(2.0 * e2 - e1).max(axis=0), np.abs(e1).max(axis=0), motion
+
+    params = base.Params(Ti=(0.0,) * 6)
+    e0, e1, motion = extrapolated(lambda: base(params))
+    for i in (0, 5):  # surge (released at 0.1 m/s) and yaw (2 deg/s)
+        assert e1[i] < 0.05 * motion[i]  # 4 % at 1 ms: the integrators' mismatch
+        assert e0[i] < 1e-3 * motion[i], (i, e0[i], motion[i])  # → 0 with h
+    d0, _, _ = extrapolated(lambda: NoDamping(params))
+    for i in (0, 5):
+        assert d0[i] > 5e-3 * motion[i], (i, d0[i], motion[i])  # ≥ 5× the exact model
+
+
+def test_derive_rule():
+    own = uvdp_mj.load_scenario(CALM)
+    same = study.derive(CALM, own.controller.name, own.controller.preset)
+    assert same.controller == own.controller and same.expect == own.expect
+    other = study.derive(ROOT / "scenarios" / "paper_case.toml", "pid", "default")
+    assert other.controller.name == "pid" and other.controller.preset == "default"
+    assert dict(other.controller.params) == {}
+    base = uvdp_mj.load_scenario(ROOT / "scenarios" / "paper_case.toml")
+    assert base.expect.final_pose_error_max is not None
+    assert other.expect.final_pose_error_max is None  # another controller: only "no divergence"
+    assert study.parse_specs("pid, drfnn:robust") == [("pid", None), ("drfnn", "robust")]
+    with pytest.raises(UvdpInputError, match="--controllers: .*no preset 'nope'"):
+        study.parse_spec("drfnn:nope")
+
+
+def test_a_suite_cell_equals_the_single_run(tmp_path):
+    row = study.run_cell(str(CALM), "pid", "default", SHORT)
+    out = tmp_path / "run"
+    sets = SHORT + ['controller.name="pid"', 'controller.preset="default"', "controller.params={}"]
+    argv = ["run", str(CALM), "--out", str(out), "--no-rerun", "--no-plots"]
+    for s in sets:
+        argv += ["--set", s]
+    assert cli.main(argv) == 0
+    s = json.loads((out / "summary.json").read_text())
+    for key in ("final_pose_error", "iae", "rms_error", "thrust_tv", "max_abs_thrust"):
+        assert row[key] == s[key], key
+    assert row["split"] == "train"
+
+
+def test_suite_on_dask_equals_the_local_pool(tmp_path):
+    pytest.importorskip("dask.distributed")
+    from dask.distributed import Client, LocalCluster
+
+    files = [CALM, SUITE / "turn_180.toml"]
+    specs = [("pid", "default")]
+    local = study.run_suite(files, specs, sets=SHORT)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        cluster = LocalCluster(n_workers=1, threads_per_worker=1, processes=False)
+        try:
+            with Client(cluster):
+                dask = study.run_suite(
+                    files, specs, sets=SHORT, scheduler=cluster.scheduler_address
+                )
+        finally:
+            cluster.close()
+    key = lambda r: (r["file"], r["controller"])  # noqa: E731
+    for a, b in zip(sorted(local["rows"], key=key), sorted(dask["rows"], key=key), strict=True):
+        assert a["iae"] == b["iae"] and a["final_pose_error"] == b["final_pose_error"]
+        assert a["score"] == b["score"]
+    assert local["ranking"] == dask["ranking"]
+    # the anchor scores exactly 1 on its own scenarios, and the board is sorted by the rule
+    anchors = [r for r in local["rows"] if r["controller"] == "ctpid"]
+    assert all(r["score"] == 1.0 for r in anchors)
+
+
+def test_cell_score_definition():
+    a = {"run_status": "ok", "iae": [1, 1, 1, 1, 1, 1], "thrust_tv": 100.0}
+    r = {"run_status": "ok", "iae": [2, 2, 2, 0.5, 0.5, 0.5], "thrust_tv": 100.0}
+    assert study.cell_score(r, a) == pytest.approx(1.0)  # geometric mean of 2³·0.5³
+    r2 = dict(r, iae=[2] * 6, thrust_tv=3000.0)  # TV 30× the anchor: × 3
+    assert study.cell_score(r2, a) == pytest.approx(6.0)
+    assert study.cell_score(dict(r, run_status="diverged"), a) == math.inf
+    assert study.aggregate_score([4.0, 1.0]) == pytest.approx(2.0)
+    assert study.aggregate_score([4.0, math.inf]) == math.inf
+
+
+def test_tune_is_deterministic_and_improves_on_its_first_trial(tmp_path):
+    pytest.importorskip("optuna")
+    outs = []
+    for k in range(2):
+        out = tmp_path / f"t{k}"
+        argv = ["tune", str(CALM), "--controller", "drfnn", "--preset", "robust", "--trials", "6",
+                "--seed", "3", "--out", str(out)]  # fmt: skip
+        for s in SHORT:
+            argv += ["--set", s]
+        assert cli.main(argv) == 0
+        outs.append(out)
+    a, b = ((o / "best.toml").read_text() for o in outs)
+    assert a == b  # same seed, one worker: the same best.toml
+    meta = json.loads((outs[0] / "tune.json").read_text())
+    assert meta["best_objective"] < meta["start_objective"]
+    import pyarrow.parquet as pq
+
+    trials = pq.read_table(outs[0] / "trials.parquet").to_pylist()
+    assert len(trials) == 6
+    assert all(trials[0][f"scale_{k}"] == 1.0 for k in get_controller_class("drfnn").search_space)
+    # best.toml is a [controller] table a scenario accepts as it is
+    import tomllib
+
+    table = tomllib.loads(a)["controller"]
+    assert table["name"] == "drfnn" and table["preset"] == "robust"
+    get_controller_class("drfnn").from_config(table["params"])
+
+
+@pytest.mark.parametrize("name", ["drfnn", "pid", "smc", "ctpid"])
+def test_every_tunable_builtin_declares_a_search_space(name):
+    assert name in registry()
+    cls = get_controller_class(name)
+    assert cls.search_space, f"{name}: no search_space"
+    fields = {f.name for f in dataclasses.fields(cls.Params)}
+    for label, sp in cls.search_space.items():
+        assert isinstance(sp, Search) and sp.param in fields, label
+        assert 0 < sp.low < 1.0 < sp.high, label  # the start (multiplier 1) is inside
+
+
+def test_apply_scale_multiplies_the_declared_elements():
+    cls = get_controller_class("drfnn")
+    v = {"K": (1.0, 2.0, 3.0, 4.0, 5.0, 6.0), "lam": 0.7, "gamma_b": 0.0}
+    out = apply_scale(cls, v, {"K_att": 2.0, "lam": 0.5, "gamma_b_att": 3.0})
+    assert out["K"] == (1.0, 2.0, 3.0, 8.0, 10.0, 12.0)
+    assert out["lam"] == pytest.approx(0.35)
+    assert out["gamma_b"] == (0.0,) * 6
+    with pytest.raises(UvdpInputError, match="scale.bogus"):
+        apply_scale(cls, v, {"bogus": 1.0})
