@@ -167,7 +167,7 @@ def cmd_run(args) -> int:
 
 
 # -- compare --------------------------------------------------------------------------------------
-def _compare_row(name: str, s: dict) -> dict:
+def _compare_row(name: str, s: dict, preset: str | None = None, checked: bool = True) -> dict:
     import math
 
     fe = s["final_pose_error"]
@@ -182,6 +182,8 @@ def _compare_row(name: str, s: dict) -> dict:
 
     return {
         "controller": name,
+        "preset": preset,
+        "limits_checked": checked,  # False: another controller, held only to not diverging
         "status": s["status"],
         "passed": s["passed"],
         "final_position_error": norm(fe[:3]),
@@ -201,23 +203,34 @@ def format_compare(rows: list[dict]) -> str:
         return "—" if v is None else fmt.format(v)
 
     head = (
-        f"{'controller':<12} {'status':<19} {'|e_pos| m':>10} {'|e_att| deg':>11} "
-        f"{'z settle s':>10} {'IAE pos':>9} {'IAE att':>9} {'max|u| N':>9} {'energy':>10}"
+        f"{'controller':<12} {'preset':<9} {'status':<19} {'|e_pos| m':>10} {'|e_att| deg':>11} "
+        f"{'z settle s':>10} {'IAE pos':>9} {'IAE att':>9} {'max|u| N':>9} {'TV N':>9} "
+        f"{'energy':>10}"
     )
     lines = [head, "-" * len(head)]
     for r in rows:
+        # "ok" only where the scenario's limits were checked; otherwise it only finished
+        status = r["status"]
+        if status == "ok" and not r.get("limits_checked", True):
+            status = "finished"
         lines.append(
-            f"{r['controller']:<12} {r['status']:<19} {f(r['final_position_error']):>10} "
+            f"{r['controller']:<12} {r.get('preset') or '—':<9} {status:<19} "
+            f"{f(r['final_position_error']):>10} "
             f"{f(r['final_attitude_error']):>11} {f(r['z_settle_time']):>10} "
             f"{f(r['iae_position']):>9} {f(r['iae_attitude']):>9} "
-            f"{f(r['max_abs_thrust'], '{:.1f}'):>9} {f(r['thrust_energy'], '{:.3g}'):>10}"
+            f"{f(r['max_abs_thrust'], '{:.1f}'):>9} {f(r['thrust_tv'], '{:.3g}'):>9} "
+            f"{f(r['thrust_energy'], '{:.3g}'):>10}"
         )
-    lines.append("units: IAE pos m·s (sum over x, y, z), IAE att deg·s; energy N²·s")
+    lines.append(
+        "status 'finished': no divergence, the only check for a controller that is not the "
+        "scenario's own; units: IAE pos m·s (sum over x, y, z), IAE att deg·s; TV: thrust total "
+        "variation; energy N²·s"
+    )
     return "\n".join(lines)
 
 
 def cmd_compare(args) -> int:
-    from uvdp_mj.controller import registry
+    from uvdp_mj import study
     from uvdp_mj.metrics import clean, failed_checks
     from uvdp_mj.output import (
         check_replaceable,
@@ -228,15 +241,10 @@ def cmd_compare(args) -> int:
     )
     from uvdp_mj.scenario import load_scenario
 
-    names = [c.strip() for c in args.controllers.split(",") if c.strip()]
-    if not names:
-        raise UvdpInputError("--controllers: give at least one controller name")
-    reg = registry()
-    for c in names:
-        if c not in reg:
-            raise UvdpInputError(
-                f"--controllers: unknown controller '{c}' (registered: {', '.join(sorted(reg))})"
-            )
+    specs = study.parse_specs(args.controllers)
+    names = [study.spec_label(*sp) for sp in specs]
+    if len(set(names)) != len(names):
+        raise UvdpInputError("--controllers: a controller is given twice")
     base = load_scenario(args.scenario, overrides=args.set)
     # one z = ė + λe for every row: the scenario controller's λ
     from uvdp_mj.controller import get_controller_class
@@ -245,14 +253,13 @@ def cmd_compare(args) -> int:
     if lam is None:
         base_cls = get_controller_class(base.controller.name)
         lam = base_cls.from_config(dict(base.controller.params)).lam
-    scns = {}
-    for c in names:
-        extra = [f'controller.name="{c}"', f"output.z_lambda={lam!r}"]
-        if c != base.controller.name:
-            # the scenario's parameters and [expect] limits belong to its own controller; another
-            # controller is only expected to finish without diverging
-            extra += ["controller.params={}", "expect={}"]
-        scns[c] = load_scenario(args.scenario, overrides=list(args.set or []) + extra)
+    # the one rule of uvdp_mj.study.derive: the scenario's parameters and [expect] limits belong
+    # to its own controller; another is only expected to finish without diverging
+    scns, own = {}, {}
+    for (name, preset), c in zip(specs, names, strict=True):
+        sets = list(args.set or []) + [f"output.z_lambda={lam!r}"]
+        scns[c] = study.derive(args.scenario, name, preset, sets)
+        own[c] = scns[c].controller == base.controller
     # every controller's simulation is built before anything runs or is written: a build-time
     # input error in the last one leaves no run directory of the first behind
     prepared = {c: _build(scn, args.scenario) for c, scn in scns.items()}
@@ -271,9 +278,10 @@ def cmd_compare(args) -> int:
     for c, scn in scns.items():
         print(f"running {c} ...", file=sys.stderr, flush=True)
         results[c] = _simulate(scn, args.scenario, prepared.pop(c))
-        run_dir = write_run(results[c], scn, out / c, rerun=rerun, plots=plots, geometry=geometry)
+        sub = out / c.replace(":", "_")
+        run_dir = write_run(results[c], scn, sub, rerun=rerun, plots=plots, geometry=geometry)
         summaries[c] = read_summary(run_dir)
-        rows.append(_compare_row(c, summaries[c]))
+        rows.append(_compare_row(c, summaries[c], scn.controller.preset, own[c]))
     figs = []
     if plots:
         from uvdp_mj.figures import write_figures
@@ -292,18 +300,18 @@ def cmd_compare(args) -> int:
                 "scenario": base.scenario.name,
                 "controllers": names,
                 "rows": rows,
-                "runs": {c: str(out / c) for c in names},
+                "runs": {c: str(out / c.replace(":", "_")) for c in names},
             }
         ),
     )
     print(format_compare(rows))
     for c, summ in summaries.items():
-        own = "the scenario's [expect]" if c == base.controller.name else "no divergence"
+        checked = "the scenario's [expect]" if own[c] else "no divergence"
         for line in failed_checks(summ):
-            print(f"{c}: {line} (checked: {own})")
+            print(f"{c}: {line} (checked: {checked})")
     print(f"compare:   {out / 'compare.json'}")
     for c in names:
-        print(f"run:       {out / c}" + ("   (figures/ inside)" if plots else ""))
+        print(f"run:       {out / c.replace(':', '_')}" + ("   (figures/ inside)" if plots else ""))
     if figs:
         print(f"figures:   {out / 'figures'}/ ({len(figs)} PNG)")
     return EXIT_OK if all(r["passed"] for r in rows) else EXIT_FAILED
