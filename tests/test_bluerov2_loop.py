@@ -123,7 +123,7 @@ def test_third_order_rotor_dynamics_follow_von_benzon_step_response(tmp_path):
     step response of K(s) (63 % at ≈ 20 ms, 96 % at 50 ms; models/README.md)."""
     res = simmod.run(_scenario(tmp_path, _open_loop([10.0] * 8, duration=0.2)))
     n = res.t.size - 1
-    sysd = signal.cont2discrete(KS, H, method="zoh")
+    sysd = signal.cont2discrete(signal.tf2ss(*KS), H, method="zoh")
     _, y = signal.dstep(sysd, n=n + 1)
     y = np.ravel(y[0])[1:]  # response after 1 … n+1 held steps
     np.testing.assert_allclose(res.thrust[:n, 3], 10.0 * y[:n], rtol=1e-7, atol=1e-9)
