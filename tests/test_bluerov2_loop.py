@@ -85,6 +85,7 @@ def test_held_command_steady_thrust_is_the_curve_of_the_inverse(tmp_path):
     np.testing.assert_allclose(sim.loop.VN[L.N_FSTATIC], want_f, rtol=0, atol=1e-12)
     np.testing.assert_allclose(res.thrust[-1], want_f, rtol=1e-9, atol=1e-9)
     np.testing.assert_array_equal(res.thrust_cmd[-1], HELD)
+    np.testing.assert_allclose(res.thruster_command[-1], want_u, rtol=0, atol=1e-12)
 
 
 def test_dead_band_left_to_the_controller_is_eq26_with_the_dead_band_thrust(tmp_path):

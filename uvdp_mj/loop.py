@@ -122,7 +122,9 @@ REC_6 = (
 
 
 def record_layout(n_thr: int, n_int: int) -> dict[str, slice]:
-    """Column slices of the record matrix: t, the 6-column arrays, thrust_cmd, thrust, internals."""
+    """Column slices of the record matrix: t, the 6-column arrays, thrust_cmd, thrust,
+    thruster_command (the command each thruster receives: u ∈ [−1, 1] for a t200, the thrust
+    command in N for a linear thruster), internals."""
     cols: dict[str, slice] = {"t": slice(0, 1)}
     c = 1
     for name in REC_6:
@@ -131,6 +133,8 @@ def record_layout(n_thr: int, n_int: int) -> dict[str, slice]:
     cols["thrust_cmd"] = slice(c, c + n_thr)
     c += n_thr
     cols["thrust"] = slice(c, c + n_thr)
+    c += n_thr
+    cols["thruster_command"] = slice(c, c + n_thr)
     c += n_thr
     cols["internals"] = slice(c, c + n_int)
     return cols
@@ -464,7 +468,9 @@ def _record(I, F, V6, VN, internals, rec, t, n):
     for j in range(n):
         row[c + j] = VN[N_THRUST_CMD, j]
         row[c + n + j] = VN[N_OUT, j]
-    c += 2 * n
+        u = VN[N_UCMD, j] if VN[N_MODEL, j] == MODEL_T200 else VN[N_THRUST_CMD, j]
+        row[c + 2 * n + j] = u
+    c += 3 * n
     for j in range(internals.shape[0]):
         row[c + j] = internals[j]
     I[I_ROW] = r + 1

@@ -467,6 +467,8 @@ def _result(sim: Simulation, wall: float, jit_time: float) -> Result:
         timestep=sim.scenario.sim.timestep, control_period=sim.scenario.sim.control_period,
         record_every=sim.rec_every, thruster_names=tuple(t.name for t in sim.vehicle.thrusters),
     )  # fmt: skip
+    # every layout column, including thruster_command (u for a t200, N for a linear thruster), an
+    # attribute of the Result until uvdp_mj/result.py lists it in ARRAYS (then timeseries.npz too)
     for name, sl in lay.items():
         if name == "internals":
             continue
