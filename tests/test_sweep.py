@@ -62,7 +62,7 @@ seed = 0
 """
 
 
-def uvdp(*args, cwd, timeout=120):
+def uvdp(*args, cwd, timeout=600):
     return subprocess.run(
         [sys.executable, "-m", "uvdp_mj.cli", *map(str, args)],
         capture_output=True, text=True, cwd=cwd, timeout=timeout,

@@ -418,10 +418,9 @@ def cmd_list(args) -> int:
 
 # -- sweep ----------------------------------------------------------------------------------------
 def cmd_sweep(args) -> int:
-    import shutil
     import time
 
-    from uvdp_mj.output import check_replaceable, swap_in, write_json
+    from uvdp_mj.output import check_replaceable, staged_dir, write_json
     from uvdp_mj.scenario import load_scenario, load_sweep, read_toml, scenario_to_dict
     from uvdp_mj.sweep import aggregate, parquet_table, run_samples
 
@@ -476,9 +475,6 @@ def cmd_sweep(args) -> int:
 
     out = (Path(args.out) if args.out else Path("runs") / cfg.name).resolve()
     check_replaceable(out, "aggregate.json")  # before any work
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.parent / f".{out.name}.tmp-{os.getpid()}"
-    shutil.rmtree(tmp, ignore_errors=True)
     bar = None
     if sys.stderr.isatty():
         from tqdm import tqdm
@@ -501,20 +497,16 @@ def cmd_sweep(args) -> int:
         keys = max((list(r) for r in rows), key=len)
         rows = [{k: r.get(k) for k in keys} for r in rows]
         wall = time.perf_counter() - t0
-        tmp.mkdir()
-        pq.write_table(parquet_table(rows, list(cfg.parameters)), tmp / "results.parquet")
-        agg = aggregate(rows, list(cfg.parameters))
-        agg.update(
-            sweep=cfg.name, sweep_file=str(Path(args.sweep_file).resolve()), base=base,
-            seed=cfg.seed, parameters={k: d.model_dump() for k, d in cfg.parameters.items()},
-            wall_time=wall, workers=args.workers, scheduler=args.scheduler,
-            base_config=scenario_to_dict(first),
-        )  # fmt: skip
-        write_json(tmp / "aggregate.json", agg)
-        swap_in(tmp, out, "aggregate.json")
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+        with staged_dir(out, "aggregate.json") as tmp:
+            pq.write_table(parquet_table(rows, list(cfg.parameters)), tmp / "results.parquet")
+            agg = aggregate(rows, list(cfg.parameters))
+            agg.update(
+                sweep=cfg.name, sweep_file=str(Path(args.sweep_file).resolve()), base=base,
+                seed=cfg.seed, parameters={k: d.model_dump() for k, d in cfg.parameters.items()},
+                wall_time=wall, workers=args.workers, scheduler=args.scheduler,
+                base_config=scenario_to_dict(first),
+            )  # fmt: skip
+            write_json(tmp / "aggregate.json", agg)
     finally:
         if bar is not None:
             bar.close()

@@ -168,13 +168,7 @@ def write_run(
     summary.json (e.g. the paper case without its compensator, Figs. 6–7).
     """
     out_dir = Path(out_dir).resolve()
-    check_replaceable(out_dir, SUMMARY)
-    parent = out_dir.parent
-    parent.mkdir(parents=True, exist_ok=True)
-    tmp = parent / f".{out_dir.name}.tmp-{os.getpid()}"
-    _rmtree(tmp)
-    try:
-        tmp.mkdir()
+    with staged_dir(out_dir, SUMMARY) as tmp:
         summary = build_summary(result, scenario)
         files = {"summary": SUMMARY, "timeseries": TIMESERIES}
         write_timeseries(result, tmp / TIMESERIES)
@@ -196,10 +190,6 @@ def write_run(
                 label: _variant_summary(res, scenario, summary) for label, res in compare.items()
             }
         write_json(tmp / SUMMARY, summary)
-        swap_in(tmp, out_dir, SUMMARY)
-    except BaseException:
-        _rmtree(tmp)
-        raise
     return out_dir
 
 
