@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup run test test-all lint bench clean
+.PHONY: setup run test test-all lint bench results clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -28,6 +28,9 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/uvdp bench scenarios/paper_case.toml
+
+results: $(STAMP)  ## the benchmark suite for every preset → docs/RESULTS.md (≈ 10 min)
+	$(BIN)/python tools/results.py --workers 2
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache
