@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup run test test-all lint bench results clean
+.PHONY: setup run test test-all lint bench results clean mutate
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -28,6 +28,10 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/uvdp bench scenarios/paper_case.toml
+
+mutate: $(STAMP)  ## mutation testing of the model core → docs/MUTATION.md (not in CI; see that file for the time)
+	$(BIN)/python -c "import cosmic_ray" 2>/dev/null || $(BIN)/python -m pip install -q -e '.[dev,mutation]'
+	$(BIN)/python tools/mutate/run.py $(MUTATE_ARGS)
 
 results: $(STAMP)  ## the benchmark suite for every preset → docs/RESULTS.md (≈ 10 min)
 	$(BIN)/python tools/results.py --workers 2
