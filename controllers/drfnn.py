@@ -194,7 +194,7 @@ from typing import ClassVar
 import numpy as np
 from numba import njit
 
-from controllers.common import dof_error, vehicle_scales
+from controllers.common import dof_error, rotor_time_constant, vehicle_scales
 from uvdp_mj.controller import (
     Controller,
     ControllerContext,
@@ -587,6 +587,12 @@ def robust_preset(context: ControllerContext) -> dict:
     * d_max = 0.2·c_i (N, N·m);
     * tau_width = d_max·K_i·h/(m_i·c), c = 0.1: the boundary layer's in-band gain S ≈ d_max/w
       keeps S·K·h/m below the discrete chatter limit (module docstring); ∝ the control period h;
+      on the attitudes h is replaced by max(h, τ_rotor), the thrusters' own rotor lag
+      (``controllers.common.rotor_time_constant``; 0 for linear thrusters): on the BlueROV2's T200
+      (≈ 20 ms) the 1 ms rule let the attitude widths relay and saturate the thrusters on a survey
+      (89 mm, 0.11°); with τ_rotor 7.4 mm and no saturation;
+    * compensator_at = "thruster" given by hand: one channel per thruster, d_max = 0.2·u_j (the
+      thrust limit) and tau_width = d_max·k_pos·h/c (``DRFNNController.resolve``);
     * γ_d = 0.03·min(c_x, c_y, c_z); γ_b = 0.75·K_i on φ, θ, ψ, 0 on positions;
     * membership_filter = 0.03 s when the sensor specification declares noise, else 0: with sensor
       noise (5 mm, 1 cm/s) K·z puts ≈ 3 N of noise into τ, ≈ 3× the positions' boundary layer,
@@ -607,7 +613,8 @@ def robust_preset(context: ControllerContext) -> dict:
     K_si = k * mass  # N·s/m, N·m·s/rad
     K = K_si * np.r_[np.ones(3), np.full(3, deg)]  # controller units (deg)
     d_max = R["d_frac"] * capacity
-    width = d_max * K_si * h / (mass * R["chatter"])
+    h_eff = np.r_[np.full(3, h), np.full(3, max(h, rotor_time_constant(context.vehicle)))]
+    width = d_max * K_si * h_eff / (mass * R["chatter"])
     gamma_b = np.r_[np.zeros(3), R["gb_ratio"] * K[3:]]
     return {
         "lam": 0.7,
@@ -690,6 +697,24 @@ class DRFNNController(Controller):
         "tau_width": Search("tau_width", 0.3, 10.0),
         "gamma_b_att": Search("gamma_b", 0.2, 5.0, index=(3, 4, 5)),
     }
+
+    @classmethod
+    def resolve(cls, preset, params, context: ControllerContext, scale=None):
+        values = super().resolve(preset, params, context, scale)
+        # the robust preset's channels are per DOF; a compensator put on the thrusters by hand
+        # gets the per-thruster rule (robust_preset's docstring) unless its widths are given too
+        if (
+            preset == "robust"
+            and values.get("compensator_at") == "thruster"
+            and not {"tau_width", "d_max"} & set(params)
+        ):
+            _, _, thrust = vehicle_scales(context.vehicle)
+            R = ROBUST
+            d_max = R["d_frac"] * np.asarray(thrust, float)
+            width = d_max * R["k_pos"] * float(context.control_period) / R["chatter"]
+            values["d_max"] = tuple(float(v) for v in d_max)
+            values["tau_width"] = tuple(float(v) for v in width)
+        return values
 
     @classmethod
     def resolve_auto(cls, values, context: ControllerContext):

@@ -244,3 +244,25 @@ def test_robustness_case_holds_its_expectations(path):
     scn, res = _run(path, ["output.compare={}"])
     s = summarize(res, scn)
     assert s["passed"], [e for e in s["expectations"] if not e["passed"]]
+
+
+def test_robust_preset_by_hand_at_the_thrusters_and_rotor_lag_rule():
+    """compensator_at = "thruster" given by hand: per-thruster channels by their rule; and the
+    attitude boundary layer follows max(h, τ_rotor) (T200 K(s): its dominant lag)."""
+    from controllers.common import rotor_time_constant, vehicle_scales
+
+    v = _rexrov()
+    ctx = ControllerContext(v, 0.001, "thruster")
+    vals = DRFNNController.resolve("robust", {"compensator_at": "thruster"}, ctx)
+    _, _, thrust = vehicle_scales(v)
+    np.testing.assert_allclose(vals["d_max"], 0.2 * thrust)
+    np.testing.assert_allclose(vals["tau_width"], 0.2 * thrust * 0.1 * 0.001 / 0.1)
+    DRFNNController.from_config(vals).reset(v, np.random.default_rng(0), 0.001)  # 8 channels build
+    blue = describe(load_model(ROOT / "models" / "bluerov2_heavy.xml"), "bluerov2")
+    tau = rotor_time_constant(blue)
+    assert tau > 0.005 and rotor_time_constant(v) == 0.0
+    pb = robust_preset(ControllerContext(blue, 0.001, "dof"))
+    m, cap, _ = vehicle_scales(blue)
+    k = np.r_[np.full(3, 0.1), np.full(3, 10.0)]
+    h = np.r_[np.full(3, 0.001), np.full(3, tau)]
+    np.testing.assert_allclose(pb["tau_width"], 0.2 * cap * k * h / 0.1, rtol=1e-12)
