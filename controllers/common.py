@@ -65,29 +65,3 @@ def rotor_time_constant(vehicle) -> float:
         if getattr(t, "model", "linear") != "linear" and getattr(t, "dynamics", 0) != 0
     ]
     return max(taus, default=0.0)
-
-
-def warn_hand_tuned_defaults(controller, vehicle, defaults, force_limits) -> None:
-    """Warn when a controller runs on its dataclass defaults (no preset, no gains of its own) and
-    those hand-tuned forces exceed what the vehicle's thrusters can deliver on some DOF.
-
-    force_limits: the parameter whose values are forces (N, N·m) to compare with the allocation's
-    per-DOF capacity (``vehicle_scales``)."""
-    import warnings
-
-    import numpy as np
-
-    if getattr(controller, "preset", None) is not None or controller.params != defaults:
-        return
-    try:
-        _, capacity, _ = vehicle_scales(vehicle)
-    except (AttributeError, TypeError, ValueError):  # a partial description (tests, plug-ins)
-        return
-    over = np.asarray(force_limits, float) > capacity
-    if over.any():
-        warnings.warn(
-            f"controller '{controller.name}' without a preset uses its dataclass defaults, "
-            f"hand-tuned for another vehicle: {np.count_nonzero(over)} of its force limits exceed "
-            f'this vehicle\'s capacity (up to {capacity.max():.3g} N); use preset = "default"',
-            stacklevel=3,
-        )

@@ -15,14 +15,13 @@ Gains. ``preset = "default"`` derives them from the vehicle (``default_preset``)
 critically damped loop (ζ = 1) of natural frequency ω_n = 0.85 rad/s in translation and 5 rad/s
 in rotation on m_i = diag(M_RB + M_A), integral times 5 s / 3.3 s (they remove the net buoyancy
 and the righting moments, and track a slow disturbance), and an anti-windup limit of 0.4 × the
-allocation's capacity per DOF. The dataclass defaults are *not* a rule: they are one vehicle's
-hand-tuned values (a ≈ 2 t work-class ROV, the repository's scenarios that give no preset), kept
-so that those runs stay as they are; ``reset`` warns when they are used on a vehicle whose thrust
-capacity they exceed. Use the preset (or your own gains) on any other vehicle.
+allocation's capacity per DOF. Gains left out (the dataclass default None) are filled
+from the vehicle by the same rule at ``reset``: no vehicle's numbers live in this module.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import ClassVar
@@ -34,7 +33,6 @@ from controllers.common import (
     check_frame_and_unit,
     dof_error,
     vehicle_scales,
-    warn_hand_tuned_defaults,
 )
 from controllers.drfnn import _per_dof, angle_factors, error_signals
 from uvdp_mj.controller import (
@@ -53,15 +51,18 @@ KIND = 2
 class PIDParams:
     """PID gains per DOF (x, y, z, φ, θ, ψ); units for angle_unit = "deg" (see module docstring)."""
 
-    Kp: tuple[float, ...] = (2000.0, 2000.0, 4000.0, 500.0, 500.0, 500.0)  #: N/m, N·m/deg
-    Ki: tuple[float, ...] = (400.0, 400.0, 800.0, 150.0, 150.0, 150.0)  #: N/(m·s), N·m/(deg·s)
-    Kd: tuple[float, ...] = (5000.0, 6000.0, 10000.0, 200.0, 250.0, 200.0)  #: N·s/m, N·m·s/deg
-    integral_limit: tuple[float, ...] = (2000.0,) * 6  #: |Ki·I| ≤ limit, N and N·m (anti-windup)
+    # None: from the vehicle at reset by the ``default`` preset's rule (no vehicle's numbers here)
+    Kp: tuple[float, ...] | None = None  #: N/m, N·m/deg
+    Ki: tuple[float, ...] | None = None  #: N/(m·s), N·m/(deg·s)
+    Kd: tuple[float, ...] | None = None  #: N·s/m, N·m·s/deg
+    integral_limit: tuple[float, ...] | None = None  #: |Ki·I| ≤ limit, N and N·m (anti-windup)
     frame: str = "earth"  #: "earth": τ_body = J(η)ᵀ τ_η | "body": τ_body = τ_η
     angle_unit: str = "deg"  #: "deg" | "rad": attitude unit of e, ė, I inside the law
 
     def __post_init__(self) -> None:
         for name in ("Kp", "Ki", "Kd", "integral_limit"):
+            if getattr(self, name) is None:
+                continue
             v = _per_dof(name, getattr(self, name))
             if min(v) < 0:
                 raise ValueError(f"{name}: must be >= 0")
@@ -114,7 +115,10 @@ class PIDController(Controller):
 
     def reset(self, vehicle, rng: np.random.Generator, control_period: float) -> None:
         p = self.params
-        warn_hand_tuned_defaults(self, vehicle, PIDParams(), p.integral_limit)
+        missing = [k for k in ("Kp", "Ki", "Kd", "integral_limit") if getattr(p, k) is None]
+        if missing:  # the dataclass leaves them to the vehicle: the default rule fills them
+            rule = default_preset(ControllerContext(vehicle, control_period))
+            p = self.params = dataclasses.replace(p, **{k: rule[k] for k in missing})
         self.h = float(control_period)
         self.unit = angle_factors(p.angle_unit)
         self.Kp, self.Ki, self.Kd = np.asarray(p.Kp), np.asarray(p.Ki), np.asarray(p.Kd)

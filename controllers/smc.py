@@ -14,14 +14,14 @@ righting moment at 10° on roll and pitch, above the steady loads; the boundary 
 residual s ≈ load/(K_s/φ + K_d) (no integral action: the layer carries the steady loads). Inside
 the layer the loop bandwidth (K_s/φ + K_d)/m is high; with rotor dynamics of time constant τ it
 must stay below ≈ 1/τ or the loop chatters, so the preset widens φ to keep it there (thrusters
-whose model brings dynamics, ``controllers.common.rotor_time_constant``). The dataclass defaults
-are *not* a rule: one vehicle's hand-tuned values (a ≈ 2 t work-class ROV, the repository's
-scenarios that give no preset); ``reset`` warns when they are used on a vehicle whose thrust
-capacity they exceed. Use the preset (or your own gains) on any other vehicle.
+whose model brings dynamics, ``controllers.common.rotor_time_constant``). Gains left out (the
+dataclass default None) are filled from the vehicle by the same rule at ``reset``: no vehicle's
+numbers live in this module.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import ClassVar
@@ -34,7 +34,6 @@ from controllers.common import (
     dof_error,
     rotor_time_constant,
     vehicle_scales,
-    warn_hand_tuned_defaults,
 )
 from controllers.drfnn import _per_dof, angle_factors, error_signals
 from uvdp_mj.controller import (
@@ -54,9 +53,10 @@ class SMCParams:
     """SMC gains per DOF (x, y, z, φ, θ, ψ); units for angle_unit = "deg" (see module docstring)."""
 
     lam: float = 0.7  #: λ of s = ė + λe, 1/s
-    K_s: tuple[float, ...] = (400.0, 400.0, 600.0, 800.0, 800.0, 400.0)  #: switching gain, N, N·m
-    phi: tuple[float, ...] = (0.02, 0.02, 0.02, 0.2, 0.2, 0.2)  #: boundary layer, m/s, deg/s
-    K_d: tuple[float, ...] = (3000.0, 3500.0, 6000.0, 200.0, 250.0, 200.0)  #: N·s/m, N·m·s/deg
+    # None: from the vehicle at reset by the ``default`` preset's rule (no vehicle's numbers here)
+    K_s: tuple[float, ...] | None = None  #: switching gain, N, N·m
+    phi: tuple[float, ...] | None = None  #: boundary layer, m/s, deg/s
+    K_d: tuple[float, ...] | None = None  #: N·s/m, N·m·s/deg
     frame: str = "earth"  #: "earth": τ_body = J(η)ᵀ τ_η | "body": τ_body = τ_η
     angle_unit: str = "deg"  #: "deg" | "rad": attitude unit of e, ė, s inside the law
 
@@ -64,6 +64,8 @@ class SMCParams:
         if not self.lam > 0:
             raise ValueError(f"lam: must be > 0, got {self.lam!r}")
         for name in ("K_s", "phi", "K_d"):
+            if getattr(self, name) is None:
+                continue
             v = _per_dof(name, getattr(self, name))
             if min(v) < 0 or (name == "phi" and min(v) <= 0):
                 raise ValueError(f"{name}: must be {'> 0' if name == 'phi' else '>= 0'}")
@@ -130,7 +132,10 @@ class SMCController(Controller):
 
     def reset(self, vehicle, rng: np.random.Generator, control_period: float) -> None:
         p = self.params
-        warn_hand_tuned_defaults(self, vehicle, SMCParams(), p.K_s)
+        missing = [k for k in ("K_s", "phi", "K_d") if getattr(p, k) is None]
+        if missing:  # the dataclass leaves them to the vehicle: the default rule fills them
+            rule = default_preset(ControllerContext(vehicle, control_period))
+            p = self.params = dataclasses.replace(p, **{k: rule[k] for k in missing})
         self.h = float(control_period)
         self.unit = angle_factors(p.angle_unit)
         self.K_s, self.K_d = np.asarray(p.K_s), np.asarray(p.K_d)

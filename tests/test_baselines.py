@@ -21,7 +21,12 @@ H = 1e-3
 def vehicle():
     tam = np.eye(6)
     thr = types.SimpleNamespace(min_thrust=-2000.0, max_thrust=2000.0)
-    return types.SimpleNamespace(tam=tam, thrusters=(thr,) * 6, n_thrusters=6, timestep=H)
+    # a mass matrix and buoyancy too: gains left out are derived from the vehicle at reset
+    return types.SimpleNamespace(
+        tam=tam, thrusters=(thr,) * 6, n_thrusters=6, timestep=H,
+        M_RB=np.diag([2000.0, 2000.0, 2000.0, 500.0, 500.0, 500.0]), M_A=np.zeros((6, 6)),
+        r_g=np.zeros(3), r_b=np.array([0.0, 0.0, -0.1]), buoyancy=1.8e4,
+    )  # fmt: skip
 
 
 def make(cls, **kw):

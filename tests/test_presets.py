@@ -266,3 +266,17 @@ def test_robust_preset_by_hand_at_the_thrusters_and_rotor_lag_rule():
     k = np.r_[np.full(3, 0.1), np.full(3, 10.0)]
     h = np.r_[np.full(3, 0.001), np.full(3, tau)]
     np.testing.assert_allclose(pb["tau_width"], 0.2 * cap * k * h / 0.1, rtol=1e-12)
+
+
+@pytest.mark.parametrize("model", ["rov6dof.xml", "bluerov2_heavy.xml"])
+def test_pid_and_smc_without_gains_take_the_default_rule_of_their_vehicle(model):
+    """No vehicle's numbers in the dataclasses: gains left out are the default preset's, per vehicle."""
+    from controllers.smc import SMCController
+
+    v = describe(load_model(ROOT / "models" / model), model)
+    for cls in (PIDController, SMCController):
+        c = cls()
+        c.reset(v, np.random.default_rng(0), 0.001)
+        rule = cls.presets["default"].rule(ControllerContext(v, 0.001))
+        for k, val in rule.items():
+            assert getattr(c.params, k) == pytest.approx(val), (cls.name, k)
