@@ -42,6 +42,7 @@ from uvdp_mj.controller import (
     Observation,
     Preset,
     Search,
+    apply_scale,
 )
 
 KIND = 2
@@ -95,13 +96,33 @@ def default_preset(context: ControllerContext) -> dict:
     return {"Kp": t(Kp), "Ki": t(Kp / Ti), "Kd": t(Kd), "integral_limit": t(0.4 * capacity)}
 
 
+#: ``uvdp tune scenarios/suite --controller pid --preset default --trials 40 --seed 0``: the best
+#: multipliers of the default rule (objective 1.57 → 0.522 on the train split)
+TUNED = {
+    "Kp_pos": 4.12542,
+    "Kp_att": 4.41295,
+    "Kd_pos": 2.75377,
+    "Kd_att": 1.81751,
+    "Ki_pos": 5.94801,
+    "Ki_att": 9.43292,
+}
+
+
+def tuned_preset(context: ControllerContext) -> dict:
+    """The default rule × TUNED: tuned with 40 trials of ``uvdp tune`` (Optuna TPE, seed 0) on the
+    train split of scenarios/suite (5 RexROV scenarios), the same budget as every ``tuned`` preset;
+    objective: the suite score against ctpid:default (uvdp_mj/study.py), 1.57 → 0.522."""
+    return apply_scale(PIDController, default_preset(context), TUNED)
+
+
 class PIDController(Controller):
     """Per-DOF PID in η-space with a clamped integral (baseline)."""
 
     name: ClassVar[str] = "pid"
     Params: ClassVar[type] = PIDParams
     presets: ClassVar[dict[str, Preset]] = {
-        "default": Preset("critically damped per DOF, gains from the vehicle", default_preset)
+        "default": Preset("critically damped per DOF, gains from the vehicle", default_preset),
+        "tuned": Preset("default × multipliers tuned on the suite's train split", tuned_preset),
     }
     #: ``uvdp tune``: multipliers of the preset's values (uvdp_mj.controller.Search)
     search_space: ClassVar[dict[str, Search]] = {

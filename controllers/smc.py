@@ -43,6 +43,7 @@ from uvdp_mj.controller import (
     Observation,
     Preset,
     Search,
+    apply_scale,
 )
 
 KIND = 3
@@ -113,13 +114,32 @@ def default_preset(context: ControllerContext) -> dict:
     }
 
 
+#: ``uvdp tune scenarios/suite --controller smc --preset default --trials 40 --seed 0``: the best
+#: multipliers of the default rule (objective 1.19 → 0.194 on the train split)
+TUNED = {
+    "lam": 2.79753,
+    "K_d_pos": 0.27985,
+    "K_d_att": 3.1047,
+    "K_s": 2.41978,
+    "phi": 0.476927,
+}
+
+
+def tuned_preset(context: ControllerContext) -> dict:
+    """The default rule × TUNED: tuned with 40 trials of ``uvdp tune`` (Optuna TPE, seed 0) on the
+    train split of scenarios/suite (5 RexROV scenarios), the same budget as every ``tuned`` preset;
+    objective: the suite score against ctpid:default (uvdp_mj/study.py), 1.19 → 0.194."""
+    return apply_scale(SMCController, default_preset(context), TUNED)
+
+
 class SMCController(Controller):
     """Per-DOF boundary-layer sliding-mode control in η-space (baseline)."""
 
     name: ClassVar[str] = "smc"
     Params: ClassVar[type] = SMCParams
     presets: ClassVar[dict[str, Preset]] = {
-        "default": Preset("boundary-layer SMC, gains from the vehicle", default_preset)
+        "default": Preset("boundary-layer SMC, gains from the vehicle", default_preset),
+        "tuned": Preset("default × multipliers tuned on the suite's train split", tuned_preset),
     }
     #: ``uvdp tune``: multipliers of the preset's values (uvdp_mj.controller.Search)
     search_space: ClassVar[dict[str, Search]] = {
