@@ -13,8 +13,21 @@ A controller is a class with
   cannot take a compiled function as a cacheable argument, so built-in kernels are dispatched by a
   kind number in ``controllers.kernels``). A controller without it runs in the Python loop.
 
-Registration: entry-point group ``uvdp_mj.controllers`` (``name = "package.module:Class"``), so other
-packages add theirs without touching this one.
+Naming a controller (``[controller] name``, ``--controllers``; ``get_controller_class``):
+
+* a registered name: the built-ins and every entry point of the group ``uvdp_mj.controllers``
+  (``name = "package.module:Class"`` in an installed package's metadata);
+* ``"package.module:Class"``: imported like any Python module (installed or on ``PYTHONPATH``);
+* ``"path/to/file.py:Class"``: a file, no packaging at all; relative to the scenario file in a
+  scenario (to the working directory on the command line). The file is loaded once per process
+  under a module name of its own (``uvdp_plugin_<stem>_<hash>``, in ``sys.modules``), with its
+  folder on ``sys.path`` while it is imported (a sibling ``helpers.py`` can be imported).
+
+A name with a ``:`` is a reference; the scenario stores it in its canonical form
+(``canonical_name``: a file reference made absolute), so a spawned worker or a derived scenario
+loads the same file. Every problem is a one-line ``UvdpInputError`` naming ``controller.name``:
+not registered, no such module, file not found (with the resolved path), no such class, not a
+``Controller`` subclass, or the import raised.
 
 Presets (``[controller] preset = "NAME"``): a controller class may ship named parameter sets in
 ``presets`` (name → ``Preset``). A preset is a *rule*: a function of the ``ControllerContext`` (the
@@ -27,10 +40,19 @@ is known there); ``summary.json`` records the preset and the resolved parameters
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import hashlib
+import importlib
+import importlib.util
+import os
+import re
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from importlib.metadata import entry_points
+from pathlib import Path
+from types import ModuleType
 from typing import Any, ClassVar, get_type_hints
 
 import numpy as np
@@ -298,14 +320,133 @@ def registry() -> dict[str, str]:
     return found
 
 
-def get_controller_class(name: str) -> type[Controller]:
-    """The controller class registered under ``name``."""
-    import importlib
+_MODULE_PATH = re.compile(r"[A-Za-z_]\w*(\.[A-Za-z_]\w*)*")
+_IDENTIFIER = re.compile(r"[A-Za-z_]\w*")
 
+
+def is_reference(name: str) -> bool:
+    """True for ``"package.module:Class"`` / ``"path/to/file.py:Class"`` (not a registered name)."""
+    return ":" in name
+
+
+def _split_reference(name: str) -> tuple[str, str, bool]:
+    """(target, class name, is_file) of a reference; ValueError when it is neither form."""
+    target, _, attr = name.rpartition(":")
+    is_file = target.endswith(".py") or "/" in target or os.sep in target
+    if (
+        not target
+        or not _IDENTIFIER.fullmatch(attr)
+        or not (is_file or _MODULE_PATH.fullmatch(target))
+    ):
+        raise ValueError(
+            f"'{name}' is not a registered name, 'package.module:Class' or 'path/to/file.py:Class'"
+        )
+    return target, attr, is_file
+
+
+def canonical_name(name: str, base_dir: str | Path | None = None) -> str:
+    """``name`` with a file reference made absolute (relative to ``base_dir``, default the working
+    directory) and checked to exist; registered names and module references unchanged.
+
+    Raises ValueError (the message without the key: callers add ``controller.name``)."""
+    if not is_reference(name):
+        return name
+    target, attr, is_file = _split_reference(name)
+    if not is_file:
+        return name
+    base = Path(base_dir) if base_dir is not None else Path.cwd()
+    path = (base / Path(target).expanduser()).resolve()
+    if not path.is_file():
+        where = "" if Path(target).is_absolute() else f" (relative to {base})"
+        raise ValueError(f"'{name}': file not found: {path}{where}")
+    return f"{path}:{attr}"
+
+
+def _load_file(path: Path) -> ModuleType:
+    """The module of a plug-in file, executed once per process (cached by absolute path)."""
+    key = str(path)
+    if key in _FILE_MODULES:
+        return _FILE_MODULES[key]
+    stem = re.sub(r"\W", "_", path.stem)
+    modname = f"uvdp_plugin_{stem}_{hashlib.sha1(key.encode()).hexdigest()[:10]}"
+    spec = importlib.util.spec_from_file_location(modname, path)
+    if spec is None or spec.loader is None:
+        raise ValueError(f"{path}: not a Python source file")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[modname] = module  # dataclasses and get_type_hints look the module up by name
+    folder = str(path.parent)
+    sys.path.insert(0, folder)
+    try:
+        spec.loader.exec_module(module)
+    except BaseException:
+        sys.modules.pop(modname, None)
+        raise
+    finally:
+        with contextlib.suppress(ValueError):
+            sys.path.remove(folder)
+    _FILE_MODULES[key] = module
+    return module
+
+
+_FILE_MODULES: dict[str, ModuleType] = {}
+
+
+def _load_reference(name: str, base_dir: str | Path | None) -> type[Controller]:
+    """The class a reference names; ValueError with what was tried."""
+    ref = canonical_name(name, base_dir)
+    target, attr, is_file = _split_reference(ref)
+    where = target if is_file else f"module '{target}'"
+    try:
+        module = _load_file(Path(target)) if is_file else importlib.import_module(target)
+    except ModuleNotFoundError as exc:
+        missing = exc.name or ""
+        if not is_file and (target == missing or target.startswith(missing + ".")):
+            hint = ""
+            if "." not in target:
+                hint = f"; not a registered controller either ({', '.join(sorted(registry()))})"
+            raise ValueError(
+                f"'{name}': no module named '{missing}' (imported as 'package.module:Class' "
+                f"from sys.path; a file is named 'path/to/file.py:Class'){hint}"
+            ) from None
+        raise ValueError(f"'{name}': importing {where} raised ModuleNotFoundError: {exc}") from None
+    except Exception as exc:
+        raise ValueError(
+            f"'{name}': importing {where} raised {type(exc).__name__}: {exc}"
+        ) from None
+    if not hasattr(module, attr):
+        found = sorted(
+            k
+            for k, v in vars(module).items()
+            if isinstance(v, type) and issubclass(v, Controller) and v is not Controller
+        )
+        have = f"Controller classes there: {', '.join(found)}" if found else "it has none"
+        raise ValueError(f"'{name}': {where} has no class '{attr}' ({have})")
+    cls = getattr(module, attr)
+    if not (isinstance(cls, type) and issubclass(cls, Controller)):
+        what = "a class of its own" if isinstance(cls, type) else f"a {type(cls).__name__}"
+        raise ValueError(
+            f"'{name}': {attr} in {where} is not a subclass of uvdp_mj.controller.Controller "
+            f"({what}; see docs/WRITING_A_CONTROLLER.md)"
+        )
+    if not dataclasses.is_dataclass(cls.Params):
+        raise ValueError(f"'{name}': {attr}.Params must be a (frozen) dataclass")
+    return cls
+
+
+def get_controller_class(name: str, base_dir: str | Path | None = None) -> type[Controller]:
+    """The controller class ``name`` names: a registered name, ``"package.module:Class"`` or
+    ``"path/to/file.py:Class"`` (relative to ``base_dir``, default the working directory; see the
+    module docstring). An unusable reference is a ``UvdpInputError`` naming ``controller.name``."""
+    if is_reference(name):
+        try:
+            return _load_reference(name, base_dir)
+        except ValueError as exc:
+            raise UvdpInputError(f"controller.name: {exc}") from None
     reg = registry()
     if name not in reg:
         raise UvdpInputError(
-            f"controller.name: unknown controller '{name}' (registered: {', '.join(sorted(reg))})"
+            f"controller.name: unknown controller '{name}' (registered: {', '.join(sorted(reg))}; "
+            "or name a class: 'package.module:Class', 'path/to/file.py:Class')"
         )
     module, _, attr = reg[name].partition(":")
     return getattr(importlib.import_module(module), attr)

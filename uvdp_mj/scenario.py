@@ -410,9 +410,11 @@ class ControllerConfig(_Model):
 
     @field_validator("name")
     @classmethod
-    def _registered(cls, name: str) -> str:
-        from uvdp_mj.controller import registry
+    def _registered(cls, name: str, info: ValidationInfo) -> str:
+        from uvdp_mj.controller import canonical_name, is_reference, registry
 
+        if is_reference(name):  # "package.module:Class" | "path/to/file.py:Class" (from this file)
+            return canonical_name(name, (info.context or {}).get("base_dir"))
         reg = registry()
         if name not in reg:
             raise ValueError(f"unknown controller '{name}' (registered: {', '.join(sorted(reg))})")

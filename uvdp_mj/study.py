@@ -30,6 +30,7 @@ not depend on ``workers``); the scenarios of a trial run in parallel.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 import warnings
@@ -52,17 +53,40 @@ PER_DOF = ("final_pose_error", "iae", "rms_error", "settling_time")
 
 # -- controller specs and the one derive rule -----------------------------------------------------
 def parse_spec(spec: str) -> tuple[str, str | None]:
-    """``"pid"`` → ("pid", None); ``"drfnn:robust"`` → ("drfnn", "robust"); checked against the
-    registry and the class's presets (input errors name ``--controllers``)."""
-    from uvdp_mj.controller import get_controller_class
+    """A ``--controllers`` item → (name, preset), checked against the registry or the named class
+    and its presets (input errors name ``--controllers``).
 
-    name, _, preset = spec.strip().partition(":")
-    if not name:
+    ``"pid"`` → ("pid", None); ``"drfnn:robust"`` → ("drfnn", "robust") — a registered name is
+    ``NAME[:PRESET]``. Anything else with a ``:`` is a reference ``TARGET:Class[:PRESET]``
+    (``uvdp_mj.controller``): ``"pkg.mod:PD"``, ``"pkg.mod:PD:default"``, ``"dir/pd.py:PD"``,
+    ``"dir/pd.py:PD:default"``; a file is relative to the working directory and returned absolute
+    (the canonical form a scenario stores), so every scenario of a study loads the same file.
+    """
+    from uvdp_mj.controller import canonical_name, get_controller_class, registry
+
+    text = spec.strip()
+    parts = text.split(":")
+    if not parts[0]:
         raise UvdpInputError(f"--controllers: empty controller name in '{spec}'")
+    if len(parts) == 1 or parts[0] in registry():
+        if len(parts) > 2:
+            raise UvdpInputError(
+                f"--controllers: '{text}': a registered controller is NAME or NAME:PRESET"
+            )
+        name, preset = parts[0], (parts[1] if len(parts) == 2 else "")
+    else:
+        if len(parts) > 3:
+            raise UvdpInputError(
+                f"--controllers: '{text}': a reference is TARGET:Class or TARGET:Class:PRESET"
+            )
+        name, preset = ":".join(parts[:2]), (parts[2] if len(parts) == 3 else "")
     try:
+        name = canonical_name(name)
         cls = get_controller_class(name)
         if preset:
             cls.get_preset(preset)
+    except ValueError as exc:
+        raise UvdpInputError(f"--controllers: controller.name: {exc}") from None
     except UvdpInputError as exc:
         raise UvdpInputError(f"--controllers: {exc}") from None
     return name, (preset or None)
@@ -76,6 +100,14 @@ def parse_specs(text: str) -> list[tuple[str, str | None]]:
 
 
 def spec_label(name: str, preset: str | None) -> str:
+    """``NAME[:PRESET]``; a file reference shows its file name only (``pd.py:PD:default``), so a
+    label never holds a path separator (``uvdp compare`` names a run directory after it)."""
+    from uvdp_mj.controller import is_reference
+
+    if is_reference(name):
+        target, _, attr = name.rpartition(":")
+        if target.endswith(".py") or "/" in target:
+            name = f"{Path(target).name}:{attr}"
     return name if preset is None else f"{name}:{preset}"
 
 
@@ -92,6 +124,7 @@ def derive_data(data: dict, name: str, preset: str | None) -> dict:
 
 def derive(path: str | Path, name: str, preset: str | None = None, sets=None):
     """The scenario at ``path`` (with ``--set`` overrides) for controller ``name[:preset]``."""
+    from uvdp_mj.controller import canonical_name
     from uvdp_mj.scenario import apply_overrides, read_toml, validate_scenario
 
     data = read_toml(path)
@@ -99,6 +132,11 @@ def derive(path: str | Path, name: str, preset: str | None = None, sets=None):
         apply_overrides(data, sets)
     except UvdpInputError as exc:
         raise UvdpInputError(f"{path}: {exc}") from None
+    own = data.get("controller")
+    if isinstance(own, dict) and isinstance(own.get("name"), str):
+        # the file's own plug-in reference in the canonical form a spec has (parse_spec)
+        with contextlib.suppress(ValueError):
+            own["name"] = canonical_name(own["name"], Path(path).resolve().parent)
     return validate_scenario(derive_data(data, name, preset), source=path)
 
 
