@@ -1,8 +1,42 @@
-"""Helpers shared by the built-in controllers (parameter checks, kernel error signals)."""
+"""Helpers shared by the built-in controllers: parameter checks, angle units, error signals (the
+Python path and the kernels'), vehicle scales for the preset rules."""
 
+import math
+
+import numpy as np
 from numba import njit
 
 from uvdp_mj.kinematics import wrap_angle
+
+
+def per_dof(name: str, value, n: int = 6) -> tuple[float, ...]:
+    """A scalar or a length-n sequence → a length-n tuple of floats (ValueError names the field)."""
+    arr = np.atleast_1d(np.asarray(value, dtype=float))
+    if arr.ndim != 1 or arr.size not in (1, n):
+        raise ValueError(f"{name}: expected a number or {n} numbers, got {value!r}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name}: must be finite, got {value!r}")
+    return tuple(float(v) for v in np.broadcast_to(arr, (n,)))
+
+
+def wrap_angles(a: np.ndarray) -> np.ndarray:
+    """uvdp_mj.kinematics.wrap_angle for arrays: to (−π, π] (the same formula)."""
+    return a - 2.0 * math.pi * np.ceil((a - math.pi) / (2.0 * math.pi))
+
+
+def angle_factors(angle_unit: str) -> np.ndarray:
+    """Per-DOF factor SI → controller units: 1 for positions, 180/π for attitudes in degrees."""
+    c = 180.0 / math.pi if angle_unit == "deg" else 1.0
+    return np.array([1.0, 1.0, 1.0, c, c, c])
+
+
+def error_signals(obs, unit: np.ndarray, lam: float):
+    """e = y_ref − y (angles wrapped), ė = ẏ_ref − η̇, z = ė + λe (eq. 7), in controller units."""
+    e = obs.y_ref - obs.eta
+    e[3:] = wrap_angles(e[3:])
+    e = unit * e
+    e_dot = unit * (obs.y_ref_dot - obs.eta_dot)
+    return e, e_dot, e_dot + lam * e
 
 
 @njit(cache=True)

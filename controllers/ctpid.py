@@ -28,7 +28,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from controllers.drfnn import _per_dof
+from controllers.common import per_dof
 from uvdp_mj.controller import Controller, ControllerContext, Observation, Preset, Search
 from uvdp_mj.kinematics import jacobian, rzyx
 from uvdp_mj.plant import kirchhoff_coriolis
@@ -46,7 +46,7 @@ class CTPIDParams:
 
     def __post_init__(self) -> None:
         for name in ("wn", "zeta", "Ti", "accel_limit"):
-            v = _per_dof(name, getattr(self, name))
+            v = per_dof(name, getattr(self, name))
             if min(v) < 0 or not all(math.isfinite(x) for x in v):
                 raise ValueError(f"{name}: must be finite and >= 0")
             object.__setattr__(self, name, v)

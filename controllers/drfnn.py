@@ -194,7 +194,14 @@ from typing import ClassVar
 import numpy as np
 from numba import njit
 
-from controllers.common import dof_error, rotor_time_constant, vehicle_scales
+from controllers.common import (
+    angle_factors,
+    dof_error,
+    error_signals,
+    rotor_time_constant,
+    vehicle_scales,
+)
+from controllers.common import per_dof as _per_dof
 from uvdp_mj.controller import (
     Controller,
     ControllerContext,
@@ -218,16 +225,6 @@ _CHOICES = {
     "thruster_error": ("pinv", "transpose"),
     "membership": ("crisp", "smooth"),
 }
-
-
-def _per_dof(name: str, value, n: int = 6) -> tuple[float, ...]:
-    """A scalar or a length-n sequence → a length-n tuple of floats (ValueError names the field)."""
-    arr = np.atleast_1d(np.asarray(value, dtype=float))
-    if arr.ndim != 1 or arr.size not in (1, n):
-        raise ValueError(f"{name}: expected a number or {n} numbers, got {value!r}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name}: must be finite, got {value!r}")
-    return tuple(float(v) for v in np.broadcast_to(arr, (n,)))
 
 
 @dataclass(frozen=True)
@@ -501,11 +498,6 @@ def delta_update(delta, z, a, Delta_hat, h_gain, delta_min: float, mode: str):
     return np.maximum(new, delta_min)
 
 
-def _wrap(a: np.ndarray) -> np.ndarray:
-    """wrap_angle for arrays (same formula as uvdp_mj.kinematics.wrap_angle)."""
-    return a - 2.0 * math.pi * np.ceil((a - math.pi) / (2.0 * math.pi))
-
-
 def t_inverse(phi: float, theta: float) -> np.ndarray:
     """T(Θ)⁻¹: Euler-angle rates → body angular velocity (Fossen 2021 eq. 2.42)."""
     cphi, sphi = math.cos(phi), math.sin(phi)
@@ -516,21 +508,6 @@ def t_inverse(phi: float, theta: float) -> np.ndarray:
 def earth_to_body_rate(J: np.ndarray, eta: np.ndarray, v: np.ndarray) -> np.ndarray:
     """J(η)⁻¹ v = [Rᵀ v₁, T⁻¹ v₂] for an η̇-like vector v (R = J[:3, :3])."""
     return np.concatenate([J[:3, :3].T @ v[:3], t_inverse(eta[3], eta[4]) @ v[3:]])
-
-
-def error_signals(obs: Observation, unit: np.ndarray, lam: float):
-    """e = y_ref − y (angles wrapped), ė = ẏ_ref − η̇, z = ė + λe (eq. 7), in controller units."""
-    e = obs.y_ref - obs.eta
-    e[3:] = _wrap(e[3:])
-    e = unit * e
-    e_dot = unit * (obs.y_ref_dot - obs.eta_dot)
-    return e, e_dot, e_dot + lam * e
-
-
-def angle_factors(angle_unit: str) -> np.ndarray:
-    """Per-DOF factor SI → controller units: 1 for positions, 180/π for attitudes in degrees."""
-    c = 180.0 / math.pi if angle_unit == "deg" else 1.0
-    return np.array([1.0, 1.0, 1.0, c, c, c])
 
 
 # ================================================================================================

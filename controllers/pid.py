@@ -30,11 +30,13 @@ import numpy as np
 from numba import njit
 
 from controllers.common import (
+    angle_factors,
     check_frame_and_unit,
     dof_error,
+    error_signals,
+    per_dof,
     vehicle_scales,
 )
-from controllers.drfnn import _per_dof, angle_factors, error_signals
 from uvdp_mj.controller import (
     Controller,
     ControllerContext,
@@ -64,7 +66,7 @@ class PIDParams:
         for name in ("Kp", "Ki", "Kd", "integral_limit"):
             if getattr(self, name) is None:
                 continue
-            v = _per_dof(name, getattr(self, name))
+            v = per_dof(name, getattr(self, name))
             if min(v) < 0:
                 raise ValueError(f"{name}: must be >= 0")
             object.__setattr__(self, name, v)

@@ -30,12 +30,14 @@ import numpy as np
 from numba import njit
 
 from controllers.common import (
+    angle_factors,
     check_frame_and_unit,
     dof_error,
+    error_signals,
+    per_dof,
     rotor_time_constant,
     vehicle_scales,
 )
-from controllers.drfnn import _per_dof, angle_factors, error_signals
 from uvdp_mj.controller import (
     Controller,
     ControllerContext,
@@ -67,7 +69,7 @@ class SMCParams:
         for name in ("K_s", "phi", "K_d"):
             if getattr(self, name) is None:
                 continue
-            v = _per_dof(name, getattr(self, name))
+            v = per_dof(name, getattr(self, name))
             if min(v) < 0 or (name == "phi" and min(v) <= 0):
                 raise ValueError(f"{name}: must be {'> 0' if name == 'phi' else '>= 0'}")
             object.__setattr__(self, name, v)
