@@ -393,7 +393,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--modules", help="comma-separated module keys of config.toml (default: all)")
     ap.add_argument("--phase", choices=("after", "before"), default="after")
-    ap.add_argument("--survivors-of", choices=("before",), help="run only that phase's survivors")
+    ap.add_argument("--survivors-of", choices=("before", "after"),
+                    help="run only that phase's survivors, carry the rest")  # fmt: skip
     ap.add_argument("--in-place", action="store_true", help="mutate this tree (a throw-away clone)")
     ap.add_argument("--report-only", action="store_true")
     a = ap.parse_args(argv)
