@@ -1,0 +1,176 @@
+"""The Gymnasium environment (uvdp_mj.gym) and the dm_env observation it shares (issue 14 item 3):
+Gymnasium's env checker, determinism per seed, sensor noise on the observation with the true state in
+``info``, the documented episode length and action scaling."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+from conftest import REPO
+
+gym = pytest.importorskip("gymnasium")
+from gymnasium.utils.env_checker import check_env  # noqa: E402
+
+import uvdp_mj.gym as ugym  # noqa: E402
+from uvdp_mj import env as dpenv  # noqa: E402
+
+NOISY = REPO / "scenarios" / "suite" / "noise_lag.toml"
+ID = "uvdp/StationKeeping-v0"
+
+
+def _gl_available() -> bool:
+    try:
+        e = ugym.StationKeepingEnv(render_mode="rgb_array", episode_steps=2)
+        e.reset(seed=0)
+        e.render()
+        e.close()
+        return True
+    except gym.error.DependencyNotInstalled:
+        return False
+
+
+@pytest.fixture(scope="module")
+def gl() -> bool:
+    return _gl_available()
+
+
+@pytest.mark.parametrize("kwargs", [{}, {"action": "thrusts", "flatten": True}])
+def test_check_env_passes_without_warnings(gl, kwargs):
+    env = gym.make(ID, **kwargs)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env.unwrapped, skip_render_check=not gl)
+    assert [str(w.message) for w in caught] == []
+    env.close()
+
+
+def test_spaces_episode_length_and_scaling():
+    env = gym.make(ID).unwrapped
+    assert env.scenario_path == REPO / "scenarios" / "suite" / "calm_station_keeping.toml"
+    assert env.action_space.shape == (6,)
+    assert np.all(env.action_space.low == -1) and np.all(env.action_space.high == 1)
+    assert set(env.observation_space.spaces) == set(dpenv.OBSERVATION)  # a Dict sorts its keys
+    # 0.1 s per action, 600 actions: truncated exactly at 60 s of simulated time
+    assert (env.action_period, env.episode_steps) == (0.1, 600)
+    obs, info = env.reset(seed=0)
+    assert info["t"] == 0.0
+    a = np.zeros(6)
+    a[0] = 1.0
+    obs, r, term, trunc, info = env.step(a)
+    assert math.isclose(info["t"], 0.1)
+    from controllers.common import vehicle_scales
+
+    cap = vehicle_scales(env._physics._sim.vehicle)[1]
+    assert info["command"][0] == pytest.approx(cap[0]) and np.all(info["command"][1:] == 0)
+    assert 2000 < cap[0] < 10000  # N: the RexROV's surge capacity
+    steps, truncated, rewards = 1, False, [r]
+    while not truncated:
+        obs, r, term, truncated, info = env.step(np.zeros(6))
+        assert not term
+        steps += 1
+        rewards.append(r)
+    assert steps == 600 and math.isclose(info["t"], 60.0)
+    assert all(0.0 <= x <= 1.0 for x in rewards)
+    # held at rest 1 m / 5° from the set-point, the reward is that of the documented tolerance
+    env.reset(seed=0)
+    _, r0, *_ = env.step(np.zeros(6))
+    true = env._task.true_state(env._physics)
+    assert r0 == pytest.approx(dpenv.Reward()(true, np.zeros(6)))
+    # thrusts: one per thruster, ±1 ↦ the thruster's limits
+    thr = ugym.StationKeepingEnv(action="thrusts", episode_steps=3)
+    n = thr.scenario and thr._physics._sim.vehicle.n_thrusters
+    assert thr.action_space.shape == (n,)
+    thr.reset(seed=0)
+    *_, info = thr.step(-np.ones(n))
+    lims = [t.min_thrust for t in thr._physics._sim.vehicle.thrusters]
+    assert np.allclose(info["command"], lims)
+
+
+def _rollout(env, seed, n=15):
+    obs, _ = env.reset(seed=seed)
+    rng = np.random.default_rng(7)  # the same actions every time
+    out = [obs]
+    for _ in range(n):
+        obs, r, *_ = env.step(rng.uniform(-0.3, 0.3, env.action_space.shape))
+        out.append((obs, r))
+    return out
+
+
+def _equal(a, b) -> bool:
+    if isinstance(a, dict):
+        return all(_equal(a[k], b[k]) for k in a)
+    if isinstance(a, tuple):
+        return all(_equal(x, y) for x, y in zip(a, b, strict=True))
+    return bool(np.array_equal(a, b))
+
+
+def test_determinism_per_seed():
+    env = ugym.StationKeepingEnv(NOISY, episode_steps=50)
+    first, again = _rollout(env, 3), _rollout(env, 3)
+    assert all(_equal(x, y) for x, y in zip(first, again, strict=True))
+    other = ugym.StationKeepingEnv(NOISY, episode_steps=50)  # a fresh instance, same seed
+    assert all(_equal(x, y) for x, y in zip(first, _rollout(other, 3), strict=True))
+    different = _rollout(env, 4)
+    assert not _equal(first[0], different[0])  # another seed: other sensor noise
+
+
+def test_observation_noise_and_true_state_in_info():
+    sn = dpenv.load_scenario(NOISY).plant.sensors
+    env = ugym.StationKeepingEnv(NOISY, episode_steps=300, flatten=False)
+    obs, info = env.reset(seed=0)
+    d_eta, d_rate = [], []
+    for _ in range(300):
+        obs, r, term, trunc, info = env.step(np.zeros(6))
+        true = info["true"]
+        d_eta.append(obs["eta"] - true["eta"])
+        d_rate.append(obs["eta_dot"] - true["eta_dot"])
+        # the measured ν is the one consistent with the measured η̇; the error uses the measured η
+        from uvdp_mj.kinematics import jacobian
+
+        assert np.allclose(jacobian(obs["eta"]) @ obs["nu"], obs["eta_dot"], atol=1e-9)
+        err = obs["y_ref"] - obs["eta"]
+        err[3:] = (err[3:] + np.pi) % (2 * np.pi) - np.pi
+        assert np.allclose(obs["error"], err, atol=1e-12)
+        assert np.array_equal(obs["y_ref"], true["y_ref"])  # the reference is not measured
+    d_eta, d_rate = np.array(d_eta), np.array(d_rate)
+    std = np.r_[[sn.position_std] * 3, [math.radians(sn.attitude_std)] * 3]
+    rate_std = np.r_[[sn.velocity_std] * 3, [math.radians(sn.velocity_std)] * 3]
+    # 300 samples: the sample standard deviation is within ±25 % of the declared one (≈ 6 σ)
+    assert np.allclose(d_eta.std(axis=0) / std, 1.0, atol=0.25), d_eta.std(axis=0) / std
+    assert np.allclose(d_rate.std(axis=0) / rate_std, 1.0, atol=0.25)
+    assert np.all(np.abs(d_eta.mean(axis=0)) < 4 * std / math.sqrt(300))
+    # a scenario that declares no noise: the observation is the true state
+    calm = ugym.StationKeepingEnv(episode_steps=5, flatten=True)
+    obs, info = calm.reset(seed=0)
+    obs, *_, info = calm.step(np.full(6, 0.2))
+    assert obs.shape == (36,) and calm.observation_space.contains(obs)
+    assert np.array_equal(obs, np.concatenate([info["true"][k] for k in dpenv.OBSERVATION]))
+
+
+def test_dm_env_specs_and_noise():
+    e = dpenv.load(NOISY, control_period=0.1)
+    spec = e.observation_spec()
+    assert list(spec) == list(dpenv.OBSERVATION)
+    lo, hi = dpenv.observation_bounds()["eta"]
+    assert spec["eta"].name == "eta" and np.array_equal(spec["eta"].minimum, lo)
+    assert spec["eta"].maximum[4] == pytest.approx(math.pi / 2)
+    ts = e.reset()
+    assert e.physics.timestep() == 0.001 and e._n_sub_steps == 100
+    ts = e.step(np.zeros(6))
+    true = e.task.true_state(e.physics)
+    assert not np.array_equal(ts.observation["eta"], true["eta"])  # measured: with noise
+    for k, s in spec.items():
+        s.validate(ts.observation[k])
+
+
+def test_render_rgb_array(gl):
+    if not gl:
+        pytest.skip("no display-less OpenGL (EGL/OSMesa) here")
+    env = gym.make(ID, render_mode="rgb_array", width=160, height=120)
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (120, 160, 3) and frame.dtype == np.uint8 and frame.max() > 50
+    env.close()
