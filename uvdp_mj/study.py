@@ -207,11 +207,27 @@ def _run_cell_job(job: tuple) -> dict:
     return run_cell(*job)
 
 
+def process_pool(workers: int):
+    """A spawn process pool of ``workers`` (None for 1): reused across calls of ``map_jobs``, its
+    workers keep the imported modules and the loaded compiled kernels between jobs."""
+    if workers <= 1:
+        return None
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    return ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
+
+
 def map_jobs(
-    fn: Callable[[Any], dict], jobs: list, workers: int = 1, scheduler: str | None = None
+    fn: Callable[[Any], dict],
+    jobs: list,
+    workers: int = 1,
+    scheduler: str | None = None,
+    pool=None,
 ) -> Iterator[tuple[int, dict]]:
-    """(index, fn(job)) as jobs finish: in-process (1 worker), a spawn process pool or a Dask
-    scheduler at ``scheduler``. ``fn`` must be importable (a module-level function)."""
+    """(index, fn(job)) as jobs finish: in-process (1 worker), a spawn process pool (``pool``, or
+    one made for this call) or a Dask scheduler at ``scheduler``. ``fn`` must be importable (a
+    module-level function)."""
     if scheduler:
         try:
             from dask.distributed import Client, as_completed
@@ -227,14 +243,15 @@ def map_jobs(
             for fut in as_completed(futures):
                 yield index[fut.key], fut.result()
         return
-    if workers <= 1:
+    if pool is None and workers <= 1:
         for i, job in enumerate(jobs):
             yield i, fn(job)
         return
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures import as_completed
 
-    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+    own = pool is None
+    pool = process_pool(workers) if own else pool
+    try:
         futures = {pool.submit(fn, job): i for i, job in enumerate(jobs)}
         try:
             for fut in as_completed(futures):
@@ -243,6 +260,9 @@ def map_jobs(
             for fut in futures:
                 fut.cancel()
             raise
+    finally:
+        if own:
+            pool.shutdown()
 
 
 # -- scores -----------------------------------------------------------------------------------------
@@ -433,7 +453,7 @@ def tune(
 ) -> dict:
     """Equal-budget tuning (module docstring): trials, the best point, and the anchor rows."""
     try:
-        import optuna
+        import optuna  # noqa: F401  (checked here, used in _tune)
     except ImportError:
         raise UvdpInputError("uvdp tune needs Optuna: pip install 'uvdp-mj[tune]'") from None
     from uvdp_mj.controller import get_controller_class
@@ -446,10 +466,23 @@ def tune(
         raise UvdpInputError("--trials: must be >= 1")
     for f in files:
         derive(f, name, preset, sets)
+    # one pool for every trial: its workers keep the compiled kernels between jobs
+    pool = None if scheduler else process_pool(workers)
+    try:
+        return _tune(files, name, preset, space, trials, seed, workers, scheduler, sets, progress,
+                     pool)  # fmt: skip
+    finally:
+        if pool is not None:
+            pool.shutdown()
+
+
+def _tune(files, name, preset, space, trials, seed, workers, scheduler, sets, progress, pool):
+    import optuna
+
     # the anchor once per scenario
     anchors: dict[str, dict] = {}
     jobs = [(str(f), *ANCHOR, sets) for f in files]
-    for i, row in map_jobs(_run_cell_job, jobs, workers, scheduler):
+    for i, row in map_jobs(_run_cell_job, jobs, workers, scheduler, pool):
         anchors[jobs[i][0]] = row
     dists = {
         label: optuna.distributions.FloatDistribution(sp.low, sp.high, log=sp.log)
@@ -466,7 +499,7 @@ def tune(
         scale = {label: float(trial.params[label]) for label in space}
         jobs = [(str(f), name, preset, sets, scale) for f in files]
         rows = [None] * len(jobs)
-        for i, row in map_jobs(_run_cell_job, jobs, workers, scheduler):
+        for i, row in map_jobs(_run_cell_job, jobs, workers, scheduler, pool):
             rows[i] = row
         scores = [cell_score(r, anchors[r["file"]]) for r in rows]
         obj = aggregate_score(scores)
