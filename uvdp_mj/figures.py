@@ -8,6 +8,9 @@ fig5_trajectory3d.png    the 3-D path η[:3] and the y_ref path, NED with z down
 fig6_pose.png            η vs y_ref per DOF (6 subplots); ``compare`` runs overlaid
 fig7_z.png               the extensional error z = ė + λe per DOF; ``compare`` runs overlaid
 fig8_inputs.png          τ_cmd and τ_applied per DOF, and the thrusts
+fig9_wave_spectrum.png   with ``[plant.waves]``: the realised elevation spectrum at the vehicle
+                         (Welch, after the ramp) and of the drawn components, against the
+                         JONSWAP target; the recorded elevation below
 =======================  ===================================================================
 
 Angles are plotted in degrees (axis labels carry units: m, deg, m/s, deg/s, N, N·m). Figures are
@@ -206,11 +209,92 @@ def fig_inputs(result, path: Path, vehicle: dict | None = None) -> Path:
     return _save(fig, path)
 
 
+def welch_spectrum(x: np.ndarray, dt: float, segment: float) -> tuple[np.ndarray, np.ndarray]:
+    """One-sided power spectrum of x (unit²·s/rad) against ω (rad/s): Welch, Hann windows of
+    ``segment`` s with 50 % overlap, mean removed; ∫S dω ≈ the variance of x (numpy only)."""
+    x = np.asarray(x, float)
+    x = x[np.isfinite(x)]
+    n = int(min(len(x), max(16, round(segment / dt))))
+    if len(x) < 16:
+        return np.zeros(0), np.zeros(0)
+    win = np.hanning(n)
+    step = max(1, n // 2)
+    starts = range(0, len(x) - n + 1, step)
+    acc = np.zeros(n // 2 + 1)
+    for i in starts:
+        seg = x[i : i + n]
+        acc += np.abs(np.fft.rfft((seg - seg.mean()) * win)) ** 2
+    p = acc / len(starts) * dt / np.sum(win**2)  # two-sided density per Hz
+    p[1:-1] *= 2.0  # one-sided
+    f = np.fft.rfftfreq(n, dt)
+    return 2.0 * np.pi * f, p / (2.0 * np.pi)  # per rad/s
+
+
+def realised_wave_spectrum(result) -> tuple[np.ndarray, np.ndarray]:
+    """(ω, S) of the recorded wave elevation after the ramp (Welch, 8 Tp segments), or empty."""
+    w = getattr(result, "waves", None)
+    if not w:
+        return np.zeros(0), np.zeros(0)
+    t = np.asarray(result.t)
+    keep = (t >= w["ramp_time"]) & np.isfinite(result.wave_elevation)
+    if keep.sum() < 16:
+        return np.zeros(0), np.zeros(0)
+    dt = float(np.median(np.diff(t[keep])))
+    return welch_spectrum(result.wave_elevation[keep], dt, 8.0 * w["tp"])
+
+
+def fig_wave_spectrum(result, path: Path) -> Path:
+    """Fig. 9: the realised sea against its JONSWAP target (``result.waves``, sim.sea_summary)."""
+    from uvdp_mj.ocean import jonswap
+
+    w = result.waves
+    wp = 2.0 * np.pi / w["tp"]
+    fig = _figure((10, 7.5), hspace=0.32, bottom=0.08, top=0.92)
+    ax, ax2 = fig.subplots(2, 1, gridspec_kw={"height_ratios": [2, 1]})
+    om = np.linspace(0.2 * wp, 5.0 * wp, 2000)
+    target = jonswap(om, w["hs"], w["tp"], w["gamma"])
+    m0 = w["hs"] ** 2 / 16.0
+    ax.plot(om, target, color="k", lw=1.6, label=f"JONSWAP target (m₀ = Hs²/16 = {m0:.4g} m²)")
+    amp, omc = np.asarray(w["amp"]), np.asarray(w["omega"])
+    if amp.size:
+        dw = 4.5 * wp / amp.size  # the equal bins of ocean.realise_sea on [0.5, 5]·ω_p
+        order = np.argsort(omc)
+        ax.plot(omc[order], (amp**2 / (2.0 * dw))[order], "o", ms=2.5, color="C1",
+                label=f"components a²/(2Δω) (Σa²/2 = {w['variance']:.4g} m²)")  # fmt: skip
+    ws, S = realised_wave_spectrum(result)
+    if ws.size:
+        var = float(np.sum(S) * (ws[1] - ws[0]))
+        peak = float(ws[np.argmax(S)])
+        ax.plot(ws, S, color="C0", lw=1.2,
+                label=f"recorded at the vehicle, Welch (m₀ = {var:.4g} m², ω_peak = {peak:.3g} "
+                f"rad/s; target ω_p = {wp:.3g})")  # fmt: skip
+    ax.set_xlim(0.0, 4.0 * wp)
+    ax.set_xlabel("ω (rad/s)")
+    ax.set_ylabel("S(ω) (m²·s/rad)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="upper right")
+    ax2.plot(result.t, result.wave_elevation, color="C0", lw=0.7)
+    ax2.axvline(w["ramp_time"], color="k", ls=":", lw=1.0, label="end of the start-up ramp")
+    ax2.set_xlabel("time (s)")
+    ax2.set_ylabel("η_w at the vehicle (m)")
+    ax2.grid(alpha=0.3)
+    ax2.legend(fontsize=8, loc="upper right")
+    spread = "long-crested" if w["spreading"] is None else f"cos-2s, s = {w['spreading']:g}"
+    depth = "deep water" if w["water_depth"] is None else f"depth {w['water_depth']:g} m"
+    fig.suptitle(
+        f"Fig. 9 — wave spectrum ({result.scenario}): Hs {w['hs']:g} m, Tp {w['tp']:g} s, "
+        f"γ {w['gamma']:g}, {w['components']} components, {spread}, {depth}",
+        fontsize=10,
+    )
+    return _save(fig, path)
+
+
 def write_figures(
     result, out_dir: str | Path, *, compare: dict | None = None, vehicle: dict | None = None
 ) -> list[Path]:
-    """Write Figs. 4–8 into ``out_dir`` (created); ``compare`` = {label: Result} overlaid on 5–7;
-    ``vehicle`` (thrust limits, faults) annotates Fig. 8.
+    """Write Figs. 4–8 into ``out_dir`` (created), and Fig. 9 when the run had waves;
+    ``compare`` = {label: Result} overlaid on 5–7; ``vehicle`` (thrust limits, faults) annotates
+    Fig. 8.
 
     Returns the written paths. Raises UvdpInputError when matplotlib is missing.
     """
@@ -218,10 +302,13 @@ def write_figures(
     result = _Thin(result)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    return [
+    paths = [
         fig_reference(result, out / "fig4_reference.png"),
         fig_trajectory3d(result, out / "fig5_trajectory3d.png", compare),
         fig_pose(result, out / "fig6_pose.png", compare),
         fig_z(result, out / "fig7_z.png", compare),
         fig_inputs(result, out / "fig8_inputs.png", vehicle),
     ]
+    if getattr(result, "waves", None):  # the full-resolution record for the spectrum
+        paths.append(fig_wave_spectrum(result._r, out / "fig9_wave_spectrum.png"))
+    return paths

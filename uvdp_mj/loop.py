@@ -9,6 +9,7 @@ Per physics step k (t_k = k·h):
 4. ``post_control``: DOF-level dead-zone, allocation (TAM⁺ with limits), thrusters (linear:
    dead-zone, saturation, lag, faults; t200: thrust → command u → curve → rotor dynamics, faults;
    ``t200_thrusters``) → ``ctrl``, disturbance, Fossen hydrodynamics → ``qfrc_applied``,
+   with the ocean first (``ocean_step``: current + wave kinematics at the vehicle origin),
    recording and full-rate accumulators, a finiteness check of everything about to be applied;
 5. ``mj_step2``: MuJoCo's actuation, acceleration and integration to t_{k+1};
 6. ``after_step``: advance the reference pre-filter.
@@ -37,13 +38,15 @@ from numba import njit, types
 from controllers.kernels import controller_step
 from uvdp_mj.allocation import allocate
 from uvdp_mj.kinematics import jacobian, wrap_angle
+from uvdp_mj.ocean import current_update, current_velocity, wave_kinematics
 from uvdp_mj.plant import (
     FAULT_EFFICIENCY,
     FAULT_OFF,
     FAULT_STUCK,
     body_state,
     deadzone,
-    hydro_qfrc,
+    hydro_qfrc,  # noqa: F401 (uvdp bench times it as the hydrodynamics stage)
+    hydro_qfrc_fluid,
     thruster_update,
     wrench_of,
 )
@@ -66,14 +69,25 @@ I_QPOS, I_QVEL, I_CTRL_EVERY, I_REC_EVERY, I_NSTEPS = 0, 1, 2, 3, 4
 I_DOF_DZ, I_REALLOC, I_KIND, I_NCMD, I_THRUST_CMD = 5, 6, 7, 8, 9
 I_STATUS, I_K, I_WP, I_FAULT, I_ROW, I_NINT, I_SATURATED = 10, 11, 12, 13, 14, 15, 16
 I_T200 = 17  # 1 if any thruster is a t200 (t200_thrusters runs after thruster_update)
-I_SIZE = 18
+# the ocean (uvdp_mj.ocean; ocean_step): number of wave components (0: no waves), 1 if the current
+# is a Gauss–Markov process, its counter-based RNG key (the uint64's bits), and the offset in F of
+# the ocean block (see F below)
+I_WAVES, I_CUR_GM, I_CUR_KEY, I_OCEAN = 18, 19, 20, 21
+I_SIZE = 22
 # status codes
 ST_OK, ST_NONFINITE, ST_EXPLODED, ST_NUMERICAL = 0, 1, 2, 3
 
 # -- float scalars (F) -------------------------------------------------------------------------------
 F_DT, F_DIST_OMEGA, F_DIST_PHASE, F_BUOY, F_LAM, F_PSI_PREV = 0, 1, 2, 3, 4, 5
 F_ENERGY, F_TV, F_MAXU, F_TAU_TV, F_POS_LIMIT, F_VEL_LIMIT, F_T_FAIL = 6, 7, 8, 9, 10, 11, 12
-F_SIZE = 13
+# waves: water depth (m, inf = deep), start-up ramp (s), the displaced mass ρ∇ = B/g of the
+# Froude–Krylov force (kg), the elevation at the vehicle's horizontal position this step (m)
+F_WAVE_DEPTH, F_WAVE_RAMP, F_FK_MASS, F_WAVE_ETA = 13, 14, 15, 16
+F_SIZE = 17
+# F[I[I_OCEAN]:] is the ocean block, so that the compiled loop's signature does not change with
+# the sea state: the N wave components (ocean.Sea.args) amp, omega, k, cos β, sin β, phase (N each),
+# then the Gauss–Markov current's parameters (2 × 6, ocean.Current.params, row-major) and its
+# state [V_c, β_c] (2). ocean_block() builds it.
 
 # -- 6-vectors (V6 rows) -----------------------------------------------------------------------------
 V_DL, V_DQ, V_DIST, V_DOF_LO, V_DOF_HI, V_ZETA, V_OMEGA = 0, 1, 2, 3, 4, 5, 6
@@ -101,7 +115,10 @@ V_E, V_Z, V_IAE, V_ISE, V_SETTLE_BAND, V_Z_BAND, V_LAST_OUT, V_LAST_OUT_Z = (
     29,
     30,
 )
-V_SIZE = 31
+# the fluid at the vehicle origin this step (NED, first 3 entries): velocity (current + waves), the
+# waves' local acceleration, and the waves' velocity alone (scratch)
+V_FLUID, V_AFLUID, V_WVEL = 31, 32, 33
+V_SIZE = 34
 
 # -- n-vectors (VN rows) -----------------------------------------------------------------------------
 N_UMIN, N_UMAX, N_DZ_LO, N_DZ_HI, N_LAG, N_THRUST_CMD, N_MOTOR, N_OUT = 0, 1, 2, 3, 4, 5, 6, 7
@@ -124,7 +141,7 @@ REC_6 = (
 def record_layout(n_thr: int, n_int: int) -> dict[str, slice]:
     """Column slices of the record matrix: t, the 6-column arrays, thrust_cmd, thrust,
     thruster_command (the command each thruster receives: u ∈ [−1, 1] for a t200, the thrust
-    command in N for a linear thruster), internals."""
+    command in N for a linear thruster), fluid_velocity (3, NED), wave_elevation (1), internals."""
     cols: dict[str, slice] = {"t": slice(0, 1)}
     c = 1
     for name in REC_6:
@@ -136,6 +153,9 @@ def record_layout(n_thr: int, n_int: int) -> dict[str, slice]:
     c += n_thr
     cols["thruster_command"] = slice(c, c + n_thr)
     c += n_thr
+    cols["fluid_velocity"] = slice(c, c + 3)
+    cols["wave_elevation"] = slice(c + 3, c + 4)
+    c += 4
     cols["internals"] = slice(c, c + n_int)
     return cols
 
@@ -169,6 +189,59 @@ class LoopData:
     cparams: np.ndarray
     cstate: np.ndarray
     rec: np.ndarray  # (rows, cols) record matrix, NaN-filled
+
+
+def ocean_block(sea=None, current=None) -> np.ndarray:
+    """The ocean block of F (see F_SIZE): the sea's components, then the current's params and state.
+
+    ``sea``: an ``ocean.Sea`` or None; ``current``: an ``ocean.Current`` or None (then zeros).
+    """
+    parts = []
+    if sea is not None:
+        a = sea.args
+        parts += [np.asarray(x, float) for x in a[:6]]
+    if current is not None:
+        parts += [current.params.ravel(), current.initial_state()]
+    else:
+        parts += [np.zeros(12), np.zeros(2)]
+    return np.concatenate(parts)
+
+
+@njit(cache=True)
+def ocean_step(k, t, I, F, V6, v_current):
+    """The fluid at the vehicle origin at t_k (before hydro_qfrc_fluid): V6[V_FLUID] ← v_c + v_w,
+    V6[V_AFLUID] ← ∂v_w/∂t, F[F_WAVE_ETA] ← η_w at (x, y); then the current's state advances to k+1.
+
+    The Gauss–Markov current is stepped at every physics step with the exact OU update
+    (``ocean.current_update``: its normals depend on (key, k) only, so both engines and any
+    chunking see the same sequence).
+    """
+    off = I[I_OCEAN]
+    n = I[I_WAVES]
+    vf = V6[V_FLUID]
+    af = V6[V_AFLUID]
+    if I[I_CUR_GM] == 1:
+        c0 = off + 6 * n
+        params = F[c0 : c0 + 12].reshape((2, 6))
+        state = F[c0 + 12 : c0 + 14]
+        current_velocity(state, vf)
+        key = np.uint64(I[I_CUR_KEY])
+        current_update(state, params, key, k, F[F_DT], af)  # af: scratch, overwritten below
+    else:
+        for i in range(3):
+            vf[i] = v_current[i]
+    for i in range(3):
+        af[i] = 0.0
+    if n > 0:
+        wv = V6[V_WVEL]
+        F[F_WAVE_ETA] = wave_kinematics(
+            t, V6[V_ETA, 0], V6[V_ETA, 1], V6[V_ETA, 2],
+            F[off : off + n], F[off + n : off + 2 * n], F[off + 2 * n : off + 3 * n],
+            F[off + 3 * n : off + 4 * n], F[off + 4 * n : off + 5 * n],
+            F[off + 5 * n : off + 6 * n], F[F_WAVE_DEPTH], F[F_WAVE_RAMP], wv, af,
+        )  # fmt: skip
+        for i in range(3):
+            vf[i] += wv[i]
 
 
 @njit(cache=True)
@@ -312,9 +385,13 @@ def post_control(
     s = math.sin(F[F_DIST_OMEGA] * t + F[F_DIST_PHASE])
     for i in range(6):
         V6[V_TAU_DIST, i] = V6[V_DIST, i] * s
-    hydro_qfrc(
+    if I[I_WAVES] > 0 or I[I_CUR_GM] == 1:
+        ocean_step(k, t, I, F, V6, v_current)
+    # without waves and a varying current V6[V_FLUID] is v_current and V6[V_AFLUID] = 0 (sim.build)
+    hydro_qfrc_fluid(
         R, V6[V_NU], qfrc_bias, I[I_QVEL], V6[V_TAU_APP], V6[V_TAU_DIST], M_RB, M_A, M_inv,
-        V6[V_DL], V6[V_DQ], r_b, F[F_BUOY], v_current, qfrc_applied, V6[V_NU_DOT],
+        V6[V_DL], V6[V_DQ], r_b, F[F_BUOY], V6[V_FLUID], V6[V_AFLUID], F[F_FK_MASS],
+        qfrc_applied, V6[V_NU_DOT],
     )  # fmt: skip
     for j in range(n):
         ctrl[act_ids[j]] = VN[N_OUT, j]
@@ -471,6 +548,10 @@ def _record(I, F, V6, VN, internals, rec, t, n):
         u = VN[N_UCMD, j] if VN[N_MODEL, j] == MODEL_T200 else VN[N_THRUST_CMD, j]
         row[c + 2 * n + j] = u
     c += 3 * n
+    for i in range(3):
+        row[c + i] = V6[V_FLUID, i]
+    row[c + 3] = F[F_WAVE_ETA]
+    c += 4
     for j in range(internals.shape[0]):
         row[c + j] = internals[j]
     I[I_ROW] = r + 1

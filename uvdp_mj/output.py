@@ -16,7 +16,11 @@ Contents:
     ``np.load`` without pickles. Keys (N = recorded rows, n = thrusters; SI, angles in **radians**):
     ``t`` (N,) s; ``eta``, ``nu``, ``eta_dot``, ``eta_meas``, ``eta_ref``, ``eta_ref_dot``,
     ``eta_ref_ddot``, ``setpoint``, ``e``, ``z``, ``tau_cmd``, ``tau_applied``, ``tau_dist`` (N, 6);
-    ``thrust_cmd``, ``thrust`` (N, n) N; ``ctrl_<name>`` (N, k) each exported controller state;
+    ``thrust_cmd``, ``thrust`` (N, n) N; ``thruster_command`` (N, n) the command each thruster
+    receives (a T200's normalised u in [−1, 1], a linear thruster's thrust command in N);
+    ``fluid_velocity`` (N, 3) m/s, NED, current + waves at the vehicle origin; ``wave_elevation``
+    (N,) m, positive up, at the vehicle's horizontal position (0 without ``[plant.waves]``);
+    ``ctrl_<name>`` (N, k) each exported controller state;
     ``thruster_names`` (n,) str; ``units`` — a JSON string {key: unit}; ``meta`` — a JSON string
     (scenario, controller, timestep, control_period, record_every, lam, status, n_steps).
     Read the JSON strings with ``json.loads(str(npz["units"]))``.

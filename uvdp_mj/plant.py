@@ -18,6 +18,24 @@ Q = P·τ_body, qacc = P·(ν̇ + [ω × ν₁; 0]), and MuJoCo's M = P M_RB P�
 b = Pᵀ qfrc_bias + M_RB [ω × ν₁; 0] = C_RB(ν)ν + g_W(η).
 
 For a current constant in NED, ν_c = [Rᵀv_c, 0] and ν̇_c = [−ω × Rᵀv_c, 0].
+
+Waves and a time-varying current (``hydro_qfrc_fluid``; ``uvdp_mj.ocean`` gives the kinematics).
+The fluid velocity at the vehicle origin v_f = v_c + v_w (NED; v_w the linear Airy particle
+velocity) and the fluid's local acceleration a_f (NED; ∂v_w/∂t, plus ∂v_c/∂t = 0 for the current,
+whose Gauss–Markov step is a slow random walk) enter Fossen's model in the form of Fossen 2021
+§10.1 (eq. 10.4, the relative-velocity model), extended by the Froude–Krylov force of an
+accelerating flow (Faltinsen 1990, "Sea loads on ships and offshore structures", §3.3 and ch. 7:
+the pressure gradient of the undisturbed flow on a body small against the wave length):
+
+    ν_c  = [Rᵀ v_f ; 0]                    (relative velocity ν_r = ν − ν_c in D(ν_r) and C_A(ν_r))
+    ν̇_c  = [Rᵀ a_f − ω × Rᵀ v_f ; 0]       (the body-frame derivative of ν_c; enters −M_A(ν̇ − ν̇_c))
+    τ_FK = [ρ∇ Rᵀ a_f ; r_b × ρ∇ Rᵀ a_f]   (the displaced mass ρ∇ = B/g, at the centre of buoyancy)
+
+The flow is evaluated at the body origin only (the long-wave approximation: the vehicle is small
+against the wave length, so the field is uniform over the hull; diffraction and the wave-frequency
+radiation damping are left out) and the convective term (v·∇)v of the fluid acceleration is second
+order in the wave steepness (linear theory). A neutrally buoyant body with r_b = r_g and m = ρ∇
+therefore moves with the fluid: (M_RB + M_A)(ν̇ − ν̇_c) = 0 (tests/test_ocean_loop.py).
 """
 
 import numpy as np
@@ -111,12 +129,49 @@ def hydro_qfrc(
     """Fill qfrc_out (6, MuJoCo free-joint coordinates) with Fossen's hydrodynamics + τ_dist.
 
     tau_thr is the body wrench the actuators will apply in this step (TAM·u); nu_dot_out receives
-    the Fossen acceleration ν̇ that MuJoCo will then reproduce.
+    the Fossen acceleration ν̇ that MuJoCo will then reproduce. A constant current v_current (NED):
+    :func:`hydro_qfrc_fluid` with no fluid acceleration (bit-identical to it).
     """
-    # current (ν_c, ν̇_c) in the body frame
+    hydro_qfrc_fluid(
+        R, nu, qfrc_bias, qvel_adr, tau_thr, tau_dist, M_RB, M_A, M_inv, D_l, D_q, r_b,
+        buoyancy, v_current, np.zeros(3), 0.0, qfrc_out, nu_dot_out,
+    )  # fmt: skip
+
+
+@njit(cache=True)
+def hydro_qfrc_fluid(
+    R,
+    nu,
+    qfrc_bias,
+    qvel_adr,
+    tau_thr,
+    tau_dist,
+    M_RB,
+    M_A,
+    M_inv,
+    D_l,
+    D_q,
+    r_b,
+    buoyancy,
+    v_fluid,
+    a_fluid,
+    fk_mass,
+    qfrc_out,
+    nu_dot_out,
+):
+    """:func:`hydro_qfrc` in a moving fluid (module docstring: Fossen 2021 §10.1 + Froude–Krylov).
+
+    v_fluid (3, NED, m/s): current + wave particle velocity at the body origin; a_fluid (3, NED,
+    m/s²): the fluid's local acceleration there; fk_mass (kg): the displaced mass ρ∇ of the
+    Froude–Krylov force (0 turns it off). With a_fluid = 0 the result is bit-identical to the
+    constant-current model (every added term is an exact 0).
+    """
+    # fluid (ν_c, ν̇_c) in the body frame: ν_c = [Rᵀv_f; 0], ν̇_c = [Rᵀa_f − ω × Rᵀv_f; 0]
     vc_b = np.empty(3)
+    ac_b = np.empty(3)
     for i in range(3):
-        vc_b[i] = R[0, i] * v_current[0] + R[1, i] * v_current[1] + R[2, i] * v_current[2]
+        vc_b[i] = R[0, i] * v_fluid[0] + R[1, i] * v_fluid[1] + R[2, i] * v_fluid[2]
+        ac_b[i] = R[0, i] * a_fluid[0] + R[1, i] * a_fluid[1] + R[2, i] * a_fluid[2]
     nu_r = nu.copy()
     for i in range(3):
         nu_r[i] -= vc_b[i]
@@ -124,7 +179,13 @@ def hydro_qfrc(
     tmp = np.empty(3)
     cross(nu[3:], vc_b, tmp)
     for i in range(3):
-        nuc_dot[i] = -tmp[i]
+        nuc_dot[i] = ac_b[i] - tmp[i]
+    # Froude–Krylov: τ_FK = [ρ∇ Rᵀa_f ; r_b × ρ∇ Rᵀa_f] (Faltinsen 1990)
+    f_fk = np.empty(3)
+    for i in range(3):
+        f_fk[i] = fk_mass * ac_b[i]
+    m_fk = np.empty(3)
+    cross(r_b, f_fk, m_fk)
     # rigid-body bias from MuJoCo: b = Pᵀ qfrc_bias + M_RB [ω × ν₁; 0]
     w_x_v = np.empty(3)
     cross(nu[3:], nu[:3], w_x_v)
@@ -155,8 +216,8 @@ def hydro_qfrc(
     for i in range(6):
         tau_h[i] = tau_dist[i] - ca[i] - (D_l[i] + D_q[i] * abs(nu_r[i])) * nu_r[i]
     for i in range(3):
-        tau_h[i] += fb[i]
-        tau_h[3 + i] += mb[i]
+        tau_h[i] += fb[i] + f_fk[i]
+        tau_h[3 + i] += mb[i] + m_fk[i]
     # (M_RB + M_A) ν̇ = τ_thr + τ_h − b + M_A ν̇_c
     rhs = np.empty(6)
     for i in range(6):

@@ -14,12 +14,17 @@ world/reference                       LineStrips3D, the y_ref path (static)
 world/rov                             Transform3D over time: translation η[:3], quaternion(φ, θ, ψ)
 world/rov/hull                        Boxes3D, half sizes (1.3, 0.75, 0.8) m (static)
 world/rov/thrusters                   Arrows3D over time, per thruster: origin at the thruster,
-                                      along its axis, length ARROW_M_PER_N × thrust (body frame)
+                                      along its axis, ARROW_M_AT_MAX_THRUST m at the vehicle's
+                                      largest thrust limit (body frame; 2000 N if unknown)
+world/fluid_velocity                  Arrows3D over time at the vehicle origin: the fluid velocity
+                                      (current + waves, NED), FLUID_ARROW_S m per m/s
 plots/eta/<dof>, plots/eta_ref/<dof>  Scalars: η and y_ref (m, deg)
 plots/z/<dof>                         Scalars: z = ė + λe (m/s, deg/s)
 plots/tau_cmd/<dof>, tau_applied/…    Scalars: commanded and applied generalized force (N, N·m)
 plots/tau_dist/<dof>                  Scalars: disturbance (N, N·m)
 plots/thrust/<thruster name>          Scalars: applied thrust (N)
+plots/fluid_velocity/<n|e|d>          Scalars: fluid velocity at the vehicle origin (m/s, NED)
+plots/wave_elevation                  Scalars: wave elevation at the vehicle (m, positive up)
 plots/internals/<name>/<i>            Scalars: exported controller state
 ====================================  =========================================================
 
@@ -40,8 +45,12 @@ from uvdp_mj.scenario import DOF_NAMES
 APPLICATION_ID = "uvdp_mj"
 TIMELINE = "sim_time"
 HULL_HALF_SIZES = (1.3, 0.75, 0.8)  # m
-#: arrow length per newton of thrust (2000 N → 1 m)
-ARROW_M_PER_N = 5e-4
+#: thruster arrow length at the vehicle's largest thrust limit (m)
+ARROW_M_AT_MAX_THRUST = 1.0
+#: the thrust that ARROW_M_AT_MAX_THRUST stands for when the geometry gives no limits (N)
+DEFAULT_MAX_THRUST = 2000.0
+#: fluid-velocity arrow length per m/s (m)
+FLUID_ARROW_S = 2.0
 #: at most this many time rows of thruster arrows (every k-th sample beyond)
 MAX_ARROW_ROWS = 20_000
 
@@ -138,6 +147,11 @@ def build_blueprint(thruster_names: tuple[str, ...], internals: dict[str, Any]):
         rrb.Grid(*tau_views, name="τ cmd vs applied", grid_columns=2),
         rrb.TimeSeriesView(name="thrust (N)", origin="/plots/thrust"),
         rrb.TimeSeriesView(name="τ_dist (N, N·m)", origin="/plots/tau_dist"),
+        rrb.Vertical(
+            rrb.TimeSeriesView(name="fluid velocity (m/s, NED)", origin="/plots/fluid_velocity"),
+            rrb.TimeSeriesView(name="wave elevation (m)", origin="/plots/wave_elevation"),
+            name="ocean",
+        ),
     ]
     if internals:
         tabs.append(rrb.TimeSeriesView(name="controller internals", origin="/plots/internals"))
@@ -211,6 +225,7 @@ def write_recording(result, path: str | Path, *, vehicle_geometry: dict | None =
                 ),
             )
         _send_arrows(rec, rr, result, geom, t)
+        _send_fluid_arrows(rec, rr, result, t)
         # -- time series --------------------------------------------------------------------------
         t = _Times(rr, t)
         _group(rec, rr, "plots/eta", t, _deg(result.eta), DOF_NAMES)
@@ -220,6 +235,13 @@ def write_recording(result, path: str | Path, *, vehicle_geometry: dict | None =
         _group(rec, rr, "plots/tau_applied", t, result.tau_applied, DOF_NAMES, dashed=True)
         _group(rec, rr, "plots/tau_dist", t, result.tau_dist, DOF_NAMES)
         _group(rec, rr, "plots/thrust", t, result.thrust, result.thruster_names)
+        fluid = getattr(result, "fluid_velocity", None)
+        if fluid is not None and len(fluid) == n:
+            _group(rec, rr, "plots/fluid_velocity", t, np.asarray(fluid), ("n", "e", "d"))
+        elev = getattr(result, "wave_elevation", None)
+        if elev is not None and len(elev) == n:
+            _series(rec, rr, "plots/wave_elevation", t, np.asarray(elev, np.float64),
+                    "wave elevation", _COLORS[1])  # fmt: skip
         for name, arr in result.internals.items():
             arr2 = np.asarray(arr, dtype=np.float64).reshape(len(arr), -1)
             _group(
@@ -229,6 +251,39 @@ def write_recording(result, path: str | Path, *, vehicle_geometry: dict | None =
     finally:
         rec.disconnect()
     return path
+
+
+def max_thrust(geom: dict) -> float:
+    """The largest |thrust limit| (N) of the geometry's ``thrust_limits`` (None = unbounded), or
+    DEFAULT_MAX_THRUST when there is none."""
+    bounds = [
+        abs(float(b))
+        for pair in geom.get("thrust_limits") or ()
+        for b in pair
+        if b is not None and np.isfinite(b)
+    ]
+    top = max(bounds, default=0.0)
+    return top if top > 0.0 else DEFAULT_MAX_THRUST
+
+
+def _send_fluid_arrows(rec, rr, result, t: np.ndarray) -> None:
+    v = getattr(result, "fluid_velocity", None)
+    if v is None or len(v) != len(t):
+        return
+    ok = _finite_rows(v) & _finite_rows(result.eta)
+    if not ok.any() or not np.any(v[ok]):
+        return  # no current, no waves: no arrow
+    idx = np.flatnonzero(ok)
+    idx = idx[:: max(1, int(np.ceil(idx.size / MAX_ARROW_ROWS)))]
+    rec.send_columns(
+        "world/fluid_velocity",
+        indexes=[rr.TimeColumn(TIMELINE, duration=t[idx])],
+        columns=rr.Arrows3D.columns(
+            vectors=(v[idx] * FLUID_ARROW_S).astype(np.float32),
+            origins=result.eta[idx, :3].astype(np.float32),
+            colors=np.tile(np.array([[0, 170, 220]], np.uint8), (len(idx), 1)),
+        ).partition(np.ones(len(idx), dtype=int)),
+    )
 
 
 def _send_arrows(rec, rr, result, geom: dict, t: np.ndarray) -> None:
@@ -249,7 +304,8 @@ def _send_arrows(rec, rr, result, geom: dict, t: np.ndarray) -> None:
         return
     step = max(1, int(np.ceil(idx.size / MAX_ARROW_ROWS)))
     idx = idx[::step]
-    vec = (u[idx, :, None] * dirs[None, :, :] * ARROW_M_PER_N).astype(np.float32).reshape(-1, 3)
+    scale = ARROW_M_AT_MAX_THRUST / max_thrust(geom)
+    vec = (u[idx, :, None] * dirs[None, :, :] * scale).astype(np.float32).reshape(-1, 3)
     org = np.broadcast_to(pos, (len(idx), nt, 3)).reshape(-1, 3)
     colors = np.where(u[idx].reshape(-1, 1) >= 0, [[30, 160, 60]], [[200, 60, 200]]).astype(
         np.uint8

@@ -29,6 +29,24 @@ ARRAYS: dict[str, tuple[str, str]] = {
     "tau_dist": ("N, N·m", "external disturbance τ_dist (body frame)"),
     "thrust_cmd": ("N", "per-thruster command after allocation (before dead-zone/limits/lag)"),
     "thrust": ("N", "per-thruster force actually applied"),
+    "thruster_command": (
+        "u (t200, −1…1) or N (linear)",
+        "the command each thruster receives: the T200's normalised input u, a linear thruster's "
+        "thrust command (N)",
+    ),
+    "fluid_velocity": ("m/s", "fluid velocity at the vehicle origin, NED: current + waves (N, 3)"),
+    "wave_elevation": ("m", "wave elevation at the vehicle's horizontal position, positive up"),
+}
+
+#: the columns of each array (an int, or "n": one per thruster; "t" and wave_elevation are (N,))
+COLUMNS: dict[str, int | str] = {
+    **{name: 6 for name in ARRAYS},
+    "t": 1,
+    "thrust_cmd": "n",
+    "thrust": "n",
+    "thruster_command": "n",
+    "fluid_velocity": 3,
+    "wave_elevation": 1,
 }
 
 
@@ -66,6 +84,9 @@ class Result:
     tau_dist: np.ndarray
     thrust_cmd: np.ndarray
     thrust: np.ndarray
+    thruster_command: np.ndarray
+    fluid_velocity: np.ndarray
+    wave_elevation: np.ndarray
     internals: dict[str, np.ndarray] = field(default_factory=dict)
     accum: dict[str, float | list[float]] = field(default_factory=dict)
     status: str = "ok"  # "ok" | "diverged" (expectation_failed is set by the scenario checks)
@@ -78,6 +99,8 @@ class Result:
     #: the controller's parameters as resolved (defaults filled in), for the summary
     controller_params: dict = field(default_factory=dict)
     controller_preset: str | None = None  #: the [controller] preset the parameters came from
+    #: the realised sea of [plant.waves] (sim.sea_summary: hs, tp, gamma, …, amp, omega), or None
+    waves: dict | None = None
 
     @classmethod
     def allocate(
@@ -90,12 +113,11 @@ class Result:
         """Preallocate every array (NaN-filled so an unwritten row can never pass as data)."""
         arrays = {}
         for name in ARRAYS:
-            if name == "t":
+            cols = COLUMNS[name]
+            if name in ("t", "wave_elevation"):
                 arrays[name] = np.full(n_rows, np.nan)
-            elif name in ("thrust_cmd", "thrust"):
-                arrays[name] = np.full((n_rows, n_thrusters), np.nan)
             else:
-                arrays[name] = np.full((n_rows, 6), np.nan)
+                arrays[name] = np.full((n_rows, n_thrusters if cols == "n" else cols), np.nan)
         ints = {k: np.full((n_rows, size), np.nan) for k, size in internals.items()}
         return cls(**meta, **arrays, internals=ints)
 

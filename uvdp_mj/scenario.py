@@ -34,6 +34,25 @@ plant.disturbance.amplitude               6 floats (body frame)      N, N·m    
 plant.disturbance.omega                   float ≥ 0                  rad/s        0.0
 plant.disturbance.phase                   float                      rad          0.0
 plant.current.velocity                    3 floats (NED)             m/s          zeros
+plant.current.speed                       float ≥ 0 | None           m/s          None (constant)
+plant.current.speed_std                   float ≥ 0                  m/s          0.0
+plant.current.speed_time_constant         float > 0 | None           s            None (∞)
+plant.current.speed_min                   float ≥ 0                  m/s          0.0
+plant.current.speed_max                   float ≥ 0 | None           m/s          None (∞)
+plant.current.direction                   float (travels to, NED)    deg          0.0
+plant.current.direction_std               float ≥ 0                  deg          0.0
+plant.current.direction_time_constant     float > 0 | None           s            None (∞)
+plant.current.direction_min               float | None               deg          None (−∞)
+plant.current.direction_max               float | None               deg          None (∞)
+plant.current.bounds                      "reflect" | "saturate"     —            "reflect"
+plant.waves.hs                            float ≥ 0                  m            required
+plant.waves.tp                            float > 0                  s            required
+plant.waves.gamma                         float ≥ 1                  —            3.3
+plant.waves.direction                     float (travel to, NED)     deg          0.0
+plant.waves.spreading                     float > 0 | None           —            None (long-crested)
+plant.waves.components                    int 1…10000                —            100
+plant.waves.water_depth                   float > 0 | None           m            None (deep)
+plant.waves.ramp_time                     float ≥ 0 | None           s            None (2·tp)
 plant.sensors.position_std                float ≥ 0                  m            0.0
 plant.sensors.attitude_std                float ≥ 0                  deg          0.0
 plant.sensors.velocity_std                float ≥ 0                  m/s, deg/s   0.0
@@ -79,6 +98,17 @@ Notes
   model's or this ``time_constant``); a ``t200`` runs its model's rotor dynamics (user field 6:
   none, first order or von Benzon's K(s)), which ``lag = true`` replaces by a first-order lag of
   ``time_constant`` (default: the thruster's, K(s)'s dominant 0.076 s for the BlueROV2).
+* ``plant.current``: either the constant ``velocity`` or, with ``speed`` given, Fossen's first-order
+  Gauss–Markov process for the speed and the direction of travel (``uvdp_mj.ocean``: an exact
+  Ornstein–Uhlenbeck step about the mean with the stationary std, the time constant 1/μ, and the
+  bounds applied by reflection or saturation; seeded from ``scenario.seed``). A ``*_std`` > 0 needs
+  its ``*_time_constant``; the mean must lie within its bounds.
+* ``plant.waves``: an irregular linear sea (``uvdp_mj.ocean`` and docs/OCEAN.md): JONSWAP of
+  significant height ``hs`` and peak period ``tp``, ``components`` frequencies with random phases
+  from ``scenario.seed``, long-crested along ``direction`` or cos-2s spread with exponent
+  ``spreading``; Airy kinematics for ``water_depth`` (absent: deep water); a start-up ramp
+  ½(1 − cos(πt/ramp_time)) of ``ramp_time`` (default 2·tp, 0 = none). The loads enter through the
+  relative velocity and the fluid acceleration (``uvdp_mj.plant``).
 * ``plant.faults``: ``value`` is the stuck thrust (N) for ``"stuck"``, the efficiency in [0, 1] for
   ``"efficiency"``, and must be absent for ``"off"``.
 * ``reference``: exactly one of ``setpoint`` / ``waypoints``; waypoint times strictly increase
@@ -283,9 +313,89 @@ class DisturbanceConfig(_Model):
 
 
 class CurrentConfig(_Model):
-    """[plant.current]: constant current, NED."""
+    """[plant.current]: a constant current (NED, ``velocity``) or, with ``speed``, a Gauss–Markov
+    speed and direction of travel (Fossen 2021 §10.3; ``uvdp_mj.ocean.make_current``)."""
 
     velocity: Vec3 = ZEROS3  # m/s
+    speed: NonNegFloat | None = None  # m/s, the mean speed; given → Gauss–Markov
+    speed_std: NonNegFloat = 0.0  # m/s, stationary standard deviation
+    speed_time_constant: PosFloat | None = Field(default=None, validate_default=True)  # s
+    speed_min: NonNegFloat = 0.0  # m/s
+    speed_max: NonNegFloat | None = Field(default=None, validate_default=True)  # m/s
+    direction: Float = 0.0  # deg, mean direction of travel (0 = towards north, 90 = east)
+    direction_std: NonNegFloat = 0.0  # deg
+    direction_time_constant: PosFloat | None = Field(default=None, validate_default=True)  # s
+    direction_min: Float | None = None  # deg
+    direction_max: Float | None = Field(default=None, validate_default=True)  # deg
+    bounds: Literal["reflect", "saturate"] = "reflect"
+
+    @field_validator("speed_time_constant", "direction_time_constant")
+    @classmethod
+    def _time_constant_with_std(cls, v: float | None, info: ValidationInfo) -> float | None:
+        what = info.field_name.removesuffix("_time_constant")
+        if v is None and info.data.get(f"{what}_std", 0.0) > 0.0:
+            raise ValueError(f"required when {what}_std > 0 (the correlation time, s)")
+        return v
+
+    @field_validator("speed_max")
+    @classmethod
+    def _speed_in_bounds(cls, v: float | None, info: ValidationInfo) -> float | None:
+        mean, lo = info.data.get("speed"), info.data.get("speed_min", 0.0)
+        hi = math.inf if v is None else v
+        if mean is not None and lo is not None and not lo <= mean <= hi:
+            raise ValueError(f"need speed_min <= speed <= speed_max (got {lo}, {mean}, {v})")
+        return v
+
+    @field_validator("direction_max")
+    @classmethod
+    def _direction_in_bounds(cls, v: float | None, info: ValidationInfo) -> float | None:
+        mean = info.data.get("direction", 0.0)
+        lo = info.data.get("direction_min")
+        lo = -math.inf if lo is None else lo
+        hi = math.inf if v is None else v
+        if mean is not None and not lo <= mean <= hi:
+            raise ValueError(
+                f"need direction_min <= direction <= direction_max (got {lo}, {mean}, {v})"
+            )
+        return v
+
+    @model_validator(mode="after")
+    def _constant_or_gauss_markov(self) -> CurrentConfig:
+        # keys of the Gauss–Markov process that differ from their defaults (a dumped scenario
+        # holds every key, so "given" means "not the default")
+        gm_keys = [
+            k
+            for k, f in type(self).model_fields.items()
+            if k not in ("velocity", "speed") and getattr(self, k) != f.default
+        ]
+        if self.speed is None and gm_keys:
+            raise ValueError(
+                f"speed: required with {', '.join(gm_keys)} (a Gauss–Markov current; "
+                "a constant current is velocity = [north, east, down])"
+            )
+        if self.speed is not None and any(v != 0.0 for v in self.velocity):
+            raise ValueError(
+                "velocity: give either a constant velocity or a Gauss–Markov speed/direction, "
+                "not both"
+            )
+        return self
+
+    @property
+    def gauss_markov(self) -> bool:
+        return self.speed is not None
+
+
+class WavesConfig(_Model):
+    """[plant.waves]: an irregular linear sea, JONSWAP + optional cos-2s spreading (uvdp_mj.ocean)."""
+
+    hs: NonNegFloat  # m, significant wave height
+    tp: PosFloat  # s, peak period
+    gamma: Annotated[float, Strict(), Field(ge=1.0, allow_inf_nan=False)] = 3.3
+    direction: Float = 0.0  # deg, mean direction of travel, NED
+    spreading: PosFloat | None = None  # cos-2s exponent s; None = long-crested
+    components: Annotated[StrictInt, Field(ge=1, le=10_000)] = 100
+    water_depth: PosFloat | None = None  # m; None = deep water
+    ramp_time: NonNegFloat | None = None  # s; None = 2·tp
 
 
 class SensorConfig(_Model):
@@ -333,6 +443,7 @@ class PlantConfig(_Model):
     deadzone: DeadzoneConfig = DeadzoneConfig()
     disturbance: DisturbanceConfig = DisturbanceConfig()
     current: CurrentConfig = CurrentConfig()
+    waves: WavesConfig | None = None
     sensors: SensorConfig = SensorConfig()
     thrusters: ThrusterConfig = ThrusterConfig()
     faults: list[FaultConfig] = []

@@ -50,6 +50,8 @@ class Simulation:
     ctrl_every: int
     rec_every: int
     numerical_error: str = ""
+    sea: Any = None  #: the realised ocean.Sea of [plant.waves], or None
+    current: Any = None  #: the ocean.Current of a Gauss–Markov [plant.current], or None
 
 
 def apply_overrides(model: mujoco.MjModel, overrides) -> None:
@@ -137,9 +139,11 @@ def build(scenario, controller: Controller | None = None) -> Simulation:
     n_steps = int(round(scn.scenario.duration / h))
     rec_every = int(scn.output.decimation)
 
-    # one seeded RNG, split for the controller and the sensors
+    # one seeded RNG, split for the controller, the sensors and the ocean (spawned children are
+    # keyed by their index: adding the third leaves the first two, and every run without an
+    # ocean, bit-identical)
     rng = np.random.default_rng(scn.scenario.seed)
-    rng_ctrl, rng_noise = rng.spawn(2)
+    rng_ctrl, rng_noise, rng_ocean = rng.spawn(3)
 
     if controller is None:
         cls = get_controller_class(scn.controller.name)
@@ -195,7 +199,18 @@ def build(scenario, controller: Controller | None = None) -> Simulation:
     F[L.F_PSI_PREV] = att[2]
     F[L.F_POS_LIMIT], F[L.F_VEL_LIMIT] = POSITION_LIMIT, VELOCITY_LIMIT
 
+    sea, current = make_ocean(scn.plant, rng_ocean)
+    F[L.F_WAVE_DEPTH] = math.inf if sea is None else sea.depth
+    F[L.F_WAVE_RAMP] = 0.0 if sea is None else sea.ramp_time
+    F[L.F_FK_MASS] = vehicle.buoyancy / vehicle.g  # ρ∇ (kg): the Froude–Krylov force's mass
+    I[L.I_WAVES] = 0 if sea is None else sea.n_components
+    I[L.I_CUR_GM] = 0 if current is None else 1
+    I[L.I_CUR_KEY] = 0 if current is None else np.array(current.key, np.uint64).view(np.int64)
+    I[L.I_OCEAN] = L.F_SIZE
+    F = np.concatenate([F, L.ocean_block(sea, current)])
+
     V6 = np.zeros((L.V_SIZE, 6))
+    V6[L.V_FLUID, :3] = scn.plant.current.velocity
     V6[L.V_DL], V6[L.V_DQ] = vehicle.D_l, vehicle.D_q
     V6[L.V_DIST] = scn.plant.disturbance.amplitude
     if level == "dof":
@@ -284,8 +299,56 @@ def build(scenario, controller: Controller | None = None) -> Simulation:
     I[L.I_NCMD] = n_cmd
     return Simulation(
         scn, model, data, vehicle, controller, loopdata, layout, internal_sizes, n_steps,
-        ctrl_every, rec_every,
+        ctrl_every, rec_every, sea=sea, current=current,
     )  # fmt: skip
+
+
+def make_ocean(plant, rng: np.random.Generator):
+    """(ocean.Sea | None, ocean.Current | None) of [plant.waves] and a Gauss–Markov
+    [plant.current], from the run's ocean RNG (its two spawned children: the waves' and the
+    current's draws never shift each other). A constant ``velocity`` current is no Current."""
+    from uvdp_mj import ocean
+
+    rng_waves, rng_current = rng.spawn(2)
+    sea = None
+    w = plant.waves
+    if w is not None:
+        try:
+            sea = ocean.realise_sea(
+                rng_waves, w.hs, w.tp, gamma=w.gamma, direction=w.direction,
+                spreading=w.spreading, components=w.components, water_depth=w.water_depth,
+                ramp_time=w.ramp_time,
+            )  # fmt: skip
+        except ValueError as exc:
+            raise UvdpInputError(f"plant.waves: {exc}") from None
+    c = plant.current
+    current = None
+    if c.speed is not None:
+        inf = math.inf
+        try:
+            current = ocean.make_current(
+                rng_current, c.speed, speed_std=c.speed_std,
+                speed_time_constant=c.speed_time_constant or inf, speed_min=c.speed_min,
+                speed_max=inf if c.speed_max is None else c.speed_max, direction=c.direction,
+                direction_std=c.direction_std,
+                direction_time_constant=c.direction_time_constant or inf,
+                direction_min=-inf if c.direction_min is None else c.direction_min,
+                direction_max=inf if c.direction_max is None else c.direction_max,
+                bounds=c.bounds,
+            )  # fmt: skip
+        except ValueError as exc:
+            raise UvdpInputError(f"plant.current: {exc}") from None
+    return sea, current
+
+
+def sea_summary(sea) -> dict:
+    """The realised sea for the Result (JSON-ready): its parameters and components (SI, rad)."""
+    return {
+        "hs": sea.hs, "tp": sea.tp, "gamma": sea.gamma, "direction": sea.direction,
+        "spreading": sea.spreading, "water_depth": sea.water_depth, "ramp_time": sea.ramp_time,
+        "components": sea.n_components, "variance": sea.variance,
+        "amp": sea.amp.tolist(), "omega": sea.omega.tolist(),
+    }  # fmt: skip
 
 
 def _t200_rows(VN: np.ndarray, vehicle, plant, h: float) -> int:
@@ -467,13 +530,12 @@ def _result(sim: Simulation, wall: float, jit_time: float) -> Result:
         timestep=sim.scenario.sim.timestep, control_period=sim.scenario.sim.control_period,
         record_every=sim.rec_every, thruster_names=tuple(t.name for t in sim.vehicle.thrusters),
     )  # fmt: skip
-    # every layout column, including thruster_command (u for a t200, N for a linear thruster), an
-    # attribute of the Result until uvdp_mj/result.py lists it in ARRAYS (then timeseries.npz too)
+    # every layout column (result.ARRAYS), e.g. thruster_command (u for a t200, N for a linear one)
     for name, sl in lay.items():
         if name == "internals":
             continue
         arr = np.ascontiguousarray(rec[:, sl])
-        setattr(res, name, arr[:, 0] if name == "t" else arr)
+        setattr(res, name, arr[:, 0] if name in ("t", "wave_elevation") else arr)
     c = lay["internals"].start
     for name, size in sim.internal_sizes.items():
         res.internals[name] = np.ascontiguousarray(rec[:, c : c + size])
@@ -500,6 +562,7 @@ def _result(sim: Simulation, wall: float, jit_time: float) -> Result:
         res.controller_params = asdict(params)
     res.controller_preset = getattr(sim.controller, "preset", None)
     res.lam = float(F[L.F_LAM])
+    res.waves = None if sim.sea is None else sea_summary(sim.sea)
     bad_warnings = [
         w for w in (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL,
                     mujoco.mjtWarning.mjWARN_BADQPOS)
