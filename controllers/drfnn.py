@@ -209,6 +209,7 @@ from uvdp_mj.controller import (
     Observation,
     Preset,
     Search,
+    apply_scale,
 )
 
 KIND = 1
@@ -611,6 +612,25 @@ def robust_preset(context: ControllerContext) -> dict:
     }
 
 
+#: ``uvdp tune scenarios/suite --controller drfnn --preset robust --trials 40 --seed 0``: the best
+#: multipliers of the robust rule (objective 2.75 → 0.444 on the train split)
+TUNED = {
+    "K_pos": 1.45844,
+    "K_att": 4.82675,
+    "lam": 2.23807,
+    "gamma_d": 9.53464,
+    "tau_width": 0.915948,
+    "gamma_b_att": 3.38699,
+}
+
+
+def tuned_preset(context: ControllerContext) -> dict:
+    """The robust rule × TUNED: tuned with 40 trials of ``uvdp tune`` (Optuna TPE, seed 0) on the
+    train split of scenarios/suite (5 RexROV scenarios), the same budget as every ``tuned`` preset;
+    objective: the suite score against ctpid:default (uvdp_mj/study.py), 2.75 → 0.444."""
+    return apply_scale(DRFNNController, robust_preset(context), TUNED)
+
+
 # ================================================================================================
 # The controller
 # ================================================================================================
@@ -664,6 +684,7 @@ class DRFNNController(Controller):
         "robust": Preset(
             "recommended for plants nobody tuned it on; gains from the vehicle", robust_preset
         ),
+        "tuned": Preset("robust × multipliers tuned on the suite's train split", tuned_preset),
     }
     #: ``uvdp tune``: multipliers of the preset's values (uvdp_mj.controller.Search)
     search_space: ClassVar[dict[str, Search]] = {

@@ -205,3 +205,22 @@ def test_apply_scale_multiplies_the_declared_elements():
     assert out["gamma_b"] == (0.0,) * 6
     with pytest.raises(UvdpInputError, match="scale.bogus"):
         apply_scale(cls, v, {"bogus": 1.0})
+
+
+@pytest.mark.parametrize("name,base", [("pid", "default"), ("smc", "default"), ("drfnn", "robust")])
+def test_tuned_presets_share_one_budget_and_follow_the_vehicle(name, base):
+    """Every ``tuned`` preset states the same budget and is its base rule × multipliers of its
+    search space, so it scales with the vehicle like the base preset."""
+    from uvdp_mj.controller import ControllerContext
+    from uvdp_mj.vehicle import describe, load_model
+
+    cls = get_controller_class(name)
+    tuned = cls.presets["tuned"]
+    assert "40 trials" in tuned.rule.__doc__ and "train split" in tuned.rule.__doc__
+    module = __import__(cls.__module__, fromlist=["TUNED"])
+    assert set(module.TUNED) <= set(cls.search_space)
+    for model in ("rov6dof.xml", "bluerov2_heavy.xml"):
+        v = describe(load_model(ROOT / "models" / model), model)
+        ctx = ControllerContext(v, 0.001, "dof")
+        expected = apply_scale(cls, cls.presets[base].rule(ctx), module.TUNED)
+        assert tuned.rule(ctx) == expected
