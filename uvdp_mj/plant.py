@@ -107,6 +107,10 @@ def body_state(qpos, qvel, qpos_adr, qvel_adr, psi_prev, R, eta, nu, eta_dot):
         eta_dot[3 + i] = s
 
 
+#: a_f = 0 for hydro_qfrc (a numba global: a compile-time constant, no allocation per call)
+_NO_FLUID_ACCELERATION = np.zeros(3)
+
+
 @njit(cache=True)
 def hydro_qfrc(
     R,
@@ -134,11 +138,11 @@ def hydro_qfrc(
     """
     hydro_qfrc_fluid(
         R, nu, qfrc_bias, qvel_adr, tau_thr, tau_dist, M_RB, M_A, M_inv, D_l, D_q, r_b,
-        buoyancy, v_current, np.zeros(3), 0.0, qfrc_out, nu_dot_out,
+        buoyancy, v_current, _NO_FLUID_ACCELERATION, 0.0, qfrc_out, nu_dot_out,
     )  # fmt: skip
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def hydro_qfrc_fluid(
     R,
     nu,
@@ -167,25 +171,25 @@ def hydro_qfrc_fluid(
     constant-current model (every added term is an exact 0).
     """
     # fluid (ν_c, ν̇_c) in the body frame: ν_c = [Rᵀv_f; 0], ν̇_c = [Rᵀa_f − ω × Rᵀv_f; 0]
+    # (no new arrays: Rᵀa_f is kept in nuc_dot[3:] until the Froude–Krylov force has used it)
     vc_b = np.empty(3)
-    ac_b = np.empty(3)
+    nuc_dot = np.zeros(6)
     for i in range(3):
         vc_b[i] = R[0, i] * v_fluid[0] + R[1, i] * v_fluid[1] + R[2, i] * v_fluid[2]
-        ac_b[i] = R[0, i] * a_fluid[0] + R[1, i] * a_fluid[1] + R[2, i] * a_fluid[2]
+        nuc_dot[3 + i] = R[0, i] * a_fluid[0] + R[1, i] * a_fluid[1] + R[2, i] * a_fluid[2]
     nu_r = nu.copy()
     for i in range(3):
         nu_r[i] -= vc_b[i]
-    nuc_dot = np.zeros(6)
     tmp = np.empty(3)
     cross(nu[3:], vc_b, tmp)
     for i in range(3):
-        nuc_dot[i] = ac_b[i] - tmp[i]
+        nuc_dot[i] = nuc_dot[3 + i] - tmp[i]
     # Froude–Krylov: τ_FK = [ρ∇ Rᵀa_f ; r_b × ρ∇ Rᵀa_f] (Faltinsen 1990)
-    f_fk = np.empty(3)
-    for i in range(3):
-        f_fk[i] = fk_mass * ac_b[i]
-    m_fk = np.empty(3)
-    cross(r_b, f_fk, m_fk)
+    f0 = fk_mass * nuc_dot[3]
+    f1 = fk_mass * nuc_dot[4]
+    f2 = fk_mass * nuc_dot[5]
+    for i in range(3, 6):
+        nuc_dot[i] = 0.0  # ν̇_c has no angular part
     # rigid-body bias from MuJoCo: b = Pᵀ qfrc_bias + M_RB [ω × ν₁; 0]
     w_x_v = np.empty(3)
     cross(nu[3:], nu[:3], w_x_v)
@@ -215,9 +219,12 @@ def hydro_qfrc_fluid(
     tau_h = np.empty(6)
     for i in range(6):
         tau_h[i] = tau_dist[i] - ca[i] - (D_l[i] + D_q[i] * abs(nu_r[i])) * nu_r[i]
-    for i in range(3):
-        tau_h[i] += fb[i] + f_fk[i]
-        tau_h[3 + i] += mb[i] + m_fk[i]
+    tau_h[0] += fb[0] + f0
+    tau_h[1] += fb[1] + f1
+    tau_h[2] += fb[2] + f2
+    tau_h[3] += mb[0] + (r_b[1] * f2 - r_b[2] * f1)
+    tau_h[4] += mb[1] + (r_b[2] * f0 - r_b[0] * f2)
+    tau_h[5] += mb[2] + (r_b[0] * f1 - r_b[1] * f0)
     # (M_RB + M_A) ν̇ = τ_thr + τ_h − b + M_A ν̇_c
     rhs = np.empty(6)
     for i in range(6):
