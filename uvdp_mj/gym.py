@@ -20,8 +20,9 @@ faults and sensor noise) — ``StationKeepingEnv`` is a thin layer over its ``DP
 
 **Action** (``action="wrench"``, default): a body wrench normalised to [−1, 1] per DOF, τ_i = a_i ·
 c_i with c_i the vehicle's capacity on DOF i (``uvdp_mj.env.action_scale``: the largest |τ_i| the
-minimum-norm allocation delivers on that DOF alone within the thrust limits; RexROV ≈ 2.8–5.3 kN
-and 2.6–8.1 kN·m); the loop allocates it to the thrusters (limits, dead-zones, lag, faults apply).
+minimum-norm allocation delivers on that DOF alone within the thrust limits; RexROV 5.3–7.7 kN
+and 3.3–7.4 kN·m, BlueROV2 Heavy 114–161 N and 19–35 N·m); the loop allocates it to the thrusters
+(limits, dead-zones, lag, faults apply).
 ``action="thrusts"``: one value per thruster, −1 ↦ its min_thrust, +1 ↦ its max_thrust (N), applied
 without allocation. Actions outside [−1, 1] are clipped. ``env.unwrapped.action_scale`` holds the
 (negative-side, positive-side) magnitudes.

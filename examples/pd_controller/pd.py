@@ -6,13 +6,13 @@ g(η): weight and buoyancy of the nominal vehicle (Fossen eq. 4.6). Name it in a
 name = "pd.py:PD" (relative to the scenario file), or --controllers examples/pd_controller/pd.py:PD.
 """
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from controllers.common import vehicle_scales
 from uvdp_mj.controller import Controller, Preset
-from uvdp_mj.kinematics import rzyx
 
 
 @dataclass(frozen=True)
@@ -35,13 +35,16 @@ class PD(Controller):
 
     def reset(self, vehicle, rng, control_period):
         self.Kp, self.Kd = np.array(self.params.Kp), np.array(self.params.Kd)
-        self.W, self.B = vehicle.weight, vehicle.buoyancy  # N
-        self.r_g, self.r_b = np.asarray(vehicle.r_g), np.asarray(vehicle.r_b)  # m, body frame
+        W, B = vehicle.weight, vehicle.buoyancy  # N
+        self.dW, self.m = W - B, W * np.asarray(vehicle.r_g) - B * np.asarray(vehicle.r_b)  # N, N·m
 
     def step(self, obs):  # obs: uvdp_mj.controller.Observation (m, rad, s); returns τ (N, N·m)
         e = obs.y_ref - obs.eta
         e[3:] = (e[3:] + np.pi) % (2 * np.pi) - np.pi
-        down = rzyx(*obs.eta[3:])[2]  # the NED down axis in body coordinates
-        f_w, f_b = self.W * down, -self.B * down
-        g = -np.r_[f_w + f_b, np.cross(self.r_g, f_w) + np.cross(self.r_b, f_b)]
-        return obs.J.T @ (self.Kp * e + self.Kd * (obs.y_ref_dot - obs.eta_dot)) + g
+        tau = obs.J.T @ (self.Kp * e + self.Kd * (obs.y_ref_dot - obs.eta_dot))
+        phi, theta = obs.eta[3], obs.eta[4]
+        sp, cp, st, ct = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
+        (x, y, z), d = self.m, self.dW  # g(η) of Fossen eq. 4.6
+        g = [d * st, -d * ct * sp, -d * ct * cp, z * ct * sp - y * ct * cp, z * st + x * ct * cp,
+             -x * ct * sp - y * st]  # fmt: skip
+        return tau + np.array(g)
