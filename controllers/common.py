@@ -6,7 +6,7 @@ import math
 import numpy as np
 from numba import njit
 
-from uvdp_mj.kinematics import wrap_angle
+from uvdp_mj.kinematics import wrap_angle, wrap_angles
 
 
 def per_dof(name: str, value, n: int = 6) -> tuple[float, ...]:
@@ -17,11 +17,6 @@ def per_dof(name: str, value, n: int = 6) -> tuple[float, ...]:
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name}: must be finite, got {value!r}")
     return tuple(float(v) for v in np.broadcast_to(arr, (n,)))
-
-
-def wrap_angles(a: np.ndarray) -> np.ndarray:
-    """uvdp_mj.kinematics.wrap_angle for arrays: to (−π, π] (the same formula)."""
-    return a - 2.0 * math.pi * np.ceil((a - math.pi) / (2.0 * math.pi))
 
 
 def angle_factors(angle_unit: str) -> np.ndarray:

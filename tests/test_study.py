@@ -224,3 +224,17 @@ def test_tuned_presets_share_one_budget_and_follow_the_vehicle(name, base):
         ctx = ControllerContext(v, 0.001, "dof")
         expected = apply_scale(cls, cls.presets[base].rule(ctx), module.TUNED)
         assert tuned.rule(ctx) == expected
+
+
+def test_sweep_samples_follow_the_same_derive_rule():
+    own = {"name": "drfnn", "preset": "robust"}
+    assert study.derive_overrides(own, {"plant.current.velocity": [0.1, 0, 0]}) == {
+        "plant.current.velocity": [0.1, 0, 0]
+    }
+    other = study.derive_overrides(own, {"controller.name": "pid"})
+    assert other == {"controller.params": {}, "expect": {}, "controller.name": "pid"}
+    # another preset of the same controller: its own parameters too; sampled params still apply
+    p = study.derive_overrides(own, {"controller.preset": "paper", "controller.params.K": [1] * 6})
+    assert p["controller.params"] == {} and p["controller.params.K"] == [1] * 6
+    kept = study.derive_overrides(own, {"controller.name": "pid", "controller.params": {"Kp": 1}})
+    assert kept == {"controller.name": "pid", "controller.params": {"Kp": 1}}

@@ -428,15 +428,12 @@ def cmd_sweep(args) -> int:
     if args.workers < 1:
         raise UvdpInputError("--workers: must be >= 1")
     base = str(cfg.base)
-    own = read_toml(base).get("controller", {}).get("name")
-    # as in `uvdp compare`: another controller starts from its own defaults, not from the base's
-    # parameters (sampled controller.params.* keys still apply: they come after)
-    campaign = [
-        {"controller.params": {}, **ov}
-        if ov.get("controller.name", own) != own and "controller.params" not in ov
-        else ov
-        for ov in cfg.draw()
-    ]
+    from uvdp_mj.study import derive_overrides
+
+    # the study's derive rule (as in compare, suite and tune): another controller starts from its
+    # own parameters, not the base's (sampled controller.params.* keys still apply)
+    own = read_toml(base).get("controller", {})
+    campaign = [derive_overrides(own, ov) for ov in cfg.draw()]
     # validate every sample up front: an invalid draw (e.g. a negative scale from a normal) becomes
     # an "invalid" row; a campaign in which no sample is valid (an unknown key, a wrong type) is
     # bad input

@@ -5,14 +5,22 @@
 (w, x, y, z) body→world, the linear velocity in the *world* frame and the angular velocity in the
 *body* frame, so ν[:3] = Rᵀ qvel[:3] and ν[3:] = qvel[3:].
 
-All functions are numba-compiled (cached on disk) so the closed-loop kernel can call them; they are
-ordinary callables from Python too.
+The functions are numba-compiled (cached on disk) so the closed-loop kernel can call them; they are
+ordinary callables from Python too (``wrap_angles``, for arrays, is plain NumPy).
 """
 
 import math
 
 import numpy as np
 from numba import njit
+
+#: the six DOF of η, in order (positions m, attitudes rad in the code, deg in files and outputs)
+DOF_NAMES = ("x", "y", "z", "roll", "pitch", "yaw")
+
+
+def wrap_angles(a: np.ndarray) -> np.ndarray:
+    """wrap_angle for arrays: to (−π, π] (the same formula, vectorised)."""
+    return a - 2.0 * math.pi * np.ceil((a - math.pi) / (2.0 * math.pi))
 
 
 @njit(cache=True)

@@ -161,7 +161,7 @@ __all__ = [
     "DOF_NAMES",
 ]
 
-DOF_NAMES = ("x", "y", "z", "roll", "pitch", "yaw")
+from uvdp_mj.kinematics import DOF_NAMES  # noqa: E402  (one definition, re-exported)
 
 # -- field types -----------------------------------------------------------------------------------
 #: a finite float; ints are accepted (TOML ``5`` for ``5.0``), bools and strings are not

@@ -122,6 +122,19 @@ def derive_data(data: dict, name: str, preset: str | None) -> dict:
     return data
 
 
+def derive_overrides(own: dict, overrides: dict) -> dict:
+    """The derive rule for a sweep sample's overrides (``uvdp sweep``): a sample that switches to
+    another controller (``controller.name`` or ``controller.preset``) starts from that controller's
+    own parameters and is held only to not diverging; sampled ``controller.params.*`` keys still
+    apply (they come after). ``own``: the base file's ``[controller]`` table."""
+    name = overrides.get("controller.name", own.get("name"))
+    preset = overrides.get("controller.preset", own.get("preset"))
+    same = name == own.get("name") and preset == own.get("preset")
+    if same or "controller.params" in overrides:
+        return overrides
+    return {"controller.params": {}, "expect": {}, **overrides}
+
+
 def derive(path: str | Path, name: str, preset: str | None = None, sets=None):
     """The scenario at ``path`` (with ``--set`` overrides) for controller ``name[:preset]``."""
     from uvdp_mj.controller import canonical_name
