@@ -2,7 +2,9 @@
 
 numba cannot take a compiled function as an argument of a cached function (it recompiles every
 process), so the compiled loop calls this one function with the controller's ``FastKernel.kind``.
-A plug-in from another package runs in the Python loop instead (``uvdp_mj.loop.run_python``).
+A plug-in (a registered package, ``pkg.mod:Class`` or ``file.py:Class``) runs in the Python loop
+instead (``uvdp_mj.loop.run_python``); a compiled-kernel protocol for plug-ins is designed in
+docs/WRITING_A_CONTROLLER.md, not built yet.
 """
 
 from numba import njit

@@ -202,8 +202,9 @@ def format_compare(rows: list[dict]) -> str:
     def f(v, fmt="{:.4g}"):
         return "—" if v is None else fmt.format(v)
 
+    w = max([12, *(len(r["controller"]) for r in rows)])
     head = (
-        f"{'controller':<12} {'preset':<9} {'status':<19} {'|e_pos| m':>10} {'|e_att| deg':>11} "
+        f"{'controller':<{w}} {'preset':<9} {'status':<19} {'|e_pos| m':>10} {'|e_att| deg':>11} "
         f"{'z settle s':>10} {'IAE pos':>9} {'IAE att':>9} {'max|u| N':>9} {'TV N':>9} "
         f"{'energy':>10}"
     )
@@ -214,7 +215,7 @@ def format_compare(rows: list[dict]) -> str:
         if status == "ok" and not r.get("limits_checked", True):
             status = "finished"
         lines.append(
-            f"{r['controller']:<12} {r.get('preset') or '—':<9} {status:<19} "
+            f"{r['controller']:<{w}} {r.get('preset') or '—':<9} {status:<19} "
             f"{f(r['final_position_error']):>10} "
             f"{f(r['final_attitude_error']):>11} {f(r['z_settle_time']):>10} "
             f"{f(r['iae_position']):>9} {f(r['iae_attitude']):>9} "
@@ -403,7 +404,10 @@ def cmd_list(args) -> int:
         elif it["kind"] == "scenario":
             dur = f"{it['duration']:g} s" if isinstance(it["duration"], int | float) else "?"
             print(f"  {it['name']:<28} {dur:>8}  {it['controller']:<10} {it['description']}")
-    print('controllers:  (presets: [controller] preset = "NAME")')
+    print(
+        'controllers:  (presets: [controller] preset = "NAME"; unregistered ones by '
+        '"pkg.mod:Class" or "path/to/file.py:Class", docs/WRITING_A_CONTROLLER.md)'
+    )
     for name, target in sorted(registry().items()):
         print(f"  {name:<12} {target}")
         try:
@@ -696,7 +700,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     c = sub.add_parser("compare", help="run several controllers on the same plant")
     c.add_argument("scenario")
-    c.add_argument("--controllers", required=True, help="comma-separated, e.g. drfnn,pid,smc")
+    c.add_argument(
+        "--controllers",
+        required=True,
+        help="comma-separated NAME[:PRESET], pkg.mod:Class[:PRESET] or path/to/file.py:Class[:PRESET], "
+        "e.g. drfnn:robust,pid",
+    )
     c.add_argument("--out", help="output directory (default: runs/<scenario name>_compare)")
     add_set(c)
     c.add_argument("--no-rerun", action="store_true")
@@ -714,7 +723,10 @@ def build_parser() -> argparse.ArgumentParser:
     su = sub.add_parser("suite", help="benchmark suite: every controller on every scenario")
     su.add_argument("dir", nargs="?", help="suite folder (default: scenarios/suite)")
     su.add_argument(
-        "--controllers", required=True, help="comma-separated NAME or NAME:PRESET, e.g. pid:default"
+        "--controllers",
+        required=True,
+        help="comma-separated NAME[:PRESET], pkg.mod:Class[:PRESET] or path/to/file.py:Class[:PRESET], "
+        "e.g. pid:default",
     )
     su.add_argument("--out", help="output directory (default: runs/suite)")
     su.add_argument("--workers", type=int, default=1)

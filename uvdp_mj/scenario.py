@@ -66,7 +66,7 @@ reference.setpoint                        6 floats | None            m, deg     
 reference.waypoints                       7-float rows [t, η]        s, m, deg    None
 reference.prefilter.zeta                  float > 0 | 6 floats > 0   —            3.0
 reference.prefilter.omega                 float > 0 | 6 floats > 0   rad/s        2.0
-controller.name                           registered name            —            required
+controller.name                           name | mod:Cls | f.py:Cls  —            required (f.py relative to the file)
 controller.preset                         str (the class's presets)  —            None
 controller.params                         table (controller's)       see class    {}
 expect.final_pose_error_max               6 floats ≥ 0 | None        m, deg       None
