@@ -378,8 +378,10 @@ def write_report(cfg: dict) -> None:
                 )
             d.append("")
         details += d
+    notes = HERE / "notes.md"  # findings and caveats written by whoever triaged the survivors
+    extra = ["", notes.read_text().rstrip(), ""] if notes.exists() else [""]
     REPORT.parent.mkdir(exist_ok=True)
-    REPORT.write_text("\n".join(out + [""] + details).rstrip() + "\n")
+    REPORT.write_text("\n".join(out + extra + details).rstrip() + "\n")
     print(f"wrote {REPORT}")
 
 
