@@ -17,7 +17,7 @@ setup: $(STAMP)
 run: $(STAMP)  ## the paper case: summary, figures and a rerun recording in runs/paper_case
 	$(BIN)/uvdp run scenarios/paper_case.toml --out runs/paper_case
 
-test: $(STAMP)  ## default test suite (≈ 2 min; budget < 10 min)
+test: $(STAMP)  ## default test suite (≈ 4 min; budget < 10 min)
 	$(BIN)/python -m pytest -q -m "not slow"
 
 test-all: $(STAMP)
