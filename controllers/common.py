@@ -94,3 +94,28 @@ def rotor_time_constant(vehicle) -> float:
         if getattr(t, "model", "linear") != "linear" and getattr(t, "dynamics", 0) != 0
     ]
     return max(taus, default=0.0)
+
+
+#: the budget every ``tuned`` preset was given (``uvdp tune``; the README's "Against the baselines")
+TUNE_BUDGET = (
+    "40 trials of ``uvdp tune`` (Optuna TPE, seed 0) on the train split of scenarios/suite "
+    "(5 RexROV scenarios)"
+)
+
+
+def tuned_rule(get_class, base_rule, multipliers: dict, objective: str):
+    """A ``tuned`` preset's rule: ``base_rule(context)`` × ``multipliers`` (labels of the class's
+    search space), so it follows the vehicle like its base. ``get_class``: a callable returning the
+    controller class (defined after the rule)."""
+
+    def rule(context) -> dict:
+        from uvdp_mj.controller import apply_scale
+
+        return apply_scale(get_class(), base_rule(context), multipliers)
+
+    rule.__doc__ = (
+        f"{base_rule.__name__} × the multipliers found with {TUNE_BUDGET}, the same budget as "
+        f"every ``tuned`` preset; objective (the suite score against ctpid:default, "
+        f"uvdp_mj/study.py): {objective}."
+    )
+    return rule

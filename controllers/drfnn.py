@@ -199,6 +199,7 @@ from controllers.common import (
     dof_error,
     error_signals,
     rotor_time_constant,
+    tuned_rule,
     vehicle_scales,
 )
 from controllers.common import per_dof as _per_dof
@@ -209,7 +210,6 @@ from uvdp_mj.controller import (
     Observation,
     Preset,
     Search,
-    apply_scale,
 )
 
 KIND = 1
@@ -624,11 +624,7 @@ TUNED = {
 }
 
 
-def tuned_preset(context: ControllerContext) -> dict:
-    """The robust rule × TUNED: tuned with 40 trials of ``uvdp tune`` (Optuna TPE, seed 0) on the
-    train split of scenarios/suite (5 RexROV scenarios), the same budget as every ``tuned`` preset;
-    objective: the suite score against ctpid:default (uvdp_mj/study.py), 2.75 → 0.444."""
-    return apply_scale(DRFNNController, robust_preset(context), TUNED)
+tuned_preset = tuned_rule(lambda: DRFNNController, robust_preset, TUNED, "2.75 → 0.444")
 
 
 # ================================================================================================

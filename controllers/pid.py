@@ -35,6 +35,7 @@ from controllers.common import (
     dof_error,
     error_signals,
     per_dof,
+    tuned_rule,
     vehicle_scales,
 )
 from uvdp_mj.controller import (
@@ -44,7 +45,6 @@ from uvdp_mj.controller import (
     Observation,
     Preset,
     Search,
-    apply_scale,
 )
 
 KIND = 2
@@ -110,11 +110,7 @@ TUNED = {
 }
 
 
-def tuned_preset(context: ControllerContext) -> dict:
-    """The default rule × TUNED: tuned with 40 trials of ``uvdp tune`` (Optuna TPE, seed 0) on the
-    train split of scenarios/suite (5 RexROV scenarios), the same budget as every ``tuned`` preset;
-    objective: the suite score against ctpid:default (uvdp_mj/study.py), 1.57 → 0.522."""
-    return apply_scale(PIDController, default_preset(context), TUNED)
+tuned_preset = tuned_rule(lambda: PIDController, default_preset, TUNED, "1.57 → 0.522")
 
 
 class PIDController(Controller):

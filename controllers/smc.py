@@ -36,6 +36,7 @@ from controllers.common import (
     error_signals,
     per_dof,
     rotor_time_constant,
+    tuned_rule,
     vehicle_scales,
 )
 from uvdp_mj.controller import (
@@ -45,7 +46,6 @@ from uvdp_mj.controller import (
     Observation,
     Preset,
     Search,
-    apply_scale,
 )
 
 KIND = 3
@@ -127,11 +127,7 @@ TUNED = {
 }
 
 
-def tuned_preset(context: ControllerContext) -> dict:
-    """The default rule × TUNED: tuned with 40 trials of ``uvdp tune`` (Optuna TPE, seed 0) on the
-    train split of scenarios/suite (5 RexROV scenarios), the same budget as every ``tuned`` preset;
-    objective: the suite score against ctpid:default (uvdp_mj/study.py), 1.19 → 0.194."""
-    return apply_scale(SMCController, default_preset(context), TUNED)
+tuned_preset = tuned_rule(lambda: SMCController, default_preset, TUNED, "1.19 → 0.194")
 
 
 class SMCController(Controller):
