@@ -238,3 +238,30 @@ def test_sweep_samples_follow_the_same_derive_rule():
     assert p["controller.params"] == {} and p["controller.params.K"] == [1] * 6
     kept = study.derive_overrides(own, {"controller.name": "pid", "controller.params": {"Kp": 1}})
     assert kept == {"controller.name": "pid", "controller.params": {"Kp": 1}}
+
+
+def test_uvdp_suite_writes_the_board_and_refuses_bad_input(tmp_path, capsys):
+    import shutil
+
+    folder = tmp_path / "suite"
+    folder.mkdir()
+    text = CALM.read_text().replace('"../../models/', f'"{ROOT}/models/')
+    (folder / "calm.toml").write_text(text)
+    out = tmp_path / "board"
+    argv = ["suite", str(folder), "--controllers", "pid:default", "--out", str(out)]
+    assert cli.main([*argv, "--set", "scenario.duration=2.0"]) == 0
+    board = json.loads((out / "leaderboard.json").read_text())
+    assert {(r["controller"], r["preset"]) for r in board["rows"]} == {
+        ("pid", "default"),
+        ("ctpid", "default"),
+    }
+    assert board["ranking"]["train"][0]["controller"] == "ctpid:default"  # pid default: > 1 here
+    assert (out / "leaderboard.md").read_text().startswith("Score: score per cell")
+    assert (out / "leaderboard.png").is_file()
+    # bad input: exit 2, one line, nothing written
+    capsys.readouterr()
+    shutil.copy(ROOT / "scenarios" / "paper_case.toml", folder / "nosplit.toml")
+    out2 = tmp_path / "board2"
+    assert cli.main(["suite", str(folder), "--controllers", "pid", "--out", str(out2)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "scenario.split" in err[0] and not out2.exists()
