@@ -141,6 +141,9 @@ def cmd_run(args) -> int:
         require_matplotlib()
     out = Path(args.out) if args.out else Path("runs") / scn.scenario.name
     check_replaceable(out, "summary.json")  # before any work
+    from uvdp_mj.limits import check_output_fits
+
+    check_output_fits(scn, out, args.scenario)  # the record fits the cap and the disk
     _note_replacing(out, "summary.json")
     # every simulation is built before any runs: a build-time input error leaves nothing behind
     prepared = _build(scn, args.scenario)

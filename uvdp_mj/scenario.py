@@ -208,7 +208,10 @@ class SimConfig(_Model):
         ts = info.data.get("timestep")
         if ts is None:  # timestep itself is invalid; that error is reported
             return cp
-        k = round(cp / ts)
+        k = cp / ts
+        if not math.isfinite(k):  # e.g. timestep 1e-320: the step cap is reported (limits.py)
+            return cp
+        k = round(k)
         if k < 1 or not math.isclose(k * ts, cp, rel_tol=1e-9, abs_tol=0.0):
             raise ValueError(f"must be a whole multiple of sim.timestep = {ts} s (got {cp} s)")
         return cp
@@ -743,7 +746,11 @@ def validate_scenario(data: dict, source: str | Path | None = None) -> Scenario:
 
 
 def _check_cross_keys(scn: Scenario, file: str) -> None:
-    """Constraints between sections (the duration is a whole number of physics steps, ≥ 1)."""
+    """Constraints between sections (the duration is a whole number of physics steps, ≥ 1, and
+    at most ``uvdp_mj.limits.MAX_STEPS``)."""
+    from uvdp_mj.limits import check_steps
+
+    check_steps(scn.scenario.duration, scn.sim.timestep, file)
     steps = scn.scenario.duration / scn.sim.timestep
     if round(steps) < 1 or abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
         raise UvdpInputError(
