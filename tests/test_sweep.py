@@ -199,17 +199,90 @@ def test_aggregate_counts_match_the_rows(campaign):
     assert agg["seed"] == 0
     assert set(agg["parameters"]) == set(PARAMS)
     assert Path(agg["base"]) == (d / "base.toml").resolve()
-    for key in ("final_pose_error_x", "iae_yaw", "max_abs_thrust"):
+    assert agg["metrics_of"] == "|value|"
+    for key in ("final_pose_error_x", "final_pose_error_yaw", "iae_yaw", "max_abs_thrust"):
         st = agg["metrics"][key]
-        x = np.array([r[key] for r in rows if r[key] is not None], float)
+        # statistics of |x| (a signed final error of -0.2 m counts as 0.2 m), numpy on the rows
+        x = np.abs(np.array([r[key] for r in rows if r[key] is not None], float))
         assert st["count"] == x.size == 6
         assert st["mean"] == pytest.approx(x.mean(), rel=1e-12)
-        assert st["min"] == pytest.approx(x.min()) and st["max"] == pytest.approx(x.max())
-        assert st["min"] <= st["p05"] <= st["p50"] <= st["p95"] <= st["max"]
+        assert st["std"] == pytest.approx(x.std(), rel=1e-12)
+        assert st["min"] == x.min() and st["max"] == x.max()
+        for q in (5, 25, 50, 75, 95):
+            assert st[f"p{q:02d}"] == pytest.approx(np.percentile(x, q), rel=1e-12)
+    # a failure rate per expectation: the rows' failed_* flags, counted
+    flags = sorted({k for r in rows for k in r if k.startswith("failed_")})
+    assert "failed_status" in flags
+    assert sorted("failed_" + k for k in agg["failure_rates"]) == flags
+    for k in flags:
+        held = [r[k] for r in rows if r[k] is not None]
+        fr = agg["failure_rates"][k.removeprefix("failed_")]
+        assert (fr["failures"], fr["runs"]) == (sum(held), len(held))
+        assert fr["wilson95"] == pytest.approx(wilson_closed_form(sum(held), len(held)))
+    n_failed = sum(not r["passed"] for r in rows)
+    assert agg["failure_rate"]["failures"] == n_failed and agg["failure_rate"]["runs"] == 6
     # the sampled keys are not summarized as metrics
     assert not set(PARAMS) & set(agg["metrics"])
     agg3 = json.loads((d / "three" / "aggregate.json").read_text())
     assert agg3["samples"] == 3 and sum(agg3["status_counts"].values()) == 3
+
+
+def wilson_closed_form(k: int, n: int) -> tuple[float, float]:
+    """The Wilson score interval as the two roots p of (p̂ − p)² = z² p (1 − p) / n."""
+    from scipy.stats import norm
+
+    z = norm.ppf(0.975)
+    ph = k / n
+    # (1 + z²/n) p² − (2 p̂ + z²/n) p + p̂² = 0
+    roots = np.roots([1 + z * z / n, -(2 * ph + z * z / n), ph * ph])
+    lo, hi = sorted(float(np.real(r)) for r in roots)
+    return max(lo, 0.0), min(hi, 1.0)
+
+
+@pytest.mark.parametrize("k, n", [(0, 8), (1, 8), (4, 8), (8, 8), (3, 10), (17, 200), (1, 1)])
+def test_wilson_interval_is_the_closed_form(k, n):
+    from scipy.stats import norm
+
+    from uvdp_mj.sweep import Z95, wilson_interval
+
+    assert Z95 == pytest.approx(norm.ppf(0.975), rel=1e-15)
+    lo, hi = wilson_interval(k, n)
+    elo, ehi = wilson_closed_form(k, n)
+    assert lo == pytest.approx(elo, abs=1e-12) and hi == pytest.approx(ehi, abs=1e-12)
+    assert lo <= k / n <= hi
+    assert wilson_interval(0, 0) is None
+
+
+def test_aggregate_of_hand_made_rows():
+    from uvdp_mj.sweep import aggregate
+
+    e = [-0.2, 0.1, -0.4, 0.3, None]
+    rows = [
+        {"index": i, "seed": i, "p": 1.0, "status": s, "passed": ok, "error": "",
+         "final_pose_error_x": v, "failed_status": fs, "failed_final_pose_error_x": fx}
+        for i, (v, s, ok, fs, fx) in enumerate(zip(
+            e, ["ok", "ok", "expectation_failed", "ok", "invalid"],
+            [True, True, False, True, False], [False, False, False, False, None],
+            [False, False, True, False, None], strict=True))
+    ]  # fmt: skip
+    agg = aggregate(rows, ["p"])
+    st = agg["metrics"]["final_pose_error_x"]
+    x = np.array([0.2, 0.1, 0.4, 0.3])
+    assert st["count"] == 4 and st["mean"] == pytest.approx(0.25) and st["min"] == 0.1
+    assert st["std"] == pytest.approx(np.sqrt(np.mean((x - 0.25) ** 2)))
+    assert st["p50"] == pytest.approx(0.25) and st["max"] == 0.4
+    assert "p" not in agg["metrics"] and "failed_status" not in agg["metrics"]
+    assert agg["status_counts"] == {"ok": 3, "expectation_failed": 1, "invalid": 1}
+    assert agg["pass_rate"] == pytest.approx(3 / 5)
+    # the invalid sample ran no expectation: 1 of 4 failed the limit, 0 of 4 the status
+    fx = agg["failure_rates"]["final_pose_error_x"]
+    assert (fx["failures"], fx["runs"], fx["rate"]) == (1, 4, 0.25)
+    assert fx["wilson95"] == pytest.approx(wilson_closed_form(1, 4))
+    assert agg["failure_rates"]["status"]["failures"] == 0
+    # overall: every sample, the invalid one counted as failed
+    fr = agg["failure_rate"]
+    assert (fr["failures"], fr["runs"]) == (2, 5)
+    assert fr["wilson95"] == pytest.approx(wilson_closed_form(2, 5))
 
 
 # -- determinism and --set ---------------------------------------------------------------------------
@@ -266,6 +339,157 @@ def test_another_seed_gives_another_campaign(campaign, tmp_path):
         r["plant.disturbance.omega"] for r in six[:3]
     ]
     assert {r["seed"] for r in other}.isdisjoint({r["seed"] for r in six})
+
+
+# -- vectors, same_as, [set], --set on the base --------------------------------------------------
+VEC_SWEEP = """\
+base = "base.toml"
+samples = 4
+seed = 3
+[set]
+"scenario.duration" = 1.0
+expect = {}
+[parameters]
+"plant.current.velocity" = [{ uniform = [-0.3, 0.3] }, { normal = [0.0, 0.1] }, 0.05]
+"vehicle.overrides.mass_scale" = { uniform = [0.8, 1.2] }
+"vehicle.overrides.buoyancy_scale" = { same_as = "vehicle.overrides.mass_scale" }
+"""
+
+
+def _stream(seed: int, i: int, key: str, *j: int):
+    import zlib
+
+    return np.random.default_rng(
+        np.random.SeedSequence(seed, spawn_key=(i, zlib.crc32(key.encode()), *j))
+    )
+
+
+def test_a_vector_parameter_draws_each_component_from_its_own_stream(tmp_path):
+    from uvdp_mj.scenario import load_sweep
+
+    cfg = load_sweep(write_sweep(tmp_path, VEC_SWEEP))
+    key, mkey = "plant.current.velocity", "vehicle.overrides.mass_scale"
+    for i, ov in enumerate(cfg.draw()):
+        v = ov[key]
+        assert v == [
+            _stream(3, i, key, 0).uniform(-0.3, 0.3),
+            _stream(3, i, key, 1).normal(0.0, 0.1),
+            0.05,
+        ]
+        assert ov[mkey] == _stream(3, i, mkey).uniform(0.8, 1.2)
+        assert ov["vehicle.overrides.buoyancy_scale"] == ov[mkey]
+        # [set] in every sample, before the sampled keys
+        assert ov["scenario.duration"] == 1.0 and ov["expect"] == {}
+        assert list(ov)[:3] == ["scenario.seed", "scenario.duration", "expect"]
+
+
+def test_set_reaches_the_sweep_file_and_the_base_with_quoted_dotted_keys(tmp_path):
+    from uvdp_mj.scenario import Normal, load_sweep
+
+    sweep = write_sweep(tmp_path, VEC_SWEEP)
+    cfg = load_sweep(sweep, [
+        "samples=2", "set.scenario.duration=2.5", "set.controller.params.K=[1, 2, 3, 4, 5, 6]",
+        'parameters."vehicle.overrides.mass_scale"={ normal = [1.0, 0.01] }',
+    ])  # fmt: skip
+    assert cfg.samples == 2
+    assert cfg.set == {
+        "scenario.duration": 2.5, "expect": {}, "controller.params.K": [1, 2, 3, 4, 5, 6],
+    }  # fmt: skip
+    assert cfg.parameters["vehicle.overrides.mass_scale"] == Normal(normal=(1.0, 0.01))
+    # a nested [set] table is the same as its dotted keys
+    nested = VEC_SWEEP.replace('"scenario.duration" = 1.0', "scenario.duration = 1.0")
+    assert load_sweep(write_sweep(tmp_path / "n", nested)).set == load_sweep(sweep).set
+
+
+SET_ERRORS = {
+    "set-and-sampled": (
+        ['set."vehicle.overrides.mass_scale"=1.0'],
+        'set."vehicle.overrides.mass_scale": is sampled too',
+    ),
+    "same-as-unknown": (
+        ['parameters."vehicle.overrides.buoyancy_scale"={ same_as = "nope" }'],
+        '"nope" is not a sampled parameter',
+    ),
+    "bad-key": (["parameters..x=1"], "not a TOML key"),
+    "bad-component": (
+        ['parameters."plant.current.velocity"=[{ uniform = [0, 1] }, "x"]'],
+        'parameters."plant.current.velocity"[1]',
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(SET_ERRORS))
+def test_bad_set_and_vectors_exit_2_with_one_line(tmp_path, case):
+    sets, needle = SET_ERRORS[case]
+    sweep = write_sweep(tmp_path, VEC_SWEEP)
+    out = tmp_path / "out"
+    args = [a for x in sets for a in ("--set", x)]
+    assert_input_error(
+        uvdp("sweep", sweep, "--out", out, *args, cwd=tmp_path), "sweep.toml", needle
+    )
+    assert not out.exists()
+
+
+def test_a_vector_sweep_runs_each_row_with_its_vector(tmp_path):
+    sweep = write_sweep(tmp_path, VEC_SWEEP)
+    out = tmp_path / "out"
+    proc = uvdp(
+        "sweep",
+        sweep,
+        "--out",
+        out,
+        "--set",
+        "samples=2",
+        "--set",
+        "set.scenario.duration=0.5",
+        cwd=tmp_path,
+    )
+    assert_ok(proc)
+    rows = rows_of(out)
+    from uvdp_mj.scenario import load_sweep
+
+    draws = load_sweep(sweep, ["samples=2"]).draw()
+    for r, ov in zip(rows, draws, strict=True):
+        assert json.loads(r["plant.current.velocity"]) == ov["plant.current.velocity"]
+        assert r["n_steps"] == 500  # set.scenario.duration=0.5 at 1 ms
+    agg = json.loads((out / "aggregate.json").read_text())
+    assert agg["set"] == {"scenario.duration": 0.5, "expect": {}}
+    assert agg["parameters"]["plant.current.velocity"]["vector"][2] == 0.05
+
+
+EXAMPLES = sorted((REPO / "scenarios" / "sweeps").glob("*_sweep.toml"))
+
+
+def test_the_example_sweeps_ship_and_every_sample_validates():
+    from uvdp_mj.scenario import load_scenario, load_sweep, read_toml
+    from uvdp_mj.study import derive_overrides
+
+    names = [p.name for p in EXAMPLES]
+    assert names == ["paper_case_mismatch_sweep.toml", "robust_current_noise_sweep.toml"]
+    for path in EXAMPLES:
+        cfg = load_sweep(path)
+        assert 1 <= cfg.samples <= 10  # minutes, not hours
+        own = read_toml(cfg.base).get("controller", {})
+        for ov in cfg.draw():
+            load_scenario(cfg.base, overrides=derive_overrides(own, ov))
+    pc = load_sweep(EXAMPLES[0])
+    for k in ("mass_scale", "added_mass_scale", "damping_scale"):
+        assert pc.parameters[f"vehicle.overrides.{k}"].uniform == (0.7, 1.3)
+    for ov in pc.draw():
+        assert ov["vehicle.overrides.buoyancy_scale"] == ov["vehicle.overrides.mass_scale"]
+    rc = load_sweep(EXAMPLES[1])
+    assert read_toml(rc.base)["controller"] == {"name": "drfnn", "preset": "robust"}
+    assert len(rc.parameters["plant.current.velocity"].vector) == 3
+
+
+def test_sweep_help_documents_the_format_and_set():
+    proc = uvdp("sweep", "--help", cwd=REPO)
+    assert proc.returncode == 0
+    out = " ".join(proc.stdout.split())
+    for needle in ("[parameters]", "[set]", "same_as", "uniform", "loguniform", "normal",
+                   "choice", "docs/SWEEPS.md", "override a key of the SWEEP FILE",
+                   "set.scenario.duration=20", 'parameters."plant.disturbance.omega"'):  # fmt: skip
+        assert needle in out, needle
 
 
 # -- bad input -------------------------------------------------------------------------------------

@@ -424,6 +424,28 @@ def cmd_list(args) -> int:
 
 
 # -- sweep ----------------------------------------------------------------------------------------
+SWEEP_EPILOG = """\
+sweep file (docs/SWEEPS.md; examples in scenarios/sweeps/):
+  base = "../paper_case.toml"        # the base scenario, relative to this file
+  samples = 8                        # samples drawn
+  seed = 0                           # sample i depends only on (seed, i)
+  [set]                              # fixed overrides of the base, in every sample
+  "scenario.duration" = 20.0
+  expect = {}                        # {} empties a table (here: the base's limits)
+  [parameters]                       # distributions over dotted scenario keys
+  "vehicle.overrides.mass_scale" = { uniform = [0.7, 1.3] }
+  "plant.disturbance.omega" = { loguniform = [0.01, 0.5] }
+  "plant.sensors.position_std" = { normal = [0.01, 0.002] }
+  "controller.name" = { choice = ["drfnn", "pid"] }
+  "plant.current.velocity" = [{ uniform = [-0.3, 0.3] }, { uniform = [-0.3, 0.3] }, 0.0]
+  "vehicle.overrides.buoyancy_scale" = { same_as = "vehicle.overrides.mass_scale" }
+
+a list is one distribution (or a fixed number) per component; same_as copies another
+parameter's draw. A sample whose draw is invalid (e.g. a negative scale) is an "invalid" row.
+exit: 0 every sample passed; 1 some sample failed or diverged; 2 bad input.
+"""
+
+
 def cmd_sweep(args) -> int:
     import time
 
@@ -507,6 +529,7 @@ def cmd_sweep(args) -> int:
             agg.update(
                 sweep=cfg.name, sweep_file=str(Path(args.sweep_file).resolve()), base=base,
                 seed=cfg.seed, parameters={k: d.model_dump() for k, d in cfg.parameters.items()},
+                set=cfg.set,
                 wall_time=wall, workers=args.workers, scheduler=args.scheduler,
                 base_config=scenario_to_dict(first),
             )  # fmt: skip
@@ -715,12 +738,26 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--no-plots", action="store_true")
     c.set_defaults(func=cmd_compare)
 
-    s = sub.add_parser("sweep", help="Monte-Carlo campaign over scenario keys")
-    s.add_argument("sweep_file")
-    s.add_argument("--workers", type=int, default=1)
+    s = sub.add_parser(
+        "sweep",
+        help="Monte-Carlo campaign over scenario keys",
+        description="Run a base scenario once per sample, with keys drawn from distributions;\n"
+        "write results.parquet (one row per sample) and aggregate.json (|value| statistics,\n"
+        "failure rates with Wilson 95 % intervals) into the output directory.",
+        epilog=SWEEP_EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    s.add_argument("sweep_file", help="sweep file (TOML), e.g. scenarios/sweeps/*_sweep.toml")
+    s.add_argument("--workers", type=int, default=1, help="local worker processes (default 1)")
     s.add_argument("--scheduler", help="Dask scheduler address (default: local processes)")
     s.add_argument("--out", help="output directory (default: runs/<sweep name>)")
-    add_set(s)
+    s.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE",
+        help="override a key of the SWEEP FILE (TOML dotted key, VALUE parsed as TOML), e.g. "
+        "samples=20 or 'parameters.\"plant.disturbance.omega\"={ uniform = [0.01, 0.1] }'; "
+        "set.<scenario key>=VALUE overrides a key of the base scenario in every sample, e.g. "
+        "set.scenario.duration=20; repeatable",
+    )  # fmt: skip
     s.set_defaults(func=cmd_sweep)
 
     su = sub.add_parser("suite", help="benchmark suite: every controller on every scenario")

@@ -135,6 +135,7 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import (
     BaseModel,
+    BeforeValidator,
     ConfigDict,
     Discriminator,
     Field,
@@ -887,25 +888,114 @@ class Choice(_Model):
         return [self.choice[int(i)] for i in rng.integers(0, len(self.choice), n)]
 
 
+class SameAs(_Model):
+    """{ same_as = "other.dotted.key" }: the value sampled for another parameter (e.g. a
+    buoyancy scale that follows the mass scale, so the vehicle stays trimmed)."""
+
+    same_as: StrictStr
+
+
 def _distribution_kind(v: Any) -> str | None:
+    if isinstance(v, list | tuple):
+        return "vector"
     if isinstance(v, dict):
-        kinds = [k for k in ("uniform", "loguniform", "normal", "choice") if k in v]
+        kinds = [k for k in ("uniform", "loguniform", "normal", "choice", "same_as") if k in v]
         return kinds[0] if len(kinds) == 1 else None
+    if isinstance(v, BaseModel):  # serialising: a model's one field is its tag
+        return next(iter(type(v).model_fields))
     return getattr(v, "kind", None)
+
+
+_DIST_HELP = (
+    "expected one of { uniform = [lo, hi] }, { loguniform = [lo, hi] }, { normal = [mean, std] }, "
+    "{ choice = [...] }"
+)
+
+
+def _component_kind(v: Any) -> str | None:
+    if isinstance(v, int | float) and not isinstance(v, bool):
+        return "fixed"
+    return _distribution_kind(v) if isinstance(v, dict | BaseModel) else None
+
+
+Component = Annotated[
+    Annotated[Uniform, Tag("uniform")]
+    | Annotated[LogUniform, Tag("loguniform")]
+    | Annotated[Normal, Tag("normal")]
+    | Annotated[Choice, Tag("choice")]
+    | Annotated[Float, Tag("fixed")],
+    Discriminator(
+        _component_kind,
+        custom_error_type="distribution",
+        custom_error_message=_DIST_HELP + " or a number (a fixed component)",
+    ),
+]
+
+
+class Vector(_Model):
+    """[d0, d1, …]: one distribution (or a fixed number) per component of a list-valued key,
+    e.g. ``"plant.current.velocity" = [{ uniform = [-0.3, 0.3] }, { normal = [0, 0.1] }, 0.0]``;
+    component j is drawn from its own stream."""
+
+    vector: Annotated[list[Component], Field(min_length=1)]
+
+    def sample_vector(self, seed: int, i: int, key: int) -> list:
+        out = []
+        for j, d in enumerate(self.vector):
+            if isinstance(d, float | int):
+                out.append(float(d))
+                continue
+            rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(i, key, j)))
+            out.append(d.sample(rng, 1)[0])
+        return out
+
+
+def _as_vector(v: Any) -> Any:
+    return {"vector": list(v)} if isinstance(v, list | tuple) else v
 
 
 Distribution = Annotated[
     Annotated[Uniform, Tag("uniform")]
     | Annotated[LogUniform, Tag("loguniform")]
     | Annotated[Normal, Tag("normal")]
-    | Annotated[Choice, Tag("choice")],
+    | Annotated[Choice, Tag("choice")]
+    | Annotated[Vector, BeforeValidator(_as_vector), Tag("vector")]
+    | Annotated[SameAs, Tag("same_as")],
     Discriminator(
         _distribution_kind,
         custom_error_type="distribution",
-        custom_error_message="expected one of { uniform = [lo, hi] }, { loguniform = [lo, hi] }, "
-        "{ normal = [mean, std] }, { choice = [...] }",
+        custom_error_message=_DIST_HELP + ", a list of them (one per component) or "
+        '{ same_as = "another.parameter" }',
     ),
 ]
+
+
+def _flatten_set(table: dict, prefix: str = "") -> dict[str, Any]:
+    """[set] → {dotted key: value}: a non-empty table is merged key by key; {} stays a value."""
+    out: dict[str, Any] = {}
+    for k, v in table.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict) and v:
+            out.update(_flatten_set(v, f"{key}."))
+        else:
+            out[key] = v
+    return out
+
+
+def _toml_key_parts(key: str) -> list[str]:
+    """A dotted key as TOML reads it: ``parameters."vehicle.overrides.mass_scale"`` → 2 parts."""
+    try:
+        doc = tomllib.loads(f"{key} = 0")
+    except tomllib.TOMLDecodeError:
+        raise UvdpInputError(
+            f"--set {key}: not a TOML key (quote a dotted name: "
+            f'parameters."vehicle.overrides.mass_scale"=...)'
+        ) from None
+    parts = []
+    while isinstance(doc, dict):
+        ((k, doc),) = doc.items()
+        parts.append(k)
+    return parts
 
 
 class SweepConfig(_Model):
@@ -919,12 +1009,17 @@ class SweepConfig(_Model):
     samples    int ≥ 1                                 required
     seed       int ≥ 0                                 0
     parameters { "dotted.key" = distribution }         {}
+    set        { "dotted.key" = value } (base overrides) {}
     ========== ======================================= ===============================
 
     Distributions: ``{ uniform = [low, high] }``, ``{ loguniform = [low, high] }``,
-    ``{ normal = [mean, std] }``, ``{ choice = [v1, v2, …] }``. Sample i gets scenario.seed from
-    ``SeedSequence(seed)`` (unless ``scenario.seed`` is itself a parameter); samples are drawn per
-    parameter in file order from ``default_rng(seed)``, so the same file gives the same campaign.
+    ``{ normal = [mean, std] }``, ``{ choice = [v1, v2, …] }``, or a list of them (a number for
+    a fixed component) for a list-valued key: one distribution per component. Sample i gets
+    scenario.seed from ``SeedSequence(seed)`` (unless ``scenario.seed`` is itself a parameter);
+    each (sample, key[, component]) value has its own stream, so the same file gives the same
+    campaign. ``[set]``: fixed overrides of the base scenario, applied to every sample before
+    the sampled keys (a table is merged key by key; ``{}`` empties one, e.g. ``expect = {}``);
+    a key may not be both set and sampled. docs/SWEEPS.md.
     """
 
     base: Path
@@ -932,6 +1027,12 @@ class SweepConfig(_Model):
     samples: Annotated[StrictInt, Field(ge=1)]
     seed: Annotated[StrictInt, Field(ge=0)] = 0
     parameters: dict[str, Distribution] = {}
+    set: dict[str, Any] = {}
+
+    @field_validator("set", mode="before")
+    @classmethod
+    def _flat(cls, v: Any) -> Any:
+        return _flatten_set(v) if isinstance(v, dict) else v
 
     @field_validator("base")
     @classmethod
@@ -945,22 +1046,51 @@ class SweepConfig(_Model):
         out = []
         for i in range(self.samples):
             seq = np.random.SeedSequence(self.seed, spawn_key=(i,))
-            ov: dict[str, Any] = {"scenario.seed": int(seq.generate_state(1)[0])}
+            ov: dict[str, Any] = {"scenario.seed": int(seq.generate_state(1)[0]), **self.set}
             for k, d in self.parameters.items():
                 key = zlib.crc32(k.encode())
+                if isinstance(d, Vector):
+                    ov[k] = d.sample_vector(self.seed, i, key)
+                    continue
+                if isinstance(d, SameAs):
+                    continue
                 rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(i, key)))
                 ov[k] = d.sample(rng, 1)[0]
+            for k, d in self.parameters.items():
+                if isinstance(d, SameAs):
+                    ov[k] = ov[d.same_as]
             out.append(ov)
         return out
+
+
+_Sampled = Uniform | LogUniform | Normal | Choice | Vector
 
 
 def load_sweep(
     path: str | Path, overrides: list[str] | dict[str, Any] | None = None
 ) -> SweepConfig:
-    """Read and validate a sweep file (``--set samples=20`` overrides its keys)."""
+    """Read and validate a sweep file. ``--set`` overrides its keys, TOML-style dotted keys
+    (``samples=20``, ``parameters."vehicle.overrides.mass_scale"={ normal = [1, 0.1] }``);
+    ``set.<scenario key>=VALUE`` (``set.scenario.duration=20``) overrides a key of the base
+    scenario in every sample (the ``[set]`` table)."""
     data = read_toml(path)
     try:
-        apply_overrides(data, overrides)
+        for item in overrides.items() if isinstance(overrides, dict) else overrides or []:
+            key, value = item if isinstance(overrides, dict) else _split_override(item)
+            parts = _toml_key_parts(key)
+            if parts[0] == "set" and len(parts) > 1:
+                table = data.setdefault("set", {})
+                if not isinstance(table, dict):
+                    raise UvdpInputError(f"--set {key}: set is a value, not a table")
+                table[".".join(parts[1:])] = value
+                continue
+            cur = data
+            for i, part in enumerate(parts[:-1]):
+                cur = cur.setdefault(part, {})
+                if not isinstance(cur, dict):
+                    where = ".".join(parts[: i + 1])
+                    raise UvdpInputError(f"--set {key}: {where} is a value, not a table")
+            cur[parts[-1]] = value
     except UvdpInputError as exc:
         raise UvdpInputError(f"{path}: {exc}") from None
     context = {"base_dir": Path(path).resolve().parent}
@@ -968,6 +1098,15 @@ def load_sweep(
         cfg = SweepConfig.model_validate(data, context=context)
     except ValidationError as exc:
         raise UvdpInputError(_format_validation_error(exc, data, str(path))) from None
+    for k, d in cfg.parameters.items():
+        if isinstance(d, SameAs) and not isinstance(cfg.parameters.get(d.same_as), _Sampled):
+            raise UvdpInputError(
+                f'{path}: parameters."{k}": same_as: "{d.same_as}" is not a sampled parameter '
+                f"of this file (one of: {', '.join(cfg.parameters)})"
+            )
+    both = [k for k in cfg.set if k in cfg.parameters]
+    if both:
+        raise UvdpInputError(f'{path}: set."{both[0]}": is sampled too (parameters."{both[0]}")')
     if cfg.name is None:
         cfg = cfg.model_copy(update={"name": Path(path).stem})
     return cfg

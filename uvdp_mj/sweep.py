@@ -41,6 +41,9 @@ def sweep_sample(base: str, overrides: dict, index: int, columns: tuple[str, ...
         row.update(status="invalid", passed=False, error=msg)
         return row
     row.update(status=s["status"], passed=s["passed"], error="")
+    # per expectation: did this sample fail it (aggregate.json: failure rate, Wilson interval)
+    for e in s.get("expectations", []):
+        row[FAILED + e["name"].replace(".", "_")] = not e["passed"]
     for key in _SWEEP_PER_DOF:
         for j, dof in enumerate(DOF_NAMES):
             row[f"{key}_{dof}"] = s[key][j]
@@ -50,8 +53,33 @@ def sweep_sample(base: str, overrides: dict, index: int, columns: tuple[str, ...
     return row
 
 
+#: row columns "failed_<expectation>" (e.g. failed_final_pose_error_x): the sample failed that limit
+FAILED = "failed_"
+#: the standard normal quantile of a two-sided 95 % interval, Φ⁻¹(0.975)
+Z95 = 1.959963984540054
+
+
+def wilson_interval(failures: int, n: int, z: float = Z95) -> tuple[float, float] | None:
+    """The Wilson score interval of a binomial proportion failures/n (None if n = 0)."""
+    if n == 0:
+        return None
+    p = failures / n
+    den = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / den
+    half = z / den * (p * (1.0 - p) / n + z * z / (4 * n * n)) ** 0.5
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def _rate(failures: int, n: int) -> dict:
+    return {"failures": failures, "runs": n, "rate": failures / n if n else None,
+            "wilson95": wilson_interval(failures, n)}  # fmt: skip
+
+
 def aggregate(rows: list[dict], params: list[str]) -> dict:
-    """aggregate.json: status counts, pass rate and statistics of every numeric metric column."""
+    """aggregate.json: status counts, pass rate, a failure rate with its Wilson 95 % interval per
+    expectation, and statistics of the absolute value |x| of every numeric metric column (a
+    final pose error of −0.2 m counts as 0.2 m): count, mean, std (population), min, p05, p25,
+    p50, p75, p95, max over the finite values."""
     import numpy as np
 
     counts: dict[str, int] = {}
@@ -59,24 +87,39 @@ def aggregate(rows: list[dict], params: list[str]) -> dict:
         counts[r["status"]] = counts.get(r["status"], 0) + 1
     skip = {"index", "seed", "passed", *params}
     stats = {}
-    numeric = [k for k in rows[0] if k not in skip] if rows else []
+    keys = list(dict.fromkeys(k for r in rows for k in r))
+    numeric = [k for k in keys if k not in skip and not k.startswith(FAILED)]
     for key in numeric:
         vals = [r.get(key) for r in rows]
         if not all(v is None or isinstance(v, int | float) for v in vals):
             continue
-        x = np.array([v for v in vals if v is not None], dtype=float)
+        if any(isinstance(v, bool) for v in vals):
+            continue
+        x = np.abs(np.array([v for v in vals if v is not None], dtype=float))
         x = x[np.isfinite(x)]
         stats[key] = {"count": int(x.size)}
         if x.size:
+            q = np.percentile(x, [5, 25, 50, 75, 95])
             stats[key].update(
-                mean=x.mean(), std=x.std(), min=x.min(), p05=np.percentile(x, 5),
-                p50=np.median(x), p95=np.percentile(x, 95), max=x.max(),
+                mean=x.mean(), std=x.std(), min=x.min(), p05=q[0], p25=q[1], p50=q[2],
+                p75=q[3], p95=q[4], max=x.max(),
             )  # fmt: skip
+    # failure rate per expectation over the samples that ran it (an invalid sample runs none)
+    failures = {}
+    for key in keys:
+        if key.startswith(FAILED):
+            flags = [bool(r[key]) for r in rows if r.get(key) is not None]
+            failures[key.removeprefix(FAILED)] = _rate(sum(flags), len(flags))
     n = len(rows)
+    n_passed = sum(bool(r["passed"]) for r in rows)
     return {
         "samples": n,
         "status_counts": counts,
-        "pass_rate": sum(bool(r["passed"]) for r in rows) / n if n else None,
+        "pass_rate": n_passed / n if n else None,
+        # every sample, an invalid one included, fails or passes as a whole
+        "failure_rate": _rate(n - n_passed, n),
+        "failure_rates": failures,
+        "metrics_of": "|value|",
         "metrics": stats,
     }
 
