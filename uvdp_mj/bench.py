@@ -70,7 +70,7 @@ def _stage(stage, reps, mp, dp, k_end, qpos, qvel, qfrc_bias, qfrc_applied, ctrl
                 qpos, qvel, I, F, V6, VN, faults, waypoints, noise, tam, B_eff, B_pinv, R, J, obs
             )
         elif stage == 2:
-            L.controller_step(I[L.I_KIND], t, obs, J, cparams, cstate, cmd, internals)
+            L.controller_step(I[L.I_KIND], I[L.I_KADDR], t, obs, J, cparams, cstate, cmd, internals)
         elif stage == 4:
             L.thruster_update(
                 VN[L.N_THRUST_CMD], VN[L.N_DZ_LO], VN[L.N_DZ_HI], VN[L.N_UMIN], VN[L.N_UMAX],

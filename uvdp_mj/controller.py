@@ -9,9 +9,11 @@ A controller is a class with
   ``command == "wrench"`` or an n-vector of thrusts (N) when ``command == "thrusts"``;
 * ``internals() -> dict[str, np.ndarray]``: the exported adaptive state (fixed sizes, see
   ``internal_sizes``), recorded into the Result each control step;
-* optionally ``fast_kernel() -> FastKernel`` for the compiled closed loop (built-ins only: numba
-  cannot take a compiled function as a cacheable argument, so built-in kernels are dispatched by a
-  kind number in ``controllers.kernels``). A controller without it runs in the Python loop.
+* optionally ``fast_kernel() -> FastKernel`` for the compiled closed loop: the built-ins are
+  dispatched by a kind number in ``controllers.kernels``; a third-party controller returns
+  ``kind=KIND_PLUGIN`` with its ``@njit`` kernel as ``function`` (called through a C function
+  pointer, so the loop's cache stays valid; docs/WRITING_A_CONTROLLER.md §3). A controller
+  without it runs in the Python loop; ``step`` stays the reference (``engine="python"``).
 
 Naming a controller (``[controller] name``, ``--controllers``; ``get_controller_class``):
 
@@ -79,6 +81,9 @@ OBS_REF_DOT = slice(24, 30)
 OBS_REF_DDOT = slice(30, 36)
 OBS_SIZE = 36
 
+#: ``FastKernel.kind`` of a third-party kernel (``FastKernel.function``; the built-ins use 1–4)
+KIND_PLUGIN = 100
+
 
 @dataclass(frozen=True)
 class Observation:
@@ -107,11 +112,13 @@ class Observation:
 
 @dataclass(frozen=True)
 class FastKernel:
-    """What the compiled loop needs to run a built-in controller.
+    """What the compiled loop needs to run a controller's kernel.
 
-    kind: the dispatch number in ``controllers.kernels``; params/state: flat float64 arrays (state is
-    mutated in place by the kernel); n_cmd: 6 or n_thrusters; internal_sizes: name → size, in the
-    order the kernel writes them into its flat ``internals`` output.
+    kind: the dispatch number in ``controllers.kernels`` (``KIND_PLUGIN`` for a third-party
+    kernel); params/state: flat float64 arrays (state is mutated in place by the kernel); n_cmd:
+    6 or n_thrusters; internal_sizes: name → size, in the order the kernel writes them into its
+    flat ``internals`` output; function: with ``KIND_PLUGIN``, the numba ``@njit`` kernel
+    ``(t, obs, J, params, state, cmd, internals)`` (obs: the OBS_* layout, J: 6×6).
     """
 
     kind: int
@@ -119,6 +126,7 @@ class FastKernel:
     state: np.ndarray
     n_cmd: int
     internal_sizes: dict[str, int]
+    function: Any = None
 
 
 @dataclass(frozen=True)

@@ -5,7 +5,8 @@ Per physics step k (t_k = k·h):
 1. ``mj_step1``: MuJoCo's position/velocity stage for the current state;
 2. ``pre_control``: body state (η, ν, η̇), faults that become active, the active set-point,
    and — on a control step — the measured observation (η, η̇ with seeded noise) for the controller;
-3. the controller (compiled kernel, or the plug-in's Python ``step``) on control steps;
+3. the controller (compiled kernel — a built-in's, or a plug-in's through its C function
+   pointer ``I[I_KADDR]`` —, or the plug-in's Python ``step``) on control steps;
 4. ``post_control``: DOF-level dead-zone, allocation (TAM⁺ with limits), thrusters (linear:
    dead-zone, saturation, lag, faults; t200: thrust → command u → curve → rotor dynamics, faults;
    ``t200_thrusters``) → ``ctrl``, disturbance, Fossen hydrodynamics → ``qfrc_applied``,
@@ -73,7 +74,10 @@ I_T200 = 17  # 1 if any thruster is a t200 (t200_thrusters runs after thruster_u
 # is a Gauss–Markov process, its counter-based RNG key (the uint64's bits), and the offset in F of
 # the ocean block (see F below)
 I_WAVES, I_CUR_GM, I_CUR_KEY, I_OCEAN = 18, 19, 20, 21
-I_SIZE = 22
+# a plug-in's kernel (I_KIND = KIND_PLUGIN): the address of its C wrapper (kernels.plugin_cfunc),
+# data rather than code, so the compiled loop's cache does not depend on the plug-in (0: none)
+I_KADDR = 22
+I_SIZE = 23
 # status codes
 ST_OK, ST_NONFINITE, ST_EXPLODED, ST_NUMERICAL = 0, 1, 2, 3
 
@@ -634,7 +638,9 @@ def _compiled_chunk(
             qpos, qvel, I, F, V6, VN, faults, waypoints, noise, tam, B_eff, B_pinv, R, J, obs
         )
         if run:
-            controller_step(I[I_KIND], k * F[F_DT], obs, J, cparams, cstate, cmd, internals)
+            controller_step(
+                I[I_KIND], I[I_KADDR], k * F[F_DT], obs, J, cparams, cstate, cmd, internals
+            )
         ok = post_control(
             run, qfrc_bias, qfrc_applied, ctrl, I, F, V6, VN, M_RB, M_A, M_inv, tam, B_eff,
             B_pinv, r_b, v_current, act_ids, R, cmd, internals, rec,

@@ -1,8 +1,9 @@
 """Build and run one scenario: model (+ overrides) → vehicle → controller → loop → Result.
 
 ``run(scenario)`` chooses the compiled loop when the controller has a compiled kernel (the
-built-ins) and the Python loop otherwise (any plug-in); ``engine="python"`` forces the latter,
-which is the readable reference the compiled path is tested against.
+built-ins, and a plug-in whose ``fast_kernel()`` gives an ``@njit`` kernel) and the Python loop
+otherwise; ``engine="python"`` forces the latter (``step()``), which is the readable reference the
+compiled path is tested against.
 """
 
 from __future__ import annotations
@@ -10,16 +11,17 @@ from __future__ import annotations
 import math
 import time
 import warnings
-from dataclasses import asdict, dataclass, is_dataclass
+from dataclasses import asdict, dataclass, is_dataclass, replace
 from typing import Any
 
 import mujoco
 import numpy as np
+from numba.core.registry import CPUDispatcher
 
 from uvdp_mj import loop as L
 from uvdp_mj import thruster_models as tm
 from uvdp_mj.allocation import effective_tam
-from uvdp_mj.controller import Controller, ControllerContext, get_controller_class
+from uvdp_mj.controller import KIND_PLUGIN, Controller, ControllerContext, get_controller_class
 from uvdp_mj.errors import UvdpInputError
 from uvdp_mj.kinematics import quat_from_euler, rzyx, tzyx, wrap_angle
 from uvdp_mj.metrics import SETTLE_FRACTION, ZERO_STEP_BAND
@@ -52,6 +54,10 @@ class Simulation:
     numerical_error: str = ""
     sea: Any = None  #: the realised ocean.Sea of [plant.waves], or None
     current: Any = None  #: the ocean.Current of a Gauss–Markov [plant.current], or None
+    fast_kernel: Any = None  #: the controller's FastKernel, or None (a Python-only controller)
+    #: a plug-in kernel's numba.cfunc (kernels.plugin_cfunc), kept alive while its address is in
+    #: loop.I[I_KADDR] (set by execute on the compiled engine)
+    kernel_cfunc: Any = None
 
 
 def apply_overrides(model: mujoco.MjModel, overrides) -> None:
@@ -277,6 +283,8 @@ def build(scenario, controller: Controller | None = None) -> Simulation:
     M_inv = np.linalg.inv(vehicle.M_RB + vehicle.M_A)
 
     fk = controller.fast_kernel()
+    if fk is not None and fk.kind == KIND_PLUGIN:
+        fk = _checked_plugin_kernel(fk, controller, n if thrust_cmd else 6, internal_sizes)
     n_cmd = fk.n_cmd if fk is not None else (n if thrust_cmd else 6)
     n_rows = n_steps // rec_every + 1 + (1 if n_steps % rec_every else 0)  # + the final state
     layout = L.record_layout(n, n_int)
@@ -299,8 +307,35 @@ def build(scenario, controller: Controller | None = None) -> Simulation:
     I[L.I_NCMD] = n_cmd
     return Simulation(
         scn, model, data, vehicle, controller, loopdata, layout, internal_sizes, n_steps,
-        ctrl_every, rec_every, sea=sea, current=current,
+        ctrl_every, rec_every, sea=sea, current=current, fast_kernel=fk,
     )  # fmt: skip
+
+
+def _checked_plugin_kernel(fk, controller, n_cmd: int, internal_sizes) -> Any:
+    """A plug-in's FastKernel with params/state as contiguous 1-D float64 arrays (so the compiled
+    loop's argument types never change), or a one-line input error naming what is wrong."""
+    where = f"controller '{controller.name}': fast_kernel()"
+    if not isinstance(fk.function, CPUDispatcher):
+        got = "none" if fk.function is None else f"a {type(fk.function).__name__}"
+        raise UvdpInputError(
+            f"{where}: kind=KIND_PLUGIN needs function=<a numba @njit kernel> (got {got})"
+        )
+    if fk.n_cmd != n_cmd:
+        raise UvdpInputError(
+            f"{where}: n_cmd = {fk.n_cmd}, but a '{controller.command}' command has {n_cmd}"
+        )
+    if dict(fk.internal_sizes) != dict(internal_sizes):
+        raise UvdpInputError(
+            f"{where}: internal_sizes {dict(fk.internal_sizes)} differ from internal_sizes() "
+            f"{dict(internal_sizes)}"
+        )
+    arrays = {}
+    for field in ("params", "state"):
+        a = np.asarray(getattr(fk, field), dtype=np.float64)
+        if a.ndim != 1:
+            raise UvdpInputError(f"{where}: {field} must be a flat array (shape {a.shape})")
+        arrays[field] = np.ascontiguousarray(a)
+    return replace(fk, **arrays)
 
 
 def make_ocean(plant, rng: np.random.Generator):
@@ -492,6 +527,19 @@ def execute(sim: Simulation, *, progress=None, engine: str = "auto") -> Result:
         raise UvdpInputError(f"controller '{sim.controller.name}' has no compiled kernel")
     names = list(sim.internal_sizes)
     t_jit = time.perf_counter()
+    if use_compiled and Ld.I[L.I_KIND] == KIND_PLUGIN:
+        from controllers.kernels import plugin_cfunc
+
+        try:
+            sim.kernel_cfunc = plugin_cfunc(sim.fast_kernel.function)
+        except Exception as exc:  # a typing error of the author's kernel: bad input, one line
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+            raise UvdpInputError(
+                f"controller '{sim.controller.name}': its kernel does not compile as "
+                f"(t, obs, J, params, state, cmd, internals) on float64 arrays: "
+                f"{type(exc).__name__}: {first}"
+            ) from exc
+        Ld.I[L.I_KADDR] = sim.kernel_cfunc.address
     if use_compiled:
         L.prepare_compiled(sim.model, sim.data, Ld)
     jit_time = time.perf_counter() - t_jit

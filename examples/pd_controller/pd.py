@@ -4,15 +4,18 @@
 
 g(η): weight and buoyancy of the nominal vehicle (Fossen eq. 4.6). Name it in a scenario as
 name = "pd.py:PD" (relative to the scenario file), or --controllers examples/pd_controller/pd.py:PD.
+``step`` is the reference; ``fast_kernel`` hands the same law as a numba kernel (``pd_kernel``) to
+the compiled loop (``engine="python"`` runs ``step``).
 """
 
 import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from controllers.common import vehicle_scales
-from uvdp_mj.controller import Controller, Preset
+from uvdp_mj.controller import KIND_PLUGIN, Controller, FastKernel, Preset
 
 
 @dataclass(frozen=True)
@@ -26,6 +29,28 @@ def default(context):
     m, _, _ = vehicle_scales(context.vehicle)  # kg, kg·m²
     w = np.r_[[0.85] * 3, [5.0] * 3]  # rad/s
     return {"Kp": tuple(map(float, m * w**2)), "Kd": tuple(map(float, 2 * m * w))}
+
+
+@njit(cache=True)
+def pd_kernel(t, obs, J, params, state, cmd, internals):
+    """PD.step on flat arrays: obs (uvdp_mj.controller.OBS_*: η, η̇, ν, y_ref, ẏ_ref, ÿ_ref), J (6×6),
+    params = [Kp (6), Kd (6), W − B, W r_g − B r_b (3)] (PD.fast_kernel); state, internals: empty."""
+    for j in range(6):  # τ = Jᵀ (Kp e + Kd ė)
+        acc = 0.0
+        for i in range(6):
+            e = obs[18 + i] - obs[i]
+            if i >= 3:
+                e = (e + math.pi) % (2 * math.pi) - math.pi
+            acc += J[i, j] * (params[i] * e + params[6 + i] * (obs[24 + i] - obs[6 + i]))
+        cmd[j] = acc
+    sp, cp, st, ct = math.sin(obs[3]), math.cos(obs[3]), math.sin(obs[4]), math.cos(obs[4])
+    d, x, y, z = params[12], params[13], params[14], params[15]  # + g(η), Fossen eq. 4.6
+    cmd[0] += d * st
+    cmd[1] -= d * ct * sp
+    cmd[2] -= d * ct * cp
+    cmd[3] += z * ct * sp - y * ct * cp
+    cmd[4] += z * st + x * ct * cp
+    cmd[5] += -x * ct * sp - y * st
 
 
 class PD(Controller):
@@ -48,3 +73,7 @@ class PD(Controller):
         g = [d * st, -d * ct * sp, -d * ct * cp, z * ct * sp - y * ct * cp, z * st + x * ct * cp,
              -x * ct * sp - y * st]  # fmt: skip
         return tau + np.array(g)
+
+    def fast_kernel(self):  # the same law for the compiled loop: params as pd_kernel reads them
+        params = np.concatenate([self.Kp, self.Kd, [self.dW], self.m])
+        return FastKernel(KIND_PLUGIN, params, np.zeros(0), 6, {}, function=pd_kernel)
