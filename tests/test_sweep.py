@@ -563,3 +563,92 @@ def test_unreachable_scheduler_is_bad_input(campaign, tmp_path):
     assert proc.returncode == 2, proc.stderr
     assert "--scheduler" in proc.stderr and "Traceback" not in proc.stderr
     assert not (tmp_path / "x").exists()
+
+
+# -- resume ------------------------------------------------------------------------------------------
+def _journal(out: Path) -> Path:
+    return out.parent / f".{out.name}.rows.jsonl"
+
+
+def _digests(sweep: Path, sets=()) -> list[str]:
+    import hashlib
+
+    from uvdp_mj.metrics import clean
+    from uvdp_mj.scenario import load_scenario, load_sweep, read_toml, scenario_to_dict
+    from uvdp_mj.study import derive_overrides
+
+    cfg = load_sweep(sweep, list(sets))
+    own = read_toml(cfg.base).get("controller", {})
+    out = []
+    for ov in cfg.draw():
+        d = scenario_to_dict(load_scenario(cfg.base, overrides=derive_overrides(own, ov)))
+        text = json.dumps(clean(d), sort_keys=True, separators=(",", ":"))
+        out.append(hashlib.sha256(text.encode()).hexdigest())
+    return out
+
+
+def test_a_journaled_sample_is_skipped_by_the_hash_of_its_resolved_scenario(campaign, tmp_path):
+    d, _, _ = campaign
+    sweep = write_sweep(tmp_path / "s", SWEEP)
+    out = tmp_path / "out"
+    digests = _digests(sweep, ["samples=3"])
+    assert len(set(digests)) == 3
+    full = rows_of(d / "first", drop=())[:3]
+    fake = {**full[1], "index": 99, "iae_x": 12345.0, "wall_time": -1.0}
+    j = _journal(out)
+    # a finished sample 1, another sweep's row and a line cut short by a crash
+    j.write_text(
+        json.dumps({"hash": digests[1], "row": fake}) + "\n"
+        + json.dumps({"hash": "0" * 64, "row": {**full[0], "iae_x": -1.0}}) + "\n"
+        + '{"hash": "' + digests[2][:20]
+    )  # fmt: skip
+    proc = uvdp("sweep", sweep, "--out", out, "--set", "samples=3", cwd=tmp_path)
+    assert_ok(proc)
+    assert "resuming: 1 of 3 samples already done" in proc.stderr
+    rows = rows_of(out, drop=())
+    assert rows[1]["iae_x"] == 12345.0 and rows[1]["wall_time"] == -1.0  # taken, not rerun
+    assert rows[1]["index"] == 1  # its own index, not the journal's
+    strip = lambda r: {k: v for k, v in r.items() if k != "wall_time"}  # noqa: E731
+    assert strip(rows[0]) == strip(full[0]) and strip(rows[2]) == strip(full[2])  # rerun
+    assert not j.exists()  # complete: the journal is gone
+    # the base changed: the same sample is another scenario, the journal row is not reused
+    j.write_text(json.dumps({"hash": digests[1], "row": fake}) + "\n")
+    (tmp_path / "s" / "base.toml").write_text(BASE.replace("duration = 2.0", "duration = 1.0"))
+    proc = uvdp("sweep", sweep, "--out", out, "--set", "samples=3", cwd=tmp_path)
+    assert_ok(proc)
+    assert "resuming" not in proc.stderr
+    assert rows_of(out)[1]["iae_x"] != 12345.0 and rows_of(out)[1]["n_steps"] == 1000
+
+
+def test_sigint_stops_a_sweep_and_the_next_call_resumes(tmp_path):
+    import signal
+    import time
+
+    sweep = write_sweep(tmp_path, SWEEP)
+    sets = ["--set", "samples=8", "--set", "set.scenario.duration=20"]
+    out, ref = tmp_path / "out", tmp_path / "ref"
+    args = [sys.executable, "-m", "uvdp_mj.cli", "sweep", str(sweep), "--out", str(out), *sets]
+    proc = subprocess.Popen(args, cwd=tmp_path, stderr=subprocess.PIPE, text=True)
+    j = _journal(out)
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 300 and proc.poll() is None:
+        if j.exists() and j.read_text().count("\n") >= 2:
+            break
+        time.sleep(0.01)
+    assert proc.poll() is None, "the sweep ended before it could be interrupted"
+    proc.send_signal(signal.SIGINT)
+    err = proc.communicate(timeout=120)[1]
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "interrupted" in err
+    assert not out.exists()  # no complete-looking output
+    lines = j.read_text().splitlines()
+    done = [json.loads(ln) for ln in lines]  # every line complete
+    assert 2 <= len(done) < 8
+    again = uvdp("sweep", sweep, "--out", out, *sets, cwd=tmp_path)
+    assert_ok(again)
+    assert f"resuming: {len(done)} of 8 samples already done" in again.stderr
+    rows = rows_of(out, drop=())
+    for rec in done:  # the finished samples were not run again: their rows, to the wall time
+        assert rows[rec["row"]["index"]] == rec["row"]
+    assert_ok(uvdp("sweep", sweep, "--out", ref, *sets, cwd=tmp_path))
+    assert rows_of(out) == rows_of(ref)  # an interrupted campaign gives the uninterrupted rows

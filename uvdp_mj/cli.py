@@ -442,7 +442,9 @@ sweep file (docs/SWEEPS.md; examples in scenarios/sweeps/):
 
 a list is one distribution (or a fixed number) per component; same_as copies another
 parameter's draw. A sample whose draw is invalid (e.g. a negative scale) is an "invalid" row.
-exit: 0 every sample passed; 1 some sample failed or diverged; 2 bad input.
+finished rows are journaled in .<out name>.rows.jsonl beside the output: after a crash or
+Ctrl-C, the same command resumes, skipping samples whose resolved scenario (sha256) is done.
+exit: 0 every sample passed; 1 some sample failed or diverged; 2 bad input; 130 interrupted.
 """
 
 
@@ -451,7 +453,15 @@ def cmd_sweep(args) -> int:
 
     from uvdp_mj.output import check_replaceable, staged_dir, write_json
     from uvdp_mj.scenario import load_scenario, load_sweep, read_toml, scenario_to_dict
-    from uvdp_mj.sweep import aggregate, parquet_table, run_samples
+    from uvdp_mj.sweep import (
+        Journal,
+        aggregate,
+        journal_path,
+        parquet_table,
+        read_journal,
+        run_samples,
+        sample_hash,
+    )
 
     cfg = load_sweep(args.sweep_file, overrides=args.set)
     if args.workers < 1:
@@ -466,11 +476,12 @@ def cmd_sweep(args) -> int:
     # validate every sample up front: an invalid draw (e.g. a negative scale from a normal) becomes
     # an "invalid" row; a campaign in which no sample is valid (an unknown key, a wrong type) is
     # bad input
-    first, invalid = None, {}
+    first, invalid, digests = None, {}, {}
     for i, ov in enumerate(campaign):
         try:
             scn = load_scenario(base, overrides=ov)
             first = first or scn
+            digests[i] = sample_hash(scn)  # resume: a finished sample is skipped by its hash
         except UvdpInputError as exc:
             invalid[i] = str(exc)
     if first is None:
@@ -512,12 +523,35 @@ def cmd_sweep(args) -> int:
         row = {"index": i, "seed": campaign[i].get("scenario.seed")}
         row.update({k: campaign[i].get(k) for k in columns})
         rows.append({**row, "status": "invalid", "passed": False, "error": msg})
-    todo = [(i, ov) for i, ov in enumerate(campaign) if i not in invalid]
+    # resume: rows of samples finished by an earlier, interrupted call (same resolved scenario)
+    jpath = journal_path(out)
+    done = read_journal(jpath)
+    todo = []
+    for i, ov in enumerate(campaign):
+        if i in invalid:
+            continue
+        if digests[i] in done:
+            row = dict(done[digests[i]])
+            row.update(index=i, seed=ov.get("scenario.seed"), **{k: ov.get(k) for k in columns})
+            rows.append(row)
+        else:
+            todo.append((i, ov))
+    if len(todo) < len(campaign) - len(invalid):
+        print(
+            f"uvdp: resuming: {len(campaign) - len(invalid) - len(todo)} of "
+            f"{len(campaign) - len(invalid)} samples already done ({jpath})",
+            file=sys.stderr,
+        )
+    if bar is not None:
+        bar.update(len(rows))
+    journal = Journal(jpath)
     try:
         for row in run_samples(base, todo, args.workers, args.scheduler, columns):
             rows.append(row)
+            journal.append(digests[row["index"]], row)
             if bar is not None:
                 bar.update(1)
+        journal.close()
         rows.sort(key=lambda r: r["index"])
         # every row has every column (invalid rows: metrics None), in the order of a full row
         keys = max((list(r) for r in rows), key=len)
@@ -534,7 +568,9 @@ def cmd_sweep(args) -> int:
                 base_config=scenario_to_dict(first),
             )  # fmt: skip
             write_json(tmp / "aggregate.json", agg)
+        jpath.unlink(missing_ok=True)  # complete: the next call starts afresh
     finally:
+        journal.close()
         if bar is not None:
             bar.close()
     counts = ", ".join(f"{k}: {v}" for k, v in sorted(agg["status_counts"].items()))

@@ -181,3 +181,66 @@ def run_samples(base: str, campaign: list[tuple[int, dict]], workers, scheduler,
             for fut in futures:
                 fut.cancel()
             raise
+
+
+# -- resume: a journal of finished samples -------------------------------------------------------
+def sample_hash(scn) -> str:
+    """The identity of a sample: sha256 of its resolved scenario (defaults filled in, the base's
+    path and every override applied) as canonical JSON. Same hash, same run."""
+    import hashlib
+
+    from uvdp_mj.metrics import clean
+    from uvdp_mj.scenario import scenario_to_dict
+
+    text = json.dumps(clean(scenario_to_dict(scn)), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def journal_path(out) -> Any:
+    """The journal of a sweep writing ``out``: a hidden sibling ``.<name>.rows.jsonl``."""
+    from pathlib import Path
+
+    out = Path(out).resolve()
+    return out.parent / f".{out.name}.rows.jsonl"
+
+
+def read_journal(path) -> dict[str, dict]:
+    """hash → row of every complete line (a line cut short by a crash is ignored)."""
+    done: dict[str, dict] = {}
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        return done
+    for line in text.splitlines():
+        try:
+            rec = json.loads(line)
+            done[rec["hash"]] = rec["row"]
+        except (ValueError, KeyError, TypeError):
+            continue
+    return done
+
+
+class Journal:
+    """Appends one JSON line {hash, row} per finished sample, flushed and fsynced as it comes:
+    an interrupted sweep loses at most the samples in flight."""
+
+    def __init__(self, path):
+        self.path = path
+        self._fh = None  # opened at the first row: a call that runs nothing leaves no file
+
+    def append(self, digest: str, row: dict) -> None:
+        import os
+
+        from uvdp_mj.metrics import clean
+
+        if self._fh is None:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._fh = self.path.open("a", encoding="utf-8")
+        self._fh.write(json.dumps({"hash": digest, "row": clean(row)}) + "\n")
+        self._fh.flush()
+        os.fsync(self._fh.fileno())
+
+    def close(self) -> None:
+        if self._fh is not None:
+            self._fh.close()
+            self._fh = None
