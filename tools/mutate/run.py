@@ -179,7 +179,7 @@ def run_module(name: str, spec: dict, cfg: dict, root: Path, phase: str, prev: d
     os.chdir(root)
     try:
         for i, m in enumerate(mutants):
-            if only is not None and m["id"] not in only:
+            if only is not None and m["id"] not in only and m["id"] in carried:
                 old = carried.get(m["id"], {"outcome": "killed", "killed_by": None})
                 results.append({**m, "outcome": old["outcome"], "killed_by": old["killed_by"],
                                 "mutant": old.get("mutant"), "carried": True})  # fmt: skip

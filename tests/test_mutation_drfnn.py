@@ -1,0 +1,285 @@
+"""controllers.drfnn building blocks against the paper's formulas and closed-form ODE solutions
+(mutation-testing gaps, issue 15).
+
+The layers (eqs. 15–17) are evaluated element by element with Python loops; the discretised
+adaptation laws against the exact solutions of their ODEs over one control period, computed here
+independently (and by scipy's ODE solver for eq. 35).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from controllers.drfnn import (
+    _delta_step,
+    _leak_step,
+    compensator_rule,
+    delta_update,
+    drfnn_forward,
+    drfnn_gradient,
+    earth_to_body_rate,
+    leak_update,
+    memberships,
+    normalise,
+    rule_activations,
+    t_inverse,
+)
+
+RNG = np.random.default_rng(11)
+
+
+def test_memberships_are_gaussian_products_per_rule():
+    m = 5
+    centres = RNG.normal(size=(m, 2)) * 3
+    widths = RNG.uniform(0.5, 4.0, (m, 2))
+    x = RNG.normal(size=(3, 2)) * 2  # a batch of three inputs
+    rho = memberships(x, centres, widths)
+    assert rho.shape == (3, m)
+    for b in range(3):
+        for l in range(m):
+            want = 1.0
+            for j in range(2):
+                want *= math.exp(-(((x[b, j] - centres[l, j]) / widths[l, j]) ** 2))
+            assert rho[b, l] == pytest.approx(want, rel=1e-12)
+
+
+@pytest.mark.parametrize("recurrence", ["self", "global"])
+def test_rule_activations_are_the_recurrent_sigmoid(recurrence):
+    m, mu = 4, 1.7
+    rho = RNG.uniform(0, 1, m)
+    WR = RNG.normal(size=m)
+    prev = RNG.uniform(0, 1, m)
+    a = rule_activations(rho, WR, prev, mu, recurrence)
+    for l in range(m):
+        f = WR[l] * prev[l] if recurrence == "self" else sum(WR[j] * prev[j] for j in range(m))
+        assert a[l] == pytest.approx(1.0 / (1.0 + math.exp(-mu * (f + rho[l] - 0.5))), rel=1e-12)
+
+
+def test_forward_output_is_the_normalised_weighted_sum():
+    m = 6
+    centres, widths = RNG.normal(size=(m, 2)), RNG.uniform(1, 2, (m, 2))
+    W, WR, prev = RNG.normal(size=m), RNG.normal(size=m), RNG.uniform(0, 1, m)
+    x = np.array([0.3, -0.7])
+    y, alpha, alpha_bar, rho = drfnn_forward(x, W, WR, prev, centres, widths, 1.3, "self")
+    np.testing.assert_allclose(alpha_bar, alpha / alpha.sum(), rtol=1e-14)
+    assert alpha_bar.sum() == pytest.approx(1.0, abs=1e-14)
+    assert y == pytest.approx(sum(W[l] * alpha[l] for l in range(m)) / alpha.sum(), rel=1e-12)
+    np.testing.assert_allclose(normalise(np.array([[1.0, 3.0]])), [[0.25, 0.75]])
+
+
+@pytest.mark.parametrize("recurrence", ["self", "global"])
+def test_gradient_by_central_differences_of_the_one_step_map(recurrence):
+    m, mu = 5, 1.4
+    centres, widths = RNG.normal(size=(m, 2)), RNG.uniform(1, 2, (m, 2))
+    W, WR, prev = RNG.normal(size=m), RNG.normal(size=m), RNG.uniform(0.1, 0.9, m)
+    x = np.array([0.2, 0.5])
+
+    def y_of(W_, WR_):
+        return drfnn_forward(x, W_, WR_, prev, centres, widths, mu, recurrence)[0]
+
+    _, alpha, _, _ = drfnn_forward(x, W, WR, prev, centres, widths, mu, recurrence)
+    dW, dWR = drfnn_gradient(W, prev, alpha, mu, recurrence)
+    eps = 1e-6
+    for l in range(m):
+        e = np.zeros(m)
+        e[l] = eps
+        assert dW[l] == pytest.approx((y_of(W + e, WR) - y_of(W - e, WR)) / (2 * eps), abs=1e-8)
+        assert dWR[l] == pytest.approx((y_of(W, WR + e) - y_of(W, WR - e)) / (2 * eps), abs=1e-8)
+
+
+def test_compensator_crisp_and_smooth():
+    tau = np.array([-2.0, 0.0, 3.0])
+    dp, dm = np.array([10.0, 20.0, 30.0]), np.array([-1.0, -2.0, -3.0])
+    tf, xp, xm = compensator_rule(tau, dp, dm)
+    np.testing.assert_array_equal(xp, [0.0, 1.0, 1.0])  # τ = 0 belongs to X₊
+    np.testing.assert_array_equal(xm, [1.0, 0.0, 0.0])
+    np.testing.assert_array_equal(tf, [-1.0, 20.0, 30.0])
+    w = np.array([1.0, 2.0, 4.0])
+    tf, xp, xm = compensator_rule(tau, dp, dm, w)
+    want = 0.5 * (1.0 + np.tanh(tau / w))
+    np.testing.assert_allclose(xp, want, rtol=1e-14)
+    np.testing.assert_allclose(xm, 1.0 - want, rtol=1e-14)
+    np.testing.assert_allclose(tf, dp * want + dm * (1 - want), rtol=1e-14)
+    # a zero width anywhere: the crisp rule
+    _, xp, _ = compensator_rule(tau, dp, dm, np.array([1.0, 0.0, 1.0]))
+    np.testing.assert_array_equal(xp, [0.0, 1.0, 1.0])
+
+
+def _leak_exact(E, drive, g, lam, h):
+    """Ė = g(drive − λE) over h: E e^{−gλh} + (drive/λ)(1 − e^{−gλh}); λ = 0: E + g·h·drive."""
+    if lam == 0.0:
+        return E + g * h * drive
+    return E * math.exp(-g * lam * h) - drive / lam * math.expm1(-g * lam * h)
+
+
+@pytest.mark.parametrize("lam", [0.0, 1e-15, 0.3, 6.2, 400.0])
+def test_leak_update_modes(lam):
+    E, drive, g, h = 0.7, -2.5, 20.0, 0.01
+    hg = h * g
+    exact = _leak_exact(E, drive, g, lam, h)
+    assert float(leak_update(E, drive, hg, lam, "exact")) == pytest.approx(exact, rel=1e-12)
+    assert float(leak_update(E, drive, hg, lam, "implicit")) == pytest.approx(
+        (E + hg * drive) / (1 + hg * lam), rel=1e-14
+    )  # backward Euler
+    assert float(leak_update(E, drive, hg, lam, "euler")) == pytest.approx(
+        E + hg * (drive - lam * E), rel=1e-14
+    )
+    codes = {"euler": 0, "implicit": 1, "exact": 2}
+    for mode, code in codes.items():
+        assert _leak_step(E, drive, g, lam, h, code) == pytest.approx(
+            float(leak_update(E, drive, hg, lam, mode)), rel=1e-12
+        )
+
+
+def _delta_ode(delta, z, a, Dh, gD, h):
+    sol = solve_ivp(lambda t, d: [-gD * a * Dh / (z * z + d[0])], (0, h), [delta],
+                    rtol=1e-12, atol=1e-14)  # fmt: skip
+    return sol.y[0, -1]
+
+
+@pytest.mark.parametrize(("z", "a", "Dh"), [(0.3, 1.0, 2.0), (1.5, 0.5, -4.0), (0.0, 1.0, 0.1)])
+def test_delta_update_is_the_exact_solution_of_eq35(z, a, Dh):
+    delta, gD, h = 0.5, 0.1, 0.01
+    ode = _delta_ode(delta, z, a, Dh, gD, h)
+    exact = float(delta_update(delta, z, a, Dh, h * gD, 0.0, "exact"))
+    assert exact == pytest.approx(ode, rel=1e-9)
+    assert _delta_step(delta, z, a, Dh, h * gD, 0.0, 2) == pytest.approx(ode, rel=1e-9)
+    euler = delta - h * gD * a * Dh / (z * z + delta)
+    assert float(delta_update(delta, z, a, Dh, h * gD, 0.0, "euler")) == pytest.approx(euler)
+    assert _delta_step(delta, z, a, Dh, h * gD, 0.0, 0) == pytest.approx(euler)
+
+
+def test_delta_update_floor():
+    # a large step would drive δ below zero: both modes stop at δ_min
+    for mode, code in (("exact", 2), ("euler", 0)):
+        assert float(delta_update(0.1, 0.0, 1.0, 50.0, 1.0, 0.02, mode)) == 0.02
+        assert _delta_step(0.1, 0.0, 1.0, 50.0, 1.0, 0.02, code) == 0.02
+    # above the floor, the floor does nothing
+    assert float(delta_update(0.5, 0.0, 1.0, -1.0, 0.1, 0.02, "exact")) == pytest.approx(
+        math.sqrt(0.25 + 0.2)
+    )
+
+
+def test_t_inverse_and_earth_to_body_rate():
+    phi, theta, psi = 0.3, -0.5, 1.2
+    T = np.array(
+        [
+            [1.0, math.sin(phi) * math.tan(theta), math.cos(phi) * math.tan(theta)],
+            [0.0, math.cos(phi), -math.sin(phi)],
+            [0.0, math.sin(phi) / math.cos(theta), math.cos(phi) / math.cos(theta)],
+        ]
+    )
+    np.testing.assert_allclose(t_inverse(phi, theta) @ T, np.eye(3), atol=1e-12)
+    cz, sz = math.cos(psi), math.sin(psi)
+    R = np.array([[cz, -sz, 0.0], [sz, cz, 0.0], [0.0, 0.0, 1.0]])  # any rotation will do
+    J = np.zeros((6, 6))
+    J[:3, :3], J[3:, 3:] = R, T
+    v = np.array([1.0, -2.0, 0.5, 0.1, 0.2, -0.3])
+    eta = np.array([0.0, 0.0, 0.0, phi, theta, psi])
+    np.testing.assert_allclose(earth_to_body_rate(J, eta, v), np.linalg.solve(J, v), atol=1e-12)
+
+
+# -- parameters: documented limits at the boundary, the default rule grid, the paper preset ------
+from controllers.drfnn import DRFNNParams, paper_preset  # noqa: E402
+
+
+@pytest.mark.parametrize(
+    "name",
+    ["lam", "mu", "gamma", "sigma", "gamma_d", "gamma_Delta", "delta0", "delta_min", "eps_tanh",
+     "centre_span"],
+)  # fmt: skip
+def test_positive_parameters(name):
+    DRFNNParams(**{name: 1e-9, "delta_min": 1e-9 if name != "delta0" else 1e-10})
+    with pytest.raises(ValueError, match=f"{name}: must be > 0"):
+        DRFNNParams(**{name: 0.0})
+
+
+@pytest.mark.parametrize(
+    "name", ["sigma_d", "sigma_Delta", "Delta0", "width_max", "membership_filter"]
+)
+def test_non_negative_parameters(name):
+    DRFNNParams(**{name: 0.0})
+    with pytest.raises(ValueError, match=f"{name}: must be >= 0"):
+        DRFNNParams(**{name: -1e-9})
+
+
+def test_parameter_sequences_and_bounds():
+    p = DRFNNParams(K=5.0, input_scale=[1, 2, 3, 4, 5, 6], gamma_b=[0, 0, 0, 1, 2, 3],
+                    tau_width=[1.0, 2.0], d_max=[3.0, 4.0], adapt_band=[0.0, 0.5])  # fmt: skip
+    assert p.K == (5.0,) * 6 and p.input_scale == (1, 2, 3, 4, 5, 6)
+    assert p.gamma_b == (0, 0, 0, 1, 2, 3) and p.tau_width == (1.0, 2.0)
+    assert p.d_max == (3.0, 4.0) and p.adapt_band == (0.0, 0.5)
+    DRFNNParams(gamma_b=0.0, d_max=0.0, adapt_band=0.0)
+    for kw, match in [
+        ({"gamma_b": -0.1}, "gamma_b: must be >= 0"),
+        ({"tau_width": 0.0}, "tau_width: must be > 0"),
+        ({"tau_width": []}, "tau_width"),
+        ({"tau_width": [1.0, np.inf]}, "tau_width"),
+        ({"d_max": -1.0}, "d_max: must be >= 0"),
+        ({"d_max": [1.0, np.nan]}, "d_max"),
+        ({"adapt_band": -1.0}, "adapt_band: must be >= 0"),
+        ({"adapt_band": []}, "adapt_band"),
+        ({"n_rules": 0}, "n_rules: must be a positive integer"),
+        ({"n_rules": 2.5}, "n_rules: must be a positive integer"),
+        ({"n_rules": 1}, "1 rule needs explicit centres"),
+        ({"membership": "fuzzy"}, "membership: must be one of"),
+    ]:
+        with pytest.raises(ValueError, match=match):
+            DRFNNParams(**kw)
+
+
+def test_explicit_centres_and_widths():
+    c = ((0.0, 1.0), (2.0, 3.0))
+    p = DRFNNParams(n_rules=2, centres=c, widths=((1.0, 1.0), (0.5, 2.0)))
+    centres, widths = p.rule_grid()
+    np.testing.assert_array_equal(centres, c)
+    np.testing.assert_array_equal(widths, [[1.0, 1.0], [0.5, 2.0]])
+    DRFNNParams(n_rules=1, centres=((0.0, 0.0),))
+    with pytest.raises(ValueError, match="centres: expected 2×2"):
+        DRFNNParams(n_rules=2, centres=((0.0, 1.0),))
+    with pytest.raises(ValueError, match="widths: must be > 0"):
+        DRFNNParams(n_rules=2, widths=((1.0, 0.0), (1.0, 1.0)))
+    with pytest.raises(ValueError, match="widths: expected"):
+        DRFNNParams(n_rules=2, widths=((1.0, np.nan), (1.0, 1.0)))
+
+
+def test_default_rule_grid_is_linspace_with_spacing_widths():
+    centres, widths = DRFNNParams(n_rules=5, centre_span=4.0).rule_grid()
+    np.testing.assert_allclose(centres, np.c_[[-4, -2, 0, 2, 4], [-4, -2, 0, 2, 4]])
+    np.testing.assert_allclose(widths, np.full((5, 2), 2.0))
+    _, w1 = DRFNNParams(n_rules=1, centres=((0.0, 0.0),), centre_span=3.0).rule_grid()
+    np.testing.assert_allclose(w1, [[3.0, 3.0]])  # one rule: the span
+
+
+def test_compensator_initial_widths_within_the_projections():
+    DRFNNParams(width_max=10.0, d_plus0=6.0, d_minus0=-4.0)  # width 10 = width_max
+    with pytest.raises(ValueError, match="d_plus0 - d_minus0"):
+        DRFNNParams(width_max=10.0, d_plus0=6.0, d_minus0=-4.5)
+    with pytest.raises(ValueError, match="d_plus0 - d_minus0"):
+        DRFNNParams(width_max=10.0, d_plus0=-1.0, d_minus0=0.0)
+    DRFNNParams(d_max=5.0, d_plus0=5.0, d_minus0=-5.0)
+    for dp, dm in [(5.1, 0.0), (0.0, -5.1), (-0.1, 0.0), (0.0, 0.1)]:
+        with pytest.raises(ValueError, match="d_plus0, d_minus0"):
+            DRFNNParams(d_max=[5.0, 7.0], d_plus0=dp, d_minus0=dm)
+    DRFNNParams(delta0=1e-6, delta_min=1e-6)
+    with pytest.raises(ValueError, match="delta0: must be >= delta_min"):
+        DRFNNParams(delta0=1e-7, delta_min=1e-6)
+
+
+def test_paper_preset_is_the_paper_case_file():
+    import tomllib
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "scenarios" / "paper_case.toml"
+    params = tomllib.loads(path.read_text())["controller"]["params"]
+    preset = paper_preset(None)
+    for k, v in preset.items():
+        if k == "compensator_at":
+            assert v == "auto" and params[k] == "dof"  # auto = where the plant's dead-zone is
+            continue
+        want = params[k]
+        assert (tuple(want) if isinstance(want, list) else want) == v, k

@@ -1,0 +1,497 @@
+"""uvdp_mj.scenario: the documented limits, at and around their boundaries (issue 15, mutation gaps).
+
+Each documented constraint of the module docstring's table (and of the validators' messages) is
+tried at the boundary value, which must pass, and just beyond it, which must fail naming the key;
+the helpers (unit conversion, overrides, error lines, sweep distributions) are checked against
+values computed by hand.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from uvdp_mj import scenario as S
+from uvdp_mj.errors import UvdpInputError
+
+MODEL = Path(__file__).resolve().parents[1] / "models" / "rov6dof.xml"
+BASE = {
+    "scenario": {"name": "m", "duration": 1.0},
+    "vehicle": {"model": str(MODEL)},
+    "reference": {"setpoint": [0, 0, 0, 0, 0, 0]},
+    "controller": {"name": "open_loop"},
+}
+
+
+def _with(**dotted):
+    d = copy.deepcopy(BASE)
+    return S.apply_overrides(d, dotted)
+
+
+def ok(**dotted):
+    return S.validate_scenario(_with(**dotted))
+
+
+def bad(match, **dotted):
+    with pytest.raises(UvdpInputError, match=match) as ei:
+        S.validate_scenario(_with(**dotted))
+    return str(ei.value)
+
+
+# -- numeric limits of the table, at the boundary and beyond ------------------------------------------
+@pytest.mark.parametrize(
+    ("key", "good", "wrong", "match"),
+    [
+        ("scenario.seed", 0, -1, "scenario.seed: .*greater than or equal to 0"),
+        ("output.decimation", 1, 0, "output.decimation: .*greater than or equal to 1"),
+        ("plant.waves", {"hs": 0.0, "tp": 5.0}, {"hs": -0.1, "tp": 5.0}, "plant.waves.hs"),
+        ("plant.waves", {"hs": 1.0, "tp": 5.0, "gamma": 1.0}, {"hs": 1.0, "tp": 5.0, "gamma": 0.99},
+         "plant.waves.gamma: .*greater than or equal to 1"),
+        ("plant.waves", {"hs": 1.0, "tp": 5.0, "components": 1}, {"hs": 1.0, "tp": 5.0, "components": 0},
+         "plant.waves.components: .*greater than or equal to 1"),
+        ("plant.waves", {"hs": 1.0, "tp": 5.0, "components": 10000},
+         {"hs": 1.0, "tp": 5.0, "components": 10001}, "less than or equal to 10000"),
+        ("plant.faults", [{"thruster": 0, "at": 0.0, "kind": "off"}],
+         [{"thruster": 0, "at": -0.5, "kind": "off"}], r"plant.faults\[0\].at"),
+        ("plant.current.speed_min", 0.0, -0.1, "plant.current.speed_min"),
+        ("expect.z_settle_time_max", 0.0, -1.0, "expect.z_settle_time_max"),
+        ("expect.max_abs_thrust_max", 0.0, -1.0, "expect.max_abs_thrust_max"),
+        ("expect.iae_max", [0.0] * 6, [0.0] * 5 + [-1.0], r"expect.iae_max\[5\]"),
+        ("plant.sensors.attitude_std", 0.0, -0.1, "plant.sensors.attitude_std"),
+    ],
+)  # fmt: skip
+def test_documented_bounds(key, good, wrong, match):
+    ok(**{key: good})
+    bad(match, **{key: wrong})
+
+
+def test_name_pattern_and_length():
+    assert ok(**{"scenario.name": "a" * 100}).name == "a" * 100
+    ok(**{"scenario.name": "A-z_0.9"})
+    bad("scenario.name", **{"scenario.name": "a" * 101})
+    bad("scenario.name", **{"scenario.name": "has space"})
+
+
+@pytest.mark.parametrize(
+    ("ts", "cp", "good"),
+    [(0.001, 0.001, True), (0.001, 0.003, True), (0.002, 0.001, False), (0.001, 0.0015, False),
+     (0.0005, 0.002, True)],
+)  # fmt: skip
+def test_control_period_is_a_whole_multiple(ts, cp, good):
+    kw = {"sim.timestep": ts, "sim.control_period": cp, "scenario.duration": 1.0}
+    if good:
+        scn = ok(**kw)
+        assert scn.sim.steps_per_control == round(cp / ts)
+    else:
+        bad("sim.control_period: must be a whole multiple", **kw)
+
+
+def test_duration_is_a_whole_number_of_steps():
+    ok(**{"scenario.duration": 0.001})  # one step
+    ok(**{"scenario.duration": 12.345})
+    bad("scenario.duration: must be a whole number", **{"scenario.duration": 0.0015})
+    bad(r"\(≥ 1\)", **{"scenario.duration": 0.0004, "sim.timestep": 0.001})
+
+
+@pytest.mark.parametrize(("theta", "good"), [(89.999, True), (-89.999, True), (90.0, False),
+                                             (-90.0, False), (0.0, True)])  # fmt: skip
+def test_pitch_strictly_within_90(theta, good):
+    for key in ("vehicle.initial_pose", "reference.setpoint"):
+        pose = [0, 0, 0, 0, theta, 0]
+        if good:
+            ok(**{key: pose})
+        else:
+            bad(f"{key}: pitch", **{key: pose})
+
+
+def test_si_conversions():
+    scn = ok(**{"vehicle.initial_pose": [1, 2, 3, 10, 20, 30],
+                "vehicle.initial_velocity": [0.1, 0.2, 0.3, 90, -45, 180],
+                "reference.setpoint": [4, 5, 6, 7, 8, 9]})  # fmt: skip
+    np.testing.assert_allclose(scn.vehicle.initial_pose_si(), [1, 2, 3, *np.radians([10, 20, 30])])
+    np.testing.assert_allclose(
+        scn.vehicle.initial_velocity_si(), [0.1, 0.2, 0.3, math.pi / 2, -math.pi / 4, math.pi]
+    )
+    np.testing.assert_allclose(scn.reference.setpoint_si(), [4, 5, 6, *np.radians([7, 8, 9])])
+    t, poses = scn.reference.waypoints_si()
+    np.testing.assert_array_equal(t, [0.0])
+    np.testing.assert_allclose(poses, [[4, 5, 6, *np.radians([7, 8, 9])]])
+    rows = np.array([[1, 2, 3, 180, 90, -90.0], [0, 0, 0, 0, 0, 0]])
+    np.testing.assert_allclose(S.pose_to_si(rows)[0], [1, 2, 3, math.pi, math.pi / 2, -math.pi / 2])
+
+
+def test_waypoints_si_and_validation():
+    d = _with()
+    d["reference"] = {"waypoints": [[0, 1, 2, 3, 0, 0, 90], [2.5, 0, 0, 0, 10, -10, 0]]}
+    scn = S.validate_scenario(d)
+    t, poses = scn.reference.waypoints_si()
+    np.testing.assert_array_equal(t, [0.0, 2.5])
+    np.testing.assert_allclose(poses[0], [1, 2, 3, 0, 0, math.pi / 2])
+    np.testing.assert_allclose(poses[1, 3:], np.radians([10, -10, 0]))
+    assert scn.reference.setpoint_si() is None
+    d["reference"] = {"waypoints": []}
+    with pytest.raises(UvdpInputError, match="reference.waypoints: needs at least one row"):
+        S.validate_scenario(d)
+    d["reference"] = {
+        "waypoints": [[0, 0, 0, 0, 0, 0, 0], [1, 0, 0, 0, 0, 0, 0], [0.5, 0, 0, 0, 0, 0, 0]]
+    }
+    with pytest.raises(UvdpInputError, match=r"strictly increase \(row 2: t = 0.5\)"):
+        S.validate_scenario(d)
+
+
+def test_prefilter_vectors():
+    scn = ok(**{"reference.prefilter": {"zeta": 1.5, "omega": [1, 2, 3, 4, 5, 6]}})
+    np.testing.assert_array_equal(scn.reference.prefilter.zeta_vec(), np.full(6, 1.5))
+    np.testing.assert_array_equal(scn.reference.prefilter.omega_vec(), [1, 2, 3, 4, 5, 6])
+
+
+# -- dead-zone, current, faults -------------------------------------------------------------------------
+def test_deadzone_bounds_and_levels():
+    dz = ok(**{"plant.deadzone": {"level": "dof", "lower": -3.0, "upper": [1, 2, 3, 4, 5, 6]}})
+    lo, hi = dz.plant.deadzone.bounds(6)
+    np.testing.assert_array_equal(lo, np.full(6, -3.0))
+    np.testing.assert_array_equal(hi, [1, 2, 3, 4, 5, 6])
+    lo[0] = 99.0  # a copy
+    assert dz.plant.deadzone.bounds(6)[0][0] == -3.0
+    th = ok(**{"plant.deadzone": {"level": "thruster", "lower": [-1.0] * 8}})
+    assert th.plant.deadzone.bounds(8) is None  # upper from the model
+    lo, hi = ok(
+        **{"plant.deadzone": {"level": "thruster", "lower": -1.0, "upper": 2.0}}
+    ).plant.deadzone.bounds(3)
+    np.testing.assert_array_equal(lo, [-1.0] * 3)
+    np.testing.assert_array_equal(hi, [2.0] * 3)
+    bad(
+        "plant.deadzone.lower: .*must not be an empty list",
+        **{"plant.deadzone": {"level": "thruster", "lower": []}},
+    )
+    bad("plant.deadzone.upper: .*needs 6 values .* got 7",
+        **{"plant.deadzone": {"level": "dof", "lower": -1.0, "upper": [1.0] * 7}})  # fmt: skip
+    bad(
+        "plant.deadzone.lower: .*required at level 'dof'",
+        **{"plant.deadzone": {"level": "dof", "upper": 1.0}},
+    )
+    ok(**{"plant.deadzone": {"level": "none"}})
+
+
+def test_current_constant_or_gauss_markov():
+    c = ok(**{"plant.current.velocity": [0.1, 0.2, 0.0]}).plant.current
+    assert not c.gauss_markov
+    c = ok(**{"plant.current": {"speed": 0.5, "speed_std": 0.1, "speed_time_constant": 10.0,
+                                "speed_min": 0.5, "speed_max": 0.5, "direction": 30.0,
+                                "direction_min": 30.0, "direction_max": 30.0}}).plant.current  # fmt: skip
+    assert c.gauss_markov  # the mean may sit on its bounds
+    bad("speed_time_constant: required when speed_std > 0",
+        **{"plant.current": {"speed": 0.5, "speed_std": 0.1}})  # fmt: skip
+    bad("direction_time_constant: required when direction_std > 0",
+        **{"plant.current": {"speed": 0.5, "direction_std": 1.0}})  # fmt: skip
+    ok(**{"plant.current": {"speed": 0.5, "speed_std": 0.0}})
+    bad(
+        "need speed_min <= speed <= speed_max",
+        **{"plant.current": {"speed": 0.5, "speed_max": 0.4}},
+    )
+    bad(
+        "need speed_min <= speed <= speed_max",
+        **{"plant.current": {"speed": 0.5, "speed_min": 0.6}},
+    )
+    bad("need direction_min <= direction <= direction_max",
+        **{"plant.current": {"speed": 0.5, "direction": 10.0, "direction_max": 5.0}})  # fmt: skip
+    bad("need direction_min <= direction <= direction_max",
+        **{"plant.current": {"speed": 0.5, "direction": 10.0, "direction_min": 15.0}})  # fmt: skip
+    msg = bad("speed: required with direction", **{"plant.current": {"direction": 10.0}})
+    assert "speed_std" not in msg  # only the keys that were given
+    bad(
+        "either a constant velocity or",
+        **{"plant.current": {"speed": 0.5, "velocity": [0, 0, 0.1]}},
+    )
+    ok(**{"plant.current": {"speed": 0.5, "velocity": [0, 0, 0]}})
+
+
+@pytest.mark.parametrize(
+    ("value", "good"), [(0.0, True), (1.0, True), (-0.01, False), (1.01, False)]
+)
+def test_efficiency_in_closed_unit_interval(value, good):
+    f = {"plant.faults": [{"thruster": "thr1", "at": 1.0, "kind": "efficiency", "value": value}]}
+    if good:
+        assert ok(**f).plant.faults[0].value == value
+    else:
+        bad(r"plant.faults\[0\].value: efficiency must be in \[0, 1\]", **f)
+
+
+def test_fault_values_by_kind():
+    ok(**{"plant.faults": [{"thruster": 0, "at": 0.0, "kind": "stuck", "value": -50.0}]})
+    bad(r"required for kind = 'stuck' \(the stuck thrust, N\)",
+        **{"plant.faults": [{"thruster": 0, "at": 0.0, "kind": "stuck"}]})  # fmt: skip
+    bad(r"required for kind = 'efficiency' \(the efficiency, 0..1\)",
+        **{"plant.faults": [{"thruster": 0, "at": 0.0, "kind": "efficiency"}]})  # fmt: skip
+
+
+# -- overrides -----------------------------------------------------------------------------------------
+def test_parse_value_and_split_override():
+    assert S._parse_value("30") == 30 and S._parse_value("[1, 2.5]") == [1, 2.5]
+    assert S._parse_value('"x y"') == "x y" and S._parse_value("true") is True
+    assert S._parse_value("bare word") == "bare word"
+    assert S._parse_value("{ zeta = 2 }") == {"zeta": 2}
+    assert S._split_override(" a.b = 3 ") == ("a.b", 3)
+    assert S._split_override("a=b=c") == ("a", "b=c")
+    for item in ("novalue", "=3", "  =3"):
+        with pytest.raises(UvdpInputError, match="expected KEY=VALUE"):
+            S._split_override(item)
+
+
+def test_apply_overrides_paths():
+    d = {"a": {"b": 1}, "l": [{"x": 1}, {"x": 2}]}
+    assert S.apply_overrides(d, None) is d and S.apply_overrides(d, []) is d
+    S.apply_overrides(d, ["a.c.d=5", "l.1.x=7", " a . b =2", "l.0=9"])
+    assert d == {"a": {"b": 2, "c": {"d": 5}}, "l": [9, {"x": 7}]}
+    S.apply_overrides(d, {"a.e": [1, 2]})
+    assert d["a"]["e"] == [1, 2]
+    with pytest.raises(UvdpInputError, match=r"l.2: index out of range \(list has 2 items\)"):
+        S.apply_overrides(d, ["l.2.x=1"])
+    with pytest.raises(UvdpInputError, match="index out of range"):
+        S.apply_overrides(d, ["l.x=1"])
+    with pytest.raises(UvdpInputError, match=r"a.b is a value \(2\), not a table"):
+        S.apply_overrides(d, ["a.b.c=1"])
+    with pytest.raises(UvdpInputError, match="empty key segment"):
+        S.apply_overrides(d, ["a..b=1"])
+    S.apply_overrides(d, ["l.1=3"])
+    assert d["l"] == [9, 3]
+
+
+# -- error lines ---------------------------------------------------------------------------------------
+def test_error_lines_count_and_describe():
+    d = _with(**{"scenario.seed": -1, "output.decimation": 0, "sim.timestep": -1.0})
+    with pytest.raises(UvdpInputError) as ei:
+        S.validate_scenario(d, source="f.toml")
+    line = str(ei.value)
+    assert line.startswith("f.toml: ") and line.endswith("(and 2 more errors)")
+    assert "\n" not in line
+    d = _with(**{"scenario.seed": -1, "output.decimation": 0})
+    with pytest.raises(UvdpInputError, match=r"\(and 1 more error\)$"):
+        S.validate_scenario(d)
+    with pytest.raises(UvdpInputError) as ei:
+        S.validate_scenario(_with(**{"vehicle.initial_pose": [0] * 7}))
+    assert str(ei.value) == (
+        "<scenario>: vehicle.initial_pose: needs at most 6 values, has 7 (got [0, 0, 0, 0, 0, 0, 0])"
+    )
+    with pytest.raises(UvdpInputError) as ei:
+        S.validate_scenario(_with(**{"vehicle.initial_pose": [0] * 5}))
+    assert (
+        str(ei.value)
+        == "<scenario>: vehicle.initial_pose: needs 6 values, has 5 (got [0, 0, 0, 0, 0])"
+    )
+    long = "x" * 80
+    msg = bad("scenario.duration", **{"scenario.duration": long})
+    assert "(got '" + "x" * 56 + "...)" in msg  # inputs longer than 60 characters are cut
+    msg = bad("scenario.duration", **{"scenario.duration": "y" * 50})
+    assert "(got '" + "y" * 50 + "')" in msg
+    msg = bad("unknown key", **{"plant.bogus": 1})
+    assert msg == "<scenario>: plant.bogus: unknown key"
+
+
+def test_error_path_quotes_dotted_keys_and_indexes_lists():
+    assert S._error_path(("a", "b.c", 0, "d"), {"a": {"b.c": [{"d": 1}]}})[0] == 'a."b.c"[0].d'
+    path, group = S._error_path(("x", "constrained-float"), {"x": 3})
+    assert path == "x" and group == ("x",)
+
+
+def test_read_toml_errors(tmp_path):
+    with pytest.raises(UvdpInputError, match="file not found"):
+        S.read_toml(tmp_path / "none.toml")
+    with pytest.raises(UvdpInputError, match="is a directory"):
+        S.read_toml(tmp_path)
+    (tmp_path / "bin.toml").write_bytes(b"a = '\xff'")
+    with pytest.raises(UvdpInputError, match="not UTF-8"):
+        S.read_toml(tmp_path / "bin.toml")
+    (tmp_path / "syn.toml").write_text("a = [")
+    with pytest.raises(UvdpInputError, match="TOML syntax error"):
+        S.read_toml(tmp_path / "syn.toml")
+
+
+def test_scenario_to_dict_has_the_source(tmp_path):
+    p = tmp_path / "s.toml"
+    p.write_text(f'[scenario]\nname = "s"\nduration = 1.0\n[vehicle]\nmodel = "{MODEL}"\n'
+                 '[reference]\nsetpoint = [0,0,0,0,0,0]\n[controller]\nname = "open_loop"\n')  # fmt: skip
+    scn = S.load_scenario(p)
+    assert scn.source == p.resolve()
+    d = S.scenario_to_dict(scn)
+    assert d["source"] == str(p.resolve()) and d["sim"]["timestep"] == 0.001
+    assert S.scenario_to_dict(ok())["source"] is None
+
+
+# -- sweep distributions ---------------------------------------------------------------------------------
+def test_distributions_sample_their_support():
+    rng = np.random.default_rng(0)
+    u = S.Uniform(uniform=(2.0, 3.0)).sample(rng, 2000)
+    assert min(u) >= 2.0 and max(u) < 3.0 and abs(np.mean(u) - 2.5) < 0.03
+    lu = S.LogUniform(loguniform=(1.0, 100.0)).sample(rng, 4000)
+    assert min(lu) >= 1.0 and max(lu) <= 100.0 and abs(np.mean(np.log10(lu)) - 1.0) < 0.04
+    n = S.Normal(normal=(5.0, 2.0)).sample(rng, 4000)
+    assert abs(np.mean(n) - 5.0) < 0.1 and abs(np.std(n) - 2.0) < 0.1
+    assert S.Normal(normal=(1.0, 0.0)).sample(rng, 3) == [1.0, 1.0, 1.0]
+    c = S.Choice(choice=["a", "b", "c"]).sample(rng, 3000)
+    assert {v: c.count(v) for v in "abc"}.keys() == {"a", "b", "c"}
+    assert all(abs(c.count(v) - 1000) < 120 for v in "abc")
+    for cls, key, v in [(S.Uniform, "uniform", (1.0, 1.0)), (S.LogUniform, "loguniform", (0.0, 1.0)),
+                        (S.LogUniform, "loguniform", (2.0, 1.0)), (S.Normal, "normal", (0.0, -0.1))]:  # fmt: skip
+        with pytest.raises(ValueError):
+            cls(**{key: v})
+    with pytest.raises(ValueError):
+        S.Choice(choice=[])
+
+
+def test_distribution_kind():
+    assert S._distribution_kind({"uniform": [0, 1]}) == "uniform"
+    assert S._distribution_kind({"choice": [1]}) == "choice"
+    assert S._distribution_kind({"uniform": [0, 1], "normal": [0, 1]}) is None
+    assert S._distribution_kind({}) is None
+
+
+# -- edges found by the mutation run -------------------------------------------------------------------
+def _doc_defaults():
+    """(dotted key, default text) of the table in the module docstring."""
+    lines = S.__doc__.splitlines()
+    rules = [i for i, ln in enumerate(lines) if ln.startswith("=====")]
+    start = lines[rules[0]].rindex(" =") + 1  # the default column
+    return [
+        (ln.split()[0], ln[start:].strip()) for ln in lines[rules[1] + 1 : rules[2]] if ln.strip()
+    ]
+
+
+def _parse_default(text):
+    if text == "zeros":
+        return "zeros"
+    if text.startswith("None"):
+        return None
+    for conv in (int, float):
+        try:
+            return conv(text)
+        except ValueError:
+            pass
+    return {"true": True, "false": False, "{}": {}}.get(
+        text, text.strip('"') if text.startswith('"') else ...
+    )
+
+
+def test_defaults_are_the_documented_ones():
+    d = S.scenario_to_dict(ok())
+    checked = 0
+    for key, text in _doc_defaults():
+        want = _parse_default(text)
+        given = ("reference.setpoint", "reference.waypoints")  # BASE gives a set-point
+        if want is ... or "[i]" in key or key.startswith("plant.waves.") or key in given:
+            continue  # required, "the controller's λ", per-fault keys, an optional table
+        v = d
+        for part in key.split("."):
+            v = v[part]
+        if want == "zeros":
+            assert v == [0.0] * len(v) and len(v) in (3, 6), key
+        else:
+            assert v == want and type(v) is type(want), (key, v, want)
+        checked += 1
+    assert checked >= 40
+
+
+def test_sweep_defaults_and_seed_bound(tmp_path):
+    p = tmp_path / "base.toml"
+    p.write_text("x = 1\n")
+    ctx = {"base_dir": tmp_path}
+    sw = S.SweepConfig.model_validate({"base": "base.toml", "samples": 2}, context=ctx)
+    assert sw.seed == 0 and sw.parameters == {}
+    assert (
+        S.SweepConfig.model_validate(
+            {"base": "base.toml", "samples": 1, "seed": 0}, context=ctx
+        ).seed
+        == 0
+    )
+    with pytest.raises(ValueError, match="greater than or equal to 0"):
+        S.SweepConfig.model_validate({"base": "base.toml", "samples": 1, "seed": -1}, context=ctx)
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "match"),
+    [
+        ("plant.current.velocity", [0.1, 0.2], "plant.current.velocity: needs 3 values, has 2"),
+        ("plant.current.velocity", [0.1, 0.2, 0.0, 0.0], "needs at most 3 values, has 4"),
+        ("reference.prefilter", {"zeta": [1.0] * 5}, "reference.prefilter.zeta"),
+        ("expect.final_pose_error_max", [1.0] * 7, "expect.final_pose_error_max: needs at most 6"),
+        ("plant.disturbance.phase", float("nan"), "plant.disturbance.phase: .*finite"),
+        (
+            "plant.deadzone",
+            {"level": "dof", "lower": -math.inf, "upper": 1.0},
+            "plant.deadzone.lower",
+        ),
+        ("plant.waves", {"hs": 1.0, "tp": 5.0, "gamma": math.inf}, "plant.waves.gamma: .*finite"),
+    ],
+)
+def test_lengths_and_finiteness(key, value, match):
+    bad(match, **{key: value})
+
+
+def test_value_errors_are_quoted_without_the_input():
+    line = bad("required", **{"plant.deadzone": {"level": "dof", "lower": -1.0}})
+    assert (
+        line
+        == "<scenario>: plant.deadzone.upper: required at level 'dof' (a scalar or 6 values, N and N·m)"
+    )
+
+
+def test_got_is_cut_after_60_characters():
+    assert f"(got '{'x' * 58}')" in bad("duration", **{"scenario.duration": "x" * 58})  # repr: 60
+    assert f"(got '{'y' * 56}...)" in bad("duration", **{"scenario.duration": "y" * 59})  # repr: 61
+
+
+def test_error_path_does_not_skip_a_key_named_like_its_parent():
+    assert S._error_path(("a", "b", "c"), {"a": {"b": {"c": 1}, "a": 5}})[0] == "a.b.c"
+
+
+def test_loguniform_needs_low_below_high():
+    with pytest.raises(ValueError, match="0 < low < high"):
+        S.LogUniform(loguniform=(2.0, 2.0))
+    with pytest.raises(ValueError, match="needs 2 values|at most 2"):
+        S.Uniform(uniform=(0.0, 1.0, 2.0))
+
+
+def test_direction_without_bounds_may_be_negative():
+    assert (
+        ok(**{"plant.current": {"speed": 0.5, "direction": -120.0}}).plant.current.direction
+        == -120.0
+    )
+
+
+def test_first_waypoint_message_and_the_first_pair_of_times():
+    d = _with()
+    d["reference"] = {"waypoints": [[1.5, 0, 0, 0, 0, 0, 90]]}
+    with pytest.raises(UvdpInputError, match=r"must be at t = 0 \(got 1.5\)"):
+        S.validate_scenario(d)
+    d["reference"] = {"waypoints": [[0, 0, 0, 0, 0, 0, 0], [0, 1, 0, 0, 0, 0, 0]]}
+    with pytest.raises(UvdpInputError, match=r"row 1: t = 0"):
+        S.validate_scenario(d)
+
+
+def test_whole_step_durations_with_binary_rounding():
+    # d/h is not an exact integer in binary here (error 1e-13 … 7e-9): still a whole number of steps
+    for duration, ts in [(0.3, 0.0001), (0.7, 0.001), (33.3, 0.0001), (4321.9, 0.0001)]:
+        ok(**{"scenario.duration": duration, "sim.timestep": ts, "sim.control_period": ts})
+
+
+def test_controller_errors_are_prefixed_once():
+    d = _with(**{"controller.params": {"bogus": 1}})
+    with pytest.raises(UvdpInputError) as ei:
+        S.validate_scenario(d)
+    assert str(ei.value).startswith("<scenario>: controller.params")
+    assert "controller.params: controller." not in str(ei.value)
+    d = _with(**{"controller.params": {"wrench": "nonsense"}})
+    with pytest.raises(UvdpInputError) as ei:
+        S.validate_scenario(d)
+    assert str(ei.value).startswith("<scenario>: controller.params")
+    assert str(ei.value).count("controller.params") == 1, str(ei.value)
+
+
+def test_relative_model_path_without_a_base_directory(monkeypatch):
+    monkeypatch.chdir(MODEL.parents[1])
+    v = S.VehicleConfig.model_validate({"model": "models/rov6dof.xml"})
+    assert v.model == MODEL.resolve()
