@@ -81,7 +81,10 @@ def check_output_fits(scn, out_dir: Path, file: str, n_thrusters: int | None = N
     if n_thrusters is None:
         from uvdp_mj.vehicle import load_model
 
-        n_thrusters = int(load_model(scn.vehicle.model).nu)
+        try:
+            n_thrusters = int(load_model(scn.vehicle.model).nu)
+        except UvdpInputError:  # a bad model: the build reports it, naming the scenario too
+            n_thrusters = 0
     size = output_bytes(scn, n_thrusters)
     n_steps = round(scn.scenario.duration / scn.sim.timestep)
     what = (
