@@ -625,14 +625,16 @@ def test_sigint_stops_a_sweep_and_the_next_call_resumes(tmp_path):
     import time
 
     sweep = write_sweep(tmp_path, SWEEP)
-    sets = ["--set", "samples=8", "--set", "set.scenario.duration=20"]
+    # samples long enough (60 s simulated each) that the other seven cannot finish between the
+    # first journal line and the signal, however idle the machine
+    sets = ["--set", "samples=8", "--set", "set.scenario.duration=60"]
     out, ref = tmp_path / "out", tmp_path / "ref"
     args = [sys.executable, "-m", "uvdp_mj.cli", "sweep", str(sweep), "--out", str(out), *sets]
     proc = subprocess.Popen(args, cwd=tmp_path, stderr=subprocess.PIPE, text=True)
     j = _journal(out)
     t0 = time.monotonic()
     while time.monotonic() - t0 < 300 and proc.poll() is None:
-        if j.exists() and j.read_text().count("\n") >= 2:
+        if j.exists() and j.read_text().count("\n") >= 1:
             break
         time.sleep(0.01)
     assert proc.poll() is None, "the sweep ended before it could be interrupted"
@@ -643,7 +645,7 @@ def test_sigint_stops_a_sweep_and_the_next_call_resumes(tmp_path):
     assert not out.exists()  # no complete-looking output
     lines = j.read_text().splitlines()
     done = [json.loads(ln) for ln in lines]  # every line complete
-    assert 2 <= len(done) < 8
+    assert 1 <= len(done) < 8
     again = uvdp("sweep", sweep, "--out", out, *sets, cwd=tmp_path)
     assert_ok(again)
     assert f"resuming: {len(done)} of 8 samples already done" in again.stderr
