@@ -78,6 +78,8 @@ def test_unsaturated_allocation_is_the_minimum_norm_solution():
     lo2, hi2 = np.minimum(u, 0) - 1.0, u.copy()
     u2 = np.zeros(8)
     assert allocate(tau, B, Bp, lo2, hi2, u2) == 0
+    lo3, hi3 = u.copy(), np.maximum(u, 0) + 1.0  # and at the lower bound
+    assert allocate(tau, B, Bp, lo3, hi3, u2) == 0
 
 
 def test_stuck_thrusters_hold_their_value_and_the_rest_compensate():

@@ -495,3 +495,9 @@ def test_relative_model_path_without_a_base_directory(monkeypatch):
     monkeypatch.chdir(MODEL.parents[1])
     v = S.VehicleConfig.model_validate({"model": "models/rov6dof.xml"})
     assert v.model == MODEL.resolve()
+
+
+def test_the_first_of_equally_good_union_errors_is_reported():
+    line = bad("zeta", **{"reference.prefilter": {"zeta": [0, 0, 1, 1, 1, 1]}})
+    assert line.startswith("<scenario>: reference.prefilter.zeta[0]: "), line
+    assert "more error" not in line  # one location group

@@ -214,6 +214,9 @@ def run_module(name: str, spec: dict, cfg: dict, root: Path, phase: str, prev: d
             results.append({**m, "outcome": outcome, "killed_by": killer(r.output)
                             if outcome == "killed" else None, "mutant": mutated_line(r.diff),
                             "seconds": round(dt, 2)})  # fmt: skip
+            if (i + 1) % 10 == 0:  # a partial record, in case the run is stopped
+                part = RESULTS / f"{name}.{phase}.partial.json"
+                part.write_text(json.dumps({"mutants": results}) + "\n")
             if (i + 1) % 25 == 0 or i + 1 == len(mutants):
                 done = sum(1 for x in results if not x.get("carried"))
                 print(f"  {name}: {i + 1}/{len(mutants)} ({done} run) "
@@ -222,6 +225,7 @@ def run_module(name: str, spec: dict, cfg: dict, root: Path, phase: str, prev: d
         os.chdir(cwd)
         os.environ.clear()
         os.environ.update(old_env)
+    (RESULTS / f"{name}.{phase}.partial.json").unlink(missing_ok=True)
     return {
         "module": spec["path"],
         "phase": phase,
