@@ -26,11 +26,13 @@ from uvdp_mj.errors import UvdpInputError
 from uvdp_mj.kinematics import quat_from_euler, rzyx, tzyx, wrap_angle
 from uvdp_mj.metrics import SETTLE_FRACTION, ZERO_STEP_BAND
 from uvdp_mj.metrics import wrap_rad as wrap_angle_array
+from uvdp_mj.plant import FAULT_EFFICIENCY, FAULT_OFF, FAULT_STUCK
 from uvdp_mj.reference import transition_matrices
 from uvdp_mj.result import Result
 from uvdp_mj.vehicle import VehicleDescription, describe, load_model
 
-FAULT_KINDS = {"off": 0, "stuck": 1, "efficiency": 2}
+#: the scenario's fault kinds → the plant's codes (one definition: uvdp_mj.plant)
+FAULT_KINDS = {"off": FAULT_OFF, "stuck": FAULT_STUCK, "efficiency": FAULT_EFFICIENCY}
 POSITION_LIMIT = 1.0e4  # m: beyond this the run is declared diverged
 VELOCITY_LIMIT = 1.0e3  # m/s and rad/s
 CHUNK = 5000  # physics steps per compiled call (progress granularity)
