@@ -147,40 +147,19 @@ def parquet_table(rows: list[dict], columns: list[str]):
     return pa.Table.from_pylist(rows)
 
 
-def run_samples(base: str, campaign: list[tuple[int, dict]], workers, scheduler, columns):
-    """Yield rows as samples finish: in-process (1 worker), a process pool, or a Dask cluster."""
-    jobs = [(base, ov, i, tuple(columns)) for i, ov in campaign]
-    if scheduler:
-        try:
-            from dask.distributed import Client, as_completed
-        except ImportError:
-            raise UvdpInputError("--scheduler: needs Dask: pip install 'uvdp-mj[dask]'") from None
-        # the base scenario and its model must be readable at the same path on every worker
-        try:
-            client = Client(scheduler, timeout="10s")
-        except (OSError, ValueError, TimeoutError) as exc:
-            raise UvdpInputError(f"--scheduler: cannot connect to {scheduler}: {exc}") from None
-        with client:
-            futures = client.map(sweep_sample, *zip(*jobs, strict=True), pure=False)
-            for fut in as_completed(futures):
-                yield fut.result()
-        return
-    if workers <= 1:
-        for job in jobs:
-            yield sweep_sample(*job)
-        return
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+def _sweep_job(job: tuple) -> dict:
+    return sweep_sample(*job)
 
-    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
-        futures = [pool.submit(sweep_sample, *job) for job in jobs]
-        try:
-            for fut in as_completed(futures):
-                yield fut.result()
-        except BaseException:
-            for fut in futures:
-                fut.cancel()
-            raise
+
+def run_samples(base: str, campaign: list[tuple[int, dict]], workers, scheduler, columns):
+    """Yield rows as samples finish: in-process (1 worker), a process pool, or a Dask cluster
+    (``uvdp_mj.study.map_jobs``, the one pool/cluster runner). The base scenario and its model must
+    be readable at the same path on every Dask worker."""
+    from uvdp_mj.study import map_jobs
+
+    jobs = [(base, ov, i, tuple(columns)) for i, ov in campaign]
+    for _, row in map_jobs(_sweep_job, jobs, workers, scheduler):
+        yield row
 
 
 # -- resume: a journal of finished samples -------------------------------------------------------
