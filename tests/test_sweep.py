@@ -630,7 +630,15 @@ def test_sigint_stops_a_sweep_and_the_next_call_resumes(tmp_path):
     sets = ["--set", "samples=8", "--set", "set.scenario.duration=60"]
     out, ref = tmp_path / "out", tmp_path / "ref"
     args = [sys.executable, "-m", "uvdp_mj.cli", "sweep", str(sweep), "--out", str(out), *sets]
-    proc = subprocess.Popen(args, cwd=tmp_path, stderr=subprocess.PIPE, text=True)
+    # a shell that started this run in the background ignores SIGINT, and a child inherits that;
+    # give the sweep the default disposition so Python installs its KeyboardInterrupt handler
+    proc = subprocess.Popen(
+        args,
+        cwd=tmp_path,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     j = _journal(out)
     t0 = time.monotonic()
     while time.monotonic() - t0 < 300 and proc.poll() is None:
