@@ -120,8 +120,12 @@ def _warn_body_frame_heading(scn, controller: Controller) -> None:
         )
 
 
-def build(scenario, controller: Controller | None = None) -> Simulation:
-    """Prepare a run (compiles the model, resets the controller, preallocates the record)."""
+def build(scenario, controller: Controller | None = None, scale=None) -> Simulation:
+    """Prepare a run (compiles the model, resets the controller, preallocates the record).
+
+    scale: multipliers of the scenario controller's preset values (a point of its
+    ``search_space``, ``uvdp tune``); only when the controller is built here.
+    """
     scn = scenario
     model = load_model(scn.vehicle.model)
     model.opt.timestep = scn.sim.timestep
@@ -160,7 +164,7 @@ def build(scenario, controller: Controller | None = None) -> Simulation:
         context = ControllerContext(
             nominal, scn.sim.control_period, scn.plant.deadzone.level, noise
         )
-        values = cls.resolve(scn.controller.preset, dict(scn.controller.params), context)
+        values = cls.resolve(scn.controller.preset, dict(scn.controller.params), context, scale)
         controller = cls.from_config(values)
         controller.preset = scn.controller.preset
     try:
@@ -511,13 +515,14 @@ STATUS_TEXT = {
 }
 
 
-def run(scenario, *, progress=None, engine: str = "auto", controller=None) -> Result:
+def run(scenario, *, progress=None, engine: str = "auto", controller=None, scale=None) -> Result:
     """Run one scenario and return its Result (status 'ok' or 'diverged').
 
     progress: optional callable(fraction_done) called between chunks of the run.
     engine: "auto" (compiled when the controller has a kernel), "compiled" or "python".
+    controller, scale: see ``build``.
     """
-    sim = build(scenario, controller)
+    sim = build(scenario, controller, scale)
     return execute(sim, progress=progress, engine=engine)
 
 

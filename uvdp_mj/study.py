@@ -153,29 +153,6 @@ def derive(path: str | Path, name: str, preset: str | None = None, sets=None):
     return validate_scenario(derive_data(data, name, preset), source=path)
 
 
-def controller_for(scn, scale: dict[str, float] | None = None):
-    """The scenario's controller, its preset resolved for the scenario's vehicle and multiplied by
-    ``scale`` (a point of the class's search space)."""
-    from uvdp_mj.controller import ControllerContext, get_controller_class
-    from uvdp_mj.vehicle import describe, load_model
-
-    cls = get_controller_class(scn.controller.name)
-    model = load_model(scn.vehicle.model)
-    model.opt.timestep = scn.sim.timestep
-    nominal = describe(model, str(scn.vehicle.model))
-    sn = scn.plant.sensors
-    ctx = ControllerContext(
-        nominal,
-        scn.sim.control_period,
-        scn.plant.deadzone.level,
-        (sn.position_std, sn.attitude_std, sn.velocity_std),
-    )
-    values = cls.resolve(scn.controller.preset, dict(scn.controller.params), ctx, scale)
-    ctrl = cls.from_config(values)
-    ctrl.preset = scn.controller.preset
-    return ctrl
-
-
 # -- one cell ---------------------------------------------------------------------------------------
 def run_cell(path: str, name: str, preset: str | None, sets=None, scale=None) -> dict:
     """Run scenario ``path`` with ``name[:preset]`` (and multipliers ``scale``): a leaderboard row.
@@ -187,11 +164,10 @@ def run_cell(path: str, name: str, preset: str | None, sets=None, scale=None) ->
     from uvdp_mj.metrics import summarize
 
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # hand-tuned-default warnings are in the summary's params
+        warnings.simplefilter("ignore")  # a board row is its metrics; `uvdp run` shows warnings
         scn = derive(path, name, preset, sets)
-        ctrl = controller_for(scn, scale) if scale else None
         try:
-            result = sim.run(scn, controller=ctrl)
+            result = sim.run(scn, scale=scale)
         except UvdpInputError as exc:
             raise UvdpInputError(f"{path}: {exc}") from None
         s = summarize(result, scn)
@@ -312,8 +288,8 @@ SCORE_DEFINITION = (
 
 
 # -- suite ------------------------------------------------------------------------------------------
-def suite_files(folder: str | Path) -> list[Path]:
-    """The scenario files of a suite folder (each must say its split)."""
+def suite_files(folder: str | Path, split: str | None = None) -> list[Path]:
+    """The scenario files of a suite folder (each must say its split); only ``split``'s if given."""
     from uvdp_mj.scenario import read_toml
 
     d = Path(folder)
@@ -322,11 +298,14 @@ def suite_files(folder: str | Path) -> list[Path]:
     files = sorted(d.glob("*.toml"))
     if not files:
         raise UvdpInputError(f"{d}: no scenario files (*.toml)")
+    chosen = []
     for f in files:
-        split = read_toml(f).get("scenario", {}).get("split")
-        if split not in ("train", "test"):
+        own = read_toml(f).get("scenario", {}).get("split")
+        if own not in ("train", "test"):
             raise UvdpInputError(f"{f}: scenario.split: a suite scenario says 'train' or 'test'")
-    return files
+        if split is None or own == split:
+            chosen.append(f)
+    return chosen
 
 
 def run_suite(
