@@ -74,6 +74,15 @@ def _progress(scn):
     return cb, bar
 
 
+def _bar(total: int, unit: str, desc: str):
+    """A tqdm bar of ``total`` items on a terminal's stderr, else None (sweep, suite, tune)."""
+    if not sys.stderr.isatty():
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit=unit, desc=desc, file=sys.stderr)
+
+
 def _build(scn, source) -> Any:
     """sim.build, its input errors naming the scenario file (nothing has been written yet)."""
     from uvdp_mj import sim
@@ -512,11 +521,7 @@ def cmd_sweep(args) -> int:
 
     out = (Path(args.out) if args.out else Path("runs") / cfg.name).resolve()
     check_replaceable(out, "aggregate.json")  # before any work
-    bar = None
-    if sys.stderr.isatty():
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(campaign), unit="sample", desc=cfg.name, file=sys.stderr)
+    bar = _bar(len(campaign), "sample", cfg.name)
     t0 = time.perf_counter()
     rows = []
     for i, msg in invalid.items():
@@ -587,14 +592,6 @@ def cmd_sweep(args) -> int:
 
 
 # -- suite and tune (uvdp_mj.study) -----------------------------------------------------------------
-def _bar(total: int, unit: str, desc: str):
-    if not sys.stderr.isatty():
-        return None
-    from tqdm import tqdm
-
-    return tqdm(total=total, unit=unit, desc=desc, file=sys.stderr)
-
-
 def cmd_suite(args) -> int:
     import math
 
@@ -660,7 +657,7 @@ def cmd_tune(args) -> int:
         raise UvdpInputError("--workers: must be >= 1")
     target = Path(args.target)
     if target.is_dir():
-        files = [f for f in study.suite_files(target) if _split_of(f) == "train"]
+        files = study.suite_files(target, split="train")
         if not files:
             raise UvdpInputError(f"{target}: no scenario with scenario.split = 'train'")
     elif target.is_file():
@@ -720,12 +717,6 @@ def cmd_tune(args) -> int:
     print(f"best:   {out / 'best.toml'}")
     print(f"trials: {out / 'trials.parquet'}")
     return EXIT_OK
-
-
-def _split_of(path: Path) -> str | None:
-    from uvdp_mj.scenario import read_toml
-
-    return read_toml(path).get("scenario", {}).get("split")
 
 
 # -- main -----------------------------------------------------------------------------------------
