@@ -30,7 +30,7 @@ import numpy as np
 
 from controllers.common import per_dof
 from uvdp_mj.controller import Controller, ControllerContext, Observation, Preset, Search
-from uvdp_mj.kinematics import jacobian, rzyx
+from uvdp_mj.kinematics import wrap_angles
 from uvdp_mj.plant import kirchhoff_coriolis
 
 
@@ -93,9 +93,9 @@ class CTPIDController(Controller):
         self.J_prev: np.ndarray | None = None
         self._cnu = np.zeros(6)
 
-    def restoring(self, eta: np.ndarray) -> np.ndarray:
-        """g(η) of Fossen eq. 4.6: −[f_W + f_B; r_g × f_W + r_b × f_B], f along the NED z axis."""
-        R = rzyx(eta[3], eta[4], eta[5])
+    def restoring(self, R: np.ndarray) -> np.ndarray:
+        """g(η) of Fossen eq. 4.6 for R = R(Θ): −[f_W + f_B; r_g × f_W + r_b × f_B], f along the
+        NED z axis."""
         ez_b = R[2, :]  # Rᵀ e_z: the NED down axis in body coordinates
         f_W = self.W * ez_b
         f_B = -self.B * ez_b
@@ -103,18 +103,18 @@ class CTPIDController(Controller):
 
     def step(self, obs: Observation) -> np.ndarray:
         e = obs.y_ref - obs.eta
-        e[3:] -= 2.0 * np.pi * np.ceil((e[3:] - np.pi) / (2.0 * np.pi))  # wrap to (−π, π]
+        e[3:] = wrap_angles(e[3:])
         e_dot = obs.y_ref_dot - obs.eta_dot
         self.integral = np.clip(self.integral + self.h * e, -self.I_max, self.I_max)
         a_eta = obs.y_ref_ddot + self.Kd * e_dot + self.Kp * e + self.Ki * self.integral
-        J = obs.J if obs.J is not None else jacobian(obs.eta)
+        J = obs.J  # J(η) = diag(R, T) of the observed η
         J_dot_nu = np.zeros(6) if self.J_prev is None else (J - self.J_prev) @ obs.nu / self.h
         self.J_prev = J.copy()
         nu_dot_d = np.linalg.solve(J, a_eta - J_dot_nu)
         nu = obs.nu
         kirchhoff_coriolis(self.M, nu, self._cnu)
         damping = (self.D_l + self.D_q * np.abs(nu)) * nu
-        return self.M @ nu_dot_d + self._cnu + damping + self.restoring(obs.eta)
+        return self.M @ nu_dot_d + self._cnu + damping + self.restoring(J[:3, :3])
 
     def internal_sizes(self) -> dict[str, int]:
         return {"integral": 6}
