@@ -18,6 +18,29 @@ REPO = Path(__file__).resolve().parents[1]
 THRUSTERS = tuple(f"thr{i}" for i in range(8))
 
 
+# -- the command line in a subprocess, and its one-line input errors -----------------------------
+def uvdp(*args, cwd=None, timeout=300):
+    """``python -m uvdp_mj.cli ARGS`` in ``cwd`` (default: the repository); a CompletedProcess."""
+    import subprocess
+
+    return subprocess.run(
+        [sys.executable, "-m", "uvdp_mj.cli", *map(str, args)],
+        capture_output=True, text=True, cwd=cwd or REPO, timeout=timeout,
+    )  # fmt: skip
+
+
+def assert_input_error(proc, *needles) -> str:
+    """Exit 2, no traceback, one line ``uvdp: error: …`` containing every needle; that line."""
+    assert proc.returncode == 2, (proc.returncode, proc.stdout, proc.stderr)
+    assert "Traceback" not in proc.stderr, proc.stderr
+    err = proc.stderr.strip()
+    assert len(err.splitlines()) == 1, err
+    assert err.startswith("uvdp: error: "), err
+    for n in needles:
+        assert n in err, (n, err)
+    return err
+
+
 # -- a dummy controller, registered only for the tests that ask for it ---------------------------
 @dataclasses.dataclass(frozen=True)
 class DummyParams:

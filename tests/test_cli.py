@@ -3,33 +3,13 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import BASE_TOML, REPO, Analytic, make_result
+from conftest import BASE_TOML, REPO, Analytic, assert_input_error, make_result, uvdp
 
 from uvdp_mj import cli
-
-
-def uvdp(*args, cwd=None, timeout=300):
-    return subprocess.run(
-        [sys.executable, "-m", "uvdp_mj.cli", *map(str, args)],
-        capture_output=True, text=True, cwd=cwd or REPO, timeout=timeout,
-    )  # fmt: skip
-
-
-def assert_input_error(proc, *needles):
-    assert proc.returncode == 2, (proc.returncode, proc.stdout, proc.stderr)
-    err = proc.stderr.strip()
-    assert "Traceback" not in proc.stderr
-    assert len(err.splitlines()) == 1, err
-    assert err.startswith("uvdp: error: "), err
-    for n in needles:
-        assert n in err, (n, err)
-    return err
 
 
 def _scenario(tmp_path: Path, text: str = BASE_TOML, controller: str | None = "pid") -> Path:

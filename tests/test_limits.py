@@ -5,12 +5,11 @@ one line naming the file and the key, no traceback, nothing written."""
 from __future__ import annotations
 
 import shutil
-import subprocess
-import sys
 from collections import namedtuple
 from pathlib import Path
 
 import pytest
+from conftest import assert_input_error, uvdp
 
 from uvdp_mj import cli, limits
 from uvdp_mj.errors import UvdpInputError
@@ -19,24 +18,6 @@ from uvdp_mj.scenario import load_scenario
 REPO = Path(__file__).resolve().parents[1]
 PAPER = REPO / "scenarios" / "paper_case.toml"
 QUIET = ["--set", "output.rerun=false", "--set", "output.plots=false"]
-
-
-def uvdp(*args, cwd):
-    return subprocess.run(
-        [sys.executable, "-m", "uvdp_mj.cli", *map(str, args)],
-        capture_output=True, text=True, cwd=cwd, timeout=300,
-    )  # fmt: skip
-
-
-def assert_input_error(proc, *needles) -> str:
-    assert proc.returncode == 2, (proc.returncode, proc.stdout, proc.stderr)
-    assert "Traceback" not in proc.stderr, proc.stderr
-    err = proc.stderr.strip()
-    assert len(err.splitlines()) == 1, err
-    assert err.startswith("uvdp: error: "), err
-    for n in needles:
-        assert n in err, (n, err)
-    return err
 
 
 # -- the step cap (scenario validation) ------------------------------------------------------------

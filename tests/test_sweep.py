@@ -13,6 +13,8 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
+from conftest import assert_input_error
+from conftest import uvdp as _uvdp
 
 REPO = Path(__file__).resolve().parents[1]
 MODEL = REPO / "models" / "rov6dof.xml"
@@ -63,26 +65,13 @@ seed = 0
 
 
 def uvdp(*args, cwd, timeout=600):
-    return subprocess.run(
-        [sys.executable, "-m", "uvdp_mj.cli", *map(str, args)],
-        capture_output=True, text=True, cwd=cwd, timeout=timeout,
-    )  # fmt: skip
+    """conftest.uvdp with the sweeps' longer hang guard (spawn workers compile on a cold cache)."""
+    return _uvdp(*args, cwd=cwd, timeout=timeout)
 
 
 def assert_ok(proc):
     assert proc.returncode == 0, (proc.returncode, proc.stdout, proc.stderr)
     assert "Traceback" not in proc.stderr
-
-
-def assert_input_error(proc, *needles):
-    assert proc.returncode == 2, (proc.returncode, proc.stdout, proc.stderr)
-    assert "Traceback" not in proc.stderr, proc.stderr
-    err = proc.stderr.strip()
-    assert len(err.splitlines()) == 1, err
-    assert err.startswith("uvdp: error: "), err
-    for n in needles:
-        assert n in err, (n, err)
-    return err
 
 
 def write_sweep(folder: Path, sweep: str = SWEEP, base: str | None = BASE) -> Path:
