@@ -591,7 +591,8 @@ def state_ok(qpos, qvel, I, F):
     return True
 
 
-@njit(cache=True)
+# nogil: N environments can step their own (model, data) in threads (uvdp_mj.vector)
+@njit(cache=True, nogil=True)
 def _compiled_chunk(
     mp,
     dp,
