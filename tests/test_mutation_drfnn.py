@@ -283,3 +283,171 @@ def test_paper_preset_is_the_paper_case_file():
             continue
         want = params[k]
         assert (tuple(want) if isinstance(want, list) else want) == v, k
+
+
+# -- the vehicle-aware presets by hand (robust_preset's docstring is the rule) --------------------
+import types  # noqa: E402
+
+from controllers.drfnn import TUNED, DRFNNController, robust_preset, tuned_preset  # noqa: E402
+from uvdp_mj.controller import ControllerContext  # noqa: E402
+
+# a described vehicle whose scales are easy by hand: thruster j pushes DOF j alone with arm a_j
+# (TAM = diag(a), signs mixed), limits −40 / +50 N, so the capacity of DOF j (the smaller sign of
+# the minimum-norm allocation TAM⁺ = diag(1/a)) is 40·|a_j|; masses = diag(M_RB + M_A)
+ARMS = np.array([2.0, -3.0, 4.0, 0.5, -0.8, 1.5])
+M_RB = np.diag([100.0, 110.0, 120.0, 10.0, 20.0, 30.0])
+M_A = np.diag([50.0, 60.0, 70.0, 5.0, 6.0, 7.0])
+MASS = np.diag(M_RB + M_A)
+CAP = 40.0 * np.abs(ARMS)
+DEG = math.pi / 180.0
+
+
+def _described(model="linear", dynamics=0, time_constant=0.0):
+    thr = types.SimpleNamespace(min_thrust=-40.0, max_thrust=50.0, model=model,
+                                dynamics=dynamics, time_constant=time_constant)  # fmt: skip
+    return types.SimpleNamespace(tam=np.diag(ARMS), thrusters=(thr,) * 6, n_thrusters=6,
+                                 M_RB=M_RB, M_A=M_A)  # fmt: skip
+
+
+def _robust_by_hand(h, h_att, noisy):
+    """robust_preset's docstring: K_i = k·m_i (k = 0.1 1/s on x, y, z; 10 1/s on φ, θ, ψ, then per
+    degree: × π/180); d_max = 0.2·c_i; tau_width = d_max·K_i·h/(m_i·c) with c = 0.1 and h replaced
+    by max(h, τ_rotor) on the attitudes; γ_d = 0.03·min(c_x, c_y, c_z); γ_b = 0.75·K_i on the
+    attitudes; membership_filter = 0.03 s with declared sensor noise, else 0."""
+    k = [0.1, 0.1, 0.1, 10.0, 10.0, 10.0]
+    hh = [h, h, h, h_att, h_att, h_att]
+    K, width, d_max, gamma_b = [], [], [], []
+    for i in range(6):
+        K_si = k[i] * MASS[i]
+        K.append(K_si * (DEG if i >= 3 else 1.0))
+        d_max.append(0.2 * CAP[i])
+        width.append(d_max[i] * K_si * hh[i] / (MASS[i] * 0.1))
+        gamma_b.append(0.75 * K[i] if i >= 3 else 0.0)
+    return {
+        "lam": 0.7, "K": K, "feedback": "kz", "frame": "earth", "membership": "smooth",
+        "tau_width": width, "d_max": d_max, "gamma_d": 0.03 * min(CAP[:3]), "sigma_d": 0.0,
+        "gamma_b": gamma_b, "robust_variant": "leakage", "leakage_update": "exact",
+        "compensator_at": "dof", "membership_filter": 0.03 if noisy else 0.0,
+    }  # fmt: skip
+
+
+def _assert_params_equal(got, want):
+    assert set(got) == set(want)
+    for key, v in want.items():
+        if isinstance(v, str):
+            assert got[key] == v, key
+        else:
+            np.testing.assert_allclose(got[key], v, rtol=1e-12, atol=0.0, err_msg=key)
+
+
+@pytest.mark.parametrize(
+    ("noise", "noisy"),
+    [((0.0, 0.0, 0.0), False), ((0.005, 0.0, 0.0), True), ((0.0, 0.0, 1e-6), True)],
+)
+def test_robust_preset_by_hand_for_a_described_vehicle(noise, noisy):
+    h = 0.002
+    got = robust_preset(ControllerContext(_described(), h, "dof", noise))
+    _assert_params_equal(got, _robust_by_hand(h, h, noisy))  # linear thrusters: τ_rotor = 0
+
+
+def test_robust_preset_attitude_layer_follows_the_rotor_lag():
+    # a t200 thruster with its own dynamics, τ = 0.05 s > h: the attitude widths use 0.05 s
+    v = _described(model="t200", dynamics=1, time_constant=0.05)
+    got = robust_preset(ControllerContext(v, 0.002, "dof"))
+    _assert_params_equal(got, _robust_by_hand(0.002, 0.05, False))
+    # τ_rotor below h: h stays
+    v = _described(model="t200", dynamics=1, time_constant=0.001)
+    got = robust_preset(ControllerContext(v, 0.002, "dof"))
+    _assert_params_equal(got, _robust_by_hand(0.002, 0.002, False))
+
+
+def test_robust_at_the_thrusters_by_hand_and_auto_level():
+    """DRFNNController.resolve: compensator_at = "thruster" by hand gives d_max = 0.2·u_j (the
+    thrust limit min(50, 40) = 40 N) and tau_width = d_max·k_pos·h/c (robust_preset's docstring);
+    "auto" follows plant.deadzone.level (resolve_auto)."""
+    h = 0.002
+    ctx = ControllerContext(_described(), h, "thruster")
+    vals = DRFNNController.resolve("robust", {"compensator_at": "thruster"}, ctx)
+    np.testing.assert_allclose(vals["d_max"], [0.2 * 40.0] * 6, rtol=1e-12)
+    np.testing.assert_allclose(vals["tau_width"], [0.2 * 40.0 * 0.1 * h / 0.1] * 6, rtol=1e-12)
+    # given widths are kept
+    vals = DRFNNController.resolve("robust", {"compensator_at": "thruster", "tau_width": 3.0}, ctx)
+    assert vals["tau_width"] == 3.0
+    for level, want in (("thruster", "thruster"), ("dof", "dof"), ("none", "dof")):
+        ctx = ControllerContext(_described(), h, level)
+        assert DRFNNController.resolve("paper", {}, ctx)["compensator_at"] == want, level
+        out = DRFNNController.resolve_auto({"compensator_at": "auto"}, ctx)
+        assert out == {"compensator_at": want}
+        assert DRFNNController.resolve_auto({}, ctx) == {}  # the default is "dof"
+    ctx = ControllerContext(_described(), h, "thruster")
+    assert DRFNNController.resolve_auto({"compensator_at": "dof"}, ctx)["compensator_at"] == "dof"
+
+
+# the recorded result of `uvdp tune scenarios/suite --controller drfnn --preset robust --trials 40
+# --seed 0` (commit 8a98458; objective 2.75 → 0.444): a change of these numbers is a retune and
+# must be made here too
+TUNED_RECORD = {"K_pos": 1.45844, "K_att": 4.82675, "lam": 2.23807, "gamma_d": 9.53464,
+                "tau_width": 0.915948, "gamma_b_att": 3.38699}  # fmt: skip
+
+
+def test_tuned_preset_is_the_robust_rule_times_the_recorded_multipliers():
+    assert TUNED == TUNED_RECORD
+    h = 0.002
+    got = tuned_preset(ControllerContext(_described(), h, "dof"))
+    want = _robust_by_hand(h, h, False)
+    t = TUNED_RECORD
+    want["K"] = [v * (t["K_pos"] if i < 3 else t["K_att"]) for i, v in enumerate(want["K"])]
+    want["lam"] = 0.7 * t["lam"]
+    want["gamma_d"] *= t["gamma_d"]
+    want["tau_width"] = [v * t["tau_width"] for v in want["tau_width"]]
+    want["gamma_b"] = [v * (t["gamma_b_att"] if i >= 3 else 1.0) for i, v in
+                       enumerate(want["gamma_b"])]  # fmt: skip
+    _assert_params_equal(got, want)
+
+
+def test_search_space_multipliers_bracket_the_preset():
+    """uvdp tune samples each multiplier log-uniformly (Search.log): the bounds must be > 0, and
+    the preset itself (multiplier 1) inside them. The declared space, as the class states it."""
+    space = DRFNNController.search_space
+    want = {"K_pos": ("K", 0.2, 5.0, (0, 1, 2)), "K_att": ("K", 0.2, 5.0, (3, 4, 5)),
+            "lam": ("lam", 0.3, 3.0, None), "gamma_d": ("gamma_d", 0.1, 10.0, None),
+            "tau_width": ("tau_width", 0.3, 10.0, None),
+            "gamma_b_att": ("gamma_b", 0.2, 5.0, (3, 4, 5))}  # fmt: skip
+    assert set(space) == set(want)
+    for label, (param, lo, hi, index) in want.items():
+        sp = space[label]
+        assert (sp.param, sp.low, sp.high, sp.index, sp.log) == (param, lo, hi, index, True)
+        assert 0.0 < sp.low < 1.0 < sp.high, label
+
+
+def test_kernel_with_unequal_explicit_centres_matches_step():
+    """The kernel reads the second input's centre c_l2 (params[oC + 2l + 1]); with the default
+    grid both inputs have equal centres, so use explicit, unequal ones and unequal widths."""
+    from controllers.drfnn import drfnn_kernel
+    from uvdp_mj.controller import Observation
+    from uvdp_mj.kinematics import jacobian
+
+    h = 1e-3
+    centres = ((-1.0, 1.5), (0.5, -0.7), (1.2, 0.1))
+    widths = ((1.0, 0.6), (0.8, 1.4), (1.5, 0.9))
+    thr = types.SimpleNamespace(min_thrust=-2000.0, max_thrust=2000.0)
+    veh = types.SimpleNamespace(tam=np.eye(6), thrusters=(thr,) * 6, n_thrusters=6)
+    c = DRFNNController(n_rules=3, centres=centres, widths=widths, W0=0.4, WR0=0.3,
+                        compensator_at="dof")  # fmt: skip
+    c.reset(veh, np.random.default_rng(0), h)
+    fk = c.fast_kernel()
+    state, cmd = fk.state.copy(), np.zeros(fk.n_cmd)
+    internals = np.zeros(sum(fk.internal_sizes.values()))
+    rng = np.random.default_rng(5)
+    for k in range(30):
+        eta = rng.normal(0.0, [1.0, 1.0, 1.0, 0.2, 0.2, 0.5])
+        J = jacobian(eta)
+        eta_dot = rng.normal(0.0, 0.05, 6)
+        y_ref = eta + rng.normal(0.0, 0.05, 6)
+        obs = Observation(k * h, eta, eta_dot, np.linalg.solve(J, eta_dot), y_ref,
+                          eta_dot + rng.normal(0.0, 0.05, 6), np.zeros(6), J)  # fmt: skip
+        want = c.step(obs)
+        drfnn_kernel(obs.t, obs.flat(), obs.J, fk.params, state, cmd, internals)
+        np.testing.assert_allclose(cmd, want, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(internals, np.concatenate(list(c.internals().values())),
+                                   rtol=1e-12, atol=1e-12)  # fmt: skip
