@@ -244,6 +244,8 @@ def register() -> None:
         gym.register(
             id="uvdp/StationKeeping-v0",
             entry_point="uvdp_mj.gym:StationKeepingEnv",
+            # gym.make_vec(id, num_envs=N): N environments on the compiled loop (uvdp_mj.vector)
+            vector_entry_point="uvdp_mj.vector:StationKeepingVectorEnv",
             # the environment truncates its own episodes (episode_steps): no TimeLimit wrapper
             max_episode_steps=None,
         )

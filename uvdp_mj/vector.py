@@ -1,0 +1,370 @@
+"""N station-keeping environments stepped together in one process (``gymnasium.vector``).
+
+``StationKeepingVectorEnv(scenario, num_envs, …)`` — or, with ``import uvdp_mj.gym``,
+``gym.make_vec("uvdp/StationKeeping-v0", num_envs=N)`` (the id's ``vector_entry_point``) — is
+``num_envs`` copies of ``uvdp_mj.gym.StationKeepingEnv`` whose ``step`` runs each copy's action
+through the **compiled closed loop** (``uvdp_mj.loop.run_compiled``: one numba call of
+``steps_per_action`` physics steps per environment, MuJoCo through its C API), not through the
+single environment's Python split step. The chunks of the N environments run in a thread pool
+(``threads``): the compiled chunk releases the GIL, so they overlap on several cores.
+
+Same spaces, units, reward and noise as the single environment (docs/VECTOR.md; a policy trained on
+one runs on the other): ``single_action_space`` Box(−1, 1, (6,)) for ``action="wrench"`` (each DOF
+scaled by the vehicle's capacity, ``uvdp_mj.env.action_scale``) or (n,) for ``"thrusts"``;
+``single_observation_space`` the Dict of ``uvdp_mj.env.OBSERVATION`` (or Box(36) with
+``flatten=True``), measured with the scenario's ``[plant.sensors]`` noise drawn from each
+environment's own seeded generator; ``info["true"]`` the true state; reward ``uvdp_mj.env.Reward``
+or any callable (true state, normalised action) → float. Environment i reset with ``seed=s`` is the
+single environment reset with ``seed=s + i`` (Gymnasium's ``SyncVectorEnv`` rule): same noise, same
+trajectory (to rounding, tests/test_vector.py).
+
+How an action is held on the compiled loop: each environment's Simulation is built with
+``controllers.action_hold.ActionHold``, whose plug-in kernel copies its ``params`` (the physical
+command, written by ``step``) into the loop's command on each control step. Recording is off (a
+record of two rows, ``output.decimation`` = 10⁹): memory per environment is flat in the episode
+length. Autoreset: Gymnasium ≥ 1.0 ``AutoresetMode`` (NEXT_STEP by default, SAME_STEP, DISABLED).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from controllers.action_hold import ActionHold, action_hold_kernel
+from controllers.kernels import plugin_cfunc
+from uvdp_mj import env as dpenv
+from uvdp_mj import loop as L
+from uvdp_mj import sim as simmod
+from uvdp_mj.gym import ACTION_PERIOD, DEFAULT_SCENARIO, EPISODE_STEPS, OBS_KEYS
+from uvdp_mj.plant import body_state
+from uvdp_mj.scenario import load_scenario
+
+#: record every 10⁹ physics steps: the record matrix has two rows whatever the episode length
+NO_RECORD = 10**9
+_NUMERICAL = (np.linalg.LinAlgError, ZeroDivisionError, FloatingPointError)
+
+
+class _Unit:
+    """One environment of the vector: its Simulation on the compiled loop, task, generator.
+
+    Duck-types the parts of ``uvdp_mj.env.DPPhysics`` that ``DPTask.true_state`` reads (``pose``
+    and ``_sim``), so that the true state and the measured observation are computed by the same
+    code as in the single environment."""
+
+    def __init__(self, scn, action: str, reward):
+        holder = ActionHold(action)
+        sim = simmod.build(scn, controller=holder)
+        sim.kernel_cfunc = plugin_cfunc(action_hold_kernel)
+        sim.loop.I[L.I_KADDR] = sim.kernel_cfunc.address
+        self._sim = sim
+        self.model, self.data, self.loop = sim.model, sim.data, sim.loop
+        self.n_steps = sim.n_steps
+        self.repeat = sim.ctrl_every
+        # the loop's arrays are reset in place (the compiled call keeps the same arrays); the
+        # read-only ones (numba types them read-only: the loop never writes them) need no reset
+        self._pristine = {
+            k: np.array(v, copy=True) for k, v in vars(sim.loop).items() if v.flags.writeable
+        }
+        self._qpos0 = sim.data.qpos.copy()
+        self._qvel0 = sim.data.qvel.copy()
+        self.task = dpenv.DPTask(
+            scn, action, sim.vehicle.n_thrusters, random=scn.scenario.seed, reward=reward
+        )
+        self.task.action_scale = dpenv.action_scale(sim.vehicle, action)
+        self.np_random: np.random.Generator | None = None
+        self.np_random_seed: int | None = None
+        self.steps = 0
+        self.numerical_error = ""
+        L.prepare_compiled(self.model, self.data, self.loop)
+
+    # -- DPPhysics' interface for DPTask ---------------------------------------------------------
+    def pose(self):
+        Ld = self.loop
+        eta, nu, eta_dot, R = np.zeros(6), np.zeros(6), np.zeros(6), np.zeros((3, 3))
+        body_state(self.data.qpos, self.data.qvel, Ld.I[L.I_QPOS], Ld.I[L.I_QVEL],
+                   Ld.F[L.F_PSI_PREV], R, eta, nu, eta_dot)  # fmt: skip
+        return eta, nu, eta_dot
+
+    @property
+    def diverged(self) -> bool:
+        return int(self.loop.I[L.I_STATUS]) != L.ST_OK
+
+    @property
+    def time_now(self) -> float:
+        return int(self.loop.I[L.I_K]) * self._sim.scenario.sim.timestep
+
+    # -- episode ---------------------------------------------------------------------------------
+    def reset(self, seed: int | None) -> None:
+        if seed is not None or self.np_random is None:
+            self.np_random, self.np_random_seed = seeding.np_random(seed)
+        self.task.noise_rng = self.np_random
+        for name, value in self._pristine.items():
+            getattr(self.loop, name)[...] = value
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[:] = self._qpos0
+        self.data.qvel[:] = self._qvel0
+        mujoco.mj_forward(self.model, self.data)
+        self.steps = 0
+        self.numerical_error = ""
+
+    def advance(self) -> None:
+        """One action: ``repeat`` physics steps of the compiled loop (GIL released inside)."""
+        Ld = self.loop
+        k_end = min(int(Ld.I[L.I_K]) + self.repeat, self.n_steps)
+        try:
+            L.run_compiled(self.model, self.data, Ld, k_end)
+        except _NUMERICAL as exc:  # as sim.execute: a numerical breakdown is a divergence
+            Ld.I[L.I_STATUS] = L.ST_NUMERICAL
+            self.numerical_error = f"{type(exc).__name__}: {exc}"
+        self.steps += 1
+
+
+class StationKeepingVectorEnv(VectorEnv):
+    """``num_envs`` station-keeping environments on the compiled loop (module docstring).
+
+    scenario, action, action_period, episode_steps, reward, flatten, overrides: as
+    ``uvdp_mj.gym.StationKeepingEnv`` (the same scenario for every environment); threads: worker
+    threads that step the environments' compiled chunks (default ``min(num_envs, CPUs)``; 1: in the
+    calling thread, no pool — the results are bit-identical either way); autoreset_mode: a
+    ``gymnasium.vector.AutoresetMode`` or its value ("next_step", "same_step", "disabled").
+    """
+
+    def __init__(
+        self,
+        scenario: str | Path | None = None,
+        num_envs: int = 1,
+        *,
+        action: str = "wrench",
+        action_period: float = ACTION_PERIOD,
+        episode_steps: int = EPISODE_STEPS,
+        reward: dpenv.RewardFn | None = None,
+        flatten: bool = False,
+        overrides: list[str] | dict[str, Any] | None = None,
+        threads: int | None = None,
+        autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
+    ):
+        if num_envs < 1:
+            raise ValueError("num_envs must be >= 1")
+        if episode_steps < 1:
+            raise ValueError("episode_steps must be >= 1")
+        if action not in ("wrench", "thrusts"):
+            raise ValueError("action must be 'wrench' or 'thrusts'")
+        self.num_envs = int(num_envs)
+        self.scenario_path = Path(scenario) if scenario is not None else DEFAULT_SCENARIO
+        self.action_kind = action
+        self.action_period = float(action_period)
+        self.episode_steps = int(episode_steps)
+        self.autoreset_mode = AutoresetMode(autoreset_mode)
+        self.metadata = {"autoreset_mode": self.autoreset_mode, "render_modes": []}
+        self.render_mode = None
+        sets = dpenv.with_overrides(
+            overrides,
+            {
+                "sim.control_period": self.action_period,
+                "scenario.duration": self.action_period * self.episode_steps,
+                "output.compare": {},
+                "output.decimation": NO_RECORD,
+                "output.rerun": False,
+                "output.plots": False,
+            },
+        )
+        scn = load_scenario(self.scenario_path, sets)
+        self.scenario = scn
+        self.units = [_Unit(scn, action, reward) for _ in range(self.num_envs)]
+        u0 = self.units[0]
+        self.steps_per_action = u0.repeat
+        self.action_scale = u0.task.action_scale
+        self.reward_fn = u0.task.reward
+        n = 6 if action == "wrench" else u0._sim.vehicle.n_thrusters
+        self.single_action_space = spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float64)
+        bounds = dpenv.observation_bounds()
+        self.flatten = flatten
+        if flatten:
+            lo = np.concatenate([bounds[k][0] for k in OBS_KEYS])
+            hi = np.concatenate([bounds[k][1] for k in OBS_KEYS])
+            self.single_observation_space = spaces.Box(lo, hi, dtype=np.float64)
+        else:
+            self.single_observation_space = spaces.Dict(
+                {k: spaces.Box(lo, hi, dtype=np.float64) for k, (lo, hi) in bounds.items()}
+            )
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        if threads is None:
+            threads = min(self.num_envs, len(os.sched_getaffinity(0)))
+        self.threads = max(1, min(int(threads), self.num_envs))
+        # contiguous groups of environments, one task per thread per step
+        self._groups = [list(g) for g in np.array_split(np.arange(self.num_envs), self.threads)]
+        self._pool = ThreadPoolExecutor(self.threads) if self.threads > 1 else None
+        self._commands = np.zeros((self.num_envs, n))
+        self._autoreset = np.zeros(self.num_envs, bool)
+
+    # -- Gymnasium vector API ----------------------------------------------------------------------
+    def reset(
+        self,
+        *,
+        seed: int | Sequence[int | None] | None = None,
+        options: dict[str, Any] | None = None,
+    ):
+        """Reset every environment (or those of ``options["reset_mask"]``); ``seed``: None, an int
+        s (environment i gets s + i) or one seed per environment. Other options are ignored."""
+        if seed is None:
+            seeds: list[int | None] = [None] * self.num_envs
+        elif isinstance(seed, (int, np.integer)):
+            super().reset(seed=int(seed))  # the vector's own np_random (action_space sampling)
+            seeds = [int(seed) + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"seed: one per environment ({self.num_envs}), got {len(seeds)}")
+        mask = np.ones(self.num_envs, bool)
+        if options is not None and "reset_mask" in options:
+            mask = np.asarray(options["reset_mask"])
+            if mask.shape != (self.num_envs,) or mask.dtype != np.bool_ or not mask.any():
+                raise ValueError("options['reset_mask']: a bool array of num_envs, one True")
+        for i in np.flatnonzero(mask):
+            self.units[i].reset(seeds[i])
+            self._commands[i] = 0.0
+        self._autoreset[mask] = False
+        # every environment's observation is returned (the others' are unchanged)
+        trues = [self._true(u) for u in self.units]
+        obs = self._observe(trues, mask)
+        return obs, self._infos(trues, mask)
+
+    def step(self, actions):
+        a = np.clip(np.asarray(actions, dtype=np.float64).reshape(self.action_space.shape), -1, 1)
+        neg, pos = self.action_scale
+        command = np.where(a >= 0, a * pos, a * neg)
+        if self.autoreset_mode == AutoresetMode.DISABLED and self._autoreset.any():
+            raise RuntimeError(
+                "autoreset_mode DISABLED: reset the finished environments first "
+                "(reset(options={'reset_mask': …}))"
+            )
+        resetting = self._autoreset.copy() if self.autoreset_mode == AutoresetMode.NEXT_STEP else \
+            np.zeros(self.num_envs, bool)  # fmt: skip
+        stepping = ~resetting
+        for i in np.flatnonzero(stepping):
+            self.units[i].loop.cparams[:] = command[i]
+            self._commands[i] = command[i]
+        for i in np.flatnonzero(resetting):
+            self.units[i].reset(None)
+            self._commands[i] = 0.0
+        self._run(stepping)
+
+        rewards = np.zeros(self.num_envs)
+        terminated = np.zeros(self.num_envs, bool)
+        truncated = np.zeros(self.num_envs, bool)
+        trues = []
+        for i, u in enumerate(self.units):
+            true = self._true(u)
+            trues.append(true)
+            if stepping[i]:
+                rewards[i] = float(self.reward_fn(dpenv._clip(true), a[i]))
+                terminated[i] = u.diverged
+                truncated[i] = (not terminated[i]) and u.steps >= self.episode_steps
+        done = terminated | truncated
+        final = {}
+        if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
+            final_obs = np.full(self.num_envs, None, dtype=object)
+            final_info: dict[str, Any] = {}
+            for i in np.flatnonzero(done):
+                final_obs[i] = self._single_obs(self.units[i].task.measure(trues[i]))
+                final_info = self._add_info(final_info, self._info(self.units[i], trues[i]), i)
+                self.units[i].reset(None)
+                self._commands[i] = 0.0
+                trues[i] = self._true(self.units[i])
+            final = {"final_obs": final_obs, "_final_obs": done.copy(),
+                     "final_info": final_info, "_final_info": done.copy()}  # fmt: skip
+        self._autoreset = done.copy()
+        obs = self._observe(trues, np.ones(self.num_envs, bool))
+        infos = self._infos(trues, np.ones(self.num_envs, bool))
+        infos.update(final)
+        return obs, rewards, terminated, truncated, infos
+
+    def close_extras(self, **kwargs: Any) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
+
+    # -- helpers -----------------------------------------------------------------------------------
+    def _run(self, stepping: np.ndarray) -> None:
+        """Advance the environments of ``stepping`` by one action (in the pool if any)."""
+        units = self.units
+
+        def work(group):
+            for i in group:
+                if stepping[i]:
+                    units[i].advance()
+
+        if self._pool is None:
+            work(range(self.num_envs))
+            return
+        for f in [self._pool.submit(work, g) for g in self._groups]:
+            f.result()
+
+    @staticmethod
+    def _true(u: _Unit) -> dict[str, np.ndarray]:
+        """The true state, unclipped (the measurement clips after adding noise, as the single
+        environment does; reward and ``info`` see it clipped)."""
+        return u.task.true_state(u)
+
+    def _single_obs(self, obs: dict[str, np.ndarray]):
+        if self.flatten:
+            return np.concatenate([obs[k] for k in OBS_KEYS])
+        return {k: obs[k] for k in OBS_KEYS}
+
+    def _observe(self, trues: list[dict], fresh: np.ndarray):
+        """The batched measured observation; noise is drawn for the environments of ``fresh``
+        (the others — not reset by a masked reset — keep their last observation)."""
+        if not hasattr(self, "_last_obs"):
+            self._last_obs = [None] * self.num_envs
+        for i, u in enumerate(self.units):
+            if fresh[i] or self._last_obs[i] is None:
+                self._last_obs[i] = u.task.measure(trues[i])
+        if self.flatten:
+            return np.stack([np.concatenate([o[k] for k in OBS_KEYS]) for o in self._last_obs])
+        return {k: np.stack([o[k] for o in self._last_obs]) for k in OBS_KEYS}
+
+    def _info(self, u: _Unit, true: dict[str, np.ndarray]) -> dict[str, Any]:
+        i = self.units.index(u)
+        return {
+            "true": {k: np.array(v) for k, v in dpenv._clip(true).items()},
+            "t": float(u.time_now),
+            "diverged": bool(u.diverged),
+            "command": self._commands[i].copy(),
+        }
+
+    def _infos(self, trues: list[dict], mask: np.ndarray) -> dict[str, Any]:
+        """Batched info (Gymnasium's layout: each key with its ``_key`` mask)."""
+        m = np.asarray(mask, bool).copy()
+        clipped = [dpenv._clip(t) for t in trues]
+        true = {k: np.stack([t[k] for t in clipped]) for k in OBS_KEYS}
+        true.update({f"_{k}": m.copy() for k in OBS_KEYS})
+        return {
+            "true": true,
+            "_true": m.copy(),
+            "t": np.array([u.time_now for u in self.units]),
+            "_t": m.copy(),
+            "diverged": np.array([u.diverged for u in self.units]),
+            "_diverged": m.copy(),
+            "command": self._commands.copy(),
+            "_command": m.copy(),
+        }
+
+
+def make_vec(num_envs: int = 1, **kwargs) -> StationKeepingVectorEnv:
+    """``gym.make_vec("uvdp/StationKeeping-v0", num_envs, vectorization_mode="vector_entry_point",
+    **kwargs)``'s creator (the id's ``vector_entry_point``)."""
+    return StationKeepingVectorEnv(num_envs=num_envs, **kwargs)
+
+
+__all__ = ["StationKeepingVectorEnv", "make_vec", "NO_RECORD"]
