@@ -23,6 +23,7 @@ from uvdp_mj.plant import (
     cross,
     deadzone,
     hydro_qfrc,
+    hydro_qfrc_fluid,
     kirchhoff_coriolis,
     thruster_update,
     wrench_of,
@@ -222,3 +223,94 @@ def test_each_fault_kind_of_a_scenario_reaches_the_thruster(tmp_path, kind, valu
         np.testing.assert_array_equal(got, 0.0)
     # the wrench delivered is the commanded one: the allocation knew about the fault
     np.testing.assert_allclose(res.tau_applied[1:], res.tau_cmd[1:], atol=1e-6)
+
+
+def _fossen_fluid(
+    R, nu, bias_body, tau_thr, tau_dist, M_RB, M_A, D_l, D_q, r_b, B, v_f, a_f, rho_V
+):
+    """Fossen 2021 §10.1 (eq. 10.4) in a fluid moving with v_f and accelerating with a_f (NED):
+    ν_c = [Rᵀv_f; 0], ν̇_c = d/dt(Rᵀv_f) = Rᵀa_f − ω × Rᵀv_f (Ṙᵀ = −S(ω)Rᵀ), plus the
+    Froude–Krylov force of the accelerating flow on the displaced mass ρ∇ (Faltinsen 1990 §3.3:
+    the undisturbed pressure gradient ρ a_f over the volume, acting at the centre of buoyancy)."""
+    vc = R.T @ v_f
+    ac = R.T @ a_f
+    nuc_dot = np.r_[ac - np.cross(nu[3:], vc), 0, 0, 0]
+    nu_r = nu - np.r_[vc, 0, 0, 0]
+    fB = R.T @ np.array([0.0, 0.0, -B])
+    f_fk = rho_V * ac
+    g = np.r_[fB + f_fk, np.cross(r_b, fB) + np.cross(r_b, f_fk)]
+    D = np.diag(D_l) + np.diag(D_q * np.abs(nu_r))
+    tau_h = tau_dist - C_of(M_A, nu_r) @ nu_r - D @ nu_r + g
+    nu_dot = np.linalg.solve(M_RB + M_A, tau_thr + tau_h - bias_body + M_A @ nuc_dot)
+    return nu_dot, tau_h - M_A @ (nu_dot - nuc_dot)
+
+
+@pytest.mark.parametrize(
+    ("v_f", "a_f", "rho_V"),
+    [
+        ((0.5, -0.3, 0.1), (0.0, 0.0, 0.0), 0.0),
+        ((0.5, -0.3, 0.1), (0.2, -0.7, 0.4), 0.0),  # fluid acceleration, Froude–Krylov off
+        ((-0.2, 0.6, -0.4), (0.3, 0.5, -0.8), 153.0),  # ρ∇ = B/g for B = 1500 N
+        ((0.0, 0.0, 0.0), (-0.6, 0.1, 0.9), 153.0),
+    ],
+)
+def test_hydro_qfrc_fluid_is_fossen_relative_velocity_and_froude_krylov(v_f, a_f, rho_V):
+    R = R_of(-0.25, 0.35, -2.0)
+    M_RB = spd(seed=5, scale=50.0)
+    M_A = spd(seed=6, scale=20.0)
+    nu = np.array([0.4, 0.3, -0.2, -0.12, 0.2, 0.15])
+    qvel_adr = 2
+    qfrc_bias = np.full(9, np.nan)
+    qfrc_bias[qvel_adr : qvel_adr + 6] = [-25.0, 35.0, 380.0, -4.0, 6.0, -2.0]
+    bias_body = np.r_[R.T @ qfrc_bias[qvel_adr : qvel_adr + 3], qfrc_bias[qvel_adr + 3 :][:3]]
+    bias_body = bias_body + M_RB[:, :3] @ np.cross(nu[3:], nu[:3])
+    tau_thr = np.array([-80.0, 60.0, 25.0, -12.0, 7.0, 9.0])
+    tau_dist = np.array([2.0, -3.0, 6.0, -0.4, 0.3, 1.2])
+    D_l = np.array([75.0, 105.0, 210.0, 35.0, 45.0, 55.0])
+    D_q = np.array([710.0, 820.0, 930.0, 310.0, 420.0, 530.0])
+    r_b = np.array([0.03, -0.05, -0.25])  # three distinct components: r_b × f fully exercised
+    B = 1500.0
+    v_f, a_f = np.array(v_f), np.array(a_f)
+    qfrc, nu_dot = np.full(9, np.nan), np.empty(6)
+    hydro_qfrc_fluid(R, nu, qfrc_bias, qvel_adr, tau_thr, tau_dist, M_RB, M_A,
+                     np.linalg.inv(M_RB + M_A), D_l, D_q, r_b, B, v_f, a_f, rho_V, qfrc,
+                     nu_dot)  # fmt: skip
+    want_dot, tau_h = _fossen_fluid(R, nu, bias_body, tau_thr, tau_dist, M_RB, M_A, D_l, D_q,
+                                    r_b, B, v_f, a_f, rho_V)  # fmt: skip
+    np.testing.assert_allclose(nu_dot, want_dot, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(qfrc[qvel_adr : qvel_adr + 6], np.r_[R @ tau_h[:3], tau_h[3:]],
+                               rtol=1e-10, atol=1e-9)  # fmt: skip
+    assert np.isnan(qfrc[:qvel_adr]).all() and np.isnan(qfrc[qvel_adr + 6 :]).all()
+    np.testing.assert_allclose(M_RB @ nu_dot, tau_thr + tau_h - bias_body, rtol=1e-9, atol=1e-9)
+    if not a_f.any():  # no fluid acceleration: the constant-current kernel, bit for bit
+        q0, n0 = np.full(9, np.nan), np.empty(6)
+        hydro_qfrc(R, nu, qfrc_bias, qvel_adr, tau_thr, tau_dist, M_RB, M_A,
+                   np.linalg.inv(M_RB + M_A), D_l, D_q, r_b, B, v_f, q0, n0)  # fmt: skip
+        np.testing.assert_array_equal(n0, nu_dot)
+        np.testing.assert_array_equal(q0[qvel_adr : qvel_adr + 6], qfrc[qvel_adr : qvel_adr + 6])
+
+
+def test_a_neutral_body_in_an_accelerating_fluid_moves_with_it():
+    """Module docstring: r_b = r_g, m = ρ∇, W = B, no thrust, moving with the fluid (ν_r = 0):
+    (M_RB + M_A)(ν̇ − ν̇_c) = 0, i.e. the body accelerates as the fluid does (ν̇ = ν̇_c). The
+    rigid-body bias of such a body at rest relative to the fluid is the weight alone."""
+    R = R_of(0.1, -0.2, 0.7)
+    m, rg = 153.0, np.array([0.0, 0.0, 0.1])
+    M_RB = np.zeros((6, 6))
+    M_RB[:3, :3] = m * np.eye(3)
+    M_RB[:3, 3:] = -m * S(rg)
+    M_RB[3:, :3] = m * S(rg)
+    M_RB[3:, 3:] = np.diag([20.0, 25.0, 30.0]) - m * S(rg) @ S(rg)
+    M_A = spd(seed=7, scale=10.0)
+    W = m * 9.81
+    v_f, a_f = np.array([0.3, -0.2, 0.1]), np.array([0.5, 0.4, -0.3])
+    nu = np.r_[R.T @ v_f, 0.0, 0.0, 0.0]  # moving with the fluid, not rotating
+    # MuJoCo's qfrc_bias at ω = 0: the weight only, +W along NED z on the world force rows
+    # (qfrc_bias is what the applied forces must cancel), the moment r_g × f_W in the body frame
+    fW_b = R.T @ np.array([0.0, 0.0, W])
+    qfrc_bias = np.r_[-R @ fW_b, -np.cross(rg, fW_b)]
+    qfrc, nu_dot = np.empty(6), np.empty(6)
+    hydro_qfrc_fluid(R, nu, qfrc_bias, 0, np.zeros(6), np.zeros(6), M_RB, M_A,
+                     np.linalg.inv(M_RB + M_A), np.full(6, 50.0), np.full(6, 300.0), rg, W,
+                     v_f, a_f, m, qfrc, nu_dot)  # fmt: skip
+    np.testing.assert_allclose(nu_dot, np.r_[R.T @ a_f, 0.0, 0.0, 0.0], rtol=1e-9, atol=1e-12)

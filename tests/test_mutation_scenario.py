@@ -501,3 +501,145 @@ def test_the_first_of_equally_good_union_errors_is_reported():
     line = bad("zeta", **{"reference.prefilter": {"zeta": [0, 0, 1, 1, 1, 1]}})
     assert line.startswith("<scenario>: reference.prefilter.zeta[0]: "), line
     assert "more error" not in line  # one location group
+
+
+# -- sweep files: vectors, same_as, [set] and --set (the sweep code of scenario.py) --------------------
+SWEEP_TEXT = """\
+base = "base.toml"
+samples = 3
+seed = 7
+"""
+
+
+def _sweep(tmp_path, extra="", overrides=None):
+    (tmp_path / "base.toml").write_text("x = 1\n")  # load_sweep only checks that the base exists
+    p = tmp_path / "sweep.toml"
+    p.write_text(SWEEP_TEXT + extra)
+    return S.load_sweep(p, overrides)
+
+
+def _stream(seed, *key):
+    """SweepConfig.draw's documented streams: SeedSequence(seed, spawn_key=(sample, crc32(key)[,
+    component]))."""
+    import zlib
+
+    i, name, *j = key
+    return np.random.default_rng(
+        np.random.SeedSequence(seed, spawn_key=(i, zlib.crc32(name.encode()), *j))
+    )
+
+
+def test_vector_components_fixed_and_sampled_in_order(tmp_path):
+    key = "plant.current.velocity"
+    cfg = _sweep(tmp_path, f'[parameters]\n"{key}" = [0.5, {{ uniform = [-1, 1] }}, 2, '
+                           "{ choice = [3, 4] }]\n")  # fmt: skip
+    for i, ov in enumerate(cfg.draw()):
+        want = [0.5, _stream(7, i, key, 1).uniform(-1, 1), 2.0,
+                [3, 4][int(_stream(7, i, key, 3).integers(0, 2, 1)[0])]]  # fmt: skip
+        assert ov[key] == want
+        assert type(ov[key][2]) is float  # a fixed int component is a float
+    one = _sweep(tmp_path, f'[parameters]\n"{key}" = [{{ normal = [0, 1] }}]\n')  # one component
+    assert len(one.draw()[0][key]) == 1
+    # an empty list, a boolean component: no distribution
+    for text in ("[]", "[true, 0.0]"):
+        with pytest.raises(UvdpInputError) as ei:
+            _sweep(tmp_path, f'[parameters]\n"{key}" = {text}\n')
+        line = str(ei.value)
+        assert f'parameters."{key}"' in line and "\n" not in line, line
+        if text == "[]":
+            assert "needs 1 values, has 0" in line, line
+        else:
+            assert f'parameters."{key}"[0]: expected one of' in line, line
+
+
+def test_same_as_copies_after_every_sampled_key(tmp_path):
+    a, b, c = "vehicle.overrides.buoyancy_scale", "vehicle.overrides.mass_scale", "sim.timestep"
+    # the same_as key comes first: the keys after it are still drawn
+    cfg = _sweep(tmp_path, f'[parameters]\n"{a}" = {{ same_as = "{b}" }}\n'
+                           f'"{b}" = {{ uniform = [0.8, 1.2] }}\n"{c}" = {{ uniform = [1, 2] }}\n')  # fmt: skip
+    for i, ov in enumerate(cfg.draw()):
+        assert ov[b] == _stream(7, i, b).uniform(0.8, 1.2)
+        assert ov[c] == _stream(7, i, c).uniform(1, 2)
+        assert ov[a] == ov[b]
+    with pytest.raises(UvdpInputError, match=f'parameters."{a}": same_as: "{c}x" is not a sampled'):
+        _sweep(tmp_path, f'[parameters]\n"{a}" = {{ same_as = "{c}x" }}\n')
+
+
+def test_set_table_is_flattened_and_keeps_empty_tables(tmp_path):
+    cfg = _sweep(tmp_path, "[set]\nscenario.duration = 5.0\nexpect = {}\n"
+                           '"controller.params" = { lam = 0.5 }\nname = "s"\n')  # fmt: skip
+    assert cfg.set == {"scenario.duration": 5.0, "expect": {}, "controller.params.lam": 0.5,
+                       "name": "s"}  # fmt: skip
+    assert S._flatten_set({"a": {"b": {}, "c": 1}, "d": 2}) == {"a.b": {}, "a.c": 1, "d": 2}
+    # every sample starts from scenario.seed and the [set] values
+    for ov in cfg.draw():
+        assert list(ov) == ["scenario.seed", "scenario.duration", "expect",
+                            "controller.params.lam", "name"]  # fmt: skip
+
+
+def test_set_overrides_are_routed_by_their_first_part(tmp_path):
+    m = "vehicle.overrides.mass_scale"
+    cfg = _sweep(
+        tmp_path,
+        overrides=["set.scenario.duration=2.5", f'parameters."{m}"={{ normal = [1.0, 0.1] }}',
+                   "samples=5", 'set."plant.current.velocity"=[0.1, 0, 0]'],
+    )  # fmt: skip
+    assert cfg.samples == 5  # the override after a set. one is applied too
+    assert cfg.set == {"scenario.duration": 2.5, "plant.current.velocity": [0.1, 0, 0]}
+    assert list(cfg.parameters) == [m] and cfg.parameters[m] == S.Normal(normal=(1.0, 0.1))
+    # the whole table at once, and a key whose last part is "set" (not the [set] table)
+    cfg = _sweep(tmp_path, overrides={"set": {"scenario.duration": 3.0},
+                                      "parameters.set": {"uniform": [0, 1]}})  # fmt: skip
+    assert cfg.set == {"scenario.duration": 3.0}
+    assert list(cfg.parameters) == ["set"]
+    # into an existing [set] table
+    cfg = _sweep(tmp_path, "[set]\nexpect = {}\n", ["set.scenario.duration=4.0"])
+    assert cfg.set == {"expect": {}, "scenario.duration": 4.0}
+
+
+def test_set_override_errors_name_the_key_and_the_value_in_the_way(tmp_path):
+    p = tmp_path / "sweep.toml"
+    with pytest.raises(UvdpInputError) as ei:
+        _sweep(tmp_path, "set = 3\n", ["set.scenario.duration=1"])
+    assert str(ei.value) == f"{p}: --set set.scenario.duration: set is a value, not a table"
+    with pytest.raises(UvdpInputError) as ei:
+        _sweep(tmp_path, overrides=["seed.a.b=1"])
+    assert str(ei.value) == f"{p}: --set seed.a.b: seed is a value, not a table"
+    with pytest.raises(UvdpInputError) as ei:
+        _sweep(tmp_path, '[parameters]\n"sim.timestep" = { uniform = [1, 2] }\n',
+               ['parameters."sim.timestep".uniform.x=1'])  # fmt: skip
+    assert str(ei.value) == (
+        f'{p}: --set parameters."sim.timestep".uniform.x: parameters.sim.timestep.uniform is a '
+        "value, not a table"
+    )
+
+
+def test_a_key_both_set_and_sampled_is_named_once(tmp_path):
+    a, b = "sim.timestep", "scenario.duration"
+    p = tmp_path / "sweep.toml"
+    for keys in ([a], [a, b]):
+        text = "[set]\n" + "".join(f'"{k}" = 1.0\n' for k in keys) + "[parameters]\n"
+        text += "".join(f'"{k}" = {{ uniform = [1, 2] }}\n' for k in keys)
+        with pytest.raises(UvdpInputError) as ei:
+            _sweep(tmp_path, text)
+        assert str(ei.value) == f'{p}: set."{a}": is sampled too (parameters."{a}")'
+
+
+def test_waves_defaults_are_the_documented_ones():
+    """The optional [plant.waves] table (left out of test_defaults_are_the_documented_ones)."""
+    w = S.scenario_to_dict(ok(**{"plant.waves": {"hs": 1.0, "tp": 6.0}}))["plant"]["waves"]
+    doc = {k.removeprefix("plant.waves."): _parse_default(t) for k, t in _doc_defaults()
+           if k.startswith("plant.waves.")}  # fmt: skip
+    assert set(doc) == set(w)
+    for k, want in doc.items():
+        if want is ...:  # required
+            continue
+        assert w[k] == want and type(w[k]) is type(want), (k, w[k], want)
+
+
+def test_a_bad_current_direction_is_one_error():
+    """direction fails: the bounds check of direction_max then has no direction (its fallback
+    must not add an error when the bounds hold 0)."""
+    cur = {"speed": 0.5, "direction": "x", "direction_min": -10.0, "direction_max": 0.5}
+    line = bad("plant.current.direction", **{"plant.current": cur})
+    assert "more error" not in line and "direction_max" not in line, line
