@@ -136,7 +136,7 @@ class StationKeepingVectorEnv(VectorEnv):
     ``uvdp_mj.gym.StationKeepingEnv`` (the same scenario for every environment); threads: worker
     threads that step the environments' compiled chunks (default ``min(num_envs, CPUs)``; 1: in the
     calling thread, no pool — the results are bit-identical either way); autoreset_mode: a
-    ``gymnasium.vector.AutoresetMode`` or its value ("next_step", "same_step", "disabled").
+    ``gymnasium.vector.AutoresetMode``, its value or name ("NextStep" or "next_step", …).
     """
 
     def __init__(
@@ -164,7 +164,7 @@ class StationKeepingVectorEnv(VectorEnv):
         self.action_kind = action
         self.action_period = float(action_period)
         self.episode_steps = int(episode_steps)
-        self.autoreset_mode = AutoresetMode(autoreset_mode)
+        self.autoreset_mode = _autoreset_mode(autoreset_mode)
         self.metadata = {"autoreset_mode": self.autoreset_mode, "render_modes": []}
         self.render_mode = None
         sets = dpenv.with_overrides(
@@ -359,6 +359,19 @@ class StationKeepingVectorEnv(VectorEnv):
             "command": self._commands.copy(),
             "_command": m.copy(),
         }
+
+
+def _autoreset_mode(mode) -> AutoresetMode:
+    """An ``AutoresetMode``, its value ("NextStep") or its name in any case ("next_step")."""
+    if isinstance(mode, AutoresetMode):
+        return mode
+    key = str(mode).replace("_", "").replace("-", "").lower()
+    for m in AutoresetMode:
+        if key in (m.value.lower(), m.name.replace("_", "").lower()):
+            return m
+    raise ValueError(
+        f"autoreset_mode: one of {', '.join(m.value for m in AutoresetMode)} (got {mode!r})"
+    )
 
 
 def make_vec(num_envs: int = 1, **kwargs) -> StationKeepingVectorEnv:
