@@ -46,6 +46,7 @@ from uvdp_mj import env as dpenv
 from uvdp_mj import loop as L
 from uvdp_mj import sim as simmod
 from uvdp_mj.gym import ACTION_PERIOD, DEFAULT_SCENARIO, EPISODE_STEPS, OBS_KEYS
+from uvdp_mj.kinematics import jacobian, wrap_angles
 from uvdp_mj.plant import body_state
 from uvdp_mj.scenario import load_scenario
 
@@ -55,13 +56,10 @@ _NUMERICAL = (np.linalg.LinAlgError, ZeroDivisionError, FloatingPointError)
 
 
 class _Unit:
-    """One environment of the vector: its Simulation on the compiled loop, task, generator.
+    """One environment of the vector: its Simulation on the compiled loop and its generator
+    (the sensor noise), with ``DPPhysics``' ``pose``, ``diverged`` and ``time_now``."""
 
-    Duck-types the parts of ``uvdp_mj.env.DPPhysics`` that ``DPTask.true_state`` reads (``pose``
-    and ``_sim``), so that the true state and the measured observation are computed by the same
-    code as in the single environment."""
-
-    def __init__(self, scn, action: str, reward):
+    def __init__(self, scn, action: str):
         holder = ActionHold(action)
         sim = simmod.build(scn, controller=holder)
         sim.kernel_cfunc = plugin_cfunc(action_hold_kernel)
@@ -77,17 +75,13 @@ class _Unit:
         }
         self._qpos0 = sim.data.qpos.copy()
         self._qvel0 = sim.data.qvel.copy()
-        self.task = dpenv.DPTask(
-            scn, action, sim.vehicle.n_thrusters, random=scn.scenario.seed, reward=reward
-        )
-        self.task.action_scale = dpenv.action_scale(sim.vehicle, action)
         self.np_random: np.random.Generator | None = None
         self.np_random_seed: int | None = None
         self.steps = 0
         self.numerical_error = ""
         L.prepare_compiled(self.model, self.data, self.loop)
 
-    # -- DPPhysics' interface for DPTask ---------------------------------------------------------
+    # -- as uvdp_mj.env.DPPhysics ---------------------------------------------------------------
     def pose(self):
         Ld = self.loop
         eta, nu, eta_dot, R = np.zeros(6), np.zeros(6), np.zeros(6), np.zeros((3, 3))
@@ -107,7 +101,6 @@ class _Unit:
     def reset(self, seed: int | None) -> None:
         if seed is not None or self.np_random is None:
             self.np_random, self.np_random_seed = seeding.np_random(seed)
-        self.task.noise_rng = self.np_random
         for name, value in self._pristine.items():
             getattr(self.loop, name)[...] = value
         mujoco.mj_resetData(self.model, self.data)
@@ -180,11 +173,11 @@ class StationKeepingVectorEnv(VectorEnv):
         )
         scn = load_scenario(self.scenario_path, sets)
         self.scenario = scn
-        self.units = [_Unit(scn, action, reward) for _ in range(self.num_envs)]
+        self.units = [_Unit(scn, action) for _ in range(self.num_envs)]
         u0 = self.units[0]
         self.steps_per_action = u0.repeat
-        self.action_scale = u0.task.action_scale
-        self.reward_fn = u0.task.reward
+        self.action_scale = dpenv.action_scale(u0._sim.vehicle, action)
+        self.reward_fn = reward if reward is not None else dpenv.Reward()
         n = 6 if action == "wrench" else u0._sim.vehicle.n_thrusters
         self.single_action_space = spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float64)
         bounds = dpenv.observation_bounds()
@@ -207,6 +200,13 @@ class StationKeepingVectorEnv(VectorEnv):
         self._pool = ThreadPoolExecutor(self.threads) if self.threads > 1 else None
         self._commands = np.zeros((self.num_envs, n))
         self._autoreset = np.zeros(self.num_envs, bool)
+        # the true state and the measured observation of every environment, batched (N, 6)
+        self._true = {k: np.zeros((self.num_envs, 6)) for k in OBS_KEYS}
+        self._obs = {k: np.zeros((self.num_envs, 6)) for k in OBS_KEYS}
+        self._bounds = bounds
+        self._sensors = scn.plant.sensors
+        sn = self._sensors
+        self._noisy = bool(sn.position_std or sn.attitude_std or sn.velocity_std)
 
     # -- Gymnasium vector API ----------------------------------------------------------------------
     def reset(
@@ -231,14 +231,14 @@ class StationKeepingVectorEnv(VectorEnv):
             mask = np.asarray(options["reset_mask"])
             if mask.shape != (self.num_envs,) or mask.dtype != np.bool_ or not mask.any():
                 raise ValueError("options['reset_mask']: a bool array of num_envs, one True")
-        for i in np.flatnonzero(mask):
+        idx = np.flatnonzero(mask)
+        for i in idx:
             self.units[i].reset(seeds[i])
             self._commands[i] = 0.0
         self._autoreset[mask] = False
-        # every environment's observation is returned (the others' are unchanged)
-        trues = [self._true(u) for u in self.units]
-        obs = self._observe(trues, mask)
-        return obs, self._infos(trues, mask)
+        self._update_true(idx)
+        self._measure(idx)  # the others keep their last observation
+        return self._observation(), self._infos(self._clipped_true(), mask)
 
     def step(self, actions):
         a = np.clip(np.asarray(actions, dtype=np.float64).reshape(self.action_space.shape), -1, 1)
@@ -249,8 +249,10 @@ class StationKeepingVectorEnv(VectorEnv):
                 "autoreset_mode DISABLED: reset the finished environments first "
                 "(reset(options={'reset_mask': …}))"
             )
-        resetting = self._autoreset.copy() if self.autoreset_mode == AutoresetMode.NEXT_STEP else \
-            np.zeros(self.num_envs, bool)  # fmt: skip
+        if self.autoreset_mode == AutoresetMode.NEXT_STEP:
+            resetting = self._autoreset.copy()
+        else:
+            resetting = np.zeros(self.num_envs, bool)
         stepping = ~resetting
         for i in np.flatnonzero(stepping):
             self.units[i].loop.cparams[:] = command[i]
@@ -260,35 +262,38 @@ class StationKeepingVectorEnv(VectorEnv):
             self._commands[i] = 0.0
         self._run(stepping)
 
+        every = np.arange(self.num_envs)
+        self._update_true(every)
+        true = self._clipped_true()
         rewards = np.zeros(self.num_envs)
         terminated = np.zeros(self.num_envs, bool)
         truncated = np.zeros(self.num_envs, bool)
-        trues = []
-        for i, u in enumerate(self.units):
-            true = self._true(u)
-            trues.append(true)
-            if stepping[i]:
-                rewards[i] = float(self.reward_fn(dpenv._clip(true), a[i]))
-                terminated[i] = u.diverged
-                truncated[i] = (not terminated[i]) and u.steps >= self.episode_steps
+        for i in np.flatnonzero(stepping):
+            u = self.units[i]
+            rewards[i] = float(self.reward_fn({k: true[k][i] for k in OBS_KEYS}, a[i]))
+            terminated[i] = u.diverged
+            truncated[i] = (not terminated[i]) and u.steps >= self.episode_steps
+        self._measure(every)
         done = terminated | truncated
         final = {}
         if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
+            idx = np.flatnonzero(done)
             final_obs = np.full(self.num_envs, None, dtype=object)
             final_info: dict[str, Any] = {}
-            for i in np.flatnonzero(done):
-                final_obs[i] = self._single_obs(self.units[i].task.measure(trues[i]))
-                final_info = self._add_info(final_info, self._info(self.units[i], trues[i]), i)
+            for i in idx:
+                final_obs[i] = self._observation_of(i)
+                final_info = self._add_info(final_info, self._info_of(i, true), i)
                 self.units[i].reset(None)
                 self._commands[i] = 0.0
-                trues[i] = self._true(self.units[i])
+            self._update_true(idx)
+            self._measure(idx)
+            true = self._clipped_true()
             final = {"final_obs": final_obs, "_final_obs": done.copy(),
                      "final_info": final_info, "_final_info": done.copy()}  # fmt: skip
         self._autoreset = done.copy()
-        obs = self._observe(trues, np.ones(self.num_envs, bool))
-        infos = self._infos(trues, np.ones(self.num_envs, bool))
+        infos = self._infos(true, np.ones(self.num_envs, bool))
         infos.update(final)
-        return obs, rewards, terminated, truncated, infos
+        return self._observation(), rewards, terminated, truncated, infos
 
     def close_extras(self, **kwargs: Any) -> None:
         if self._pool is not None:
@@ -311,46 +316,81 @@ class StationKeepingVectorEnv(VectorEnv):
         for f in [self._pool.submit(work, g) for g in self._groups]:
             f.result()
 
-    @staticmethod
-    def _true(u: _Unit) -> dict[str, np.ndarray]:
-        """The true state, unclipped (the measurement clips after adding noise, as the single
-        environment does; reward and ``info`` see it clipped)."""
-        return u.task.true_state(u)
+    def _update_true(self, idx) -> None:
+        """The true state of the environments ``idx`` into ``self._true`` (unclipped), as
+        ``DPTask.true_state``: η and y_ref with wrapped angles, error = y_ref − η wrapped (η with
+        its continuous ψ)."""
+        T = self._true
+        for i in idx:
+            u = self.units[i]
+            eta, nu, eta_dot = u.pose()
+            V6 = u.loop.V6
+            T["eta"][i] = eta
+            T["eta_dot"][i] = eta_dot
+            T["nu"][i] = nu
+            T["y_ref"][i] = V6[L.V_REF]
+            T["y_ref_dot"][i] = V6[L.V_REF_DOT]
+            T["error"][i] = V6[L.V_REF] - eta
+        for k in ("eta", "y_ref", "error"):
+            T[k][idx, 3:] = wrap_angles(T[k][idx, 3:])
 
-    def _single_obs(self, obs: dict[str, np.ndarray]):
+    def _measure(self, idx) -> None:
+        """The measured observation of the environments ``idx`` into ``self._obs``, as
+        ``DPTask.measure``: each environment draws its sensor noise from its own generator
+        (nothing is drawn when the scenario has no noise), ν = J(η_meas)⁻¹ η̇_meas, clipped."""
+        T, O = self._true, self._obs
+        for k in OBS_KEYS:
+            O[k][idx] = T[k][idx]
+        noisy = []
+        if self._noisy:
+            for i in idx:
+                n = simmod._noise(self._sensors, 1, self.units[i].np_random)[0]
+                if n.any():
+                    eta = T["eta"][i] + n[:6]
+                    eta_dot = T["eta_dot"][i] + n[6:]
+                    O["nu"][i] = np.linalg.solve(jacobian(eta), eta_dot)
+                    O["eta"][i] = eta
+                    O["eta_dot"][i] = eta_dot
+                    noisy.append(i)
+        if noisy:
+            O["eta"][noisy, 3:] = wrap_angles(O["eta"][noisy, 3:])
+            err = T["y_ref"][noisy] - O["eta"][noisy]
+            err[:, 3:] = wrap_angles(err[:, 3:])
+            O["error"][noisy] = err
+        for k, (lo, hi) in self._bounds.items():
+            O[k][idx] = np.clip(O[k][idx], lo, hi)
+
+    def _clipped_true(self) -> dict[str, np.ndarray]:
+        return {k: np.clip(self._true[k], *self._bounds[k]) for k in OBS_KEYS}
+
+    def _observation(self):
+        O = self._obs
         if self.flatten:
-            return np.concatenate([obs[k] for k in OBS_KEYS])
-        return {k: obs[k] for k in OBS_KEYS}
+            return np.concatenate([O[k] for k in OBS_KEYS], axis=1)
+        return {k: O[k].copy() for k in OBS_KEYS}
 
-    def _observe(self, trues: list[dict], fresh: np.ndarray):
-        """The batched measured observation; noise is drawn for the environments of ``fresh``
-        (the others — not reset by a masked reset — keep their last observation)."""
-        if not hasattr(self, "_last_obs"):
-            self._last_obs = [None] * self.num_envs
-        for i, u in enumerate(self.units):
-            if fresh[i] or self._last_obs[i] is None:
-                self._last_obs[i] = u.task.measure(trues[i])
+    def _observation_of(self, i: int):
+        O = self._obs
         if self.flatten:
-            return np.stack([np.concatenate([o[k] for k in OBS_KEYS]) for o in self._last_obs])
-        return {k: np.stack([o[k] for o in self._last_obs]) for k in OBS_KEYS}
+            return np.concatenate([O[k][i] for k in OBS_KEYS])
+        return {k: O[k][i].copy() for k in OBS_KEYS}
 
-    def _info(self, u: _Unit, true: dict[str, np.ndarray]) -> dict[str, Any]:
-        i = self.units.index(u)
+    def _info_of(self, i: int, true: dict[str, np.ndarray]) -> dict[str, Any]:
+        u = self.units[i]
         return {
-            "true": {k: np.array(v) for k, v in dpenv._clip(true).items()},
+            "true": {k: true[k][i].copy() for k in OBS_KEYS},
             "t": float(u.time_now),
             "diverged": bool(u.diverged),
             "command": self._commands[i].copy(),
         }
 
-    def _infos(self, trues: list[dict], mask: np.ndarray) -> dict[str, Any]:
+    def _infos(self, true: dict[str, np.ndarray], mask: np.ndarray) -> dict[str, Any]:
         """Batched info (Gymnasium's layout: each key with its ``_key`` mask)."""
-        m = np.asarray(mask, bool).copy()
-        clipped = [dpenv._clip(t) for t in trues]
-        true = {k: np.stack([t[k] for t in clipped]) for k in OBS_KEYS}
-        true.update({f"_{k}": m.copy() for k in OBS_KEYS})
+        m = np.asarray(mask, bool)
+        info_true: dict[str, Any] = {k: true[k].copy() for k in OBS_KEYS}
+        info_true.update({f"_{k}": m.copy() for k in OBS_KEYS})
         return {
-            "true": true,
+            "true": info_true,
             "_true": m.copy(),
             "t": np.array([u.time_now for u in self.units]),
             "_t": m.copy(),
