@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from conftest import BASE_TOML, REPO, Analytic, assert_input_error, make_result, uvdp
+from conftest import BASE_TOML, REPO, THRUSTERS, Analytic, assert_input_error, make_result, uvdp
 
-from uvdp_mj import cli
+import uvdp_mj
+from uvdp_mj import cli, store
 
 
 def _scenario(tmp_path: Path, text: str = BASE_TOML, controller: str | None = "pid") -> Path:
@@ -49,10 +51,10 @@ def test_bad_set_value_and_syntax(tmp_path):
     "name, value, where, needle",
     [
         ("Ki", '"400"', "Ki", "an array"),  # a string is neither a number nor coerced into one
-        ("Ki", '[1, 2, "x", 4, 5, 6]', "Ki[2]", "valid number"),
-        ("Kp", "[1, 2, true, 4, 5, 6]", "Kp[2]", "valid number"),  # no bool → 1.0
+        ("Ki", '[1, 2, "x", 4, 5, 6]', "Ki[2]", "expected a number"),
+        ("Kp", "[1, 2, true, 4, 5, 6]", "Kp[2]", "expected a number"),  # no bool → 1.0
         ("frame", "abc", "frame:", "must be"),  # --set: not TOML, so the string "abc"; then Params
-        ("frame", "3", "frame", "valid string"),
+        ("frame", "3", "frame", "expected a string"),
     ],
 )  # fmt: skip
 def test_controller_params_are_typed_strictly(tmp_path, name, value, where, needle):
@@ -169,16 +171,28 @@ def test_model_json():
 def fake_sim(monkeypatch):
     calls = []
 
-    def fake(scn, source, prepared=None):
-        calls.append(scn)
+    def result(scn):
         tau = 1.0 if scn.controller.name == "pid" else 3.0
-        spec = Analytic(duration=scn.scenario.duration, tau=tau)
-        r = make_result(spec)
+        r = make_result(Analytic(duration=scn.scenario.duration, tau=tau))
         r.controller = scn.controller.name
         return r
 
+    def fake(scn, source, prepared=None, sink=None, max_rows=None):
+        calls.append(scn)
+        r = result(scn)
+        if sink is not None:  # a streamed `uvdp run`: the rows go to timeseries.parquet
+            sink.append_arrays(r.arrays())
+        return r
+
+    def build(scn, source, record="memory"):  # nothing to build: no physics
+        layout, sizes = store.layout_of(result(scn))
+        thrusters = [SimpleNamespace(name=n) for n in THRUSTERS]
+        return SimpleNamespace(
+            layout=layout, internal_sizes=sizes, vehicle=SimpleNamespace(thrusters=thrusters)
+        )
+
     monkeypatch.setattr(cli, "_simulate", fake)
-    monkeypatch.setattr(cli, "_build", lambda scn, source: None)  # nothing to build: no physics
+    monkeypatch.setattr(cli, "_build", build)
     return calls
 
 
@@ -240,7 +254,7 @@ def test_compare(tmp_path, fake_sim, capsys, dummy_controller):
     assert "pid" in capsys.readouterr().out
 
 
-def test_interrupt_exits_130_without_run_dir(tmp_path, monkeypatch, dummy_controller):
+def test_interrupt_exits_130_without_run_dir(tmp_path, monkeypatch, fake_sim, dummy_controller):
     import uvdp_mj.figures
 
     p = _scenario(tmp_path, controller="dummy")
@@ -249,11 +263,11 @@ def test_interrupt_exits_130_without_run_dir(tmp_path, monkeypatch, dummy_contro
     def interrupted(*a, **k):
         raise KeyboardInterrupt
 
+    simulate = cli._simulate  # the fixture's fake (it streams its rows)
     monkeypatch.setattr(cli, "_simulate", interrupted)
-    monkeypatch.setattr(cli, "_build", lambda scn, source: None)
     assert cli.main(["run", str(p), "--out", str(out)]) == 130
     assert not out.exists()
-    monkeypatch.setattr(cli, "_simulate", lambda *a: make_result(Analytic(duration=2.0)))
+    monkeypatch.setattr(cli, "_simulate", simulate)
     monkeypatch.setattr(uvdp_mj.figures, "write_figures", interrupted)
     assert cli.main(["run", str(p), "--out", str(out), "--no-rerun"]) == 130
     assert not out.exists() and list(out.parent.iterdir()) == []
@@ -276,7 +290,7 @@ def test_run_paper_case_short(tmp_path):
     assert s["controller_params"]["sigma"] == 6.2 and s["controller_params"]["mu"] == 1.0
     # the DRFNN's internals are exported every recorded step, and eq. 36 rebuilds the command
     # from them: τ = λ K e + û_r + u_s + τ_F (+ b̂, zero here), e in m and deg
-    z = np.load(out / "timeseries.npz")
+    z = uvdp_mj.load_timeseries(out)
     names = ("u_r", "u_s", "tau_F", "d_hat_plus", "d_hat_minus", "Delta_hat", "delta", "W_norm",
              "WR_norm", "b_hat")  # fmt: skip
     for name in names:

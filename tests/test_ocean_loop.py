@@ -11,7 +11,6 @@ engines and two runs with one seed agree bit for bit, and that a constant curren
 
 from __future__ import annotations
 
-import json
 import math
 import subprocess
 import sys
@@ -25,6 +24,7 @@ from uvdp_mj.errors import UvdpInputError
 from uvdp_mj.metrics import check_expectations, summarize
 from uvdp_mj.plant import hydro_qfrc, hydro_qfrc_fluid
 from uvdp_mj.scenario import load_scenario
+from uvdp_mj.store import load_timeseries
 
 ROOT = Path(__file__).resolve().parents[1]
 MODEL = ROOT / "models" / "rov6dof.xml"
@@ -295,12 +295,12 @@ def test_run_directory_has_the_ocean_series_figure_and_recording(tmp_path):
     res = simmod.run(scn)
     out = write_run(res, scn, tmp_path / "run", rerun=True, plots=True,
                     geometry=vehicle_geometry(scn))  # fmt: skip
-    npz = np.load(out / "timeseries.npz")
+    npz = load_timeseries(out)
     n = len(npz["t"])
     assert npz["fluid_velocity"].shape == (n, 3) and npz["wave_elevation"].shape == (n,)
     assert npz["thruster_command"].shape == (n, 8)
     np.testing.assert_array_equal(npz["thruster_command"], npz["thrust_cmd"])  # linear: N
-    units = json.loads(str(npz["units"]))
+    units = npz["units"]
     assert units["fluid_velocity"] == "m/s" and units["wave_elevation"] == "m"
     assert "N (linear)" in units["thruster_command"]
     assert (out / "figures" / "fig9_wave_spectrum.png").stat().st_size > 10_000

@@ -16,6 +16,7 @@ from uvdp_mj import output
 from uvdp_mj.errors import UvdpInputError
 from uvdp_mj.metrics import check_expectations, compute_metrics, format_table, summarize
 from uvdp_mj.scenario import load_scenario
+from uvdp_mj.store import load_timeseries
 
 S = np.array(Analytic().setpoint)
 S_HUMAN = np.r_[S[:3], np.rad2deg(S[3:])]  # m, deg
@@ -151,7 +152,7 @@ def test_write_run_contents(scenario, tmp_path, geometry):
     r = make_result(Analytic(duration=10.0))
     out = output.write_run(r, scenario, tmp_path / "runs" / "case", geometry=geometry)
     assert sorted(p.name for p in out.iterdir()) == [
-        "figures", "recording.rrd", "summary.json", "timeseries.npz"
+        "figures", "recording.rrd", "summary.json", "timeseries.parquet"
     ]  # fmt: skip
     s = _strict_json(out / "summary.json")
     for key in (
@@ -179,28 +180,28 @@ def test_write_run_contents(scenario, tmp_path, geometry):
     assert s["files"]["figures"] == [
         f"figures/{p.name}" for p in sorted((out / "figures").iterdir())
     ]
-    with np.load(out / "timeseries.npz") as z:  # no pickles needed
-        for key in (
-            "t",
-            "eta",
-            "nu",
-            "eta_ref",
-            "z",
-            "tau_cmd",
-            "tau_applied",
-            "thrust",
-            "ctrl_d_hat_plus",
-            "thruster_names",
-            "units",
-            "meta",
-        ):
-            assert key in z.files, key
-        np.testing.assert_array_equal(z["eta"], r.eta)
-        assert z["thrust"].shape == (len(r.t), 8)
-        assert tuple(z["thruster_names"]) == THRUSTERS
-        units = json.loads(str(z["units"]))
-        assert units["eta"] == "m, rad" and units["ctrl_delta"] == "controller-defined"
-        assert json.loads(str(z["meta"]))["record_every"] == r.record_every
+    z = load_timeseries(out)
+    for key in (
+        "t",
+        "eta",
+        "nu",
+        "eta_ref",
+        "z",
+        "tau_cmd",
+        "tau_applied",
+        "thrust",
+        "ctrl_d_hat_plus",
+        "thruster_names",
+        "units",
+        "meta",
+    ):
+        assert key in z, key
+    np.testing.assert_array_equal(z["eta"], r.eta)
+    assert z["thrust"].shape == (len(r.t), 8)
+    assert tuple(z["thruster_names"]) == THRUSTERS
+    units = z["units"]
+    assert units["eta"] == "m, rad" and units["ctrl_delta"] == "controller-defined"
+    assert z["meta"]["record_every"] == r.record_every
     leftovers = [p.name for p in out.parent.iterdir() if p.name.startswith(".")]
     assert leftovers == []
 
@@ -240,7 +241,7 @@ def test_existing_run_replaced_only_on_success(scenario, tmp_path):
     out = output.write_run(
         make_result(Analytic(duration=2.0)), scenario, existing, rerun=False, plots=False
     )
-    assert sorted(p.name for p in out.iterdir()) == ["summary.json", "timeseries.npz"]
+    assert sorted(p.name for p in out.iterdir()) == ["summary.json", "timeseries.parquet"]
     assert [p.name for p in existing.parent.iterdir()] == ["run"]
 
 

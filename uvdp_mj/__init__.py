@@ -5,13 +5,14 @@ Python entry points (DESIGN.md §6)::
     scn = uvdp_mj.load_scenario("scenarios/paper_case.toml", overrides=["controller.params.gamma=30"])
     result = uvdp_mj.run(scn)          # -> uvdp_mj.result.Result (named arrays)
     env = uvdp_mj.env.load("scenarios/paper_case.toml", action="wrench")   # a dm_env environment
+    ts = uvdp_mj.load_timeseries("runs/paper_case", ["t", "eta"])  # a run's timeseries.parquet
 """
 
 __version__ = "0.1.0"
 
 from uvdp_mj import _jit_cache  # noqa: E402,F401  (before any numba kernel is defined)
 
-__all__ = ["load_scenario", "run", "__version__"]
+__all__ = ["load_scenario", "load_timeseries", "run", "__version__"]
 
 
 def load_scenario(path, overrides=None):
@@ -28,3 +29,10 @@ def run(scenario, **kwargs):
     if not hasattr(scenario, "sim"):
         scenario = load_scenario(scenario)
     return _run(scenario, **kwargs)
+
+
+def load_timeseries(run_dir, keys=None, **kwargs):
+    """A run directory's recorded time series as {key: array} (see uvdp_mj.store)."""
+    from uvdp_mj.store import load_timeseries as _load
+
+    return _load(run_dir, keys, **kwargs)

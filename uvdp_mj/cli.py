@@ -83,18 +83,21 @@ def _bar(total: int, unit: str, desc: str):
     return tqdm(total=total, unit=unit, desc=desc, file=sys.stderr)
 
 
-def _build(scn, source) -> Any:
+def _build(scn, source, record: str = "memory") -> Any:
     """sim.build, its input errors naming the scenario file (nothing has been written yet)."""
     from uvdp_mj import sim
 
     try:
-        return sim.build(scn)
+        return sim.build(scn, record=record)
     except UvdpInputError as exc:
         raise UvdpInputError(_with_file(exc, source)) from None
 
 
-def _simulate(scn, source, prepared=None) -> Any:
-    """Build (unless ``prepared``) and run one scenario, with a progress bar on a terminal."""
+def _simulate(scn, source, prepared=None, *, sink=None, max_rows=None) -> Any:
+    """Build (unless ``prepared``) and run one scenario, with a progress bar on a terminal.
+
+    sink: the streamed run's sink (``sim.execute``); max_rows: keep at most that many rows in
+    memory (``sim.execute_strided``), for a ``record="stream"`` build."""
     from uvdp_mj import loop, sim
 
     prepared = prepared if prepared is not None else _build(scn, source)
@@ -107,7 +110,9 @@ def _simulate(scn, source, prepared=None) -> Any:
         )
     cb, bar = _progress(scn)
     try:
-        return sim.execute(prepared, progress=cb)
+        if max_rows is not None:
+            return sim.execute_strided(prepared, max_rows, progress=cb)
+        return sim.execute(prepared, progress=cb, sink=sink)
     except UvdpInputError as exc:
         raise UvdpInputError(_with_file(exc, source)) from None
     finally:
@@ -126,7 +131,10 @@ def _note_replacing(out: Path, marker: str) -> None:
 def _run_paths(out: Path, summary: dict) -> list[str]:
     files = summary.get("files", {})
     lines = [f"summary:   {out / files.get('summary', 'summary.json')}"]
-    lines.append(f"series:    {out / files.get('timeseries', 'timeseries.npz')}")
+    lines.append(
+        f"series:    {out / files.get('timeseries', 'timeseries.parquet')}   "
+        "(read with: uvdp_mj.load_timeseries(run_dir))"
+    )
     if "recording" in files:
         lines.append(
             f"recording: {out / files['recording']}   (open with: rerun {out / files['recording']})"
@@ -138,8 +146,9 @@ def _run_paths(out: Path, summary: dict) -> list[str]:
 
 def cmd_run(args) -> int:
     from uvdp_mj.metrics import format_table
-    from uvdp_mj.output import check_replaceable, read_summary, write_run
+    from uvdp_mj.output import check_replaceable, read_summary, stream_run
     from uvdp_mj.scenario import load_scenario
+    from uvdp_mj.store import MAX_VIEW_ROWS
 
     scn = load_scenario(args.scenario, overrides=args.set)
     rerun = scn.output.rerun and not args.no_rerun
@@ -154,17 +163,27 @@ def cmd_run(args) -> int:
 
     check_output_fits(scn, out, args.scenario)  # the record fits the cap and the disk
     _note_replacing(out, "summary.json")
-    # every simulation is built before any runs: a build-time input error leaves nothing behind
-    prepared = _build(scn, args.scenario)
+    # every simulation is built before any runs: a build-time input error leaves nothing behind.
+    # The run streams its rows to timeseries.parquet (memory flat in the duration); the variants
+    # keep at most MAX_VIEW_ROWS rows each, for the figures.
+    prepared = _build(scn, args.scenario, record="stream")
     others = {}
     for label, extra in scn.output.compare.items():
         ovs = list(args.set or []) + list(extra) + ["output.compare={}"]
         v = load_scenario(args.scenario, overrides=ovs)
-        others[label] = (v, _build(v, args.scenario))
-    result = _simulate(scn, args.scenario, prepared)
+        others[label] = (v, _build(v, args.scenario, record="stream"))
+
+    def variants():
+        return {
+            label: _simulate(v, args.scenario, b, max_rows=MAX_VIEW_ROWS)
+            for label, (v, b) in others.items()
+        } or None
+
+    out, _ = stream_run(
+        prepared, scn, out, lambda s, sink: _simulate(scn, args.scenario, s, sink=sink),
+        rerun=rerun, plots=plots, compare=variants,
+    )  # fmt: skip
     del prepared
-    variants = {label: _simulate(v, args.scenario, b) for label, (v, b) in others.items()}
-    out = write_run(result, scn, out, rerun=rerun, plots=plots, compare=variants or None)
     summary = read_summary(out)
     print(
         f"{scn.scenario.name} — controller {scn.controller.name}, "

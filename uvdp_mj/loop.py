@@ -77,7 +77,10 @@ I_WAVES, I_CUR_GM, I_CUR_KEY, I_OCEAN = 18, 19, 20, 21
 # a plug-in's kernel (I_KIND = KIND_PLUGIN): the address of its C wrapper (kernels.plugin_cfunc),
 # data rather than code, so the compiled loop's cache does not depend on the plug-in (0: none)
 I_KADDR = 22
-I_SIZE = 23
+# the control step of row 0 of the noise array: the noise is a window refilled between chunks
+# (uvdp_mj.sim.execute), so memory does not grow with the duration
+I_NOISE_BASE = 23
+I_SIZE = 24
 # status codes
 ST_OK, ST_NONFINITE, ST_EXPLODED, ST_NUMERICAL = 0, 1, 2, 3
 
@@ -300,7 +303,7 @@ def pre_control(qpos, qvel, I, F, V6, VN, faults, waypoints, noise, tam, B_eff, 
         prefilter_accel(V6[V_ZETA], V6[V_OMEGA], V6[V_YD], V6[V_REF], V6[V_REF_DOT], V6[V_REF_DDOT])
     if k % I[I_CTRL_EVERY] != 0:
         return False
-    c = k // I[I_CTRL_EVERY]
+    c = k // I[I_CTRL_EVERY] - I[I_NOISE_BASE]
     for i in range(6):
         V6[V_ETA_MEAS, i] = V6[V_ETA, i] + noise[c, i]
         V6[V_ETA_DOT_MEAS, i] = V6[V_ETA_DOT, i] + noise[c, 6 + i]

@@ -244,7 +244,7 @@ def compute_metrics(result, z_tolerance: float = 0.01) -> dict[str, Any]:
             m.update(_recorded_motion_metrics(result, t, T, step, z_tolerance))
     m.update(_thrust_metrics(result))
     m["n_steps"] = int(result.n_steps)
-    m["n_samples"] = n
+    m["n_samples"] = n if getattr(result, "n_rows", None) is None else int(result.n_rows)
     m["sim_time"] = float(t[-1]) if n else 0.0
     m["wall_time"] = float(result.wall_time)
     m["jit_time"] = float(getattr(result, "jit_time", 0.0))

@@ -12,8 +12,11 @@ Contents:
     scenario, ``scenario_to_dict``), ``versions`` (uvdp_mj, mujoco, numpy, rerun, python) and
     ``files`` (the written files, relative).
     JSON without NaN/inf (``null`` instead).
-``timeseries.npz``
-    ``np.load`` without pickles. Keys (N = recorded rows, n = thrusters; SI, angles in **radians**):
+``timeseries.parquet``
+    the recorded rows, streamed to disk while the run goes (``uvdp_mj.store``: one float64
+    column per component, zstd; memory does not grow with the duration). Read it with
+    ``uvdp_mj.load_timeseries(run_dir)`` (or pandas, polars, DuckDB …). The keys it returns
+    (N = recorded rows, n = thrusters; SI, angles in **radians**):
     ``t`` (N,) s; ``eta``, ``nu``, ``eta_dot``, ``eta_meas``, ``eta_ref``, ``eta_ref_dot``,
     ``eta_ref_ddot``, ``setpoint``, ``e``, ``z``, ``tau_cmd``, ``tau_applied``, ``tau_dist`` (N, 6);
     ``thrust_cmd``, ``thrust`` (N, n) N; ``thruster_command`` (N, n) the command each thruster
@@ -21,13 +24,17 @@ Contents:
     ``fluid_velocity`` (N, 3) m/s, NED, current + waves at the vehicle origin; ``wave_elevation``
     (N,) m, positive up, at the vehicle's horizontal position (0 without ``[plant.waves]``);
     ``ctrl_<name>`` (N, k) each exported controller state;
-    ``thruster_names`` (n,) str; ``units`` — a JSON string {key: unit}; ``meta`` — a JSON string
-    (scenario, controller, timestep, control_period, record_every, lam, status, n_steps).
-    Read the JSON strings with ``json.loads(str(npz["units"]))``.
+    ``thruster_names`` (n,) str; ``units`` — {key: unit}; ``meta`` — (scenario, controller,
+    timestep, control_period, record_every, lam, status, status_reason, n_steps, n_rows).
+    There is no ``timeseries.npz`` any more (one format for short and long runs).
 ``recording.rrd``
     the rerun recording (``uvdp_mj.rerun_sink``), if requested.
 ``figures/*.png``
     Figs. 4–8 (``uvdp_mj.figures``), if requested.
+
+The recording and the figures are drawn from the store, at most ``store.MAX_VIEW_ROWS``
+(20 000) rows evenly strided (first and last kept); the metrics in ``summary.json`` come from
+the loop's full-rate accumulators and the final state, never from the strided view.
 """
 
 from __future__ import annotations
@@ -45,13 +52,13 @@ from typing import Any
 
 import numpy as np
 
+from uvdp_mj import store
 from uvdp_mj.errors import UvdpInputError
 from uvdp_mj.metrics import clean, summarize
-from uvdp_mj.result import ARRAYS
 from uvdp_mj.scenario import scenario_to_dict
 
 SUMMARY = "summary.json"
-TIMESERIES = "timeseries.npz"
+TIMESERIES = store.TIMESERIES
 RECORDING = "recording.rrd"
 FIGURES = "figures"
 
@@ -101,29 +108,8 @@ def write_json(path: str | Path, obj: Any) -> None:
 
 
 def write_timeseries(result, path: Path) -> None:
-    """timeseries.npz (keys in the module docstring); uncompressed for speed."""
-    arrays = result.arrays()
-    units = {k: u for k, (u, _) in ARRAYS.items()}
-    units.update({f"ctrl_{k}": "controller-defined" for k in result.internals})
-    meta = {
-        "scenario": result.scenario,
-        "controller": result.controller,
-        "timestep": result.timestep,
-        "control_period": result.control_period,
-        "record_every": result.record_every,
-        "lam": result.lam,
-        "status": result.status,
-        "status_reason": result.status_reason,
-        "n_steps": result.n_steps,
-        "angles": "rad",
-    }
-    np.savez(
-        path,
-        **arrays,
-        thruster_names=np.array(result.thruster_names, dtype=str),
-        units=np.array(json.dumps(units)),
-        meta=np.array(json.dumps(clean(meta))),
-    )
+    """timeseries.parquet of an in-memory Result (keys in the module docstring)."""
+    store.write_result(result, path)
 
 
 def vehicle_geometry(scenario) -> dict | None:
@@ -173,28 +159,63 @@ def write_run(
     """
     out_dir = Path(out_dir).resolve()
     with staged_dir(out_dir, SUMMARY) as tmp:
-        summary = build_summary(result, scenario)
-        files = {"summary": SUMMARY, "timeseries": TIMESERIES}
         write_timeseries(result, tmp / TIMESERIES)
-        if (rerun or plots) and geometry is None:
-            geometry = vehicle_geometry(scenario)
-        if rerun:
-            from uvdp_mj.rerun_sink import write_recording
-
-            write_recording(result, tmp / RECORDING, vehicle_geometry=geometry)
-            files["recording"] = RECORDING
-        if plots:
-            from uvdp_mj.figures import write_figures
-
-            figs = write_figures(result, tmp / FIGURES, compare=compare, vehicle=geometry)
-            files["figures"] = [f"{FIGURES}/{p.name}" for p in figs]
-        summary["files"] = files
-        if compare:
-            summary["variants"] = {
-                label: _variant_summary(res, scenario, summary) for label, res in compare.items()
-            }
-        write_json(tmp / SUMMARY, summary)
+        view = store.read_result(tmp, like=result) if (rerun or plots) else result
+        finish_run(tmp, result, view, scenario, rerun=rerun, plots=plots, geometry=geometry,
+                   compare=compare)  # fmt: skip
     return out_dir
+
+
+def stream_run(sim, scenario, out_dir, execute, *, rerun=True, plots=True, compare=None,
+               geometry=None):  # fmt: skip
+    """Run ``sim`` (built with ``record="stream"``) straight into a run directory.
+
+    ``execute(sim, sink)`` runs it (e.g. ``lambda s, k: uvdp_mj.sim.execute(s, sink=k)``) while
+    its rows go to ``timeseries.parquet`` in the staged directory; the recording and the figures
+    are then drawn from that store. ``compare``: a callable returning {label: Result} run after
+    the main run (so that their memory is not held together), or a dict. Returns
+    (out_dir, the run's Result — first and last row only, see ``sim.execute``).
+    """
+    out_dir = Path(out_dir).resolve()
+    with staged_dir(out_dir, SUMMARY) as tmp:
+        thr = tuple(t.name for t in sim.vehicle.thrusters)
+        writer = store.TimeseriesWriter(tmp / TIMESERIES, sim.layout, sim.internal_sizes, thr)
+        try:
+            result = execute(sim, writer)
+        except BaseException:
+            writer.abort()
+            raise
+        writer.close(store.result_meta(result))
+        variants = compare() if callable(compare) else compare
+        view = store.read_result(tmp, like=result) if (rerun or plots) else result
+        finish_run(tmp, result, view, scenario, rerun=rerun, plots=plots, geometry=geometry,
+                   compare=variants)  # fmt: skip
+    return out_dir, result
+
+
+def finish_run(tmp: Path, result, view, scenario, *, rerun, plots, geometry, compare) -> None:
+    """Write the summary (from ``result``: full-rate metrics) and the recording and figures (from
+    ``view``: the rows to draw) into the staged run directory ``tmp``."""
+    summary = build_summary(result, scenario)
+    files = {"summary": SUMMARY, "timeseries": TIMESERIES}
+    if (rerun or plots) and geometry is None:
+        geometry = vehicle_geometry(scenario)
+    if rerun:
+        from uvdp_mj.rerun_sink import write_recording
+
+        write_recording(view, tmp / RECORDING, vehicle_geometry=geometry)
+        files["recording"] = RECORDING
+    if plots:
+        from uvdp_mj.figures import write_figures
+
+        figs = write_figures(view, tmp / FIGURES, compare=compare, vehicle=geometry)
+        files["figures"] = [f"{FIGURES}/{p.name}" for p in figs]
+    summary["files"] = files
+    if compare:
+        summary["variants"] = {
+            label: _variant_summary(res, scenario, summary) for label, res in compare.items()
+        }
+    write_json(tmp / SUMMARY, summary)
 
 
 def check_replaceable(out_dir: Path, marker: str) -> None:

@@ -93,6 +93,9 @@ class Result:
     status_reason: str = ""
     diverged_at: float | None = None
     n_steps: int = 0  # physics steps actually taken
+    #: rows recorded (None: len(t)); a streamed run (sim.build(record="stream")) keeps only its
+    #: first and last row here, the sink (timeseries.parquet) has all n_rows
+    n_rows: int | None = None
     wall_time: float = 0.0  # s, the loop only
     jit_time: float = 0.0  # s, compiling or loading the compiled loop before it ran
     lam: float = 1.0  # λ used for z in this result

@@ -36,6 +36,11 @@ FAULT_KINDS = {"off": FAULT_OFF, "stuck": FAULT_STUCK, "efficiency": FAULT_EFFIC
 POSITION_LIMIT = 1.0e4  # m: beyond this the run is declared diverged
 VELOCITY_LIMIT = 1.0e3  # m/s and rad/s
 CHUNK = 5000  # physics steps per compiled call (progress granularity)
+#: record="stream": rows of the record buffer handed to the sink when it cannot take the next
+#: chunk (16384 rows × ≈ 160 columns × 8 B ≈ 21 MB; one Parquet row group per hand-over)
+STREAM_ROWS = 16384
+#: the ways a run keeps its record (``build(record=…)``)
+RECORD_MODES = ("memory", "stream", "none")
 
 
 @dataclass
@@ -60,6 +65,18 @@ class Simulation:
     #: a plug-in kernel's numba.cfunc (kernels.plugin_cfunc), kept alive while its address is in
     #: loop.I[I_KADDR] (set by execute on the compiled engine)
     kernel_cfunc: Any = None
+    #: "memory": the whole record in loop.rec (Result arrays); "stream": loop.rec is a buffer
+    #: of STREAM_ROWS handed to execute's sink; "none": nothing recorded (0 rows)
+    record: str = "memory"
+    #: record="stream": the sensor noise is a window of loop.noise refilled by execute from
+    #: this generator (the same draws, in the same order, as the whole table of "memory")
+    noise_rng: Any = None
+    noise_std: Any = None  #: (12,) the noise's standard deviations (SI, rad), or None
+    noise_next: int = 0  #: the first control step whose noise is not drawn yet
+    rows_flushed: int = 0  #: record="stream": rows handed to the sink so far
+    #: record="stream": the first and the latest recorded row (for the Result's summary)
+    first_row: Any = None
+    last_row: Any = None
 
 
 def apply_overrides(model: mujoco.MjModel, overrides) -> None:
@@ -120,12 +137,20 @@ def _warn_body_frame_heading(scn, controller: Controller) -> None:
         )
 
 
-def build(scenario, controller: Controller | None = None, scale=None) -> Simulation:
+def build(
+    scenario, controller: Controller | None = None, scale=None, record: str = "memory"
+) -> Simulation:
     """Prepare a run (compiles the model, resets the controller, preallocates the record).
 
     scale: multipliers of the scenario controller's preset values (a point of its
     ``search_space``, ``uvdp tune``); only when the controller is built here.
+    record: "memory" (the whole record, returned in the Result's arrays), "stream" (a buffer of
+    ``STREAM_ROWS`` rows handed to ``execute``'s sink as it fills, and a window of sensor noise:
+    memory does not grow with the duration) or "none" (no rows recorded; metrics and the final
+    state are still exact, from the loop's accumulators).
     """
+    if record not in RECORD_MODES:
+        raise ValueError(f"record must be one of {RECORD_MODES}, not {record!r}")
     scn = scenario
     model = load_model(scn.vehicle.model)
     model.opt.timestep = scn.sim.timestep
@@ -284,7 +309,11 @@ def build(scenario, controller: Controller | None = None, scale=None) -> Simulat
         )
     waypoints = _waypoints(scn.reference)
     _warn_body_frame_heading(scn, controller)
-    noise = _noise(scn.plant.sensors, n_steps // ctrl_every + 1, rng_noise)
+    n_ctrl = n_steps // ctrl_every + 1
+    if record == "stream":  # a window, refilled by execute (_fill_noise)
+        noise = np.zeros((min(n_ctrl, CHUNK // ctrl_every + 2), 12))
+    else:
+        noise = _noise(scn.plant.sensors, n_ctrl, rng_noise)
     B_eff, B_pinv = effective_tam(vehicle.tam, np.ones(n), np.ones(n, bool))
     M_inv = np.linalg.inv(vehicle.M_RB + vehicle.M_A)
 
@@ -293,6 +322,7 @@ def build(scenario, controller: Controller | None = None, scale=None) -> Simulat
         fk = _checked_plugin_kernel(fk, controller, n if thrust_cmd else 6, internal_sizes)
     n_cmd = fk.n_cmd if fk is not None else (n if thrust_cmd else 6)
     n_rows = n_steps // rec_every + 1 + (1 if n_steps % rec_every else 0)  # + the final state
+    n_rows = {"memory": n_rows, "stream": min(n_rows, STREAM_ROWS), "none": 0}[record]
     layout = L.record_layout(n, n_int)
     loopdata = L.LoopData(
         I=I, F=F, V6=V6, VN=VN,
@@ -313,7 +343,9 @@ def build(scenario, controller: Controller | None = None, scale=None) -> Simulat
     I[L.I_NCMD] = n_cmd
     return Simulation(
         scn, model, data, vehicle, controller, loopdata, layout, internal_sizes, n_steps,
-        ctrl_every, rec_every, sea=sea, current=current, fast_kernel=fk,
+        ctrl_every, rec_every, sea=sea, current=current, fast_kernel=fk, record=record,
+        noise_rng=rng_noise if record == "stream" else None,
+        noise_std=_noise_std(scn.plant.sensors) if record == "stream" else None,
     )  # fmt: skip
 
 
@@ -495,13 +527,41 @@ def _waypoints(ref) -> np.ndarray:
     return wp
 
 
-def _noise(sensors, n_ctrl, rng) -> np.ndarray:
-    std = np.array(
+def _noise_std(sensors) -> np.ndarray:
+    """The 12 standard deviations of the sensor noise on η and η̇ (SI, rad)."""
+    return np.array(
         [sensors.position_std] * 3
         + [math.radians(sensors.attitude_std)] * 3
         + [sensors.velocity_std] * 3
         + [math.radians(sensors.velocity_std)] * 3
     )
+
+
+def _fill_noise(sim: Simulation, k0: int, k_end: int) -> None:
+    """record="stream": put the noise of the control steps of steps k0 … k_end−1 (… k_end when
+    it is the last) in the window loop.noise and set I[I_NOISE_BASE] to the first of them.
+
+    The rows are drawn once each, in order, from the run's noise generator, so the sequence
+    equals the whole table that record="memory" draws at once (``_noise``).
+    """
+    Ld = sim.loop
+    ce = sim.ctrl_every
+    k_last = k_end if k_end >= sim.n_steps else k_end - 1
+    base = -(-k0 // ce)  # the first control step at or after k0
+    last = k_last // ce
+    count = last - base + 1
+    Ld.I[L.I_NOISE_BASE] = base
+    if count <= 0:
+        return
+    if count > Ld.noise.shape[0] or base != sim.noise_next:
+        raise RuntimeError(f"noise window: steps {k0}…{k_end} out of order or longer than CHUNK")
+    if sim.noise_std.any():
+        Ld.noise[:count] = sim.noise_rng.standard_normal((count, 12)) * sim.noise_std
+    sim.noise_next = last + 1
+
+
+def _noise(sensors, n_ctrl, rng) -> np.ndarray:
+    std = _noise_std(sensors)
     if not std.any():
         return np.zeros((n_ctrl, 12))
     return rng.standard_normal((n_ctrl, 12)) * std
@@ -526,9 +586,17 @@ def run(scenario, *, progress=None, engine: str = "auto", controller=None, scale
     return execute(sim, progress=progress, engine=engine)
 
 
-def execute(sim: Simulation, *, progress=None, engine: str = "auto") -> Result:
-    """Run a prepared Simulation to the end (or to divergence)."""
+def execute(sim: Simulation, *, progress=None, engine: str = "auto", sink=None) -> Result:
+    """Run a prepared Simulation to the end (or to divergence).
+
+    sink: with ``build(record="stream")``, an object whose ``append(rows)`` takes each full
+    buffer of record rows (a (rows, columns) float64 array in the layout of ``sim.layout``,
+    valid only during the call) — e.g. ``uvdp_mj.store.TimeseriesWriter``. The Result then
+    holds only the first and the last recorded row (``n_rows`` tells how many were recorded).
+    """
     Ld = sim.loop
+    if (sim.record == "stream") != (sink is not None):
+        raise ValueError("a sink goes with build(record='stream'), and only with it")
     use_compiled = engine == "compiled" or (engine == "auto" and Ld.I[L.I_KIND] >= 0)
     if use_compiled and Ld.I[L.I_KIND] < 0:
         raise UvdpInputError(f"controller '{sim.controller.name}' has no compiled kernel")
@@ -552,8 +620,14 @@ def execute(sim: Simulation, *, progress=None, engine: str = "auto") -> Result:
     jit_time = time.perf_counter() - t_jit
     t0 = time.perf_counter()
     k_end = 0
+    chunk = CHUNK
+    if sim.record == "stream":  # a chunk must fit the buffer: ≤ step/decimation + 1 rows + final
+        chunk = min(CHUNK, max(1, Ld.rec.shape[0] - 2) * sim.rec_every)
+    chunk_rows = chunk // sim.rec_every + 2  # the most rows one chunk can add
     while True:
-        k_end = min(k_end + CHUNK, sim.n_steps)
+        k0, k_end = k_end, min(k_end + chunk, sim.n_steps)
+        if sim.record == "stream":
+            _fill_noise(sim, k0, k_end)
         try:
             if use_compiled:
                 L.run_compiled(sim.model, sim.data, Ld, k_end)
@@ -563,9 +637,12 @@ def execute(sim: Simulation, *, progress=None, engine: str = "auto") -> Result:
             # numerical breakdown inside a step (e.g. a singular J(η) at θ = ±90°): a divergence
             Ld.I[L.I_STATUS] = L.ST_NUMERICAL
             sim.numerical_error = f"{type(exc).__name__}: {exc}"
+        done = Ld.I[L.I_STATUS] != L.ST_OK or k_end >= sim.n_steps
+        if sink is not None and (done or Ld.I[L.I_ROW] + chunk_rows > Ld.rec.shape[0]):
+            _flush(sim, sink)
         if progress is not None:
             progress(min(1.0, Ld.I[L.I_K] / max(sim.n_steps, 1)))
-        if Ld.I[L.I_STATUS] != L.ST_OK or k_end >= sim.n_steps:
+        if done:
             break
     wall = time.perf_counter() - t0
     if use_compiled:
@@ -573,11 +650,82 @@ def execute(sim: Simulation, *, progress=None, engine: str = "auto") -> Result:
     return _result(sim, wall, jit_time)
 
 
+def _flush(sim: Simulation, sink) -> None:
+    """Hand the buffered record rows to the sink and empty the buffer (record="stream")."""
+    Ld = sim.loop
+    rows = int(Ld.I[L.I_ROW])
+    if rows == 0:
+        return
+    if sim.first_row is None:
+        sim.first_row = Ld.rec[0].copy()
+    sim.last_row = Ld.rec[rows - 1].copy()
+    sink.append(Ld.rec[:rows])
+    sim.rows_flushed += rows
+    Ld.I[L.I_ROW] = 0
+
+
+class StridedSink:
+    """A sink (``execute(sink=…)``) keeping every ``every``-th record row and the last one in
+    memory: a long run's rows to draw (e.g. a comparison variant of ``uvdp run``) with memory
+    bounded by n_rows / every."""
+
+    def __init__(self, every: int):
+        self.every = max(1, int(every))
+        self.parts: list[np.ndarray] = []
+        self.n = 0
+        self.last: np.ndarray | None = None
+
+    def append(self, rows: np.ndarray) -> None:
+        start = (-self.n) % self.every  # the next global row index that is a multiple of every
+        self.parts.append(rows[start :: self.every].copy())
+        self.n += len(rows)
+        self.last = rows[-1].copy()
+
+    def rows(self) -> np.ndarray:
+        kept = np.concatenate(self.parts) if self.parts else np.zeros((0, 0))
+        if self.last is not None and (self.n - 1) % self.every:
+            kept = np.vstack([kept, self.last])
+        return kept
+
+
+def execute_strided(sim: Simulation, max_rows: int, *, progress=None) -> Result:
+    """Run a ``build(record="stream")`` Simulation keeping at most ≈ max_rows rows in memory
+    (evenly strided, the first and the last kept) as the Result's arrays; the metrics are the
+    full-rate ones all the same."""
+    n_rows = sim.n_steps // sim.rec_every + 2
+    sink = StridedSink(-(-n_rows // max(max_rows - 1, 1)))
+    res = execute(sim, progress=progress, sink=sink)
+    _set_arrays(res, sim, sink.rows())
+    return res
+
+
+def _set_arrays(res: Result, sim: Simulation, rec: np.ndarray) -> None:
+    """The Result's named arrays from record rows (every layout column, result.ARRAYS)."""
+    for name, sl in sim.layout.items():
+        if name == "internals":
+            continue
+        arr = np.ascontiguousarray(rec[:, sl])
+        setattr(res, name, arr[:, 0] if name in ("t", "wave_elevation") else arr)
+    c = sim.layout["internals"].start
+    res.internals = {}
+    for name, size in sim.internal_sizes.items():
+        res.internals[name] = np.ascontiguousarray(rec[:, c : c + size])
+        c += size
+
+
 def _result(sim: Simulation, wall: float, jit_time: float) -> Result:
     Ld = sim.loop
-    lay = sim.layout
-    rows = int(Ld.I[L.I_ROW])
-    rec = Ld.rec[:rows]
+    if sim.record == "stream":
+        # the summary needs the first and the final row; the sink has them all
+        kept = [] if sim.first_row is None else [sim.first_row]
+        if sim.rows_flushed > 1:
+            kept.append(sim.last_row)
+        rec = np.array(kept).reshape(len(kept), Ld.rec.shape[1])
+        n_rows = sim.rows_flushed
+    else:
+        rows = int(Ld.I[L.I_ROW])
+        rec = Ld.rec[:rows]
+        n_rows = rows
     n = sim.vehicle.n_thrusters
     res = Result.allocate(
         0, n, {},
@@ -586,15 +734,7 @@ def _result(sim: Simulation, wall: float, jit_time: float) -> Result:
         record_every=sim.rec_every, thruster_names=tuple(t.name for t in sim.vehicle.thrusters),
     )  # fmt: skip
     # every layout column (result.ARRAYS), e.g. thruster_command (u for a t200, N for a linear one)
-    for name, sl in lay.items():
-        if name == "internals":
-            continue
-        arr = np.ascontiguousarray(rec[:, sl])
-        setattr(res, name, arr[:, 0] if name in ("t", "wave_elevation") else arr)
-    c = lay["internals"].start
-    for name, size in sim.internal_sizes.items():
-        res.internals[name] = np.ascontiguousarray(rec[:, c : c + size])
-        c += size
+    _set_arrays(res, sim, rec)
     F = Ld.F
     res.accum = {
         "thrust_energy": float(F[L.F_ENERGY]),
@@ -610,6 +750,7 @@ def _result(sim: Simulation, wall: float, jit_time: float) -> Result:
     }
     status = int(Ld.I[L.I_STATUS])
     res.n_steps = int(Ld.I[L.I_K])
+    res.n_rows = n_rows
     res.wall_time = wall
     res.jit_time = jit_time
     params = getattr(sim.controller, "params", None)

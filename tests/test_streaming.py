@@ -1,0 +1,158 @@
+"""Streamed runs (issue 13 item 1): the record goes to ``timeseries.parquet`` in chunks while the
+loop runs, and the sensor noise is drawn in windows, so memory does not grow with the duration —
+and the streamed run is the in-memory run, bit for bit."""
+
+from __future__ import annotations
+
+import json
+import tracemalloc
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+from conftest import REPO, uvdp
+
+import uvdp_mj
+from uvdp_mj import sim as simmod
+from uvdp_mj import store
+from uvdp_mj.result import ARRAYS
+from uvdp_mj.scenario import load_scenario
+
+PROJECTED = REPO / "scenarios" / "paper_case_projected.toml"
+#: sensor noise and a control period of 3 physics steps: the noise window's base is a ceiling
+NOISY = {
+    "plant.sensors.position_std": 0.01,
+    "plant.sensors.attitude_std": 0.1,
+    "plant.sensors.velocity_std": 0.005,
+    "sim.control_period": 0.003,
+    "output.compare": {},
+    "output.rerun": False,
+    "output.plots": False,
+}
+
+
+def _scn(duration: float, decimation: int = 1, **extra):
+    ov = {**NOISY, "scenario.duration": duration, "output.decimation": decimation, **extra}
+    return load_scenario(PROJECTED, overrides=ov)
+
+
+def _stream(scn, path, monkeypatch=None, rows=None):
+    if monkeypatch is not None and rows is not None:
+        monkeypatch.setattr(simmod, "STREAM_ROWS", rows)
+    s = simmod.build(scn, record="stream")
+    w = store.TimeseriesWriter(path, s.layout, s.internal_sizes,
+                               [t.name for t in s.vehicle.thrusters])  # fmt: skip
+    res = simmod.execute(s, sink=w)
+    w.close(store.result_meta(res))
+    return res, w
+
+
+def test_streamed_run_equals_the_in_memory_run_bit_for_bit(tmp_path, monkeypatch):
+    # 12.3 s at 1 ms, every step recorded: 12 301 rows in buffers of 1000 (13 row groups), the
+    # noise in windows of ≈ 1668 control steps (CHUNK / 3); the last row is the final state
+    scn = _scn(12.3)
+    mem = simmod.run(scn)
+    res, w = _stream(scn, tmp_path / "ts.parquet", monkeypatch, rows=1000)
+    assert w.rows == mem.n_rows == len(mem.t) == 12301
+    assert pq.ParquetFile(tmp_path / "ts.parquet").metadata.num_row_groups == 13
+    ts = store.load_timeseries(tmp_path / "ts.parquet")
+    for key in ARRAYS:
+        np.testing.assert_array_equal(ts[key], getattr(mem, key), err_msg=key)
+    assert set(mem.internals) and all(
+        np.array_equal(ts[f"ctrl_{k}"], v) for k, v in mem.internals.items()
+    )
+    # the noise reached the controller: measured ≠ true pose, by about the stated std
+    dev = ts["eta_meas"][1:, :3] - ts["eta"][1:, :3]
+    assert 0.008 < dev.std() < 0.012
+    # the streamed Result keeps the first and last rows and the same full-rate metrics
+    assert res.n_rows == 12301 and len(res.t) == 2
+    np.testing.assert_array_equal(res.eta[[0, -1]], mem.eta[[0, -1]])
+    assert res.accum == mem.accum
+    assert ts["meta"]["n_rows"] == 12301 and ts["meta"]["status"] == "ok"
+    assert ts["units"]["eta"] == "m, rad"
+    assert list(ts["thruster_names"]) == list(mem.thruster_names)
+
+
+def test_noise_windows_draw_the_same_sequence_as_the_whole_table():
+    scn = _scn(20.0)
+    mem = simmod.build(scn)
+    s = simmod.build(scn, record="stream")
+    rows = []
+    for k0 in range(0, s.n_steps, simmod.CHUNK):
+        k_end = min(k0 + simmod.CHUNK, s.n_steps)
+        simmod._fill_noise(s, k0, k_end)
+        base = s.loop.I[simmod.L.I_NOISE_BASE]
+        rows.append(s.loop.noise[: s.noise_next - base].copy())
+    np.testing.assert_array_equal(np.concatenate(rows), mem.loop.noise)
+    assert len(mem.loop.noise) == 20.0 / 0.003 // 1 + 1
+    with pytest.raises(RuntimeError, match="out of order"):
+        simmod._fill_noise(s, 0, 10)  # the generator has moved on: the window cannot go back
+
+
+def test_memory_is_flat_in_the_duration(tmp_path, monkeypatch):
+    """Peak traced allocations (numpy reports to tracemalloc) of a streamed run do not grow with
+    the duration; an in-memory run's grow in proportion (the contrast shows the probe works)."""
+
+    def peak(fn):
+        tracemalloc.start()
+        fn()
+        _, top = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
+        return top
+
+    monkeypatch.setattr(simmod, "STREAM_ROWS", 2000)
+    short, long_ = _scn(10.0, decimation=1), _scn(60.0, decimation=1)
+    _stream(short, tmp_path / "warm.parquet")  # warm-up (compiled loop, caches)
+    s_short = peak(lambda: _stream(short, tmp_path / "a.parquet"))
+    s_long = peak(lambda: _stream(long_, tmp_path / "b.parquet"))
+    m_short = peak(lambda: simmod.run(short))
+    m_long = peak(lambda: simmod.run(long_))
+    assert s_long < 1.3 * s_short, (s_short, s_long)
+    assert m_long > 4.0 * m_short, (m_short, m_long)
+    assert s_long < m_long / 4
+
+
+def test_strided_sink_keeps_every_kth_row_and_the_last(monkeypatch):
+    scn = _scn(3.0)
+    mem = simmod.run(scn)  # 3001 rows
+    monkeypatch.setattr(simmod, "STREAM_ROWS", 700)
+    res = simmod.execute_strided(simmod.build(scn, record="stream"), max_rows=100)
+    every = -(-(3000 // 1 + 2) // 99)
+    idx = np.r_[np.arange(0, 3001, every), 3000]
+    np.testing.assert_array_equal(res.t, mem.t[idx])
+    np.testing.assert_array_equal(res.thrust, mem.thrust[idx])
+    assert len(res.t) <= 101 and res.n_rows == 3001 and res.accum == mem.accum
+
+
+def test_load_timeseries_selects_keys_and_strides(tmp_path):
+    scn = _scn(2.0)
+    _stream(scn, tmp_path / "timeseries.parquet")
+    full = store.load_timeseries(tmp_path)
+    part = uvdp_mj.load_timeseries(tmp_path, ["t", "eta"], max_rows=50)
+    assert set(part) == {"t", "eta", "thruster_names", "units", "meta"}
+    assert len(part["t"]) <= 50 and part["t"][0] == 0.0 and part["t"][-1] == full["t"][-1]
+    every = store.load_timeseries(tmp_path, ["thrust"], every=7)["thrust"]
+    np.testing.assert_array_equal(every, full["thrust"][np.r_[np.arange(0, 2001, 7), 2000]])
+    with pytest.raises(KeyError, match="no key 'etta'"):
+        store.load_timeseries(tmp_path, ["etta"])
+    with pytest.raises(FileNotFoundError, match="no time series"):
+        store.load_timeseries(tmp_path / "nowhere")
+    # a third party reads it without this package: one float64 column per component
+    t = pq.read_table(tmp_path / "timeseries.parquet", columns=["t", "eta[5]", "thrust[7]"])
+    np.testing.assert_array_equal(t.column("eta[5]").to_numpy(), full["eta"][:, 5])
+
+
+def test_uvdp_run_streams_and_draws_from_the_store(tmp_path):
+    # 30 s recorded every step: 30 001 rows, more than the 20 000 the figures and recording draw
+    out = tmp_path / "run"
+    proc = uvdp("run", PROJECTED, "--out", out, "--set", "scenario.duration=30",
+                "--set", "output.decimation=1", "--set", "output.compare={}", cwd=tmp_path)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    names = sorted(p.name for p in out.iterdir())
+    assert names == ["figures", "recording.rrd", "summary.json", "timeseries.parquet"]
+    ts = uvdp_mj.load_timeseries(out, ["t"])
+    assert len(ts["t"]) == 30001 and ts["meta"]["n_rows"] == 30001
+    view = store.read_result(out)
+    assert len(view.t) <= store.MAX_VIEW_ROWS and view.t[-1] == 30.0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["n_samples"] == 30001 and s["files"]["timeseries"] == "timeseries.parquet"
