@@ -134,10 +134,20 @@ def test_repository_scenarios_load():
             "vehicle.overrides.mas_scale",
             "unknown key",
         ),
-        ("duration = 10.0", 'duration = "ten"', "scenario.duration", "valid number"),
-        ("seed = 3", "seed = 3.5", "scenario.seed", "valid integer"),
+        (
+            "duration = 10.0",
+            'duration = "ten"',
+            "scenario.duration",
+            "expected a number > 0 .got 'ten'",
+        ),
+        ("seed = 3", "seed = 3.5", "scenario.seed", "expected an integer ≥ 0"),
         ("seed = 3", "seed = -1", "scenario.seed", "greater than or equal to 0"),
-        ("decimation = 5", "decimation = true", "output.decimation", "valid integer"),
+        (
+            "decimation = 5",
+            "decimation = true",
+            "output.decimation",
+            "expected an integer ≥ 1 .got true",
+        ),
         ("mass_scale = 1.1", "mass_scale = -1.0", "vehicle.overrides.mass_scale", "greater than 0"),
         ("lower = -300.0", "lower = 50.0", "plant.deadzone.lower", "less than or equal to 0"),
         ("lower = -300.0", "lower = [-1, -2, -3]", "plant.deadzone.lower", "6 values"),
@@ -147,7 +157,12 @@ def test_repository_scenarios_load():
             "plant.deadzone.upper[5]",
             "greater than or equal to 0",
         ),
-        ('level = "dof"', 'level = "dofs"', "plant.deadzone.level", "'dof', 'thruster' or 'none'"),
+        (
+            'level = "dof"',
+            'level = "dofs"',
+            "plant.deadzone.level",
+            'must be one of "dof", "thruster" or "none"',
+        ),
         ("timestep = 0.001", "timestep = 0.0", "sim.timestep", "greater than 0"),
         ("timestep = 0.001", "timestep = -0.001", "sim.timestep", "greater than 0"),
         (
@@ -224,7 +239,7 @@ def test_repository_scenarios_load():
             "required",
         ),
         ("value = 0.5", "value = 1.5", "plant.faults[1].value", r"\[0, 1\]"),
-        ('kind = "off"', 'kind = "broken"', "plant.faults[0].kind", "'off', 'stuck'"),
+        ('kind = "off"', 'kind = "broken"', "plant.faults[0].kind", '"off", "stuck"'),
         ("thruster = 2", "thruster = -2", "plant.faults[0].thruster", "greater than"),
         ("omega = 0.05", "omega = -0.05", "plant.disturbance.omega", "greater than or equal"),
         ("omega = 0.05", "omega = nan", "plant.disturbance.omega", "finite"),
@@ -234,8 +249,8 @@ def test_repository_scenarios_load():
             "reference.prefilter.zeta",
             "greater than 0",
         ),
-        ('name = "unit_case"', 'name = "a/b"', "scenario.name", "pattern"),
-        ("[expect]", '[expect]\nstatus = "maybe"', "expect.status", "'ok' or 'diverged'"),
+        ('name = "unit_case"', 'name = "a/b"', "scenario.name", "only letters, digits"),
+        ("[expect]", '[expect]\nstatus = "maybe"', "expect.status", '"ok" or "diverged"'),
     ],
 )
 def test_bad_values_name_file_and_key(scenario_file, old, new, key, match):
@@ -245,7 +260,7 @@ def test_bad_values_name_file_and_key(scenario_file, old, new, key, match):
 
 def test_missing_required_table(scenario_file):
     text = BASE_TOML.replace('[controller]\nname = "dummy"\n[controller.params]\ngain = 2.0\n', "")
-    expect_error(scenario_file(text), "controller", match="Field required")
+    expect_error(scenario_file(text), "controller", match=r"required table \(not given\)")
 
 
 def test_several_errors_are_counted(scenario_file):
@@ -311,9 +326,11 @@ def test_override_values_are_never_evaluated(scenario_file, tmp_path):
     payload = f"__import__('pathlib').Path({str(marker)!r}).touch()"
     scn = load_scenario(scenario_file(), [f"scenario.description={payload}"])
     assert scn.scenario.description == payload  # stayed a string
-    expect_error(scenario_file(), "scenario.name", [f"scenario.name={payload}"], "pattern|at most")
     expect_error(
-        scenario_file(), "scenario.duration", [f"scenario.duration={payload}"], "valid number"
+        scenario_file(), "scenario.name", [f"scenario.name={payload}"], "only letters|at most"
+    )
+    expect_error(
+        scenario_file(), "scenario.duration", [f"scenario.duration={payload}"], "expected a number"
     )
     assert not marker.exists()
 

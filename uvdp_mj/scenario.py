@@ -126,6 +126,7 @@ Notes
 
 from __future__ import annotations
 
+import json
 import math
 import tomllib
 import zlib
@@ -238,8 +239,12 @@ def _existing_file(v: Path, info: ValidationInfo, what: str) -> Path:
     p = Path(v).expanduser()
     if not p.is_absolute() and base is not None:
         p = Path(base) / p
-    p = p.resolve()
-    if not p.is_file():
+    try:
+        p = p.resolve()
+        found = p.is_file()
+    except OSError as exc:  # e.g. a name longer than the file system allows (ENAMETOOLONG)
+        raise ValueError(f"{what} cannot be read: {exc.strerror or exc}") from None
+    if not found:
         raise ValueError(f"{what} not found: {p}")
     return p
 
@@ -696,27 +701,246 @@ def _error_path(loc: tuple, data: Any) -> tuple[str, tuple]:
     return path, (group if group is not None else tuple(parts) + ("#",))
 
 
+# -- error messages in TOML's words ----------------------------------------------------------------
+# Every pydantic error type the scenario and sweep schemas can produce (found by the adversarial
+# test, tests/test_adversarial.py), and what the one error line says instead of pydantic's words:
+#
+#   type errors (float_type, int_type, string_type, bool_type, list_type, tuple_type, dict_type,
+#   model_type, path_type)      "expected <what the key takes> (got <value as TOML>)", e.g.
+#                               "expected a list of 6 numbers", "a number > 0", "a table",
+#                               "true or false", "a number ≤ 0 or a list of numbers ≤ 0"
+#   finite_number               "must be a finite number (not nan or ±inf)"
+#   greater_than[_equal], less_than[_equal]   "must be greater than (or equal to) N" …
+#   literal_error               'must be one of "a", "b" or "c"' (TOML strings)
+#   missing                     "required key (not given)"
+#   extra_forbidden             "unknown key"
+#   too_short / too_long        "needs N values, has M" / "needs at most N values, has M"
+#   string_pattern_mismatch     "may contain only letters, digits, '_', '.' and '-'"
+#   string_too_long             "must have at most N characters"
+#   value_error                 the validator's own message ("Value error, " dropped)
+#   distribution (sweeps)       the discriminator's own message (the distributions it takes)
+# Anything else keeps pydantic's message with its "Input should be" turned into "must be".
+_TYPE_ERRORS = frozenset(
+    {"float_type", "int_type", "string_type", "bool_type", "list_type", "tuple_type", "dict_type",
+     "model_type", "model_attributes_type", "path_type", "union_tag_invalid"}
+)  # fmt: skip
+_NAME_PATTERN = r"^[A-Za-z0-9_.\-]+$"
+
+
+def _unwrap(ann: Any) -> tuple[Any, list]:
+    """(the bare type, its metadata) of a possibly nested ``Annotated``."""
+    import typing
+
+    meta: list = []
+    while typing.get_origin(ann) is Annotated:
+        base, *extra = typing.get_args(ann)
+        for m in extra:
+            meta.extend(getattr(m, "metadata", None) or [m])  # a FieldInfo holds constraints
+        ann = base
+    return ann, meta
+
+
+def _union_members(ann: Any) -> list | None:
+    import types
+    import typing
+
+    if typing.get_origin(ann) in (typing.Union, types.UnionType):
+        return list(typing.get_args(ann))
+    return None
+
+
+def _member_by_tag(members: list, tag: str) -> Any:
+    for m in members:
+        _, meta = _unwrap(m)
+        if any(isinstance(x, Tag) and x.tag == tag for x in meta):
+            return m
+    return None
+
+
+def _annotation_at(model: type, loc: tuple) -> Any:
+    """The annotation of the schema at an error location, up to the first union-member tag
+    (whose error belongs to the union as a whole), or None when the path leaves the schema."""
+    import typing
+
+    ann: Any = model
+    for item in loc:
+        bare, _ = _unwrap(ann)
+        members = _union_members(bare)
+        if members is not None:
+            members = [m for m in members if m is not type(None)]  # optional: no tag in loc
+            if len(members) == 1:
+                bare, _ = _unwrap(members[0])
+                members = _union_members(bare)
+        if members is not None:
+            member = _member_by_tag(members, item) if isinstance(item, str) else None
+            if member is None:
+                return ann  # an untagged union's member tag: describe the union
+            ann = member
+            continue
+        origin = typing.get_origin(bare)
+        if isinstance(bare, type) and issubclass(bare, BaseModel):
+            if not isinstance(item, str) or item not in bare.model_fields:
+                return None
+            f = bare.model_fields[item]
+            ann = Annotated[(f.annotation, *f.metadata)] if f.metadata else f.annotation
+        elif origin in (list, tuple) and isinstance(item, int):
+            ann = typing.get_args(bare)[0]
+        elif origin is dict:
+            ann = typing.get_args(bare)[1]
+        else:
+            return None
+    return ann
+
+
+def _bound_words(meta: list) -> str:
+    from annotated_types import Ge, Gt, Le, Lt
+
+    words = []
+    for m in meta:
+        if isinstance(m, Gt):
+            words.append(f"> {m.gt:g}")
+        elif isinstance(m, Ge):
+            words.append(f"≥ {m.ge:g}")
+        elif isinstance(m, Lt):
+            words.append(f"< {m.lt:g}")
+        elif isinstance(m, Le):
+            words.append(f"≤ {m.le:g}")
+    return (" " + " and ".join(words)) if words else ""
+
+
+def _length(meta: list) -> tuple[int | None, int | None]:
+    from annotated_types import MaxLen, MinLen
+
+    lo = next((m.min_length for m in meta if isinstance(m, MinLen)), None)
+    hi = next((m.max_length for m in meta if isinstance(m, MaxLen)), None)
+    return lo, hi
+
+
+def _describe(ann: Any, plural: bool = False) -> str:
+    """What a key of the schema takes, in TOML's words ("a list of 6 numbers ≥ 0")."""
+    import typing
+
+    bare, meta = _unwrap(ann)
+    members = _union_members(bare)
+    if members is not None:
+        words = [_describe(m, plural) for m in members if m is not type(None)]
+        words = list(dict.fromkeys(words))
+        return words[0] if len(words) == 1 else ", ".join(words[:-1]) + " or " + words[-1]
+    origin = typing.get_origin(bare)
+    if bare is bool:
+        return "true or false"
+    if bare is float:
+        return ("numbers" if plural else "a number") + _bound_words(meta)
+    if bare is int:
+        return ("integers" if plural else "an integer") + _bound_words(meta)
+    if bare is str:
+        return "strings" if plural else "a string"
+    if bare is Path:
+        return "paths (strings)" if plural else "a path (a string)"
+    if origin is Literal:
+        opts = [f'"{a}"' if isinstance(a, str) else repr(a) for a in typing.get_args(bare)]
+        text = opts[0] if len(opts) == 1 else ", ".join(opts[:-1]) + " or " + opts[-1]
+        return ("each " if plural else "") + f"one of {text}"
+    if origin in (list, tuple):
+        lo, hi = _length(meta)
+        item = _describe(typing.get_args(bare)[0], plural=True)
+        if lo is not None and lo == hi:
+            what = f"list{'s' if plural else ''} of {lo} {item}"
+        elif lo:
+            what = f"list{'s' if plural else ''} of at least {lo} {item}"
+        else:
+            what = f"list{'s' if plural else ''} of {item}"
+        return what if plural else f"a {what}"
+    if origin is dict or (isinstance(bare, type) and issubclass(bare, BaseModel)):
+        return "tables" if plural else "a table"
+    if bare is Any:
+        return "values" if plural else "a value"
+    return "values" if plural else "a value"
+
+
+def toml_repr(v: Any) -> str:
+    """A value as TOML writes it (``true``, ``nan``, ``'text'``, ``[1, 2]``, ``{ a = 1 }``,
+    ``2026-01-01``), for the "(got …)" of an error line."""
+    import datetime
+
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        if math.isnan(v):
+            return "nan"
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        return repr(v)
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, str):
+        return f"'{v}'" if "'" not in v and "\n" not in v else json.dumps(v, ensure_ascii=False)
+    if isinstance(v, datetime.date | datetime.time):
+        return v.isoformat()
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(toml_repr(x) for x in v) + "]"
+    if isinstance(v, dict):
+        if not v:
+            return "{}"
+        return "{ " + ", ".join(f"{k} = {toml_repr(x)}" for k, x in v.items()) + " }"
+    if v is None:
+        return "nothing"
+    return repr(v)
+
+
+def _toml_message(err: dict, model: type | None) -> str:
+    """One pydantic error in TOML's words (the table above)."""
+    kind, ctx = err["type"], err.get("ctx") or {}
+    msg = err["msg"].removeprefix("Value error, ").removeprefix("Assertion failed, ")
+    if kind in _TYPE_ERRORS:
+        ann = _annotation_at(model, err["loc"]) if model is not None else None
+        return f"expected {_describe(ann)}" if ann is not None else "has the wrong type"
+    if kind == "finite_number":
+        return "must be a finite number (not nan or ±inf)"
+    if kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
+        bound = next(iter(ctx.values()), "")
+        words = {"greater_than": "greater than", "greater_than_equal": "greater than or equal to",
+                 "less_than": "less than", "less_than_equal": "less than or equal to"}  # fmt: skip
+        return f"must be {words[kind]} {bound}"
+    if kind == "literal_error":
+        expected = str(ctx.get("expected", "")).replace("'", '"')
+        return f"must be one of {expected}" if " or " in expected else f"must be {expected}"
+    if kind == "missing":
+        ann = _annotation_at(model, err["loc"]) if model is not None else None
+        what = "table" if ann is not None and _describe(ann) == "a table" else "key"
+        return f"required {what} (not given)"
+    if kind == "extra_forbidden":
+        return "unknown key"
+    if kind == "too_short":
+        return f"needs {ctx.get('min_length')} values, has {ctx.get('actual_length')}"
+    if kind == "too_long":
+        return f"needs at most {ctx.get('max_length')} values, has {ctx.get('actual_length')}"
+    if kind == "string_pattern_mismatch":
+        if ctx.get("pattern") == _NAME_PATTERN:
+            return "may contain only letters, digits, '_', '.' and '-'"
+        return f"must match the pattern {ctx.get('pattern')}"
+    if kind == "string_too_long":
+        return f"must have at most {ctx.get('max_length')} characters"
+    return msg.replace("Input should be", "must be")
+
+
 def _format_validation_error(exc: ValidationError, data: dict, file: str) -> str:
     errors = exc.errors(include_url=False)
+    model = exc.title and {"Scenario": Scenario, "SweepConfig": SweepConfig}.get(exc.title)
     # one representative per location; within a union prefer a value error over a type mismatch
     best: dict[tuple, tuple[tuple, str]] = {}
     order: list[tuple] = []
     for err in errors:
         path, group = _error_path(err["loc"], data)
-        msg = err["msg"].removeprefix("Value error, ").removeprefix("Assertion failed, ")
-        ctx = err.get("ctx") or {}
-        if err["type"] == "too_short":
-            msg = f"needs {ctx.get('min_length')} values, has {ctx.get('actual_length')}"
-        elif err["type"] == "too_long":
-            msg = f"needs at most {ctx.get('max_length')} values, has {ctx.get('actual_length')}"
+        msg = _toml_message(err, model)
         if err["type"] not in ("missing", "extra_forbidden", "value_error") and "input" in err:
             inp = err["input"]
-            if not isinstance(inp, dict) and "(got " not in msg:
-                text = repr(inp)
+            if isinstance(inp, dict) and "(got " not in msg and err["type"] in _TYPE_ERRORS:
+                msg = f"{msg} (got a table)"
+            elif not isinstance(inp, dict) and "(got " not in msg:
+                text = toml_repr(inp)
                 msg = f"{msg} (got {text if len(text) <= 60 else text[:57] + '...'})"
-        if err["type"] == "extra_forbidden":
-            msg = "unknown key"
-        score = (not err["type"].endswith("_type"), path.count(".") + path.count("["))
+        score = (err["type"] not in _TYPE_ERRORS, path.count(".") + path.count("["))
         if group not in best:
             order.append(group)
             best[group] = (score, f"{path or '<top level>'}: {msg}")
@@ -782,10 +1006,40 @@ def _check_controller_params(scn: Scenario, file: str) -> None:
         else:  # the preset's values need the vehicle: the whole table is checked at build
             cls.check_keys(dict(scn.controller.params))
     except UvdpInputError as exc:
-        msg = str(exc)
+        msg = toml_words(str(exc))
         if not msg.startswith("controller."):
             msg = f"controller.params: {msg}"
         raise UvdpInputError(f"{file}: {msg}") from None
+
+
+#: pydantic's phrases in a message that did not come through ``_format_validation_error`` (the
+#: controller's parameter check, ``uvdp_mj.controller._checked``) → TOML's words
+_PYDANTIC_PHRASES = (
+    (r"Input should be a valid number(, unable to parse string as a number)?", "expected a number"),
+    (r"Input should be a valid integer(, [^(]*)?", "expected an integer"),
+    (r"Input should be a valid string", "expected a string"),
+    (r"Input should be a valid boolean(, [^(]*)?", "expected true or false"),
+    (r"Input should be a valid (tuple|list)", "expected an array [...]"),
+    (r"Input should be an array", "expected an array"),
+    (r"Input should be a valid dictionary( or instance of \w+)?", "expected a table"),
+    (r"Input should be a finite number", "must be a finite number (not nan or ±inf)"),
+    (r"(Tuple|List) should have at least (\d+) items? after validation, not (\d+)",
+     r"needs \2 values, has \3"),
+    (r"(Tuple|List) should have at most (\d+) items? after validation, not (\d+)",
+     r"needs at most \2 values, has \3"),
+    (r"Field required", "required key (not given)"),
+    (r"Extra inputs are not permitted", "unknown key"),
+    (r"Input should be", "must be"),
+)  # fmt: skip
+
+
+def toml_words(msg: str) -> str:
+    """A message with pydantic's phrases replaced by TOML's words (``_PYDANTIC_PHRASES``)."""
+    import re
+
+    for pattern, words in _PYDANTIC_PHRASES:
+        msg = re.sub(pattern, words, msg)
+    return msg
 
 
 def read_toml(path: str | Path) -> dict:

@@ -1,0 +1,304 @@
+"""Property-based adversarial scenarios: ``uvdp run`` on generated scenario files.
+
+Each example starts from a valid small scenario (0.2 s, a handful of tables at every depth: dead
+zone, disturbance, current, waves, sensors, thrusters, a fault, the pre-filter, a preset with
+params, limits) and applies 1–3 mutations anywhere in the document: a value replaced by NaN, ±inf,
+0, a huge or tiny or negative number, a wrong type (string, bool, table, datetime, …), a list of
+the wrong length or with one bad element, a key removed, or an unknown key added. The file is run
+through the CLI **in-process** (``uvdp_mj.cli.main`` with argv; stderr captured). The contract
+(DESIGN.md §6):
+
+* exit 0, or exit 1 with a summary.json whose status says why (the run finished but diverged or
+  missed a limit): the summary is strict JSON (no NaN/inf);
+* or exit 2 with exactly one ``uvdp: error: <file>: <key>: <message>`` line (warnings aside),
+  the message in TOML's words (no pydantic internals), nothing written;
+* never an exception out of ``main`` (a crash: exit 1 with a traceback).
+
+The physics-step cap (``uvdp_mj.limits.MAX_STEPS``) is lowered to 5 000 steps for the test, so a
+mutated duration or timestep that is valid but long is refused by that check (exit 2, naming the
+key) instead of running for hours.
+
+Default run: ``MAX_EXAMPLES`` examples, derandomized (the same cases every run, < 60 s);
+``pytest -m slow tests/test_adversarial.py`` runs ``SLOW_EXAMPLES`` random ones.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+import datetime as dt
+import io
+import json
+import math
+import re
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from uvdp_mj import limits
+from uvdp_mj.cli import main
+
+REPO = Path(__file__).resolve().parents[1]
+MODEL = str(REPO / "models" / "rov6dof.xml")
+MAX_EXAMPLES = 500
+SLOW_EXAMPLES = 2000
+#: the step cap during the test (the base scenario takes 200 steps)
+TEST_MAX_STEPS = 5000
+
+BASE_CONSTANT = {
+    "scenario": {"name": "adv", "duration": 0.2, "seed": 1, "description": "adversarial base"},
+    "sim": {"timestep": 0.001, "control_period": 0.002, "integrator": "Euler"},
+    "vehicle": {
+        "model": MODEL,
+        "initial_pose": [0.0, 0.0, 0.0, 0.0, 0.0, 10.0],
+        "initial_velocity": [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        "overrides": {
+            "mass_scale": 1.0,
+            "added_mass_scale": 1.0,
+            "damping_scale": 1.0,
+            "buoyancy_scale": 1.0,
+        },
+    },  # fmt: skip
+    "plant": {
+        "deadzone": {"level": "dof", "lower": -300.0, "upper": 400.0},
+        "disturbance": {"amplitude": [50, 50, 20, 10, 10, 20], "omega": 0.1, "phase": 0.0},
+        "current": {"velocity": [0.1, 0.0, 0.0]},
+        "waves": {"hs": 0.5, "tp": 6.0, "gamma": 3.3, "direction": 30.0, "components": 20},
+        "sensors": {"position_std": 0.001, "attitude_std": 0.01, "velocity_std": 0.001},
+        "thrusters": {"lag": True, "time_constant": 0.05},
+        "faults": [{"thruster": 2, "at": 0.1, "kind": "efficiency", "value": 0.5}],
+    },
+    "reference": {
+        "setpoint": [0.5, 0.2, 0.3, 0.0, 0.0, 5.0],
+        "prefilter": {"zeta": 3.0, "omega": [2.0, 2.0, 2.0, 2.0, 2.0, 2.0]},
+    },
+    "controller": {"name": "pid", "preset": "default", "params": {"frame": "earth"}},
+    "expect": {
+        "final_pose_error_max": [10, 10, 10, 90, 90, 90],
+        "max_abs_thrust_max": 1e6,
+        "status": "ok",
+    },  # fmt: skip
+    "output": {"rerun": False, "plots": False, "decimation": 5, "z_tolerance": 0.01},
+}
+
+BASE_GAUSS_MARKOV = copy.deepcopy(BASE_CONSTANT)
+BASE_GAUSS_MARKOV["plant"]["current"] = {
+    "speed": 0.2, "speed_std": 0.05, "speed_time_constant": 20.0, "speed_min": 0.0,
+    "speed_max": 0.5, "direction": 45.0, "direction_std": 5.0, "direction_time_constant": 30.0,
+    "direction_min": 0.0, "direction_max": 90.0, "bounds": "saturate",
+}  # fmt: skip
+BASE_GAUSS_MARKOV["plant"]["deadzone"] = {"level": "thruster", "lower": -20.0, "upper": 20.0}
+BASE_GAUSS_MARKOV["plant"]["faults"] = [{"thruster": "thruster_5", "at": 0.05, "kind": "off"}]
+del BASE_GAUSS_MARKOV["reference"]["setpoint"]
+BASE_GAUSS_MARKOV["reference"]["waypoints"] = [[0, 0, 0, 0, 0, 0, 0], [0.1, 0.5, 0, 0.2, 0, 0, 10]]
+BASE_GAUSS_MARKOV["controller"] = {"name": "smc"}
+BASE_GAUSS_MARKOV["expect"] = {"status": "ok", "iae_max": [100, 100, 100, 1000, 1000, 1000]}
+BASES = (BASE_CONSTANT, BASE_GAUSS_MARKOV)
+
+#: values that break numbers, types and shapes
+NUMBERS = (math.nan, math.inf, -math.inf, 0, 0.0, -0.0, -1, -1.5, 1e300, -1e300, 5e-324, 1e-300,
+           2**63 - 1, -(2**63), 1e15, 0.5)  # fmt: skip
+OTHERS = (True, False, "", "x", "nan", "1.0", [], {}, {"a": 1}, [[1.0]], [math.nan] * 6,
+          [1.0] * 7, [0.0] * 3, [1, "x"], dt.datetime(2026, 1, 1, 12, 0), dt.date(2026, 1, 1),
+          dt.time(12, 0), "../../etc/passwd", "é" * 200)  # fmt: skip
+ADVERSARIAL = NUMBERS + OTHERS
+#: factors of the "scale" mutation (a number, or every number of a list)
+SCALES = (0, -1, 1e-9, 0.5, 2, 10, 1e9)
+#: what the one error line may not say (pydantic's words and class names, not the file's)
+INTERNALS = re.compile(
+    r"Input should|valid tuple|valid dictionary|valid list|pydantic|Config\b|[A-Z][a-z]+Config"
+    r"|instance of|Field required|constrained-|function-|Traceback"
+)
+#: exit code → examples, over the session (``pytest -s`` prints it at the end of the module)
+TALLY: dict[int, int] = {}
+ERROR_LINE = re.compile(r"^uvdp: error: (?P<file>\S+): (?P<key>[^:]+): (?P<msg>.+)$")
+
+
+# -- a small TOML writer (every value the generator makes) -------------------------------------
+def _key(k: str) -> str:
+    return json.dumps(k, ensure_ascii=False)
+
+
+def _value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if math.isnan(v):
+            return "nan"
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v, ensure_ascii=False)
+    if isinstance(v, dt.datetime | dt.date | dt.time):
+        return v.isoformat()
+    if isinstance(v, list):
+        return "[" + ", ".join(_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{_key(k)} = {_value(x)}" for k, x in v.items()) + "}"
+    raise TypeError(v)
+
+
+def to_toml(doc: dict) -> str:
+    lines = [f"{_key(k)} = {_value(v)}" for k, v in doc.items() if not isinstance(v, dict)]
+    for k, v in doc.items():
+        if isinstance(v, dict):
+            lines.append(f"[{_key(k)}]")
+            lines += [f"{_key(kk)} = {_value(vv)}" for kk, vv in v.items()]
+    return "\n".join(lines) + "\n"
+
+
+# -- mutations -----------------------------------------------------------------------------------
+def paths(node, prefix=()) -> list[tuple]:
+    """Every location of a document: tables, values and list items (as key/index tuples)."""
+    out = []
+    items = node.items() if isinstance(node, dict) else enumerate(node)
+    for k, v in items:
+        p = (*prefix, k)
+        out.append(p)
+        if isinstance(v, dict | list):
+            out += paths(v, p)
+    return out
+
+
+def tables(node, prefix=()) -> list[tuple]:
+    out = [prefix] if isinstance(node, dict) else []
+    items = node.items() if isinstance(node, dict) else enumerate(node)
+    for k, v in items:
+        if isinstance(v, dict | list):
+            out += tables(v, (*prefix, k))
+    return out
+
+
+def at(doc, path):
+    for k in path:
+        doc = doc[k]
+    return doc
+
+
+def shape_mutants(v) -> list:
+    """Wrong lengths and one bad element of a list; a list of a scalar."""
+    if isinstance(v, list):
+        out = [v[:-1], [*v, v[-1] if v else 0], [], [v], v * 2]
+        out += [[*v[:i], bad, *v[i + 1 :]] for i in range(len(v)) for bad in (math.nan, "x")][:4]
+        return out
+    return [[v], [v] * 6]
+
+
+@st.composite
+def mutated(draw):
+    doc = copy.deepcopy(draw(st.sampled_from(BASES)))
+    done = []
+    for _ in range(draw(st.integers(1, 3))):
+        kind = draw(st.sampled_from(("set", "set", "set", "scale", "shape", "delete", "unknown")))
+        if kind == "unknown":
+            where = draw(st.sampled_from(tables(doc)))
+            name = draw(st.sampled_from(("bogus", "Duration", "timestep ", "lower", "__class__")))
+            at(doc, where)[name] = copy.deepcopy(draw(st.sampled_from(ADVERSARIAL)))
+            done.append((kind, (*where, name)))
+            continue
+        where = draw(st.sampled_from(paths(doc)))
+        parent, last = at(doc, where[:-1]), where[-1]
+        if kind == "delete":
+            del parent[last]
+        elif kind == "scale":  # a plausible value: the scenario may stay valid (and then runs)
+            v = parent[last]
+            factor = draw(st.sampled_from(SCALES))
+            parent[last] = (
+                [x * factor if isinstance(x, int | float) else x for x in v]
+                if isinstance(v, list)
+                else v * factor
+                if isinstance(v, int | float) and not isinstance(v, bool)
+                else v
+            )
+        elif kind == "shape":
+            parent[last] = copy.deepcopy(draw(st.sampled_from(shape_mutants(parent[last]))))
+        else:
+            parent[last] = copy.deepcopy(draw(st.sampled_from(ADVERSARIAL)))
+        done.append((kind, where))
+    return doc, done
+
+
+# -- the property ----------------------------------------------------------------------------------
+def run_in_process(path: Path, out: Path) -> tuple[int, str]:
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        try:
+            rc = main(["run", str(path), "--out", str(out), "--no-plots", "--no-rerun"])
+        except SystemExit as exc:  # argparse's --help/--version only; anything else is a bug
+            rc = exc.code if isinstance(exc.code, int) else 1
+    return rc, err.getvalue()
+
+
+def check_one(folder: Path, doc: dict, done: list, tally: dict) -> None:
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / "scn.toml"
+    path.write_text(to_toml(doc), encoding="utf-8")
+    out = folder / "run"
+    rc, err = run_in_process(path, out)
+    case = f"mutations {done}\n{path.read_text()}\nstderr: {err}"
+    lines = [ln for ln in err.splitlines() if not ln.startswith("uvdp: warning: ")]
+    # a progress or compile note is not an error line
+    lines = [ln for ln in lines if not ln.startswith("uvdp: compiling")]
+    assert "Traceback" not in err, case
+    TALLY[rc] = TALLY.get(rc, 0) + 1
+    if rc == 2:
+        tally["exit 2"] = tally.get("exit 2", 0) + 1
+        assert len(lines) == 1, case
+        m = ERROR_LINE.match(lines[0])
+        assert m, case
+        assert m["file"] == str(path), case
+        assert not INTERNALS.search(lines[0]), case
+        assert not out.exists(), case
+    else:
+        assert rc in (0, 1), case
+        tally[f"exit {rc}"] = tally.get(f"exit {rc}", 0) + 1
+        summary = json.loads(
+            (out / "summary.json").read_text(), parse_constant=lambda c: pytest.fail(c + case)
+        )
+        assert summary["passed"] is (rc == 0), case
+        if rc == 1:
+            assert summary["status"] in ("diverged", "expectation_failed"), case
+    leftovers = [p.name for p in folder.iterdir() if p.name.startswith(".")]
+    assert not leftovers, case
+
+
+@pytest.fixture
+def low_step_cap(monkeypatch):
+    monkeypatch.setattr(limits, "MAX_STEPS", TEST_MAX_STEPS)
+
+
+def test_the_base_scenarios_run(tmp_path, low_step_cap):
+    for k, base in enumerate(BASES):
+        tally: dict = {}
+        check_one(tmp_path / f"base{k}", copy.deepcopy(base), [], tally)
+        assert tally == {"exit 0": 1}, k
+
+
+@settings(max_examples=MAX_EXAMPLES, derandomize=True, deadline=None, database=None,
+          suppress_health_check=list(HealthCheck))  # fmt: skip
+@given(case=mutated())
+def test_adversarial_scenarios_exit_0_or_2_with_one_line(case, tmp_path_factory, low_step_cap):
+    doc, done = case
+    check_one(tmp_path_factory.mktemp("adv"), doc, done, {})
+
+
+@pytest.mark.slow
+@settings(max_examples=SLOW_EXAMPLES, deadline=None, database=None,
+          suppress_health_check=list(HealthCheck))  # fmt: skip
+@given(case=mutated())
+def test_adversarial_scenarios_many(case, tmp_path_factory, low_step_cap, request):
+    if "slow" not in (request.config.option.markexpr or ""):
+        pytest.skip("run with -m slow")
+    doc, done = case
+    check_one(tmp_path_factory.mktemp("adv"), doc, done, {})
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _report_tally():
+    yield
+    print(f"\nadversarial scenarios by exit code: {dict(sorted(TALLY.items()))}")
