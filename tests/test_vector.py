@@ -113,9 +113,17 @@ def test_one_env_of_the_vector_is_the_single_env(noisy_rollout):
         env.close()
 
 
-def test_the_thrusts_action_matches_the_single_env_too():
-    venv = StationKeepingVectorEnv(CALM, 1, action="thrusts", episode_steps=5, threads=1)
-    env = ugym.StationKeepingEnv(CALM, action="thrusts", episode_steps=5)
+@pytest.mark.parametrize(
+    "reward",
+    [
+        dpenv.Reward(pos_band=1.5, pos_margin=0.5, action_cost=0.3),  # the batched formula
+        lambda true, a: -float(np.abs(true["error"]).sum()) - float(a[0]),  # any callable
+    ],
+)
+def test_the_thrusts_action_and_other_rewards_match_the_single_env_too(reward):
+    kw = {"action": "thrusts", "episode_steps": 5, "reward": reward}
+    venv = StationKeepingVectorEnv(CALM, 1, threads=1, **kw)
+    env = ugym.StationKeepingEnv(CALM, **kw)
     acts = _actions(6, venv.single_action_space.shape[0])[:, :1]
     roll = _roll_vector(venv, acts, seed=3)
     ref = _roll_single(env, acts[:, 0], seed=3)

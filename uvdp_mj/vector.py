@@ -35,6 +35,7 @@ from typing import Any
 
 import mujoco
 import numpy as np
+from dm_control.utils import rewards as dm_rewards
 from gymnasium import spaces
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
@@ -200,10 +201,14 @@ class StationKeepingVectorEnv(VectorEnv):
         self._pool = ThreadPoolExecutor(self.threads) if self.threads > 1 else None
         self._commands = np.zeros((self.num_envs, n))
         self._autoreset = np.zeros(self.num_envs, bool)
-        # the true state and the measured observation of every environment, batched (N, 6)
-        self._true = {k: np.zeros((self.num_envs, 6)) for k in OBS_KEYS}
-        self._obs = {k: np.zeros((self.num_envs, 6)) for k in OBS_KEYS}
-        self._bounds = bounds
+        # the true state and the measured observation of every environment, (N, 36) in the order
+        # of OBS_KEYS (the flat observation), with a (N, 6) view per name
+        self._T = np.zeros((self.num_envs, 36))
+        self._O = np.zeros((self.num_envs, 36))
+        self._true = {k: self._T[:, 6 * j : 6 * j + 6] for j, k in enumerate(OBS_KEYS)}
+        self._obs = {k: self._O[:, 6 * j : 6 * j + 6] for j, k in enumerate(OBS_KEYS)}
+        self._lo = np.concatenate([bounds[k][0] for k in OBS_KEYS])
+        self._hi = np.concatenate([bounds[k][1] for k in OBS_KEYS])
         self._sensors = scn.plant.sensors
         sn = self._sensors
         self._noisy = bool(sn.position_std or sn.attitude_std or sn.velocity_std)
@@ -268,9 +273,12 @@ class StationKeepingVectorEnv(VectorEnv):
         rewards = np.zeros(self.num_envs)
         terminated = np.zeros(self.num_envs, bool)
         truncated = np.zeros(self.num_envs, bool)
+        if type(self.reward_fn) is dpenv.Reward:  # the default's formula on all N at once
+            rewards = np.where(stepping, _batched_reward(self.reward_fn, true["error"], a), 0.0)
         for i in np.flatnonzero(stepping):
             u = self.units[i]
-            rewards[i] = float(self.reward_fn({k: true[k][i] for k in OBS_KEYS}, a[i]))
+            if type(self.reward_fn) is not dpenv.Reward:
+                rewards[i] = float(self.reward_fn({k: true[k][i] for k in OBS_KEYS}, a[i]))
             terminated[i] = u.diverged
             truncated[i] = (not terminated[i]) and u.steps >= self.episode_steps
         self._measure(every)
@@ -339,8 +347,7 @@ class StationKeepingVectorEnv(VectorEnv):
         ``DPTask.measure``: each environment draws its sensor noise from its own generator
         (nothing is drawn when the scenario has no noise), ν = J(η_meas)⁻¹ η̇_meas, clipped."""
         T, O = self._true, self._obs
-        for k in OBS_KEYS:
-            O[k][idx] = T[k][idx]
+        self._O[idx] = self._T[idx]
         noisy = []
         if self._noisy:
             for i in idx:
@@ -357,23 +364,21 @@ class StationKeepingVectorEnv(VectorEnv):
             err = T["y_ref"][noisy] - O["eta"][noisy]
             err[:, 3:] = wrap_angles(err[:, 3:])
             O["error"][noisy] = err
-        for k, (lo, hi) in self._bounds.items():
-            O[k][idx] = np.clip(O[k][idx], lo, hi)
+        self._O[idx] = np.minimum(np.maximum(self._O[idx], self._lo), self._hi)
 
     def _clipped_true(self) -> dict[str, np.ndarray]:
-        return {k: np.clip(self._true[k], *self._bounds[k]) for k in OBS_KEYS}
+        C = np.minimum(np.maximum(self._T, self._lo), self._hi)
+        return {k: C[:, 6 * j : 6 * j + 6] for j, k in enumerate(OBS_KEYS)}
 
     def _observation(self):
-        O = self._obs
         if self.flatten:
-            return np.concatenate([O[k] for k in OBS_KEYS], axis=1)
-        return {k: O[k].copy() for k in OBS_KEYS}
+            return self._O.copy()
+        return {k: v.copy() for k, v in self._obs.items()}
 
     def _observation_of(self, i: int):
-        O = self._obs
         if self.flatten:
-            return np.concatenate([O[k][i] for k in OBS_KEYS])
-        return {k: O[k][i].copy() for k in OBS_KEYS}
+            return self._O[i].copy()
+        return {k: v[i].copy() for k, v in self._obs.items()}
 
     def _info_of(self, i: int, true: dict[str, np.ndarray]) -> dict[str, Any]:
         u = self.units[i]
@@ -399,6 +404,19 @@ class StationKeepingVectorEnv(VectorEnv):
             "command": self._commands.copy(),
             "_command": m.copy(),
         }
+
+
+def _batched_reward(R: dpenv.Reward, error: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """``uvdp_mj.env.Reward.__call__`` for N environments at once (error: (N, 6), a: (N, n));
+    equal to it per environment to rounding (the norms are taken along an axis)."""
+    pos = dm_rewards.tolerance(
+        np.linalg.norm(error[:, :3], axis=1), bounds=(0, R.pos_band), margin=R.pos_margin
+    )
+    att = dm_rewards.tolerance(
+        np.linalg.norm(error[:, 3:], axis=1), bounds=(0, R.att_band), margin=R.att_margin
+    )
+    cost = R.action_cost * np.mean(np.square(a), axis=1) if R.action_cost else 0.0
+    return pos * att - cost
 
 
 def _autoreset_mode(mode) -> AutoresetMode:
