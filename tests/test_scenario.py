@@ -425,3 +425,186 @@ def test_bad_sweep_files(scenario_file, tmp_path, old, new, key, match):
     msg = str(info.value)
     assert msg.startswith(f"{p}: {key}: "), msg
     assert re.search(match, msg), msg
+
+
+# -- error lines in TOML's words: one representative of every pydantic error type --------------
+#: (pydantic error type, --set override, the exact message after "<file>: ")
+TOML_WORDED = [
+    ("float_type", "scenario.duration='ten'", "scenario.duration: expected a number > 0 (got 'ten')"),
+    ("int_type", "scenario.seed=1.5", "scenario.seed: expected an integer ≥ 0 (got 1.5)"),
+    ("int_type", "scenario.seed=1979-05-27", "scenario.seed: expected an integer ≥ 0 (got 1979-05-27)"),
+    ("string_type", "scenario.description=5", "scenario.description: expected a string (got 5)"),
+    ("bool_type", "output.rerun=1", "output.rerun: expected true or false (got 1)"),
+    ("tuple_type", "vehicle.initial_pose='abc'",
+     "vehicle.initial_pose: expected a list of 6 numbers (got 'abc')"),
+    ("list_type", "plant.faults={ at = 1 }", "plant.faults: expected a list of tables (got a table)"),
+    ("dict_type", "controller.params=[1]", "controller.params: expected a table (got [1])"),
+    ("model_type", "plant.deadzone=5", "plant.deadzone: expected a table (got 5)"),
+    ("union of types", "plant.deadzone.lower=true",
+     "plant.deadzone.lower: expected a number ≤ 0 or a list of numbers ≤ 0 (got true)"),
+    ("union of types", "reference.prefilter.zeta='x'",
+     "reference.prefilter.zeta: expected a number > 0 or a list of 6 numbers > 0 (got 'x')"),
+    ("finite_number", "plant.disturbance.omega=nan",
+     "plant.disturbance.omega: must be a finite number (not nan or ±inf) (got nan)"),
+    ("finite_number", "vehicle.initial_pose=[0, 0, 0, 0, 0, -inf]",
+     "vehicle.initial_pose[5]: must be a finite number (not nan or ±inf) (got -inf)"),
+    ("greater_than", "sim.timestep=0", "sim.timestep: must be greater than 0 (got 0)"),
+    ("greater_than_equal", "scenario.seed=-1",
+     "scenario.seed: must be greater than or equal to 0 (got -1)"),
+    ("less_than_equal", "plant.waves={ hs = 1.0, tp = 5.0, components = 10001 }",
+     "plant.waves.components: must be less than or equal to 10000 (got 10001)"),
+    ("literal_error", "sim.integrator='RK4'",
+     "sim.integrator: must be one of \"Euler\" or \"implicitfast\" (got 'RK4')"),
+    ("extra_forbidden", "plant.bogus=1", "plant.bogus: unknown key"),
+    ("too_short", "vehicle.initial_pose=[0, 0]",
+     "vehicle.initial_pose: needs 6 values, has 2 (got [0, 0])"),
+    ("too_long", "plant.current.velocity=[0, 0, 0, 0]",
+     "plant.current.velocity: needs at most 3 values, has 4 (got [0, 0, 0, 0])"),
+    ("string_pattern_mismatch", "scenario.name='a b'",
+     "scenario.name: may contain only letters, digits, '_', '.' and '-' (got 'a b')"),
+    ("string_too_long", f"scenario.name='{'n' * 101}'",
+     "scenario.name: must have at most 100 characters (got '" + "n" * 56 + "...)"),
+    ("value_error", "sim.control_period=0.0015",
+     "sim.control_period: must be a whole multiple of sim.timestep = 0.001 s (got 0.0015 s)"),
+    ("controller params", "controller.params.gain='x'",
+     "controller.params.gain: expected a number (got 'x')"),
+]  # fmt: skip
+PYDANTIC_WORDS = re.compile(
+    r"Input should|valid tuple|valid dictionary|valid list|Field required|instance of|"
+    r"[A-Z][a-z]+Config|Extra inputs|after validation|True|False|datetime\."
+)
+
+
+@pytest.mark.parametrize(
+    ("kind", "override", "expected"), TOML_WORDED, ids=[t[0] for t in TOML_WORDED]
+)
+def test_error_messages_are_in_toml_words(scenario_file, kind, override, expected):
+    path = scenario_file()
+    with pytest.raises(UvdpInputError) as info:
+        load_scenario(path, [override])
+    msg = str(info.value)
+    assert msg == f"{path}: {expected}"
+    assert not PYDANTIC_WORDS.search(msg), msg
+
+
+def test_a_missing_key_and_table_are_named_in_toml_words(scenario_file):
+    path = scenario_file(BASE_TOML.replace("duration = 10.0\n", ""))
+    assert str(pytest.raises(UvdpInputError, load_scenario, path).value) == (
+        f"{path}: scenario.duration: required key (not given)"
+    )
+    path = scenario_file(BASE_TOML.replace("[reference]", "[ref]"), name="noref.toml")
+    msg = str(pytest.raises(UvdpInputError, load_scenario, path).value)
+    assert msg.startswith(f"{path}: reference: required table (not given)"), msg
+
+
+def test_sweep_errors_are_in_toml_words(tmp_path):
+    from uvdp_mj.scenario import load_sweep
+
+    (tmp_path / "base.toml").write_text("")
+    cases = {
+        "base = 5\nsamples = 1\n": "base: expected a path (a string) (got 5)",
+        'base = "base.toml"\nsamples = "many"\n': "samples: expected an integer ≥ 1 (got 'many')",
+        'base = "base.toml"\nsamples = 1\n[parameters]\n"a.b" = { uniform = "x" }\n':
+            'parameters."a.b".uniform: expected a list of 2 numbers (got \'x\')',
+        'base = "base.toml"\nsamples = 1\n[parameters]\n"a.b" = [{ uniform = [1, true] }]\n':
+            'parameters."a.b"[0].uniform[1]: expected a number (got true)',
+    }  # fmt: skip
+    for text, expected in cases.items():
+        p = tmp_path / "s.toml"
+        p.write_text(text)
+        msg = str(pytest.raises(UvdpInputError, load_sweep, p).value)
+        assert msg == f"{p}: {expected}"
+        assert not PYDANTIC_WORDS.search(msg), msg
+
+
+def test_toml_repr_writes_values_as_toml():
+    import datetime
+
+    from uvdp_mj.scenario import toml_repr
+
+    assert toml_repr(True) == "true" and toml_repr(False) == "false"
+    assert toml_repr(float("nan")) == "nan" and toml_repr(float("-inf")) == "-inf"
+    assert toml_repr("it's") == '"it\'s"' and toml_repr("x") == "'x'"
+    assert toml_repr([1, 2.5, "a"]) == "[1, 2.5, 'a']"
+    assert toml_repr({"a": 1, "b": [True]}) == "{ a = 1, b = [true] }" and toml_repr({}) == "{}"
+    assert toml_repr(datetime.date(1979, 5, 27)) == "1979-05-27"
+
+
+# -- warnings: valid input that is probably not what was meant -----------------------------------
+def _warned(path, overrides=None) -> tuple[Scenario, list[str]]:
+    import warnings
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        scn = load_scenario(path, overrides)
+    return scn, [str(w.message) for w in caught if issubclass(w.category, UserWarning)]
+
+
+def test_deadzone_bounds_without_level_are_warned_of(scenario_file):
+    text = BASE_TOML.replace('level = "dof"\n', "")
+    path = scenario_file(text)
+    scn, warned = _warned(path)
+    assert scn.plant.deadzone.level == "none"  # the default: the bounds do nothing
+    assert warned == list(scn.warnings) and len(warned) == 1
+    assert warned[0].startswith(f'{path}: plant.deadzone.level: not given, so it is "none"')
+    assert "lower and upper bound(s) are ignored" in warned[0]
+    # an explicit level (even "none", e.g. a sweep switching the dead-zone off) is a choice
+    for level in ("none", "dof"):
+        assert _warned(path, [f"plant.deadzone.level='{level}'"])[1] == []
+    assert _warned(scenario_file())[1] == []  # the base names its level
+
+
+def test_expect_limits_for_another_duration_are_warned_of(scenario_file):
+    path = scenario_file()  # [expect] final_pose_error_max, no expect.duration; 10 s
+    assert _warned(path)[1] == []
+    # the duration overridden on the command line, the limits not: they were meant for 10 s
+    scn, warned = _warned(path, ["scenario.duration=2"])
+    assert warned == list(scn.warnings) and len(warned) == 1
+    assert warned[0].startswith(f"{path}: expect.duration: scenario.duration is overridden (2 s)")
+    # … unless limits are set alongside (a sweep's [set] usually does) or none are checked
+    assert (
+        _warned(path, ["scenario.duration=2", "expect.final_pose_error_max=[1,1,1,1,1,1]"])[1] == []
+    )
+    assert _warned(path, ["scenario.duration=2", "expect={}"])[1] == []
+    assert _warned(path, {"scenario.duration": 2.0, "expect": {}})[1] == []
+    # the file says what its limits were measured for
+    said = scenario_file(
+        BASE_TOML.replace("[expect]\n", "[expect]\nduration = 10.0\n"), "said.toml"
+    )
+    assert _warned(said)[1] == []
+    assert _warned(said, ["scenario.duration=10.0"])[1] == []  # the same duration: fine
+    scn, warned = _warned(said, ["scenario.duration=4"])
+    assert warned == [
+        f"{said}: expect.duration: the [expect] limits were measured for 10 s but "
+        "scenario.duration = 4 s: they may not apply"
+    ]
+    # status only (no numeric limit) holds at any duration
+    plain = scenario_file(BASE_TOML.replace("final_pose_error_max", "#"), "plain.toml")
+    assert _warned(plain, ["scenario.duration=2"])[1] == []
+    with pytest.raises(UvdpInputError, match=r"expect.duration: must be greater than 0"):
+        load_scenario(said, ["expect.duration=0"])
+
+
+def test_a_warning_is_one_stderr_line_naming_file_and_key(tmp_path, capsys):
+    from uvdp_mj.cli import main
+
+    model = REPO / "models" / "rov6dof.xml"
+    p = tmp_path / "calm.toml"
+    p.write_text(
+        '[scenario]\nname = "calm"\nduration = 0.5\n[vehicle]\n'
+        f'model = "{model}"\n[reference]\nsetpoint = [0, 0, 0.1, 0, 0, 0]\n'
+        '[controller]\nname = "pid"\n[expect]\nfinal_pose_error_max = [1, 1, 1, 10, 10, 10]\n'
+        "[output]\nrerun = false\nplots = false\n"
+    )
+    rc = main(["run", str(p), "--out", str(tmp_path / "run"), "--set", "scenario.duration=0.2"])
+    err = capsys.readouterr().err
+    assert rc == 0, err
+    lines = [ln for ln in err.splitlines() if ln.startswith("uvdp: warning: ")]
+    assert lines == [
+        f"uvdp: warning: {p}: expect.duration: scenario.duration is overridden (0.2 s) but the "
+        "[expect] limits were written for the file's duration: they may not apply (say "
+        "expect.duration in the file, or set the limits alongside)"
+    ]
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    if "warnings" in summary:  # summary.json's warnings (uvdp_mj.output.build_summary)
+        assert summary["warnings"] == [lines[0].removeprefix("uvdp: warning: ")]

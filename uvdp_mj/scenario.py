@@ -74,6 +74,7 @@ expect.z_settle_time_max                  float ≥ 0 | None           s        
 expect.iae_max                            6 floats ≥ 0 | None        m·s, deg·s   None
 expect.max_abs_thrust_max                 float ≥ 0 | None           N            None
 expect.status                             "ok" | "diverged"          —            "ok"
+expect.duration                           float > 0 | None           s            None (not said)
 output.rerun                              bool                       —            true
 output.plots                              bool                       —            true
 output.decimation                         int ≥ 1                    steps        10
@@ -116,6 +117,13 @@ Notes
 * ``controller.params`` is validated by the controller class's ``from_config`` at load time.
   With ``controller.preset``, the preset's values depend on the vehicle: the keys and types of
   ``params`` are checked at load time, the resolved table when the run is built (still exit 2).
+* ``expect.duration``: the scenario duration the limits were measured for. A run of another
+  ``scenario.duration`` (e.g. ``--set scenario.duration=10``) is warned about (the limits may not
+  apply), and so is a duration set on the command line (``--set``, a sweep's ``[set]``) when the
+  file does not say it and no ``expect`` key is set alongside.
+* Warnings (one line ``<file>: <key>: <message>`` on stderr, and ``Scenario.warnings``): also a
+  ``[plant.deadzone]`` with ``lower``/``upper`` but no ``level`` (the level defaults to "none",
+  so the bounds would be ignored in silence).
 * ``output.z_tolerance``: the "|z_i| stays below" metric uses z_tolerance × |step_i| (m or deg; a
   DOF with a zero step uses z_tolerance × 1 m or 1°).
 * Command-line overrides ``--set a.b.c=VALUE``: VALUE is parsed as a TOML value (``30``,
@@ -128,6 +136,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import tomllib
 import zlib
 from pathlib import Path
@@ -549,6 +558,16 @@ class ExpectConfig(_Model):
     iae_max: NonNegVec6 | None = None  # m·s, deg·s
     max_abs_thrust_max: NonNegFloat | None = None  # N
     status: Literal["ok", "diverged"] = "ok"
+    #: s, the scenario.duration the limits were measured for (a run of another one is warned of)
+    duration: PosFloat | None = None
+
+    def has_limits(self) -> bool:
+        """Any numeric limit set (``status`` is not one: it holds at any duration)."""
+        return any(
+            v is not None
+            for v in (self.final_pose_error_max, self.z_settle_time_max, self.iae_max,
+                      self.max_abs_thrust_max)
+        )  # fmt: skip
 
 
 class OutputConfig(_Model):
@@ -579,6 +598,7 @@ class Scenario(_Model):
     output: OutputConfig = OutputConfig()
 
     _source: Path | None = PrivateAttr(default=None)
+    _warnings: tuple[str, ...] = PrivateAttr(default=())
 
     def model_post_init(self, context: Any) -> None:
         if isinstance(context, dict) and context.get("source") is not None:
@@ -592,6 +612,12 @@ class Scenario(_Model):
     @property
     def name(self) -> str:
         return self.scenario.name
+
+    @property
+    def warnings(self) -> tuple[str, ...]:
+        """The load-time warnings (each ``<file>: <key>: <message>``), also issued with
+        ``warnings.warn`` when the scenario was loaded."""
+        return self._warnings
 
 
 # -- helpers ---------------------------------------------------------------------------------------
@@ -671,6 +697,12 @@ def _is_union_tag(item: Any, cur: Any) -> bool:
     return isinstance(item, str) and not isinstance(cur, dict)
 
 
+#: a union member's name that pydantic puts into an error location ('constrained-float',
+#: 'list[constrained-float]', 'function-after[...]', 'float', 'DeadzoneConfig'); a key of the
+#: schema is snake_case, so it never looks like one
+_GENERATED_TAG = re.compile(r"[\[\-]|^(float|int|str|bool|none|list|tuple|dict)$|^[A-Z]")
+
+
 def _error_path(loc: tuple, data: Any) -> tuple[str, tuple]:
     """Dotted path of a pydantic error location, walking the input (drops union-member tags).
 
@@ -685,6 +717,10 @@ def _error_path(loc: tuple, data: Any) -> tuple[str, tuple]:
         if isinstance(item, int):
             parts.append(f"[{item}]")
             cur = cur[item] if isinstance(cur, list | tuple) and item < len(cur) else None
+        elif isinstance(cur, dict) and item not in cur and _GENERATED_TAG.search(item):
+            # a member tag of a union whose input is a table (e.g. lower = { a = 1 })
+            if group is None:
+                group = tuple(parts)
         elif isinstance(cur, dict):
             child = cur.get(item)
             if (
@@ -899,6 +935,7 @@ def _toml_message(err: dict, model: type | None) -> str:
         return "must be a finite number (not nan or ±inf)"
     if kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
         bound = next(iter(ctx.values()), "")
+        bound = f"{bound:g}" if isinstance(bound, float) else bound
         words = {"greater_than": "greater than", "greater_than_equal": "greater than or equal to",
                  "less_than": "less than", "less_than_equal": "less than or equal to"}  # fmt: skip
         return f"must be {words[kind]} {bound}"
@@ -926,6 +963,15 @@ def _toml_message(err: dict, model: type | None) -> str:
 
 def _format_validation_error(exc: ValidationError, data: dict, file: str) -> str:
     errors = exc.errors(include_url=False)
+    # a list with a bad item is also reported "too short after validation" (the bad item does not
+    # count): that length error is pydantic's artefact, the item's error is the one to show
+    items = [e["loc"] for e in errors]
+    errors = [
+        e
+        for e in errors
+        if e["type"] not in ("too_short", "too_long")
+        or not any(len(o) > len(e["loc"]) and o[: len(e["loc"])] == e["loc"] for o in items)
+    ]
     model = exc.title and {"Scenario": Scenario, "SweepConfig": SweepConfig}.get(exc.title)
     # one representative per location; within a union prefer a value error over a type mismatch
     best: dict[tuple, tuple[tuple, str]] = {}
@@ -953,10 +999,14 @@ def _format_validation_error(exc: ValidationError, data: dict, file: str) -> str
     return line
 
 
-def validate_scenario(data: dict, source: str | Path | None = None) -> Scenario:
+def validate_scenario(
+    data: dict, source: str | Path | None = None, overrides: Any = None
+) -> Scenario:
     """Validate a TOML document (nested dict) into a Scenario; errors → one-line UvdpInputError.
 
     The controller's parameter table is checked with its class's ``from_config`` too.
+    ``overrides``: the ``--set`` items already applied to ``data`` (their keys decide the
+    duration warning, see ``scenario_warnings``).
     """
     file = str(source) if source is not None else "<scenario>"
     base_dir = Path(source).resolve().parent if source is not None else Path.cwd()
@@ -967,7 +1017,60 @@ def validate_scenario(data: dict, source: str | Path | None = None) -> Scenario:
         raise UvdpInputError(_format_validation_error(exc, data, file)) from None
     _check_cross_keys(scn, file)
     _check_controller_params(scn, file)
+    found = scenario_warnings(scn, file, _override_keys(overrides))
+    if found:
+        import warnings
+
+        scn._warnings = tuple(found)
+        for w in found:
+            warnings.warn(w, UserWarning, stacklevel=3)
     return scn
+
+
+def _override_keys(overrides: Any) -> list[str]:
+    if not overrides:
+        return []
+    if isinstance(overrides, dict):
+        return [str(k).strip() for k in overrides]
+    return [item.partition("=")[0].strip() for item in overrides]
+
+
+def scenario_warnings(scn: Scenario, file: str, override_keys: list[str] = ()) -> list[str]:
+    """Inputs that are valid but probably not what was meant (each ``<file>: <key>: <message>``):
+
+    * ``[plant.deadzone]`` bounds without a ``level``: the level defaults to "none", which
+      ignores them;
+    * ``[expect]`` limits measured for another duration: ``expect.duration`` differs from
+      ``scenario.duration``; or ``scenario.duration`` was set by an override (``--set``, a
+      sweep's ``[set]``/parameters) while ``expect.duration`` is not given and no ``expect`` key
+      is overridden alongside.
+    """
+    out = []
+    dz = scn.plant.deadzone
+    if "level" not in dz.model_fields_set and (dz.lower is not None or dz.upper is not None):
+        given = " and ".join(k for k in ("lower", "upper") if getattr(dz, k) is not None)
+        out.append(
+            f'{file}: plant.deadzone.level: not given, so it is "none" and the {given} '
+            'bound(s) are ignored; set level = "dof" (per DOF) or "thruster" (per thruster)'
+        )
+    ex, duration = scn.expect, scn.scenario.duration
+    if ex.has_limits():
+        if ex.duration is not None and not math.isclose(ex.duration, duration, rel_tol=1e-9):
+            out.append(
+                f"{file}: expect.duration: the [expect] limits were measured for "
+                f"{ex.duration:g} s but scenario.duration = {duration:g} s: they may not apply"
+            )
+        elif ex.duration is None:
+            durs = [k for k in override_keys if k in ("scenario.duration", "scenario")]
+            exps = [k for k in override_keys if k == "expect" or k.startswith("expect.")]
+            if durs and not exps:
+                out.append(
+                    f"{file}: expect.duration: scenario.duration is overridden "
+                    f"({duration:g} s) but the [expect] limits were written for the file's "
+                    "duration: they may not apply (say expect.duration in the file, or set the "
+                    "limits alongside)"
+                )
+    return out
 
 
 def _check_cross_keys(scn: Scenario, file: str) -> None:
@@ -1035,7 +1138,6 @@ _PYDANTIC_PHRASES = (
 
 def toml_words(msg: str) -> str:
     """A message with pydantic's phrases replaced by TOML's words (``_PYDANTIC_PHRASES``)."""
-    import re
 
     for pattern, words in _PYDANTIC_PHRASES:
         msg = re.sub(pattern, words, msg)
@@ -1070,7 +1172,7 @@ def load_scenario(
         apply_overrides(data, overrides)
     except UvdpInputError as exc:
         raise UvdpInputError(f"{path}: {exc}") from None
-    return validate_scenario(data, source=path)
+    return validate_scenario(data, source=path, overrides=overrides)
 
 
 def scenario_to_dict(scn: Scenario) -> dict[str, Any]:
