@@ -17,8 +17,12 @@ and once ``bare mj_step``: ``mujoco.mj_step(model, data, nstep)`` on the same mo
 (MuJoCo's rigid body alone: no hydrodynamics, thrusters, allocation, nor environment) as the unit of
 the ratios. Each measurement is the median of ``--repeats`` timed runs of ``--steps`` vector steps
 (after a warm-up); env-steps/s = N·steps/time (actions per second), physics steps/s = that ×
-steps per action. The load average (1 min) is read before and after each measurement: the machine
-may be shared, and the numbers are only as good as it was idle.
+steps per action. Beside the wall-clock rates, the same per CPU second: the CPU time of this
+process (all threads) plus, for the AsyncVectorEnv rows, that of its workers (read from each worker
+through ``call("cpu")``) — on a shared machine the wall-clock rate says what you got under its load,
+the CPU rate what the work costs. The load average (1 min) is read before and after each measurement: the machine
+may be shared. ``cpu/wall`` > 1 on an in-process row means its threads ran at once (the chunks
+overlapped: the GIL was released).
 """
 
 from __future__ import annotations
@@ -67,61 +71,84 @@ class OneOfVector(gym.Env):
         self.v.close()
 
 
+class CpuMeter(gym.Wrapper):
+    """``cpu()``: the CPU time of the worker process (AsyncVectorEnv.call("cpu"))."""
+
+    def cpu(self) -> float:
+        return time.process_time()
+
+
 def _make_single(scenario):
-    return lambda: ugym.StationKeepingEnv(scenario)
+    return lambda: CpuMeter(ugym.StationKeepingEnv(scenario))
 
 
 def _make_one_of_vector(scenario):
-    return lambda: OneOfVector(scenario)
+    return lambda: CpuMeter(OneOfVector(scenario))
 
 
-def _time(env, n: int, steps: int, repeats: int, rng) -> tuple[float, list[float]]:
-    """Median wall time (s) of ``steps`` vector steps, and the load averages seen."""
+def _cpu(env) -> float:
+    """CPU time (s) of this process (all its threads) and of an AsyncVectorEnv's workers."""
+    c = time.process_time()
+    if isinstance(env, gym.vector.AsyncVectorEnv):
+        c += sum(env.call("cpu"))
+    return c
+
+
+def _time(env, steps: int, repeats: int, rng) -> tuple[float, float, list[float]]:
+    """Median wall time (s) of ``steps`` vector steps, the median CPU time spent on them (this
+    process and the workers, ``_cpu``), and the load averages seen."""
     env.reset(seed=0)
     shape = env.action_space.shape
     for _ in range(5):  # warm-up (first calls, page faults, worker start)
         env.step(rng.uniform(-0.2, 0.2, shape))
-    times, loads = [], [os.getloadavg()[0]]
+    times, cpus, loads = [], [], [os.getloadavg()[0]]
     for _ in range(repeats):
         actions = rng.uniform(-0.2, 0.2, (steps, *shape))
+        c0 = _cpu(env)
         t0 = time.perf_counter()
         for a in actions:
             env.step(a)
         times.append(time.perf_counter() - t0)
+        cpus.append(_cpu(env) - c0)
         loads.append(os.getloadavg()[0])
-    return statistics.median(times), loads
+    return statistics.median(times), statistics.median(cpus), loads
 
 
-def bare_mj_step(scenario, nstep: int, repeats: int) -> float:
-    """Physics steps/s of bare ``mj_step`` on the environment's model (C loop, this process)."""
+def bare_mj_step(scenario, nstep: int, repeats: int) -> tuple[float, float]:
+    """Physics steps per wall second and per CPU second of bare ``mj_step`` on the environment's
+    model (MuJoCo's own C loop, ``nstep``; this process)."""
     v = StationKeepingVectorEnv(scenario, 1, threads=1)
     model = v.units[0].model
     data = mujoco.MjData(model)
     data.qpos[:] = v.units[0].data.qpos
     mujoco.mj_forward(model, data)
     mujoco.mj_step(model, data, nstep=1000)
-    times = []
+    times, cpus = [], []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         mujoco.mj_step(model, data, nstep=nstep)
         times.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
     v.close()
-    return nstep / statistics.median(times)
+    return nstep / statistics.median(times), nstep / statistics.median(cpus)
 
 
-def compiled_loop_only(scenario, steps: int, repeats: int) -> float:
-    """Physics steps/s of one environment's compiled chunks alone (no Gymnasium step around)."""
+def compiled_loop_only(scenario, steps: int, repeats: int) -> tuple[float, float]:
+    """Physics steps per wall and per CPU second of one environment's compiled chunks alone (no
+    Gymnasium step around them)."""
     v = StationKeepingVectorEnv(scenario, 1, threads=1)
     u = v.units[0]
-    times = []
+    times, cpus = [], []
     for _ in range(repeats):
         u.reset(0)
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         for _ in range(steps):
             u.advance()
         times.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
     v.close()
-    return steps * u.repeat / statistics.median(times)
+    n = steps * u.repeat
+    return n / statistics.median(times), n / statistics.median(cpus)
 
 
 def main(argv=None) -> int:
@@ -139,42 +166,44 @@ def main(argv=None) -> int:
 
     rows = []
     t_start = time.time()
-    bare = bare_mj_step(scn, 200_000, args.repeats)
-    loop1 = compiled_loop_only(scn, 2 * args.steps, args.repeats)
+    load0 = os.getloadavg()
+    bare, bare_cpu = bare_mj_step(scn, 200_000, args.repeats)
+    loop1, loop1_cpu = compiled_loop_only(scn, 2 * args.steps, args.repeats)
     spa = StationKeepingVectorEnv(scn, 1, threads=1).steps_per_action
+    print(f"bare mj_step: {bare:.0f} steps/s wall, {bare_cpu:.0f} per CPU-s; one compiled loop "
+          f"alone: {loop1:.0f} wall, {loop1_cpu:.0f} per CPU-s (×{loop1_cpu / bare_cpu:.3f})",
+          flush=True)  # fmt: skip
 
-    def add(mode, n, threads, wall, loads):
+    def add(mode, n, threads, wall, cpu, loads):
         eps = n * args.steps / wall
+        eps_cpu = n * args.steps / cpu
         rows.append({
             "mode": mode, "N": n, "threads": threads, "env_steps_per_s": eps,
             "physics_steps_per_s": eps * spa, "ratio_to_mj_step": eps * spa / bare,
-            "load_min": min(loads), "load_max": max(loads),
+            "env_steps_per_cpu_s": eps_cpu, "cpu_ratio_to_mj_step": eps_cpu * spa / bare_cpu,
+            "cpu_per_wall": cpu / wall, "load_min": min(loads), "load_max": max(loads),
         })  # fmt: skip
         r = rows[-1]
-        print(f"{mode:18s} N={n:<2d} T={threads!s:>2s}  {eps:8.0f} env-steps/s  "
-              f"{r['physics_steps_per_s']:9.0f} steps/s  ×{r['ratio_to_mj_step']:.3f} mj_step  "
-              f"load {r['load_min']:.1f}–{r['load_max']:.1f}", flush=True)  # fmt: skip
+        print(f"{mode:15s} N={n:<2d} T={threads!s:>2s} {eps:6.0f} env-steps/s "
+              f"{r['physics_steps_per_s']:7.0f} steps/s ×{r['ratio_to_mj_step']:.3f} | "
+              f"{eps_cpu:6.0f} per CPU-s ×{r['cpu_ratio_to_mj_step']:.3f} | cpu/wall "
+              f"{cpu / wall:.2f} load {r['load_min']:.1f}–{r['load_max']:.1f}",
+              flush=True)  # fmt: skip
 
-    print(f"bare mj_step: {bare:.0f} steps/s; one compiled loop alone: {loop1:.0f} steps/s "
-          f"(×{loop1 / bare:.3f})", flush=True)  # fmt: skip
     for n in args.n:
         for t in args.threads:
             if t > n:
                 continue
             env = StationKeepingVectorEnv(scn, n, threads=t)
-            wall, loads = _time(env, n, args.steps, args.repeats, rng)
+            add("vector", n, str(t), *_time(env, args.steps, args.repeats, rng))
             env.close()
-            add("vector", n, str(t), wall, loads)
         if args.no_async:
             continue
-        for mode, factory in (
-            ("async single", _make_single),
-            ("async vector(1)", _make_one_of_vector),
-        ):
+        for mode, factory in (("async single", _make_single),
+                              ("async vector(1)", _make_one_of_vector)):  # fmt: skip
             env = gym.vector.AsyncVectorEnv([factory(scn) for _ in range(n)])
-            wall, loads = _time(env, n, args.steps, args.repeats, rng)
+            add(mode, n, "-", *_time(env, args.steps, args.repeats, rng))
             env.close()
-            add(mode, n, "-", wall, loads)
     out = {
         "machine": {
             "cpu": _cpu_name(), "cpus": os.cpu_count(),
@@ -182,8 +211,10 @@ def main(argv=None) -> int:
             "mujoco": mujoco.__version__, "gymnasium": gym.__version__,
         },
         "scenario": scn, "steps": args.steps, "repeats": args.repeats,
-        "steps_per_action": spa, "bare_mj_step_per_s": bare, "compiled_loop_per_s": loop1,
-        "wall_s": time.time() - t_start, "rows": rows,
+        "steps_per_action": spa, "bare_mj_step_per_s": bare, "bare_mj_step_per_cpu_s": bare_cpu,
+        "compiled_loop_per_s": loop1, "compiled_loop_per_cpu_s": loop1_cpu,
+        "load_start": load0, "load_end": os.getloadavg(), "wall_s": time.time() - t_start,
+        "rows": rows,
     }  # fmt: skip
     if args.json:
         args.json.write_text(json.dumps(out, indent=1))
