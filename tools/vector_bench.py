@@ -138,6 +138,7 @@ def compiled_loop_only(scenario, steps: int, repeats: int) -> tuple[float, float
     Gymnasium step around them)."""
     v = StationKeepingVectorEnv(scenario, 1, threads=1)
     u = v.units[0]
+    steps = min(steps, v.episode_steps)  # beyond the episode's end a chunk does nothing
     times, cpus = [], []
     for _ in range(repeats):
         u.reset(0)
@@ -168,7 +169,7 @@ def main(argv=None) -> int:
     t_start = time.time()
     load0 = os.getloadavg()
     bare, bare_cpu = bare_mj_step(scn, 200_000, args.repeats)
-    loop1, loop1_cpu = compiled_loop_only(scn, 2 * args.steps, args.repeats)
+    loop1, loop1_cpu = compiled_loop_only(scn, 5 * args.steps, args.repeats)
     spa = StationKeepingVectorEnv(scn, 1, threads=1).steps_per_action
     print(f"bare mj_step: {bare:.0f} steps/s wall, {bare_cpu:.0f} per CPU-s; one compiled loop "
           f"alone: {loop1:.0f} wall, {loop1_cpu:.0f} per CPU-s (×{loop1_cpu / bare_cpu:.3f})",
@@ -218,7 +219,26 @@ def main(argv=None) -> int:
     }  # fmt: skip
     if args.json:
         args.json.write_text(json.dumps(out, indent=1))
+    print()
+    print(markdown(out))
     return 0
+
+
+def markdown(out: dict) -> str:
+    """The rows as the table of docs/VECTOR.md."""
+    lines = [
+        "| N | mode | threads | env-steps/s | physics steps/s | ÷ bare mj_step | env-steps per "
+        "CPU-s | ÷ mj_step per CPU-s | CPU/wall | load (1 min) |",
+        "|---:|---|:---:|---:|---:|---:|---:|---:|---:|---|",
+    ]
+    for r in out["rows"]:
+        lines.append(
+            f"| {r['N']} | {r['mode']} | {r['threads']} | {r['env_steps_per_s']:.0f} | "
+            f"{r['physics_steps_per_s']:.0f} | {r['ratio_to_mj_step']:.2f} | "
+            f"{r['env_steps_per_cpu_s']:.0f} | {r['cpu_ratio_to_mj_step']:.2f} | "
+            f"{r['cpu_per_wall']:.2f} | {r['load_min']:.1f}–{r['load_max']:.1f} |"
+        )
+    return "\n".join(lines)
 
 
 def _cpu_name() -> str:
