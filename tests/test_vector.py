@@ -220,3 +220,36 @@ def test_memory_stays_flat_and_the_hold_kernel_matches_its_step():
 
     out = assert_kernel_matches_step(_Hold(), CALM, steps=50)
     assert out["control_steps"] == 50 and out["max_abs_cmd_diff"] == 0.0
+
+
+class _OneOfVector(gym.Env):
+    """Environment 0 of a one-environment vector as a gym.Env, for Gymnasium's env checker."""
+
+    def __init__(self):
+        self.v = StationKeepingVectorEnv(NOISY, 1, threads=1, autoreset_mode="disabled")
+        self.action_space = self.v.single_action_space
+        self.observation_space = self.v.single_observation_space
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        obs, info = self.v.reset(seed=seed)
+        return {k: o[0] for k, o in obs.items()}, {"t": float(info["t"][0])}
+
+    def step(self, action):
+        obs, r, term, trunc, info = self.v.step(np.asarray(action)[None])
+        obs = {k: o[0] for k, o in obs.items()}
+        return obs, float(r[0]), bool(term[0]), bool(trunc[0]), {"t": float(info["t"][0])}
+
+
+def test_gymnasium_env_checker_on_one_environment_of_the_vector():
+    """Gymnasium has no checker for vector envs: run check_env (seed determinism, spaces, data not
+    reused) on one environment of the vector seen as a gym.Env."""
+    import warnings
+
+    from gymnasium.utils.env_checker import check_env
+
+    env = _OneOfVector()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env, skip_render_check=True)
+    assert [str(w.message) for w in caught] == []
