@@ -294,7 +294,7 @@ from uvdp_mj.controller import ControllerContext  # noqa: E402
 # a described vehicle whose scales are easy by hand: thruster j pushes DOF j alone with arm a_j
 # (TAM = diag(a), signs mixed), limits −40 / +50 N, so the capacity of DOF j (the smaller sign of
 # the minimum-norm allocation TAM⁺ = diag(1/a)) is 40·|a_j|; masses = diag(M_RB + M_A)
-ARMS = np.array([2.0, -3.0, 4.0, 0.5, -0.8, 1.5])
+ARMS = np.array([3.0, -4.0, 2.0, 0.5, -0.8, 1.5])  # z has the smallest capacity
 M_RB = np.diag([100.0, 110.0, 120.0, 10.0, 20.0, 30.0])
 M_A = np.diag([50.0, 60.0, 70.0, 5.0, 6.0, 7.0])
 MASS = np.diag(M_RB + M_A)
@@ -433,7 +433,7 @@ def test_kernel_with_unequal_explicit_centres_matches_step():
     thr = types.SimpleNamespace(min_thrust=-2000.0, max_thrust=2000.0)
     veh = types.SimpleNamespace(tam=np.eye(6), thrusters=(thr,) * 6, n_thrusters=6)
     c = DRFNNController(n_rules=3, centres=centres, widths=widths, W0=0.4, WR0=0.3,
-                        compensator_at="dof")  # fmt: skip
+                        input_scale=(0.5, 2.0, 1.5, 0.7, 1.3, 0.9), compensator_at="dof")  # fmt: skip
     c.reset(veh, np.random.default_rng(0), h)
     fk = c.fast_kernel()
     state, cmd = fk.state.copy(), np.zeros(fk.n_cmd)
@@ -451,3 +451,62 @@ def test_kernel_with_unequal_explicit_centres_matches_step():
         np.testing.assert_allclose(cmd, want, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(internals, np.concatenate(list(c.internals().values())),
                                    rtol=1e-12, atol=1e-12)  # fmt: skip
+
+
+def test_compensator_initial_widths_at_zero_and_below_one():
+    # d̂₊ − d̂₋ = 0 lies in [0, width_max]; bounds below 1 are checked as well
+    DRFNNParams(width_max=10.0, d_plus0=0.0, d_minus0=0.0)
+    DRFNNParams(width_max=0.5, d_plus0=0.3, d_minus0=-0.2)
+    with pytest.raises(ValueError, match="d_plus0 - d_minus0"):
+        DRFNNParams(width_max=0.5, d_plus0=0.4, d_minus0=-0.2)
+    DRFNNParams(d_max=0.5, d_plus0=0.5, d_minus0=-0.5)
+    for dp, dm in [(0.6, 0.0), (0.0, -0.6)]:
+        with pytest.raises(ValueError, match="d_plus0, d_minus0"):
+            DRFNNParams(d_max=0.5, d_plus0=dp, d_minus0=dm)
+
+
+def test_the_papers_open_choices_are_the_defaults():
+    """paper_preset's docstring: the paper's open choices (written out in scenarios/paper_case.toml,
+    "chosen: …") are the DRFNNParams defaults, so every key of the file that the preset does not
+    set is the dataclass default."""
+    import dataclasses
+    import tomllib
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "scenarios" / "paper_case.toml"
+    params = tomllib.loads(path.read_text())["controller"]["params"]
+    defaults = {f.name: f.default for f in dataclasses.fields(DRFNNParams)}
+    rest = {k: v for k, v in params.items() if k not in paper_preset(None)}
+    assert {"W0", "WR0", "alpha0", "mu", "centre_span", "delta_min"} <= set(rest)
+    for k, v in rest.items():
+        assert defaults[k] == v and type(defaults[k]) is type(v), k
+
+
+def test_tanh_abs_uses_the_default_width():
+    # z·tanh(z/ε) with ε = eps_tanh, default 0.01 (controller units of z; DRFNNParams)
+    c = DRFNNController(robust_abs="tanh")
+    z = np.array([-0.02, -0.005, 0.0, 0.001, 0.01, 0.5])
+    np.testing.assert_allclose(c._abs_z(z), [v * math.tanh(v / 0.01) for v in z], rtol=1e-14)
+    np.testing.assert_array_equal(DRFNNController()._abs_z(z), np.abs(z))
+
+
+def test_internals_before_the_first_step_are_the_initial_state():
+    """internals(): "before reset: the initial state" — sized as internal_sizes() says (6 per DOF
+    for a DOF compensator, also before reset)."""
+    want = {"u_r": 6, "u_s": 6, "tau_F": 6, "d_hat_plus": 6, "d_hat_minus": 6, "Delta_hat": 6,
+            "delta": 6, "W_norm": 6, "WR_norm": 6, "b_hat": 6}  # fmt: skip
+    c = DRFNNController(n_rules=4, W0=0.5, d_plus0=2.0, d_minus0=-1.0, Delta0=0.3, delta0=0.7)
+    assert c.internal_sizes() == want
+    thr = types.SimpleNamespace(min_thrust=-10.0, max_thrust=10.0)
+    c.reset(types.SimpleNamespace(tam=np.eye(6), thrusters=(thr,) * 6, n_thrusters=6),
+            np.random.default_rng(0), 0.01)  # fmt: skip
+    assert c.internal_sizes() == want
+    got = c.internals()
+    assert {k: v.shape for k, v in got.items()} == {k: (n,) for k, n in want.items()}
+    for k in ("u_r", "u_s", "tau_F", "WR_norm", "b_hat"):
+        np.testing.assert_array_equal(got[k], 0.0)
+    np.testing.assert_array_equal(got["d_hat_plus"], 2.0)
+    np.testing.assert_array_equal(got["d_hat_minus"], -1.0)
+    np.testing.assert_array_equal(got["Delta_hat"], 0.3)
+    np.testing.assert_array_equal(got["delta"], 0.7)
+    np.testing.assert_allclose(got["W_norm"], math.sqrt(4 * 0.25), rtol=1e-15)  # ‖(0.5,)·4‖
