@@ -186,8 +186,10 @@ def stream_run(sim, scenario, out_dir, execute, *, rerun=True, plots=True, compa
             writer.abort()
             raise
         writer.close(store.result_meta(result))
+        store.release_memory()
         variants = compare() if callable(compare) else compare
         view = store.read_result(tmp, like=result) if (rerun or plots) else result
+        store.release_memory()
         finish_run(tmp, result, view, scenario, rerun=rerun, plots=plots, geometry=geometry,
                    compare=variants)  # fmt: skip
     return out_dir, result
@@ -205,12 +207,14 @@ def finish_run(tmp: Path, result, view, scenario, *, rerun, plots, geometry, com
 
         write_recording(view, tmp / RECORDING, vehicle_geometry=geometry)
         files["recording"] = RECORDING
+        store.release_memory()
     if plots:
         from uvdp_mj.figures import write_figures
 
         figs = write_figures(view, tmp / FIGURES, compare=compare, vehicle=geometry)
         files["figures"] = [f"{FIGURES}/{p.name}" for p in figs]
     summary["files"] = files
+    summary["peak_rss_bytes"] = store.peak_rss_bytes()  # of the process, up to here
     if compare:
         summary["variants"] = {
             label: _variant_summary(res, scenario, summary) for label, res in compare.items()

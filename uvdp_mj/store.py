@@ -33,8 +33,10 @@ from uvdp_mj.result import ARRAYS, Result
 
 TIMESERIES = "timeseries.parquet"
 #: figures and the rerun recording show at most this many rows of a run (evenly strided, the
-#: first and the last row always kept); the store itself keeps every recorded row
-MAX_VIEW_ROWS = 20_000
+#: first and the last row always kept; the paper case's 10 001 rows are all shown); the store
+#: itself keeps every recorded row. 12 000 points per curve are more than a figure's pixels, and
+#: the drawing's memory (≈ 10 kB per row for the recording and the figures) stays < 150 MB.
+MAX_VIEW_ROWS = 12_000
 #: scalar keys (one column, no ``[i]``)
 SCALAR_KEYS = ("t", "wave_elevation")
 #: record buffers the writer thread may hold while it compresses (bounds the memory)
@@ -177,6 +179,40 @@ class TimeseriesWriter:
             pass
 
 
+def release_memory() -> None:
+    """Give freed memory back to the OS between the stages of a long run (Arrow's pool, glibc's
+    heap): the peak RSS is then the largest stage's, not their sum."""
+    import gc
+
+    gc.collect()
+    try:
+        import pyarrow as pa
+
+        pa.default_memory_pool().release_unused()
+    except Exception:  # noqa: S110 - best effort
+        pass
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6").malloc_trim(0)
+    except (OSError, AttributeError):  # not glibc
+        pass
+
+
+def peak_rss_bytes() -> int | None:
+    """This process's peak resident set size so far (bytes; Linux VmHWM), or None."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    import resource
+
+    return int(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss) * 1024  # Linux: kB
+
+
 def result_meta(result) -> dict[str, Any]:
     """The run's metadata stored with its time series."""
     from uvdp_mj.metrics import clean
@@ -259,7 +295,7 @@ def load_timeseries(
     path = _path(run_dir)
     if not path.exists():
         raise FileNotFoundError(f"{path}: no time series (is this a uvdp run directory?)")
-    pf = pq.ParquetFile(path)
+    pf = pq.ParquetFile(path, pre_buffer=False)
     meta = _file_meta(pf)
     shapes: dict[str, int] = meta["shapes"]
     wanted = list(shapes) if keys is None else list(keys)
@@ -270,7 +306,7 @@ def load_timeseries(
     out: dict[str, Any] = {}
     for key in wanted:
         cols = column_names(key, shapes[key])
-        table = pf.read(columns=cols)
+        table = pf.read(columns=cols, use_threads=False)  # Arrow's pool threads: +50 MB RSS
         parts = [table.column(c).to_numpy()[sel] for c in cols]
         del table
         out[key] = parts[0].copy() if key in SCALAR_KEYS else np.stack(parts, axis=1)
