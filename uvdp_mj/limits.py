@@ -9,7 +9,8 @@ and the key, exit 2, nothing written):
   is ``sim.timestep`` when the duration alone would be within the cap at the default 1 ms step,
   else ``scenario.duration``.
 * **Output size** (``uvdp run``, once the run directory is known): the recorded time series is
-  estimated as rows × columns × 8 bytes (float64), rows = the recorded steps at
+  estimated as rows × columns × 8 bytes (float64, i.e. before ``timeseries.parquet``'s
+  compression, which saves ≈ 40 % on the paper case: an upper bound on the file), rows = the recorded steps at
   ``output.decimation`` (``record_rows``), columns = the record layout of
   ``uvdp_mj.loop.record_layout`` with the model's thrusters and no controller internals (so the
   estimate is a lower bound). It must be at most ``MAX_OUTPUT_BYTES`` (64 GiB) and at most the

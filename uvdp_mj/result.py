@@ -1,6 +1,6 @@
 """The result of one closed-loop run: preallocated named arrays (python-control style).
 
-Sinks (summary, npz, rerun, figures) only read a Result. Arrays are sampled every
+Sinks (summary, timeseries.parquet, rerun, figures) only read a Result. Arrays are sampled every
 ``record_every`` physics steps (row 0 is the initial state at t = 0; the last row is always the final
 state at t = duration); SI units, angles in radians.
 """
@@ -131,7 +131,7 @@ class Result:
         self.internals = {k: v[:n_rows] for k, v in self.internals.items()}
 
     def arrays(self) -> dict[str, np.ndarray]:
-        """All named arrays, internals prefixed with ``ctrl_``, for npz export."""
+        """All named arrays, internals prefixed with ``ctrl_`` (the keys of ``load_timeseries``)."""
         out = {name: getattr(self, name) for name in ARRAYS}
         out.update({f"ctrl_{k}": v for k, v in self.internals.items()})
         return out
