@@ -597,7 +597,8 @@ def test_a_journaled_sample_is_skipped_by_the_hash_of_its_resolved_scenario(camp
     rows = rows_of(out, drop=())
     assert rows[1]["iae_x"] == 12345.0 and rows[1]["wall_time"] == -1.0  # taken, not rerun
     assert rows[1]["index"] == 1  # its own index, not the journal's
-    strip = lambda r: {k: v for k, v in r.items() if k != "wall_time"}  # noqa: E731
+    # (the command's paths are relative to the directory the sweep ran in)
+    strip = lambda r: {k: v for k, v in r.items() if k not in ("wall_time", "command")}  # noqa: E731
     assert strip(rows[0]) == strip(full[0]) and strip(rows[2]) == strip(full[2])  # rerun
     assert not j.exists()  # complete: the journal is gone
     # the base changed: the same sample is another scenario, the journal row is not reused
@@ -651,3 +652,108 @@ def test_sigint_stops_a_sweep_and_the_next_call_resumes(tmp_path):
         assert rows[rec["row"]["index"]] == rec["row"]
     assert_ok(uvdp("sweep", sweep, "--out", ref, *sets, cwd=tmp_path))
     assert rows_of(out) == rows_of(ref)  # an interrupted campaign gives the uninterrupted rows
+
+
+# -- reproducing a sample, ECDFs and figures (issue 13) -------------------------------------------
+def _run_words(command: str) -> list[str]:
+    """A stored ``uvdp …`` command as argv for this interpreter (python -m uvdp_mj.cli …)."""
+    import shlex
+
+    words = shlex.split(command)
+    assert words[0] == "uvdp"
+    return words[1:]
+
+
+def test_every_row_stores_the_command_that_reproduces_it_bit_for_bit(campaign, tmp_path):
+    d, sweep, procs = campaign
+    rows = rows_of(d / "first", drop=())
+    agg = json.loads((d / "first" / "aggregate.json").read_text())
+    worst = agg["worst_sample"]
+    # the worst sample (a failed one first, then the largest final |position| error) is printed
+    fe_pos = [math.hypot(*(r[f"final_pose_error_{x}"] for x in DOFS[:3])) for r in rows]
+    assert worst["index"] == int(np.argmax(fe_pos))  # every sample passed here
+    assert worst["final_position_error"] == max(fe_pos)
+    assert worst["command"] == rows[worst["index"]]["command"]
+    assert f"worst sample {worst['index']} (ok), reproduce with:\n  {worst['command']}" in (
+        procs["first"].stdout
+    )
+    for r in (rows[worst["index"]], rows[0]):
+        assert r["command"].startswith("uvdp run base.toml --set ")
+        assert f"--set scenario.seed={r['seed']} " in r["command"]
+        out = tmp_path / f"run{r['index']}"
+        proc = uvdp(*_run_words(r["command"]), "--out", out, "--no-plots", "--no-rerun", cwd=d)
+        assert_ok(proc)
+        s = json.loads((out / "summary.json").read_text())
+        for metric in ("final_pose_error", "iae", "rms_error"):
+            assert s[metric] == [r[f"{metric}_{dof}"] for dof in DOFS], metric  # bit for bit
+        assert s["thrust_energy"] == r["thrust_energy"]
+        assert s["config"]["scenario"]["seed"] == r["seed"]
+    # the same sample through the sweep file: uvdp sweep FILE --sample I
+    i = worst["index"]
+    assert worst["sweep_command"] == f"uvdp sweep sweep.toml --sample {i}"
+    out = tmp_path / "by_sample"
+    proc = uvdp(
+        *_run_words(worst["sweep_command"]), "--out", out, "--no-plots", "--no-rerun", cwd=d
+    )
+    assert_ok(proc)
+    s = json.loads((out / "summary.json").read_text())
+    assert s["final_pose_error"] == [rows[i][f"final_pose_error_{dof}"] for dof in DOFS]
+    assert f"sample {i}: uvdp run base.toml" in proc.stderr
+    assert_input_error(uvdp("sweep", sweep, "--sample", 6, cwd=d), "--sample", "0 … 5")
+
+
+def _hand_ecdf(values):
+    """F(x_k) = #{v ≤ x_k} / n over the sorted finite values, by counting."""
+    x = sorted(v for v in values if v is not None and math.isfinite(v))
+    return x, [sum(1 for v in x if v <= xk) / len(x) for xk in x]
+
+
+def test_ecdf_json_and_figures_are_written_and_listed(campaign):
+    d, _, _ = campaign
+    out = d / "first"
+    rows = rows_of(out, drop=())
+    agg = json.loads((out / "aggregate.json").read_text())
+    figures = ["figures/ecdf_final_error.png", "figures/ecdf_metrics.png"]
+    assert agg["files"] == ["results.parquet", "aggregate.json", "ecdf.json", *figures]
+    for f in figures:
+        assert (out / f).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", f
+    readme = (out / "README.md").read_text()
+    assert (
+        all(f"`{f}`" in readme for f in agg["files"]) and agg["worst_sample"]["command"] in readme
+    )
+    table = json.loads((out / "ecdf.json").read_text())
+    assert table["samples_ran"] == 6
+    hand = {
+        "final_position_error": [math.hypot(*(r[f"final_pose_error_{x}"] for x in DOFS[:3])) for r in rows],
+        "final_attitude_error": [math.hypot(*(r[f"final_pose_error_{x}"] for x in DOFS[3:])) for r in rows],
+        **{f"final_pose_error_{x}": [abs(r[f"final_pose_error_{x}"]) for r in rows] for x in DOFS},
+        "z_settle_time": [None if r["z_settle_time"] is None else abs(r["z_settle_time"]) for r in rows],
+        "max_abs_thrust": [r["max_abs_thrust"] for r in rows],
+        "thrust_energy": [r["thrust_energy"] for r in rows],
+        "iae_position": [float(sum(r[f"iae_{x}"] for x in DOFS[:3])) for r in rows],
+        "iae_attitude": [float(sum(r[f"iae_{x}"] for x in DOFS[3:])) for r in rows],
+    }  # fmt: skip
+    assert set(table["metrics"]) == set(hand)
+    for name, values in hand.items():
+        e = table["metrics"][name]
+        x, p = _hand_ecdf(values)
+        assert (e["x"], e["p"]) == (x, p), name
+        assert e["n"] + e["missing"] == 6, name
+        assert [values[i] for i in e["index"]] == x, name  # each point's sample
+
+
+def test_ecdf_counts_ties_and_leaves_out_missing_values():
+    from uvdp_mj.sweep import ecdf, worst_row
+
+    e = ecdf([3.0, 1.0, None, 1.0, math.nan, 2.0, math.inf])
+    assert e == {"n": 4, "missing": 3, "x": [1.0, 1.0, 2.0, 3.0], "p": [0.5, 0.5, 0.75, 1.0]}
+    assert ecdf([]) == {"n": 0, "missing": 0, "x": [], "p": []}
+
+    def row(i, passed, x, status="ok"):
+        fe = {f"final_pose_error_{d}": v for d, v in zip(DOFS, [x, 0, 0, 0, 0, 0], strict=True)}
+        return {"index": i, "passed": passed, "status": status, **fe}
+
+    rows = [row(0, True, 5.0), row(1, False, 0.1), row(2, False, 0.2), row(3, False, 9, "invalid")]
+    assert worst_row(rows)["index"] == 2  # failed before passed, then the largest error
+    assert worst_row([row(0, True, 1.0), row(1, True, None)])["index"] == 1  # missing = largest
+    assert worst_row([row(0, False, 1.0, "invalid")]) is None

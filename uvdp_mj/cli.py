@@ -480,15 +480,22 @@ def cmd_sweep(args) -> int:
     import time
 
     from uvdp_mj.output import check_replaceable, staged_dir, write_json
-    from uvdp_mj.scenario import load_scenario, load_sweep, read_toml, scenario_to_dict
+    from uvdp_mj.scenario import load_scenario, load_sweep, read_toml, scenario_to_dict, toml_repr
     from uvdp_mj.sweep import (
         Journal,
         aggregate,
+        ecdf_table,
+        final_errors,
         journal_path,
+        output_readme,
         parquet_table,
         read_journal,
+        run_command,
         run_samples,
         sample_hash,
+        sweep_command,
+        worst_row,
+        write_ecdf_figures,
     )
 
     cfg = load_sweep(args.sweep_file, overrides=args.set)
@@ -501,6 +508,20 @@ def cmd_sweep(args) -> int:
     # own parameters, not the base's (sampled controller.params.* keys still apply)
     own = read_toml(base).get("controller", {})
     campaign = [derive_overrides(own, ov) for ov in cfg.draw()]
+    if args.sample is not None:  # one sample, exactly as `uvdp run` of its command
+        if not 0 <= args.sample < len(campaign):
+            raise UvdpInputError(
+                f"--sample: {args.sample} is not a sample of {args.sweep_file} "
+                f"(0 … {len(campaign) - 1})"
+            )
+        ov = campaign[args.sample]
+        run_out = Path(args.out) if args.out else Path("runs") / f"{cfg.name}_sample_{args.sample}"
+        print(f"sample {args.sample}: {run_command(base, ov, run_out)}", file=sys.stderr)
+        run_args = argparse.Namespace(
+            scenario=base, out=str(run_out), no_rerun=args.no_rerun, no_plots=args.no_plots,
+            set=[f"{k}={toml_repr(v, basic=True)}" for k, v in ov.items()],
+        )  # fmt: skip
+        return cmd_run(run_args)
     # validate every sample up front: an invalid draw (e.g. a negative scale from a normal) becomes
     # an "invalid" row; a campaign in which no sample is valid (an unknown key, a wrong type) is
     # bad input
@@ -543,6 +564,8 @@ def cmd_sweep(args) -> int:
     bar = _bar(len(campaign), "sample", cfg.name)
     t0 = time.perf_counter()
     rows = []
+    # each sample's reproduction: `uvdp run BASE --set …` (and `uvdp sweep FILE --sample I`)
+    commands = {i: run_command(base, ov) for i, ov in enumerate(campaign)}
     for i, msg in invalid.items():
         row = {"index": i, "seed": campaign[i].get("scenario.seed")}
         row.update({k: campaign[i].get(k) for k in columns})
@@ -571,16 +594,20 @@ def cmd_sweep(args) -> int:
     journal = Journal(jpath)
     try:
         for row in run_samples(base, todo, args.workers, args.scheduler, columns):
+            row["command"] = commands[row["index"]]
             rows.append(row)
             journal.append(digests[row["index"]], row)
             if bar is not None:
                 bar.update(1)
         journal.close()
         rows.sort(key=lambda r: r["index"])
+        for r in rows:  # a journaled row keeps its command; an invalid one gets its own
+            r["command"] = commands[r["index"]]
         # every row has every column (invalid rows: metrics None), in the order of a full row
         keys = max((list(r) for r in rows), key=len)
         rows = [{k: r.get(k) for k in keys} for r in rows]
         wall = time.perf_counter() - t0
+        worst = worst_row(rows)
         with staged_dir(out, "aggregate.json") as tmp:
             pq.write_table(parquet_table(rows, list(cfg.parameters)), tmp / "results.parquet")
             agg = aggregate(rows, list(cfg.parameters))
@@ -591,7 +618,28 @@ def cmd_sweep(args) -> int:
                 wall_time=wall, workers=args.workers, scheduler=args.scheduler,
                 base_config=scenario_to_dict(first),
             )  # fmt: skip
+            if worst is not None:
+                pos, att = final_errors(worst)
+                agg["worst_sample"] = {
+                    "index": worst["index"], "status": worst["status"],
+                    "final_position_error": pos, "final_attitude_error": att,
+                    "command": worst["command"],
+                    "sweep_command": sweep_command(args.sweep_file, worst["index"], args.set),
+                    "rule": "a failed sample before a passed one, then the largest final "
+                    "|position| error",
+                }  # fmt: skip
+            table = ecdf_table(rows)
+            write_json(tmp / "ecdf.json", table)
+            files = ["results.parquet", "aggregate.json", "ecdf.json"]
+            try:
+                limits = _ecdf_limits(first)
+                figs = write_ecdf_figures(table, tmp / "figures", cfg.name, limits)
+                files += [f"figures/{p.name}" for p in figs]
+            except ImportError:
+                print("uvdp: warning: no matplotlib: sweep figures not written", file=sys.stderr)
+            agg["files"] = files
             write_json(tmp / "aggregate.json", agg)
+            (tmp / "README.md").write_text(output_readme(agg, files), encoding="utf-8")
         jpath.unlink(missing_ok=True)  # complete: the next call starts afresh
     finally:
         journal.close()
@@ -607,7 +655,25 @@ def cmd_sweep(args) -> int:
             print(f"  {key:<22} p50 {st['p50']:.4g}  p95 {st['p95']:.4g}  max {st['max']:.4g}")
     print(f"results:   {out / 'results.parquet'}")
     print(f"aggregate: {out / 'aggregate.json'}")
+    figs = [f for f in agg["files"] if f.startswith("figures/")]
+    print(
+        f"ecdf:      {out / 'ecdf.json'}"
+        + (f"  ({out / 'figures'}/, {len(figs)} PNG)" if figs else "")
+    )
+    if "worst_sample" in agg:
+        w = agg["worst_sample"]
+        print(f"worst sample {w['index']} ({w['status']}), reproduce with:\n  {w['command']}")
     return EXIT_OK if agg["pass_rate"] == 1.0 else EXIT_FAILED
+
+
+def _ecdf_limits(scn) -> dict:
+    """The first sample's [expect] final-error limits, drawn on the ECDFs (per DOF)."""
+    from uvdp_mj.scenario import DOF_NAMES
+
+    lim = scn.expect.final_pose_error_max
+    if lim is None:
+        return {}
+    return {f"final_pose_error_{d}": v for d, v in zip(DOF_NAMES, lim, strict=True)}
 
 
 # -- suite and tune (uvdp_mj.study) -----------------------------------------------------------------
@@ -797,6 +863,13 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--workers", type=int, default=1, help="local worker processes (default 1)")
     s.add_argument("--scheduler", help="Dask scheduler address (default: local processes)")
     s.add_argument("--out", help="output directory (default: runs/<sweep name>)")
+    s.add_argument(
+        "--sample", type=int, metavar="I",
+        help="run only sample I, as `uvdp run` of its command (a run directory, default "
+        "runs/<sweep name>_sample_<I>)",
+    )  # fmt: skip
+    s.add_argument("--no-rerun", action="store_true", help="with --sample: no recording.rrd")
+    s.add_argument("--no-plots", action="store_true", help="with --sample: no figures")
     s.add_argument(
         "--set", action="append", default=[], metavar="KEY=VALUE",
         help="override a key of the SWEEP FILE (TOML dotted key, VALUE parsed as TOML), e.g. "

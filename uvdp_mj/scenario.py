@@ -894,10 +894,20 @@ def _describe(ann: Any, plural: bool = False) -> str:
     return "values" if plural else "a value"
 
 
-def toml_repr(v: Any) -> str:
+def toml_repr(v: Any, basic: bool = False) -> str:
     """A value as TOML writes it (``true``, ``nan``, ``'text'``, ``[1, 2]``, ``{ a = 1 }``,
-    ``2026-01-01``), for the "(got …)" of an error line."""
+    ``2026-01-01``), for the "(got …)" of an error line; ``basic``: strings in double quotes
+    (TOML basic strings, as in a ``--set`` of a shell command)."""
     import datetime
+
+    if basic and isinstance(v, str):
+        return json.dumps(v)
+    if basic and isinstance(v, list | tuple):
+        return "[" + ", ".join(toml_repr(x, True) for x in v) + "]"
+    if basic and isinstance(v, dict) and v:
+        keys = [k if re.fullmatch(r"[A-Za-z0-9_-]+", str(k)) else json.dumps(str(k)) for k in v]
+        items = (f"{k} = {toml_repr(x, True)}" for k, x in zip(keys, v.values(), strict=True))
+        return "{ " + ", ".join(items) + " }"
 
     if isinstance(v, bool):
         return "true" if v else "false"
@@ -918,7 +928,9 @@ def toml_repr(v: Any) -> str:
     if isinstance(v, dict):
         if not v:
             return "{}"
-        return "{ " + ", ".join(f"{k} = {toml_repr(x)}" for k, x in v.items()) + " }"
+        keys = [k if re.fullmatch(r"[A-Za-z0-9_-]+", str(k)) else json.dumps(str(k)) for k in v]
+        items = (f"{k} = {toml_repr(x)}" for k, x in zip(keys, v.values(), strict=True))
+        return "{ " + ", ".join(items) + " }"
     if v is None:
         return "nothing"
     return repr(v)

@@ -24,23 +24,30 @@ def sweep_sample(base: str, overrides: dict, index: int, columns: tuple[str, ...
     (e.g. a negative scale drawn from a normal) is not fatal: its row has status ``"invalid"``
     and the message in ``error``.
     """
+    import warnings
+
     from uvdp_mj.metrics import summarize
     from uvdp_mj.scenario import DOF_NAMES, load_scenario
 
     row: dict[str, Any] = {"index": index, "seed": overrides.get("scenario.seed")}
     row.update({k: overrides.get(k) for k in columns})
-    try:
-        scn = load_scenario(base, overrides=overrides)
-        from uvdp_mj import sim
+    # a worker's warnings go into the row (`uvdp sweep` shows each once when it validates the
+    # campaign), not to the worker's stderr
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            scn = load_scenario(base, overrides=overrides)
+            from uvdp_mj import sim
 
-        s = summarize(sim.run(scn), scn)
-    except UvdpInputError as exc:
-        msg = str(exc)
-        if not msg.startswith(str(base)):
-            msg = f"{base}: {msg}"
-        row.update(status="invalid", passed=False, error=msg)
-        return row
-    row.update(status=s["status"], passed=s["passed"], error="")
+            s = summarize(sim.run(scn), scn)
+        except UvdpInputError as exc:
+            msg = str(exc)
+            if not msg.startswith(str(base)):
+                msg = f"{base}: {msg}"
+            row.update(status="invalid", passed=False, error=msg)
+            return row
+    said = dict.fromkeys(str(w.message) for w in caught if issubclass(w.category, UserWarning))
+    row.update(status=s["status"], passed=s["passed"], error="", warnings=" | ".join(said))
     # per expectation: did this sample fail it (aggregate.json: failure rate, Wilson interval)
     for e in s.get("expectations", []):
         row[FAILED + e["name"].replace(".", "_")] = not e["passed"]
@@ -223,3 +230,250 @@ class Journal:
         if self._fh is not None:
             self._fh.close()
             self._fh = None
+
+
+# -- reproducing one sample ----------------------------------------------------------------------
+def _shell_path(path) -> str:
+    """A path as the command should show it: relative to the working directory when inside it."""
+    import os
+    from pathlib import Path
+
+    p = Path(path).resolve()
+    try:
+        return str(p.relative_to(Path.cwd()))
+    except ValueError:
+        return os.fspath(p)
+
+
+def run_command(base, overrides: dict, out=None) -> str:
+    """The ``uvdp run`` command that runs exactly one sample: the base scenario with every
+    override of the sample (its seed, the sweep's ``[set]``, the sampled values) as
+    ``--set key=VALUE``, VALUE written as TOML (a float's shortest repr reads back as the same
+    double), each shell word quoted."""
+    import shlex
+
+    from uvdp_mj.scenario import toml_repr
+
+    words = ["uvdp", "run", _shell_path(base)]
+    for key, value in overrides.items():
+        words += ["--set", f"{key}={toml_repr(value, basic=True)}"]
+    if out is not None:
+        words += ["--out", _shell_path(out)]
+    return shlex.join(words)
+
+
+def sweep_command(sweep_file, index: int, sets=()) -> str:
+    """``uvdp sweep FILE --sample I [--set …]``: the same sample through the sweep file."""
+    import shlex
+
+    words = ["uvdp", "sweep", _shell_path(sweep_file), "--sample", str(index)]
+    for item in sets or ():
+        words += ["--set", item]
+    return shlex.join(words)
+
+
+def final_errors(row: dict) -> tuple[float | None, float | None]:
+    """(|position| m, |attitude| deg) of a row's final pose error (None when missing)."""
+    import math
+
+    from uvdp_mj.scenario import DOF_NAMES
+
+    fe = [row.get(f"final_pose_error_{d}") for d in DOF_NAMES]
+    pos = None if any(v is None for v in fe[:3]) else math.hypot(*fe[:3])
+    att = None if any(v is None for v in fe[3:]) else math.hypot(*fe[3:])
+    return pos, att
+
+
+def worst_row(rows: list[dict]) -> dict | None:
+    """The sample to look at first: a failed one before a passed one, then the largest final
+    |position| error (a non-finite or missing one counts as the largest); invalid rows are left
+    out (they did not run)."""
+    import math
+
+    ran = [r for r in rows if r.get("status") != "invalid"]
+    if not ran:
+        return None
+
+    def key(r):
+        pos, _ = final_errors(r)
+        size = math.inf if pos is None or not math.isfinite(pos) else pos
+        return (not r.get("passed"), size)
+
+    return max(ran, key=key)
+
+
+# -- empirical CDFs of the campaign --------------------------------------------------------------
+#: the metrics of ecdf.json and the figures: name → (unit, how a row gives it)
+def _ecdf_metrics() -> dict:
+    from uvdp_mj.scenario import DOF_NAMES
+
+    def col(name):
+        return lambda r: None if r.get(name) is None else abs(r[name])
+
+    units = ("m", "m", "m", "deg", "deg", "deg")
+    out = {
+        "final_position_error": ("m", lambda r: final_errors(r)[0]),
+        "final_attitude_error": ("deg", lambda r: final_errors(r)[1]),
+    }
+    for d, u in zip(DOF_NAMES, units, strict=True):
+        out[f"final_pose_error_{d}"] = (u, col(f"final_pose_error_{d}"))
+    out["z_settle_time"] = ("s", col("z_settle_time"))
+    out["max_abs_thrust"] = ("N", col("max_abs_thrust"))
+    out["thrust_energy"] = ("N²·s", col("thrust_energy"))
+    out["iae_position"] = (
+        "m·s", lambda r: _sum(r, [f"iae_{d}" for d in DOF_NAMES[:3]])
+    )  # fmt: skip
+    out["iae_attitude"] = (
+        "deg·s", lambda r: _sum(r, [f"iae_{d}" for d in DOF_NAMES[3:]])
+    )  # fmt: skip
+    return out
+
+
+def _sum(row: dict, keys: list[str]) -> float | None:
+    vals = [row.get(k) for k in keys]
+    return None if any(v is None for v in vals) else float(sum(vals))
+
+
+def ecdf(values) -> dict:
+    """The empirical CDF of the finite values: sorted ``x`` and ``p`` = F(x) = #{v ≤ x} / n at
+    each point (a step function, right-continuous); ``n`` finite values, ``missing`` the others
+    (None, NaN, ±inf: a sample that did not run or diverged)."""
+    import math
+
+    finite = sorted(float(v) for v in values if v is not None and math.isfinite(v))
+    n = len(finite)
+    missing = sum(1 for v in values if v is None or not math.isfinite(v))
+    # F at x_k counts every value ≤ x_k: with ties, the last of equal values carries the step
+    p, k = [], 0
+    for i in range(n):
+        while k < n and finite[k] <= finite[i]:
+            k += 1
+        p.append(k / n)
+    return {"n": n, "missing": missing, "x": finite, "p": p}
+
+
+def ecdf_table(rows: list[dict]) -> dict:
+    """ecdf.json: for every metric of ``_ecdf_metrics`` over the samples that ran (not the
+    invalid ones): unit and ``ecdf``, plus each point's sample index (``index``, same order as
+    ``x``)."""
+    ran = [r for r in rows if r.get("status") != "invalid"]
+    out = {}
+    for name, (unit, get) in _ecdf_metrics().items():
+        vals = [get(r) for r in ran]
+        e = ecdf(vals)
+        order = sorted(
+            (i for i, v in enumerate(vals) if v is not None and v == v and abs(v) != float("inf")),
+            key=lambda i: (vals[i], ran[i]["index"]),
+        )
+        e["index"] = [ran[i]["index"] for i in order]
+        out[name] = {"unit": unit, **e}
+    return {
+        "definition": "F(x) = #{samples with value ≤ x} / n over the n samples with a finite "
+        "value (|value| for signed metrics; position and attitude errors are the Euclidean norms "
+        "of the final x, y, z and roll, pitch, yaw errors)",
+        "samples_ran": len(ran),
+        "metrics": out,
+    }
+
+
+#: the figures of a sweep's output: file → metrics drawn (panels)
+SWEEP_FIGURES = {
+    "ecdf_final_error.png": (
+        ("final_position_error", "final_pose_error_x", "final_pose_error_y", "final_pose_error_z"),
+        ("final_attitude_error", "final_pose_error_roll", "final_pose_error_pitch",
+         "final_pose_error_yaw"),
+    ),
+    "ecdf_metrics.png": (
+        ("z_settle_time",), ("max_abs_thrust",), ("iae_position",), ("iae_attitude",),
+    ),
+}  # fmt: skip
+
+
+def write_ecdf_figures(table: dict, folder, title: str = "", limits: dict | None = None) -> list:
+    """The ECDF figures (matplotlib, Agg) of ``ecdf_table`` into ``folder``; returns the paths.
+    ``limits``: metric → a limit drawn as a dashed vertical line (e.g. the [expect] limit)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for fname, panels in SWEEP_FIGURES.items():
+        ncol = 2
+        nrow = (len(panels) + 1) // 2
+        fig, axes = plt.subplots(nrow, ncol, figsize=(10, 3.6 * nrow), squeeze=False)
+        for ax, names in zip(axes.flat, panels, strict=False):
+            unit = table["metrics"][names[0]]["unit"]
+            positive = True
+            for j, name in enumerate(names):
+                e = table["metrics"][name]
+                if not e["n"]:
+                    continue
+                x = [e["x"][0], *e["x"]]
+                p = [0.0, *e["p"]]
+                positive &= e["x"][0] > 0
+                label = name.removeprefix("final_pose_error_").replace("_", " ")
+                ax.step(x, p, where="post", lw=2.2 if j == 0 else 1.2, label=label)
+                if limits and name in limits and limits[name] is not None:
+                    ax.axvline(limits[name], ls="--", lw=0.8, color=ax.lines[-1].get_color())
+            if positive and any(table["metrics"][n]["n"] for n in names):
+                ax.set_xscale("log")
+            ax.set_xlabel(f"{names[0].replace('_', ' ')} ({unit})")
+            ax.set_ylabel("fraction of samples ≤ x")
+            ax.set_ylim(0, 1.02)
+            ax.grid(alpha=0.3)
+            if len(names) > 1:
+                ax.legend(fontsize=8)
+        for ax in list(axes.flat)[len(panels) :]:
+            ax.set_visible(False)
+        n = table["samples_ran"]
+        fig.suptitle(f"{title}: empirical CDFs over {n} sample{'s' if n != 1 else ''}")
+        fig.tight_layout()
+        path = folder / fname
+        fig.savefig(path, dpi=100)
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+def output_readme(agg: dict, files: list[str]) -> str:
+    """README.md of a sweep's output directory: what each file is, the worst sample's command."""
+    lines = [
+        f"# Sweep `{agg.get('sweep')}`",
+        "",
+        f"{agg['samples']} samples of `{agg.get('base')}` (sweep file `{agg.get('sweep_file')}`, "
+        f"seed {agg.get('seed')}); pass rate {agg['pass_rate']:.1%}."
+        if agg.get("pass_rate") is not None
+        else f"{agg['samples']} samples.",
+        "",
+        "| file | what |",
+        "|---|---|",
+    ]
+    what = {
+        "results.parquet": "one row per sample: index, seed, sampled values, status, metrics, "
+        "`command` (the `uvdp run` that reproduces it)",
+        "aggregate.json": "status counts, failure rates with Wilson 95 % intervals, statistics "
+        "of absolute values, the worst sample",
+        "ecdf.json": "empirical CDF (sorted x, F(x), sample index) of the final errors and "
+        "other metrics",
+        "figures/ecdf_final_error.png": "ECDFs of the final position and attitude error norms "
+        "and of each DOF's absolute final error",
+        "figures/ecdf_metrics.png": "ECDFs of the z settling time, max thrust, IAE",
+    }
+    for f in files:
+        lines.append(f"| `{f}` | {what.get(f, '')} |")
+    worst = agg.get("worst_sample")
+    if worst:
+        lines += [
+            "",
+            f"Worst sample: {worst['index']} (status {worst['status']}, final |position| error "
+            f"{worst['final_position_error']} m, |attitude| {worst['final_attitude_error']} deg). "
+            "Reproduce it with:",
+            "",
+            "```",
+            worst["command"],
+            worst["sweep_command"],
+            "```",
+        ]
+    return "\n".join(lines) + "\n"
