@@ -27,6 +27,7 @@ length. Autoreset: Gymnasium ≥ 1.0 ``AutoresetMode`` (NEXT_STEP by default, SA
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -35,11 +36,11 @@ from typing import Any
 
 import mujoco
 import numpy as np
-from dm_control.utils import rewards as dm_rewards
 from gymnasium import spaces
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
+from numba import njit
 
 from controllers.action_hold import ActionHold, action_hold_kernel
 from controllers.kernels import plugin_cfunc
@@ -47,7 +48,7 @@ from uvdp_mj import env as dpenv
 from uvdp_mj import loop as L
 from uvdp_mj import sim as simmod
 from uvdp_mj.gym import ACTION_PERIOD, DEFAULT_SCENARIO, EPISODE_STEPS, OBS_KEYS
-from uvdp_mj.kinematics import jacobian, wrap_angles
+from uvdp_mj.kinematics import jacobian, wrap_angle, wrap_angles
 from uvdp_mj.plant import body_state
 from uvdp_mj.scenario import load_scenario
 
@@ -80,6 +81,7 @@ class _Unit:
         self.np_random_seed: int | None = None
         self.steps = 0
         self.numerical_error = ""
+        self.scratch = np.zeros((3, 3))  # R for _true_row
         L.prepare_compiled(self.model, self.data, self.loop)
 
     # -- as uvdp_mj.env.DPPhysics ---------------------------------------------------------------
@@ -325,22 +327,12 @@ class StationKeepingVectorEnv(VectorEnv):
             f.result()
 
     def _update_true(self, idx) -> None:
-        """The true state of the environments ``idx`` into ``self._true`` (unclipped), as
-        ``DPTask.true_state``: η and y_ref with wrapped angles, error = y_ref − η wrapped (η with
-        its continuous ψ)."""
-        T = self._true
+        """The true state of the environments ``idx`` into ``self._T`` (unclipped), as
+        ``DPTask.true_state`` (``_true_row``)."""
         for i in idx:
             u = self.units[i]
-            eta, nu, eta_dot = u.pose()
-            V6 = u.loop.V6
-            T["eta"][i] = eta
-            T["eta_dot"][i] = eta_dot
-            T["nu"][i] = nu
-            T["y_ref"][i] = V6[L.V_REF]
-            T["y_ref_dot"][i] = V6[L.V_REF_DOT]
-            T["error"][i] = V6[L.V_REF] - eta
-        for k in ("eta", "y_ref", "error"):
-            T[k][idx, 3:] = wrap_angles(T[k][idx, 3:])
+            Ld = u.loop
+            _true_row(u.data.qpos, u.data.qvel, Ld.I, Ld.F, Ld.V6, u.scratch, self._T[i])
 
     def _measure(self, idx) -> None:
         """The measured observation of the environments ``idx`` into ``self._obs``, as
@@ -408,15 +400,62 @@ class StationKeepingVectorEnv(VectorEnv):
 
 def _batched_reward(R: dpenv.Reward, error: np.ndarray, a: np.ndarray) -> np.ndarray:
     """``uvdp_mj.env.Reward.__call__`` for N environments at once (error: (N, 6), a: (N, n));
-    equal to it per environment to rounding (the norms are taken along an axis)."""
-    pos = dm_rewards.tolerance(
-        np.linalg.norm(error[:, :3], axis=1), bounds=(0, R.pos_band), margin=R.pos_margin
-    )
-    att = dm_rewards.tolerance(
-        np.linalg.norm(error[:, 3:], axis=1), bounds=(0, R.att_band), margin=R.att_margin
-    )
-    cost = R.action_cost * np.mean(np.square(a), axis=1) if R.action_cost else 0.0
-    return pos * att - cost
+    equal to it per environment to rounding (tests: 1e-12; measured ≤ 2e-16)."""
+    out = np.empty(error.shape[0])
+    _reward_kernel(error, a, R.pos_band, R.pos_margin, R.att_band, R.att_margin, R.action_cost, out)
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _tolerance(x, upper, margin):
+    """dm_control's ``rewards.tolerance(x, bounds=(0, upper), margin)`` with its defaults
+    (gaussian, 0.1 at the margin), for x ≥ 0 (a norm)."""
+    if x <= upper:
+        return 1.0
+    if margin == 0.0:
+        return 0.0
+    d = (x - upper) / margin
+    scale = math.sqrt(-2.0 * math.log(0.1))
+    return math.exp(-0.5 * (d * scale) ** 2)
+
+
+@njit(cache=True, nogil=True)
+def _reward_kernel(error, a, pos_band, pos_margin, att_band, att_margin, action_cost, out):
+    for k in range(error.shape[0]):
+        p = math.sqrt(error[k, 0] ** 2 + error[k, 1] ** 2 + error[k, 2] ** 2)
+        q = math.sqrt(error[k, 3] ** 2 + error[k, 4] ** 2 + error[k, 5] ** 2)
+        r = _tolerance(p, pos_band, pos_margin) * _tolerance(q, att_band, att_margin)
+        if action_cost != 0.0:
+            m = 0.0
+            for j in range(a.shape[1]):
+                m += a[k, j] * a[k, j]
+            r -= action_cost * (m / a.shape[1])
+        out[k] = r
+
+
+@njit(cache=True, nogil=True)
+def _true_row(qpos, qvel, I, F, V6, R, out):
+    """``uvdp_mj.env.DPTask.true_state`` of one environment into ``out`` (36, the order of
+    OBS_KEYS): η and y_ref with wrapped angles, η̇, ν, ẏ_ref, error = y_ref − η wrapped (η with
+    its continuous ψ); the same functions (``body_state``, ``wrap_angle``) as the single env."""
+    eta = np.zeros(6)
+    nu = np.zeros(6)
+    eta_dot = np.zeros(6)
+    body_state(qpos, qvel, I[L.I_QPOS], I[L.I_QVEL], F[L.F_PSI_PREV], R, eta, nu, eta_dot)
+    for i in range(6):
+        e = eta[i]
+        r = V6[L.V_REF, i]
+        err = r - e
+        if i >= 3:
+            e = wrap_angle(e)
+            r = wrap_angle(r)
+            err = wrap_angle(err)
+        out[i] = e
+        out[6 + i] = eta_dot[i]
+        out[12 + i] = nu[i]
+        out[18 + i] = r
+        out[24 + i] = V6[L.V_REF_DOT, i]
+        out[30 + i] = err
 
 
 def _autoreset_mode(mode) -> AutoresetMode:
