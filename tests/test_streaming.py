@@ -156,3 +156,7 @@ def test_uvdp_run_streams_and_draws_from_the_store(tmp_path):
     assert len(view.t) <= store.MAX_VIEW_ROWS and view.t[-1] == 30.0
     s = json.loads((out / "summary.json").read_text())
     assert s["n_samples"] == 30001 and s["files"]["timeseries"] == "timeseries.parquet"
+    # the loop's CPU time (steps per CPU second compare runs on a loaded machine) and the
+    # process's peak RSS are in the summary
+    assert 0 < s["cpu_time"] and s["steps_per_cpu_second"] == pytest.approx(30000 / s["cpu_time"])
+    assert 1e8 < s["peak_rss_bytes"] < 4e9

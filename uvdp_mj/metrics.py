@@ -65,7 +65,9 @@ UNITS = {
     "tau_tv": "N, N·m",
     "wall_time": "s",
     "jit_time": "s",
+    "cpu_time": "s",
     "steps_per_second": "1/s",
+    "steps_per_cpu_second": "1/s",
 }
 
 
@@ -249,6 +251,9 @@ def compute_metrics(result, z_tolerance: float = 0.01) -> dict[str, Any]:
     m["wall_time"] = float(result.wall_time)
     m["jit_time"] = float(getattr(result, "jit_time", 0.0))
     m["steps_per_second"] = result.n_steps / result.wall_time if result.wall_time > 0 else None
+    cpu = float(getattr(result, "cpu_time", 0.0))
+    m["cpu_time"] = cpu
+    m["steps_per_cpu_second"] = result.n_steps / cpu if cpu > 0 else None
     return m
 
 

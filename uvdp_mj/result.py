@@ -97,6 +97,9 @@ class Result:
     #: first and last row here, the sink (timeseries.parquet) has all n_rows
     n_rows: int | None = None
     wall_time: float = 0.0  # s, the loop only
+    #: s, CPU time of the process during the loop (its threads too: the streamed output's writer);
+    #: steps per CPU second compare runs on a shared machine, where wall time depends on the load
+    cpu_time: float = 0.0
     jit_time: float = 0.0  # s, compiling or loading the compiled loop before it ran
     lam: float = 1.0  # λ used for z in this result
     #: the controller's parameters as resolved (defaults filled in), for the summary

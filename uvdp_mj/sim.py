@@ -74,6 +74,7 @@ class Simulation:
     noise_std: Any = None  #: (12,) the noise's standard deviations (SI, rad), or None
     noise_next: int = 0  #: the first control step whose noise is not drawn yet
     rows_flushed: int = 0  #: record="stream": rows handed to the sink so far
+    cpu_time: float = 0.0  #: s, the process's CPU time during execute's loop
     #: record="stream": the first and the latest recorded row (for the Result's summary)
     first_row: Any = None
     last_row: Any = None
@@ -618,7 +619,7 @@ def execute(sim: Simulation, *, progress=None, engine: str = "auto", sink=None) 
     if use_compiled:
         L.prepare_compiled(sim.model, sim.data, Ld)
     jit_time = time.perf_counter() - t_jit
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     k_end = 0
     chunk = CHUNK
     if sim.record == "stream":  # a chunk must fit the buffer: ≤ step/decimation + 1 rows + final
@@ -645,6 +646,7 @@ def execute(sim: Simulation, *, progress=None, engine: str = "auto", sink=None) 
         if done:
             break
     wall = time.perf_counter() - t0
+    sim.cpu_time = time.process_time() - c0
     if use_compiled:
         sim.controller.load_fast_state(Ld.cstate)
     return _result(sim, wall, jit_time)
@@ -752,6 +754,7 @@ def _result(sim: Simulation, wall: float, jit_time: float) -> Result:
     res.n_steps = int(Ld.I[L.I_K])
     res.n_rows = n_rows
     res.wall_time = wall
+    res.cpu_time = sim.cpu_time
     res.jit_time = jit_time
     params = getattr(sim.controller, "params", None)
     if is_dataclass(params):
