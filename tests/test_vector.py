@@ -253,3 +253,30 @@ def test_gymnasium_env_checker_on_one_environment_of_the_vector():
         warnings.simplefilter("always")
         check_env(env, skip_render_check=True)
     assert [str(w.message) for w in caught] == []
+
+
+def test_a_divergence_terminates_as_in_the_single_env_and_autoresets():
+    """With the position limit lowered to 5.6 m (the vehicle starts at z = 5.5 m), a full heave
+    push makes both environments diverge at the same step; the vector resets it the step after."""
+    from uvdp_mj import loop as L
+
+    venv = StationKeepingVectorEnv(CALM, 2, threads=2, episode_steps=50)
+    for u in venv.units:
+        u._pristine["F"][L.F_POS_LIMIT] = 5.6
+    env = ugym.StationKeepingEnv(CALM, episode_steps=50)
+    env._physics._pristine.F[L.F_POS_LIMIT] = 5.6
+    venv.reset(seed=0)
+    env.reset(seed=0)
+    push = np.zeros((2, 6))
+    push[:, 2] = 1.0  # +z: down (NED)
+    steps, term1 = 0, False
+    while not term1 and steps < 20:
+        obs, r, term, trunc, info = venv.step(push)
+        o1, r1, term1, trunc1, info1 = env.step(push[0])
+        steps += 1
+        assert term[0] == term1 and not trunc.any()
+        np.testing.assert_allclose(info["true"]["eta"][0], info1["true"]["eta"], rtol=0, atol=1e-12)
+    assert term.all() and info["diverged"].all() and 1 < steps < 20
+    obs, r, term, trunc, info = venv.step(push)  # next step: reset, not stepped
+    assert not term.any() and (r == 0).all() and (info["t"] == 0).all()
+    assert not info["diverged"].any()
