@@ -161,7 +161,14 @@ def cmd_run(args) -> int:
     check_replaceable(out, "summary.json")  # before any work
     from uvdp_mj.limits import check_output_fits
 
-    check_output_fits(scn, out, args.scenario)  # the record fits the cap and the disk
+    size = check_output_fits(scn, out, args.scenario)  # the record fits the cap and the disk
+    if size > 100e6:  # a long run: say what it will write before it starts
+        print(
+            f"uvdp: {scn.scenario.duration:g} s recorded every {scn.output.decimation} steps: "
+            f"timeseries.parquet ≤ {size / 1e9:.2g} GB (before compression, ≈ 40 % less on disk), "
+            "streamed while the run goes",
+            file=sys.stderr,
+        )
     _note_replacing(out, "summary.json")
     # every simulation is built before any runs: a build-time input error leaves nothing behind.
     # The run streams its rows to timeseries.parquet (memory flat in the duration); the variants
@@ -472,6 +479,9 @@ a list is one distribution (or a fixed number) per component; same_as copies ano
 parameter's draw. A sample whose draw is invalid (e.g. a negative scale) is an "invalid" row.
 finished rows are journaled in .<out name>.rows.jsonl beside the output: after a crash or
 Ctrl-C, the same command resumes, skipping samples whose resolved scenario (sha256) is done.
+outputs: results.parquet (a row per sample, with the `uvdp run` command that reproduces it),
+aggregate.json (the worst sample too), ecdf.json and figures/ecdf_*.png, README.md;
+--sample I runs only sample I, as that command (a run directory).
 exit: 0 every sample passed; 1 some sample failed or diverged; 2 bad input; 130 interrupted.
 """
 
