@@ -209,7 +209,7 @@ def test_disabled_autoreset_and_a_masked_reset():
 
 def test_memory_stays_flat_and_the_hold_kernel_matches_its_step():
     venv = StationKeepingVectorEnv(CALM, 1, episode_steps=600, threads=1)
-    assert venv.units[0].loop.rec.shape[0] <= 2  # 60 000 physics steps, no record kept
+    assert venv.units[0].loop.rec.shape[0] == 0  # 60 000 physics steps, no record kept
     assert venv.steps_per_action == 100
     from uvdp_mj.testing import assert_kernel_matches_step
 

@@ -20,8 +20,8 @@ trajectory (to rounding, tests/test_vector.py).
 
 How an action is held on the compiled loop: each environment's Simulation is built with
 ``controllers.action_hold.ActionHold``, whose plug-in kernel copies its ``params`` (the physical
-command, written by ``step``) into the loop's command on each control step. Recording is off (a
-record of two rows, ``output.decimation`` = 10⁹): memory per environment is flat in the episode
+command, written by ``step``) into the loop's command on each control step. Recording is off
+(``sim.build(..., record="none")``: no record rows): memory per environment is flat in the episode
 length. Autoreset: Gymnasium ≥ 1.0 ``AutoresetMode`` (NEXT_STEP by default, SAME_STEP, DISABLED).
 """
 
@@ -52,8 +52,6 @@ from uvdp_mj.kinematics import jacobian, wrap_angle, wrap_angles
 from uvdp_mj.plant import body_state
 from uvdp_mj.scenario import load_scenario
 
-#: record every 10⁹ physics steps: the record matrix has two rows whatever the episode length
-NO_RECORD = 10**9
 _NUMERICAL = (np.linalg.LinAlgError, ZeroDivisionError, FloatingPointError)
 
 
@@ -63,7 +61,8 @@ class _Unit:
 
     def __init__(self, scn, action: str):
         holder = ActionHold(action)
-        sim = simmod.build(scn, controller=holder)
+        # no record (sim.build record="none"): memory flat in the episode length
+        sim = simmod.build(scn, controller=holder, record="none")
         sim.kernel_cfunc = plugin_cfunc(action_hold_kernel)
         sim.loop.I[L.I_KADDR] = sim.kernel_cfunc.address
         self._sim = sim
@@ -169,7 +168,6 @@ class StationKeepingVectorEnv(VectorEnv):
                 "sim.control_period": self.action_period,
                 "scenario.duration": self.action_period * self.episode_steps,
                 "output.compare": {},
-                "output.decimation": NO_RECORD,
                 "output.rerun": False,
                 "output.plots": False,
             },
@@ -477,4 +475,4 @@ def make_vec(num_envs: int = 1, **kwargs) -> StationKeepingVectorEnv:
     return StationKeepingVectorEnv(num_envs=num_envs, **kwargs)
 
 
-__all__ = ["StationKeepingVectorEnv", "make_vec", "NO_RECORD"]
+__all__ = ["StationKeepingVectorEnv", "make_vec"]
