@@ -302,3 +302,68 @@ def test_adversarial_scenarios_many(case, tmp_path_factory, low_step_cap, reques
 def _report_tally():
     yield
     print(f"\nadversarial scenarios by exit code: {dict(sorted(TALLY.items()))}")
+
+
+# -- sweep files: the same mutations, validated (load_sweep and the campaign's draw) ------------
+SWEEP_BASE = {
+    "base": "base.toml",
+    "name": "adv_sweep",
+    "samples": 4,
+    "seed": 0,
+    "set": {"scenario.duration": 0.2, "expect": {}},
+    "parameters": {
+        "vehicle.overrides.mass_scale": {"uniform": [0.8, 1.2]},
+        "plant.disturbance.omega": {"loguniform": [0.01, 0.5]},
+        "plant.sensors.position_std": {"normal": [0.001, 0.0001]},
+        "controller.name": {"choice": ["pid", "smc"]},
+        "plant.current.velocity": [{"uniform": [-0.1, 0.1]}, 0.0, {"normal": [0, 0.01]}],
+        "vehicle.overrides.buoyancy_scale": {"same_as": "vehicle.overrides.mass_scale"},
+    },
+}
+
+
+@st.composite
+def mutated_sweep(draw):
+    doc = copy.deepcopy(SWEEP_BASE)
+    done = []
+    for _ in range(draw(st.integers(1, 3))):
+        kind = draw(st.sampled_from(("set", "set", "shape", "delete", "unknown")))
+        if kind == "unknown":
+            where = draw(st.sampled_from(tables(doc)))
+            at(doc, where)["bogus"] = copy.deepcopy(draw(st.sampled_from(ADVERSARIAL)))
+            done.append((kind, (*where, "bogus")))
+            continue
+        where = draw(st.sampled_from(paths(doc)))
+        parent, last = at(doc, where[:-1]), where[-1]
+        if kind == "delete":
+            del parent[last]
+        elif kind == "shape":
+            parent[last] = copy.deepcopy(draw(st.sampled_from(shape_mutants(parent[last]))))
+        else:
+            parent[last] = copy.deepcopy(draw(st.sampled_from(ADVERSARIAL)))
+        done.append((kind, where))
+    return doc, done
+
+
+@settings(max_examples=300, derandomize=True, deadline=None, database=None,
+          suppress_health_check=list(HealthCheck))  # fmt: skip
+@given(case=mutated_sweep())
+def test_adversarial_sweep_files_validate_or_fail_in_one_line(case, tmp_path_factory):
+    from uvdp_mj.errors import UvdpInputError
+    from uvdp_mj.scenario import load_sweep
+
+    doc, done = case
+    folder = tmp_path_factory.mktemp("advsweep")
+    (folder / "base.toml").write_text(to_toml(BASE_CONSTANT), encoding="utf-8")
+    path = folder / "sweep.toml"
+    path.write_text(to_toml(doc), encoding="utf-8")
+    what = f"mutations {done}\n{path.read_text()}"
+    try:
+        cfg = load_sweep(path)
+        cfg.draw()  # the campaign draws (a valid file always does)
+    except UvdpInputError as exc:
+        line = str(exc)
+        assert "\n" not in line, what
+        assert line.startswith(f"{path}: "), (line, what)
+        assert re.match(r"^\S+: [^:]+: .+$", line), (line, what)
+        assert not INTERNALS.search(line), (line, what)

@@ -285,6 +285,7 @@ def test_missing_scenario_file(tmp_path):
 
 
 # -- --set overrides -------------------------------------------------------------------------------
+@pytest.mark.filterwarnings("ignore:.*expect.duration:UserWarning")  # the duration warning: tested below
 def test_overrides_numbers_lists_strings_tables(scenario_file):
     scn = load_scenario(
         scenario_file(),
@@ -608,3 +609,15 @@ def test_a_warning_is_one_stderr_line_naming_file_and_key(tmp_path, capsys):
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     if "warnings" in summary:  # summary.json's warnings (uvdp_mj.output.build_summary)
         assert summary["warnings"] == [lines[0].removeprefix("uvdp: warning: ")]
+
+
+def test_a_normal_of_negative_zero_std_draws(tmp_path):
+    """std = -0.0 is ≥ 0 (valid) but numpy's normal refuses it: found by tests/test_adversarial.py."""
+    from uvdp_mj.scenario import load_sweep
+
+    (tmp_path / "base.toml").write_text("")
+    p = tmp_path / "s.toml"
+    p.write_text(
+        'base = "base.toml"\nsamples = 2\n[parameters]\n"a.b" = { normal = [1.5, -0.0] }\n'
+    )
+    assert [ov["a.b"] for ov in load_sweep(p).draw()] == [1.5, 1.5]

@@ -1241,7 +1241,7 @@ class Normal(_Model):
     def _std(cls, v):
         if v[1] < 0:
             raise ValueError(f"needs std >= 0 (got {v[1]})")
-        return v
+        return (v[0], abs(v[1]))  # -0.0 is ≥ 0, but numpy refuses it as a scale
 
     def sample(self, rng: np.random.Generator, n: int) -> list:
         return [float(x) for x in rng.normal(self.normal[0], self.normal[1], n)]
