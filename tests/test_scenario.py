@@ -285,7 +285,8 @@ def test_missing_scenario_file(tmp_path):
 
 
 # -- --set overrides -------------------------------------------------------------------------------
-@pytest.mark.filterwarnings("ignore:.*expect.duration:UserWarning")  # the duration warning: tested below
+# (the duration warning of --set scenario.duration is tested below)
+@pytest.mark.filterwarnings("ignore:.*expect.duration:UserWarning")
 def test_overrides_numbers_lists_strings_tables(scenario_file):
     scn = load_scenario(
         scenario_file(),
