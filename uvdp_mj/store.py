@@ -305,11 +305,14 @@ def load_timeseries(
     sel = _rows(pf.metadata.num_rows, every, max_rows)
     out: dict[str, Any] = {}
     for key in wanted:
-        cols = column_names(key, shapes[key])
-        table = pf.read(columns=cols, use_threads=False)  # Arrow's pool threads: +50 MB RSS
-        parts = [table.column(c).to_numpy()[sel] for c in cols]
-        del table
-        out[key] = parts[0].copy() if key in SCALAR_KEYS else np.stack(parts, axis=1)
+        # one column at a time: a 24 h run's column is 7 MB, a 10-column key's table 70 MB;
+        # no Arrow pool threads (+50 MB RSS)
+        parts = []
+        for c in column_names(key, shapes[key]):
+            col = pf.read(columns=[c], use_threads=False).column(0).to_numpy()
+            parts.append(col[sel].copy() if not isinstance(sel, slice) else col)
+            del col
+        out[key] = parts[0] if key in SCALAR_KEYS else np.stack(parts, axis=1)
     out["thruster_names"] = np.array(meta["thruster_names"] or [], dtype=str)
     out["units"] = meta["units"]
     out["meta"] = meta["meta"] or {}
