@@ -303,8 +303,11 @@ def write_report(cfg: dict) -> None:
         "  == ↔ !=, is ↔ is not); `RemoveDecorator` is left out (removing `@njit` is a no-op without the",
         "  JIT). All other operators (numbers ±1, unary, `not`, and/or, True/False, break/continue,",
         "  exceptions, zero-iteration loops) are used in full.",
-        "- **before** = the selection without `tests/test_mutation_*.py`; **after** = with them (the after",
-        "  phase re-ran the before survivors; killed mutants stay killed when tests are only added).",
+        "- **before** = the selection without `tests/test_mutation_*.py`; **after** = with them. An after",
+        "  pass either runs every mutant or (`--survivors-of`) only the survivors of the previous pass and",
+        "  the mutants it has no result for (new code, a larger sample), carrying the rest: killed mutants",
+        "  stay killed when tests are only added and the mutated line is unchanged. Each module's section",
+        "  gives the commit of each pass; a before pass may be older than its after pass (notes).",
         "- **score** = (killed + timeout) / (killed + timeout + survived), equivalent mutants excluded;",
         "  incompetent (the mutated file does not import/compile) and no-test mutants are counted apart.",
         "",
@@ -328,7 +331,8 @@ def write_report(cfg: dict) -> None:
         c = ca["counts"]
         before = f"{cb['counts']['score']:.1f} %" if cb else "—"
         after = f"{c['score']:.1f} %" if ra else "—"
-        secs = (rb or r)["wall_seconds"] if rb else r["wall_seconds"]
+        # run time: every pass that made these numbers (a survivors-only pass carries the rest)
+        secs = sum(x["wall_seconds"] for x in (rb, ra) if x)
         sample = "" if r["sample"] >= 1.0 else f" (sample {r['sample']:.0%})"
         out.append(
             f"| `{spec['path']}` | {r['tool']} | {r['commit']} ({r['module_commit']}) | "
@@ -345,11 +349,15 @@ def write_report(cfg: dict) -> None:
         d.append("")
         if cb:
             k = cb["counts"]
-            d.append(f"- before: {k['total']} mutants, {k['killed']} killed, {k['timeout']} timeout, "
+            d.append(f"- before (commit {rb['commit']}, module {rb['module_commit']}): {k['total']} "
+                     f"mutants, {k['killed']} killed, {k['timeout']} timeout, "
                      f"{k['survived']} survived, {k['equivalent']} equivalent, "
                      f"{k['incompetent'] + k['no-test']} incompetent → **{k['score']:.1f} %**")  # fmt: skip
         if ra:
-            d.append(f"- after: {c['total']} mutants, {c['killed']} killed, {c['timeout']} timeout, "
+            how = "survivors of the previous pass and new mutants run, the rest carried"
+            how = how if ra.get("survivors_only") else "every mutant run"
+            d.append(f"- after (commit {ra['commit']}, {how}): {c['total']} "
+                     f"mutants, {c['killed']} killed, {c['timeout']} timeout, "
                      f"{c['survived']} survived, {c['equivalent']} equivalent, "
                      f"{c['incompetent'] + c['no-test']} incompetent → **{c['score']:.1f} %**")  # fmt: skip
         d.append("")
