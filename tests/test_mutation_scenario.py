@@ -11,9 +11,11 @@ from __future__ import annotations
 import copy
 import math
 from pathlib import Path
+from typing import Annotated, Any, Literal
 
 import numpy as np
 import pytest
+from pydantic import Field
 
 from uvdp_mj import scenario as S
 from uvdp_mj.errors import UvdpInputError
@@ -643,3 +645,238 @@ def test_a_bad_current_direction_is_one_error():
     cur = {"speed": 0.5, "direction": "x", "direction_min": -10.0, "direction_max": 0.5}
     line = bad("plant.current.direction", **{"plant.current": cur})
     assert "more error" not in line and "direction_max" not in line, line
+
+
+# -- error lines in TOML's words: the helpers, against hand-written expectations -----------------------
+@pytest.mark.parametrize(
+    ("ann", "words"),
+    [
+        (list[float], "a list of numbers"),
+        (Annotated[list[float], Field(min_length=2)], "a list of at least 2 numbers"),
+        (S.PosVec6, "a list of 6 numbers > 0"),
+        (Literal["a"], 'one of "a"'),
+        (Literal["a", "b", "c"], 'one of "a", "b" or "c"'),
+        (Literal[1, 2], "one of 1 or 2"),
+        (list[Literal["a", "b"]], 'a list of each one of "a" or "b"'),
+        (list[int], "a list of integers"),
+        (list[str], "a list of strings"),
+        (list[Path], "a list of paths (strings)"),
+        (list[S.FaultConfig], "a list of tables"),
+        (list[Any], "a list of values"),
+        (Any, "a value"),
+        (complex, "a value"),
+        (Path, "a path (a string)"),
+        (S.Scenario, "a table"),
+        (S.PosFloat | None, "a number > 0"),
+        (S.NonPosFloat | list[S.NonPosFloat] | None, "a number ≤ 0 or a list of numbers ≤ 0"),
+        (int | str | float, "an integer, a string or a number"),
+        (Annotated[float, Field(gt=0, le=1.5)], "a number > 0 and ≤ 1.5"),
+        (Annotated[int, Field(ge=1, lt=10)], "an integer ≥ 1 and < 10"),
+    ],
+)  # fmt: skip
+def test_describe_says_what_a_key_takes(ann, words):
+    assert S._describe(ann) == words
+
+
+def test_annotation_at_walks_the_schema_to_the_first_union_tag():
+    at = S._annotation_at
+    assert S._describe(at(S.Scenario, ("scenario", "duration"))) == "a number > 0"
+    assert S._describe(at(S.Scenario, ("plant", "faults", 0, "at"))) == "a number ≥ 0"
+    assert S._describe(at(S.Scenario, ("plant", "faults"))) == "a list of tables"
+    assert at(S.Scenario, ("controller", "params", "k")) is Any  # dict[str, Any]
+    # an untagged union's member tag: the union as a whole
+    lower = at(S.Scenario, ("plant", "deadzone", "lower", "constrained-float"))
+    assert S._describe(lower) == "a number ≤ 0 or a list of numbers ≤ 0"
+    # a tagged union (the sweep's distributions) is walked into the tagged member
+    assert S._describe(at(S.SweepConfig, ("parameters", "a.b", "uniform", "uniform"))) == (
+        "a list of 2 numbers"
+    )
+    fixed = at(S.SweepConfig, ("parameters", "a.b", "vector", "vector", 0, "fixed"))
+    assert S._describe(fixed) == "a number"
+    # off the schema
+    assert at(S.Scenario, ("plant", "nope")) is None
+    assert at(S.Scenario, ("plant", "faults", "x")) is None
+    assert at(S.Scenario, ("plant", 0)) is None
+
+
+def _err(kind, ctx=None, msg="m", loc=("scenario", "duration")):
+    return {"type": kind, "msg": msg, "loc": loc, **({"ctx": ctx} if ctx is not None else {})}
+
+
+@pytest.mark.parametrize(
+    ("err", "model", "words"),
+    [
+        (_err("float_type"), S.Scenario, "expected a number > 0"),
+        (_err("float_type"), None, "has the wrong type"),
+        (_err("int_type", loc=("plant", "zzz")), S.Scenario, "has the wrong type"),
+        (_err("finite_number"), None, "must be a finite number (not nan or ±inf)"),
+        (_err("greater_than", {"gt": 0.5}), None, "must be greater than 0.5"),
+        (_err("greater_than_equal", {"ge": 2.0}), None, "must be greater than or equal to 2"),
+        (_err("less_than", {"lt": 3}), None, "must be less than 3"),
+        (_err("less_than_equal", {"le": 1e-7}), None, "must be less than or equal to 1e-07"),
+        (_err("literal_error", {"expected": "'x'"}), None, 'must be "x"'),
+        (_err("literal_error", {"expected": "'x' or 'y'"}), None, 'must be one of "x" or "y"'),
+        (_err("missing", loc=("reference",)), S.Scenario, "required table (not given)"),
+        (_err("missing", loc=("reference",)), None, "required key (not given)"),
+        (_err("missing"), S.Scenario, "required key (not given)"),
+        (_err("extra_forbidden"), None, "unknown key"),
+        (_err("too_short", {"min_length": 3, "actual_length": 1}), None, "needs 3 values, has 1"),
+        (_err("too_long", {"max_length": 3, "actual_length": 4}), None,
+         "needs at most 3 values, has 4"),
+        (_err("string_pattern_mismatch", {"pattern": S._NAME_PATTERN}), None,
+         "may contain only letters, digits, '_', '.' and '-'"),
+        (_err("string_pattern_mismatch", {"pattern": "^a$"}), None, "must match the pattern ^a$"),
+        (_err("string_too_long", {"max_length": 5}), None, "must have at most 5 characters"),
+        (_err("value_error", msg="Value error, needs low < high"), None, "needs low < high"),
+        (_err("assertion_error", msg="Assertion failed, x > 0"), None, "x > 0"),
+        (_err("something_else", msg="Input should be odd"), None, "must be odd"),
+    ],
+)  # fmt: skip
+def test_toml_message_of_each_error_kind(err, model, words):
+    assert S._toml_message(err, model) == words
+
+
+def test_toml_repr_basic_strings_are_double_quoted_for_a_shell_command():
+    import datetime
+
+    r = S.toml_repr
+    assert r("x", True) == '"x"' and r('q"', True) == '"q\\""'
+    assert r(["a", 1, [True]], True) == '["a", 1, [true]]' and r(("t", 2), True) == '["t", 2]'
+    assert r({"a-b": "x", "c.d": 1, "e f": [2]}, True) == '{ a-b = "x", "c.d" = 1, "e f" = [2] }'
+    assert r({}, True) == "{}" and r(1.5, True) == "1.5" and r(False, True) == "false"
+    # the literal (non-basic) forms
+    assert r("x") == "'x'" and r("a\nb") == '"a\\nb"' and r("é'") == '"é\'"'
+    assert r(math.inf) == "inf" and r(-math.inf) == "-inf" and r(3) == "3"
+    assert r(datetime.time(7, 32)) == "07:32:00" and r((1, 2)) == "[1, 2]"
+    assert r({"k.x": None, "ok": "v"}) == "{ \"k.x\" = nothing, ok = 'v' }"
+    assert r(object) == "<class 'object'>"
+
+
+@pytest.mark.parametrize(
+    ("msg", "words"),
+    [
+        ("Input should be a valid number, unable to parse string as a number", "expected a number"),
+        ("Input should be a valid number", "expected a number"),
+        ("Input should be a valid integer, got a number with a fractional part", "expected an integer"),
+        ("Input should be a valid string", "expected a string"),
+        ("Input should be a valid boolean, unable to interpret input", "expected true or false"),
+        ("Input should be a valid tuple", "expected an array [...]"),
+        ("Input should be a valid list", "expected an array [...]"),
+        ("Input should be an array", "expected an array"),
+        ("Input should be a valid dictionary or instance of Foo", "expected a table"),
+        ("Input should be a valid dictionary", "expected a table"),
+        ("Input should be a finite number", "must be a finite number (not nan or ±inf)"),
+        ("Tuple should have at least 6 items after validation, not 2", "needs 6 values, has 2"),
+        ("List should have at least 1 item after validation, not 0", "needs 1 values, has 0"),
+        ("List should have at most 1 item after validation, not 3", "needs at most 1 values, has 3"),
+        ("gain: Field required", "gain: required key (not given)"),
+        ("Extra inputs are not permitted", "unknown key"),
+        ("Input should be 'a' or 'b'", "must be 'a' or 'b'"),
+    ],
+)  # fmt: skip
+def test_toml_words_replace_each_pydantic_phrase(msg, words):
+    assert S.toml_words(msg) == words
+
+
+def test_override_keys_are_the_keys_before_the_equals_sign():
+    assert S._override_keys(None) == [] and S._override_keys([]) == []
+    assert S._override_keys({" a.b ": 1, 3: 2}) == ["a.b", "3"]
+    assert S._override_keys([" x.y = 3", "z"]) == ["x.y", "z"]
+
+
+# -- warnings: the texts, which bound is named, the duration tolerance and which keys count ----------
+def _quiet(**dotted):
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return ok(**dotted)
+
+
+DZ_TAIL = ' bound(s) are ignored; set level = "dof" (per DOF) or "thruster" (per thruster)'
+
+
+def test_deadzone_warning_names_the_bounds_given():
+    head = 'f: plant.deadzone.level: not given, so it is "none" and the '
+    for dz, given in [({"lower": -1.0}, "lower"), ({"upper": [1.0] * 6}, "upper"),
+                      ({"lower": -1.0, "upper": 2.0}, "lower and upper")]:  # fmt: skip
+        assert S.scenario_warnings(_quiet(**{"plant.deadzone": dz}), "f") == [
+            head + given + DZ_TAIL
+        ]
+    chosen = _quiet(**{"plant.deadzone": {"level": "none", "lower": -1.0}})  # an explicit "none"
+    assert S.scenario_warnings(chosen, "f") == []
+    assert S.scenario_warnings(ok(), "f") == []
+
+
+@pytest.mark.parametrize(
+    "limit",
+    [{"final_pose_error_max": [1] * 6}, {"z_settle_time_max": 1.0}, {"iae_max": [1] * 6},
+     {"max_abs_thrust_max": 1.0}],
+)  # fmt: skip
+def test_each_numeric_limit_is_measured_for_its_duration(limit):
+    scn = _quiet(expect={**limit, "duration": 2.0})  # scenario.duration = 1
+    assert scn.expect.has_limits()
+    assert S.scenario_warnings(scn, "f") == [
+        "f: expect.duration: the [expect] limits were measured for 2 s but scenario.duration = "
+        "1 s: they may not apply"
+    ]
+    assert list(scn.warnings) == S.scenario_warnings(scn, "<scenario>")
+
+
+def test_duration_warning_tolerance_and_the_keys_that_count():
+    status_only = _quiet(expect={"status": "ok", "duration": 2.0})
+    assert not status_only.expect.has_limits() and S.scenario_warnings(status_only, "f") == []
+    # the same duration up to a relative 1e-9 (binary rounding of a computed duration)
+    near = ok(expect={"z_settle_time_max": 1.0, "duration": 1.0 + 1e-10})
+    assert S.scenario_warnings(near, "f") == []
+    off = _quiet(expect={"z_settle_time_max": 1.0, "duration": 1.0 + 1e-8})
+    assert len(S.scenario_warnings(off, "f")) == 1
+    scn = ok(expect={"z_settle_time_max": 1.0})
+    warned = (
+        "f: expect.duration: scenario.duration is overridden (1 s) but the [expect] limits were "
+        "written for the file's duration: they may not apply (say expect.duration in the file, "
+        "or set the limits alongside)"
+    )
+    for keys, warns in [
+        (["scenario.duration"], True), (["scenario"], True), (["scenario.duration", "expected"], True),
+        (["scenario.seed"], False), (["scenario.durations"], False),
+        (["scenario.duration", "expect"], False), (["scenario.duration", "expect.iae_max"], False),
+    ]:  # fmt: skip
+        assert S.scenario_warnings(scn, "f", keys) == ([warned] if warns else []), keys
+
+
+def test_a_table_given_where_a_value_goes_is_named_once():
+    dz = {"level": "dof", "lower": {"a": 1}, "upper": 1.0}
+    assert bad("lower", **{"plant.deadzone": dz}) == (
+        "<scenario>: plant.deadzone.lower: expected a number ≤ 0 or a list of numbers ≤ 0 (got a table)"
+    )
+    assert bad("seed", **{"scenario.seed": {"a": 1}}) == (
+        "<scenario>: scenario.seed: expected an integer ≥ 0 (got a table)"
+    )
+    assert bad("iae", **{"expect.iae_max": [0, 0, 0, 0, 0, {"a": 1}]}) == (
+        "<scenario>: expect.iae_max[5]: expected a number ≥ 0 (got a table)"
+    )
+    # not a type error: the table is not shown
+    fault = [{"thruster": 0, "at": 0.0, "kind": {"x": 1}}]
+    assert bad("kind", **{"plant.faults": fault}) == (
+        '<scenario>: plant.faults[0].kind: must be one of "off", "stuck" or "efficiency"'
+    )
+    # a union member's tag in the location of a table input is dropped, and groups the union
+    data = {"plant": {"deadzone": {"lower": {"a": 1}}}}
+    for tag in ("DeadzoneConfig", "list[constrained-float]", "float"):
+        loc = ("plant", "deadzone", "lower", tag)
+        assert S._error_path(loc, data) == ("plant.deadzone.lower", ("plant", "deadzone", "lower"))
+    assert S._error_path(("a", "b", "x"), {"a": {"b": {"x": 1}}}) == ("a.b.x", ("a", "b", "x", "#"))
+
+
+def test_file_errors_and_whole_steps_are_one_line(tmp_path):
+    assert bad("model", **{"vehicle.model": "x" * 5000}) == (
+        "<scenario>: vehicle.model: model file cannot be read: File name too long"
+    )
+    assert bad("model", **{"vehicle.model": str(tmp_path / "nope.xml")}) == (
+        f"<scenario>: vehicle.model: model file not found: {tmp_path / 'nope.xml'}"
+    )
+    assert bad("whole", **{"scenario.duration": 1.0005}) == (
+        "<scenario>: scenario.duration: must be a whole number (≥ 1) of sim.timestep = 0.001 s "
+        "(got 1.0005 s = 1000.5 steps)"
+    )
