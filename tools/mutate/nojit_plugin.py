@@ -12,7 +12,8 @@ if os.environ.get("NUMBA_DISABLE_JIT") == "1":
 
     _execute = _sim.execute
 
-    def execute(sim, *, progress=None, engine="auto"):
-        return _execute(sim, progress=progress, engine="python")
+    def execute(sim, *, progress=None, engine="auto", **kwargs):
+        # kwargs: the rest of execute's keywords (sink, since the streamed output) go through
+        return _execute(sim, progress=progress, engine="python", **kwargs)
 
     _sim.execute = execute
