@@ -243,6 +243,16 @@ def test_run_counters():
     np.testing.assert_allclose(m["step"], np.abs(M.pose_diff(r.setpoint[-1], r.eta[0])))
 
 
+def test_steps_per_cpu_second_and_none_without_cpu_time():
+    r = make_result(Analytic(duration=2.0))  # 2000 physics steps
+    r.wall_time, r.cpu_time = 0.5, 0.8
+    m = M.compute_metrics(r)
+    assert m["cpu_time"] == 0.8 and m["steps_per_cpu_second"] == pytest.approx(2500.0, rel=1e-12)
+    r.cpu_time = 0.0  # not measured (a Result built by hand): no rate, no division by zero
+    m = M.compute_metrics(r)
+    assert m["cpu_time"] == 0.0 and m["steps_per_cpu_second"] is None
+
+
 # -- expectations ------------------------------------------------------------------------------------
 def _expect(**kw):
     base = dict(final_pose_error_max=None, iae_max=None, z_settle_time_max=None,
