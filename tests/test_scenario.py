@@ -608,8 +608,8 @@ def test_a_warning_is_one_stderr_line_naming_file_and_key(tmp_path, capsys):
         "expect.duration in the file, or set the limits alongside)"
     ]
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
-    if "warnings" in summary:  # summary.json's warnings (uvdp_mj.output.build_summary)
-        assert summary["warnings"] == [lines[0].removeprefix("uvdp: warning: ")]
+    # summary.json keeps them (uvdp_mj.output.build_summary): a summary read later still says so
+    assert summary["warnings"] == [lines[0].removeprefix("uvdp: warning: ")]
 
 
 def test_a_normal_of_negative_zero_std_draws(tmp_path):

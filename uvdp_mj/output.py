@@ -90,6 +90,8 @@ def build_summary(result, scenario) -> dict[str, Any]:
     s["controller_preset"] = getattr(result, "controller_preset", None)
     s["controller_params"] = dict(getattr(result, "controller_params", {}) or {})
     s["versions"] = versions()
+    # the load-time warnings (also printed): a summary read later still says the limits were doubtful
+    s["warnings"] = list(getattr(scenario, "warnings", ()))
     return clean(s)
 
 

@@ -37,8 +37,9 @@ POSITION_LIMIT = 1.0e4  # m: beyond this the run is declared diverged
 VELOCITY_LIMIT = 1.0e3  # m/s and rad/s
 CHUNK = 5000  # physics steps per compiled call (progress granularity)
 #: record="stream": rows of the record buffer handed to the sink when it cannot take the next
-#: chunk (16384 rows × ≈ 160 columns × 8 B ≈ 21 MB; one Parquet row group per hand-over)
-STREAM_ROWS = 16384
+#: chunk (4096 rows × ≈ 160 columns × 8 B ≈ 5 MB; one Parquet row group per hand-over). 16384
+#: rows cost 48 MB more peak RSS (the buffer, two queued copies, their encoding) for no speed
+STREAM_ROWS = 4096
 #: the ways a run keeps its record (``build(record=…)``)
 RECORD_MODES = ("memory", "stream", "none")
 
