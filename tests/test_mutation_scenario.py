@@ -880,3 +880,16 @@ def test_file_errors_and_whole_steps_are_one_line(tmp_path):
         "<scenario>: scenario.duration: must be a whole number (≥ 1) of sim.timestep = 0.001 s "
         "(got 1.0005 s = 1000.5 steps)"
     )
+
+
+def test_a_plugin_that_cannot_be_imported_is_an_input_error(monkeypatch):
+    import uvdp_mj.controller as C
+
+    def unloadable(name):
+        raise ImportError("no module x")
+
+    monkeypatch.setattr(C, "get_controller_class", unloadable)
+    assert bad("cannot load") == (
+        "<scenario>: controller.name: cannot load controller 'open_loop' "
+        "(controllers.open_loop:OpenLoopController): ImportError: no module x"
+    )
