@@ -30,10 +30,13 @@ def uvdp(*args, cwd=None, timeout=300):
 
 
 def assert_input_error(proc, *needles) -> str:
-    """Exit 2, no traceback, one line ``uvdp: error: …`` containing every needle; that line."""
+    """Exit 2, no traceback, one line ``uvdp: error: …`` containing every needle; that line.
+    Load-time warnings (``uvdp: warning: …``, e.g. [expect] limits under an overridden duration)
+    may precede it: they are about valid input, the error line is the one that counts."""
     assert proc.returncode == 2, (proc.returncode, proc.stdout, proc.stderr)
     assert "Traceback" not in proc.stderr, proc.stderr
-    err = proc.stderr.strip()
+    lines = [ln for ln in proc.stderr.strip().splitlines() if not ln.startswith("uvdp: warning: ")]
+    err = "\n".join(lines)
     assert len(err.splitlines()) == 1, err
     assert err.startswith("uvdp: error: "), err
     for n in needles:

@@ -74,7 +74,12 @@ def test_fault_after_the_end_is_a_one_line_warning(tmp_path):
     s = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert s["status"] == "expectation_failed"
     warn = [ln for ln in proc.stderr.splitlines() if ln.startswith("uvdp: warning:")]
-    assert len(warn) == 1 and "plant.faults[1].at = 4 s" in warn[0] and "never happens" in warn[0]
+    # the fault that never happens, and the [expect] limits written for the file's 5 s
+    fault = [w for w in warn if "plant.faults[1].at = 4 s" in w and "never happens" in w]
+    expect = [w for w in warn if ": expect.duration: scenario.duration is overridden (3.5 s)" in w]
+    assert len(warn) == 2 and len(fault) == 1 and len(expect) == 1, warn
+    # summary.json keeps the scenario's load-time warnings (the fault's is the build's)
+    assert s["warnings"] == [expect[0].removeprefix("uvdp: warning: ")]
 
 
 def test_unknown_controller(tmp_path):
@@ -188,8 +193,10 @@ def fake_sim(monkeypatch):
         layout, sizes = store.layout_of(result(scn))
         thrusters = [SimpleNamespace(name=n) for n in THRUSTERS]
         return SimpleNamespace(
-            layout=layout, internal_sizes=sizes, vehicle=SimpleNamespace(thrusters=thrusters)
-        )
+            layout=layout, internal_sizes=sizes, vehicle=SimpleNamespace(thrusters=thrusters),
+            n_steps=round(scn.scenario.duration / scn.sim.timestep),
+            rec_every=scn.output.decimation,
+        )  # fmt: skip
 
     monkeypatch.setattr(cli, "_simulate", fake)
     monkeypatch.setattr(cli, "_build", build)

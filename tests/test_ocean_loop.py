@@ -169,8 +169,10 @@ def test_compiled_and_python_engines_agree_in_waves(tmp_path):
     assert a.status == b.status == "ok"
     for name, arr in a.arrays().items():
         np.testing.assert_allclose(arr, b.arrays()[name], rtol=0, atol=1e-9, err_msg=name)
-    np.testing.assert_array_equal(a.fluid_velocity, b.fluid_velocity)
-    np.testing.assert_array_equal(a.wave_elevation, b.wave_elevation)
+    # the same sums of sines to the last bits: numpy's sin/cos (SIMD, e.g. AVX-512 on this
+    # machine) and the kernel's libm calls may differ by one ulp (1e-16 at 0.5 m/s)
+    np.testing.assert_allclose(a.fluid_velocity, b.fluid_velocity, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(a.wave_elevation, b.wave_elevation, rtol=0, atol=1e-14)
 
 
 def test_same_seed_bit_identical_other_seed_not(tmp_path):

@@ -160,3 +160,24 @@ def test_uvdp_run_streams_and_draws_from_the_store(tmp_path):
     # process's peak RSS are in the summary
     assert 0 < s["cpu_time"] and s["steps_per_cpu_second"] == pytest.approx(30000 / s["cpu_time"])
     assert 1e8 < s["peak_rss_bytes"] < 4e9
+
+
+def test_a_long_run_states_the_rows_and_bytes_it_will_write(capsys):
+    """The note before a long run counts the built record's columns, controller internals
+    included (the earlier estimate left them out and said "≤" while 60 of 167 columns were
+    internals), and one row per 100 steps plus the final state."""
+    from uvdp_mj.cli import _note_output_size
+    from uvdp_mj.limits import record_columns
+
+    scn = load_scenario(REPO / "scenarios" / "long" / "soak_24h.toml")
+    prepared = simmod.build(scn, record="stream")
+    n_int = sum(prepared.internal_sizes.values())
+    cols = record_columns(prepared.vehicle.n_thrusters, n_int)
+    assert n_int > 0 and cols == prepared.layout["internals"].stop
+    _note_output_size(scn, prepared)
+    err = capsys.readouterr().err
+    rows = 86_400_000 // 100 + 1
+    assert f"{rows:,} rows, {rows * cols * 8 / 1e9:.2g} GB as float64" in err, err
+    short = simmod.build(_scn(1.0), record="stream")  # 1 001 rows: below 100 MB, nothing said
+    _note_output_size(_scn(1.0), short)
+    assert capsys.readouterr().err == ""

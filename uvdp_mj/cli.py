@@ -161,19 +161,13 @@ def cmd_run(args) -> int:
     check_replaceable(out, "summary.json")  # before any work
     from uvdp_mj.limits import check_output_fits
 
-    size = check_output_fits(scn, out, args.scenario)  # the record fits the cap and the disk
-    if size > 100e6:  # a long run: say what it will write before it starts
-        print(
-            f"uvdp: {scn.scenario.duration:g} s recorded every {scn.output.decimation} steps: "
-            f"timeseries.parquet ≤ {size / 1e9:.2g} GB (before compression, ≈ 40 % less on disk), "
-            "streamed while the run goes",
-            file=sys.stderr,
-        )
+    check_output_fits(scn, out, args.scenario)  # the record fits the cap and the disk
     _note_replacing(out, "summary.json")
     # every simulation is built before any runs: a build-time input error leaves nothing behind.
     # The run streams its rows to timeseries.parquet (memory flat in the duration); the variants
     # keep at most MAX_VIEW_ROWS rows each, for the figures.
     prepared = _build(scn, args.scenario, record="stream")
+    _note_output_size(scn, prepared)
     others = {}
     for label, extra in scn.output.compare.items():
         ovs = list(args.set or []) + list(extra) + ["output.compare={}"]
@@ -202,6 +196,22 @@ def cmd_run(args) -> int:
         print(f"{label}: status {v['status']}, IAE ratio vs this run per DOF [{ratio}]")
     print("\n".join(_run_paths(out, summary)))
     return EXIT_OK if summary["passed"] else EXIT_FAILED
+
+
+def _note_output_size(scn, prepared) -> None:
+    """A long run says what it will write before it starts: the built record's own columns
+    (controller internals included), float64, before compression."""
+    from uvdp_mj.limits import record_rows
+
+    rows = record_rows(prepared.n_steps, prepared.rec_every)
+    size = rows * prepared.layout["internals"].stop * 8
+    if size > 100e6:
+        print(
+            f"uvdp: {scn.scenario.duration:g} s recorded every {prepared.rec_every} steps: "
+            f"timeseries.parquet {rows:,} rows, {size / 1e9:.2g} GB as float64 (≈ 45 % less on "
+            "disk), streamed while the run goes",
+            file=sys.stderr,
+        )
 
 
 # -- compare --------------------------------------------------------------------------------------
