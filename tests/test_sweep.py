@@ -757,3 +757,24 @@ def test_ecdf_counts_ties_and_leaves_out_missing_values():
     assert worst_row(rows)["index"] == 2  # failed before passed, then the largest error
     assert worst_row([row(0, True, 1.0), row(1, True, None)])["index"] == 1  # missing = largest
     assert worst_row([row(0, False, 1.0, "invalid")]) is None
+
+
+def test_pool_workers_get_single_threaded_blas_unless_told_otherwise(monkeypatch):
+    """OpenBLAS's spinning helper thread took ≈ 15 % of a core per run: with one worker per
+    core, two workers ran at 0.78 of one's speed. The pool's workers get 1 thread, but a value
+    the user set is kept."""
+    import os
+
+    from uvdp_mj.study import BLAS_THREAD_VARS, process_pool
+
+    for var in BLAS_THREAD_VARS:
+        monkeypatch.setenv(var, "x")  # recorded: monkeypatch restores the caller's environment
+        monkeypatch.delenv(var)
+    monkeypatch.setenv("MKL_NUM_THREADS", "3")
+    pool = process_pool(2)
+    try:
+        got = [pool.submit(os.getenv, var).result() for var in BLAS_THREAD_VARS]
+    finally:
+        pool.shutdown()
+    assert got == ["1", "1", "3"]
+    assert process_pool(1) is None  # in-process: the caller's threads are left alone

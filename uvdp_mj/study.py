@@ -196,14 +196,27 @@ def _run_cell_job(job: tuple) -> dict:
     return run_cell(*job)
 
 
+#: environment variables that size the BLAS/OpenMP thread pools of a worker process
+BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
 def process_pool(workers: int):
     """A spawn process pool of ``workers`` (None for 1): reused across calls of ``map_jobs``, its
-    workers keep the imported modules and the loaded compiled kernels between jobs."""
+    workers keep the imported modules and the loaded compiled kernels between jobs.
+
+    The workers get single-threaded BLAS (``OPENBLAS_NUM_THREADS`` etc. = 1 unless already set,
+    as Dask's nanny does): the compiled loop's small linear algebra goes through OpenBLAS, whose
+    helper thread spins between calls and took ≈ 15 % of a core per run — with one worker per
+    core, two workers then ran at 0.78 of one's speed each instead of 0.9–0.95.
+    """
     if workers <= 1:
         return None
     import multiprocessing as mp
+    import os
     from concurrent.futures import ProcessPoolExecutor
 
+    for var in BLAS_THREAD_VARS:  # inherited by the spawned workers (this process is unaffected)
+        os.environ.setdefault(var, "1")
     return ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
 
 
