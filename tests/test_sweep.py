@@ -778,3 +778,26 @@ def test_pool_workers_get_single_threaded_blas_unless_told_otherwise(monkeypatch
         pool.shutdown()
     assert got == ["1", "1", "3"]
     assert process_pool(1) is None  # in-process: the caller's threads are left alone
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="counts threads in /proc")
+def test_importing_uvdp_mj_gives_single_threaded_openblas_unless_set():
+    """Without it OpenBLAS starts a helper thread per core that spins beside the loop; a user's
+    own OPENBLAS_NUM_THREADS is kept."""
+    code = (
+        "import os, uvdp_mj; from uvdp_mj import sim;"
+        "r = uvdp_mj.run(uvdp_mj.load_scenario('scenarios/paper_case.toml',"
+        " ['scenario.duration=0.2']));"
+        "print(os.environ['OPENBLAS_NUM_THREADS'], len(os.listdir('/proc/self/task')), r.status)"
+    )
+    env = {k: v for k, v in __import__("os").environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    out = subprocess.run(
+        [sys.executable, "-c", code], cwd=REPO, env=env, capture_output=True, text=True
+    )
+    assert out.stdout.split() == ["1", "1", "ok"], out.stderr
+    env["OPENBLAS_NUM_THREADS"] = "2"
+    out = subprocess.run(
+        [sys.executable, "-c", code], cwd=REPO, env=env, capture_output=True, text=True
+    )
+    got = out.stdout.split()  # numpy's and scipy's OpenBLAS: one helper thread each
+    assert got[0] == "2" and int(got[1]) > 1 and got[2] == "ok", out.stderr

@@ -10,6 +10,14 @@ Python entry points (DESIGN.md §6)::
 
 __version__ = "0.1.0"
 
+import os as _os
+
+# Single-threaded OpenBLAS unless the user chose otherwise (before numpy/scipy load it): the
+# loop's small matrices (numba's linalg → scipy's OpenBLAS) gain nothing from threads, and the
+# idle helper thread spun at ≈ 15 % of a core per run — a 100 s paper case's loop 0.71–0.85 s
+# wall with it, 0.63–0.73 s without; two sweep workers on two cores 0.78 of one's speed each.
+_os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 from uvdp_mj import _jit_cache  # noqa: E402,F401  (before any numba kernel is defined)
 
 __all__ = ["load_scenario", "load_timeseries", "run", "__version__"]
