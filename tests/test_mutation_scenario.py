@@ -893,3 +893,20 @@ def test_a_plugin_that_cannot_be_imported_is_an_input_error(monkeypatch):
         "<scenario>: controller.name: cannot load controller 'open_loop' "
         "(controllers.open_loop:OpenLoopController): ImportError: no module x"
     )
+
+
+def test_a_list_element_error_beats_the_scalar_member_of_the_same_union():
+    """upper = [1, 2, 'x'] fails both members of `number | list of numbers`: the list member's
+    error is one level deeper (upper[2]) and is the one reported, with the element shown."""
+    line = bad("upper", **{"plant.deadzone": {"level": "thruster", "upper": [1.0, 2.0, "x"]}})
+    assert line.startswith("<scenario>: plant.deadzone.upper[2]: expected a number ≥ 0"), line
+    assert line.endswith("(got 'x')"), line
+
+
+def test_load_time_warnings_point_at_the_caller_of_load_scenario():
+    """A load-time warning is attributed to the line that called load_scenario (a user's script,
+    here this test), not to scenario.py."""
+    repo = Path(__file__).resolve().parents[1]
+    with pytest.warns(UserWarning, match="expect.duration") as rec:
+        S.load_scenario(repo / "scenarios" / "paper_case.toml", ["scenario.duration=1"])
+    assert [w.filename for w in rec] == [__file__]
