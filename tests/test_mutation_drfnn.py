@@ -510,3 +510,15 @@ def test_internals_before_the_first_step_are_the_initial_state():
     np.testing.assert_array_equal(got["Delta_hat"], 0.3)
     np.testing.assert_array_equal(got["delta"], 0.7)
     np.testing.assert_allclose(got["W_norm"], math.sqrt(4 * 0.25), rtol=1e-15)  # ‖(0.5,)·4‖
+
+
+def test_the_dataclass_defaults_marked_paper_are_the_papers_values():
+    """DRFNNParams documents λ, K, m, γ, σ, γ_Δ, Δ̂(0) and δ(0) as the paper's §5 values: a bare
+    DRFNNController is the paper's controller in those keys (the paper preset repeats them)."""
+    import dataclasses
+
+    defaults = {f.name: f.default for f in dataclasses.fields(DRFNNParams)}
+    paper = {"lam": 0.7, "K": (300.0, 200.0, 200.0, 300.0, 200.0, 200.0), "n_rules": 10,
+             "gamma": 20.0, "sigma": 6.2, "gamma_Delta": 0.1, "Delta0": 0.0, "delta0": 0.5}  # fmt: skip
+    assert {k: defaults[k] for k in paper} == paper
+    assert {k: paper_preset(None)[k] for k in paper} == paper
