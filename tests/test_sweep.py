@@ -801,3 +801,20 @@ def test_importing_uvdp_mj_gives_single_threaded_openblas_unless_set():
     )
     got = out.stdout.split()  # numpy's and scipy's OpenBLAS: one helper thread each
     assert got[0] == "2" and int(got[1]) > 1 and got[2] == "ok", out.stderr
+
+
+def test_a_set_table_is_not_filled_by_a_later_dotted_key():
+    """[set] expect = {} then "expect.final_pose_error_max" = […] (the example sweep): the
+    reproduce command said expect={ final_pose_error_max = … } because the override wrote into
+    the sweep's own {}; overrides copy the values they place."""
+    from uvdp_mj.scenario import apply_overrides, load_scenario, load_sweep
+    from uvdp_mj.sweep import run_command
+
+    given = {"expect": {}, "expect.iae_max": [1.0] * 6}
+    doc = apply_overrides({"expect": {"iae_max": [2.0] * 6}}, given)
+    assert doc == {"expect": {"iae_max": [1.0] * 6}} and given["expect"] == {}
+    sw = load_sweep(REPO / "scenarios" / "sweeps" / "paper_case_mismatch_sweep.toml")
+    ov = sw.draw()[0]
+    load_scenario(sw.base, overrides=ov)  # what validating and running a sample does
+    assert ov["expect"] == {} and sw.set["expect"] == {}, (ov, sw.set)
+    assert "'expect={}'" in run_command(sw.base, ov)

@@ -134,6 +134,7 @@ Notes
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 import re
@@ -675,12 +676,13 @@ def apply_overrides(data: dict, overrides: list[str] | dict[str, Any] | None) ->
                     )
                 idx = int(part)
                 if last:
-                    cur[idx] = value
+                    cur[idx] = copy.deepcopy(value)  # never alias the caller's tables
                 else:
                     cur = cur[idx]
             elif isinstance(cur, dict):
                 if last:
-                    cur[part] = value
+                    # a copy: a later "a.b" must not write into the caller's {} given as "a"
+                    cur[part] = copy.deepcopy(value)
                 else:
                     nxt = cur.setdefault(part, {})
                     if not isinstance(nxt, dict | list):
