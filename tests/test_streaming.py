@@ -133,6 +133,9 @@ def test_load_timeseries_selects_keys_and_strides(tmp_path):
     assert len(part["t"]) <= 50 and part["t"][0] == 0.0 and part["t"][-1] == full["t"][-1]
     every = store.load_timeseries(tmp_path, ["thrust"], every=7)["thrust"]
     np.testing.assert_array_equal(every, full["thrust"][np.r_[np.arange(0, 2001, 7), 2000]])
+    # arrays the caller owns, whole or strided (not Arrow's read-only views)
+    assert all(full[k].flags.writeable for k in ("t", "eta", "wave_elevation"))
+    assert part["t"].flags.writeable and every.flags.writeable
     with pytest.raises(KeyError, match="no key 'etta'"):
         store.load_timeseries(tmp_path, ["etta"])
     with pytest.raises(FileNotFoundError, match="no time series"):

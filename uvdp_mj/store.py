@@ -306,13 +306,13 @@ def load_timeseries(
     out: dict[str, Any] = {}
     for key in wanted:
         # one column at a time: a 24 h run's column is 7 MB, a 10-column key's table 70 MB;
-        # no Arrow pool threads (+50 MB RSS)
-        parts = []
-        for c in column_names(key, shapes[key]):
-            col = pf.read(columns=[c], use_threads=False).column(0).to_numpy()
-            parts.append(col[sel].copy() if not isinstance(sel, slice) else col)
-            del col
-        out[key] = parts[0] if key in SCALAR_KEYS else np.stack(parts, axis=1)
+        # no Arrow pool threads (+50 MB RSS). A strided column keeps only its selected rows.
+        parts = [
+            pf.read(columns=[c], use_threads=False).column(0).to_numpy()[sel]
+            for c in column_names(key, shapes[key])
+        ]
+        # a copy: Arrow's zero-copy view of a whole column is read-only
+        out[key] = parts[0].copy() if key in SCALAR_KEYS else np.stack(parts, axis=1)
     out["thruster_names"] = np.array(meta["thruster_names"] or [], dtype=str)
     out["units"] = meta["units"]
     out["meta"] = meta["meta"] or {}
