@@ -1,6 +1,6 @@
 """The "controller" of an RL environment on the compiled loop: it holds the agent's action.
 
-``ActionHold(command)`` is what ``uvdp_mj.vector`` builds each Simulation with: its kernel
+``ActionHold(command)`` is what ``uvdp_mj.envs.vector`` builds each Simulation with: its kernel
 (``action_hold_kernel``, a third-party kernel of the plug-in protocol, ``KIND_PLUGIN``, called by
 the compiled loop through its ``numba.cfunc`` address) copies ``params`` — the agent's action in
 physical units, written there by the environment before each chunk — into ``cmd`` on every control
@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from uvdp_mj.controller import KIND_PLUGIN, Controller, FastKernel
+from uvdp_mj.control.controller import KIND_PLUGIN, Controller, FastKernel
 
 
 @njit(cache=True, nogil=True)

@@ -6,7 +6,7 @@ import math
 import numpy as np
 from numba import njit
 
-from uvdp_mj.kinematics import wrap_angle, wrap_angles
+from uvdp_mj.physics.kinematics import wrap_angle, wrap_angles
 
 
 def per_dof(name: str, value, n: int = 6) -> tuple[float, ...]:
@@ -36,7 +36,7 @@ def error_signals(obs, unit: np.ndarray, lam: float):
 
 @njit(cache=True)
 def dof_error(obs, i, angle_factor):
-    """(e_i, ė_i) of DOF i in controller units from the flat observation (uvdp_mj.controller OBS_*).
+    """(e_i, ė_i) of DOF i in controller units from the flat observation (uvdp_mj.control.controller OBS_*).
 
     e = y_ref − y (attitudes wrapped to (−π, π]), ė = ẏ_ref − η̇; attitudes (i ≥ 3) are multiplied
     by angle_factor (180/π when the controller works in degrees).
@@ -190,7 +190,7 @@ def tuned_rule(get_class, base_rule, multipliers: dict, objective: str, limit=No
     returning the controller class (defined after the rule)."""
 
     def rule(context) -> dict:
-        from uvdp_mj.controller import apply_scale
+        from uvdp_mj.control.controller import apply_scale
 
         values = apply_scale(get_class(), base_rule(context), multipliers)
         return limit(context, values) if limit is not None else values
@@ -198,6 +198,6 @@ def tuned_rule(get_class, base_rule, multipliers: dict, objective: str, limit=No
     rule.__doc__ = (
         f"{base_rule.__name__} × the multipliers found with {TUNE_BUDGET}, the same budget as "
         f"every ``tuned`` preset; objective (the suite score against ctpid:default, "
-        f"uvdp_mj/study.py): {objective}."
+        f"uvdp_mj/studies/study.py): {objective}."
     )
     return rule

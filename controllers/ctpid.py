@@ -9,7 +9,7 @@ acceleration units, so the gains are frequencies, the same for every vehicle::
     ν̇_d = J(η)⁻¹ (a_η − J̇ ν),   J̇ ≈ (J(η_k) − J(η_{k−1}))/h       (Fossen eq. 2.40 differentiated)
     τ = M ν̇_d + C(ν)ν + D(ν)ν + g(η)                          (Fossen eq. 6.3, M = M_RB + M_A)
 
-with C(ν)ν the parametrisation-free Kirchhoff form of M_RB + M_A (``uvdp_mj.plant.
+with C(ν)ν the parametrisation-free Kirchhoff form of M_RB + M_A (``uvdp_mj.physics.plant.
 kirchhoff_coriolis``, Fossen eq. 6.43), D(ν)ν = (D_l + D_q|ν|)ν and g(η) the restoring forces of
 weight W at r_g and buoyancy B at r_b (Fossen eq. 4.6). The controller knows the *nominal* model
 (the model file): a perturbed plant, the current, Δf and dead-zones are left to the integral.
@@ -33,7 +33,7 @@ import numpy as np
 from numba import njit
 from uvdp_mj.controllers.common import per_dof
 
-from uvdp_mj.controller import (
+from uvdp_mj.control.controller import (
     Controller,
     ControllerContext,
     FastKernel,
@@ -41,8 +41,8 @@ from uvdp_mj.controller import (
     Preset,
     Search,
 )
-from uvdp_mj.kinematics import wrap_angle, wrap_angles
-from uvdp_mj.plant import kirchhoff_coriolis
+from uvdp_mj.physics.kinematics import wrap_angle, wrap_angles
+from uvdp_mj.physics.plant import kirchhoff_coriolis
 
 KIND = 5
 

@@ -207,7 +207,7 @@ from uvdp_mj.controllers.common import (
 )
 from uvdp_mj.controllers.common import per_dof as _per_dof
 
-from uvdp_mj.controller import (
+from uvdp_mj.control.controller import (
     Controller,
     ControllerContext,
     FastKernel,
@@ -523,7 +523,7 @@ def earth_to_body_rate(J: np.ndarray, eta: np.ndarray, v: np.ndarray) -> np.ndar
 
 
 # ================================================================================================
-# Presets ([controller] preset = "NAME"; uvdp_mj.controller.Preset)
+# Presets ([controller] preset = "NAME"; uvdp_mj.control.controller.Preset)
 # ================================================================================================
 
 
@@ -710,7 +710,7 @@ class DRFNNController(Controller):
         ),
         "tuned": Preset("robust × multipliers tuned on the suite's train split", tuned_preset),
     }
-    #: ``uvdp tune``: multipliers of the preset's values (uvdp_mj.controller.Search)
+    #: ``uvdp tune``: multipliers of the preset's values (uvdp_mj.control.controller.Search)
     search_space: ClassVar[dict[str, Search]] = {
         "K_pos": Search("K", 0.2, 5.0, index=(0, 1, 2)),
         "K_att": Search("K", 0.2, 5.0, index=(3, 4, 5)),

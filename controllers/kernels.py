@@ -29,7 +29,7 @@ from uvdp_mj.controllers.pid import pid_kernel
 from uvdp_mj.controllers.smc import KIND as SMC
 from uvdp_mj.controllers.smc import smc_kernel
 
-from uvdp_mj.controller import KIND_PLUGIN, OBS_SIZE
+from uvdp_mj.control.controller import KIND_PLUGIN, OBS_SIZE
 
 _P = types.CPointer(types.float64)
 #: void kernel(double t, double* obs (36), double* J (6×6, row-major), double* params, int64 n_params,

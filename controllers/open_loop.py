@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from uvdp_mj.controller import Controller, FastKernel
+from uvdp_mj.control.controller import Controller, FastKernel
 
 KIND = 4
 

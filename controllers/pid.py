@@ -42,7 +42,7 @@ from uvdp_mj.controllers.common import (
     vehicle_scales,
 )
 
-from uvdp_mj.controller import (
+from uvdp_mj.control.controller import (
     Controller,
     ControllerContext,
     FastKernel,
@@ -149,7 +149,7 @@ class PIDController(Controller):
         "default": Preset("critically damped per DOF, gains from the vehicle", default_preset),
         "tuned": Preset("default × multipliers tuned on the suite's train split", tuned_preset),
     }
-    #: ``uvdp tune``: multipliers of the preset's values (uvdp_mj.controller.Search)
+    #: ``uvdp tune``: multipliers of the preset's values (uvdp_mj.control.controller.Search)
     search_space: ClassVar[dict[str, Search]] = {
         "Kp_pos": Search("Kp", 0.2, 5.0, index=(0, 1, 2)),
         "Kp_att": Search("Kp", 0.2, 5.0, index=(3, 4, 5)),

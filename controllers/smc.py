@@ -45,7 +45,7 @@ from uvdp_mj.controllers.common import (
     vehicle_scales,
 )
 
-from uvdp_mj.controller import (
+from uvdp_mj.control.controller import (
     Controller,
     ControllerContext,
     FastKernel,
@@ -177,7 +177,7 @@ class SMCController(Controller):
         "default": Preset("boundary-layer SMC, gains from the vehicle", default_preset),
         "tuned": Preset("default × multipliers tuned on the suite's train split", tuned_preset),
     }
-    #: ``uvdp tune``: multipliers of the preset's values (uvdp_mj.controller.Search)
+    #: ``uvdp tune``: multipliers of the preset's values (uvdp_mj.control.controller.Search)
     search_space: ClassVar[dict[str, Search]] = {
         "lam": Search("lam", 0.3, 3.0),
         "K_d_pos": Search("K_d", 0.2, 5.0, index=(0, 1, 2)),

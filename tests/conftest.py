@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from uvdp_mj.controller import Controller
-from uvdp_mj.result import Result
+from uvdp_mj.control.controller import Controller
+from uvdp_mj.simulation.result import Result
 
 REPO = Path(__file__).resolve().parents[1]
 THRUSTERS = tuple(f"thr{i}" for i in range(8))
@@ -20,11 +20,11 @@ THRUSTERS = tuple(f"thr{i}" for i in range(8))
 
 # -- the command line in a subprocess, and its one-line input errors -----------------------------
 def uvdp(*args, cwd=None, timeout=300):
-    """``python -m uvdp_mj.cli ARGS`` in ``cwd`` (default: the repository); a CompletedProcess."""
+    """``python -m uvdp_mj.interfaces.cli ARGS`` in ``cwd`` (default: the repository); a CompletedProcess."""
     import subprocess
 
     return subprocess.run(
-        [sys.executable, "-m", "uvdp_mj.cli", *map(str, args)],
+        [sys.executable, "-m", "uvdp_mj.interfaces.cli", *map(str, args)],
         capture_output=True, text=True, cwd=cwd or REPO, timeout=timeout,
     )  # fmt: skip
 
@@ -63,7 +63,7 @@ class DummyController(Controller):
 @pytest.fixture
 def dummy_controller(monkeypatch):
     """Register ``dummy`` (tests only) in the controller registry."""
-    import uvdp_mj.controller as ctl
+    import uvdp_mj.control.controller as ctl
 
     mod = types.ModuleType("uvdp_test_dummy_controllers")
     mod.DummyController = DummyController

@@ -5,7 +5,7 @@ zone, disturbance, current, waves, sensors, thrusters, a fault, the pre-filter, 
 params, limits) and applies 1–3 mutations anywhere in the document: a value replaced by NaN, ±inf,
 0, a huge or tiny or negative number, a wrong type (string, bool, table, datetime, …), a list of
 the wrong length or with one bad element, a key removed, or an unknown key added. The file is run
-through the CLI **in-process** (``uvdp_mj.cli.main`` with argv; stderr captured). The contract
+through the CLI **in-process** (``uvdp_mj.interfaces.cli.main`` with argv; stderr captured). The contract
 (DESIGN.md §6):
 
 * exit 0, or exit 1 with a summary.json whose status says why (the run finished but diverged or
@@ -14,7 +14,7 @@ through the CLI **in-process** (``uvdp_mj.cli.main`` with argv; stderr captured)
   the message in TOML's words (no pydantic internals), nothing written;
 * never an exception out of ``main`` (a crash: exit 1 with a traceback).
 
-The physics-step cap (``uvdp_mj.limits.MAX_STEPS``) is lowered to 5 000 steps for the test, so a
+The physics-step cap (``uvdp_mj.config.limits.MAX_STEPS``) is lowered to 5 000 steps for the test, so a
 mutated duration or timestep that is valid but long is refused by that check (exit 2, naming the
 key) instead of running for hours.
 
@@ -37,9 +37,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from uvdp_mj import limits
-from uvdp_mj.cli import main
-from uvdp_mj.keyref import keys as schema_keys
+from uvdp_mj.config import limits
+from uvdp_mj.config.keyref import keys as schema_keys
+from uvdp_mj.interfaces.cli import main
 
 REPO = Path(__file__).resolve().parents[1]
 MODEL = str(REPO / "models" / "rov6dof.xml")
@@ -316,7 +316,7 @@ def _report_tally():
 
 
 # -- every key of the schema at extreme numbers (issue 24, item 9) ------------------------------
-#: every leaf key of the scenario schema, as the key reference lists it (``uvdp_mj.keyref``; a list
+#: every leaf key of the scenario schema, as the key reference lists it (``uvdp_mj.config.keyref``; a list
 #: of tables at its item 0): a key added to the schema is fuzzed without editing this test
 SCHEMA_KEYS = tuple(k.key.replace("[i]", "[0]") for k in schema_keys())
 #: numbers no physical key takes: the largest/smallest floats, subnormals, nan, ±inf, integers
@@ -329,7 +329,7 @@ def controller_param_keys(name: str) -> list[str]:
     """``controller.params.<field>`` for every field of a controller's parameter dataclass."""
     import dataclasses
 
-    from uvdp_mj.controller import get_controller_class
+    from uvdp_mj.control.controller import get_controller_class
 
     return [
         f"controller.params.{f.name}" for f in dataclasses.fields(get_controller_class(name).Params)
@@ -400,10 +400,10 @@ def run_library(folder: Path, doc: dict, done: list, tally: dict) -> None:
     2), or a finished run whose summary is strict JSON with a status (exit 0 or 1)."""
     import warnings
 
-    from uvdp_mj import sim
-    from uvdp_mj.errors import UvdpInputError
-    from uvdp_mj.output import build_summary
-    from uvdp_mj.scenario import load_scenario
+    from uvdp_mj.config.scenario import load_scenario
+    from uvdp_mj.core.errors import UvdpInputError
+    from uvdp_mj.interfaces.output import build_summary
+    from uvdp_mj.simulation import sim
 
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / "scn.toml"
@@ -535,8 +535,8 @@ def mutated_sweep(draw):
           suppress_health_check=list(HealthCheck))  # fmt: skip
 @given(case=mutated_sweep())
 def test_adversarial_sweep_files_validate_or_fail_in_one_line(case, tmp_path_factory):
-    from uvdp_mj.errors import UvdpInputError
-    from uvdp_mj.scenario import load_sweep
+    from uvdp_mj.config.scenario import load_sweep
+    from uvdp_mj.core.errors import UvdpInputError
 
     doc, done = case
     folder = tmp_path_factory.mktemp("advsweep")

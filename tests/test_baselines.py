@@ -12,8 +12,8 @@ from numba import njit
 from uvdp_mj.controllers.pid import PIDController, PIDParams, pid_kernel
 from uvdp_mj.controllers.smc import SMCController, SMCParams, smc_kernel
 
-from uvdp_mj.controller import Observation
-from uvdp_mj.kinematics import jacobian
+from uvdp_mj.control.controller import Observation
+from uvdp_mj.physics.kinematics import jacobian
 
 H = 1e-3
 
@@ -168,7 +168,7 @@ def test_controllers_are_found_through_the_entry_point_group(monkeypatch):
     a third-party plug-in registered there is found by name without touching the built-ins."""
     from importlib.metadata import EntryPoint, entry_points
 
-    import uvdp_mj.controller as ctl
+    import uvdp_mj.control.controller as ctl
 
     declared = {ep.name: ep.value for ep in entry_points(group=ctl.ENTRY_POINT_GROUP)}
     assert {"drfnn", "pid", "smc", "open_loop"} <= set(declared)
@@ -194,7 +194,7 @@ ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
 
 
 def _rexrov():
-    from uvdp_mj.vehicle import describe, load_model
+    from uvdp_mj.physics.vehicle import describe, load_model
 
     return describe(load_model(ROOT / "models" / "rov6dof.xml"), "rov6dof")
 

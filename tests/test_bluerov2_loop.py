@@ -1,4 +1,4 @@
-"""The t200 stage of the closed loop (uvdp_mj.loop.t200_thrusters) on the BlueROV2 Heavy, against
+"""The t200 stage of the closed loop (uvdp_mj.simulation.loop.t200_thrusters) on the BlueROV2 Heavy, against
 computations made here by hand: the T200 curve and its inverse, the rotor dynamics, the asymmetric
 limits of the allocation and the wrench TAM·thrust from the published thruster table."""
 
@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from uvdp_mj import loop as L
-from uvdp_mj import sim as simmod
-from uvdp_mj.errors import UvdpInputError
-from uvdp_mj.scenario import load_scenario
+from uvdp_mj.config.scenario import load_scenario
+from uvdp_mj.core.errors import UvdpInputError
+from uvdp_mj.simulation import loop as L
+from uvdp_mj.simulation import sim as simmod
 
 ROOT = Path(__file__).resolve().parents[1]
 MODEL = ROOT / "models" / "bluerov2_heavy.xml"

@@ -16,7 +16,8 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
-from uvdp_mj import cli, loop
+from uvdp_mj.interfaces import cli
+from uvdp_mj.simulation import loop
 
 REPO = Path(__file__).resolve().parents[1]
 ROV = REPO / "models" / "rov6dof.xml"
@@ -251,7 +252,7 @@ def test_sweep_exits_2(tmp_path, capsys, quiet_compile, key):
 def test_sweep_build_error_in_some_samples_gives_invalid_rows(tmp_path, capsys, quiet_compile):
     """A sampled value that only the build rejects makes that sample's row "invalid" (its message
     naming the key); the others run; the sweep exits 1 (not every sample passed)."""
-    from uvdp_mj.scenario import load_sweep
+    from uvdp_mj.config.scenario import load_sweep
 
     (tmp_path / "scn.toml").write_text(_base(str(ROV), PID, _fault(1, at=0.04)))
     sweep = write_sweep(
@@ -279,7 +280,7 @@ def test_sweep_build_error_in_some_samples_gives_invalid_rows(tmp_path, capsys, 
 
 
 def test_sweep_invalid_row_names_the_base_file(tmp_path):
-    from uvdp_mj.sweep import sweep_sample
+    from uvdp_mj.studies.sweep import sweep_sample
 
     p = tmp_path / "scn.toml"
     p.write_text(_base(str(ROV), PID, _fault(1, at=0.04)))
@@ -374,7 +375,7 @@ def test_end_to_end_exits_2(tmp_path, command, key):
     runs.mkdir()
     extra = ["--controllers", controllers] if command == "compare" else []
     proc = subprocess.run(
-        [sys.executable, "-m", "uvdp_mj.cli", command, str(p), *extra, "--out", str(runs / "out")],
+        [sys.executable, "-m", "uvdp_mj.interfaces.cli", command, str(p), *extra, "--out", str(runs / "out")],
         capture_output=True, text=True, cwd=tmp_path, timeout=300,
     )  # fmt: skip
     assert proc.returncode == 2, (proc.returncode, proc.stdout, proc.stderr)

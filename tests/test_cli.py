@@ -11,7 +11,8 @@ import pytest
 from conftest import BASE_TOML, REPO, THRUSTERS, Analytic, assert_input_error, make_result, uvdp
 
 import uvdp_mj
-from uvdp_mj import cli, store
+from uvdp_mj.interfaces import cli
+from uvdp_mj.simulation import store
 
 
 def _scenario(tmp_path: Path, text: str = BASE_TOML, controller: str | None = "pid") -> Path:
@@ -193,7 +194,7 @@ def test_list_counts_a_nested_folder(tmp_path, capsys):
 
 
 def test_keys_prints_the_key_reference(capsys):
-    from uvdp_mj import keyref
+    from uvdp_mj.config import keyref
 
     assert cli.main(["keys"]) == 0
     assert capsys.readouterr().out == (REPO / "docs" / "SCENARIO.md").read_text(encoding="utf-8")
@@ -389,7 +390,7 @@ def test_compare_label_means_what_ran(tmp_path, fake_sim, capsys):
 
 
 def test_interrupt_exits_130_without_run_dir(tmp_path, monkeypatch, fake_sim, dummy_controller):
-    import uvdp_mj.figures
+    import uvdp_mj.interfaces.figures
 
     p = _scenario(tmp_path, controller="dummy")
     out = tmp_path / "runs" / "x"
@@ -402,10 +403,10 @@ def test_interrupt_exits_130_without_run_dir(tmp_path, monkeypatch, fake_sim, du
     assert cli.main(["run", str(p), "--out", str(out)]) == 130
     assert not out.exists()
     monkeypatch.setattr(cli, "_simulate", simulate)
-    monkeypatch.setattr(uvdp_mj.figures, "write_figures", interrupted)
-    import uvdp_mj.render  # a streamed run draws in a child process: interrupt it there too
+    monkeypatch.setattr(uvdp_mj.interfaces.figures, "write_figures", interrupted)
+    import uvdp_mj.interfaces.render  # a streamed run draws in a child process: interrupt it there too
 
-    monkeypatch.setattr(uvdp_mj.render, "draw_in_child", interrupted)
+    monkeypatch.setattr(uvdp_mj.interfaces.render, "draw_in_child", interrupted)
     assert cli.main(["run", str(p), "--out", str(out), "--no-rerun"]) == 130
     assert not out.exists() and list(out.parent.iterdir()) == []
 
@@ -444,7 +445,7 @@ def test_run_paper_case_short(tmp_path):
 def test_sweep_in_process(tmp_path, monkeypatch, dummy_controller, capsys):
     import pyarrow.parquet as pq
 
-    from uvdp_mj import sim
+    from uvdp_mj.simulation import sim
 
     def fake_run(scn, progress=None):
         r = make_result(
@@ -510,7 +511,7 @@ def test_bench_report_is_complete_and_consistent(tmp_path):
     """The benchmark's structure, not its speed: every figure present and consistent with the
     others (no wall-clock or memory bound: those are ``uvdp bench``'s to measure, and the slow
     test below)."""
-    from uvdp_mj import bench
+    from uvdp_mj.studies import bench
 
     p = _short_paper_case(tmp_path)
     b = bench.bench(p, repeats=2)
@@ -540,7 +541,7 @@ def test_bench_stage_timings_and_peak_rss_are_the_runs_own(tmp_path):
     not inherited from this process."""
     import resource
 
-    from uvdp_mj import bench
+    from uvdp_mj.studies import bench
 
     p = _short_paper_case(tmp_path)
     b = bench.bench(p, repeats=2)

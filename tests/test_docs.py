@@ -44,7 +44,7 @@ def test_generated_page_is_current(page):
 
 
 def test_cli_page_has_every_subcommand_and_option():
-    from uvdp_mj.cli import build_parser
+    from uvdp_mj.interfaces.cli import build_parser
 
     text = gen.cli_reference()
     for name, _, sub in gen._subparsers(build_parser()):
@@ -58,7 +58,7 @@ def test_cli_page_has_every_subcommand_and_option():
 
 def test_cli_page_follows_the_parser(monkeypatch):
     """The check above is not vacuous: a new option changes the generated page."""
-    import uvdp_mj.cli as cli
+    import uvdp_mj.interfaces.cli as cli
 
     before = gen.cli_reference()
     real = cli.build_parser
@@ -75,7 +75,7 @@ def test_cli_page_follows_the_parser(monkeypatch):
 
 
 def test_timeseries_page_has_every_key_with_its_unit(monkeypatch):
-    from uvdp_mj import result
+    from uvdp_mj.simulation import result
 
     text = gen.timeseries_reference()
     for key, (unit, _) in result.ARRAYS.items():

@@ -21,9 +21,9 @@ from uvdp_mj.controllers.drfnn import (
     rule_activations,
 )
 
-from uvdp_mj.controller import Observation
-from uvdp_mj.errors import UvdpInputError
-from uvdp_mj.kinematics import jacobian
+from uvdp_mj.control.controller import Observation
+from uvdp_mj.core.errors import UvdpInputError
+from uvdp_mj.physics.kinematics import jacobian
 
 H = 1e-3
 DEG = 180.0 / math.pi

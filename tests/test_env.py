@@ -1,5 +1,5 @@
-"""The dm_env environment (``uvdp_mj.env.load``): protocol, specs, episodes, and — the strong
-test — step-by-step equivalence with the closed loop (``uvdp_mj.sim.run`` + ``open_loop``)."""
+"""The dm_env environment (``uvdp_mj.envs.env.load``): protocol, specs, episodes, and — the strong
+test — step-by-step equivalence with the closed loop (``uvdp_mj.simulation.sim.run`` + ``open_loop``)."""
 
 from __future__ import annotations
 
@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 from dm_env import specs
 
-from uvdp_mj import env as uenv
-from uvdp_mj import sim as simmod
-from uvdp_mj.errors import UvdpInputError
-from uvdp_mj.scenario import load_scenario
-from uvdp_mj.vehicle import describe, load_model
+from uvdp_mj.config.scenario import load_scenario
+from uvdp_mj.core.errors import UvdpInputError
+from uvdp_mj.envs import env as uenv
+from uvdp_mj.physics.vehicle import describe, load_model
+from uvdp_mj.simulation import sim as simmod
 
 MODEL = Path(__file__).parents[1] / "models" / "rov6dof.xml"
 OBS_KEYS = ("eta", "eta_dot", "nu", "y_ref", "y_ref_dot", "error")
@@ -119,7 +119,7 @@ def run_episode(env, action, n_steps=None):
 
 
 def closed_loop(path: Path):
-    """The reference: the same scenario through ``uvdp_mj.sim.run`` (the open_loop controller)."""
+    """The reference: the same scenario through ``uvdp_mj.simulation.sim.run`` (the open_loop controller)."""
     scn = load_scenario(path)
     res = simmod.run(scn)
     assert res.status == "ok", res.status_reason

@@ -1,4 +1,4 @@
-"""The Gymnasium environment (uvdp_mj.gym) and the dm_env observation it shares (issue 14 item 3):
+"""The Gymnasium environment (uvdp_mj.envs.gym) and the dm_env observation it shares (issue 14 item 3):
 Gymnasium's env checker, determinism per seed, sensor noise on the observation with the true state in
 ``info``, the documented episode length and action scaling."""
 
@@ -14,8 +14,8 @@ from conftest import REPO
 gym = pytest.importorskip("gymnasium")
 from gymnasium.utils.env_checker import check_env  # noqa: E402
 
-import uvdp_mj.gym as ugym  # noqa: E402
-from uvdp_mj import env as dpenv  # noqa: E402
+import uvdp_mj.envs.gym as ugym  # noqa: E402
+from uvdp_mj.envs import env as dpenv  # noqa: E402
 
 NOISY = REPO / "scenarios" / "suite" / "noise_lag.toml"
 ID = "uvdp/StationKeeping-v0"
@@ -128,7 +128,7 @@ def test_observation_noise_and_true_state_in_info():
         d_eta.append(obs["eta"] - true["eta"])
         d_rate.append(obs["eta_dot"] - true["eta_dot"])
         # the measured ν is the one consistent with the measured η̇; the error uses the measured η
-        from uvdp_mj.kinematics import jacobian
+        from uvdp_mj.physics.kinematics import jacobian
 
         assert np.allclose(jacobian(obs["eta"]) @ obs["nu"], obs["eta_dot"], atol=1e-9)
         err = obs["y_ref"] - obs["eta"]
@@ -222,7 +222,7 @@ def test_the_environments_reward_is_the_hand_computed_tolerance_of_the_true_erro
     """Drifting in the current with no command, the BlueROV2 leaves its 5 cm / 1° bands: each
     step's reward is the hand formula on ``info["true"]["error"]`` with the documented defaults
     (0.05 m, 1 m, 1°, 0.2 rad), in the single and the vector environment."""
-    from uvdp_mj.vector import StationKeepingVectorEnv
+    from uvdp_mj.envs.vector import StationKeepingVectorEnv
 
     def hand(err):
         return _tol(np.linalg.norm(err[:3]), 0.05, 1.0) * _tol(
@@ -249,7 +249,7 @@ def test_the_environments_reward_is_the_hand_computed_tolerance_of_the_true_erro
 def test_thrusts_map_each_side_to_its_own_limit_on_asymmetric_t200s():
     """−1 is a T200's reverse limit and +1 its forward one (they differ: 40.2 and 51.5 N); a
     swapped mapping would command −51.5 N and +40.2 N. Single, vector and dm_env."""
-    from uvdp_mj.vector import StationKeepingVectorEnv
+    from uvdp_mj.envs.vector import StationKeepingVectorEnv
 
     env = ugym.StationKeepingEnv(BLUEROV2, action="thrusts", episode_steps=5)
     n = env.action_space.shape[0]
@@ -282,10 +282,10 @@ def test_thrusts_map_each_side_to_its_own_limit_on_asymmetric_t200s():
 def test_dm_env_bounds_and_gymnasium_scaling_are_one_capacity_rule():
     """On the BlueROV2 Heavy dm_env's wrench bounds were |TAM|·max_thrust (X 145.7 N, Z 206 N,
     K 57.3 N·m) and Gymnasium's scale the minimum-norm capacity (113.7 N, 160.8 N, 35.05 N·m): now
-    both are ``uvdp_mj.agent.action_bounds``, the capacity — reachable: TAM⁺ of ±capacity on one
+    both are ``uvdp_mj.envs.agent.action_bounds``, the capacity — reachable: TAM⁺ of ±capacity on one
     DOF keeps every thruster within its limits, with one of them at a limit."""
-    from uvdp_mj.vector import StationKeepingVectorEnv
-    from uvdp_mj.vehicle import describe, load_model
+    from uvdp_mj.envs.vector import StationKeepingVectorEnv
+    from uvdp_mj.physics.vehicle import describe, load_model
 
     gym_env = ugym.StationKeepingEnv(BLUEROV2, episode_steps=5)
     lo_g, hi_g = gym_env.action_bounds

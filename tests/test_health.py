@@ -20,9 +20,11 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from uvdp_mj import cli, metrics, study
-from uvdp_mj import sim as simmod
-from uvdp_mj.scenario import load_scenario
+from uvdp_mj.config.scenario import load_scenario
+from uvdp_mj.interfaces import cli
+from uvdp_mj.simulation import metrics
+from uvdp_mj.simulation import sim as simmod
+from uvdp_mj.studies import study
 
 ROOT = Path(__file__).resolve().parents[1]
 REXROV = ROOT / "models" / "rov6dof.xml"
@@ -196,7 +198,7 @@ def test_saturation_share_t200_asymmetric_limits(tmp_path):
     one, each in its own window. The rotor dynamics make the delivered thrust approach the limit
     gradually, so the count is checked against the recorded thrust (every step) with the
     limits' 0.999 rule applied by hand, and each window counts most of its steps."""
-    from uvdp_mj.vehicle import describe, load_model
+    from uvdp_mj.physics.vehicle import describe, load_model
 
     v = describe(load_model(BLUEROV), str(BLUEROV))
     lo = np.array([t.min_thrust for t in v.thrusters])
@@ -262,7 +264,7 @@ def _summary(path, *sets):
 
 def test_paper_case_crisp_compensator_is_flagged_and_the_projected_one_is_not():
     """Measured (100 s, T_c = 1 s): crisp compensator (paper_case) chatter index 1560, thrust TV
-    5.3e8 N; the projected compensator 1.51 and pid on the same plant 1.76 (uvdp_mj/metrics.py docstring)."""
+    5.3e8 N; the projected compensator 1.51 and pid on the same plant 1.76 (uvdp_mj/simulation/metrics.py docstring)."""
     crisp = _summary(ROOT / "scenarios" / "paper_case.toml")
     h = crisp["health"]
     assert h["chatter"] is True and h["chatter_index"] == pytest.approx(1560, rel=0.05)

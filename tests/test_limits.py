@@ -1,4 +1,4 @@
-"""Input that cannot be honoured is bad input (uvdp_mj.limits): a step count that overflows or
+"""Input that cannot be honoured is bad input (uvdp_mj.config.limits): a step count that overflows or
 exceeds 2**40, and a recorded time series larger than the cap or the free disk space, exit 2 with
 one line naming the file and the key, no traceback, nothing written."""
 
@@ -11,9 +11,10 @@ from pathlib import Path
 import pytest
 from conftest import assert_input_error, uvdp
 
-from uvdp_mj import cli, limits
-from uvdp_mj.errors import UvdpInputError
-from uvdp_mj.scenario import load_scenario
+from uvdp_mj.config import limits
+from uvdp_mj.config.scenario import load_scenario
+from uvdp_mj.core.errors import UvdpInputError
+from uvdp_mj.interfaces import cli
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER = REPO / "scenarios" / "paper_case.toml"
@@ -77,20 +78,20 @@ def test_sweep_samples_meet_the_step_cap_too(tmp_path):
 @pytest.mark.parametrize("n_steps", [1, 6, 7, 50, 51, 100])
 @pytest.mark.parametrize("decimation", [1, 3, 7, 10])
 def test_record_rows_count_the_recorded_steps(n_steps, decimation):
-    # the loop records step k when k % decimation == 0 or k is the last step (uvdp_mj.loop)
+    # the loop records step k when k % decimation == 0 or k is the last step (uvdp_mj.simulation.loop)
     expected = sum(1 for k in range(n_steps + 1) if k % decimation == 0 or k == n_steps)
     assert limits.record_rows(n_steps, decimation) == expected
 
 
 @pytest.mark.parametrize("n_thr, n_int", [(0, 0), (6, 0), (8, 12), (3, 1)])
 def test_record_columns_match_the_loops_record_layout(n_thr, n_int):
-    from uvdp_mj.loop import record_layout
+    from uvdp_mj.simulation.loop import record_layout
 
     assert limits.record_columns(n_thr, n_int) == record_layout(n_thr, n_int)["internals"].stop
 
 
 def test_the_estimate_is_the_size_of_the_record_a_build_allocates():
-    from uvdp_mj import sim
+    from uvdp_mj.simulation import sim
 
     scn = load_scenario(
         PAPER, overrides={"scenario.duration": 0.05, "output.decimation": 7, "output.rerun": False}

@@ -9,18 +9,24 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from uvdp_mj import sim as simmod
-from uvdp_mj.allocation import allocate, effective_tam
-from uvdp_mj.controller import Controller
-from uvdp_mj.plant import FAULT_EFFICIENCY, FAULT_OFF, FAULT_STUCK, deadzone, thruster_update
-from uvdp_mj.reference import (
+from uvdp_mj.config.scenario import load_scenario
+from uvdp_mj.control.controller import Controller
+from uvdp_mj.control.reference import (
     analytic_step_response,
     prefilter_accel,
     prefilter_step,
     transition_matrices,
 )
-from uvdp_mj.scenario import load_scenario
-from uvdp_mj.vehicle import describe, load_model
+from uvdp_mj.physics.allocation import allocate, effective_tam
+from uvdp_mj.physics.plant import (
+    FAULT_EFFICIENCY,
+    FAULT_OFF,
+    FAULT_STUCK,
+    deadzone,
+    thruster_update,
+)
+from uvdp_mj.physics.vehicle import describe, load_model
+from uvdp_mj.simulation import sim as simmod
 
 MODEL = Path(__file__).resolve().parents[1] / "models" / "rov6dof.xml"
 
@@ -332,7 +338,7 @@ def test_final_state_recorded_and_accumulators_cover_every_applied_step(tmp_path
 
 
 def test_duration_must_be_whole_steps(tmp_path):
-    from uvdp_mj.errors import UvdpInputError
+    from uvdp_mj.core.errors import UvdpInputError
 
     for bad in ("0.0004", "0.0015"):
         with pytest.raises(UvdpInputError, match="scenario.duration"):
@@ -341,7 +347,7 @@ def test_duration_must_be_whole_steps(tmp_path):
 
 
 def test_out_of_range_fault_and_pitch_are_bad_input(tmp_path):
-    from uvdp_mj.errors import UvdpInputError
+    from uvdp_mj.core.errors import UvdpInputError
 
     body = ("duration = 1.0\n[reference]\nsetpoint = [0, 0, 0, 0, 0, 0]\n"
             '[[plant.faults]]\nthruster = 0\nat = 0.5\nkind = "stuck"\nvalue = 1e12\n'

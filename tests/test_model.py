@@ -1,4 +1,4 @@
-"""models/rov6dof.xml, models/bluerov2_heavy.xml and uvdp_mj.vehicle.
+"""models/rov6dof.xml, models/bluerov2_heavy.xml and uvdp_mj.physics.vehicle.
 
 Both models compile and step cleanly, the descriptions read back from them equal the published
 numbers (RexROV: uuv_simulator, FLU → FRD; BlueROV2 Heavy: von Benzon 2022 Table A1 and the T200
@@ -16,10 +16,16 @@ import numpy as np
 import pytest
 import yaml
 
-from uvdp_mj import thruster_models as tm
-from uvdp_mj.cli import main as uvdp_main
-from uvdp_mj.errors import ModelError
-from uvdp_mj.vehicle import check, describe, format_report, load_model, rigid_body_mass_matrix
+from uvdp_mj.core.errors import ModelError
+from uvdp_mj.interfaces.cli import main as uvdp_main
+from uvdp_mj.physics import thruster_models as tm
+from uvdp_mj.physics.vehicle import (
+    check,
+    describe,
+    format_report,
+    load_model,
+    rigid_body_mass_matrix,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 MODEL = ROOT / "models" / "rov6dof.xml"
@@ -457,7 +463,7 @@ BLUE_THRUSTERS = [
 def blue_json():
     """What ``uvdp model models/bluerov2_heavy.xml --json`` prints (in a subprocess)."""
     out = subprocess.run(
-        [sys.executable, "-m", "uvdp_mj.cli", "model", str(BLUEROV2), "--json"],
+        [sys.executable, "-m", "uvdp_mj.interfaces.cli", "model", str(BLUEROV2), "--json"],
         capture_output=True, text=True, check=True, cwd=ROOT,
     )  # fmt: skip
     return json.loads(out.stdout)

@@ -1,4 +1,4 @@
-"""uvdp_mj.allocation against scipy's bounded least squares (mutation-testing gaps, issue 15).
+"""uvdp_mj.physics.allocation against scipy's bounded least squares (mutation-testing gaps, issue 15).
 
 allocate() documents its problem: minimise w‖B u − τ‖² + ε‖u‖² subject to lo ≤ u ≤ hi
 (w = W_WRENCH, ε = EPS_NORM), with the plain pseudo-inverse when that is inside the box. The same
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from scipy.optimize import lsq_linear
 
-from uvdp_mj.allocation import EPS_NORM, W_WRENCH, _solve_box_qp, allocate, effective_tam
+from uvdp_mj.physics.allocation import EPS_NORM, W_WRENCH, _solve_box_qp, allocate, effective_tam
 
 
 def _geometry(seed=0):

@@ -289,7 +289,7 @@ import types  # noqa: E402
 
 from uvdp_mj.controllers.drfnn import TUNED, DRFNNController, robust_preset, tuned_preset  # noqa: E402
 
-from uvdp_mj.controller import ControllerContext  # noqa: E402
+from uvdp_mj.control.controller import ControllerContext  # noqa: E402
 
 # a described vehicle whose scales are easy by hand: thruster j pushes DOF j alone with arm a_j
 # (TAM = diag(a), signs mixed), limits −40 / +50 N, so the capacity of DOF j (the smaller sign of
@@ -430,8 +430,8 @@ def test_kernel_with_unequal_explicit_centres_matches_step():
     grid both inputs have equal centres, so use explicit, unequal ones and unequal widths."""
     from uvdp_mj.controllers.drfnn import drfnn_kernel
 
-    from uvdp_mj.controller import Observation
-    from uvdp_mj.kinematics import jacobian
+    from uvdp_mj.control.controller import Observation
+    from uvdp_mj.physics.kinematics import jacobian
 
     h = 1e-3
     centres = ((-1.0, 1.5), (0.5, -0.7), (1.2, 0.1))

@@ -1,4 +1,4 @@
-"""uvdp_mj.metrics against independent computations (mutation-testing gaps, issue 15).
+"""uvdp_mj.simulation.metrics against independent computations (mutation-testing gaps, issue 15).
 
 Every expected value here is computed another way (brute force, closed form, or by hand from the
 definitions in the module docstring), never by calling the function under test twice.
@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from conftest import Analytic, make_result
 
-from uvdp_mj import metrics as M
+from uvdp_mj.simulation import metrics as M
 
 DEG = 180.0 / math.pi
 
@@ -315,7 +315,7 @@ def test_failed_checks_lines():
 
 
 def test_summarize_status_and_table(scenario_file):
-    from uvdp_mj.scenario import load_scenario
+    from uvdp_mj.config.scenario import load_scenario
 
     scn = load_scenario(scenario_file())  # final_pose_error_max = 0.01 m / 0.1°
     r = make_result(Analytic(tau=2.0, duration=6.0))
@@ -444,7 +444,7 @@ def test_empty_result_has_zero_thrust_figures():
 
 
 def test_summary_names_come_from_the_result_or_the_scenario(scenario_file):
-    from uvdp_mj.scenario import load_scenario
+    from uvdp_mj.config.scenario import load_scenario
 
     scn = load_scenario(scenario_file())
     r = make_result(Analytic(duration=2.0))

@@ -1,4 +1,4 @@
-"""uvdp_mj.plant kernels against Fossen's equations written out here in matrix form (issue 15).
+"""uvdp_mj.physics.plant kernels against Fossen's equations written out here in matrix form (issue 15).
 
 The kernels are loops over indices; the references below are the textbook matrix expressions
 (Fossen 2021: S(·) of eq. 2.10, C_A(ν) of eq. 6.43, J(η) of eq. 2.40, the current model of
@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from uvdp_mj.plant import (
+from uvdp_mj.physics.plant import (
     FAULT_EFFICIENCY,
     FAULT_OFF,
     FAULT_STUCK,
@@ -200,8 +200,8 @@ def test_wrench_of_is_the_matrix_product():
 def test_each_fault_kind_of_a_scenario_reaches_the_thruster(tmp_path, kind, value):
     """A fault written in a scenario acts in the loop as its kind says (the scenario's kind code
     and the thruster stage's must agree): 20 steps, the open-loop wrench well inside the limits."""
-    from uvdp_mj import sim as simmod
-    from uvdp_mj.scenario import load_scenario
+    from uvdp_mj.config.scenario import load_scenario
+    from uvdp_mj.simulation import sim as simmod
 
     model = Path(__file__).resolve().parents[1] / "models" / "rov6dof.xml"
     val = "" if value is None else f"value = {value}\n"

@@ -1,4 +1,4 @@
-"""uvdp_mj.reference against closed forms computed here (mutation-testing gaps, issue 15).
+"""uvdp_mj.control.reference against closed forms computed here (mutation-testing gaps, issue 15).
 
 The pre-filter of eq. (6) is x' = A x with A = [[0, 1], [−Ω², −2ξΩ]] for x = (y_ref − y_d, ẏ_ref),
 whose exponential has the closed form (Sylvester, distinct eigenvalues s₁ ≠ s₂)
@@ -17,7 +17,7 @@ import math
 import numpy as np
 import pytest
 
-from uvdp_mj.reference import (
+from uvdp_mj.control.reference import (
     activate_setpoint,
     analytic_step_response,
     prefilter_accel,

@@ -1,4 +1,4 @@
-"""uvdp_mj.scenario: the documented limits, at and around their boundaries (issue 15, mutation gaps).
+"""uvdp_mj.config.scenario: the documented limits, at and around their boundaries (issue 15, mutation gaps).
 
 Each documented constraint of the module docstring's table (and of the validators' messages) is
 tried at the boundary value, which must pass, and just beyond it, which must fail naming the key;
@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 from pydantic import Field
 
-from uvdp_mj import scenario as S
-from uvdp_mj.errors import UvdpInputError
+from uvdp_mj.config import scenario as S
+from uvdp_mj.core.errors import UvdpInputError
 
 MODEL = Path(__file__).resolve().parents[1] / "models" / "rov6dof.xml"
 BASE = {
@@ -354,8 +354,8 @@ def test_distribution_kind():
 
 # -- edges found by the mutation run -------------------------------------------------------------------
 def _doc_defaults():
-    """(dotted key, default text) of the key reference (docs/SCENARIO.md, uvdp_mj.keyref)."""
-    from uvdp_mj.keyref import keys
+    """(dotted key, default text) of the key reference (docs/SCENARIO.md, uvdp_mj.config.keyref)."""
+    from uvdp_mj.config.keyref import keys
 
     return [(k.key, k.default) for k in keys()]
 
@@ -886,7 +886,7 @@ def test_file_errors_and_whole_steps_are_one_line(tmp_path):
 
 
 def test_a_plugin_that_cannot_be_imported_is_an_input_error(monkeypatch):
-    import uvdp_mj.controller as C
+    import uvdp_mj.control.controller as C
 
     def unloadable(name):
         raise ImportError("no module x")

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from numba import njit
 
-from uvdp_mj.errors import UvdpInputError
+from uvdp_mj.core.errors import UvdpInputError
 from uvdp_mj.navigation.kernels import MV
 from uvdp_mj.navigation.loopkernels import (
     NAV_OK,
@@ -31,7 +31,7 @@ from uvdp_mj.navigation.sensors import (
     spec_row,
 )
 from uvdp_mj.navigation.truth import sinusoidal_trajectory
-from uvdp_mj.vehicle import describe, load_model
+from uvdp_mj.physics.vehicle import describe, load_model
 
 SEABED = Seabed(depth=130.0)
 H = 0.001
@@ -40,7 +40,7 @@ CTRL = 10
 
 @pytest.fixture(scope="module")
 def rexrov():
-    from uvdp_mj.data import models_dir
+    from uvdp_mj.core.data import models_dir
 
     return describe(load_model(models_dir() / "rov6dof.xml"))
 

@@ -15,14 +15,14 @@ from uvdp_mj.navigation.observers import (
 )
 from uvdp_mj.navigation.sensors import Seabed, generate, parse_sensors, rot_zyx
 from uvdp_mj.navigation.truth import sinusoidal_trajectory
-from uvdp_mj.vehicle import describe, load_model
+from uvdp_mj.physics.vehicle import describe, load_model
 
 SEABED = Seabed(depth=130.0)
 
 
 @pytest.fixture(scope="module")
 def rexrov():
-    from uvdp_mj.data import models_dir
+    from uvdp_mj.core.data import models_dir
 
     return describe(load_model(models_dir() / "rov6dof.xml"))
 

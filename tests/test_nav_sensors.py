@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from uvdp_mj.errors import UvdpInputError
+from uvdp_mj.core.errors import UvdpInputError
 from uvdp_mj.navigation.sensors import (
     Bias,
     Seabed,

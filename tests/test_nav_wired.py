@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 from tests.conftest import REPO, assert_input_error, uvdp
-from uvdp_mj import sim
-from uvdp_mj.result import ARRAYS
-from uvdp_mj.scenario import load_scenario, read_toml, validate_scenario
+from uvdp_mj.config.scenario import load_scenario, read_toml, validate_scenario
+from uvdp_mj.simulation import sim
+from uvdp_mj.simulation.result import ARRAYS
 
 NAV = REPO / "scenarios" / "navigation"
 REXROV = NAV / "rexrov_usbl_ekf.toml"
@@ -132,7 +132,7 @@ def test_the_compiled_and_the_python_loop_agree_with_the_ekf():
 
 
 def test_the_run_store_keeps_the_estimate_and_the_measurement_tables(tmp_path):
-    from uvdp_mj.store import load_measurements, load_timeseries
+    from uvdp_mj.simulation.store import load_measurements, load_timeseries
 
     out = tmp_path / "run"
     p = uvdp("run", REXROV, "--out", out, "--set", "scenario.duration=3.0", "--set", "expect={}")
@@ -195,7 +195,7 @@ def test_an_observer_that_returns_nan_is_a_divergence(tmp_path):
 
 @pytest.mark.parametrize("path", sorted(NAV.glob("*.toml")), ids=lambda p: p.stem)
 def test_navigation_scenarios_meet_their_expectations(path):
-    from uvdp_mj.metrics import summarize
+    from uvdp_mj.simulation.metrics import summarize
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

@@ -9,7 +9,7 @@ import pytest
 from numba import njit
 from scipy import integrate, signal
 
-from uvdp_mj import ocean as oc
+from uvdp_mj.physics import ocean as oc
 
 HS, TP = 2.0, 8.0
 WP = 2.0 * math.pi / TP

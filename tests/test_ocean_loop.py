@@ -1,4 +1,4 @@
-"""Issue 12: the ocean (uvdp_mj.ocean) in the plant and the loop — schema, recorded series, physics.
+"""Issue 12: the ocean (uvdp_mj.physics.ocean) in the plant and the loop — schema, recorded series, physics.
 
 The ocean module's own statistics against theory are tests/test_ocean.py: the realised elevation
 spectrum against JONSWAP (``test_elevation_variance_and_peak``: variance within 10 %, peak within
@@ -19,12 +19,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from uvdp_mj import sim as simmod
-from uvdp_mj.errors import UvdpInputError
-from uvdp_mj.metrics import check_expectations, summarize
-from uvdp_mj.plant import hydro_qfrc, hydro_qfrc_fluid
-from uvdp_mj.scenario import load_scenario
-from uvdp_mj.store import load_timeseries
+from uvdp_mj.config.scenario import load_scenario
+from uvdp_mj.core.errors import UvdpInputError
+from uvdp_mj.physics.plant import hydro_qfrc, hydro_qfrc_fluid
+from uvdp_mj.simulation import sim as simmod
+from uvdp_mj.simulation.metrics import check_expectations, summarize
+from uvdp_mj.simulation.store import load_timeseries
 
 ROOT = Path(__file__).resolve().parents[1]
 MODEL = ROOT / "models" / "rov6dof.xml"
@@ -291,7 +291,7 @@ def test_neutral_body_moves_with_the_fluid(tmp_path):
 
 # -- outputs -------------------------------------------------------------------------------------------
 def test_run_directory_has_the_ocean_series_figure_and_recording(tmp_path):
-    from uvdp_mj.output import vehicle_geometry, write_run
+    from uvdp_mj.interfaces.output import vehicle_geometry, write_run
 
     scn = _scenario(tmp_path, plant=WAVES, duration=20.0, decimation=10)
     res = simmod.run(scn)
@@ -311,7 +311,7 @@ def test_run_directory_has_the_ocean_series_figure_and_recording(tmp_path):
 
 
 def test_rerun_thrust_arrows_scale_with_the_vehicle():
-    from uvdp_mj.rerun_sink import DEFAULT_MAX_THRUST, max_thrust
+    from uvdp_mj.interfaces.rerun_sink import DEFAULT_MAX_THRUST, max_thrust
 
     assert max_thrust({"thrust_limits": [(-40.2, 51.5), (-40.2, 51.5)]}) == 51.5
     assert max_thrust({"thrust_limits": [(None, None)]}) == DEFAULT_MAX_THRUST

@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 from conftest import THRUSTERS, Analytic, make_result
 
-from uvdp_mj import output
-from uvdp_mj.errors import UvdpInputError
-from uvdp_mj.metrics import check_expectations, compute_metrics, format_table, summarize
-from uvdp_mj.scenario import load_scenario
-from uvdp_mj.store import load_timeseries
+from uvdp_mj.config.scenario import load_scenario
+from uvdp_mj.core.errors import UvdpInputError
+from uvdp_mj.interfaces import output
+from uvdp_mj.simulation.metrics import check_expectations, compute_metrics, format_table, summarize
+from uvdp_mj.simulation.store import load_timeseries
 
 S = np.array(Analytic().setpoint)
 S_HUMAN = np.r_[S[:3], np.rad2deg(S[3:])]  # m, deg
@@ -208,12 +208,12 @@ def test_write_run_contents(scenario, tmp_path, geometry):
 
 @pytest.mark.parametrize("exc", [RuntimeError("sink failed"), KeyboardInterrupt()])
 def test_failed_write_leaves_nothing(scenario, tmp_path, monkeypatch, exc):
-    import uvdp_mj.figures
+    import uvdp_mj.interfaces.figures
 
     def boom(*a, **k):
         raise exc
 
-    monkeypatch.setattr(uvdp_mj.figures, "write_figures", boom)
+    monkeypatch.setattr(uvdp_mj.interfaces.figures, "write_figures", boom)
     r = make_result(Analytic(duration=2.0))
     runs = tmp_path / "runs"
     runs.mkdir()
@@ -260,7 +260,7 @@ def test_a_directory_that_is_not_a_run_is_never_replaced(scenario, tmp_path):
 def test_recording_reads_back(tmp_path, geometry):
     from rerun.chunk import RrdReader
 
-    from uvdp_mj.rerun_sink import write_recording
+    from uvdp_mj.interfaces.rerun_sink import write_recording
 
     r = make_result(Analytic(duration=9.99))
     n = len(r.t)
@@ -301,7 +301,7 @@ def test_recording_values_in_degrees(tmp_path):
     import pyarrow as pa
     from rerun.chunk import RrdReader
 
-    from uvdp_mj.rerun_sink import write_recording
+    from uvdp_mj.interfaces.rerun_sink import write_recording
 
     r = make_result(Analytic(duration=1.0))
     path = write_recording(r, tmp_path / "rec.rrd")
@@ -321,7 +321,7 @@ def test_recording_of_10000_rows_holds_every_sample(tmp_path, geometry):
     import pyarrow as pa
     from rerun.chunk import RrdReader
 
-    from uvdp_mj.rerun_sink import write_recording
+    from uvdp_mj.interfaces.rerun_sink import write_recording
 
     r = make_result(Analytic(duration=99.99))  # 10 000 rows
     assert len(r.t) == 10_000
@@ -340,7 +340,7 @@ def test_recording_cost_per_sample(tmp_path, geometry):
     """Columns, not per-step logs: well below the 25–65 µs of one rec.log per step. A timing
     (``-m slow`` only: a loaded machine makes any wall-clock bound flaky; ``uvdp bench`` is where
     speed is measured)."""
-    from uvdp_mj.rerun_sink import write_recording
+    from uvdp_mj.interfaces.rerun_sink import write_recording
 
     r = make_result(Analytic(duration=99.99))  # 10 000 rows
     write_recording(r, tmp_path / "warm.rrd", vehicle_geometry=geometry)
@@ -352,7 +352,7 @@ def test_recording_cost_per_sample(tmp_path, geometry):
 
 
 def test_recording_tolerates_truncated_nan_rows(tmp_path):
-    from uvdp_mj.rerun_sink import write_recording
+    from uvdp_mj.interfaces.rerun_sink import write_recording
 
     r = make_result(Analytic(duration=1.0))
     r.eta[50:] = np.nan
@@ -365,7 +365,7 @@ def test_recording_tolerates_truncated_nan_rows(tmp_path):
 def test_figures_are_nontrivial_pngs(tmp_path):
     import matplotlib.image as mpimg
 
-    from uvdp_mj.figures import write_figures
+    from uvdp_mj.interfaces.figures import write_figures
 
     r = make_result(Analytic(duration=20.0))
     other = make_result(Analytic(tau=5.0, duration=20.0))
@@ -383,7 +383,7 @@ def test_figures_are_nontrivial_pngs(tmp_path):
 def test_fig8_overlays_every_compared_controller(tmp_path, monkeypatch):
     """``uvdp compare``'s fig8_inputs.png draws every controller (it was the first one's only):
     per DOF τ_cmd and τ_applied of each run, and each run's thrusts."""
-    from uvdp_mj import figures
+    from uvdp_mj.interfaces import figures
 
     drawn = {}
 
@@ -418,8 +418,8 @@ def test_fig8_overlays_every_compared_controller(tmp_path, monkeypatch):
 def test_missing_matplotlib_message(monkeypatch):
     import builtins
 
-    from uvdp_mj import figures
-    from uvdp_mj.errors import UvdpInputError
+    from uvdp_mj.core.errors import UvdpInputError
+    from uvdp_mj.interfaces import figures
 
     real = builtins.__import__
 

@@ -120,7 +120,7 @@ def test_wheel_installs_with_its_declared_dependencies(wheel, tmp_path):
 
 
 def test_model_by_name_from_any_directory(tmp_path):
-    from uvdp_mj.scenario import load_scenario
+    from uvdp_mj.config.scenario import load_scenario
 
     text = (REPO / "scenarios" / "paper_case.toml").read_text()
     assert 'model = "rov6dof"' in text

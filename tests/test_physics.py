@@ -1,7 +1,7 @@
 """Physics verification: the MuJoCo plant moves as Fossen's 6-DOF equations say (DESIGN.md §3).
 
 The reference is an independent implementation of Fossen 2021 (the current model of ch. 10), written
-here from the equations and the vehicle description only (uvdp_mj.plant is not used):
+here from the equations and the vehicle description only (uvdp_mj.physics.plant is not used):
 
     M_RB ν̇ + C_RB(ν)ν + M_A ν̇_r + C_A(ν_r)ν_r + D(ν_r)ν_r + g(η) = τ + τ_dist,  ν_r = ν − ν_c
 
@@ -11,7 +11,7 @@ D_q|ν_r| (diagonal), and g(η) from the weight W Rᵀe_z at r_g and the buoyanc
 state is [p (NED), Θ = (φ, θ, ψ) ZYX, ν], η̇ = J(Θ)ν; it is integrated with scipy's DOP853 (rtol =
 atol = 1e-10), piecewise between the switch times of the open-loop schedule.
 
-Scenario files are written into tmp_path and run through ``uvdp_mj.sim.run(load_scenario(path))``
+Scenario files are written into tmp_path and run through ``uvdp_mj.simulation.sim.run(load_scenario(path))``
 with the ``open_loop`` controller and no dead-zone, so the applied wrench is exactly the schedule.
 """
 
@@ -30,10 +30,10 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.spatial.transform import Rotation
 
-from uvdp_mj import sim as sim_module
-from uvdp_mj.scenario import load_scenario
-from uvdp_mj.sim import build, execute, run
-from uvdp_mj.vehicle import describe, load_model
+from uvdp_mj.config.scenario import load_scenario
+from uvdp_mj.physics.vehicle import describe, load_model
+from uvdp_mj.simulation import sim as sim_module
+from uvdp_mj.simulation.sim import build, execute, run
 
 MODELS = Path(__file__).resolve().parents[1] / "models"
 MODEL = MODELS / "rov6dof.xml"
@@ -452,7 +452,7 @@ def applied_wrench(desc, tau) -> np.ndarray:
     """The wrench the allocation really applies for a request τ (no saturation): τ itself on a
     fully actuated vehicle; on an under-actuated one TAM·(S TAM)⁺ S τ with S the actuated rows
     (the actuated components exact, the passive ones whatever those thrusts give), computed
-    here from the TAM and the mask (uvdp_mj.allocation not used)."""
+    here from the TAM and the mask (uvdp_mj.physics.allocation not used)."""
     S = np.diag(desc.actuated_mask.astype(float))
     return desc.tam @ np.linalg.pinv(S @ desc.tam) @ S @ np.asarray(tau, float)
 

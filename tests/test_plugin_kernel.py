@@ -15,11 +15,12 @@ import pytest
 from conftest import REPO
 
 import uvdp_mj
-from uvdp_mj import cli, sim
-from uvdp_mj import loop as L
-from uvdp_mj._jit_cache import CACHE_DIR
-from uvdp_mj.controller import get_controller_class
-from uvdp_mj.testing import assert_kernel_matches_step
+from uvdp_mj.control.controller import get_controller_class
+from uvdp_mj.core._jit_cache import CACHE_DIR
+from uvdp_mj.interfaces import cli
+from uvdp_mj.simulation import loop as L
+from uvdp_mj.simulation import sim
+from uvdp_mj.simulation.testing import assert_kernel_matches_step
 
 EXAMPLE = REPO / "examples" / "pd_controller"
 SCENARIO = EXAMPLE / "station_keeping.toml"
@@ -62,7 +63,7 @@ _PROBE = """
 import json, sys
 import uvdp_mj
 from uvdp_mj import loop as L, sim
-from uvdp_mj._jit_cache import CACHE_DIR
+from uvdp_mj.core._jit_cache import CACHE_DIR
 scn = uvdp_mj.load_scenario(sys.argv[1], ["scenario.duration=0.2"])
 r = sim.run(scn)
 st = L._compiled_chunk.stats
@@ -99,7 +100,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from uvdp_mj.controller import KIND_PLUGIN, Controller, FastKernel
+from uvdp_mj.control.controller import KIND_PLUGIN, Controller, FastKernel
 
 
 @njit

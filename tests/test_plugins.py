@@ -13,9 +13,10 @@ from pathlib import Path
 import pytest
 from conftest import REPO
 
-from uvdp_mj import cli, study
-from uvdp_mj.controller import canonical_name, get_controller_class
-from uvdp_mj.errors import UvdpInputError
+from uvdp_mj.control.controller import canonical_name, get_controller_class
+from uvdp_mj.core.errors import UvdpInputError
+from uvdp_mj.interfaces import cli
+from uvdp_mj.studies import study
 
 EXAMPLE = REPO / "examples" / "pd_controller"
 SHORT = [
@@ -181,7 +182,7 @@ BAD_FILES = {
         ("uvdp_no_such_pkg.sub:PD", ("no module named 'uvdp_no_such_pkg'",)),
         ("missing.py:PD", ("file not found", "/missing.py")),
         ("pd.py:Nope", ("has no class 'Nope'", "PD")),
-        ("notctl.py:NotCtl", ("not a subclass of uvdp_mj.controller.Controller",)),
+        ("notctl.py:NotCtl", ("not a subclass of uvdp_mj.control.controller.Controller",)),
         ("boom.py:PD", ("RuntimeError: boom at import",)),
         ("deps.py:PD", ("ModuleNotFoundError", "uvdp_no_such_dependency_xyz")),
         ("pd.py:", ("not a registered name",)),

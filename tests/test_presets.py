@@ -19,10 +19,10 @@ from uvdp_mj.controllers.drfnn import DRFNNController, delta_update, leak_update
 from uvdp_mj.controllers.pid import PIDController
 
 import uvdp_mj
-from uvdp_mj.controller import ControllerContext
-from uvdp_mj.errors import UvdpInputError
-from uvdp_mj.metrics import settle_time, summarize
-from uvdp_mj.vehicle import describe, load_model
+from uvdp_mj.control.controller import ControllerContext
+from uvdp_mj.core.errors import UvdpInputError
+from uvdp_mj.physics.vehicle import describe, load_model
+from uvdp_mj.simulation.metrics import settle_time, summarize
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "scenarios" / "paper_case.toml"
@@ -313,7 +313,7 @@ def test_preset_in_a_scenario_params_override_and_auto(tmp_path):
     body = body.replace("../models/", f"{ROOT}/models/")
     p = tmp_path / "s.toml"
     p.write_text(body)
-    from uvdp_mj import sim
+    from uvdp_mj.simulation import sim
 
     b = sim.build(uvdp_mj.load_scenario(p, ["scenario.duration=0.01", "output.compare={}"]))
     assert b.controller.params.K == (1.0, 2.0, 3.0, 4.0, 5.0, 6.0)  # the override wins

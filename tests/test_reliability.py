@@ -1,6 +1,6 @@
 """Reliability of ``uvdp run`` under a real Ctrl-C (SIGINT): an interrupted run into a directory
 that holds an earlier complete run leaves that run as it was, and no temporary or complete-looking
-run directory behind; the exit code is the documented 130 (``uvdp_mj.cli``: "130 interrupted")."""
+run directory behind; the exit code is the documented 130 (``uvdp_mj.interfaces.cli``: "130 interrupted")."""
 
 from __future__ import annotations
 
@@ -59,7 +59,7 @@ def test_sigint_during_run_keeps_the_earlier_run_and_leaves_nothing_behind(tmp_p
     scn = tmp_path / "scn.toml"
     scn.write_text(SCENARIO)
     out = tmp_path / "runs" / "out"
-    cmd = [sys.executable, "-m", "uvdp_mj.cli", "run", str(scn), "--out", str(out)]
+    cmd = [sys.executable, "-m", "uvdp_mj.interfaces.cli", "run", str(scn), "--out", str(out)]
     before = None
     if earlier:
         first = subprocess.run(cmd, capture_output=True, text=True, cwd=REPO, timeout=600)

@@ -11,11 +11,12 @@ import sys
 import pytest
 from conftest import REPO
 
-from uvdp_mj import output, render, store
-from uvdp_mj import sim as simmod
-from uvdp_mj.kinematics import DOF_NAMES
-from uvdp_mj.rerun_sink import DOF_NAMES as SINK_DOF_NAMES
-from uvdp_mj.scenario import load_scenario
+from uvdp_mj.config.scenario import load_scenario
+from uvdp_mj.interfaces import output, render
+from uvdp_mj.interfaces.rerun_sink import DOF_NAMES as SINK_DOF_NAMES
+from uvdp_mj.physics.kinematics import DOF_NAMES
+from uvdp_mj.simulation import sim as simmod
+from uvdp_mj.simulation import store
 
 PROJECTED = REPO / "scenarios" / "paper_case_projected.toml"
 FILES = ["figures", "recording.rrd", "summary.json", "timeseries.parquet"]
@@ -23,8 +24,8 @@ FILES = ["figures", "recording.rrd", "summary.json", "timeseries.parquet"]
 
 def test_the_drawing_modules_import_neither_numba_nor_the_schema():
     code = (
-        "import sys, uvdp_mj.render, uvdp_mj.rerun_sink, uvdp_mj.figures, uvdp_mj.store;"
-        "print(sorted(m for m in ('numba', 'llvmlite', 'scipy', 'mujoco', 'uvdp_mj.scenario')"
+        "import sys, uvdp_mj.interfaces.render, uvdp_mj.interfaces.rerun_sink, uvdp_mj.interfaces.figures, uvdp_mj.simulation.store;"
+        "print(sorted(m for m in ('numba', 'llvmlite', 'scipy', 'mujoco', 'uvdp_mj.config.scenario')"
         " if m in sys.modules))"
     )
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

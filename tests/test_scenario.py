@@ -9,14 +9,14 @@ from pathlib import Path
 import pytest
 from conftest import BASE_TOML, REPO
 
-from uvdp_mj.errors import UvdpInputError
-from uvdp_mj.scenario import (
+from uvdp_mj.config.scenario import (
     Scenario,
     apply_overrides,
     load_scenario,
     scenario_to_dict,
     validate_scenario,
 )
+from uvdp_mj.core.errors import UvdpInputError
 
 
 def edit(text: str, old: str, new: str) -> str:
@@ -367,7 +367,7 @@ seed = 7
 
 
 def test_sweep_file_draws_reproducibly(scenario_file, tmp_path):
-    from uvdp_mj.scenario import load_sweep
+    from uvdp_mj.config.scenario import load_sweep
 
     scenario_file()
     p = tmp_path / "sweep.toml"
@@ -429,7 +429,7 @@ def test_sweep_file_draws_reproducibly(scenario_file, tmp_path):
     ],
 )
 def test_bad_sweep_files(scenario_file, tmp_path, old, new, key, match):
-    from uvdp_mj.scenario import load_sweep
+    from uvdp_mj.config.scenario import load_sweep
 
     scenario_file()
     p = tmp_path / "sweep.toml"
@@ -519,7 +519,7 @@ def test_a_missing_key_and_table_are_named_in_toml_words(scenario_file):
 
 
 def test_sweep_errors_are_in_toml_words(tmp_path):
-    from uvdp_mj.scenario import load_sweep
+    from uvdp_mj.config.scenario import load_sweep
 
     (tmp_path / "base.toml").write_text("")
     cases = {
@@ -541,7 +541,7 @@ def test_sweep_errors_are_in_toml_words(tmp_path):
 def test_toml_repr_writes_values_as_toml():
     import datetime
 
-    from uvdp_mj.scenario import toml_repr
+    from uvdp_mj.config.scenario import toml_repr
 
     assert toml_repr(True) == "true" and toml_repr(False) == "false"
     assert toml_repr(float("nan")) == "nan" and toml_repr(float("-inf")) == "-inf"
@@ -607,7 +607,7 @@ def test_expect_limits_for_another_duration_are_warned_of(scenario_file):
 
 
 def test_a_warning_is_one_stderr_line_naming_file_and_key(tmp_path, capsys):
-    from uvdp_mj.cli import main
+    from uvdp_mj.interfaces.cli import main
 
     model = REPO / "models" / "rov6dof.xml"
     p = tmp_path / "calm.toml"
@@ -627,13 +627,13 @@ def test_a_warning_is_one_stderr_line_naming_file_and_key(tmp_path, capsys):
         "expect.duration in the file, or set the limits alongside)"
     ]
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
-    # summary.json keeps them (uvdp_mj.output.build_summary): a summary read later still says so
+    # summary.json keeps them (uvdp_mj.interfaces.output.build_summary): a summary read later still says so
     assert summary["warnings"] == [lines[0].removeprefix("uvdp: warning: ")]
 
 
 def test_a_normal_of_negative_zero_std_draws(tmp_path):
     """std = -0.0 is ≥ 0 (valid) but numpy's normal refuses it: found by tests/test_adversarial.py."""
-    from uvdp_mj.scenario import load_sweep
+    from uvdp_mj.config.scenario import load_sweep
 
     (tmp_path / "base.toml").write_text("")
     p = tmp_path / "s.toml"
@@ -645,13 +645,13 @@ def test_a_normal_of_negative_zero_std_draws(tmp_path):
 
 # -- the key reference (docs/SCENARIO.md, `uvdp keys`): one source, the schema ---------------------
 def test_the_key_reference_page_is_the_schema():
-    """docs/SCENARIO.md is what ``python -m uvdp_mj.keyref`` writes from the schema today."""
-    from uvdp_mj import keyref
+    """docs/SCENARIO.md is what ``python -m uvdp_mj.config.keyref`` writes from the schema today."""
+    from uvdp_mj.config import keyref
 
     page = (REPO / keyref.PAGE).read_text(encoding="utf-8")
     assert page == keyref.render(), (
         "docs/SCENARIO.md differs from the schema: regenerate it with "
-        "`.venv/bin/python -m uvdp_mj.keyref > docs/SCENARIO.md`"
+        "`.venv/bin/python -m uvdp_mj.config.keyref > docs/SCENARIO.md`"
     )
 
 
@@ -659,8 +659,8 @@ def test_every_key_has_a_meaning_a_unit_and_every_number_a_finite_range():
     import math
     import typing
 
-    from uvdp_mj import keyref
-    from uvdp_mj import scenario as S
+    from uvdp_mj.config import keyref
+    from uvdp_mj.config import scenario as S
 
     rows = keyref.keys()
     assert len(rows) >= 65
@@ -692,7 +692,7 @@ def test_every_key_has_a_meaning_a_unit_and_every_number_a_finite_range():
 
 
 def test_keys_prefix_filters_and_tables_are_known():
-    from uvdp_mj import keyref
+    from uvdp_mj.config import keyref
 
     waves = keyref.render("plant.waves")
     assert "`plant.waves.hs`" in waves and "[0, 30]" in waves and "`plant.current" not in waves
@@ -720,7 +720,7 @@ def test_keys_prefix_filters_and_tables_are_known():
     ],
 )
 def test_did_you_mean_a_known_key(unknown, near):
-    from uvdp_mj.keyref import suggest
+    from uvdp_mj.config.keyref import suggest
 
     assert suggest(unknown) == near
 
@@ -786,7 +786,7 @@ def test_a_waypoint_after_the_end_is_warned_of(scenario_file):
 
 
 def test_a_fault_is_summarised_with_the_thruster_name():
-    from uvdp_mj.scenario import FaultConfig
+    from uvdp_mj.config.scenario import FaultConfig
 
     names = ("thruster_1", "thruster_2", "thruster_3")
     by_index = FaultConfig(thruster=1, at=3.0, kind="off").resolved(names)

@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from uvdp_mj.metrics import check_expectations, summarize
-from uvdp_mj.scenario import load_scenario
-from uvdp_mj.sim import run
+from uvdp_mj.config.scenario import load_scenario
+from uvdp_mj.simulation.metrics import check_expectations, summarize
+from uvdp_mj.simulation.sim import run
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = sorted((ROOT / "scenarios").glob("*.toml"))

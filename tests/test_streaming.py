@@ -13,10 +13,10 @@ import pytest
 from conftest import REPO, uvdp
 
 import uvdp_mj
-from uvdp_mj import sim as simmod
-from uvdp_mj import store
-from uvdp_mj.result import ARRAYS
-from uvdp_mj.scenario import load_scenario
+from uvdp_mj.config.scenario import load_scenario
+from uvdp_mj.simulation import sim as simmod
+from uvdp_mj.simulation import store
+from uvdp_mj.simulation.result import ARRAYS
 
 PROJECTED = REPO / "scenarios" / "paper_case_projected.toml"
 #: sensor noise and a control period of 3 physics steps: the noise window's base is a ceiling
@@ -169,8 +169,8 @@ def test_a_long_run_states_the_rows_and_bytes_it_will_write(capsys):
     """The note before a long run counts the built record's columns, controller internals
     included (the earlier estimate left them out and said "≤" while 60 of 167 columns were
     internals), and one row per 100 steps plus the final state."""
-    from uvdp_mj.cli import _note_output_size
-    from uvdp_mj.limits import record_columns
+    from uvdp_mj.config.limits import record_columns
+    from uvdp_mj.interfaces.cli import _note_output_size
 
     scn = load_scenario(REPO / "scenarios" / "long" / "soak_24h.toml")
     prepared = simmod.build(scn, record="stream")
@@ -205,7 +205,7 @@ def test_the_last_partial_buffer_is_written_and_summarised(
     """The stream's final partial buffer: the rows, the final row and the summary of a streamed
     run with decimation > 1 and a length that is not a multiple of the buffer equal the in-memory
     run's (the number of rows counted by hand, not from the code)."""
-    from uvdp_mj.metrics import summarize
+    from uvdp_mj.simulation.metrics import summarize
 
     scn = _scn(duration, decimation=decimation)
     mem = simmod.run(scn)
@@ -231,7 +231,7 @@ def test_the_last_partial_buffer_is_written_and_summarised(
 def test_uvdp_run_of_a_20_s_paper_case_writes_every_row_and_the_final_error(tmp_path):
     """`uvdp run` of the 20 s projected paper case (decimation 10: 2 001 rows, one partial buffer)
     writes every row and reports the final error of t = 20 s, the in-memory run's."""
-    from uvdp_mj.metrics import summarize
+    from uvdp_mj.simulation.metrics import summarize
 
     out = tmp_path / "run"
     proc = uvdp("run", PROJECTED, "--out", out, "--set", "scenario.duration=20",

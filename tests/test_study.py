@@ -16,9 +16,10 @@ import numpy as np
 import pytest
 
 import uvdp_mj
-from uvdp_mj import cli, study
-from uvdp_mj.controller import Search, apply_scale, get_controller_class, registry
-from uvdp_mj.errors import UvdpInputError
+from uvdp_mj.control.controller import Search, apply_scale, get_controller_class, registry
+from uvdp_mj.core.errors import UvdpInputError
+from uvdp_mj.interfaces import cli
+from uvdp_mj.studies import study
 
 ROOT = Path(__file__).resolve().parents[1]
 SUITE = ROOT / "scenarios" / "suite"
@@ -208,8 +209,8 @@ def test_tune_without_preset_and_its_best_toml_runs_on_another_vehicle(tmp_path,
     pytest.importorskip("optuna")
     import tomllib
 
-    from uvdp_mj.controller import ControllerContext
-    from uvdp_mj.vehicle import describe, load_model
+    from uvdp_mj.control.controller import ControllerContext
+    from uvdp_mj.physics.vehicle import describe, load_model
 
     out = tmp_path / "tune"
     argv = ["tune", str(CALM), "--controller", "pid", "--trials", "2", "--seed", "0",
@@ -279,8 +280,8 @@ def test_apply_scale_multiplies_the_declared_elements():
 def test_tuned_presets_share_one_budget_and_follow_the_vehicle(name, base):
     """Every ``tuned`` preset states the same budget and is its base rule × multipliers of its
     search space, so it scales with the vehicle like the base preset."""
-    from uvdp_mj.controller import ControllerContext
-    from uvdp_mj.vehicle import describe, load_model
+    from uvdp_mj.control.controller import ControllerContext
+    from uvdp_mj.physics.vehicle import describe, load_model
 
     cls = get_controller_class(name)
     tuned = cls.presets["tuned"]

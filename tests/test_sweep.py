@@ -164,9 +164,9 @@ def test_sampled_values_lie_in_their_supports(campaign):
 
 def test_a_row_is_the_run_of_its_sampled_values(campaign):
     """Re-run two samples (one per controller if both were drawn) in-process: same metrics."""
-    from uvdp_mj import sim
-    from uvdp_mj.metrics import summarize
-    from uvdp_mj.scenario import load_scenario
+    from uvdp_mj.config.scenario import load_scenario
+    from uvdp_mj.simulation import sim
+    from uvdp_mj.simulation.metrics import summarize
 
     d, _, _ = campaign
     rows = rows_of(d / "first")
@@ -237,7 +237,7 @@ def wilson_closed_form(k: int, n: int) -> tuple[float, float]:
 def test_wilson_interval_is_the_closed_form(k, n):
     from scipy.stats import norm
 
-    from uvdp_mj.sweep import Z95, wilson_interval
+    from uvdp_mj.studies.sweep import Z95, wilson_interval
 
     assert Z95 == pytest.approx(norm.ppf(0.975), rel=1e-15)
     lo, hi = wilson_interval(k, n)
@@ -250,7 +250,7 @@ def test_wilson_interval_is_the_closed_form(k, n):
 def test_the_end_of_run_summary_prints_every_dof_and_says_n():
     """Every DOF's final error (a pitch failure shows; it printed x, z and yaw only), and one
     sample says n = 1 instead of three equal percentiles."""
-    from uvdp_mj.sweep import SUMMARY_METRICS, aggregate, summary_lines
+    from uvdp_mj.studies.sweep import SUMMARY_METRICS, aggregate, summary_lines
 
     dofs = ("x", "y", "z", "roll", "pitch", "yaw")
     row = {"index": 0, "seed": 0, "status": "ok", "passed": True, "z_settle_time": 3.0,
@@ -272,7 +272,7 @@ def test_the_end_of_run_summary_prints_every_dof_and_says_n():
 
 
 def test_aggregate_of_hand_made_rows():
-    from uvdp_mj.sweep import aggregate
+    from uvdp_mj.studies.sweep import aggregate
 
     e = [-0.2, 0.1, -0.4, 0.3, None]
     rows = [
@@ -332,7 +332,7 @@ def test_set_samples_overrides_the_sweep_file(campaign):
 
 
 def test_a_sample_does_not_depend_on_the_order_of_the_parameters(tmp_path):
-    from uvdp_mj.scenario import load_sweep
+    from uvdp_mj.config.scenario import load_sweep
 
     lines = SWEEP.splitlines()
     start = lines.index("[parameters]") + 1
@@ -383,7 +383,7 @@ def _stream(seed: int, i: int, key: str, *j: int):
 
 
 def test_a_vector_parameter_draws_each_component_from_its_own_stream(tmp_path):
-    from uvdp_mj.scenario import load_sweep
+    from uvdp_mj.config.scenario import load_sweep
 
     cfg = load_sweep(write_sweep(tmp_path, VEC_SWEEP))
     key, mkey = "plant.current.velocity", "vehicle.overrides.mass_scale"
@@ -402,7 +402,7 @@ def test_a_vector_parameter_draws_each_component_from_its_own_stream(tmp_path):
 
 
 def test_set_reaches_the_sweep_file_and_the_base_with_quoted_dotted_keys(tmp_path):
-    from uvdp_mj.scenario import Normal, load_sweep
+    from uvdp_mj.config.scenario import Normal, load_sweep
 
     sweep = write_sweep(tmp_path, VEC_SWEEP)
     cfg = load_sweep(sweep, [
@@ -464,7 +464,7 @@ def test_a_vector_sweep_runs_each_row_with_its_vector(tmp_path):
     )
     assert_ok(proc)
     rows = rows_of(out)
-    from uvdp_mj.scenario import load_sweep
+    from uvdp_mj.config.scenario import load_sweep
 
     draws = load_sweep(sweep, ["samples=2"]).draw()
     for r, ov in zip(rows, draws, strict=True):
@@ -479,8 +479,8 @@ EXAMPLES = sorted((REPO / "scenarios" / "sweeps").glob("*_sweep.toml"))
 
 
 def test_the_example_sweeps_ship_and_every_sample_validates():
-    from uvdp_mj.scenario import load_scenario, load_sweep, read_toml
-    from uvdp_mj.study import derive_overrides
+    from uvdp_mj.config.scenario import load_scenario, load_sweep, read_toml
+    from uvdp_mj.studies.study import derive_overrides
 
     names = [p.name for p in EXAMPLES]
     assert names == ["paper_case_mismatch_sweep.toml", "robust_current_noise_sweep.toml"]
@@ -591,9 +591,9 @@ def _journal(out: Path) -> Path:
 def _digests(sweep: Path, sets=()) -> list[str]:
     import hashlib
 
-    from uvdp_mj.metrics import clean
-    from uvdp_mj.scenario import load_scenario, load_sweep, read_toml, scenario_to_dict
-    from uvdp_mj.study import derive_overrides
+    from uvdp_mj.config.scenario import load_scenario, load_sweep, read_toml, scenario_to_dict
+    from uvdp_mj.simulation.metrics import clean
+    from uvdp_mj.studies.study import derive_overrides
 
     cfg = load_sweep(sweep, list(sets))
     own = read_toml(cfg.base).get("controller", {})
@@ -648,7 +648,16 @@ def test_sigint_stops_a_sweep_and_the_next_call_resumes(tmp_path):
     # first journal line and the signal, however idle the machine
     sets = ["--set", "samples=8", "--set", "set.scenario.duration=60"]
     out, ref = tmp_path / "out", tmp_path / "ref"
-    args = [sys.executable, "-m", "uvdp_mj.cli", "sweep", str(sweep), "--out", str(out), *sets]
+    args = [
+        sys.executable,
+        "-m",
+        "uvdp_mj.interfaces.cli",
+        "sweep",
+        str(sweep),
+        "--out",
+        str(out),
+        *sets,
+    ]
     # a shell that started this run in the background ignores SIGINT, and a child inherits that;
     # give the sweep the default disposition so Python installs its KeyboardInterrupt handler
     proc = subprocess.Popen(
@@ -692,7 +701,7 @@ def test_sigint_stops_a_sweep_and_the_next_call_resumes(tmp_path):
 
 # -- reproducing a sample, ECDFs and figures (issue 13) -------------------------------------------
 def _run_words(command: str) -> list[str]:
-    """A stored ``uvdp …`` command as argv for this interpreter (python -m uvdp_mj.cli …)."""
+    """A stored ``uvdp …`` command as argv for this interpreter (python -m uvdp_mj.interfaces.cli …)."""
     import shlex
 
     words = shlex.split(command)
@@ -779,7 +788,7 @@ def test_ecdf_json_and_figures_are_written_and_listed(campaign):
 
 
 def test_ecdf_counts_ties_and_leaves_out_missing_values():
-    from uvdp_mj.sweep import ecdf, worst_row
+    from uvdp_mj.studies.sweep import ecdf, worst_row
 
     e = ecdf([3.0, 1.0, None, 1.0, math.nan, 2.0, math.inf])
     assert e == {"n": 4, "missing": 3, "x": [1.0, 1.0, 2.0, 3.0], "p": [0.5, 0.5, 0.75, 1.0]}
@@ -801,7 +810,7 @@ def test_pool_workers_get_single_threaded_blas_unless_told_otherwise(monkeypatch
     the user set is kept."""
     import os
 
-    from uvdp_mj.study import BLAS_THREAD_VARS, process_pool
+    from uvdp_mj.studies.study import BLAS_THREAD_VARS, process_pool
 
     for var in BLAS_THREAD_VARS:
         monkeypatch.setenv(var, "x")  # recorded: monkeypatch restores the caller's environment
@@ -845,8 +854,8 @@ def test_a_set_table_is_not_filled_by_a_later_dotted_key():
     """[set] expect = {} then "expect.final_pose_error_max" = […] (the example sweep): the
     reproduce command said expect={ final_pose_error_max = … } because the override wrote into
     the sweep's own {}; overrides copy the values they place."""
-    from uvdp_mj.scenario import apply_overrides, load_scenario, load_sweep
-    from uvdp_mj.sweep import run_command
+    from uvdp_mj.config.scenario import apply_overrides, load_scenario, load_sweep
+    from uvdp_mj.studies.sweep import run_command
 
     given = {"expect": {}, "expect.iae_max": [1.0] * 6}
     doc = apply_overrides({"expect": {"iae_max": [2.0] * 6}}, given)

@@ -1,4 +1,4 @@
-"""The lumped-mass tether (uvdp_mj.tether) against closed forms and independent computations.
+"""The lumped-mass tether (uvdp_mj.physics.tether) against closed forms and independent computations.
 
 - the compiled kernels equal their plain NumPy twin to 1e-12;
 - still water: the hanging tether's shape and end forces match the elastic catenary (Irvine 1981,
@@ -21,8 +21,8 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import fsolve
 
-from uvdp_mj import tether as T
-from uvdp_mj.errors import UvdpInputError
+from uvdp_mj.core.errors import UvdpInputError
+from uvdp_mj.physics import tether as T
 
 RHO = 1028.0
 G = 9.81
@@ -364,7 +364,7 @@ def test_vehicle_step_composes_the_kernels():
 
 
 def test_fluid_at_nodes_is_current_plus_waves_at_each_node():
-    from uvdp_mj import ocean
+    from uvdp_mj.physics import ocean
 
     sea = ocean.realise_sea(np.random.default_rng(0), hs=2.0, tp=8.0, components=20)
     pos = np.array([[0.0, 0.0, 0.0], [5.0, 1.0, 3.0], [10.0, -2.0, 12.0]])

@@ -1,4 +1,4 @@
-"""The tether in the closed loop ([plant.tether], issue 22): the core (uvdp_mj.tether, tested in
+"""The tether in the closed loop ([plant.tether], issue 22): the core (uvdp_mj.physics.tether, tested in
 tests/test_tether.py) coupled to the vehicle through an explicit attach-point wrench.
 
 - the compiled and the Python loop agree with a tether;
@@ -22,8 +22,8 @@ import numpy as np
 import pytest
 from conftest import REPO, assert_input_error, uvdp
 
-from uvdp_mj import sim as S
-from uvdp_mj.scenario import read_toml, validate_scenario
+from uvdp_mj.config.scenario import read_toml, validate_scenario
+from uvdp_mj.simulation import sim as S
 
 BLUEROV2 = REPO / "scenarios" / "tether" / "bluerov2_tether_pid.toml"
 REXROV = REPO / "scenarios" / "tether" / "rexrov_umbilical_pid.toml"
@@ -141,7 +141,7 @@ def test_straight_tether_in_still_water_adds_its_submerged_weight():
 
 
 def test_records_round_trip_and_untethered_runs_have_none(tmp_path):
-    from uvdp_mj.store import load_timeseries, write_result
+    from uvdp_mj.simulation.store import load_timeseries, write_result
 
     res = S.run(scenario(BLUEROV2, scenario__duration=0.5))
     n1 = scenario(BLUEROV2).plant.tether.segments + 1
@@ -182,8 +182,8 @@ def test_recording_draws_the_tether_and_the_figure_is_written(tmp_path):
 
     from rerun.chunk import RrdReader
 
-    from uvdp_mj.figures import write_figures
-    from uvdp_mj.rerun_sink import write_recording
+    from uvdp_mj.interfaces.figures import write_figures
+    from uvdp_mj.interfaces.rerun_sink import write_recording
 
     res = S.run(scenario(BLUEROV2, scenario__duration=0.5))
     n = len(res.t)
@@ -232,7 +232,7 @@ def test_bad_current_profile_is_one_line_exit_2(tmp_path):
 def test_waves_reach_the_nodes_every_fluid_period():
     # with waves the nodes' fluid is current + the Airy particle velocity at each node, refreshed
     # every sim.TETHER_FLUID_PERIOD (20 ms = 40 steps at 0.5 ms) and held in between
-    from uvdp_mj.tether import fluid_at_nodes
+    from uvdp_mj.physics.tether import fluid_at_nodes
 
     scn = scenario(
         BLUEROV2, scenario__duration=0.04, plant__waves={"hs": 0.5, "tp": 5.0, "ramp_time": 0.0}
@@ -257,7 +257,7 @@ def test_waves_reach_the_nodes_every_fluid_period():
 
 
 def test_summary_has_the_full_rate_tether_block():
-    from uvdp_mj.metrics import summarize
+    from uvdp_mj.simulation.metrics import summarize
 
     scn = scenario(BLUEROV2, scenario__duration=0.5)
     res = S.run(scn)
@@ -279,7 +279,7 @@ def test_a_stiff_last_segment_against_a_light_vehicle_is_warned_of():
 
 
 def test_output_estimate_counts_the_tether_columns():
-    from uvdp_mj import limits
+    from uvdp_mj.config import limits
 
     scn = scenario(BLUEROV2)
     sim = S.build(scenario(BLUEROV2, scenario__duration=0.01))

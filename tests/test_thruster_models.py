@@ -1,4 +1,4 @@
-"""uvdp_mj.thruster_models: the T200 curve and its inverse, and the exact discretisation of the rotor
+"""uvdp_mj.physics.thruster_models: the T200 curve and its inverse, and the exact discretisation of the rotor
 dynamics (checked against scipy.signal), read from the models' actuator user fields."""
 
 from pathlib import Path
@@ -8,8 +8,8 @@ import pytest
 from scipy import signal
 from scipy.linalg import expm as scipy_expm
 
-from uvdp_mj import thruster_models as tm
-from uvdp_mj.vehicle import describe, load_model
+from uvdp_mj.physics import thruster_models as tm
+from uvdp_mj.physics.vehicle import describe, load_model
 
 ROOT = Path(__file__).resolve().parents[1]
 D = tm.T200_DEADBAND

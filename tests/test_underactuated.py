@@ -21,12 +21,11 @@ import numpy as np
 import pytest
 from scipy.optimize import lsq_linear
 
-from uvdp_mj.allocation import allocate, effective_tam, refresh_effective_tam
-from uvdp_mj.cli import main as uvdp_main
-from uvdp_mj.errors import ModelError, UvdpInputError
-from uvdp_mj.scenario import load_scenario
-from uvdp_mj.sim import build, run
-from uvdp_mj.vehicle import (
+from uvdp_mj.config.scenario import load_scenario
+from uvdp_mj.core.errors import ModelError, UvdpInputError
+from uvdp_mj.interfaces.cli import main as uvdp_main
+from uvdp_mj.physics.allocation import allocate, effective_tam, refresh_effective_tam
+from uvdp_mj.physics.vehicle import (
     DOF_NAMES,
     STEP_DIVISOR,
     classify_dofs,
@@ -34,6 +33,7 @@ from uvdp_mj.vehicle import (
     load_model,
     restoring_stiffness,
 )
+from uvdp_mj.simulation.sim import build, run
 
 ROOT = Path(__file__).resolve().parents[1]
 STANDARD = ROOT / "models" / "bluerov2.xml"
@@ -191,7 +191,7 @@ def test_mujoco_fluid_model_is_refused(tmp_path, capsys, attr, edit):
 
 def test_model_json_and_text(std):
     out = subprocess.run(
-        [sys.executable, "-m", "uvdp_mj.cli", "model", "bluerov2", "--json"],
+        [sys.executable, "-m", "uvdp_mj.interfaces.cli", "model", "bluerov2", "--json"],
         capture_output=True, text=True, check=True,
     )  # fmt: skip
     report = json.loads(out.stdout)
@@ -200,7 +200,7 @@ def test_model_json_and_text(std):
     assert report["max_timestep"] == pytest.approx(std.max_timestep)
     assert report["natural_periods"]["pitch"] == pytest.approx(2.2315, abs=1e-4)
     text = subprocess.run(
-        [sys.executable, "-m", "uvdp_mj.cli", "model", str(STANDARD)],
+        [sys.executable, "-m", "uvdp_mj.interfaces.cli", "model", str(STANDARD)],
         capture_output=True, text=True, check=True,
     ).stdout  # fmt: skip
     assert "actuated DOFs: x y z roll yaw" in text
@@ -369,7 +369,7 @@ STANDARD_SCENARIOS = sorted((ROOT / "scenarios" / "bluerov2_standard").glob("*.t
 
 @pytest.mark.parametrize("path", STANDARD_SCENARIOS, ids=[p.stem for p in STANDARD_SCENARIOS])
 def test_standard_bluerov2_scenario_meets_its_expectations(path):
-    from uvdp_mj.metrics import check_expectations, summarize
+    from uvdp_mj.simulation.metrics import check_expectations, summarize
 
     scn = load_scenario(path)
     assert Path(scn.vehicle.model).name == "bluerov2.xml"  # resolved by name
@@ -387,7 +387,7 @@ def test_standard_scenarios_cover_pid_drfnn_and_a_turn():
 
 
 def test_a_fault_keeps_the_allocation_in_the_actuated_subspace(tmp_path):
-    from uvdp_mj.sim import execute
+    from uvdp_mj.simulation.sim import execute
 
     fault = (
         '[[plant.faults]]\nthruster = "thruster_1"\nat = 0.5\nkind = "efficiency"\nvalue = 0.5\n'

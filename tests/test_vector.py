@@ -1,4 +1,4 @@
-"""The vectorised environment (uvdp_mj.vector, issue 14 item 4): N environments on the compiled
+"""The vectorised environment (uvdp_mj.envs.vector, issue 14 item 4): N environments on the compiled
 loop give the single Gymnasium environment's trajectories, observations and rewards; Gymnasium ≥ 1.0
 vector semantics (spaces, batched info, autoreset modes, seeds); threads change nothing."""
 
@@ -14,9 +14,9 @@ gym = pytest.importorskip("gymnasium")
 from gymnasium.vector import AutoresetMode  # noqa: E402
 from uvdp_mj.controllers.action_hold import ActionHold  # noqa: E402
 
-import uvdp_mj.gym as ugym  # noqa: E402
-from uvdp_mj import env as dpenv  # noqa: E402
-from uvdp_mj.vector import StationKeepingVectorEnv  # noqa: E402
+import uvdp_mj.envs.gym as ugym  # noqa: E402
+from uvdp_mj.envs import env as dpenv  # noqa: E402
+from uvdp_mj.envs.vector import StationKeepingVectorEnv  # noqa: E402
 
 ID = "uvdp/StationKeeping-v0"
 NOISY = REPO / "scenarios" / "suite" / "noise_lag.toml"  # noise, thruster lag, DOF dead-zone
@@ -211,7 +211,7 @@ def test_memory_stays_flat_and_the_hold_kernel_matches_its_step():
     venv = StationKeepingVectorEnv(CALM, 1, episode_steps=600, threads=1)
     assert venv.units[0].loop.rec.shape[0] == 0  # 60 000 physics steps, no record kept
     assert venv.steps_per_action == 100
-    from uvdp_mj.testing import assert_kernel_matches_step
+    from uvdp_mj.simulation.testing import assert_kernel_matches_step
 
     class _Hold(ActionHold):  # a constant action, so that step and kernel have something to copy
         def reset(self, vehicle, rng, control_period):
@@ -258,7 +258,7 @@ def test_gymnasium_env_checker_on_one_environment_of_the_vector():
 def test_a_divergence_terminates_as_in_the_single_env_and_autoresets():
     """With the position limit lowered to 5.6 m (the vehicle starts at z = 5.5 m), a full heave
     push makes both environments diverge at the same step; the vector resets it the step after."""
-    from uvdp_mj import loop as L
+    from uvdp_mj.simulation import loop as L
 
     venv = StationKeepingVectorEnv(CALM, 2, threads=2, episode_steps=50)
     for u in venv.units:

@@ -1,6 +1,6 @@
 """Issue 20 item 2: presets that hold on every vehicle, checked on a family generated at test time.
 
-The family (``uvdp_mj.vehicle_family``): the RexROV scaled geometrically (Froude) by 0.15, 0.4, 1
+The family (``uvdp_mj.studies.vehicle_family``): the RexROV scaled geometrically (Froude) by 0.15, 0.4, 1
 and 2, the BlueROV2 Heavy and a 10 kg vehicle with 3 horizontal + 3 vertical thrusters. On each,
 two cases (a 0.2 m/s beam current; a 45° heading step with a 1 m offset in the same current) and
 every preset of pid, smc, ctpid and drfnn ``robust`` must end within 2 cm / 0.5°, with a thrust
@@ -21,8 +21,8 @@ import pytest
 from uvdp_mj.controllers.common import actuated_mask, tam_actuated_mask, vehicle_scales
 
 import uvdp_mj
-from uvdp_mj.vehicle import describe, load_model
-from uvdp_mj.vehicle_family import PRESETS, SHIPPED, family, hex10_xml, run_case, scaled_xml
+from uvdp_mj.physics.vehicle import describe, load_model
+from uvdp_mj.studies.vehicle_family import PRESETS, SHIPPED, family, hex10_xml, run_case, scaled_xml
 
 ROOT = Path(__file__).resolve().parents[1]
 ROV = ROOT / "models" / "rov6dof.xml"
@@ -133,7 +133,7 @@ def test_presets_act_on_actuated_dofs_only():
     from uvdp_mj.controllers.pid import PIDController
     from uvdp_mj.controllers.smc import SMCController
 
-    from uvdp_mj.controller import ControllerContext
+    from uvdp_mj.control.controller import ControllerContext
 
     v0 = describe(load_model(ROV), str(ROV))
     import dataclasses

@@ -10,7 +10,7 @@ import numpy as np
 from conftest import REPO
 
 import uvdp_mj
-from uvdp_mj.metrics import summarize
+from uvdp_mj.simulation.metrics import summarize
 
 WAVES = REPO / "scenarios" / "waves" / "bluerov2_station_keeping_waves.toml"
 SHORT = {

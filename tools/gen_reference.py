@@ -1,10 +1,10 @@
 """Generate the site's reference pages from their one source each (``make docs`` runs it).
 
-- ``docs/reference/cli.md``: the command line, walked from ``uvdp_mj.cli.build_parser()`` (every
+- ``docs/reference/cli.md``: the command line, walked from ``uvdp_mj.interfaces.cli.build_parser()`` (every
   subcommand, its positional arguments and options, their defaults, and the sweep file format of
   ``uvdp sweep --help``);
 - ``docs/reference/timeseries.md``: the keys of a run's ``timeseries.parquet`` with shapes and
-  units, from ``uvdp_mj.result.ARRAYS`` / ``COLUMNS`` (the table the store writes into the file's
+  units, from ``uvdp_mj.simulation.result.ARRAYS`` / ``COLUMNS`` (the table the store writes into the file's
   ``uvdp.units`` metadata).
 
 ``python tools/gen_reference.py`` writes both; ``--check`` writes nothing and exits 1 when a
@@ -92,12 +92,12 @@ def _argument_rows(parser: argparse.ArgumentParser) -> list[str]:
 
 
 def cli_reference() -> str:
-    """docs/reference/cli.md from ``uvdp_mj.cli.build_parser()``."""
-    from uvdp_mj.cli import build_parser
+    """docs/reference/cli.md from ``uvdp_mj.interfaces.cli.build_parser()``."""
+    from uvdp_mj.interfaces.cli import build_parser
 
     root = build_parser()
     out = [
-        _GENERATED.format(src="uvdp_mj.cli.build_parser()"),
+        _GENERATED.format(src="uvdp_mj.interfaces.cli.build_parser()"),
         "",
         "# Command line: `uvdp`",
         "",
@@ -129,16 +129,16 @@ def cli_reference() -> str:
 
 
 def timeseries_reference() -> str:
-    """docs/reference/timeseries.md from ``uvdp_mj.result.ARRAYS`` and ``COLUMNS``."""
-    from uvdp_mj.result import ARRAYS, COLUMNS
-    from uvdp_mj.store import SCALAR_KEYS
+    """docs/reference/timeseries.md from ``uvdp_mj.simulation.result.ARRAYS`` and ``COLUMNS``."""
+    from uvdp_mj.simulation.result import ARRAYS, COLUMNS
+    from uvdp_mj.simulation.store import SCALAR_KEYS
 
     def shape(key: str) -> str:
         c = COLUMNS[key]
         return "(N,)" if key in SCALAR_KEYS else f"(N, {c})"
 
     out = [
-        _GENERATED.format(src="uvdp_mj.result.ARRAYS"),
+        _GENERATED.format(src="uvdp_mj.simulation.result.ARRAYS"),
         "",
         "# Time-series keys",
         "",

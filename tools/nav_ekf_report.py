@@ -26,11 +26,11 @@ import time
 
 import numpy as np
 
-from uvdp_mj.data import models_dir
+from uvdp_mj.core.data import models_dir
 from uvdp_mj.navigation.observers import EKF, ekf_imu, ekf_measure, run_observer
 from uvdp_mj.navigation.sensors import Seabed, generate, parse_sensors
 from uvdp_mj.navigation.truth import sinusoidal_trajectory
-from uvdp_mj.vehicle import describe, load_model
+from uvdp_mj.physics.vehicle import describe, load_model
 
 SEABED = Seabed(depth=130.0)
 TABLES = [

@@ -12,9 +12,9 @@ error windows refilled per 5000-step chunk (included in the time), for:
 * ``ekf``: the EKF on the same sensors (IMU propagation at 100 Hz, delayed-fix replay);
 * ``passive``: the passive observer on the same sensors.
 
-Against bare ``mj_step`` of models/rov6dof.xml called from compiled code (``uvdp_mj.bench``'s C
+Against bare ``mj_step`` of models/rov6dof.xml called from compiled code (``uvdp_mj.studies.bench``'s C
 loop) in the same process; with ``--closed-loop`` also the closed loop with ``truth`` of
-scenarios/paper_case.toml (``uvdp_mj.bench.bench``; compiles the loop on first use) and the
+scenarios/paper_case.toml (``uvdp_mj.studies.bench.bench``; compiles the loop on first use) and the
 estimated ratio (closed loop + EKF − empty) / closed loop, the issue's ≤ 1.5× goal. CPU time of
 this thread (``time.thread_time``), best of 5; printed, never asserted in a test.
 """
@@ -83,9 +83,9 @@ def _run(blk, eta, nu, nud, tau):
 def nav_bench(duration: float = 60.0, closed_loop: bool = False, repeats: int = 5) -> dict:
     import mujoco
 
-    from uvdp_mj import bench as B
-    from uvdp_mj.data import models_dir
-    from uvdp_mj.vehicle import describe, load_model
+    from uvdp_mj.core.data import models_dir
+    from uvdp_mj.physics.vehicle import describe, load_model
+    from uvdp_mj.studies import bench as B
 
     model = load_model(models_dir() / "rov6dof.xml")
     veh = describe(model)

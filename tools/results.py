@@ -57,7 +57,7 @@ def main(argv=None) -> int:
     if rc not in (0, 1):  # 1: a cell diverged — still a result to report
         return rc
     board = (out / "leaderboard.md").read_text()
-    from uvdp_mj.controller import get_controller_class
+    from uvdp_mj.control.controller import get_controller_class
 
     budget = []
     for name in ("pid", "smc", "drfnn"):

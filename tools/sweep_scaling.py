@@ -7,10 +7,10 @@ drfnn, ±30 % model mismatch):
 
 (a) **per-sample overhead** = (sample wall − loop wall) / loop wall in a warm worker (one that has
     run a sample already, so the compiled kernels are loaded and the modules imported): sample wall
-    is ``uvdp_mj.sweep.sweep_sample`` end to end (load and validate the scenario, build — the
+    is ``uvdp_mj.studies.sweep.sweep_sample`` end to end (load and validate the scenario, build — the
     MuJoCo model, the controller, the preallocated record —, run, summarise), loop wall the
     closed loop's own ``wall_time``; target ≤ 20 %.
-(b) **1 vs 2 local workers**: the campaign through ``uvdp_mj.study.map_jobs`` (the runner of
+(b) **1 vs 2 local workers**: the campaign through ``uvdp_mj.studies.study.map_jobs`` (the runner of
     ``uvdp sweep``) on 1 worker and on a 2-process spawn pool; "warm": the pool has run one
     sample per worker before the clock starts (steady-state throughput, what a long campaign
     sees); "cold": the pool's start-up (spawn, imports, kernel cache loads) included; target ≥ 1.8×.
@@ -41,8 +41,8 @@ sys.path.insert(0, str(REPO))
 
 def campaign(samples: int) -> tuple[str, list[tuple[int, dict]], tuple[str, ...]]:
     """(base, [(index, overrides)], sampled columns) of the paper-case sweep, as cmd_sweep."""
-    from uvdp_mj.scenario import load_sweep, read_toml
-    from uvdp_mj.study import derive_overrides
+    from uvdp_mj.config.scenario import load_sweep, read_toml
+    from uvdp_mj.studies.study import derive_overrides
 
     cfg = load_sweep(SWEEP, overrides=[f"samples={samples}"])
     base = str(cfg.base)
@@ -56,7 +56,7 @@ def campaign(samples: int) -> tuple[str, list[tuple[int, dict]], tuple[str, ...]
 
 def timed_sample(job: tuple) -> dict:
     """A sweep sample (the job of ``uvdp sweep``) with its wall time and the worker's pid."""
-    from uvdp_mj.sweep import sweep_sample
+    from uvdp_mj.studies.sweep import sweep_sample
 
     t0 = time.perf_counter()
     row = sweep_sample(*job)
@@ -80,7 +80,7 @@ def _measure(label: str, fn) -> dict:
 
 
 def _rows(jobs, workers=1, scheduler=None, pool=None) -> list[dict]:
-    from uvdp_mj.study import map_jobs
+    from uvdp_mj.studies.study import map_jobs
 
     rows = [None] * len(jobs)
     for i, row in map_jobs(timed_sample, jobs, workers, scheduler, pool):
@@ -117,9 +117,9 @@ def phases(base, camp, n: int) -> dict:
     """Where a warm sample's overhead goes: median seconds of load_scenario (read, override,
     validate), sim.build (the MuJoCo model from its XML, the controller and its preset, the
     preallocated record), sim.execute beyond the loop's own wall time, and summarize."""
-    from uvdp_mj import sim
-    from uvdp_mj.metrics import summarize
-    from uvdp_mj.scenario import load_scenario
+    from uvdp_mj.config.scenario import load_scenario
+    from uvdp_mj.simulation import sim
+    from uvdp_mj.simulation.metrics import summarize
 
     out: dict[str, list[float]] = {"load_scenario": [], "build": [], "execute_minus_loop": [],
                                    "summarize": [], "loop": []}  # fmt: skip
@@ -143,7 +143,7 @@ def phases(base, camp, n: int) -> dict:
 
 def local(base, camp, columns) -> dict:
     """(b) the campaign on 1 worker (in-process, warm) and on a 2-process pool, warm and cold."""
-    from uvdp_mj.study import process_pool
+    from uvdp_mj.studies.study import process_pool
 
     jobs = [(base, ov, i, columns) for i, ov in camp]
     _rows(jobs[:1])  # this process is warm

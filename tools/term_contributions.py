@@ -28,7 +28,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import uvdp_mj  # noqa: E402
-from uvdp_mj.metrics import summarize  # noqa: E402
+from uvdp_mj.simulation.metrics import summarize  # noqa: E402
 
 PAPER = ROOT / "scenarios" / "paper_case.toml"
 PRESETS = {

@@ -1,4 +1,4 @@
-"""The tether's cost per physics step and its measured stability limit (``uvdp_mj.tether``).
+"""The tether's cost per physics step and its measured stability limit (``uvdp_mj.physics.tether``).
 
     .venv/bin/python tools/tether_bench.py [--segments 20] [--steps 200000] [--json]
 
@@ -9,10 +9,10 @@
 2. **Cost**: µs per physics step (h = 1 ms, the substeps ``TetherConfig.params`` chooses) of
    ``tether_vehicle_step`` (attach point, anchor, the tether's substeps, body wrench: the closed
    loop's call) from a compiled loop, against bare ``mj_step`` of models/rov6dof.xml called from
-   compiled code (``uvdp_mj.bench``'s C loop) and from Python, in the same process; with
+   compiled code (``uvdp_mj.studies.bench``'s C loop) and from Python, in the same process; with
    ``--closed-loop`` also the untethered closed loop of scenarios/paper_case.toml
    (wall time, and the thread's CPU time, which a loaded shared machine inflates less)
-   (``uvdp_mj.bench.bench``; compiles the loop on first use). Wall-clock numbers: printed,
+   (``uvdp_mj.studies.bench.bench``; compiles the loop on first use). Wall-clock numbers: printed,
    never asserted in a test.
 """
 
@@ -31,7 +31,7 @@ from numba import njit
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from uvdp_mj import tether as T  # noqa: E402
+from uvdp_mj.physics import tether as T  # noqa: E402
 
 #: an armoured lift umbilical (stiff and heavy): the case that needs the most substeps
 ARMOURED = {
@@ -120,7 +120,7 @@ def _run_fluid(nsteps, pos, vc, amp, omega, k, cb, sb, ph, depth, ramp, out, scr
 
 def fluid_cost(segments: int = 20, components: int = 100, steps: int = 20_000) -> float:
     """µs per call of ``tether.fluid_at_nodes`` (current + an irregular sea at every node)."""
-    from uvdp_mj import ocean
+    from uvdp_mj.physics import ocean
 
     sea = ocean.realise_sea(np.random.default_rng(0), hs=2.0, tp=8.0, components=components)
     cfg = T.TetherConfig(**{**SETS["bluerov2"], "segments": segments})
@@ -174,7 +174,7 @@ def tether_bench(
     """Stability limits and µs per physics step (see the module docstring)."""
     import mujoco
 
-    from uvdp_mj import bench as B
+    from uvdp_mj.studies import bench as B
 
     out: dict = {"segments": segments, "h": h, "sets": {}}
     for name in SETS:

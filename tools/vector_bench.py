@@ -1,4 +1,4 @@
-"""Throughput of the vectorised environment (uvdp_mj.vector) against N separate processes.
+"""Throughput of the vectorised environment (uvdp_mj.envs.vector) against N separate processes.
 
     .venv/bin/python tools/vector_bench.py                      # N = 1 2 4 8, threads 1 2
     .venv/bin/python tools/vector_bench.py --n 1 4 --steps 100 --json out.json
@@ -49,8 +49,8 @@ sys.path.insert(0, str(REPO))
 import gymnasium as gym  # noqa: E402
 import mujoco  # noqa: E402
 
-import uvdp_mj.gym as ugym  # noqa: E402
-from uvdp_mj.vector import StationKeepingVectorEnv  # noqa: E402
+import uvdp_mj.envs.gym as ugym  # noqa: E402
+from uvdp_mj.envs.vector import StationKeepingVectorEnv  # noqa: E402
 
 
 class OneOfVector(gym.Env):
@@ -134,7 +134,7 @@ def gil_check(scenario) -> dict:
     (and the share of the chunk's time they cover) while it ran."""
     import threading
 
-    from uvdp_mj import loop as L
+    from uvdp_mj.simulation import loop as L
 
     v = StationKeepingVectorEnv(scenario, 1, threads=1)
     u = v.units[0]

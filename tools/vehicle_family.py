@@ -9,7 +9,7 @@ For each member × case × preset it prints the final position / attitude error,
 variation against pid ``default``'s on the same case (TV ratio) and the share of the second half
 of the run that any thruster sits at a limit, and the verdict against the bar (2 cm, 0.5°,
 TV ratio ≤ 10, saturation ≤ 5 %). ``--json PATH`` writes the rows. The family and its scaling
-rules: ``uvdp_mj/vehicle_family.py``.
+rules: ``uvdp_mj/studies/vehicle_family.py``.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from uvdp_mj.vehicle_family import CASES, PRESETS, SCALES, SHIPPED, family, run_case
+from uvdp_mj.studies.vehicle_family import CASES, PRESETS, SCALES, SHIPPED, family, run_case
 
 
 def main(argv=None) -> int:

@@ -3,8 +3,8 @@
 Python entry points (DESIGN.md §6)::
 
     scn = uvdp_mj.load_scenario("scenarios/paper_case.toml", overrides=["controller.params.gamma=30"])
-    result = uvdp_mj.run(scn)          # -> uvdp_mj.result.Result (named arrays)
-    env = uvdp_mj.env.load("scenarios/paper_case.toml", action="wrench")   # a dm_env environment
+    result = uvdp_mj.run(scn)          # -> uvdp_mj.simulation.result.Result (named arrays)
+    env = uvdp_mj.envs.env.load("scenarios/paper_case.toml", action="wrench")   # a dm_env environment
     ts = uvdp_mj.load_timeseries("runs/paper_case", ["t", "eta"])  # a run's timeseries.parquet
 """
 
@@ -18,21 +18,52 @@ import os as _os
 # wall with it, 0.63–0.73 s without; two sweep workers on two cores 0.78 of one's speed each.
 _os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-from uvdp_mj import _jit_cache  # noqa: E402,F401  (before any numba kernel is defined)
+import importlib as _importlib  # noqa: E402
+import importlib.abc as _abc  # noqa: E402
+import importlib.machinery as _machinery  # noqa: E402
+import sys as _sys  # noqa: E402
+
+from uvdp_mj._layers import MOVED as _MOVED  # noqa: E402
+from uvdp_mj.core import _jit_cache  # noqa: E402,F401  (before any numba kernel is defined)
+
+
+class _FormerPath(_abc.MetaPathFinder, _abc.Loader):
+    """``import uvdp_mj.simulation.sim`` (a path documented before the layers had folders) gives the module
+    at its place, ``uvdp_mj.simulation.sim`` — the same object, so patching either patches both."""
+
+    def find_spec(self, fullname, path=None, target=None):
+        head, _, leaf = fullname.partition(".")
+        if head == "uvdp_mj" and leaf in _MOVED:
+            return _machinery.ModuleSpec(fullname, self)
+        return None
+
+    def create_module(self, spec):
+        module = _importlib.import_module("uvdp_mj." + _MOVED[spec.name.split(".", 1)[1]])
+        spec.loader_state = (
+            module.__spec__
+        )  # the import system overwrites __spec__ with the alias's
+        return module
+
+    def exec_module(self, module):  # already executed at its own path: give it back its spec
+        module.__spec__ = module.__spec__.loader_state
+
+
+if not any(isinstance(f, _FormerPath) for f in _sys.meta_path):
+    _sys.meta_path.insert(0, _FormerPath())
 
 __all__ = ["load_scenario", "load_timeseries", "run", "__version__"]
 
 
 def load_scenario(path, overrides=None):
-    """Read and validate a scenario file (see uvdp_mj.scenario)."""
-    from uvdp_mj.scenario import load_scenario as _load
+    """Read and validate a scenario file (see uvdp_mj.config.scenario)."""
+    from uvdp_mj.config.scenario import load_scenario as _load
 
     return _load(path, overrides)
 
 
 def run(scenario, **kwargs):
-    """Run a scenario (a Scenario or a path) and return its Result (see uvdp_mj.sim.run)."""
-    from uvdp_mj.sim import run as _run
+    """Run a scenario (a Scenario or a path) and return its Result (see uvdp_mj.simulation.sim.run)."""
+    from uvdp_mj.simulation.sim import run as _run
 
     if not hasattr(scenario, "sim"):
         scenario = load_scenario(scenario)
@@ -40,7 +71,14 @@ def run(scenario, **kwargs):
 
 
 def load_timeseries(run_dir, keys=None, **kwargs):
-    """A run directory's recorded time series as {key: array} (see uvdp_mj.store)."""
-    from uvdp_mj.store import load_timeseries as _load
+    """A run directory's recorded time series as {key: array} (see uvdp_mj.simulation.store)."""
+    from uvdp_mj.simulation.store import load_timeseries as _load
 
     return _load(run_dir, keys, **kwargs)
+
+
+def __getattr__(name):
+    """``uvdp_mj.envs.env``, ``uvdp_mj.simulation.sim`` … as attributes too (imported on first use)."""
+    if name in _MOVED:
+        return _importlib.import_module("uvdp_mj." + name)
+    raise AttributeError(f"module 'uvdp_mj' has no attribute {name!r}")

@@ -15,7 +15,7 @@ import numpy as np
 from numba import njit
 from uvdp_mj.controllers.common import vehicle_scales
 
-from uvdp_mj.controller import KIND_PLUGIN, Controller, FastKernel, Preset
+from uvdp_mj.control.controller import KIND_PLUGIN, Controller, FastKernel, Preset
 
 
 @dataclass(frozen=True)
@@ -33,7 +33,7 @@ def default(context):
 
 @njit(cache=True)
 def pd_kernel(t, obs, J, params, state, cmd, internals):
-    """PD.step on flat arrays: obs (uvdp_mj.controller.OBS_*: η, η̇, ν, y_ref, ẏ_ref, ÿ_ref), J (6×6),
+    """PD.step on flat arrays: obs (uvdp_mj.control.controller.OBS_*: η, η̇, ν, y_ref, ẏ_ref, ÿ_ref), J (6×6),
     params = [Kp (6), Kd (6), W − B, W r_g − B r_b (3)] (PD.fast_kernel); state, internals: empty."""
     for j in range(6):  # τ = Jᵀ (Kp e + Kd ė)
         acc = 0.0
@@ -63,7 +63,9 @@ class PD(Controller):
         W, B = vehicle.weight, vehicle.buoyancy  # N
         self.dW, self.m = W - B, W * np.asarray(vehicle.r_g) - B * np.asarray(vehicle.r_b)  # N, N·m
 
-    def step(self, obs):  # obs: uvdp_mj.controller.Observation (m, rad, s); returns τ (N, N·m)
+    def step(
+        self, obs
+    ):  # obs: uvdp_mj.control.controller.Observation (m, rad, s); returns τ (N, N·m)
         e = obs.y_ref - obs.eta
         e[3:] = (e[3:] + np.pi) % (2 * np.pi) - np.pi
         tau = obs.J.T @ (self.Kp * e + self.Kd * (obs.y_ref_dot - obs.eta_dot))

@@ -8,7 +8,7 @@ then, so every simulation is sent to the Python engine, which calls the same sta
 import os
 
 if os.environ.get("NUMBA_DISABLE_JIT") == "1":
-    import uvdp_mj.sim as _sim
+    import uvdp_mj.simulation.sim as _sim
 
     _execute = _sim.execute
 

@@ -20,7 +20,7 @@ docstring for the calls and the rules)::
                          control_period=Tc)
 """
 
-from uvdp_mj import _jit_cache  # noqa: F401  (before any numba kernel is defined)
+from uvdp_mj.core import _jit_cache  # noqa: F401  (before any numba kernel is defined)
 from uvdp_mj.navigation.sensors import (
     KINDS,
     Measurements,

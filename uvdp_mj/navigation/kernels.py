@@ -9,7 +9,7 @@ import math
 import numpy as np
 from numba import njit
 
-from uvdp_mj.kinematics import euler_from_rotation, rotation_from_quat, rzyx, skew, tzyx
+from uvdp_mj.physics.kinematics import euler_from_rotation, rotation_from_quat, rzyx, skew, tzyx
 
 K_USBL, K_DVL, K_DEPTH, K_AHRS, K_IMU, K_GPS = 0, 1, 2, 3, 4, 5
 KIND_CODE = {
@@ -56,7 +56,7 @@ NX, NE, MV = 17, 16, 8
 # ==================================================================================================
 # small numba helpers
 # ==================================================================================================
-_skew = skew  # S(a) b = a × b (uvdp_mj.kinematics, Fossen 2021 eq. 2.10)
+_skew = skew  # S(a) b = a × b (uvdp_mj.physics.kinematics, Fossen 2021 eq. 2.10)
 
 
 @njit(cache=True)

@@ -20,7 +20,6 @@ import math
 import numpy as np
 from numba import njit
 
-from uvdp_mj.kinematics import euler_from_rotation, rotation_from_quat, rzyx
 from uvdp_mj.navigation.kernels import (
     I_ISIZE,
     MV,
@@ -54,6 +53,7 @@ from uvdp_mj.navigation.sensors import (
     SP_TX,
     G,
 )
+from uvdp_mj.physics.kinematics import euler_from_rotation, rotation_from_quat, rzyx
 
 K_USBL, K_DVL, K_DEPTH, K_AHRS, K_IMU, K_GPS = 0, 1, 2, 3, 4, 5
 OBS_TRUTH, OBS_EKF, OBS_PASSIVE = 0, 1, 2

@@ -41,7 +41,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from uvdp_mj.errors import UvdpInputError
+from uvdp_mj.core.errors import UvdpInputError
 from uvdp_mj.navigation import loopkernels as lk
 from uvdp_mj.navigation.kernels import I_NB, I_NL, MV
 from uvdp_mj.navigation.sensors import (

@@ -90,7 +90,6 @@ import math
 
 import numpy as np
 
-from uvdp_mj.kinematics import euler_from_rotation, rotation_from_quat, tzyx
 from uvdp_mj.navigation.kernels import (  # noqa: F401 (re-exported)
     I_ISIZE,
     I_NB,
@@ -156,6 +155,7 @@ from uvdp_mj.navigation.sensors import (
     janus_directions,
     rot_zyx,
 )
+from uvdp_mj.physics.kinematics import euler_from_rotation, rotation_from_quat, tzyx
 
 G0 = 9.81
 assert set(KIND_CODE) == set(KINDS)
@@ -299,7 +299,7 @@ def _nominal_from(eta, nu):
     R = rot_zyx(*eta[3:6])
     x[:3] = eta[:3]
     x[3:6] = R @ nu[:3]
-    from uvdp_mj.kinematics import quat_from_euler
+    from uvdp_mj.physics.kinematics import quat_from_euler
 
     x[6:10] = quat_from_euler(*eta[3:6])
     return x
@@ -464,7 +464,7 @@ class EKFReference(EKF):
 
     def reset(self, vehicle, sensors, params=None, rng=None):
         super().reset(vehicle, sensors, params, rng)
-        from uvdp_mj.kinematics import rotation_from_quat as rq
+        from uvdp_mj.physics.kinematics import rotation_from_quat as rq
 
         self.p = self.x[:3].copy()
         self.v = self.x[3:6].copy()
@@ -695,7 +695,7 @@ class EKFReference(EKF):
         return np.concatenate([self.p, th]), np.concatenate([vb, w]), np.sqrt(np.maximum(var, 0.0))
 
     def error_state(self, eta, nu):
-        from uvdp_mj.kinematics import quat_from_euler
+        from uvdp_mj.physics.kinematics import quat_from_euler
 
         self.x[:3], self.x[3:6] = self.p, self.v
         th = euler_from_rotation.py_func(self.R)

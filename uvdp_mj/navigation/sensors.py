@@ -15,7 +15,7 @@ Common keys (every kind):
   tau = s}``: b = constant + x, x a random walk (x_{j+1} = x_j + σ√Δ ξ, σ in unit/√s, x_0 = 0) or a
   first-order Gauss–Markov process (stationary σ, time constant τ, discretised exactly:
   x_{j+1} = e^{−Δ/τ} x_j + σ√(1 − e^{−2Δ/τ}) ξ, x_0 ~ N(0, σ²); Fossen 2021 §10.3 writes the same
-  process for the current, ``uvdp_mj.ocean``), Δ = 1/rate, ξ ~ N(0, 1);
+  process for the current, ``uvdp_mj.physics.ocean``), Δ = 1/rate, ξ ~ N(0, 1);
 - ``dropout`` — ``{probability = p, burst = L}``: a two-state Markov chain (Gilbert 1960) per
   channel (per beam for the DVL) with stationary loss probability p and mean burst length L samples:
   P(lost → ok) = 1/L, P(ok → lost) = p / (L (1 − p)); needs p ≤ L/(L + 1);
@@ -72,7 +72,7 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from uvdp_mj.errors import UvdpInputError
+from uvdp_mj.core.errors import UvdpInputError
 
 G = 9.81  # m/s² (the MJCF's gravity, DESIGN.md §1)
 KINDS = ("dvl", "usbl", "depth", "ahrs", "imu", "gps")

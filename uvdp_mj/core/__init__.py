@@ -1,0 +1,4 @@
+"""The foundation: errors (``UvdpInputError``), the shipped data (models, scenarios), the numba
+cache folder. Imports nothing of uvdp_mj.
+
+Layering: uvdp_mj/_layers.py."""

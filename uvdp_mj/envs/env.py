@@ -1,0 +1,299 @@
+"""A dm_env environment over the same plant: ``uvdp_mj.envs.env.load(scenario_path, action=...)``.
+
+dm_control style: a thin ``DPPhysics`` (dm_control ``mujoco.Physics`` whose ``step`` runs the
+project's split step — exact added mass, damping, buoyancy, current, thrusters, dead-zones — instead
+of a bare ``mj_step``) and a ``DPTask`` holding the scenario, its sensor noise and the reward. The
+agent's action replaces the controller: a body wrench τ (6, N and N·m) with ``action="wrench"``, or
+thrusts (n, N) with ``action="thrusts"``, held for one environment step. The action spec's bounds
+are ``uvdp_mj.envs.agent.action_bounds``: ±the vehicle's capacity per DOF (the largest |τ_i| the
+minimum-norm allocation delivers on DOF i alone within the thrust limits, the smaller sign; the
+rule Gymnasium's normalisation and the vehicle-aware presets use too) or each thruster's
+[min_thrust, max_thrust]. One environment step is one
+control period: the scenario's ``sim.control_period`` unless ``control_period`` is given (a whole
+number of physics steps; at the scenario's 1 ms an episode has duration/1 ms steps, so give e.g.
+``control_period=0.1``). ``uvdp_mj.envs.gym`` is the Gymnasium interface on the same machinery.
+
+Observation (``OBSERVATION``; each a float64 6-vector, bounds in ``observation_bounds()``, values
+clipped to them), what a controller sees — *measured*, with the scenario's ``[plant.sensors]``
+white noise (seeded; none when the scenario declares none):
+
+* ``eta`` (m, rad): η = [x, y, z, φ, θ, ψ], NED position and ZYX Euler angles, ψ wrapped to
+  (−π, π]; bounds ±1e4 m (the loop's divergence limit), ±π, ±π/2, ±π;
+* ``eta_dot`` (m/s, rad/s): η̇ = J(η)ν; ±1e3 (the loop's velocity limit);
+* ``nu`` (m/s, rad/s): ν = [u, v, w, p, q, r], body (FRD) velocity; ±1e3;
+* ``y_ref`` (m, rad): the pre-filtered reference (eq. 6), angles wrapped; bounds as ``eta``;
+* ``y_ref_dot`` (m/s, rad/s): its rate; ±1e3;
+* ``error`` (m, rad): y_ref − η, angles wrapped; ±2e4 m, ±π.
+
+Noise as in the loop: η and η̇ get independent Gaussian noise of ``position_std`` (m),
+``attitude_std`` (deg → rad), ``velocity_std`` (m/s, and deg/s → rad/s on the Euler rates); ν is
+the one consistent with the measured η̇, ν = J(η_meas)⁻¹ η̇_meas; ``error`` uses the measured η.
+The true state is ``DPTask.true_state(physics)`` (same names; Gymnasium: ``info``).
+
+Observation, noise, true state, reward and action bounds are ``uvdp_mj.envs.agent``'s, the one
+implementation that the Gymnasium and vector environments call too.
+
+Reward (``Reward``, computed from the *true* state): dm_control's ``rewards.tolerance`` on the
+position-error norm (1 inside ``pos_band`` = 5 cm, smooth outside, 0.1 at ``pos_margin`` = 1 m
+beyond) times the same on the attitude-error norm (1 inside 1°, 0.1 at 0.2 rad beyond), minus
+``action_cost`` × the mean square of the normalised action (0 by default): r ∈ [−action_cost, 1].
+An episode ends at the scenario's duration, or on a divergence (discount 0).
+"""
+
+from __future__ import annotations
+
+import collections
+import copy
+import os
+
+import mujoco
+import numpy as np
+
+# headless by default: dm_control otherwise probes GLFW/X11 on import and warns without a display
+if "DISPLAY" not in os.environ:
+    os.environ.setdefault("MUJOCO_GL", "egl")
+
+from dm_control import mujoco as dm_mujoco  # noqa: E402
+from dm_control.rl import control  # noqa: E402
+from dm_control.suite import base  # noqa: E402
+from dm_env import specs  # noqa: E402
+
+from uvdp_mj.config.scenario import load_scenario
+from uvdp_mj.control.controller import Controller
+from uvdp_mj.envs import agent
+from uvdp_mj.physics.plant import body_state
+from uvdp_mj.simulation import loop as L
+from uvdp_mj.simulation import sim as simmod
+
+# one implementation of the observation, noise, reward and action scaling (uvdp_mj.envs.agent), shared
+# with uvdp_mj.envs.gym and uvdp_mj.envs.vector; re-exported here (the dm_env interface's names)
+OBSERVATION = agent.OBSERVATION
+observation_bounds = agent.observation_bounds
+Reward = agent.Reward
+RewardFn = agent.RewardFn
+action_bounds = agent.action_bounds
+_BOUNDS = observation_bounds()
+
+
+class _ActionHolder(Controller):
+    """The 'controller' of the environment: returns the agent's last action."""
+
+    name = "agent"
+    Params = object
+
+    def __init__(self, command: str, size: int):
+        self.params = None
+        self.command = command
+        self.action = np.zeros(size)
+
+    def reset(self, vehicle, rng, control_period):
+        self.action[:] = 0.0
+
+    def step(self, obs):
+        return self.action
+
+
+class DPPhysics(dm_mujoco.Physics):
+    """dm_control Physics whose ``step`` is the project's split step (see uvdp_mj.simulation.loop)."""
+
+    _sim: simmod.Simulation
+    _pristine: L.LoopData
+    _holder: _ActionHolder
+
+    def attach(self, sim: simmod.Simulation, holder: _ActionHolder) -> None:
+        self._sim = sim
+        self._holder = holder
+        self._pristine = copy.deepcopy(sim.loop)
+        self._qpos0 = sim.data.qpos.copy()
+        self._qvel0 = sim.data.qvel.copy()
+
+    def restart(self) -> None:
+        """Back to the scenario's initial state (loop arrays, MuJoCo state)."""
+        fresh = copy.deepcopy(self._pristine)
+        for name in vars(fresh):
+            setattr(self._sim.loop, name, getattr(fresh, name))
+        self._holder.action[:] = 0.0
+        with self.reset_context():
+            self.data.qpos[:] = self._qpos0
+            self.data.qvel[:] = self._qvel0
+
+    def step(self, nstep: int = 1) -> None:
+        Ld = self._sim.loop
+        k_end = min(int(Ld.I[L.I_K]) + nstep, self._sim.n_steps)
+        L.run_python(self.model.ptr, self.data.ptr, Ld, k_end, self._holder, [])
+
+    def pose(self):
+        """(η, ν, η̇) of the current MuJoCo state (ψ continuous, as in the loop)."""
+        Ld = self._sim.loop
+        eta, nu, eta_dot, R = np.zeros(6), np.zeros(6), np.zeros(6), np.zeros((3, 3))
+        body_state(self.data.qpos, self.data.qvel, Ld.I[L.I_QPOS], Ld.I[L.I_QVEL],
+                   Ld.F[L.F_PSI_PREV], R, eta, nu, eta_dot)  # fmt: skip
+        return eta, nu, eta_dot
+
+    @property
+    def time_now(self) -> float:
+        """Simulated time of the loop (s)."""
+        return int(self._sim.loop.I[L.I_K]) * self._sim.scenario.sim.timestep
+
+    @property
+    def diverged(self) -> bool:
+        return int(self._sim.loop.I[L.I_STATUS]) != L.ST_OK
+
+
+def _clip(obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Each observation clipped to its bounds (``uvdp_mj.envs.agent.clip_rows``)."""
+    return _named(agent.clip_rows(agent.as_row(obs)))
+
+
+def _named(row: np.ndarray) -> dict[str, np.ndarray]:
+    return collections.OrderedDict((k, v.copy()) for k, v in agent.as_dict(row).items())
+
+
+class DPTask(base.Task):
+    """Station keeping / tracking of the scenario's reference with the agent's command."""
+
+    def __init__(
+        self, scenario, action: str, n_thrusters: int, random=None, reward: RewardFn | None = None
+    ):
+        super().__init__(random=random)
+        self.scenario = scenario
+        self.action_kind = action
+        self.n_thrusters = n_thrusters
+        self.reward = reward if reward is not None else Reward()
+        #: the sensor noise's generator (uvdp_mj.envs.gym replaces it with its seeded ``np_random``)
+        self.noise_rng = np.random.default_rng(scenario.scenario.seed)
+        self.noise_std = agent.noise_std(scenario.plant.sensors)
+        #: (low, high) of the physical action (``uvdp_mj.envs.agent.action_bounds``; set by make_parts)
+        self.action_bounds: tuple[np.ndarray, np.ndarray] = (np.zeros(0), np.zeros(0))
+
+    def initialize_episode(self, physics: DPPhysics) -> None:
+        physics.restart()
+
+    def before_step(self, action, physics: DPPhysics) -> None:
+        physics._holder.action[:] = action
+
+    def action_spec(self, physics: DPPhysics):
+        """The physical action's bounds: ``uvdp_mj.envs.agent.action_bounds`` (the capacity rule that
+        Gymnasium's normalisation uses too)."""
+        lo, hi = self.action_bounds
+        name = "thrusts" if self.action_kind == "thrusts" else "wrench"
+        return specs.BoundedArray(lo.shape, float, lo, hi, name=name)
+
+    def observation_spec(self, physics: DPPhysics):
+        """Named, bounded 6-vectors (units in ``OBSERVATION`` and the module docstring)."""
+        return collections.OrderedDict(
+            (k, specs.BoundedArray((6,), np.float64, lo, hi, name=k))
+            for k, (lo, hi) in _BOUNDS.items()
+        )
+
+    def true_row(self, physics: DPPhysics) -> np.ndarray:
+        """The true state as a flat (36) row, unclipped (``uvdp_mj.envs.agent.true_state_row``)."""
+        Ld = physics._sim.loop
+        out = np.zeros(36)
+        agent.true_state_row(physics.data.qpos, physics.data.qvel, Ld.I, Ld.F, Ld.V6,
+                             np.zeros((3, 3)), out)  # fmt: skip
+        return out
+
+    def true_state(self, physics: DPPhysics) -> dict[str, np.ndarray]:
+        """The observation's quantities without sensor noise."""
+        return _named(self.true_row(physics))
+
+    def measure(self, true: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """The measured observation: the scenario's sensor noise on η and η̇ (module docstring)."""
+        noise = agent.draw_noise(self.noise_std, self.noise_rng)
+        return _named(agent.measure_rows(agent.as_row(true)[None], [noise])[0])
+
+    def normalised(self, action: np.ndarray) -> np.ndarray:
+        """A physical action (N, N·m) as a fraction of its bound (``uvdp_mj.envs.agent.normalise``)."""
+        return agent.normalise(action, self.action_bounds)
+
+    def get_observation(self, physics: DPPhysics):
+        return self.measure(self.true_state(physics))
+
+    def get_reward(self, physics: DPPhysics) -> float:
+        true = agent.clip_rows(self.true_row(physics))
+        a = self.normalised(physics._holder.action)
+        return float(agent.rewards(self.reward, true[None], a[None])[0])
+
+    def get_termination(self, physics: DPPhysics):
+        if physics.diverged:
+            return 0.0
+        return None
+
+
+def action_scale(vehicle, action: str) -> tuple[np.ndarray, np.ndarray]:
+    """(negative-side, positive-side) magnitudes that a normalised action ±1 maps to: the
+    bounds of ``uvdp_mj.envs.agent.action_bounds`` as magnitudes (−low, high)."""
+    lo, hi = agent.action_bounds(vehicle, action)
+    return -lo, hi
+
+
+def with_overrides(overrides, extra: dict) -> dict:
+    """``overrides`` (a ``--set`` list or a dict, as ``load_scenario`` takes) with ``extra`` added."""
+    from uvdp_mj.config.scenario import _split_override
+
+    out: dict = {}
+    if isinstance(overrides, dict):
+        out.update(overrides)
+    else:
+        for item in overrides or []:
+            key, value = _split_override(item)
+            out[key] = value
+    out.update(extra)
+    return out
+
+
+def make_parts(
+    scenario_path,
+    action: str = "wrench",
+    overrides=None,
+    reward: RewardFn | None = None,
+) -> tuple[DPPhysics, DPTask]:
+    """The Physics and Task of an environment (``load`` and ``uvdp_mj.envs.gym`` wrap them)."""
+    if action not in ("wrench", "thrusts"):
+        raise ValueError("action must be 'wrench' or 'thrusts'")
+    scn = load_scenario(scenario_path, overrides)
+    from uvdp_mj.envs.agent import refuse_navigation
+
+    refuse_navigation(scn, "dm_env/Gymnasium environment")
+    holder = _ActionHolder(action, 6)
+    sim = simmod.build(scn, controller=holder)
+    n = sim.vehicle.n_thrusters
+    if action == "thrusts":
+        holder.action = np.zeros(n)
+    physics = DPPhysics.from_model(dm_mujoco.wrapper.MjModel(sim.model))
+    # the Physics must step the Simulation's own model/data, from the scenario's initial state
+    physics.data.qpos[:] = sim.data.qpos
+    physics.data.qvel[:] = sim.data.qvel
+    mujoco.mj_forward(physics.model.ptr, physics.data.ptr)
+    sim.model, sim.data = physics.model.ptr, physics.data.ptr
+    physics.attach(sim, holder)
+    task = DPTask(scn, action, n, random=scn.scenario.seed, reward=reward)
+    task.action_bounds = agent.action_bounds(sim.vehicle, action)
+    return physics, task
+
+
+def load(
+    scenario_path,
+    action: str = "wrench",
+    overrides=None,
+    *,
+    control_period: float | None = None,
+    reward: RewardFn | None = None,
+) -> control.Environment:
+    """A dm_env environment for the scenario; ``action`` is "wrench" (6) or "thrusts" (n).
+
+    control_period (s): one environment step (default the scenario's ``sim.control_period``);
+    reward: a ``Reward`` (default ``Reward()``) or a callable (true state, normalised action).
+    """
+    sets = overrides
+    if control_period is not None:
+        sets = with_overrides(overrides, {"sim.control_period": float(control_period)})
+    physics, task = make_parts(scenario_path, action, sets, reward)
+    scn = task.scenario
+    return control.Environment(
+        physics,
+        task,
+        time_limit=scn.scenario.duration,
+        control_timestep=scn.sim.control_period,  # dm_control checks it is a whole multiple
+    )

@@ -1,0 +1,383 @@
+"""Static figures of a run (matplotlib, Agg; the ``plots`` extra), after the paper's Figs. 4–8.
+
+=======================  ===================================================================
+file                     content
+=======================  ===================================================================
+fig4_reference.png       y_ref per DOF (pre-filter output) with the setpoint y_d dashed
+fig5_trajectory3d.png    the 3-D path η[:3] and the y_ref path, NED with z down
+fig6_pose.png            η vs y_ref per DOF (6 subplots); ``compare`` runs overlaid
+fig7_z.png               the extensional error z = ė + λe per DOF; ``compare`` runs overlaid
+fig8_inputs.png          τ_cmd and τ_applied per DOF, and the thrusts; ``compare`` runs overlaid
+fig9_wave_spectrum.png   with ``[plant.waves]``: the realised elevation spectrum at the vehicle
+                         (Welch, after the ramp) and of the drawn components, against the
+                         JONSWAP target; the recorded elevation below
+=======================  ===================================================================
+
+Angles are plotted in degrees (axis labels carry units: m, deg, m/s, deg/s, N, N·m). Figures are
+drawn on ``matplotlib.figure.Figure`` with the Agg canvas: no pyplot, no global backend change.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from uvdp_mj.core.errors import UvdpInputError
+
+DOF_LABELS = ("x", "y", "z", "φ (roll)", "θ (pitch)", "ψ (yaw)")
+POSE_UNITS = ("m", "m", "m", "deg", "deg", "deg")
+RATE_UNITS = ("m/s", "m/s", "m/s", "deg/s", "deg/s", "deg/s")
+FORCE_LABELS = ("X (surge)", "Y (sway)", "Z (heave)", "K (roll)", "M (pitch)", "N (yaw)")
+FORCE_UNITS = ("N", "N", "N", "N·m", "N·m", "N·m")
+DPI = 110
+#: fixed margins (fractions of the figure) instead of constrained layout: ~40 % faster to draw
+MARGINS = dict(left=0.08, right=0.985, bottom=0.07, top=0.93, wspace=0.22, hspace=0.16)
+#: at most this many points per line (a stride; a figure is ~1200 px wide)
+MAX_POINTS = 4000
+
+
+def require_matplotlib() -> None:
+    """Raise a clear UvdpInputError when matplotlib (the ``plots`` extra) is not installed."""
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        raise UvdpInputError(
+            "figures need matplotlib: pip install 'uvdp-mj[plots]' (or run with --no-plots)"
+        ) from None
+
+
+def _figure(figsize, **margins):
+    require_matplotlib()
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=figsize, dpi=DPI)
+    FigureCanvasAgg(fig)
+    fig.subplots_adjust(**{**MARGINS, **margins})
+    return fig
+
+
+def _deg(a: np.ndarray) -> np.ndarray:
+    out = np.array(a, dtype=float)
+    out[:, 3:6] = np.rad2deg(out[:, 3:6])
+    return out
+
+
+def _save(fig, path: Path) -> Path:
+    fig.savefig(path, dpi=DPI)
+    return path
+
+
+class _Thin:
+    """A read-only view of a Result with every array strided to at most MAX_POINTS rows."""
+
+    def __init__(self, result):
+        self._r = result
+        self._k = max(1, int(np.ceil(len(result.t) / MAX_POINTS)))
+
+    def __getattr__(self, name):
+        v = getattr(self._r, name)
+        if isinstance(v, np.ndarray) and v.ndim >= 1 and len(v) == len(self._r.t):
+            if self._k > 1:
+                idx = np.r_[np.arange(0, len(v), self._k), len(v) - 1]
+                return v[idx]
+        return v
+
+
+def _runs(result, compare) -> list[tuple[str, object]]:
+    main = f"{result.controller}" if result.controller else "run"
+    runs = [(main, result)]
+    for label, res in (compare or {}).items():
+        runs.append((label, _Thin(res)))
+    return runs
+
+
+def _style(i: int) -> dict:
+    """Run i's line style: the main run solid, compare variants dashed on top of it, so a variant
+    that coincides with the main run (e.g. the paper case without its NN) stays visible as such."""
+    return {"color": f"C{i}", "ls": "-" if i == 0 else (0, (5, 3))}
+
+
+def fig_reference(result, path: Path) -> Path:
+    fig = _figure((10, 7))
+    axes = fig.subplots(3, 2, sharex=True).T.ravel()
+    ref, sp = _deg(result.eta_ref), _deg(result.setpoint)
+    for j, ax in enumerate(axes):
+        ax.plot(result.t, ref[:, j], color="C0", label="y_ref")
+        ax.plot(result.t, sp[:, j], color="k", ls="--", lw=0.8, label="y_d")
+        ax.set_ylabel(f"{DOF_LABELS[j]} ({POSE_UNITS[j]})")
+        ax.grid(alpha=0.3)
+    for ax in (axes[2], axes[5]):
+        ax.set_xlabel("time (s)")
+    axes[0].legend(loc="lower right", fontsize=8)
+    fig.suptitle(f"Fig. 4 — reference trajectory y_ref ({result.scenario})")
+    return _save(fig, path)
+
+
+def fig_trajectory3d(result, path: Path, compare=None) -> Path:
+    fig = _figure((8, 7), left=0.02, right=0.95, bottom=0.04, top=0.95)
+    ax = fig.add_subplot(projection="3d")
+    for i, (label, res) in enumerate(_runs(result, compare)):
+        ax.plot(res.eta[:, 0], res.eta[:, 1], res.eta[:, 2], **_style(i), label=label)
+    ax.plot(
+        result.eta_ref[:, 0],
+        result.eta_ref[:, 1],
+        result.eta_ref[:, 2],
+        color="0.5",
+        ls="--",
+        lw=1,
+        label="y_ref",
+    )
+    ax.scatter(*result.eta[0, :3], color="k", marker="o", label="start")
+    sp = result.setpoint[-1]
+    ax.scatter(sp[0], sp[1], sp[2], color="r", marker="*", s=80, label="y_d")
+    ax.set_xlabel("x north (m)")
+    ax.set_ylabel("y east (m)")
+    ax.set_zlabel("z down (m)")
+    ax.invert_zaxis()  # NED: depth grows downwards
+    ax.legend(fontsize=8)
+    ax.set_title(f"Fig. 5 — 3-D trajectory, NED ({result.scenario})")
+    return _save(fig, path)
+
+
+def fig_pose(result, path: Path, compare=None) -> Path:
+    fig = _figure((11, 8))
+    axes = fig.subplots(3, 2, sharex=True).T.ravel()
+    ref = _deg(result.eta_ref)
+    runs = [(label, _deg(res.eta), res.t) for label, res in _runs(result, compare)]
+    for j, ax in enumerate(axes):
+        ax.plot(result.t, ref[:, j], color="k", ls="--", lw=1, label="y_ref")
+        for i, (label, eta, t) in enumerate(runs):
+            ax.plot(t, eta[:, j], **_style(i), lw=1.2, label=f"η ({label})")
+        ax.set_ylabel(f"{DOF_LABELS[j]} ({POSE_UNITS[j]})")
+        ax.grid(alpha=0.3)
+    for ax in (axes[2], axes[5]):
+        ax.set_xlabel("time (s)")
+    axes[0].legend(loc="lower right", fontsize=8)
+    fig.suptitle(f"Fig. 6 — pose η vs reference y_ref ({result.scenario})")
+    return _save(fig, path)
+
+
+def fig_z(result, path: Path, compare=None) -> Path:
+    fig = _figure((11, 8))
+    axes = fig.subplots(3, 2, sharex=True).T.ravel()
+    runs = [(label, _deg(res.z), res.t) for label, res in _runs(result, compare)]
+    for j, ax in enumerate(axes):
+        for i, (label, z, t) in enumerate(runs):
+            ax.plot(t, z[:, j], **_style(i), lw=1.1, label=label)
+        ax.axhline(0.0, color="k", lw=0.6)
+        ax.set_ylabel(f"z {DOF_LABELS[j]} ({RATE_UNITS[j]})")
+        ax.grid(alpha=0.3)
+    for ax in (axes[2], axes[5]):
+        ax.set_xlabel("time (s)")
+    axes[0].legend(loc="upper right", fontsize=8)
+    fig.suptitle(f"Fig. 7 — extensional error z = ė + λe ({result.scenario})")
+    return _save(fig, path)
+
+
+def fig_inputs(result, path: Path, vehicle: dict | None = None, compare=None) -> Path:
+    """Fig. 8. ``vehicle`` (optional, ``output.vehicle_geometry``): thrust limits drawn as dotted
+    lines and fault onsets as vertical lines. ``compare`` ({label: Result}, e.g. ``uvdp compare``'s
+    other controllers): every run overlaid — τ_cmd (solid, one colour per run) and τ_applied
+    (dotted, same colour) per DOF, and every run's thrusts in its colour."""
+    return _save(inputs_figure(result, vehicle, compare), path)
+
+
+def inputs_figure(result, vehicle: dict | None = None, compare=None):
+    """The Figure of ``fig_inputs`` (its axes: 6 DOF panels, then the thrusts)."""
+    vehicle = vehicle or {}
+    runs = _runs(result, compare)
+    overlay = len(runs) > 1
+    fig = _figure((11, 10.5), hspace=0.22, bottom=0.1, top=0.94)
+    grid = fig.add_gridspec(4, 2)
+    for j in range(6):
+        ax = fig.add_subplot(grid[j % 3, j // 3])
+        if not overlay:
+            ax.plot(result.t, result.tau_cmd[:, j], color="C0", lw=1.0, label="τ_cmd")
+            ax.plot(result.t, result.tau_applied[:, j], color="C1", lw=1.0, ls="--",
+                    label="τ_applied")  # fmt: skip
+        else:
+            for i, (label, res) in enumerate(runs):
+                ax.plot(res.t, res.tau_cmd[:, j], color=f"C{i}", lw=1.0, label=f"τ_cmd ({label})")
+                ax.plot(res.t, res.tau_applied[:, j], color=f"C{i}", lw=0.9, ls=":",
+                        label=f"τ_applied ({label})")  # fmt: skip
+        ax.set_ylabel(f"{FORCE_LABELS[j]} ({FORCE_UNITS[j]})")
+        ax.grid(alpha=0.3)
+        if j == 0:
+            ax.legend(loc="upper right", fontsize=7 if overlay else 8)
+    ax = fig.add_subplot(grid[3, :])
+    if not overlay:
+        for i, name in enumerate(result.thruster_names):
+            ax.plot(result.t, result.thrust[:, i], lw=0.9, label=name)
+    else:  # every thruster of a run in the run's colour: which controller works its thrusters
+        for i, (label, res) in enumerate(runs):
+            for k in range(res.thrust.shape[1]):
+                ax.plot(res.t, res.thrust[:, k], color=f"C{i}", lw=0.7, alpha=0.7,
+                        label=f"thrusts ({label})" if k == 0 else None)  # fmt: skip
+    bounds = {b for pair in vehicle.get("thrust_limits", []) for b in pair if b is not None}
+    for k, b in enumerate(sorted(bounds)):
+        ax.axhline(b, color="k", ls=":", lw=1.0, label="thrust limit" if k == 0 else None)
+    for k, (at, thruster, kind) in enumerate(vehicle.get("faults", [])):
+        ax.axvline(at, color="r", ls="--", lw=1.0, label="fault" if k == 0 else None)
+        ax.annotate(f" {thruster} {kind}", (at, 1.0), xycoords=("data", "axes fraction"),
+                    va="top", fontsize=7, color="r")  # fmt: skip
+    ax.set_ylabel("thrust (N)")
+    ax.set_xlabel("time (s)")
+    ax.grid(alpha=0.3)
+    if result.thruster_names:  # below the axes: the thrusts fill the plot
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.28), fontsize=7, ncols=5)
+    who = ", ".join(label for label, _ in runs) if overlay else result.controller
+    fig.suptitle(f"Fig. 8 — control inputs ({result.scenario}, {who})")
+    return fig
+
+
+def welch_spectrum(x: np.ndarray, dt: float, segment: float) -> tuple[np.ndarray, np.ndarray]:
+    """One-sided power spectrum of x (unit²·s/rad) against ω (rad/s): Welch, Hann windows of
+    ``segment`` s with 50 % overlap, mean removed; ∫S dω ≈ the variance of x (numpy only)."""
+    x = np.asarray(x, float)
+    x = x[np.isfinite(x)]
+    n = int(min(len(x), max(16, round(segment / dt))))
+    if len(x) < 16:
+        return np.zeros(0), np.zeros(0)
+    win = np.hanning(n)
+    step = max(1, n // 2)
+    starts = range(0, len(x) - n + 1, step)
+    acc = np.zeros(n // 2 + 1)
+    for i in starts:
+        seg = x[i : i + n]
+        acc += np.abs(np.fft.rfft((seg - seg.mean()) * win)) ** 2
+    p = acc / len(starts) * dt / np.sum(win**2)  # two-sided density per Hz
+    p[1:-1] *= 2.0  # one-sided
+    f = np.fft.rfftfreq(n, dt)
+    return 2.0 * np.pi * f, p / (2.0 * np.pi)  # per rad/s
+
+
+def realised_wave_spectrum(result) -> tuple[np.ndarray, np.ndarray]:
+    """(ω, S) of the recorded wave elevation after the ramp (Welch, 8 Tp segments), or empty."""
+    w = getattr(result, "waves", None)
+    if not w:
+        return np.zeros(0), np.zeros(0)
+    t = np.asarray(result.t)
+    keep = (t >= w["ramp_time"]) & np.isfinite(result.wave_elevation)
+    if keep.sum() < 16:
+        return np.zeros(0), np.zeros(0)
+    dt = float(np.median(np.diff(t[keep])))
+    return welch_spectrum(result.wave_elevation[keep], dt, 8.0 * w["tp"])
+
+
+def fig_wave_spectrum(result, path: Path) -> Path:
+    """Fig. 9: the realised sea against its JONSWAP target (``result.waves``, sim.sea_summary)."""
+    from uvdp_mj.physics.ocean import jonswap
+
+    w = result.waves
+    wp = 2.0 * np.pi / w["tp"]
+    fig = _figure((10, 7.5), hspace=0.32, bottom=0.08, top=0.92)
+    ax, ax2 = fig.subplots(2, 1, gridspec_kw={"height_ratios": [2, 1]})
+    om = np.linspace(0.2 * wp, 5.0 * wp, 2000)
+    target = jonswap(om, w["hs"], w["tp"], w["gamma"])
+    m0 = w["hs"] ** 2 / 16.0
+    ax.plot(om, target, color="k", lw=1.6, label=f"JONSWAP target (m₀ = Hs²/16 = {m0:.4g} m²)")
+    amp, omc = np.asarray(w["amp"]), np.asarray(w["omega"])
+    if amp.size:
+        dw = 4.5 * wp / amp.size  # the equal bins of ocean.realise_sea on [0.5, 5]·ω_p
+        order = np.argsort(omc)
+        ax.plot(omc[order], (amp**2 / (2.0 * dw))[order], "o", ms=2.5, color="C1",
+                label=f"components a²/(2Δω) (Σa²/2 = {w['variance']:.4g} m²)")  # fmt: skip
+    ws, S = realised_wave_spectrum(result)
+    if ws.size:
+        var = float(np.sum(S) * (ws[1] - ws[0]))
+        peak = float(ws[np.argmax(S)])
+        ax.plot(ws, S, color="C0", lw=1.2,
+                label=f"recorded at the vehicle, Welch (m₀ = {var:.4g} m², ω_peak = {peak:.3g} "
+                f"rad/s; target ω_p = {wp:.3g})")  # fmt: skip
+    ax.set_xlim(0.0, 4.0 * wp)
+    ax.set_xlabel("ω (rad/s)")
+    ax.set_ylabel("S(ω) (m²·s/rad)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="upper right")
+    ax2.plot(result.t, result.wave_elevation, color="C0", lw=0.7)
+    ax2.axvline(w["ramp_time"], color="k", ls=":", lw=1.0, label="end of the start-up ramp")
+    ax2.set_xlabel("time (s)")
+    ax2.set_ylabel("η_w at the vehicle (m)")
+    ax2.grid(alpha=0.3)
+    ax2.legend(fontsize=8, loc="upper right")
+    spread = "long-crested" if w["spreading"] is None else f"cos-2s, s = {w['spreading']:g}"
+    depth = "deep water" if w["water_depth"] is None else f"depth {w['water_depth']:g} m"
+    fig.suptitle(
+        f"Fig. 9 — wave spectrum ({result.scenario}): Hs {w['hs']:g} m, Tp {w['tp']:g} s, "
+        f"γ {w['gamma']:g}, {w['components']} components, {spread}, {depth}",
+        fontsize=10,
+    )
+    return _save(fig, path)
+
+
+def write_figures(
+    result, out_dir: str | Path, *, compare: dict | None = None, vehicle: dict | None = None
+) -> list[Path]:
+    """Write Figs. 4–8 into ``out_dir`` (created), and Fig. 9 when the run had waves;
+    ``compare`` = {label: Result} overlaid on 5–8; ``vehicle`` (thrust limits, faults) annotates
+    Fig. 8.
+
+    Returns the written paths. Raises UvdpInputError when matplotlib is missing.
+    """
+    require_matplotlib()
+    result = _Thin(result)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = [
+        fig_reference(result, out / "fig4_reference.png"),
+        fig_trajectory3d(result, out / "fig5_trajectory3d.png", compare),
+        fig_pose(result, out / "fig6_pose.png", compare),
+        fig_z(result, out / "fig7_z.png", compare),
+        fig_inputs(result, out / "fig8_inputs.png", vehicle, compare),
+    ]
+    if getattr(result, "waves", None):  # the full-resolution record for the spectrum
+        paths.append(fig_wave_spectrum(result._r, out / "fig9_wave_spectrum.png"))
+    if getattr(result, "tether_shape", None) is not None:
+        paths.append(fig_tether(result, out / "fig10_tether.png"))
+    return paths
+
+
+#: the number of times at which fig_tether draws the tether's shape
+TETHER_SHAPES = 5
+
+
+def fig_tether(result, path: Path) -> Path:
+    """Fig. 10 (with a [plant.tether]): the tether's shape at TETHER_SHAPES times, evenly spread
+    over the run, in the x–z and y–z planes (NED, depth down), and the force it applies at the
+    attach point over time (world NED components and magnitude)."""
+    fig = _figure((12, 8))
+    gs = fig.add_gridspec(2, 2, height_ratios=[3, 2])
+    ax_xz, ax_yz = fig.add_subplot(gs[0, 0]), fig.add_subplot(gs[0, 1])
+    ax_f = fig.add_subplot(gs[1, :])
+    t = np.asarray(result.t, float)
+    shape = np.asarray(result.tether_shape, float)
+    ok = np.flatnonzero(np.all(np.isfinite(shape), axis=1))
+    if ok.size:
+        picks = ok[np.unique(np.linspace(0, ok.size - 1, TETHER_SHAPES).round().astype(int))]
+        for i, r in enumerate(picks):
+            p = shape[r].reshape(-1, 3)
+            color = f"C{i}"
+            ax_xz.plot(p[:, 0], p[:, 2], ".-", color=color, ms=3, lw=1, label=f"t = {t[r]:.4g} s")
+            ax_yz.plot(p[:, 1], p[:, 2], ".-", color=color, ms=3, lw=1)
+            ax_xz.plot(p[-1, 0], p[-1, 2], "s", color=color, ms=5)
+            ax_yz.plot(p[-1, 1], p[-1, 2], "s", color=color, ms=5)
+    for ax, h in ((ax_xz, "x (north), m"), (ax_yz, "y (east), m")):
+        ax.set_xlabel(h)
+        ax.set_ylabel("z (down), m")
+        ax.invert_yaxis()
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(alpha=0.3)
+    ax_xz.legend(fontsize=8, loc="best")
+    ax_xz.set_title("tether shape (■ the attach point)", fontsize=10)
+    f = np.asarray(result.tether_tension, float)
+    for j, name in enumerate(("north", "east", "down")):
+        ax_f.plot(t, f[:, j], color=f"C{j}", lw=0.8, label=name)
+    ax_f.plot(t, np.linalg.norm(f, axis=1), color="k", lw=1.0, label="|f|")
+    ax_f.set_xlabel("t, s")
+    ax_f.set_ylabel("force at the attach point, N (NED)")
+    ax_f.legend(fontsize=8, ncol=4, loc="best")
+    ax_f.grid(alpha=0.3)
+    fig.suptitle(f"Fig. 10 — tether ({result.scenario}, {result.controller})", fontsize=10)
+    return _save(fig, path)

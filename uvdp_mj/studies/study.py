@@ -1,0 +1,882 @@
+"""Studies: one scenario for another controller, benchmark suites and equal-budget tuning.
+
+``uvdp_mj.interfaces.cli`` only parses and prints; the orchestration is here.
+
+**Deriving a scenario for a controller** (``derive``, the one rule of ``uvdp compare``, ``uvdp suite``
+and ``uvdp tune``): a controller spec is ``NAME`` or ``NAME:PRESET``, and a label means what ran.
+``NAME`` alone, when it is the scenario's own controller, runs the scenario's own ``[controller]``
+table (preset and ``[controller.params]``) with its ``[expect]`` — ``uvdp compare`` labels that row
+``NAME (scenario)`` (``own_label``). ``NAME:PRESET`` runs that preset and nothing else: the scenario
+is unchanged only when its own table is exactly that preset (same name and preset, no parameters);
+otherwise — and for any other controller — its ``[controller]`` table is replaced by
+``{name, preset}`` (the scenario's parameters belong to its own controller) and its ``[expect]``
+limits are dropped (another controller is only expected not to diverge). ``output.compare``
+variants are never run by a study.
+
+**The suite score** (``cell_score``, ``aggregate_score``): each scenario is also run with the
+anchor ``ctpid:default`` (the computed-torque PID on the vehicle's Fossen model). A cell's score is
+
+    s = geomean_i( IAE_i / IAE_anchor,i ) · max(1, TV / (10·TV_anchor))     (i over the 6 DOF)
+
+so 1 means "as good as the model-based anchor", 0.5 "half its integrated error"; thrust total
+variation above 10× the anchor's counts against it linearly (a chattering command is not a win). A
+diverged cell scores ∞. A controller's aggregate is the geometric mean of its cell scores over the
+split; any divergence makes it ∞, and controllers are ranked by (divergences, aggregate). IAE_anchor,i
+is floored at 1e-6 (m·s or deg·s) so that a DOF the manoeuvre does not move cannot dominate.
+
+**Tuning** (``tune``): Optuna's TPE sampler, seeded; the first trial is the starting parameters
+(every multiplier 1: the preset as shipped). A trial samples the multipliers of the controller's
+``search_space`` (``uvdp_mj.control.controller.Search``: multipliers of the preset's values, so the result is
+a vehicle-aware rule again), runs every scenario of the train split and scores the aggregate above
+(∞ → 1e6 for Optuna). Trials run one after another (the sampler's sequence, hence the result, does
+not depend on ``workers``); the scenarios of a trial run in parallel.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import time
+import warnings
+from collections.abc import Callable, Iterable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from uvdp_mj.core.errors import UvdpInputError
+
+ANCHOR = ("ctpid", "default")
+#: TV above this multiple of the anchor's counts against a cell's score
+TV_ALLOWANCE = 10.0
+IAE_FLOOR = 1e-6
+#: what Optuna is told for a diverged (∞) objective
+WORST = 1e6
+PER_DOF = ("final_pose_error", "iae", "rms_error", "settling_time")
+
+
+# -- controller specs and the one derive rule -----------------------------------------------------
+def parse_spec(spec: str) -> tuple[str, str | None]:
+    """A ``--controllers`` item → (name, preset), checked against the registry or the named class
+    and its presets (input errors name ``--controllers``).
+
+    ``"pid"`` → ("pid", None); ``"drfnn:robust"`` → ("drfnn", "robust") — a registered name is
+    ``NAME[:PRESET]``. Anything else with a ``:`` is a reference ``TARGET:Class[:PRESET]``
+    (``uvdp_mj.control.controller``): ``"pkg.mod:PD"``, ``"pkg.mod:PD:default"``, ``"dir/pd.py:PD"``,
+    ``"dir/pd.py:PD:default"``; a file is relative to the working directory and returned absolute
+    (the canonical form a scenario stores), so every scenario of a study loads the same file.
+    """
+    from uvdp_mj.control import tuned
+    from uvdp_mj.control.controller import canonical_name, get_controller_class, registry
+
+    text = spec.strip()
+    parts = text.split(":")
+    if not parts[0]:
+        raise UvdpInputError(f"--controllers: empty controller name in '{spec}'")
+    # NAME:tuned:PATH (a best.toml of uvdp tune, relative to the working directory)
+    if len(parts) >= 3 and parts[0] in registry() and parts[1] == "tuned":
+        parts = [parts[0], "tuned:" + ":".join(parts[2:])]
+    if len(parts) == 1 or parts[0] in registry():
+        if len(parts) > 2:
+            raise UvdpInputError(
+                f"--controllers: '{text}': a registered controller is NAME or NAME:PRESET"
+            )
+        name, preset = parts[0], (parts[1] if len(parts) == 2 else "")
+    else:
+        if len(parts) > 3:
+            raise UvdpInputError(
+                f"--controllers: '{text}': a reference is TARGET:Class or TARGET:Class:PRESET"
+            )
+        name, preset = ":".join(parts[:2]), (parts[2] if len(parts) == 3 else "")
+    try:
+        name = canonical_name(name)
+        cls = get_controller_class(name)
+        if preset:
+            preset = tuned.canonical_preset(preset)
+            cls.get_preset(preset)
+    except ValueError as exc:
+        raise UvdpInputError(f"--controllers: controller.name: {exc}") from None
+    except UvdpInputError as exc:
+        raise UvdpInputError(f"--controllers: {exc}") from None
+    return name, (preset or None)
+
+
+def parse_specs(text: str) -> list[tuple[str, str | None]]:
+    specs = [parse_spec(s) for s in text.split(",") if s.strip()]
+    if not specs:
+        raise UvdpInputError("--controllers: give at least one controller (NAME or NAME:PRESET)")
+    return specs
+
+
+def spec_label(name: str, preset: str | None) -> str:
+    """``NAME[:PRESET]``; a file reference shows its file name only (``pd.py:PD:default``), so a
+    label never holds a path separator (``uvdp compare`` names a run directory after it)."""
+    from uvdp_mj.control.controller import is_reference
+    from uvdp_mj.control.tuned import PREFIX, is_file_preset
+
+    if is_reference(name):
+        target, _, attr = name.rpartition(":")
+        if target.endswith(".py") or "/" in target:
+            name = f"{Path(target).name}:{attr}"
+    if is_file_preset(preset):  # tuned:PATH → tuned:<its folder> (a best.toml) or <its file name>
+        f = Path(preset[len(PREFIX) :])
+        preset = PREFIX + (f.parent.name if f.name == "best.toml" and f.parent.name else f.name)
+    return name if preset is None else f"{name}:{preset}"
+
+
+#: the label suffix of the scenario's own [controller] table (``own_label``)
+OWN_SUFFIX = " (scenario)"
+
+
+def own_label(name: str) -> str:
+    """The label of a row that ran the scenario's own ``[controller]`` table: ``NAME (scenario)``
+    (its preset, if any, and its parameters are the scenario file's, not a named preset's)."""
+    return spec_label(name, None) + OWN_SUFFIX
+
+
+def is_own(data: dict, name: str, preset: str | None) -> bool:
+    """Whether spec ``name[:preset]`` runs a scenario's own ``[controller]`` table unchanged (the
+    derive rule of the module docstring): ``NAME`` alone naming its controller, or ``NAME:PRESET``
+    when the table is exactly that preset (no parameters)."""
+    own = data.get("controller", {})
+    if not isinstance(own, dict) or own.get("name") != name:
+        return False
+    if preset is None:
+        return True
+    return own.get("preset") == preset and not own.get("params")
+
+
+def derive_data(data: dict, name: str, preset: str | None) -> dict:
+    """The derive rule (module docstring) on a TOML document (mutated and returned)."""
+    same = is_own(data, name, preset)
+    if not same:
+        data["controller"] = {"name": name} | ({"preset": preset} if preset else {})
+        data.pop("expect", None)
+    data.setdefault("output", {})["compare"] = {}
+    return data
+
+
+def derive_overrides(own: dict, overrides: dict) -> dict:
+    """The derive rule for a sweep sample's overrides (``uvdp sweep``): a sample that switches to
+    another controller (``controller.name`` or ``controller.preset``) starts from that controller's
+    own parameters and is held only to not diverging; sampled ``controller.params.*`` keys still
+    apply (they come after). ``own``: the base file's ``[controller]`` table."""
+    name = overrides.get("controller.name", own.get("name"))
+    preset = overrides.get("controller.preset", own.get("preset"))
+    same = name == own.get("name") and preset == own.get("preset")
+    if same or "controller.params" in overrides:
+        return overrides
+    return {"controller.params": {}, "expect": {}, **overrides}
+
+
+def derive(path: str | Path, name: str, preset: str | None = None, sets=None):
+    """The scenario at ``path`` (with ``--set`` overrides) for controller ``name[:preset]``."""
+    from uvdp_mj.config.scenario import apply_overrides, read_toml, validate_scenario
+    from uvdp_mj.control.controller import canonical_name
+    from uvdp_mj.control.tuned import canonical_preset
+
+    data = read_toml(path)
+    try:
+        apply_overrides(data, sets)
+    except UvdpInputError as exc:
+        raise UvdpInputError(f"{path}: {exc}") from None
+    own = data.get("controller")
+    if isinstance(own, dict) and isinstance(own.get("name"), str):
+        # the file's own plug-in reference (and tuned:PATH preset) in the canonical form a spec
+        # has (parse_spec)
+        with contextlib.suppress(ValueError):
+            own["name"] = canonical_name(own["name"], Path(path).resolve().parent)
+        if isinstance(own.get("preset"), str):
+            with contextlib.suppress(ValueError):
+                own["preset"] = canonical_preset(own["preset"], Path(path).resolve().parent)
+    return validate_scenario(derive_data(data, name, preset), source=path)
+
+
+# -- one cell ---------------------------------------------------------------------------------------
+def run_cell(path: str, name: str, preset: str | None, sets=None, scale=None) -> dict:
+    """Run scenario ``path`` with ``name[:preset]`` (and multipliers ``scale``): a leaderboard row.
+
+    The row's metrics are ``summary.json``'s for the same run, so a row equals ``uvdp run`` of the
+    derived scenario exactly.
+    """
+    from uvdp_mj.simulation import sim
+    from uvdp_mj.simulation.metrics import summarize
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # a board row is its metrics; `uvdp run` shows warnings
+        scn = derive(path, name, preset, sets)
+        try:
+            result = sim.run(scn, scale=scale)
+        except UvdpInputError as exc:
+            raise UvdpInputError(f"{path}: {exc}") from None
+        s = summarize(result, scn)
+    row: dict[str, Any] = {
+        "scenario": scn.scenario.name,
+        "file": str(path),
+        "controller": name,
+        "preset": preset,
+        "split": scn.scenario.split,
+        "status": s["status"],
+        "run_status": s["run_status"],
+        "diverged_at": s["diverged_at"],
+    }
+    for key in PER_DOF:
+        row[key] = s[key]
+    row["z_settle_time"] = s["z_settle_time"]
+    for key in ("thrust_energy", "max_abs_thrust", "thrust_tv", "tau_tv", "wall_time"):
+        row[key] = s.get(key)
+    row["health"] = s["health"]
+    row["controller_params"] = result.controller_params
+    if scale:
+        row["scale"] = dict(scale)
+    return row
+
+
+def _run_cell_job(job: tuple) -> dict:
+    return run_cell(*job)
+
+
+#: environment variables that size the BLAS/OpenMP thread pools of a worker process
+BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def process_pool(workers: int):
+    """A spawn process pool of ``workers`` (None for 1): reused across calls of ``map_jobs``, its
+    workers keep the imported modules and the loaded compiled kernels between jobs.
+
+    The workers get single-threaded BLAS (``OPENBLAS_NUM_THREADS`` etc. = 1 unless already set,
+    as Dask's nanny does): the compiled loop's small linear algebra goes through OpenBLAS, whose
+    helper thread spins between calls and took ≈ 15 % of a core per run — with one worker per
+    core, two workers then ran at 0.78 of one's speed each instead of 0.9–0.95.
+    """
+    if workers <= 1:
+        return None
+    import multiprocessing as mp
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+
+    for var in BLAS_THREAD_VARS:  # inherited by the spawned workers (this process is unaffected)
+        os.environ.setdefault(var, "1")
+    return ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
+
+
+def map_jobs(
+    fn: Callable[[Any], dict],
+    jobs: list,
+    workers: int = 1,
+    scheduler: str | None = None,
+    pool=None,
+) -> Iterator[tuple[int, dict]]:
+    """(index, fn(job)) as jobs finish: in-process (1 worker), a spawn process pool (``pool``, or
+    one made for this call) or a Dask scheduler at ``scheduler``. ``fn`` must be importable (a
+    module-level function)."""
+    if scheduler:
+        try:
+            from dask.distributed import Client, as_completed
+        except ImportError:
+            raise UvdpInputError("--scheduler: needs Dask: pip install 'uvdp-mj[dask]'") from None
+        try:
+            client = Client(scheduler, timeout="10s")
+        except (OSError, ValueError, TimeoutError) as exc:
+            raise UvdpInputError(f"--scheduler: cannot connect to {scheduler}: {exc}") from None
+        with client:
+            futures = client.map(fn, jobs, pure=False)
+            index = {f.key: i for i, f in enumerate(futures)}
+            for fut in as_completed(futures):
+                yield index[fut.key], fut.result()
+        return
+    if pool is None and workers <= 1:
+        for i, job in enumerate(jobs):
+            yield i, fn(job)
+        return
+    from concurrent.futures import as_completed
+
+    own = pool is None
+    pool = process_pool(workers) if own else pool
+    try:
+        futures = {pool.submit(fn, job): i for i, job in enumerate(jobs)}
+        try:
+            for fut in as_completed(futures):
+                yield futures[fut], fut.result()
+        except BaseException:
+            for fut in futures:
+                fut.cancel()
+            raise
+    finally:
+        if own:
+            pool.shutdown()
+
+
+# -- scores -----------------------------------------------------------------------------------------
+def cell_score(row: dict, anchor: dict | None) -> float:
+    """The cell score of the module docstring (∞ for a divergence or a diverged anchor)."""
+    if row["run_status"] == "diverged" or anchor is None or anchor["run_status"] == "diverged":
+        return math.inf
+    iae = np.array([np.nan if v is None else v for v in row["iae"]], float)
+    ref = np.array([np.nan if v is None else v for v in anchor["iae"]], float)
+    if not (np.all(np.isfinite(iae)) and np.all(np.isfinite(ref))):
+        return math.inf
+    ratio = np.maximum(iae, IAE_FLOOR) / np.maximum(ref, IAE_FLOOR)
+    score = float(np.exp(np.mean(np.log(ratio))))
+    tv, tv_ref = row.get("thrust_tv"), anchor.get("thrust_tv")
+    if tv is not None and tv_ref:
+        score *= max(1.0, tv / (TV_ALLOWANCE * tv_ref))
+    return score
+
+
+def aggregate_score(scores: Iterable[float]) -> float:
+    s = np.asarray(list(scores), float)
+    if s.size == 0:
+        return math.nan
+    if not np.all(np.isfinite(s)):
+        return math.inf
+    return float(np.exp(np.mean(np.log(s))))
+
+
+SCORE_DEFINITION = (
+    "score per cell = geometric mean over the 6 DOF of IAE / IAE of ctpid:default on the same "
+    f"scenario, × max(1, thrust TV / ({TV_ALLOWANCE:g} × anchor TV)); diverged = ∞. Aggregate = "
+    "geometric mean over the split's scenarios; ranked by (divergences, aggregate); lower is better."
+)
+
+
+# -- the anchor's cells, cached ------------------------------------------------------------------------
+#: where cached anchor cells live: $UVDP_CACHE_DIR, else $XDG_CACHE_HOME/uvdp-mj, else ~/.cache/uvdp-mj
+CACHE_ENV = "UVDP_CACHE_DIR"
+
+
+def cache_dir() -> Path:
+    import os
+
+    if os.environ.get(CACHE_ENV):
+        return Path(os.environ[CACHE_ENV])
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "uvdp-mj"
+
+
+_CODE_VERSION: str | None = None
+
+
+def code_version() -> str:
+    """sha256 of the code a cell's numbers depend on: every source file of ``uvdp_mj`` (the
+    controllers included) and the versions of MuJoCo, NumPy and numba. Any edit changes it."""
+    global _CODE_VERSION
+    if _CODE_VERSION is None:
+        import hashlib
+        from importlib.metadata import PackageNotFoundError, version
+
+        import uvdp_mj.controllers
+
+        h = hashlib.sha256()
+        package = Path(__file__).resolve().parents[1]  # uvdp_mj/ (this file is uvdp_mj/studies/)
+        roots = {package, Path(uvdp_mj.controllers.__file__).parent}
+        for root in sorted(roots):
+            for f in sorted(root.rglob("*.py")):
+                h.update(str(f.relative_to(root)).encode())
+                h.update(f.read_bytes())
+        for dist in ("mujoco", "numpy", "numba"):
+            try:
+                h.update(f"{dist}={version(dist)}".encode())
+            except PackageNotFoundError:
+                h.update(f"{dist}=?".encode())
+        _CODE_VERSION = h.hexdigest()
+    return _CODE_VERSION
+
+
+def cell_key(scn, scale=None) -> str:
+    """The identity of a cell: sha256 of its resolved scenario (defaults filled in, overrides
+    applied; the file's own path left out and the vehicle model by its content, so a copied
+    suite folder finds the same key), the multipliers and ``code_version()``."""
+    import hashlib
+    import json
+
+    from uvdp_mj.config.scenario import scenario_to_dict
+    from uvdp_mj.simulation.metrics import clean
+
+    d = scenario_to_dict(scn)
+    d.pop("source", None)
+    model = Path(d["vehicle"]["model"])
+    d["vehicle"]["model"] = hashlib.sha256(model.read_bytes()).hexdigest()
+    text = json.dumps(
+        {"scenario": clean(d), "scale": scale or {}, "code": code_version()},
+        sort_keys=True, separators=(",", ":"),
+    )  # fmt: skip
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _cache_path(key: str) -> Path:
+    return cache_dir() / "cells" / f"{key}.json"
+
+
+def cached_row(key: str, path: str) -> dict | None:
+    """The cached row of cell ``key`` (labelled with ``path``, the scenario file of this call),
+    or None."""
+    import json
+
+    try:
+        row = json.loads(_cache_path(key).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    row["file"] = str(path)
+    row["cached"] = True
+    return row
+
+
+def store_row(key: str, row: dict) -> None:
+    """Keep a cell's row for the next call (best effort: an unwritable cache is skipped)."""
+    import json
+    import os
+
+    from uvdp_mj.simulation.metrics import clean
+
+    p = _cache_path(key)
+    try:
+        p.parent.mkdir(parents=True, exist_ok=True)
+        tmp = p.with_name(f".{p.name}.tmp-{os.getpid()}")
+        tmp.write_text(json.dumps(clean({k: v for k, v in row.items() if k != "cached"})))
+        os.replace(tmp, p)
+    except OSError:
+        pass
+
+
+def anchor_lookup(files, sets, cache: bool = True) -> tuple[dict[str, dict], list, dict]:
+    """The anchor's cached rows (file → row), the jobs of the others and every file's key."""
+    hits: dict[str, dict] = {}
+    keys: dict[str, str] = {}
+    todo = []
+    for f in files:
+        k = keys[str(f)] = cell_key(derive(f, *ANCHOR, sets))
+        row = cached_row(k, str(f)) if cache else None
+        if row is None:
+            todo.append((str(f), *ANCHOR, sets))
+        else:
+            hits[str(f)] = row
+    return hits, todo, keys
+
+
+def keep_anchor(row: dict, keys: dict[str, str], cache: bool = True) -> None:
+    """Cache a freshly run anchor row (not a diverged one: it is cheap to see again)."""
+    if cache and (row["controller"], row["preset"]) == ANCHOR and "cached" not in row:
+        if row["run_status"] != "diverged" and row["file"] in keys:
+            store_row(keys[row["file"]], row)
+
+
+def run_anchor_cells(files, sets, workers=1, scheduler=None, pool=None, cache=True):
+    """file → the anchor's row on it: from the cache (``cell_key``) when nothing changed, else run
+    (and cached)."""
+    rows, todo, keys = anchor_lookup(files, sets, cache)
+    for _, row in map_jobs(_run_cell_job, todo, workers, scheduler, pool):
+        rows[row["file"]] = row
+        keep_anchor(row, keys, cache)
+    return rows
+
+
+# -- suite ------------------------------------------------------------------------------------------
+def suite_files(
+    folder: str | Path, split: str | None = None, names: Iterable[str] | None = None
+) -> list[Path]:
+    """The scenario files of a suite folder (each must say its split); only ``split``'s if given,
+    only those of ``names`` (a file's stem or its ``scenario.name``) if given."""
+    from uvdp_mj.config.scenario import read_toml
+
+    d = Path(folder)
+    if not d.is_dir():
+        raise UvdpInputError(f"{d}: not a directory")
+    files = sorted(d.glob("*.toml"))
+    if not files:
+        raise UvdpInputError(f"{d}: no scenario files (*.toml)")
+    if split is not None and split not in ("train", "test"):
+        raise UvdpInputError(f"--split: 'train' or 'test' (got '{split}')")
+    wanted = None if names is None else [n.strip() for n in names if n.strip()]
+    chosen, known = [], {}
+    for f in files:
+        doc = read_toml(f).get("scenario", {})
+        own = doc.get("split")
+        if own not in ("train", "test"):
+            raise UvdpInputError(f"{f}: scenario.split: a suite scenario says 'train' or 'test'")
+        known[f.stem] = f
+        if isinstance(doc.get("name"), str):
+            known.setdefault(doc["name"], f)
+        if split is None or own == split:
+            chosen.append(f)
+    if wanted is not None:
+        missing = [n for n in wanted if n not in known]
+        if missing:
+            raise UvdpInputError(
+                f"--scenarios: no scenario '{missing[0]}' in {d} "
+                f"(have {', '.join(sorted(f.stem for f in files))})"
+            )
+        picked = {known[n] for n in wanted}
+        chosen = [f for f in chosen if f in picked]
+        if not chosen:
+            raise UvdpInputError(
+                f"--scenarios: none of {', '.join(wanted)} is in the {split} split"
+            )
+    return chosen
+
+
+def run_suite(
+    files: list[Path],
+    specs: list[tuple[str, str | None]],
+    *,
+    workers: int = 1,
+    scheduler: str | None = None,
+    sets=None,
+    progress: Callable[[int, int, dict], None] | None = None,
+    cache: bool = True,
+) -> dict:
+    """Every (scenario, controller) cell plus the anchor; rows with scores, and the ranking.
+
+    cache: reuse the anchor's cells from earlier calls when nothing changed (``cell_key``: the
+    resolved scenario and the code); its rows then say ``"cached": true``."""
+    cells = list(specs)
+    if ANCHOR not in cells:
+        cells.append(ANCHOR)
+    # every scenario is derived (validated) for every controller before anything runs
+    for f in files:
+        for name, preset in cells:
+            derive(f, name, preset, sets)
+    hits, jobs, keys = anchor_lookup(files, sets, cache)
+    jobs += [(str(f), name, preset, sets) for f in files for name, preset in cells if
+             (name, preset) != ANCHOR]  # fmt: skip
+    total = len(jobs) + len(hits)
+    rows: list[dict] = []
+
+    def done(row):
+        rows.append(row)
+        if progress is not None:
+            progress(len(rows), total, row)
+
+    for row in hits.values():
+        done(row)
+    for _, row in map_jobs(_run_cell_job, jobs, workers, scheduler):
+        keep_anchor(row, keys, cache)
+        done(row)
+    order = {(str(f), c): k for k, (f, c) in enumerate((f, c) for f in files for c in cells)}
+    rows.sort(key=lambda r: order.get((r["file"], (r["controller"], r["preset"])), len(order)))
+    return leaderboard(rows)
+
+
+def leaderboard(rows: list[dict]) -> dict:
+    """Scores for rows (which include the anchor's), and the per-split ranking."""
+    anchors = {r["file"]: r for r in rows if (r["controller"], r["preset"]) == ANCHOR}
+    for r in rows:
+        r["score"] = cell_score(r, anchors.get(r["file"]))
+    ranking: dict[str, list[dict]] = {}
+    for split in sorted({r["split"] for r in rows}, key=str):
+        by: dict[str, list[dict]] = {}
+        for r in rows:
+            if r["split"] == split:
+                by.setdefault(spec_label(r["controller"], r["preset"]), []).append(r)
+        table = []
+        for label, rs in by.items():
+            div = sum(r["run_status"] == "diverged" for r in rs)
+            table.append(
+                {
+                    "controller": label,
+                    "scenarios": len(rs),
+                    "diverged": div,
+                    "aggregate_score": aggregate_score(r["score"] for r in rs),
+                }
+            )
+        table.sort(key=lambda t: (t["diverged"], t["aggregate_score"]))
+        ranking[str(split)] = table
+    return {"definition": SCORE_DEFINITION, "anchor": spec_label(*ANCHOR), "rows": rows,
+            "ranking": ranking}  # fmt: skip
+
+
+def format_leaderboard(board: dict) -> str:
+    """Markdown: the ranking per split, then the cells (score, final error, IAE, TV, max thrust)."""
+
+    def f(v, fmt="{:.3g}"):
+        return "—" if v is None or (isinstance(v, float) and math.isnan(v)) else fmt.format(v)
+
+    def score(v):
+        return "∞ (diverged)" if v == math.inf else f(v)
+
+    out = [f"Score: {board['definition']}", ""]
+    for split, table in board["ranking"].items():
+        out += [f"**{split} split**", "", "| rank | controller | aggregate score | diverged |"]
+        out.append("|---|---|---|---|")
+        for k, t in enumerate(table, 1):
+            out.append(
+                f"| {k} | {t['controller']} | {score(t['aggregate_score'])} "
+                f"| {t['diverged']}/{t['scenarios']} |"
+            )
+        out.append("")
+    out += [
+        "| scenario | split | controller | status | score | final \\|e_pos\\| (m) "
+        "| final \\|e_att\\| (deg) | IAE pos (m·s) | IAE att (deg·s) | thrust TV (N) | max \\|u\\| (N) "
+        "| chatter index | saturated (%) | within tolerance |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in sorted(board["rows"], key=lambda r: (str(r["split"]), r["scenario"])):
+        fe = [math.nan if v is None else v for v in r["final_pose_error"]]
+        iae = [math.nan if v is None else v for v in r["iae"]]
+        out.append(
+            f"| {r['scenario']} | {r['split']} | {spec_label(r['controller'], r['preset'])} "
+            f"| {r['status']} | {score(r['score'])} | {f(math.hypot(*fe[:3]))} "
+            f"| {f(math.hypot(*fe[3:]))} | {f(sum(iae[:3]))} | {f(sum(iae[3:]))} "
+            f"| {f(r['thrust_tv'])} | {f(r['max_abs_thrust'], '{:.0f}')} | {_health_md(r)} |"
+        )
+    out += ["", HEALTH_NOTE]
+    return "\n".join(out) + "\n"
+
+
+HEALTH_NOTE = (
+    "Health (uvdp_mj.simulation.metrics): chatter index = thrust total variation over that of its low-passed "
+    "copy (**bold**: chatter); saturated = share of the time after the transient with a thruster "
+    "at a limit (**bold**: sustained); within tolerance = final error within the vehicle- and "
+    "step-derived tolerance."
+)
+
+
+def _health_md(row: dict) -> str:
+    """The three health cells of a leaderboard row (markdown; — when the row has no health)."""
+    from uvdp_mj.simulation.metrics import SATURATION_WARN_SHARE
+
+    h = row.get("health") or {}
+    if not h:
+        return "— | — | —"
+    idx = h.get("chatter_index")
+    chat = "—" if idx is None else f"{idx:.3g}"
+    if h.get("chatter"):
+        chat = f"**{chat}**"
+    sh = h.get("saturation_share")
+    sat = "—" if sh is None else f"{100 * sh:.1f}"
+    if sh is not None and sh > SATURATION_WARN_SHARE:
+        sat = f"**{sat}**"
+    return f"{chat} | {sat} | {'yes' if h.get('within_tolerance') else 'no'}"
+
+
+def unhealthy_lines(board: dict) -> list[str]:
+    """One line per leaderboard cell whose health warns (chatter, sustained saturation)."""
+    from uvdp_mj.simulation.metrics import health_warnings
+
+    out = []
+    for r in sorted(board["rows"], key=lambda r: (str(r["split"]), r["scenario"])):
+        for w in health_warnings(r.get("health") or {}):
+            out.append(f"{r['scenario']} {spec_label(r['controller'], r['preset'])}: {w}")
+    return out
+
+
+def leaderboard_figure(board: dict, path: Path) -> Path:
+    """A scenario × controller heat map of log₂(cell score) (0 = the anchor; ✗ = diverged)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = board["rows"]
+    scen = sorted({(str(r["split"]), r["scenario"]) for r in rows})
+    ctrls = sorted({spec_label(r["controller"], r["preset"]) for r in rows})
+    Z = np.full((len(scen), len(ctrls)), np.nan)
+    for r in rows:
+        i = scen.index((str(r["split"]), r["scenario"]))
+        j = ctrls.index(spec_label(r["controller"], r["preset"]))
+        Z[i, j] = math.log2(r["score"]) if math.isfinite(r["score"]) else np.nan
+    ylabels = [f"{s} ({sp})" for sp, s in scen]
+    # sized by its rows, columns and label lengths (inches; ≈ 0.075 in per character at 9 pt), with
+    # a floor so that a 1 × 2 board still has room for its title, labels and colour bar
+    char = 0.075
+    label_w = char * max(len(t) for t in ylabels)
+    longest = char * max(len(c) for c in ctrls)
+    label_h = longest * 0.72 + 0.35  # the column labels, at 45°
+    col_w = max(1.1, longest * 0.72 + 0.2)  # a column at least as wide as its slanted label
+    width = max(7.0, label_w + col_w * len(ctrls) + 2.2)
+    height = max(3.6, 0.45 * len(scen) + label_h + 1.3)
+    fig, ax = plt.subplots(figsize=(width, height), layout="constrained")
+    lim = max(1.0, float(np.nanmax(np.abs(Z)))) if np.any(np.isfinite(Z)) else 1.0
+    im = ax.imshow(Z, cmap="RdYlGn_r", vmin=-lim, vmax=lim, aspect="auto")
+    for i in range(len(scen)):
+        for j in range(len(ctrls)):
+            txt = "✗ diverged" if np.isnan(Z[i, j]) else f"{2 ** Z[i, j]:.2f}"
+            dark = np.isfinite(Z[i, j]) and abs(Z[i, j]) > 0.6 * lim  # the colour map's ends
+            ax.text(j, i, txt, ha="center", va="center", fontsize=9,
+                    color="white" if dark else "black")  # fmt: skip
+    ax.set_xticks(range(len(ctrls)), ctrls, rotation=45, ha="right", fontsize=9)
+    ax.set_yticks(range(len(scen)), ylabels, fontsize=9)
+    fig.colorbar(im, ax=ax, label="log₂ score", shrink=min(1.0, 0.35 + 0.15 * len(scen)))
+    ax.set_title(
+        "Score per cell: IAE relative to ctpid:default\n(lower is better; 1 = the anchor)",
+        fontsize=10,
+    )
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+# -- tune -------------------------------------------------------------------------------------------
+def tune(
+    files: list[Path],
+    name: str,
+    preset: str | None,
+    *,
+    trials: int,
+    seed: int,
+    workers: int = 1,
+    scheduler: str | None = None,
+    sets=None,
+    progress: Callable[[int, int, float, float], None] | None = None,
+    cache: bool = True,
+) -> dict:
+    """Equal-budget tuning (module docstring): trials, the best point, and the anchor rows.
+
+    preset: the starting preset (trial 0); None: the controller's ``default`` preset if it has
+    one (``default_preset``), else its Params defaults."""
+    try:
+        import optuna  # noqa: F401  (checked here, used in _tune)
+    except ImportError:
+        raise UvdpInputError("uvdp tune needs Optuna: pip install 'uvdp-mj[tune]'") from None
+    from uvdp_mj.control.controller import get_controller_class
+
+    cls = get_controller_class(name)
+    if preset is None:
+        preset = default_preset(name)
+    space = cls.search_space
+    if not space:
+        raise UvdpInputError(f"--controller: '{name}' declares no search_space")
+    if trials < 1:
+        raise UvdpInputError("--trials: must be >= 1")
+    for f in files:
+        derive(f, name, preset, sets)
+    # one pool for every trial: its workers keep the compiled kernels between jobs
+    pool = None if scheduler else process_pool(workers)
+    try:
+        return _tune(files, name, preset, space, trials, seed, workers, scheduler, sets, progress,
+                     pool, cache)  # fmt: skip
+    finally:
+        if pool is not None:
+            pool.shutdown()
+
+
+def _tune(files, name, preset, space, trials, seed, workers, scheduler, sets, progress, pool,
+          cache=True):  # fmt: skip
+    import optuna
+
+    # the anchor once per scenario (cached across calls: run_anchor_cells)
+    anchors = run_anchor_cells(files, sets, workers, scheduler, pool, cache)
+    dists = {
+        label: optuna.distributions.FloatDistribution(sp.low, sp.high, log=sp.log)
+        for label, sp in space.items()
+    }
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    sampler = optuna.samplers.TPESampler(seed=seed)
+    study = optuna.create_study(direction="minimize", sampler=sampler)
+    study.enqueue_trial({label: 1.0 for label in space})  # the starting parameters
+    records, best = [], (math.inf, None)
+    for k in range(trials):
+        t0 = time.perf_counter()
+        trial = study.ask(dists)
+        scale = {label: float(trial.params[label]) for label in space}
+        jobs = [(str(f), name, preset, sets, scale) for f in files]
+        rows = [None] * len(jobs)
+        for i, row in map_jobs(_run_cell_job, jobs, workers, scheduler, pool):
+            rows[i] = row
+        scores = [cell_score(r, anchors[r["file"]]) for r in rows]
+        obj = aggregate_score(scores)
+        study.tell(trial, obj if math.isfinite(obj) else WORST)
+        div = sum(r["run_status"] == "diverged" for r in rows)
+        records.append(
+            {
+                "trial": k,
+                **{f"scale_{lb}": v for lb, v in scale.items()},
+                "objective": obj,
+                "status": "ok" if div == 0 else f"diverged {div}/{len(rows)}",
+                "wall_time": time.perf_counter() - t0,
+            }  # fmt: skip
+        )
+        if obj < best[0]:
+            best = (obj, {"scale": scale, "rows": rows})
+        if progress is not None:
+            progress(k + 1, trials, obj, best[0])
+    return {
+        "controller": name,
+        "preset": preset,
+        "seed": seed,
+        "trials": records,
+        "best_objective": best[0],
+        "start_objective": records[0]["objective"],
+        "best": best[1],
+        "anchors": anchors,
+        "definition": SCORE_DEFINITION,
+    }
+
+
+def default_preset(name: str) -> str | None:
+    """The preset ``uvdp tune`` starts from when none is given: the controller's ``default``
+    preset if it has one (pid, smc, ctpid), else None (its Params defaults)."""
+    from uvdp_mj.control.controller import get_controller_class
+
+    return "default" if "default" in get_controller_class(name).presets else None
+
+
+def best_toml(result: dict) -> str:
+    """``best.toml``: the best multipliers of the preset's vehicle rule (``uvdp_mj.control.tuned``), run
+    with ``preset = "tuned:PATH"`` on any vehicle; the gains they resolved to on the first train
+    scenario's vehicle are a comment (they hold for that vehicle only)."""
+    from uvdp_mj.control import tuned
+
+    best = result["best"]
+    params = best["rows"][0]["controller_params"] or {}
+    name, base = result["controller"], result["preset"]
+    header = [
+        f"uvdp tune {spec_label(name, base)}: best of {len(result['trials'])} trials (seed "
+        f"{result['seed']}), objective {result['best_objective']:.6g} (start "
+        f"{result['start_objective']:.6g}; lower is better, see uvdp_mj/studies/study.py)",
+        "",
+        f"The result is a vehicle rule: {base or 'the Params defaults'} × the multipliers below",
+        "(labels of the controller's search_space). Run it on any vehicle, in a scenario:",
+        "  [controller]",
+        f'  name = "{name}"',
+        '  preset = "tuned:PATH/TO/best.toml"      # relative to the scenario file',
+        "or from the command line (absolute or relative to the scenario file):",
+        f"  uvdp run SCENARIO --set 'controller.name=\"{name}\"' "
+        "--set 'controller.preset=\"tuned:/abs/path/best.toml\"' --set 'controller.params={}'",
+        f"  uvdp compare SCENARIO --controllers {spec_label(name, None)}:tuned:PATH,...",
+        "",
+        f"For information only, on {best['rows'][0].get('scenario', 'the first scenario')}'s "
+        "vehicle these resolve to (not to be pasted onto another vehicle):",
+    ]
+    for k, v in params.items():
+        if v is not None:
+            header.append(f"  {k} = {_toml_value(v)}")
+    return tuned.write_text(name, base, best["scale"], header)
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int | float):
+        return repr(float(v)) if isinstance(v, float) else str(v)
+    if isinstance(v, str):
+        return f'"{v}"'
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if v is None:
+        raise UvdpInputError("best.toml: a parameter is None (TOML has no null)")
+    return repr(v)
+
+
+def tune_figure(result: dict, path: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    obj = np.array([t["objective"] for t in result["trials"]], float)
+    shown = np.where(np.isfinite(obj), obj, np.nan)
+    best = np.minimum.accumulate(np.where(np.isfinite(obj), obj, np.inf))
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    ax.plot(np.arange(len(obj)), shown, "o", ms=3, label="trial")
+    ax.step(np.arange(len(obj)), np.where(np.isfinite(best), best, np.nan), where="post",
+            label="best so far")  # fmt: skip
+    ax.set_xlabel("trial")
+    ax.set_ylabel("suite score (train split)")
+    ax.set_yscale("log")
+    ax.set_title(f"uvdp tune {spec_label(result['controller'], result['preset'])}")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
