@@ -62,7 +62,7 @@ def test_compiled_plugin_equals_python_engine():
 _PROBE = """
 import json, sys
 import uvdp_mj
-from uvdp_mj import loop as L, sim
+from uvdp_mj.simulation import loop as L, sim
 from uvdp_mj.core._jit_cache import CACHE_DIR
 scn = uvdp_mj.load_scenario(sys.argv[1], ["scenario.duration=0.2"])
 r = sim.run(scn)

@@ -43,8 +43,8 @@ from numba import njit
 
 from uvdp_mj.physics.kinematics import jacobian, wrap_angle
 from uvdp_mj.physics.plant import body_state
+from uvdp_mj.simulation import assembly
 from uvdp_mj.simulation import loop as L
-from uvdp_mj.simulation import sim as simmod
 
 #: observation names → (unit, description), in the order of a flattened observation
 OBSERVATION = {
@@ -65,7 +65,7 @@ def observation_bounds() -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """name → (low, high) of each observation (6 each): ±1e4 m (the loop's divergence limit),
     ±π, ±π/2, ±π for the pose and the reference; ±1e3 (the loop's velocity limit) for the rates;
     ±2e4 m and ±π for the error."""
-    P, V, pi = simmod.POSITION_LIMIT, simmod.VELOCITY_LIMIT, math.pi
+    P, V, pi = assembly.POSITION_LIMIT, assembly.VELOCITY_LIMIT, math.pi
     pose = np.array([P, P, P, pi, pi / 2, pi])
     vel = np.full(6, V)
     err = np.array([2 * P, 2 * P, 2 * P, pi, pi, pi])
@@ -129,7 +129,7 @@ def true_state_row(qpos, qvel, I, F, V6, R, out):
 # -- measurement -------------------------------------------------------------------------------------
 def noise_std(sensors) -> np.ndarray:
     """The 12 standard deviations of ``[plant.sensors]`` on η and η̇ (SI, rad; the loop's)."""
-    return simmod._noise_std(sensors)
+    return assembly.sensor_noise_std(sensors)
 
 
 def draw_noise(std: np.ndarray, rng: np.random.Generator) -> np.ndarray | None:

@@ -81,6 +81,7 @@ from uvdp_mj.physics.tether import (
     tether_step,
 )
 from uvdp_mj.physics.thruster_models import MODEL_T200, t200_command, t200_thrust
+from uvdp_mj.simulation.slots import Slots
 
 # -- MuJoCo's C API for the compiled loop -----------------------------------------------------------
 # Registered by name so the numba cache stays valid across processes (addresses differ per process).
@@ -93,108 +94,116 @@ _sig = types.void(types.intp, types.intp)
 _mj_step1 = types.ExternalFunction("mj_step1", _sig)
 _mj_step2 = types.ExternalFunction("mj_step2", _sig)
 
-# -- integer scalars (I) -----------------------------------------------------------------------------
-I_QPOS, I_QVEL, I_CTRL_EVERY, I_REC_EVERY, I_NSTEPS = 0, 1, 2, 3, 4
-I_DOF_DZ, I_REALLOC, I_KIND, I_NCMD, I_THRUST_CMD = 5, 6, 7, 8, 9
-I_STATUS, I_K, I_WP, I_FAULT, I_ROW, I_NINT, I_SATURATED = 10, 11, 12, 13, 14, 15, 16
-I_T200 = 17  # 1 if any thruster is a t200 (t200_thrusters runs after thruster_update)
-# the ocean (uvdp_mj.physics.ocean; ocean_step): number of wave components (0: no waves), 1 if the current
-# is a Gauss–Markov process, its counter-based RNG key (the uint64's bits), and the offset in F of
-# the ocean block (see F below)
-I_WAVES, I_CUR_GM, I_CUR_KEY, I_OCEAN = 18, 19, 20, 21
-# a plug-in's kernel (I_KIND = KIND_PLUGIN): the address of its C wrapper (kernels.plugin_cfunc),
-# data rather than code, so the compiled loop's cache does not depend on the plug-in (0: none)
-I_KADDR = 22
-# the control step of row 0 of the noise array: the noise is a window refilled between chunks
-# (uvdp_mj.simulation.sim.execute), so memory does not grow with the duration
-I_NOISE_BASE = 23
-# health (uvdp_mj.simulation.metrics.health): the first physics step after the transient (saturation share)
-I_TRANSIENT_K = 24
-I_SIZE = 25
-# the tether ([plant.tether]; tether_physics): 1 if present, its segments N, the fluid at its nodes
-# is re-evaluated every I_TETHER_FLUID_EVERY physics steps when there are waves (else every step)
-I_TETHER, I_TETHER_N, I_TETHER_FLUID_EVERY = I_SIZE, I_SIZE + 1, I_SIZE + 2
-# rows of the current's depth profile ([plant.current] profile) in TF after the tensions (0: none)
-I_TETHER_PROFILE = I_SIZE + 3
-I_SIZE += 4
-# navigation ([navigation]; uvdp_mj.navigation.loopkernels): 1 if the record carries η̂, ν̂, σ, NEES
-I_NAV = I_SIZE
-I_SIZE += 1
-# status codes (ST_OBSERVER: the observer's estimate is not finite; ST_NAV: the navigation
-# block's own status, a missing refill or a full queue)
-ST_OK, ST_NONFINITE, ST_EXPLODED, ST_NUMERICAL, ST_OBSERVER, ST_NAV = 0, 1, 2, 3, 4, 5
+# -- the loop's slots, by owner (slots.Slots; each owner fills its own in simulation.assembly) ----
+_I, _F, _V, _N = Slots("I"), Slots("F"), Slots("V6"), Slots("VN")
 
-# -- float scalars (F) -------------------------------------------------------------------------------
-F_DT, F_DIST_OMEGA, F_DIST_PHASE, F_BUOY, F_LAM, F_PSI_PREV = 0, 1, 2, 3, 4, 5
-F_ENERGY, F_TV, F_MAXU, F_TAU_TV, F_POS_LIMIT, F_VEL_LIMIT, F_T_FAIL = 6, 7, 8, 9, 10, 11, 12
-# waves: water depth (m, inf = deep), start-up ramp (s), the displaced mass ρ∇ = B/g of the
-# Froude–Krylov force (kg), the elevation at the vehicle's horizontal position this step (m)
-F_WAVE_DEPTH, F_WAVE_RAMP, F_FK_MASS, F_WAVE_ETA = 13, 14, 15, 16
-# health (uvdp_mj.simulation.metrics.health): the low-pass coefficient a = 1 − exp(−h/T_c) of the chatter
-# filter, the total variation of the low-passed thrust, the steps after the transient with any
-# thruster at a limit, the steps after the transient, and the "at a limit" fraction (0.999)
-F_LP_ALPHA, F_TV_LP, F_SAT_STEPS, F_POST_STEPS, F_SAT_FRACTION = 17, 18, 19, 20, 21
-F_NEES = 22  # the EKF's NEES of the recorded step's truth (NaN for other observers, 0 for truth)
-F_SIZE = 23
+# the run (assembly.run): MuJoCo's qpos/qvel addresses of the free body, the control and record
+# periods in steps, the run's length, its status (ST_*), the step k, the record's next row, the
+# control step of row 0 of the noise window (refilled between chunks, so memory does not grow
+# with the duration)
+I_QPOS, I_QVEL, I_CTRL_EVERY, I_REC_EVERY, I_NSTEPS, I_STATUS, I_K, I_ROW, I_NOISE_BASE = _I.take(
+    "run", "QPOS QVEL CTRL_EVERY REC_EVERY NSTEPS STATUS K ROW NOISE_BASE"
+)
+F_DT, F_POS_LIMIT, F_VEL_LIMIT, F_PSI_PREV = _F.take("run", "DT POS_LIMIT VEL_LIMIT PSI_PREV")
+# the controller (assembly.controller): its kernel's kind (−1: Python step), command size, 1 if it
+# commands thrusts, its internals' size; a plug-in's kernel (I_KIND = KIND_PLUGIN) through the
+# address of its C wrapper (kernels.plugin_cfunc), data rather than code, so the compiled loop's
+# cache does not depend on the plug-in (0: none); its command and the previous one
+I_KIND, I_NCMD, I_THRUST_CMD, I_NINT, I_KADDR = _I.take(
+    "controller", "KIND NCMD THRUST_CMD NINT KADDR"
+)
+V_TAU_CMD, V_PREV_TAU = _V.take("controller", "TAU_CMD PREV_TAU")
+# the reference (assembly.reference): the pre-filter's ζ, ω (eq. 6), its state y_d, ẏ_d, ÿ_d, the
+# active set-point and waypoint
+V_ZETA, V_OMEGA, V_REF, V_REF_DOT, V_REF_DDOT, V_YD = _V.take(
+    "reference", "ZETA OMEGA REF REF_DOT REF_DDOT YD"
+)
+I_WP = _I.take("reference", "WP")
+# the plant (assembly.plant): Fossen's D_l, D_q, the sinusoidal disturbance, the buoyancy B, the
+# body state η, ν, η̇ = J(η)ν, ν̇, the applied and disturbance wrenches, and the fluid at the vehicle
+# origin this step (NED, first 3 entries): velocity (current + waves), the waves' local
+# acceleration, and the waves' velocity alone (scratch)
+F_DIST_OMEGA, F_DIST_PHASE, F_BUOY = _F.take("plant", "DIST_OMEGA DIST_PHASE BUOY")
+V_DL, V_DQ, V_DIST, V_TAU_APP, V_TAU_DIST = _V.take("plant", "DL DQ DIST TAU_APP TAU_DIST")
+V_ETA, V_NU, V_ETA_DOT, V_NU_DOT = _V.take("plant", "ETA NU ETA_DOT NU_DOT")
+V_FLUID, V_AFLUID, V_WVEL = _V.take("plant", "FLUID AFLUID WVEL")
+# the sensors' shorthand ([plant.sensors]; assembly.sensors): the measured η, η̇, ν
+V_ETA_MEAS, V_ETA_DOT_MEAS, V_NU_MEAS = _V.take("sensors", "ETA_MEAS ETA_DOT_MEAS NU_MEAS")
+# the thrusters and allocation (assembly.thrusters): 1 for the DOF-level dead-zone of eq. 26 (its
+# bounds and the wrench after it), 1 to re-allocate after a fault, the next fault's row, 1 if any
+# thruster saturated, 1 if any thruster is a t200 (t200_thrusters runs after thruster_update)
+I_DOF_DZ, I_REALLOC, I_FAULT, I_SATURATED, I_T200 = _I.take(
+    "thrusters", "DOF_DZ REALLOC FAULT SATURATED T200"
+)
+F_T_FAIL = _F.take("thrusters", "T_FAIL")
+V_DOF_LO, V_DOF_HI, V_TAU_DZ = _V.take("thrusters", "DOF_LO DOF_HI TAU_DZ")
+N_UMIN, N_UMAX, N_DZ_LO, N_DZ_HI, N_LAG, N_THRUST_CMD, N_MOTOR, N_OUT = _N.take(
+    "thrusters", "UMIN UMAX DZ_LO DZ_HI LAG THRUST_CMD MOTOR OUT"
+)
+N_FKIND, N_FVAL, N_LO, N_HI, N_EFF, N_PREV_U = _N.take("thrusters", "FKIND FVAL LO HI EFF PREV_U")
+# t200 thrusters (uvdp_mj.physics.thruster_models; rows unused by linear thrusters): the model
+# code, the thrust → command map (0: the inverse curve, 1: u = F/F_max, the dead-band left to the
+# controller), the curve's d, k₊, k₋, the command u and the static thrust F(u) of this step, and
+# the exactly discretised rotor dynamics x ← Ad x + Bd F(u), y = C x + D F(u) (Ad row-major,
+# NSTATE = 3 states)
+N_MODEL, N_MAP, N_TD, N_TKP, N_TKN, N_UCMD, N_FSTATIC, N_DD = _N.take(
+    "thrusters", "MODEL MAP TD TKP TKN UCMD FSTATIC DD"
+)
+N_AD, N_BD, N_CD, N_X = _N.take("thrusters", "AD:9 BD:3 CD:3 X:3")
+# the ocean (assembly.ocean; uvdp_mj.physics.ocean, ocean_step): number of wave components (0: no
+# waves), 1 if the current is a Gauss–Markov process, its counter-based RNG key (the uint64's
+# bits), and the offset in F of the ocean block (below); water depth (m, inf = deep), start-up
+# ramp (s), the displaced mass ρ∇ = B/g of the Froude–Krylov force (kg), the elevation at the
+# vehicle's horizontal position this step (m)
+I_WAVES, I_CUR_GM, I_CUR_KEY, I_OCEAN = _I.take("ocean", "WAVES CUR_GM CUR_KEY OCEAN")
+F_WAVE_DEPTH, F_WAVE_RAMP, F_FK_MASS, F_WAVE_ETA = _F.take(
+    "ocean", "WAVE_DEPTH WAVE_RAMP FK_MASS WAVE_ETA"
+)
+# full-rate motion metrics (assembly.metrics; SI, rad): the z-criterion's λ, energy, thrust TV,
+# max |u|, wrench TV; e and z of this step, ∫|e|dt and ∫e²dt (trapezoid), the settling and z
+# bands, the last step k outside each band (−1: never), ∫e² dt from the end of the waves' start-up
+# ramp on (rms_error_after_ramp)
+F_LAM, F_ENERGY, F_TV, F_MAXU, F_TAU_TV = _F.take("metrics", "LAM ENERGY TV MAXU TAU_TV")
+V_E, V_Z, V_IAE, V_ISE, V_SETTLE_BAND, V_Z_BAND, V_LAST_OUT, V_LAST_OUT_Z = _V.take(
+    "metrics", "E Z IAE ISE SETTLE_BAND Z_BAND LAST_OUT LAST_OUT_Z"
+)
+V_ISE_RAMP = _V.take("metrics", "ISE_RAMP")
+# health (assembly.health; uvdp_mj.simulation.metrics.health): the first physics step after the
+# transient; the low-pass coefficient a = 1 − exp(−h/T_c) of the chatter filter, the total
+# variation of the low-passed thrust, the steps after the transient with any thruster at a limit,
+# the steps after the transient, and the "at a limit" fraction (0.999); per thruster the
+# low-passed applied thrust (chatter filter state) and the steps at a limit after the transient
+I_TRANSIENT_K = _I.take("health", "TRANSIENT_K")
+F_LP_ALPHA, F_TV_LP, F_SAT_STEPS, F_POST_STEPS, F_SAT_FRACTION = _F.take(
+    "health", "LP_ALPHA TV_LP SAT_STEPS POST_STEPS SAT_FRACTION"
+)
+N_LP, N_SAT = _N.take("health", "LP SAT")
+# the tether ([plant.tether]; assembly.tether, tether_physics): 1 if present, its segments N, the
+# fluid at its nodes re-evaluated every I_TETHER_FLUID_EVERY physics steps when there are waves
+# (else every step), rows of the current's depth profile in TF after the tensions (0: none);
+# τ_dist + its wrench (what hydro_qfrc_fluid gets), its body-frame wrench about the body origin,
+# and the force it applies at the attach point (world NED, first 3 entries)
+I_TETHER, I_TETHER_N, I_TETHER_FLUID_EVERY, I_TETHER_PROFILE = _I.take(
+    "tether", "TETHER TETHER_N TETHER_FLUID_EVERY TETHER_PROFILE"
+)
+V_TAU_EXT, V_TAU_TETHER, V_TETHER_F = _V.take("tether", "TAU_EXT TAU_TETHER TETHER_F")
+# navigation ([navigation]; assembly.navigation, uvdp_mj.navigation.loopkernels): 1 if the record
+# carries η̂, ν̂, σ, NEES; the EKF's NEES of the recorded step's truth (NaN for other observers, 0
+# for truth); the observer's estimate η̂, ν̂ of the last control step (held in between)
+I_NAV = _I.take("navigation", "NAV")
+F_NEES = _F.take("navigation", "NEES")
+V_ETA_HAT, V_NU_HAT = _V.take("navigation", "ETA_HAT NU_HAT")
+
+I_SIZE, F_SIZE, V_SIZE, N_SIZE = _I.size, _F.size, _V.size, _N.size
+SLOTS = {"I": _I, "F": _F, "V6": _V, "VN": _N}
 # F[I[I_OCEAN]:] is the ocean block, so that the compiled loop's signature does not change with
 # the sea state: the N wave components (ocean.Sea.args) amp, omega, k, cos β, sin β, phase (N each),
 # then the Gauss–Markov current's parameters (2 × 6, ocean.Current.params, row-major) and its
 # state [V_c, β_c] (2). ocean_block() builds it.
 
-# -- 6-vectors (V6 rows) -----------------------------------------------------------------------------
-V_DL, V_DQ, V_DIST, V_DOF_LO, V_DOF_HI, V_ZETA, V_OMEGA = 0, 1, 2, 3, 4, 5, 6
-V_REF, V_REF_DOT, V_REF_DDOT, V_YD = 7, 8, 9, 10
-V_TAU_CMD, V_TAU_DZ, V_TAU_APP, V_TAU_DIST = 11, 12, 13, 14
-V_ETA, V_NU, V_ETA_DOT, V_ETA_MEAS, V_ETA_DOT_MEAS, V_NU_MEAS, V_NU_DOT, V_PREV_TAU = (
-    15,
-    16,
-    17,
-    18,
-    19,
-    20,
-    21,
-    22,
-)
-# full-rate motion metrics (SI, rad): e and z of this step, ∫|e|dt and ∫e²dt (trapezoid), the
-# settling and z bands, the last step k outside each band (−1: never)
-V_E, V_Z, V_IAE, V_ISE, V_SETTLE_BAND, V_Z_BAND, V_LAST_OUT, V_LAST_OUT_Z = (
-    23,
-    24,
-    25,
-    26,
-    27,
-    28,
-    29,
-    30,
-)
-# the fluid at the vehicle origin this step (NED, first 3 entries): velocity (current + waves), the
-# waves' local acceleration, and the waves' velocity alone (scratch)
-V_FLUID, V_AFLUID, V_WVEL = 31, 32, 33
-V_SIZE = 34
-# the tether: τ_dist + its wrench (what hydro_qfrc_fluid gets), its body-frame wrench about the body
-# origin, and the force it applies at the attach point (world NED, first 3 entries)
-V_TAU_EXT, V_TAU_TETHER, V_TETHER_F = V_SIZE, V_SIZE + 1, V_SIZE + 2
-V_SIZE += 3
-# ∫e² dt from the end of the waves' start-up ramp on (motion_metrics; rms_error_after_ramp)
-V_ISE_RAMP = V_SIZE
-V_SIZE += 1
-# navigation: the observer's estimate η̂, ν̂ of the last control step (held in between)
-V_ETA_HAT, V_NU_HAT = V_SIZE, V_SIZE + 1
-V_SIZE += 2
-
-# -- n-vectors (VN rows) -----------------------------------------------------------------------------
-N_UMIN, N_UMAX, N_DZ_LO, N_DZ_HI, N_LAG, N_THRUST_CMD, N_MOTOR, N_OUT = 0, 1, 2, 3, 4, 5, 6, 7
-N_FKIND, N_FVAL, N_LO, N_HI, N_EFF, N_PREV_U = 8, 9, 10, 11, 12, 13
-# t200 thrusters (uvdp_mj.physics.thruster_models; rows unused by linear thrusters): the model code, the
-# thrust → command map (0: the inverse curve, 1: u = F/F_max, the dead-band left to the controller),
-# the curve's d, k₊, k₋, the command u and the static thrust F(u) of this step, and the exactly
-# discretised rotor dynamics x ← Ad x + Bd F(u), y = C x + D F(u) (Ad row-major, NSTATE = 3 states)
-N_MODEL, N_MAP, N_TD, N_TKP, N_TKN, N_UCMD, N_FSTATIC, N_DD = 14, 15, 16, 17, 18, 19, 20, 21
-N_AD, N_BD, N_CD, N_X = 22, 31, 34, 37
-# health: the low-passed applied thrust (chatter filter state), the steps after the transient
-# at which each thruster is at a limit
-N_LP, N_SAT = 40, 41
-N_SIZE = 42
+# status codes (ST_OBSERVER: the observer's estimate is not finite; ST_NAV: the navigation
+# block's own status, a missing refill or a full queue)
+ST_OK, ST_NONFINITE, ST_EXPLODED, ST_NUMERICAL, ST_OBSERVER, ST_NAV = 0, 1, 2, 3, 4, 5
 
 # -- record columns (REC) ----------------------------------------------------------------------------
 REC_6 = (
