@@ -26,6 +26,7 @@ from uvdp_mj.physics.plant import (
     thruster_update,
 )
 from uvdp_mj.physics.vehicle import describe, load_model
+from uvdp_mj.simulation import assembly
 from uvdp_mj.simulation import sim as simmod
 
 MODEL = Path(__file__).resolve().parents[1] / "models" / "rov6dof.xml"
@@ -242,7 +243,7 @@ def test_bad_state_injected_mid_run_ends_compiled_run_as_diverged(
     tmp_path, monkeypatch, value, reason
 ):
     scn = _scenario(tmp_path, OPEN_LOOP)
-    monkeypatch.setattr(simmod, "CHUNK", 500)
+    monkeypatch.setattr(assembly, "CHUNK", 500)
     sim = simmod.build(scn)
 
     def inject(frac):

@@ -32,7 +32,7 @@ from scipy.spatial.transform import Rotation
 
 from uvdp_mj.config.scenario import load_scenario
 from uvdp_mj.physics.vehicle import describe, load_model
-from uvdp_mj.simulation import sim as sim_module
+from uvdp_mj.simulation import assembly
 from uvdp_mj.simulation.sim import build, execute, run
 
 MODELS = Path(__file__).resolve().parents[1] / "models"
@@ -790,7 +790,7 @@ def test_thruster_wrench_is_tam_times_thrust_in_closed_loop(tmp_path, vehicle, m
         u = np.array([data.ctrl[t.actuator_id] for t in desc.thrusters])
         checks.append(np.abs(wrench - tam @ u).max() / max(1.0, np.abs(tam @ u).max()))
 
-    monkeypatch.setattr(sim_module, "CHUNK", int(round(0.1 / h)))
+    monkeypatch.setattr(assembly, "CHUNK", int(round(0.1 / h)))
     res = execute(sim, progress=mujoco_wrench)
     assert res.status == "ok"
     assert len(checks) == 40

@@ -14,8 +14,8 @@ from conftest import REPO, uvdp
 
 import uvdp_mj
 from uvdp_mj.config.scenario import load_scenario
+from uvdp_mj.simulation import assembly, store
 from uvdp_mj.simulation import sim as simmod
-from uvdp_mj.simulation import store
 from uvdp_mj.simulation.result import ARRAYS
 
 PROJECTED = REPO / "scenarios" / "paper_case_projected.toml"
@@ -38,7 +38,7 @@ def _scn(duration: float, decimation: int = 1, **extra):
 
 def _stream(scn, path, monkeypatch=None, rows=None):
     if monkeypatch is not None and rows is not None:
-        monkeypatch.setattr(simmod, "STREAM_ROWS", rows)
+        monkeypatch.setattr(assembly, "STREAM_ROWS", rows)
     s = simmod.build(scn, record="stream")
     w = store.TimeseriesWriter(path, s.layout, s.internal_sizes,
                                [t.name for t in s.vehicle.thrusters])  # fmt: skip
@@ -78,8 +78,8 @@ def test_noise_windows_draw_the_same_sequence_as_the_whole_table():
     mem = simmod.build(scn)
     s = simmod.build(scn, record="stream")
     rows = []
-    for k0 in range(0, s.n_steps, simmod.CHUNK):
-        k_end = min(k0 + simmod.CHUNK, s.n_steps)
+    for k0 in range(0, s.n_steps, assembly.CHUNK):
+        k_end = min(k0 + assembly.CHUNK, s.n_steps)
         simmod._fill_noise(s, k0, k_end)
         base = s.loop.I[simmod.L.I_NOISE_BASE]
         rows.append(s.loop.noise[: s.noise_next - base].copy())
@@ -100,7 +100,7 @@ def test_memory_is_flat_in_the_duration(tmp_path, monkeypatch):
         tracemalloc.stop()
         return top
 
-    monkeypatch.setattr(simmod, "STREAM_ROWS", 2000)
+    monkeypatch.setattr(assembly, "STREAM_ROWS", 2000)
     short, long_ = _scn(10.0, decimation=1), _scn(60.0, decimation=1)
     _stream(short, tmp_path / "warm.parquet")  # warm-up (compiled loop, caches)
     s_short = peak(lambda: _stream(short, tmp_path / "a.parquet"))
@@ -115,7 +115,7 @@ def test_memory_is_flat_in_the_duration(tmp_path, monkeypatch):
 def test_strided_sink_keeps_every_kth_row_and_the_last(monkeypatch):
     scn = _scn(3.0)
     mem = simmod.run(scn)  # 3001 rows
-    monkeypatch.setattr(simmod, "STREAM_ROWS", 700)
+    monkeypatch.setattr(assembly, "STREAM_ROWS", 700)
     res = simmod.execute_strided(simmod.build(scn, record="stream"), max_rows=100)
     every = -(-(3000 // 1 + 2) // 99)
     idx = np.r_[np.arange(0, 3001, every), 3000]

@@ -20,13 +20,12 @@ from uvdp_mj.core.errors import UvdpInputError
 from uvdp_mj.simulation import assembly as A
 from uvdp_mj.simulation import loop as L
 
-# the assembled run and the names callers know from here (sim.make_ocean, sim.CHUNK, …)
+# the assembled run and the names callers know from here (sim.make_ocean, …); the build's knobs
+# CHUNK and STREAM_ROWS are read from assembly (patch them there)
 from uvdp_mj.simulation.assembly import (  # noqa: F401
-    CHUNK,
     FAULT_KINDS,
     POSITION_LIMIT,
     RECORD_MODES,
-    STREAM_ROWS,
     TETHER_FLUID_PERIOD,
     VELOCITY_LIMIT,
     Simulation,
@@ -174,9 +173,9 @@ def execute(sim: Simulation, *, progress=None, engine: str = "auto", sink=None) 
     jit_time = time.perf_counter() - t_jit
     t0, c0 = time.perf_counter(), time.process_time()
     k_end = 0
-    chunk = CHUNK
+    chunk = A.CHUNK
     if sim.record == "stream":  # a chunk must fit the buffer: ≤ step/decimation + 1 rows + final
-        chunk = min(CHUNK, max(1, Ld.rec.shape[0] - 2) * sim.rec_every)
+        chunk = min(A.CHUNK, max(1, Ld.rec.shape[0] - 2) * sim.rec_every)
     chunk_rows = chunk // sim.rec_every + 2  # the most rows one chunk can add
     while True:
         k0, k_end = k_end, min(k_end + chunk, sim.n_steps)
