@@ -347,14 +347,39 @@ def format_compare(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def format_estimates(rows: list[dict]) -> str:
+    """The estimate's health per row of ``uvdp compare --observers`` (uvdp_mj.study.estimate_health;
+    the table above stays on the truth)."""
+
+    def g(v):
+        return "—" if v is None else f"{v:.3g}"
+
+    w = max([12, *(len(r["controller"]) for r in rows)])
+    lines = [
+        f"{'controller @ observer':<{w}} {'est. pos RMS x, y, z (m)':<26} {'NEES mean':>9}  health"
+    ]
+    for r in rows:
+        e = r.get("estimate") or {}
+        rms = ", ".join(g(v) for v in e.get("position_rms", [None] * 3))
+        lines.append(f"{r['controller']:<{w}} {rms:<26} {g(e.get('nees_mean')):>9}  "
+                     + (e.get("reason") or "ok"))  # fmt: skip
+    lines.append(
+        "estimate: RMS of the position estimate's error after the transient, per axis; NEES mean: "
+        "the EKF's 9-state NEES averaged over time (≈ 9 when consistent; unhealthy above "
+        "27.9, the χ²(9) 99.9 % quantile); — for truth and passive"
+    )
+    return "\n".join(lines)
+
+
 def _run_dir_name(label: str) -> str:
     """A compare row's run directory: ``pid:default`` → ``pid_default``, ``pid (scenario)`` →
-    ``pid_scenario``."""
+    ``pid_scenario``, ``pid:default @ ekf`` → ``pid_default@ekf``."""
     from uvdp_mj.study import OWN_SUFFIX
 
+    label, at, obs = label.partition(" @ ")
     if label.endswith(OWN_SUFFIX):
         label = label[: -len(OWN_SUFFIX)] + "_scenario"
-    return label.replace(":", "_")
+    return label.replace(":", "_") + (f"@{obs}" if at else "")
 
 
 def cmd_compare(args) -> int:
@@ -372,6 +397,7 @@ def cmd_compare(args) -> int:
     specs = study.parse_specs(args.controllers)
     if len(set(specs)) != len(specs):
         raise UvdpInputError("--controllers: a controller is given twice")
+    observers = study.parse_observers(args.observers)
     base = load_scenario(args.scenario, overrides=args.set)
     # one z = ė + λe for every row: the scenario controller's λ
     from uvdp_mj.controller import get_controller_class
@@ -383,12 +409,17 @@ def cmd_compare(args) -> int:
     # the one rule of uvdp_mj.study.derive: the scenario's parameters and [expect] limits belong
     # to its own controller; another is only expected to finish without diverging. A label means
     # what ran: NAME:PRESET that preset, "NAME (scenario)" the scenario's own [controller] table
+    # --observers: every spec × every observer (an observer not the scenario's own drops its
+    # [navigation.params] and [expect] as another controller does)
     scns, own, names = {}, {}, []
-    for name, preset in specs:
+    for (name, preset), obs in ((sp, o) for sp in specs for o in (observers or [None])):
         sets = list(args.set or []) + [f"output.z_lambda={lam!r}"]
-        scn = study.derive(args.scenario, name, preset, sets)
-        mine = scn.controller == base.controller
-        c = study.own_label(name) if mine and preset is None else study.spec_label(name, preset)
+        scn = study.derive(args.scenario, name, preset, sets, obs)
+        same = scn.controller == base.controller
+        mine = same and scn.navigation == base.navigation
+        c = study.own_label(name) if same and preset is None else study.spec_label(name, preset)
+        if obs is not None:
+            c = f"{c} @ {obs}"
         if c in scns:
             raise UvdpInputError(
                 f"--controllers: '{c}' is given twice (NAME alone is the scenario's own table)"
@@ -417,6 +448,9 @@ def cmd_compare(args) -> int:
         run_dir = write_run(results[c], scn, sub, rerun=rerun, plots=plots, geometry=geometry)
         summaries[c] = read_summary(run_dir)
         rows.append(_compare_row(c, summaries[c], scn.controller.preset, own[c]))
+        if observers is not None:
+            rows[-1]["observer"] = scn.navigation.observer
+            rows[-1]["estimate"] = study.estimate_health(results[c])
     figs = []
     if plots:
         from uvdp_mj.figures import write_figures
@@ -440,6 +474,8 @@ def cmd_compare(args) -> int:
         ),
     )
     print(format_compare(rows))
+    if observers is not None:
+        print(format_estimates(rows))
     for c, summ in summaries.items():
         checked = "the scenario's [expect]" if own[c] else "no divergence"
         for line in failed_checks(summ):
@@ -832,6 +868,12 @@ def _ecdf_limits(scn) -> dict:
     return {f"final_pose_error_{d}": v for d, v in zip(DOF_NAMES, lim, strict=True)}
 
 
+OBSERVERS_HELP = (
+    "comma-separated observers (truth, passive, ekf): run every controller with every observer "
+    "(navigation.observer; rows NAME[:PRESET] @ OBSERVER)"
+)
+
+
 # -- suite and tune (uvdp_mj.study) -----------------------------------------------------------------
 def cmd_suite(args) -> int:
     import math
@@ -846,25 +888,31 @@ def cmd_suite(args) -> int:
     names = args.scenarios.split(",") if args.scenarios else None
     files = study.suite_files(folder, args.split, names)
     specs = study.parse_specs(args.controllers)
+    observers = study.parse_observers(args.observers)
     out = Path(args.out) if args.out else Path("runs") / "suite"
     check_replaceable(out, "leaderboard.json")  # before any work
-    n = len(files) * (len(specs) + (study.ANCHOR not in specs))
-    bar = _Progress(n, "cell", "suite")
+    if observers is None:
+        n = len(files) * (len(specs) + (study.ANCHOR not in specs))
+    else:  # every spec × every observer on the scenarios with sensors, and the anchor
+        n = len(study.observer_files(files, args.set)[0]) * (len(specs) * len(observers) + 1)
+    bar = _Progress(max(n, 1), "cell", "suite")
 
     def progress(done, total, row):
-        label = study.spec_label(row["controller"], row["preset"])
+        label = study.row_label(row)
         cached = ", cached" if row.get("cached") else ""
         health = format_health(row.get("health") or {})
         bar.update(1, f"last: {row['scenario']} {label} {row['status']}{cached}, {health}")
 
     try:
         board = study.run_suite(
-            files, specs, workers=args.workers, scheduler=args.scheduler, sets=args.set,
-            progress=progress, cache=not args.no_cache,
+            files, specs, observers=observers, workers=args.workers, scheduler=args.scheduler,
+            sets=args.set, progress=progress, cache=not args.no_cache,
         )  # fmt: skip
     finally:
         bar.close()
     board["suite"] = str(folder.resolve())
+    for sk in board.get("skipped", []):
+        print(f"uvdp: skipped {sk['file']}: {sk['reason']}", file=sys.stderr)
     md = study.format_leaderboard(board)
     with staged_dir(out, "leaderboard.json") as tmp:
         write_json(tmp / "leaderboard.json", clean(board))
@@ -878,8 +926,12 @@ def cmd_suite(args) -> int:
         for k, t in enumerate(table, 1):
             sc = t["aggregate_score"]
             sc = "inf (diverged)" if sc == math.inf else f"{sc:.3g}"
+            est = ""
+            if t.get("estimate_unhealthy"):
+                est = f"  estimate unhealthy {t['estimate_unhealthy']}/{t['estimate_cells']}"
             print(
                 f"  {k}. {t['controller']:<18} score {sc:<16} diverged {t['diverged']}/{t['scenarios']}"
+                + est
             )
     print(f"score: {board['definition']}")
     for line in study.unhealthy_lines(board):
@@ -1024,6 +1076,8 @@ def build_parser() -> argparse.ArgumentParser:
         "e.g. drfnn:robust,pid",
     )
     c.add_argument("--out", help="output directory (default: runs/<scenario name>_compare)")
+    c.add_argument("--observers", metavar="A,B", help=OBSERVERS_HELP + "; the scenario must "
+                   "have [[navigation.sensors]]")  # fmt: skip
     add_set(c)
     c.add_argument("--no-rerun", action="store_true")
     c.add_argument("--no-plots", action="store_true")
@@ -1079,6 +1133,8 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     su.add_argument("--workers", type=int, default=1)
     su.add_argument("--scheduler", help="Dask scheduler address (default: local processes)")
+    su.add_argument("--observers", metavar="A,B", help=OBSERVERS_HELP + " on the scenarios "
+                    "with [[navigation.sensors]] (the others are skipped, with a printed reason)")  # fmt: skip
     add_set(su)
     su.set_defaults(func=cmd_suite)
 

@@ -24,6 +24,18 @@ diverged cell scores ∞. A controller's aggregate is the geometric mean of its 
 split; any divergence makes it ∞, and controllers are ranked by (divergences, aggregate). IAE_anchor,i
 is floored at 1e-6 (m·s or deg·s) so that a DOF the manoeuvre does not move cannot dominate.
 
+**Observers** (``--observers``, issue 21): ``uvdp suite``/``uvdp compare`` run every controller
+spec × every observer name (``truth``, ``passive``, ``ekf``; ``parse_observers``). An observer
+override sets ``navigation.observer`` and, as for a controller, drops ``[navigation.params]`` and
+``[expect]`` when the observer is not the scenario's own (they belong to its own observer); the
+sensors are the scenario's. A scenario without ``[[navigation.sensors]]`` has nothing to estimate from:
+``uvdp compare`` refuses it (exit 2, naming the file and ``navigation.sensors``), ``uvdp suite``
+skips it for every pair with a printed reason (so that every pair's aggregate is over the same
+scenarios) and refuses a selection where none is left. The anchor runs each scenario as written (its
+own observer), so every pair of a scenario is scored against the same anchor cell; a board row's key
+is ``NAME[:PRESET] @ OBSERVER`` (``pair_label``). The cells' metrics stay on the truth; the estimate's
+health (``estimate_health``) is a per-cell record beside them.
+
 **Tuning** (``tune``): Optuna's TPE sampler, seeded; the first trial is the starting parameters
 (every multiplier 1: the preset as shipped). A trial samples the multipliers of the controller's
 ``search_space`` (``uvdp_mj.controller.Search``: multipliers of the preset's values, so the result is
@@ -108,6 +120,37 @@ def parse_specs(text: str) -> list[tuple[str, str | None]]:
     return specs
 
 
+def parse_observers(text: str | None) -> list[str] | None:
+    """An ``--observers`` list → observer names (None: the option was not given), each checked
+    against the observers the compiled loop runs (``uvdp_mj.scenario.OBSERVERS``)."""
+    from uvdp_mj.scenario import OBSERVERS
+
+    if text is None:
+        return None
+    names = [s.strip() for s in text.split(",") if s.strip()]
+    if not names:
+        raise UvdpInputError(f"--observers: give at least one observer ({', '.join(OBSERVERS)})")
+    for n in names:
+        if n not in OBSERVERS:
+            why = "a plug-in observer is not supported yet; " if ":" in n else ""
+            raise UvdpInputError(
+                f"--observers: unknown observer '{n}' ({why}one of {', '.join(OBSERVERS)})"
+            )
+    if len(set(names)) != len(names):
+        raise UvdpInputError("--observers: an observer is given twice")
+    return names
+
+
+def pair_label(name: str, preset: str | None, observer: str | None = None) -> str:
+    """A board row's key: ``NAME[:PRESET]``, with `` @ OBSERVER`` when an observer was given."""
+    label = spec_label(name, preset)
+    return label if observer is None else f"{label} @ {observer}"
+
+
+def row_label(row: dict) -> str:
+    return pair_label(row["controller"], row["preset"], row.get("observer"))
+
+
 def spec_label(name: str, preset: str | None) -> str:
     """``NAME[:PRESET]``; a file reference shows its file name only (``pd.py:PD:default``), so a
     label never holds a path separator (``uvdp compare`` names a run directory after it)."""
@@ -169,8 +212,33 @@ def derive_overrides(own: dict, overrides: dict) -> dict:
     return {"controller.params": {}, "expect": {}, **overrides}
 
 
-def derive(path: str | Path, name: str, preset: str | None = None, sets=None):
-    """The scenario at ``path`` (with ``--set`` overrides) for controller ``name[:preset]``."""
+def has_nav_sensors(data: dict) -> bool:
+    """Whether a TOML document declares ``[[navigation.sensors]]`` (an observer has inputs)."""
+    nav = data.get("navigation")
+    return isinstance(nav, dict) and bool(nav.get("sensors"))
+
+
+def observe_data(data: dict, observer: str, source) -> dict:
+    """The observer override (module docstring) on a TOML document (mutated and returned)."""
+    if not has_nav_sensors(data):
+        raise UvdpInputError(
+            f"{source}: navigation.sensors: none, so --observers {observer} has nothing to "
+            "estimate from (give the scenario [[navigation.sensors]] tables)"
+        )
+    nav = data["navigation"]
+    if nav.get("observer", "truth") != observer:
+        # the scenario's parameters and limits belong to its own observer (as for a controller)
+        nav.pop("params", None)
+        data.pop("expect", None)
+    nav["observer"] = observer
+    return data
+
+
+def derive(
+    path: str | Path, name: str, preset: str | None = None, sets=None, observer: str | None = None
+):
+    """The scenario at ``path`` (with ``--set`` overrides) for controller ``name[:preset]`` (and,
+    if given, ``observer``: ``observe_data``)."""
     from uvdp_mj.controller import canonical_name
     from uvdp_mj.scenario import apply_overrides, read_toml, validate_scenario
     from uvdp_mj.tuned import canonical_preset
@@ -189,12 +257,17 @@ def derive(path: str | Path, name: str, preset: str | None = None, sets=None):
         if isinstance(own.get("preset"), str):
             with contextlib.suppress(ValueError):
                 own["preset"] = canonical_preset(own["preset"], Path(path).resolve().parent)
+    if observer is not None:
+        observe_data(data, observer, path)
     return validate_scenario(derive_data(data, name, preset), source=path)
 
 
 # -- one cell ---------------------------------------------------------------------------------------
-def run_cell(path: str, name: str, preset: str | None, sets=None, scale=None) -> dict:
-    """Run scenario ``path`` with ``name[:preset]`` (and multipliers ``scale``): a leaderboard row.
+def run_cell(
+    path: str, name: str, preset: str | None, sets=None, scale=None, observer: str | None = None
+) -> dict:
+    """Run scenario ``path`` with ``name[:preset]`` (and multipliers ``scale``, and observer
+    ``observer``): a leaderboard row.
 
     The row's metrics are ``summary.json``'s for the same run, so a row equals ``uvdp run`` of the
     derived scenario exactly.
@@ -204,7 +277,7 @@ def run_cell(path: str, name: str, preset: str | None, sets=None, scale=None) ->
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # a board row is its metrics; `uvdp run` shows warnings
-        scn = derive(path, name, preset, sets)
+        scn = derive(path, name, preset, sets, observer)
         try:
             result = sim.run(scn, scale=scale)
         except UvdpInputError as exc:
@@ -226,10 +299,50 @@ def run_cell(path: str, name: str, preset: str | None, sets=None, scale=None) ->
     for key in ("thrust_energy", "max_abs_thrust", "thrust_tv", "tau_tv", "wall_time"):
         row[key] = s.get(key)
     row["health"] = s["health"]
+    if observer is not None:
+        row["observer"] = observer
+    if result.eta_hat is not None:  # a [navigation] run: how good the estimate was
+        row["estimate"] = estimate_health(result)
     row["controller_params"] = result.controller_params
     if scale:
         row["scale"] = dict(scale)
     return row
+
+
+#: χ²(9) 0.999 quantile: the time-mean NEES of a consistent 9-state filter is ≈ 9 and spreads less
+#: than one sample, so a mean above one sample's 99.9 % quantile says the filter is overconfident
+NEES_LIMIT = 27.877
+
+
+def estimate_health(result) -> dict[str, Any]:
+    """The estimate's health of a [navigation] run, after the transient (``transient_end``; the
+    whole run if that leaves no row): ``position_rms`` (m, per axis x, y, z: RMS of η̂ − η over the
+    recorded rows), ``nees_mean`` (the time-mean of the EKF's 9-state NEES; None for truth — its
+    NEES is 0 by definition — and for passive, which has none) and ``unhealthy`` with its
+    ``reason``: a NEES mean above ``NEES_LIMIT`` (overconfident), or an estimate that is not
+    finite. The RMS is reported, not judged: what is good depends on the sensors."""
+    t = np.asarray(result.t, float)
+    hin = result.health_inputs or {}
+    t0 = hin.get("transient_end") or 0.0
+    keep = t >= t0
+    if not np.any(keep):
+        keep = np.ones_like(t, bool)
+    err = np.asarray(result.eta_hat, float)[keep, :3] - np.asarray(result.eta, float)[keep, :3]
+    finite = bool(np.all(np.isfinite(err)))
+    err = err[np.all(np.isfinite(err), axis=1)]
+    rms = [float(v) for v in np.sqrt(np.mean(err**2, axis=0))] if len(err) else [None] * 3
+    nees = None
+    if result.nees is not None:
+        n = np.asarray(result.nees, float)[keep]
+        n = n[np.isfinite(n)]
+        nees = float(np.mean(n)) if len(n) and np.any(n != 0.0) else None
+    reason = None
+    if not finite and result.status != "diverged":
+        reason = "the estimate is not finite"
+    elif nees is not None and nees > NEES_LIMIT:
+        reason = f"NEES mean {nees:.3g} > {NEES_LIMIT:g} (overconfident)"
+    return {"position_rms": rms, "nees_mean": nees, "unhealthy": reason is not None,
+            "reason": reason, "since": float(t0)}  # fmt: skip
 
 
 def _run_cell_job(job: tuple) -> dict:
@@ -456,7 +569,7 @@ def anchor_lookup(files, sets, cache: bool = True) -> tuple[dict[str, dict], lis
 
 def keep_anchor(row: dict, keys: dict[str, str], cache: bool = True) -> None:
     """Cache a freshly run anchor row (not a diverged one: it is cheap to see again)."""
-    if cache and (row["controller"], row["preset"]) == ANCHOR and "cached" not in row:
+    if cache and _is_anchor(row) and "cached" not in row:
         if row["run_status"] != "diverged" and row["file"] in keys:
             store_row(keys[row["file"]], row)
 
@@ -515,30 +628,65 @@ def suite_files(
     return chosen
 
 
+def observer_files(files, sets=None) -> tuple[list[Path], list[dict]]:
+    """The files an observer override applies to (``[[navigation.sensors]]`` after ``sets``), and
+    the others as {file, reason} (``uvdp suite --observers`` skips them for every pair)."""
+    from uvdp_mj.scenario import apply_overrides, read_toml
+
+    kept, skipped = [], []
+    for f in files:
+        data = read_toml(f)
+        try:
+            apply_overrides(data, sets)
+        except UvdpInputError as exc:
+            raise UvdpInputError(f"{f}: {exc}") from None
+        if has_nav_sensors(data):
+            kept.append(f)
+        else:
+            skipped.append({"file": str(f), "reason": "no navigation.sensors: an observer "
+                            "override has nothing to estimate from"})  # fmt: skip
+    return kept, skipped
+
+
 def run_suite(
     files: list[Path],
     specs: list[tuple[str, str | None]],
     *,
+    observers: list[str] | None = None,
     workers: int = 1,
     scheduler: str | None = None,
     sets=None,
     progress: Callable[[int, int, dict], None] | None = None,
     cache: bool = True,
 ) -> dict:
-    """Every (scenario, controller) cell plus the anchor; rows with scores, and the ranking.
+    """Every (scenario, controller[, observer]) cell plus the anchor; rows with scores, and the
+    ranking.
 
-    cache: reuse the anchor's cells from earlier calls when nothing changed (``cell_key``: the
-    resolved scenario and the code); its rows then say ``"cached": true``."""
-    cells = list(specs)
-    if ANCHOR not in cells:
-        cells.append(ANCHOR)
-    # every scenario is derived (validated) for every controller before anything runs
+    observers: every spec × every observer (module docstring); the scenarios without
+    ``[[navigation.sensors]]`` are skipped (the board's ``skipped``), an input error if none is
+    left. cache: reuse the anchor's cells from earlier calls when nothing changed (``cell_key``:
+    the resolved scenario and the code); its rows then say ``"cached": true``."""
+    skipped: list[dict] = []
+    anchor = (*ANCHOR, None)
+    if observers is None:
+        cells = [(name, preset, None) for name, preset in specs]
+    else:
+        files, skipped = observer_files(files, sets)
+        if not files:
+            raise UvdpInputError(
+                f"--observers: no selected scenario has navigation.sensors "
+                f"({len(skipped)} without; give [[navigation.sensors]] or drop --observers)"
+            )
+        cells = [(name, preset, obs) for name, preset in specs for obs in observers]
+    if anchor not in cells:
+        cells.append(anchor)
+    # every scenario is derived (validated) for every cell before anything runs
     for f in files:
-        for name, preset in cells:
-            derive(f, name, preset, sets)
+        for name, preset, obs in cells:
+            derive(f, name, preset, sets, obs)
     hits, jobs, keys = anchor_lookup(files, sets, cache)
-    jobs += [(str(f), name, preset, sets) for f in files for name, preset in cells if
-             (name, preset) != ANCHOR]  # fmt: skip
+    jobs += [(str(f), name, preset, sets) + (() if obs is None else (None, obs))
+             for f in files for name, preset, obs in cells if (name, preset, obs) != anchor]  # fmt: skip
     total = len(jobs) + len(hits)
     rows: list[dict] = []
 
@@ -553,40 +701,74 @@ def run_suite(
         keep_anchor(row, keys, cache)
         done(row)
     order = {(str(f), c): k for k, (f, c) in enumerate((f, c) for f in files for c in cells)}
-    rows.sort(key=lambda r: order.get((r["file"], (r["controller"], r["preset"])), len(order)))
-    return leaderboard(rows)
+    rows.sort(key=lambda r: order.get((r["file"], _cell(r)), len(order)))
+    board = leaderboard(rows)
+    if observers is not None:
+        board["observers"] = list(observers)
+        board["skipped"] = skipped
+    return board
+
+
+def _cell(row: dict) -> tuple:
+    return row["controller"], row["preset"], row.get("observer")
+
+
+def _is_anchor(row: dict) -> bool:
+    return _cell(row) == (*ANCHOR, None)
 
 
 def leaderboard(rows: list[dict]) -> dict:
-    """Scores for rows (which include the anchor's), and the per-split ranking."""
-    anchors = {r["file"]: r for r in rows if (r["controller"], r["preset"]) == ANCHOR}
+    """Scores for rows (which include the anchor's), and the per-split ranking (by
+    ``row_label``: controller × observer pairs when the rows have an observer)."""
+    anchors = {r["file"]: r for r in rows if _is_anchor(r)}
     for r in rows:
         r["score"] = cell_score(r, anchors.get(r["file"]))
+    paired = any("observer" in r for r in rows)
     ranking: dict[str, list[dict]] = {}
     for split in sorted({r["split"] for r in rows}, key=str):
         by: dict[str, list[dict]] = {}
         for r in rows:
             if r["split"] == split:
-                by.setdefault(spec_label(r["controller"], r["preset"]), []).append(r)
+                by.setdefault(row_label(r), []).append(r)
         table = []
         for label, rs in by.items():
             div = sum(r["run_status"] == "diverged" for r in rs)
-            table.append(
-                {
-                    "controller": label,
-                    "scenarios": len(rs),
-                    "diverged": div,
-                    "aggregate_score": aggregate_score(r["score"] for r in rs),
-                }
-            )
+            entry = {
+                "controller": label,
+                "scenarios": len(rs),
+                "diverged": div,
+                "aggregate_score": aggregate_score(r["score"] for r in rs),
+            }
+            if paired:
+                entry["observer"] = rs[0].get("observer")
+            est = [r["estimate"] for r in rs if r.get("estimate")]
+            if est:
+                entry.update(estimate_summary(est))
+            table.append(entry)
         table.sort(key=lambda t: (t["diverged"], t["aggregate_score"]))
         ranking[str(split)] = table
     return {"definition": SCORE_DEFINITION, "anchor": spec_label(*ANCHOR), "rows": rows,
             "ranking": ranking}  # fmt: skip
 
 
+def estimate_summary(est: list[dict]) -> dict:
+    """A pair's estimate health over its navigation cells: how many were unhealthy, the worst
+    position RMS (m, any axis) and the worst NEES mean (None: no cell has one)."""
+    rms = [v for e in est for v in e["position_rms"] if v is not None]
+    nees = [e["nees_mean"] for e in est if e.get("nees_mean") is not None]
+    return {
+        "estimate_cells": len(est),
+        "estimate_unhealthy": sum(bool(e.get("unhealthy")) for e in est),
+        "estimate_position_rms_max": max(rms) if rms else None,
+        "nees_mean_max": max(nees) if nees else None,
+    }
+
+
 def format_leaderboard(board: dict) -> str:
-    """Markdown: the ranking per split, then the cells (score, final error, IAE, TV, max thrust)."""
+    """Markdown: the ranking per split, then the cells (score, final error, IAE, TV, max thrust).
+
+    With observers (``board["observers"]``) the ranking has an observer column and its rows are
+    controller × observer pairs; with navigation cells both tables show the estimate's health."""
 
     def f(v, fmt="{:.3g}"):
         return "—" if v is None or (isinstance(v, float) and math.isnan(v)) else fmt.format(v)
@@ -594,33 +776,86 @@ def format_leaderboard(board: dict) -> str:
     def score(v):
         return "∞ (diverged)" if v == math.inf else f(v)
 
+    paired = "observers" in board
+    nav = any(r.get("estimate") for r in board["rows"])
     out = [f"Score: {board['definition']}", ""]
     for split, table in board["ranking"].items():
-        out += [f"**{split} split**", "", "| rank | controller | aggregate score | diverged |"]
-        out.append("|---|---|---|---|")
+        head = "| rank | controller | " + ("observer | " if paired else "")
+        head += "aggregate score | diverged |"
+        if nav:
+            head += " estimate unhealthy | max est. pos RMS (m) | max NEES mean |"
+        out += [f"**{split} split**", "", head, "|---" * (head.count("|") - 1) + "|"]
         for k, t in enumerate(table, 1):
-            out.append(
-                f"| {k} | {t['controller']} | {score(t['aggregate_score'])} "
-                f"| {t['diverged']}/{t['scenarios']} |"
-            )
+            line = f"| {k} | {t['controller']} | "
+            if paired:
+                line += f"{t.get('observer') or OWN_OBSERVER} | "
+            line += f"{score(t['aggregate_score'])} | {t['diverged']}/{t['scenarios']} |"
+            if nav:
+                line += _estimate_rank_md(t)
+            out.append(line)
         out.append("")
-    out += [
-        "| scenario | split | controller | status | score | final \\|e_pos\\| (m) "
+    for s in board.get("skipped", []):
+        out.append(f"Skipped: `{Path(s['file']).name}`: {s['reason']}.")
+    if board.get("skipped"):
+        out.append("")
+    head = "| scenario | split | controller | " + ("observer | " if paired else "")
+    head += (
+        "status | score | final \\|e_pos\\| (m) "
         "| final \\|e_att\\| (deg) | IAE pos (m·s) | IAE att (deg·s) | thrust TV (N) | max \\|u\\| (N) "
-        "| chatter index | saturated (%) | within tolerance |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
-    ]
+        "| chatter index | saturated (%) | within tolerance |"
+    )
+    if nav:
+        head += " est. pos RMS x, y, z (m) | NEES mean |"
+    out += [head, "|---" * (head.count("|") - head.count("\\|") - 1) + "|"]
     for r in sorted(board["rows"], key=lambda r: (str(r["split"]), r["scenario"])):
         fe = [math.nan if v is None else v for v in r["final_pose_error"]]
         iae = [math.nan if v is None else v for v in r["iae"]]
-        out.append(
+        obs = f"{r.get('observer') or OWN_OBSERVER} | " if paired else ""
+        line = (
             f"| {r['scenario']} | {r['split']} | {spec_label(r['controller'], r['preset'])} "
-            f"| {r['status']} | {score(r['score'])} | {f(math.hypot(*fe[:3]))} "
+            f"| {obs}{r['status']} | {score(r['score'])} | {f(math.hypot(*fe[:3]))} "
             f"| {f(math.hypot(*fe[3:]))} | {f(sum(iae[:3]))} | {f(sum(iae[3:]))} "
             f"| {f(r['thrust_tv'])} | {f(r['max_abs_thrust'], '{:.0f}')} | {_health_md(r)} |"
         )
+        if nav:
+            line += _estimate_cell_md(r.get("estimate"))
+        out.append(line)
     out += ["", HEALTH_NOTE]
+    if nav:
+        out += ["", ESTIMATE_NOTE]
     return "\n".join(out) + "\n"
+
+
+#: how a board shows the anchor's observer (it runs each scenario as written)
+OWN_OBSERVER = "(scenario's)"
+ESTIMATE_NOTE = (
+    "Estimate (navigation cells, uvdp_mj.study.estimate_health; the scores stay on the truth): "
+    "est. pos RMS = RMS of η̂ − η per axis after the transient; NEES mean = the time-mean of the "
+    f"EKF's 9-state NEES (≈ 9 when consistent; **bold** above {NEES_LIMIT:g}, the χ²(9) 99.9 % "
+    "quantile: overconfident, the estimate is unhealthy); — for truth and passive (no NEES)."
+)
+
+
+def _estimate_cell_md(e: dict | None) -> str:
+    if not e:
+        return " — | — |"
+    rms = ", ".join("—" if v is None else f"{v:.3g}" for v in e["position_rms"])
+    n = e.get("nees_mean")
+    nees = "—" if n is None else f"{n:.3g}"
+    if e.get("unhealthy"):
+        nees = f"**{nees}**"
+    return f" {rms} | {nees} |"
+
+
+def _estimate_rank_md(t: dict) -> str:
+    if "estimate_cells" not in t:
+        return " — | — | — |"
+    r, n = t.get("estimate_position_rms_max"), t.get("nees_mean_max")
+    bad = f"{t['estimate_unhealthy']}/{t['estimate_cells']}"
+    if t["estimate_unhealthy"]:
+        bad = f"**{bad}**"
+    return (f" {bad} | {'—' if r is None else f'{r:.3g}'} "
+            f"| {'—' if n is None else f'{n:.3g}'} |")  # fmt: skip
 
 
 HEALTH_NOTE = (
@@ -650,13 +885,16 @@ def _health_md(row: dict) -> str:
 
 
 def unhealthy_lines(board: dict) -> list[str]:
-    """One line per leaderboard cell whose health warns (chatter, sustained saturation)."""
+    """One line per leaderboard cell whose health warns (chatter, sustained saturation, an
+    unhealthy estimate)."""
     from uvdp_mj.metrics import health_warnings
 
     out = []
     for r in sorted(board["rows"], key=lambda r: (str(r["split"]), r["scenario"])):
         for w in health_warnings(r.get("health") or {}):
-            out.append(f"{r['scenario']} {spec_label(r['controller'], r['preset'])}: {w}")
+            out.append(f"{r['scenario']} {row_label(r)}: {w}")
+        if (r.get("estimate") or {}).get("unhealthy"):
+            out.append(f"{r['scenario']} {row_label(r)}: estimate: {r['estimate']['reason']}")
     return out
 
 
@@ -669,11 +907,11 @@ def leaderboard_figure(board: dict, path: Path) -> Path:
 
     rows = board["rows"]
     scen = sorted({(str(r["split"]), r["scenario"]) for r in rows})
-    ctrls = sorted({spec_label(r["controller"], r["preset"]) for r in rows})
+    ctrls = sorted({row_label(r) for r in rows})
     Z = np.full((len(scen), len(ctrls)), np.nan)
     for r in rows:
         i = scen.index((str(r["split"]), r["scenario"]))
-        j = ctrls.index(spec_label(r["controller"], r["preset"]))
+        j = ctrls.index(row_label(r))
         Z[i, j] = math.log2(r["score"]) if math.isfinite(r["score"]) else np.nan
     ylabels = [f"{s} ({sp})" for sp, s in scen]
     # sized by its rows, columns and label lengths (inches; ≈ 0.075 in per character at 9 pt), with
