@@ -129,7 +129,7 @@ def _without_navigation(src: Path, dst: Path) -> Path:
 def test_the_observer_reaches_the_controller(tmp_path):
     """truth via the override = the scenario without [navigation] (same metrics to round-off);
     the EKF's estimate makes the same controller's thrust TV several times larger (the tutorial's
-    RexROV at 100 m: 6.96e4 against 1.51e3 N over 60 s)."""
+    RexROV at 100 m: 6.96e4 against 1.51e3 N over 60 s; here 1.12e4 against 439 N over 5 s)."""
     # on station from the start: the recovery's thrust activity would be the same on either
     sets = [*SHORT, "vehicle.initial_pose=[0, 0, 100, 0, 0, 0]"]
     truth = study.run_cell(str(NAV), "pid", "default", sets, None, "truth")
