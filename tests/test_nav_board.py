@@ -182,3 +182,27 @@ def test_uvdp_compare_with_observers(tmp_path, capsys):
     assert (out / "pid_default@ekf" / "summary.json").is_file()
     assert math.isfinite(rows["pid:default @ ekf"]["thrust_tv"])
     assert "NEES mean" in capsys.readouterr().out
+
+
+def test_uvdp_suite_with_observers_skips_the_scenarios_without_sensors(tmp_path, capsys):
+    import shutil
+
+    folder = tmp_path / "suite"
+    folder.mkdir()
+    for f in (NAV, CALM):
+        shutil.copy(f, folder)  # models by name: a copied folder runs as it is
+    out = tmp_path / "board"
+    argv = ["suite", str(folder), "--controllers", "pid:default", "--observers", "truth,ekf",
+            "--out", str(out), "--no-cache", "--set", "scenario.duration=2.0"]  # fmt: skip
+    assert cli.main(argv) == 0
+    io = capsys.readouterr()
+    assert f"uvdp: skipped {folder / CALM.name}: no navigation.sensors" in io.err
+    board = json.loads((out / "leaderboard.json").read_text())
+    assert board["observers"] == ["truth", "ekf"]
+    assert {r["scenario"] for r in board["rows"]} == {"suite_nav_rexrov_usbl"}
+    assert {t["controller"] for t in board["ranking"]["test"]} == {
+        "pid:default @ truth", "pid:default @ ekf", "ctpid:default"
+    }  # fmt: skip
+    assert "pid:default @ ekf" in io.out
+    md = (out / "leaderboard.md").read_text()
+    assert "| suite_nav_rexrov_usbl | test | pid:default | ekf | finished |" in md
