@@ -316,7 +316,7 @@ NEES_LIMIT = 27.877
 
 def estimate_health(result) -> dict[str, Any]:
     """The estimate's health of a [navigation] run, after the transient (``transient_end``; the
-    whole run if that leaves no row): ``position_rms`` (m, per axis x, y, z: RMS of η̂ − η over the
+    whole run if that leaves no row; ``since``, s, the first row used): ``position_rms`` (m, per axis x, y, z: RMS of η̂ − η over the
     recorded rows), ``nees_mean`` (the time-mean of the EKF's 9-state NEES; None for truth — its
     NEES is 0 by definition — and for passive, which has none) and ``unhealthy`` with its
     ``reason``: a NEES mean above ``NEES_LIMIT`` (overconfident), or an estimate that is not
@@ -342,7 +342,7 @@ def estimate_health(result) -> dict[str, Any]:
     elif nees is not None and nees > NEES_LIMIT:
         reason = f"NEES mean {nees:.3g} > {NEES_LIMIT:g} (overconfident)"
     return {"position_rms": rms, "nees_mean": nees, "unhealthy": reason is not None,
-            "reason": reason, "since": float(t0)}  # fmt: skip
+            "reason": reason, "since": float(t[keep][0]) if len(t) else 0.0}  # fmt: skip
 
 
 def _run_cell_job(job: tuple) -> dict:
