@@ -206,3 +206,41 @@ def test_uvdp_suite_with_observers_skips_the_scenarios_without_sensors(tmp_path,
     assert "pid:default @ ekf" in io.out
     md = (out / "leaderboard.md").read_text()
     assert "| suite_nav_rexrov_usbl | test | pid:default | ekf | finished |" in md
+
+
+def test_estimate_health_against_a_known_error():
+    """A constant offset (3, 4, 0) cm and a sinusoid of amplitude a (RMS a/√2) on a synthetic
+    record; NEES 9 (consistent) or 40 (overconfident); the rows before the transient are left out."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    t = np.linspace(0.0, 20.0, 2001)
+    eta = np.zeros((t.size, 6))
+    hat = eta.copy()
+    hat[:, 0], hat[:, 1] = 0.03, 0.04
+    hat[:, 2] = 0.1 * np.sin(2 * np.pi * t)  # 20 whole periods after t = 10 s: RMS 0.1/√2
+    hat[t < 10.0, :3] = 5.0  # the transient, excluded
+    nees = np.where(t < 10.0, 1e6, 9.0)
+
+    def rec(nees):
+        return SimpleNamespace(t=t, eta=eta, eta_hat=hat, nees=nees, status="ok",
+                               health_inputs={"transient_end": 10.0})  # fmt: skip
+
+    e = study.estimate_health(rec(nees))
+    assert e["position_rms"] == pytest.approx([0.03, 0.04, 0.1 / math.sqrt(2)], rel=1e-3)
+    assert e["nees_mean"] == pytest.approx(9.0) and not e["unhealthy"] and e["since"] >= 10.0
+    bad = study.estimate_health(rec(np.full(t.size, 40.0)))
+    assert bad["unhealthy"] and "NEES mean 40" in bad["reason"]
+    assert study.estimate_health(rec(np.zeros(t.size)))["nees_mean"] is None  # truth: NEES ≡ 0
+
+
+def test_a_paired_anchor_is_not_cached_as_the_anchor(monkeypatch, tmp_path):
+    """``ctpid:default @ truth`` is a cell like any other: only the scenario-as-written anchor
+    row is kept in the anchor cache."""
+    monkeypatch.setenv(study.CACHE_ENV, str(tmp_path))
+    row = {"controller": "ctpid", "preset": "default", "run_status": "ok", "file": "f"}
+    study.keep_anchor({**row, "observer": "truth"}, {"f": "k1"})
+    assert not (tmp_path / "cells" / "k1.json").exists()
+    study.keep_anchor(row, {"f": "k1"})
+    assert (tmp_path / "cells" / "k1.json").exists()
