@@ -23,6 +23,15 @@ sys.path.insert(0, str(ROOT / "uvdp_mj"))
 from _layers import MOVED  # noqa: E402
 
 NEW_TO_OLD = {v: k for k, v in MOVED.items()}
+#: files that name the former paths on purpose (the alias map, its documentation and its test)
+KEEP = {
+    "tools/relayout.py",
+    "uvdp_mj/_layers.py",
+    "uvdp_mj/__init__.py",
+    "tests/test_layers.py",
+    "docs/DESIGN.md",
+    "docs/explanation/layout.md",
+}
 TEXT_SUFFIXES = {".py", ".md", ".toml", ".yml", ".yaml", ".cfg", ".txt", ".json"}
 TEXT_NAMES = {"Makefile", "run"}
 DOTTED = re.compile(r"\buvdp_mj\.(" + "|".join(sorted(MOVED, key=len, reverse=True)) + r")\b")
@@ -130,7 +139,7 @@ def files():
     out = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True)
     for rel in out.stdout.splitlines():
         p = ROOT / rel
-        if rel.startswith("tools/relayout.py") or rel == "uvdp_mj/_layers.py":
+        if rel in KEEP:
             continue
         if p.is_file() and (p.suffix in TEXT_SUFFIXES or p.name in TEXT_NAMES):
             yield p

@@ -28,7 +28,7 @@ from uvdp_mj.core import _jit_cache  # noqa: E402,F401  (before any numba kernel
 
 
 class _FormerPath(_abc.MetaPathFinder, _abc.Loader):
-    """``import uvdp_mj.simulation.sim`` (a path documented before the layers had folders) gives the module
+    """``import uvdp_mj.sim`` (a path documented before the layers had folders) gives the module
     at its place, ``uvdp_mj.simulation.sim`` — the same object, so patching either patches both."""
 
     def find_spec(self, fullname, path=None, target=None):
@@ -78,7 +78,7 @@ def load_timeseries(run_dir, keys=None, **kwargs):
 
 
 def __getattr__(name):
-    """``uvdp_mj.envs.env``, ``uvdp_mj.simulation.sim`` … as attributes too (imported on first use)."""
+    """``uvdp_mj.env``, ``uvdp_mj.sim`` … (former paths) as attributes too, imported on first use."""
     if name in _MOVED:
         return _importlib.import_module("uvdp_mj." + name)
     raise AttributeError(f"module 'uvdp_mj' has no attribute {name!r}")
