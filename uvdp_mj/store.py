@@ -357,10 +357,26 @@ def read_result(run_dir, like: Result | None = None, max_rows: int = MAX_VIEW_RO
 MEASUREMENTS = "measurements"  #: the run directory's folder of one Parquet file per sensor
 
 
+#: the innovation columns of a measurement table (``navigation.loopstate.innovation_columns``):
+#: name → (unit, meaning); ``innovation[i]`` and ``innovation_std[i]`` per component i
+INNOVATION_COLUMNS = {
+    "innovation": ("the sensor's units (m, m/s, rad)", "z − h(x̂⁻): the measurement minus the "
+                   "observer's prediction at its time of validity, before the update"),
+    "innovation_std": ("as innovation", "√diag S, S = H P⁻ Hᵀ + R: the innovation's 1σ"),
+    "nis": ("−", "normalised innovation squared yᵀS⁻¹y (χ²_m for a consistent filter)"),
+    "gate": ("code", "1 fused, 0 rejected by the χ² gate, −1 nothing to fuse (invalid), −2 older "
+             "than the replay buffer, −3 not processed (pending at the end, the IMU, truth or "
+             "passive observer)"),
+}  # fmt: skip
+
+
 def write_measurements(tables, run_dir) -> list[str]:
     """One ``measurements/<sensor name>.parquet`` per sensor table (``navigation.Measurements``):
-    columns ``t_valid``, ``t_avail`` (s), ``value[i]`` (SI, NaN where invalid) and ``valid[i]``
-    (bool); metadata ``uvdp.kind`` and ``uvdp.name``. Returns the files written (relative)."""
+    columns ``t_valid``, ``t_avail`` (s), ``value[i]`` (SI, NaN where invalid), ``valid[i]``
+    (bool) and, when the table has them, the observer's ``innovation[i]``, ``innovation_std[i]``,
+    ``nis`` and ``gate`` (INNOVATION_COLUMNS; NaN / −3 where the observer formed none); metadata
+    ``uvdp.kind``, ``uvdp.name`` and ``uvdp.geometry`` (JSON: the sensor's mounting, for drawing).
+    Returns the files written (relative)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -375,41 +391,81 @@ def write_measurements(tables, run_dir) -> list[str]:
             cols[f"value[{i}]"] = pa.array(m.value[:, i])
         for i in range(m.valid.shape[1]):
             cols[f"valid[{i}]"] = pa.array(m.valid[:, i])
-        table = pa.table(cols).replace_schema_metadata(
-            {"uvdp.kind": m.kind, "uvdp.name": m.name, "uvdp.units": "SI, angles in rad"}
-        )
+        extra = getattr(m, "extra", None) or {}
+        for key in ("innovation", "innovation_std"):
+            if key in extra:
+                for i in range(extra[key].shape[1]):
+                    cols[f"{key}[{i}]"] = pa.array(np.asarray(extra[key][:, i], np.float64))
+        if "nis" in extra:
+            cols["nis"] = pa.array(np.asarray(extra["nis"], np.float64))
+        if "gate" in extra:
+            cols["gate"] = pa.array(np.asarray(extra["gate"], np.int8))
+        meta = {"uvdp.kind": m.kind, "uvdp.name": m.name, "uvdp.units": "SI, angles in rad"}
+        if "geometry" in extra:
+            meta["uvdp.geometry"] = json.dumps(extra["geometry"])
+        table = pa.table(cols).replace_schema_metadata(meta)
         pq.write_table(table, d / f"{m.name}.parquet", compression="zstd")
         out.append(f"{MEASUREMENTS}/{m.name}.parquet")
     return out
 
 
-def load_measurements(run_dir) -> dict[str, Any]:
-    """The per-sensor measurement tables of a run directory: {name: navigation.Measurements}
-    (t_valid, t_avail (n,), value (n, dim), valid (n, dim) bool); {} without a [navigation]."""
+def read_measurement_tables(run_dir) -> dict[str, dict[str, Any]]:
+    """The measurement tables as plain dicts, without importing ``uvdp_mj.navigation`` (numba):
+    {name: {"name", "kind", "t_valid", "t_avail", "value" (n × dim), "valid" (n × dim bool),
+    "extra": {innovation (n × m), innovation_std, nis, gate (when recorded), geometry (dict)}}};
+    {} without a [navigation]. What the drawing process reads."""
     import pyarrow.parquet as pq
 
-    from uvdp_mj.navigation.sensors import Measurements
-
     d = Path(run_dir) / MEASUREMENTS
-    out: dict[str, Any] = {}
+    out: dict[str, dict[str, Any]] = {}
     for f in sorted(d.glob("*.parquet")) if d.is_dir() else []:
         t = pq.read_table(f)
         kv = {k.decode(): v.decode() for k, v in (t.schema.metadata or {}).items()}
         names = t.column_names
-        val = [c for c in names if c.startswith("value[")]
-        vld = [c for c in names if c.startswith("valid[")]
         n = t.num_rows
-        out[kv.get("uvdp.name", f.stem)] = Measurements(
-            kv.get("uvdp.name", f.stem), kv.get("uvdp.kind", ""),
-            t.column("t_valid").to_numpy().copy(), t.column("t_avail").to_numpy().copy(),
-            np.stack([t.column(c).to_numpy() for c in val], axis=1) if val else np.zeros((n, 0)),
-            np.stack([t.column(c).to_numpy(zero_copy_only=False) for c in vld], axis=1)
-            if vld else np.zeros((n, 0), bool),
-        )  # fmt: skip
+
+        def stack(prefix, cast=None, names=names, t=t, n=n):
+            cs = [c for c in names if c.startswith(prefix + "[")]
+            cs.sort(key=lambda c: int(c[len(prefix) + 1 : -1]))
+            if not cs:
+                return np.zeros((n, 0), cast or np.float64)
+            return np.stack([t.column(c).to_numpy(zero_copy_only=False) for c in cs], axis=1)
+
+        extra: dict[str, Any] = {}
+        if any(c.startswith("innovation[") for c in names) or "nis" in names:
+            extra["innovation"] = stack("innovation")
+            extra["innovation_std"] = stack("innovation_std")
+        if "nis" in names:
+            extra["nis"] = t.column("nis").to_numpy().copy()
+        if "gate" in names:
+            extra["gate"] = t.column("gate").to_numpy().astype(np.int8)
+        if "uvdp.geometry" in kv:
+            extra["geometry"] = json.loads(kv["uvdp.geometry"])
+        name = kv.get("uvdp.name", f.stem)
+        out[name] = {
+            "name": name, "kind": kv.get("uvdp.kind", ""),
+            "t_valid": t.column("t_valid").to_numpy().copy(),
+            "t_avail": t.column("t_avail").to_numpy().copy(),
+            "value": stack("value"), "valid": stack("valid", bool).astype(bool), "extra": extra,
+        }  # fmt: skip
     return out
 
 
+def load_measurements(run_dir) -> dict[str, Any]:
+    """The per-sensor measurement tables of a run directory: {name: navigation.Measurements}
+    (t_valid, t_avail (n,), value (n, dim), valid (n, dim) bool; ``extra``: the innovation columns
+    and the geometry, see ``read_measurement_tables``); {} without a [navigation]."""
+    from uvdp_mj.navigation.sensors import Measurements
+
+    return {
+        name: Measurements(
+            d["name"], d["kind"], d["t_valid"], d["t_avail"], d["value"], d["valid"], d["extra"]
+        )  # fmt: skip
+        for name, d in read_measurement_tables(run_dir).items()
+    }
+
+
 __all__ = [
-    "TIMESERIES", "TimeseriesWriter", "load_measurements", "load_timeseries", "read_result",
-    "write_measurements",
+    "INNOVATION_COLUMNS", "TIMESERIES", "TimeseriesWriter", "load_measurements", "load_timeseries",
+    "read_measurement_tables", "read_result", "write_measurements",
 ]  # fmt: skip

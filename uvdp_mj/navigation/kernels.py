@@ -51,6 +51,15 @@ I_NSNAP, I_NLOG, I_NFUSED, I_NREJ, I_NOLD, I_NREPLAY, I_NB, I_NL, I_ISIZE = (
     8,
 )
 NX, NE, MV = 17, 16, 8
+# EKF diagnostics, one row per sensor (``diag``, ns × DG_SIZE): the last fuse's NIS, −, whether it
+# was accepted, the count of rejections (replays included); then the latest *new* measurement of
+# the sensor as ``ekf_measure`` processed it (its first fuse at its time of validity, not a replay):
+# its code (1 fused, 0 rejected by the χ² gate, −1 nothing to fuse, −2 older than the buffer), its
+# dimension m, its NIS, its innovation y = z − h(x̂⁻) (MV, the sensor's units; NaN beyond m) and the
+# innovation's 1σ √diag S (MV)
+DG_NIS, DG_ACC, DG_NREJ, DG_CODE, DG_DIM, DG_INIS, DG_Y = 0, 2, 3, 4, 5, 6, 7
+DG_SY = DG_Y + MV
+DG_SIZE = DG_SY + MV
 
 
 # ==================================================================================================
@@ -294,24 +303,34 @@ def ekf_model(s, val, vld, x, u, prm, sens, y, H, Rn):
 
 @njit(cache=True)
 def ekf_fuse(s, val, vld, x, P, u, prm, sens, diag):
-    """Gate and fuse one measurement into (x, P); returns 1 fused, 0 rejected, −1 nothing to fuse."""
+    """Gate and fuse one measurement into (x, P); returns 1 fused, 0 rejected, −1 nothing to fuse.
+    Writes its NIS, innovation and innovation 1σ into diag[s] (DG_*)."""
     y = np.zeros(MV)
     H = np.zeros((MV, NE))
     Rn = np.zeros((MV, MV))
     m = ekf_model(s, val, vld, x, u, prm, sens, y, H, Rn)
+    diag[s, DG_DIM] = m
+    for k in range(MV):
+        diag[s, DG_Y + k] = np.nan
+        diag[s, DG_SY + k] = np.nan
     if m == 0:
+        diag[s, DG_INIS] = np.nan
         return -1
     Hm = H[:m]
     ym = y[:m]
     S = Hm @ P @ Hm.T + Rn[:m, :m]
     Si = np.linalg.inv(S)
     nis = ym @ Si @ ym
-    diag[s, 0] = nis
+    diag[s, DG_NIS] = nis
+    diag[s, DG_INIS] = nis
+    for k in range(m):
+        diag[s, DG_Y + k] = ym[k]
+        diag[s, DG_SY + k] = math.sqrt(max(S[k, k], 0.0))
     if nis > sens[s, S_GATE]:
-        diag[s, 2] = 0.0
-        diag[s, 3] += 1.0
+        diag[s, DG_ACC] = 0.0
+        diag[s, DG_NREJ] += 1.0
         return 0
-    diag[s, 2] = 1.0
+    diag[s, DG_ACC] = 1.0
     PH = P @ Hm.T  # 16 × m
     K = PH @ Si
     dx = K @ ym
@@ -380,12 +399,15 @@ def ekf_measure(
     s, tv, val, vld, x, P, prm, sens, diag, bx, bP, bt, bu, ist, lt, lsnap, ls, lval, lvld
 ):
     """A measurement of sensor s valid at tv (its value/valid rows padded to MV); fuses it at its
-    time of validity (replay) or now (``delay = ignore``). Returns ekf_fuse's code (−2: too old)."""
+    time of validity (replay) or now (``delay = ignore``). Returns ekf_fuse's code (−2: too old);
+    diag[s, DG_CODE:] then holds this measurement's code, NIS and innovation (not a replay's)."""
     n = ist[I_NSNAP]
     NB = ist[I_NB]
     NL = ist[I_NL]
     if n == 0:
-        return ekf_fuse(s, val, vld, x, P, np.zeros(6), prm, sens, diag)
+        code = ekf_fuse(s, val, vld, x, P, np.zeros(6), prm, sens, diag)
+        diag[s, DG_CODE] = code
+        return code
     L = n - 1
     j = L
     if prm[P_DELAY] > 0.5:
@@ -393,6 +415,10 @@ def ekf_measure(
             j -= 1
         if bt[j % NB] > tv + 1e-9:
             ist[I_NOLD] += 1
+            diag[s, DG_CODE] = -2.0
+            diag[s, DG_DIM] = 0.0
+            for c in range(DG_INIS, DG_SIZE):
+                diag[s, c] = np.nan
             return -2
     k = ist[I_NLOG] % NL
     lt[k] = tv
@@ -402,7 +428,9 @@ def ekf_measure(
     lvld[k] = vld
     if j == L:
         ist[I_NLOG] += 1
-        return ekf_fuse(s, val, vld, x, P, bu[L % NB], prm, sens, diag)
+        code = ekf_fuse(s, val, vld, x, P, bu[L % NB], prm, sens, diag)
+        diag[s, DG_CODE] = code
+        return code
     # replay from snapshot j: its prior, its measurements (the new one last), then forward
     ist[I_NREPLAY] += 1
     lsnap[k] = -1  # excluded from the scan of snapshot j; fused explicitly after the old ones
@@ -411,6 +439,7 @@ def ekf_measure(
     P[:, :] = bP[j % NB]
     _fuse_logged(j, x, P, bu[j % NB], prm, sens, diag, ist, lsnap, ls, lval, lvld)
     code = ekf_fuse(s, val, vld, x, P, bu[j % NB], prm, sens, diag)
+    mine = diag[s, DG_DIM:DG_SIZE].copy()  # this measurement's innovation, before the re-fuses
     lsnap[k] = j
     for i in range(j + 1, L + 1):
         a = (i - 1) % NB
@@ -419,6 +448,8 @@ def ekf_measure(
         bx[b] = x
         bP[b] = P
         _fuse_logged(i, x, P, bu[b], prm, sens, diag, ist, lsnap, ls, lval, lvld)
+    diag[s, DG_DIM:DG_SIZE] = mine
+    diag[s, DG_CODE] = code
     return code
 
 

@@ -22,6 +22,12 @@ from numba import njit
 
 from uvdp_mj.kinematics import euler_from_rotation, rotation_from_quat, rzyx
 from uvdp_mj.navigation.kernels import (
+    DG_CODE,
+    DG_DIM,
+    DG_INIS,
+    DG_SIZE,
+    DG_SY,
+    DG_Y,
     I_ISIZE,
     MV,
     NE,
@@ -64,8 +70,8 @@ NAV_OK, NAV_WINDOW, NAV_QUEUE = 0, 1, 2
 (
     H_OBS, H_NS, H_IMU, H_STATUS, H_NEXT, H_HAS_DEPTH, H_NB, H_NL,
     H_FSP, H_FSB, H_FEW, H_FQ, H_FLOG, H_FSC, H_FEST, H_FOBS,
-    H_ISEN, H_ISC, H_IOBS, H_NOVER, H_SIZE,
-) = range(21)  # fmt: skip
+    H_ISEN, H_ISC, H_IOBS, H_NOVER, H_FILOG, H_IIL, H_SIZE,
+) = range(23)  # fmt: skip
 # -- per-sensor integer table (ni[H_ISEN] + s·SI_SIZE) ---------------------------------------------
 (
     SI_KIND, SI_PERIOD, SI_NEXTK, SI_NEXTJ, SI_EWOFF, SI_CAP, SI_EWBASE, SI_EWCNT,
@@ -75,6 +81,11 @@ NAV_OK, NAV_WINDOW, NAV_QUEUE = 0, 1, 2
 QR_TA, QR_TV, QR_J, QR_VAL, QR_VLD, QR_SIZE = 0, 1, 2, 3, 3 + MV, 3 + 2 * MV
 # -- log rows: t_valid, t_avail, value (MV, NaN where invalid), valid (MV, 0/1) ---------------------
 LR_TV, LR_TA, LR_VAL, LR_VLD, LR_SIZE = 0, 1, 2, 2 + MV, 2 + 2 * MV
+# -- innovation log (EKF): per sensor (ni[H_IIL] + 3·s) its first row, capacity and count; rows at
+#    nf[H_FILOG]: sample index j, code (kernels.DG_CODE), dimension m, NIS, y (MV), √diag S (MV) ----
+IL_OFF, IL_CAP, IL_CNT, IL_SIZE = 0, 1, 2, 3
+IR_J, IR_CODE, IR_DIM, IR_NIS, IR_Y, IR_SY = 0, 1, 2, 3, 4, 4 + MV
+IR_SIZE = 4 + 2 * MV
 # -- estimate state (nf[H_FEST]): ψ̂ of the previous estimate (unwrapping) --------------------------
 E_PSI, E_SIZE = 0, 1
 # -- passive observer floats (nf[H_FOBS] + …) --------------------------------------------------------
@@ -91,7 +102,8 @@ def ekf_float_offsets(ns, nb, nl):
     o = {}
     c = 0
     for name, size in (
-        ("x", NX), ("P", NE * NE), ("prm", P_SIZE), ("sens", ns * S_SIZE), ("diag", ns * 4),
+        ("x", NX), ("P", NE * NE), ("prm", P_SIZE), ("sens", ns * S_SIZE),
+        ("diag", ns * DG_SIZE),
         ("bx", nb * NX), ("bP", nb * NE * NE), ("bt", nb), ("bu", nb * 6), ("lt", nl),
         ("lval", nl * MV), ("u", 6),
     ):  # fmt: skip
@@ -331,8 +343,8 @@ def _ekf_views(nf, ni):
     o += P_SIZE
     sens = nf[o : o + ns * S_SIZE].reshape((ns, S_SIZE))
     o += ns * S_SIZE
-    diag = nf[o : o + ns * 4].reshape((ns, 4))
-    o += ns * 4
+    diag = nf[o : o + ns * DG_SIZE].reshape((ns, DG_SIZE))
+    o += ns * DG_SIZE
     bx = nf[o : o + nb * NX].reshape((nb, NX))
     o += nb * NX
     bP = nf[o : o + nb * NE * NE].reshape((nb, NE, NE))
@@ -464,6 +476,29 @@ def _passive_update(s, val, vld, nf, ni):
 
 
 @njit(cache=True)
+def _log_innovation(s, j, diag, nf, ni):
+    """Append sensor s's latest processed measurement (sample j; diag[s, DG_CODE:]) to its
+    innovation log (flushed by ``NavBlock.flush``); a full log sets NAV_WINDOW."""
+    b = ni[H_IIL] + s * IL_SIZE
+    c = ni[b + IL_CNT]
+    if c >= ni[b + IL_CAP]:
+        ni[H_STATUS] = NAV_WINDOW
+        return
+    r = nf[
+        ni[H_FILOG] + (ni[b + IL_OFF] + c) * IR_SIZE : ni[H_FILOG]
+        + (ni[b + IL_OFF] + c + 1) * IR_SIZE
+    ]
+    r[IR_J] = j
+    r[IR_CODE] = diag[s, DG_CODE]
+    r[IR_DIM] = diag[s, DG_DIM]
+    r[IR_NIS] = diag[s, DG_INIS]
+    for i in range(MV):
+        r[IR_Y + i] = diag[s, DG_Y + i]
+        r[IR_SY + i] = diag[s, DG_SY + i]
+    ni[b + IL_CNT] = c + 1
+
+
+@njit(cache=True)
 def nav_deliver(t, eta, nu, tau, nf, ni, eta_hat, nu_hat, std):
     """A control step at t, before the controller's observation is built: the pending
     measurements with t_avail ≤ t (+1e-9) go to the observer in (t_avail, sensor index, sample)
@@ -513,10 +548,12 @@ def nav_deliver(t, eta, nu, tau, nf, ni, eta_hat, nu_hat, std):
                         u[i] = sc[i]
                     ekf_imu(tv, u, x, P, prm, bx, bP, bt, bu, ist)
             elif ni[ni[H_ISEN] + best * SI_SIZE + SI_KIND] != K_IMU:
+                j = nf[q0 + QR_J]
                 ekf_measure(
                     best, tv, sc, vi, x, P, prm, sens, diag, bx, bP, bt, bu, ist, lt, lsnap, ls,
                     lval, lvld,
                 )  # fmt: skip
+                _log_innovation(best, j, diag, nf, ni)
         elif obs == OBS_PASSIVE:
             _passive_predict(bta, tau, nf, ni)
             _passive_update(best, sc, vi, nf, ni)

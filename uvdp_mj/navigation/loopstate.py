@@ -43,7 +43,7 @@ import numpy as np
 
 from uvdp_mj.errors import UvdpInputError
 from uvdp_mj.navigation import loopkernels as lk
-from uvdp_mj.navigation.kernels import I_NB, I_NL, MV
+from uvdp_mj.navigation.kernels import DG_SIZE, I_NB, I_NL, MV
 from uvdp_mj.navigation.sensors import (
     ER_SIZE,
     SP_SIZE,
@@ -58,6 +58,51 @@ from uvdp_mj.navigation.sensors import (
 MAX_SENSORS = 16
 USBL_MAX_RANGE = 4000.0  # m: bounds the acoustic delay when sizing the USBL's queue
 OBSERVER_CODES = {"truth": lk.OBS_TRUTH, "ekf": lk.OBS_EKF, "passive": lk.OBS_PASSIVE}
+
+
+#: the dimension of the innovation the EKF forms from each kind's sample (observers' docstring:
+#: USBL p (m), DVL the velocity (m/s), depth z (m), AHRS φ θ ψ (rad), GPS p_xy (m); the IMU drives
+#: the propagation and has none)
+INNOVATION_DIM = {"usbl": 3, "dvl": 3, "depth": 1, "ahrs": 3, "imu": 0, "gps": 2}
+#: ``gate`` of a sample: 1 fused, 0 rejected by the χ² gate, −1 nothing to fuse (invalid), −2
+#: older than the replay buffer, −3 not processed (still pending at the end, the IMU, or an
+#: observer without innovations: truth, passive)
+GATE_NOT_PROCESSED = -3
+
+
+def innovation_columns(kind: str, n: int, rows: np.ndarray) -> dict:
+    """The innovation columns of a sensor's n samples from its innovation-log rows (loopkernels
+    IR_*, keyed by the sample index j = the table's row): ``innovation`` (n × m, the sensor's
+    units), ``innovation_std`` (n × m, √diag S), ``nis`` (n), ``gate`` (n, int8, GATE_* codes);
+    NaN / −3 where a sample was not processed."""
+    m = INNOVATION_DIM[kind]
+    y = np.full((n, m), np.nan)
+    sy = np.full((n, m), np.nan)
+    nis = np.full(n, np.nan)
+    gate = np.full(n, GATE_NOT_PROCESSED, dtype=np.int8)
+    if len(rows):
+        j = rows[:, lk.IR_J].astype(np.int64)
+        ok = (j >= 0) & (j < n)
+        j, rows = j[ok], rows[ok]
+        y[j] = rows[:, lk.IR_Y : lk.IR_Y + m]
+        sy[j] = rows[:, lk.IR_SY : lk.IR_SY + m]
+        nis[j] = rows[:, lk.IR_NIS]
+        gate[j] = rows[:, lk.IR_CODE].astype(np.int8)
+    return {"innovation": y, "innovation_std": sy, "nis": nis, "gate": gate}
+
+
+def sensor_geometry(s) -> dict:
+    """What a drawing needs of a sensor's mounting (body FRD): position (m), R_m (3 × 3, row-major),
+    and for a DVL its beam angle (rad) and the largest range of a lock (m); for a USBL its
+    transceiver (m, world NED)."""
+    g = {"position": [float(v) for v in s.position],
+         "R_m": [float(v) for v in np.asarray(s.R_m, float).ravel()]}  # fmt: skip
+    if s.kind == "dvl":
+        g["beam_angle"] = float(s.beam_angle)
+        g["max_range"] = float(s.max_range)
+    if s.kind == "usbl":
+        g["transceiver"] = [float(v) for v in s.transceiver]
+    return g
 
 
 def sampling_period(rate: float, h: float, key: str) -> tuple[int, str | None]:
@@ -90,6 +135,7 @@ class NavBlock:
     streams: list
     notes: list = field(default_factory=list)
     logs: list = field(default_factory=list)  # per sensor: list of (n, LR_SIZE) arrays
+    ilogs: list = field(default_factory=list)  # per sensor: list of (n, IR_SIZE) arrays (EKF)
 
     # ---------------------------------------------------------------------------------------
     @classmethod
@@ -148,6 +194,11 @@ class NavBlock:
             if s.kind == "usbl":
                 wait += 2.0 * USBL_MAX_RANGE / s.sound_speed
             qcaps.append(int(math.ceil(wait * s.rate)) + 2)
+        # the EKF's innovation log: a chunk delivers at most its own samples and those queued
+        icaps = [
+            (c + q) if observer == "ekf" and s.kind != "imu" else 0
+            for c, q, s in zip(caps, qcaps, specs, strict=True)
+        ]
         # the observer's arrays (its Python class builds them; copied into the block)
         from uvdp_mj.navigation.observers import EKF, Passive
 
@@ -177,14 +228,16 @@ class NavBlock:
         for name, size in (
             ("sp", ns * SP_SIZE), ("sb", 3), ("ew", sum(caps) * ER_SIZE),
             ("q", sum(qcaps) * lk.QR_SIZE), ("log", sum(caps) * lk.LR_SIZE), ("sc", MV),
-            ("est", lk.E_SIZE), ("obs", fobs),
+            ("est", lk.E_SIZE), ("obs", fobs), ("ilog", sum(icaps) * lk.IR_SIZE),
         ):  # fmt: skip
             off[name] = c
             c += size
         nf = np.zeros(max(c, 1))
         ci = lk.H_SIZE
         ioff = {}
-        for name, size in (("sen", ns * lk.SI_SIZE), ("sc", MV), ("obs", iobs)):
+        for name, size in (
+            ("sen", ns * lk.SI_SIZE), ("sc", MV), ("obs", iobs), ("il", ns * lk.IL_SIZE),
+        ):  # fmt: skip
             ioff[name] = ci
             ci += size
         ni = np.zeros(ci, dtype=np.int64)
@@ -193,7 +246,7 @@ class NavBlock:
             lk.H_FSP: off["sp"], lk.H_FSB: off["sb"], lk.H_FEW: off["ew"], lk.H_FQ: off["q"],
             lk.H_FLOG: off["log"], lk.H_FSC: off["sc"], lk.H_FEST: off["est"],
             lk.H_FOBS: off["obs"], lk.H_ISEN: ioff["sen"], lk.H_ISC: ioff["sc"],
-            lk.H_IOBS: ioff["obs"], lk.H_NEXT: 0,
+            lk.H_IOBS: ioff["obs"], lk.H_NEXT: 0, lk.H_FILOG: off["ilog"], lk.H_IIL: ioff["il"],
             lk.H_HAS_DEPTH: int(any(s.kind == "depth" for s in specs)),
         }  # fmt: skip
         for k, v in H.items():
@@ -216,6 +269,12 @@ class NavBlock:
             ni[b + lk.SI_QCAP] = qcaps[i]
             ew0 += caps[i]
             q0 += qcaps[i]
+        il0 = 0
+        for i in range(ns):
+            b = ioff["il"] + i * lk.IL_SIZE
+            ni[b + lk.IL_OFF] = il0
+            ni[b + lk.IL_CAP] = icaps[i]
+            il0 += icaps[i]
         nf[off["est"] + lk.E_PSI] = float(np.asarray(params["initial_eta"], float)[5])
         o, oi = off["obs"], ioff["obs"]
         if ekf is not None:
@@ -251,7 +310,7 @@ class NavBlock:
             z[lk.PS_MAXSTEP] = pas.max_step
         blk = cls(
             nf=nf, ni=ni, specs=specs, observer=observer, h=h, streams=streams, notes=notes,
-            logs=[[] for _ in specs],
+            logs=[[] for _ in specs], ilogs=[[] for _ in specs],
         )  # fmt: skip
         blk._off = off
         return blk
@@ -303,13 +362,28 @@ class NavBlock:
                 r0 = flog + int(ni[b + lk.SI_EWOFF]) * lk.LR_SIZE
                 self.logs[i].append(nf[r0 : r0 + n * lk.LR_SIZE].reshape(n, lk.LR_SIZE).copy())
             ni[b + lk.SI_LOGCNT] = 0
+        if self.observer != "ekf":
+            return
+        filog = int(ni[lk.H_FILOG])
+        for i in range(len(self.specs)):
+            b = int(ni[lk.H_IIL]) + i * lk.IL_SIZE
+            n = int(ni[b + lk.IL_CNT])
+            if n:
+                r0 = filog + int(ni[b + lk.IL_OFF]) * lk.IR_SIZE
+                self.ilogs[i].append(nf[r0 : r0 + n * lk.IR_SIZE].reshape(n, lk.IR_SIZE).copy())
+            ni[b + lk.IL_CNT] = 0
 
     def tables(self) -> list[Measurements]:
-        """One Measurements per sensor (the samples logged so far, flushed)."""
+        """One Measurements per sensor (the samples logged so far, flushed), with the observer's
+        innovations in ``extra`` (``innovation_columns``) and the sensor's mounting in
+        ``extra["geometry"]`` (for drawing)."""
         out = []
         for i, s in enumerate(self.specs):
             rows = np.concatenate(self.logs[i]) if self.logs[i] else np.zeros((0, lk.LR_SIZE))
             d = s.DIM
+            inn = np.concatenate(self.ilogs[i]) if self.ilogs[i] else np.zeros((0, lk.IR_SIZE))
+            extra = innovation_columns(s.kind, len(rows), inn)
+            extra["geometry"] = sensor_geometry(s)
             out.append(
                 Measurements(
                     s.name,
@@ -318,6 +392,7 @@ class NavBlock:
                     rows[:, lk.LR_TA].copy(),
                     rows[:, lk.LR_VAL : lk.LR_VAL + d].copy(),
                     rows[:, lk.LR_VLD : lk.LR_VLD + d] != 0.0,
+                    extra,
                 )  # fmt: skip
             )
         return out
@@ -327,9 +402,10 @@ class NavBlock:
         return int(self.ni[lk.H_STATUS])
 
     def diag(self) -> np.ndarray | None:
-        """EKF gate diagnostics (ns × 4: last NIS, −, last accepted, rejected count) or None."""
+        """EKF gate diagnostics (ns × DG_SIZE: last NIS, −, last accepted, rejected count, then the
+        latest measurement's code, m, NIS, innovation, its 1σ; kernels.DG_*) or None."""
         if self.observer != "ekf":
             return None
         fo, _ = lk.ekf_float_offsets(len(self.specs), int(self.ni[lk.H_NB]), int(self.ni[lk.H_NL]))
         o = self._off["obs"] + fo["diag"]
-        return self.nf[o : o + 4 * len(self.specs)].reshape(-1, 4)
+        return self.nf[o : o + DG_SIZE * len(self.specs)].reshape(-1, DG_SIZE)

@@ -92,6 +92,15 @@ import numpy as np
 
 from uvdp_mj.kinematics import euler_from_rotation, rotation_from_quat, tzyx
 from uvdp_mj.navigation.kernels import (  # noqa: F401 (re-exported)
+    DG_ACC,
+    DG_CODE,
+    DG_DIM,
+    DG_INIS,
+    DG_NIS,
+    DG_NREJ,
+    DG_SIZE,
+    DG_SY,
+    DG_Y,
     I_ISIZE,
     I_NB,
     I_NFUSED,
@@ -413,7 +422,7 @@ class EKF(Observer):
         self.ls = np.zeros(nl, dtype=np.int64)
         self.lval = np.zeros((nl, MV))
         self.lvld = np.zeros((nl, MV), dtype=np.bool_)
-        self.diag = np.zeros((len(self.sensors), 4))
+        self.diag = np.zeros((len(self.sensors), DG_SIZE))  # kernels.DG_*
         self.u = np.zeros(6)
         self.u[2] = -self.prm[P_G]
         self._eta = np.zeros(6)
@@ -441,6 +450,14 @@ class EKF(Observer):
             self.bx, self.bP, self.bt, self.bu, self.ist, self.lt, self.lsnap, self.ls, self.lval,
             self.lvld,
         )  # fmt: skip
+
+    def innovation(self, sensor_index):
+        """(code, y, σ_y, NIS) of sensor ``sensor_index``'s latest measurement as ``update``
+        processed it (kernels.DG_*: code 1 fused, 0 gated out, −1 nothing to fuse, −2 too old;
+        y = z − h(x̂⁻) at its time of validity, σ_y = √diag S, both of its dimension m)."""
+        d = self.diag[sensor_index]
+        m = int(d[DG_DIM])
+        return int(d[DG_CODE]), d[DG_Y : DG_Y + m].copy(), d[DG_SY : DG_SY + m].copy(), d[DG_INIS]
 
     def estimate(self):
         ekf_estimate(self.x, self.P, self.u, self.prm, self._eta, self._nu, self._std)
@@ -600,16 +617,25 @@ class EKFReference(EKF):
     def _fuse(self, s, value, valid, u):
         mod = self._model(s, value, valid, u)
         if mod is None:
+            self.diag[s, DG_DIM] = 0
+            self.diag[s, DG_INIS:] = np.nan
             return -1
         y, H, Rn = mod
         S = H @ self.P @ H.T + Rn
         nis = float(y @ np.linalg.solve(S, y))
-        self.diag[s, 0] = nis
+        m = len(y)
+        d = self.diag[s]
+        d[DG_NIS] = nis
+        d[DG_DIM], d[DG_INIS] = m, nis
+        d[DG_Y : DG_Y + MV] = np.nan
+        d[DG_SY : DG_SY + MV] = np.nan
+        d[DG_Y : DG_Y + m] = y
+        d[DG_SY : DG_SY + m] = np.sqrt(np.maximum(np.diag(S), 0.0))
         if nis > self.sens[s, S_GATE]:
-            self.diag[s, 2] = 0.0
-            self.diag[s, 3] += 1
+            d[DG_ACC] = 0.0
+            d[DG_NREJ] += 1
             return 0
-        self.diag[s, 2] = 1.0
+        d[DG_ACC] = 1.0
         K = np.linalg.solve(S, H @ self.P).T  # P Hᵀ S⁻¹ (S, P symmetric)
         dx = K @ y
         A = np.eye(NE) - K @ H
@@ -647,6 +673,11 @@ class EKFReference(EKF):
         if self.sensors[sensor_index].kind == "imu":
             return -1
         value, valid = _pad(value, valid)
+        code = self._measure(sensor_index, tv, value, valid)
+        self.diag[sensor_index, DG_CODE] = code
+        return code
+
+    def _measure(self, sensor_index, tv, value, valid):
         if not self.snaps:
             return self._fuse(sensor_index, value, valid, np.zeros(6))
         j = len(self.snaps) - 1
@@ -654,6 +685,8 @@ class EKFReference(EKF):
             while j > 0 and self.snaps[j]["t"] > tv + 1e-9:
                 j -= 1
             if self.snaps[j]["t"] > tv + 1e-9:
+                self.diag[sensor_index, DG_DIM] = 0
+                self.diag[sensor_index, DG_INIS:] = np.nan
                 return -2
         item = (sensor_index, value, valid)
         if j == len(self.snaps) - 1:
@@ -666,6 +699,7 @@ class EKFReference(EKF):
         for m in sn["meas"]:
             self._fuse(m[0], m[1], m[2], sn["u"])
         code = self._fuse(sensor_index, value, valid, sn["u"])
+        mine = self.diag[sensor_index, DG_DIM:].copy()  # its innovation, not a re-fuse's
         sn["meas"].append(item)
         for i in range(j + 1, len(self.snaps)):
             prev, cur = self.snaps[i - 1], self.snaps[i]
@@ -674,6 +708,7 @@ class EKFReference(EKF):
             cur["P"] = self.P.copy()
             for m in cur["meas"]:
                 self._fuse(m[0], m[1], m[2], cur["u"])
+        self.diag[sensor_index, DG_DIM:] = mine
         return code
 
     def estimate(self):
