@@ -11,6 +11,14 @@ fig8_inputs.png          τ_cmd and τ_applied per DOF, and the thrusts; ``compa
 fig9_wave_spectrum.png   with ``[plant.waves]``: the realised elevation spectrum at the vehicle
                          (Welch, after the ramp) and of the drawn components, against the
                          JONSWAP target; the recorded elevation below
+fig10_tether.png         with ``[plant.tether]``: its shape and the force at the attach point
+fig11_estimation_error   with ``[navigation]``: η̂ − η per DOF (m, deg) inside ±3σ of
+.png                     ``estimate_std`` (``estimation_error_data``)
+fig12_innovations.png    with ``[navigation]`` and an observer that forms innovations (ekf): each
+                         sensor's innovation over its 1σ, y/√diag S, per component, with the ±3
+                         lines; gated-out samples marked × (``innovation_data``)
+fig13_control_error.png  with ``[navigation]``: the controller's error y_ref − η on the truth
+                         and y_ref − η̂ on the estimate it steered by (``control_error_data``)
 =======================  ===================================================================
 
 Angles are plotted in degrees (axis labels carry units: m, deg, m/s, deg/s, N, N·m). Figures are
@@ -313,11 +321,17 @@ def fig_wave_spectrum(result, path: Path) -> Path:
 
 
 def write_figures(
-    result, out_dir: str | Path, *, compare: dict | None = None, vehicle: dict | None = None
+    result,
+    out_dir: str | Path,
+    *,
+    compare: dict | None = None,
+    vehicle: dict | None = None,
+    measurements: dict | None = None,
 ) -> list[Path]:
-    """Write Figs. 4–8 into ``out_dir`` (created), and Fig. 9 when the run had waves;
-    ``compare`` = {label: Result} overlaid on 5–8; ``vehicle`` (thrust limits, faults) annotates
-    Fig. 8.
+    """Write Figs. 4–8 into ``out_dir`` (created), Fig. 9 when the run had waves, Fig. 10 with a
+    tether, Figs. 11–13 with ``[navigation]`` (12 only with innovations); ``compare`` = {label:
+    Result} overlaid on 5–8; ``vehicle`` (thrust limits, faults) annotates Fig. 8;
+    ``measurements``: the run's measurement tables (``store.read_measurement_tables``) for Fig. 12.
 
     Returns the written paths. Raises UvdpInputError when matplotlib is missing.
     """
@@ -336,7 +350,146 @@ def write_figures(
         paths.append(fig_wave_spectrum(result._r, out / "fig9_wave_spectrum.png"))
     if getattr(result, "tether_shape", None) is not None:
         paths.append(fig_tether(result, out / "fig10_tether.png"))
+    if getattr(result, "eta_hat", None) is not None:
+        paths.append(fig_estimation_error(result, out / "fig11_estimation_error.png"))
+        inn = innovation_data(measurements)
+        if inn:
+            paths.append(fig_innovations(result, inn, out / "fig12_innovations.png"))
+        paths.append(fig_control_error(result, out / "fig13_control_error.png"))
     return paths
+
+
+# ==================================================================================================
+# navigation (Figs. 11–13): the data each draws, then the drawing
+# ==================================================================================================
+#: the components of each kind's innovation (loopstate.INNOVATION_DIM) and their units as plotted
+INNOVATION_LABELS = {
+    "usbl": ("x (m)", "y (m)", "z (m)"),
+    "dvl": ("u (m/s)", "v (m/s)", "w (m/s)"),
+    "depth": ("z (m)",),
+    "ahrs": ("φ (rad)", "θ (rad)", "ψ (rad)"),
+    "gps": ("x (m)", "y (m)"),
+}
+
+
+def _wrap_pi(a: np.ndarray) -> np.ndarray:
+    return (np.asarray(a, float) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def _pose_diff(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a − b per DOF (n × 6), the angles wrapped to (−π, π] then in degrees."""
+    d = np.asarray(a, float) - np.asarray(b, float)
+    d[:, 3:6] = np.rad2deg(_wrap_pi(d[:, 3:6]))
+    return d
+
+
+def estimation_error_data(result) -> dict:
+    """Fig. 11's data: ``t`` (s), ``error`` = η̂ − η (n × 6; m, deg, angles wrapped) and
+    ``band`` = 3·estimate_std[:, :6] (m, deg; NaN for the passive observer, 0 for truth)."""
+    std = np.asarray(result.estimate_std, float)[:, :6].copy()
+    std[:, 3:6] = np.rad2deg(std[:, 3:6])
+    return {"t": np.asarray(result.t, float), "error": _pose_diff(result.eta_hat, result.eta),
+            "band": 3.0 * std}  # fmt: skip
+
+
+def control_error_data(result) -> dict:
+    """Fig. 13's data: ``t`` (s), ``truth`` = y_ref − η and ``estimate`` = y_ref − η̂ (n × 6; m,
+    deg, angles wrapped): the controller acts on the second; the first is what the vehicle did."""
+    return {"t": np.asarray(result.t, float), "truth": _pose_diff(result.eta_ref, result.eta),
+            "estimate": _pose_diff(result.eta_ref, result.eta_hat)}  # fmt: skip
+
+
+def innovation_data(measurements: dict | None) -> list[dict]:
+    """Fig. 12's data, one dict per sensor whose table has innovations: ``name``, ``kind``,
+    ``t`` (t_valid, s), ``normalised`` = innovation / innovation_std (n × m, NaN where none),
+    ``gate`` (n, the table's codes), ``labels`` (m). ``measurements``: {name: table} as
+    ``store.read_measurement_tables`` returns (dicts) or ``store.load_measurements`` (objects)."""
+    out = []
+    for name, m in (measurements or {}).items():
+        get = m.get if isinstance(m, dict) else lambda k, m=m: getattr(m, k)
+        extra = get("extra") or {}
+        y = extra.get("innovation")
+        if y is None or y.shape[1] == 0:
+            continue
+        with np.errstate(invalid="ignore", divide="ignore"):
+            z = np.asarray(y, float) / np.asarray(extra["innovation_std"], float)
+        if not np.isfinite(z).any():
+            continue  # an observer without innovations (truth, passive)
+        kind = get("kind")
+        labels = INNOVATION_LABELS.get(kind, tuple(str(i) for i in range(y.shape[1])))
+        out.append({"name": name, "kind": kind, "t": np.asarray(get("t_valid"), float),
+                    "normalised": z, "gate": np.asarray(extra["gate"]),
+                    "labels": labels[: y.shape[1]]})  # fmt: skip
+    return out
+
+
+def fig_estimation_error(result, path: Path) -> Path:
+    """Fig. 11: η̂ − η per DOF inside its ±3σ band (``estimation_error_data``)."""
+    d = estimation_error_data(result)
+    fig = _figure((11, 8))
+    axes = fig.subplots(3, 2, sharex=True).T.ravel()
+    for j, ax in enumerate(axes):
+        b = d["band"][:, j]
+        if np.isfinite(b).any():
+            ax.fill_between(d["t"], -b, b, color="C0", alpha=0.18, lw=0, label="±3σ")
+        ax.plot(d["t"], d["error"][:, j], color="C3", lw=0.9, label="η̂ − η")
+        ax.axhline(0.0, color="k", lw=0.5)
+        # the limits from the settled part: the initial σ₀ would squash the rest of the run
+        tail = slice(len(b) // 10, None)
+        top = np.nanmax(np.r_[np.abs(d["error"][tail, j]), b[tail], 0.0])
+        if np.isfinite(top) and top > 0.0:
+            ax.set_ylim(-1.3 * top, 1.3 * top)
+        ax.set_ylabel(f"{DOF_LABELS[j]} ({POSE_UNITS[j]})")
+        ax.grid(alpha=0.3)
+    for ax in (axes[2], axes[5]):
+        ax.set_xlabel("time (s)")
+    axes[0].legend(loc="upper right", fontsize=8)
+    fig.suptitle(f"Fig. 11 — estimation error η̂ − η with ±3σ ({result.scenario})")
+    return _save(fig, path)
+
+
+def fig_innovations(result, data: list[dict], path: Path) -> Path:
+    """Fig. 12: one panel per sensor, each component's innovation over its 1σ against t_valid,
+    the ±3 lines, and the samples the χ² gate rejected marked × (``innovation_data``)."""
+    fig = _figure((11, 2.3 * len(data) + 1.2), hspace=0.35, bottom=0.06, top=0.94)
+    axes = np.atleast_1d(fig.subplots(len(data), 1, sharex=True))
+    for ax, d in zip(axes, data, strict=True):
+        z, t = d["normalised"], d["t"]
+        for i, label in enumerate(d["labels"]):
+            ax.plot(t, z[:, i], ".", ms=2.5, color=f"C{i}", label=label)
+        rej = d["gate"] == 0
+        if rej.any():  # every component of a gated-out sample, clipped into the axes
+            ax.plot(np.repeat(t[rej], z.shape[1]), np.clip(z[rej].ravel(), -5.8, 5.8), "x",
+                    color="k", ms=6, label=f"rejected ({int(rej.sum())})")  # fmt: skip
+        for v in (-3.0, 3.0):
+            ax.axhline(v, color="k", ls="--", lw=0.8)
+        ax.set_ylim(-6.0, 6.0)
+        ax.set_ylabel(f"{d['name']}\ny / σ_y")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper right", fontsize=7, ncols=4)
+    axes[-1].set_xlabel("time of validity (s)")
+    fig.suptitle(f"Fig. 12 — normalised innovations per sensor ({result.scenario}; |y/σ| > 6 "
+                 "clipped)")  # fmt: skip
+    return _save(fig, path)
+
+
+def fig_control_error(result, path: Path) -> Path:
+    """Fig. 13: y_ref − η (truth) and y_ref − η̂ (the estimate) per DOF (``control_error_data``)."""
+    d = control_error_data(result)
+    fig = _figure((11, 8))
+    axes = fig.subplots(3, 2, sharex=True).T.ravel()
+    for j, ax in enumerate(axes):
+        ax.plot(d["t"], d["estimate"][:, j], color="C1", lw=0.8, label="y_ref − η̂ (estimate)")
+        ax.plot(d["t"], d["truth"][:, j], color="C0", lw=1.1, label="y_ref − η (truth)")
+        ax.axhline(0.0, color="k", lw=0.5)
+        ax.set_ylabel(f"{DOF_LABELS[j]} ({POSE_UNITS[j]})")
+        ax.grid(alpha=0.3)
+    for ax in (axes[2], axes[5]):
+        ax.set_xlabel("time (s)")
+    axes[0].legend(loc="upper right", fontsize=8)
+    fig.suptitle(f"Fig. 13 — the controller's error on the truth and on the estimate "
+                 f"({result.scenario}, {result.controller})")  # fmt: skip
+    return _save(fig, path)
 
 
 #: the number of times at which fig_tether draws the tether's shape

@@ -32,16 +32,19 @@ def draw(tmp: Path, view, *, rerun: bool, plots: bool, geometry, compare=None) -
     from uvdp_mj import store
 
     files: dict = {}
+    # the navigation measurement tables (written before drawing; {} without [navigation])
+    meas = store.read_measurement_tables(tmp) if (rerun or plots) else {}
     if rerun:
         from uvdp_mj.rerun_sink import write_recording
 
-        write_recording(view, tmp / "recording.rrd", vehicle_geometry=geometry)
+        write_recording(view, tmp / "recording.rrd", vehicle_geometry=geometry, measurements=meas)
         files["recording"] = "recording.rrd"
         store.release_memory()
     if plots:
         from uvdp_mj.figures import write_figures
 
-        figs = write_figures(view, tmp / "figures", compare=compare, vehicle=geometry)
+        figs = write_figures(view, tmp / "figures", compare=compare, vehicle=geometry,
+                             measurements=meas)  # fmt: skip
         files["figures"] = [f"figures/{p.name}" for p in figs]
     return files
 

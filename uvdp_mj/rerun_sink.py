@@ -30,6 +30,18 @@ world/tether                          LineStrips3D over time (with a [plant.teth
                                       positions of each recorded row (anchor → attach point)
 plots/tether_tension/<n|e|d|abs>      Scalars: the force the tether applies at the attach point
                                       (N, NED, and its magnitude)
+world/trajectory_estimate             LineStrips3D (with [navigation]): the estimated path η̂[:3]
+                                      beside the true one (static)
+world/nav/<sensor>/fixes              Points3D over time (USBL, GPS): each fix at its time of
+                                      validity, coloured by the χ² gate (FIX_COLORS)
+world/nav/<sensor>/all_fixes          Points3D (static): every valid fix, same colours, smaller
+world/nav/<sensor>/beams              Arrows3D over time (DVL): the four beams from the sensor on
+                                      the true pose at each sample's time of validity, along each
+                                      beam to the seabed (its measured slant range) when locked
+                                      (green), to ``max_range`` when lost (red)
+plots/eta_hat/<dof>                   Scalars: the estimate η̂ (m, deg)
+plots/estimation_error/<dof>          Scalars: η̂ − η (m, deg)
+plots/nees                            Scalars: the EKF's 9-state NEES
 ====================================  =========================================================
 
 ``<dof>`` is one of x, y, z, roll, pitch, yaw (also for forces: X, Y, Z, K, M, N in Fossen's
@@ -59,6 +71,11 @@ DEFAULT_MAX_THRUST = 2000.0
 FLUID_ARROW_S = 2.0
 #: at most this many time rows of thruster arrows (every k-th sample beyond)
 MAX_ARROW_ROWS = 20_000
+
+#: fix colours by the table's ``gate`` code: fused, rejected by the χ² gate, other (not processed)
+FIX_COLORS = {1: (40, 170, 60), 0: (220, 30, 30), None: (140, 140, 140)}
+#: DVL beam colours: bottom lock, lost
+BEAM_COLORS = {True: (40, 190, 80), False: (220, 40, 40)}
 
 _COLORS = [
     (228, 26, 28),
@@ -127,7 +144,7 @@ def _group(rec, rr, prefix: str, times, arr: np.ndarray, names, dashed: bool = F
         _series(rec, rr, f"{prefix}/{name}", times, values, f"{label} {name}", color)
 
 
-def build_blueprint(thruster_names: tuple[str, ...], internals: dict[str, Any]):
+def build_blueprint(thruster_names: tuple[str, ...], internals: dict[str, Any], nav: bool = False):
     """3-D view on the left; tabs of time-series views (pose, z, wrench, thrust, …) on the right."""
     import rerun.blueprint as rrb
 
@@ -161,6 +178,14 @@ def build_blueprint(thruster_names: tuple[str, ...], internals: dict[str, Any]):
     ]
     if internals:
         tabs.append(rrb.TimeSeriesView(name="controller internals", origin="/plots/internals"))
+    if nav:
+        tabs.append(
+            rrb.Vertical(
+                rrb.TimeSeriesView(name="η̂ − η (m, deg)", origin="/plots/estimation_error"),
+                rrb.TimeSeriesView(name="NEES", origin="/plots/nees"),
+                name="navigation",
+            )
+        )
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Spatial3DView(name="vehicle (NED)", origin="/world"),
@@ -171,12 +196,16 @@ def build_blueprint(thruster_names: tuple[str, ...], internals: dict[str, Any]):
     )
 
 
-def write_recording(result, path: str | Path, *, vehicle_geometry: dict | None = None) -> Path:
+def write_recording(
+    result, path: str | Path, *, vehicle_geometry: dict | None = None, measurements=None
+) -> Path:
     """Write ``result`` as a rerun recording to ``path`` (.rrd); returns the path.
 
     vehicle_geometry (optional): ``{"hull_half_sizes": (3,), "thruster_positions": (n, 3),
     "thruster_directions": (n, 3)}`` in the body frame (FRD, m). Without thruster geometry the
-    thruster arrows are omitted (the thrust time series are always there).
+    thruster arrows are omitted (the thrust time series are always there). measurements
+    (optional): the run's navigation tables ({name: dict}, ``store.read_measurement_tables``):
+    the USBL/GPS fixes and the DVL beams.
     """
     import rerun as rr
 
@@ -187,7 +216,9 @@ def write_recording(result, path: str | Path, *, vehicle_geometry: dict | None =
     t = np.asarray(result.t, dtype=np.float64)
 
     rec = rr.RecordingStream(APPLICATION_ID, send_properties=True)
-    rec.save(path, default_blueprint=build_blueprint(result.thruster_names, result.internals))
+    eta_hat = getattr(result, "eta_hat", None)
+    nav = eta_hat is not None and len(eta_hat) == n
+    rec.save(path, default_blueprint=build_blueprint(result.thruster_names, result.internals, nav))
     try:
         rec.send_recording_name(f"{result.scenario} ({result.controller})")
         # -- static scene ---------------------------------------------------------------------
@@ -233,6 +264,10 @@ def write_recording(result, path: str | Path, *, vehicle_geometry: dict | None =
         _send_arrows(rec, rr, result, geom, t)
         _send_fluid_arrows(rec, rr, result, t)
         _send_tether(rec, rr, result, t)
+        if nav:
+            _send_estimate_path(rec, rr, np.asarray(eta_hat, np.float64))
+        for name, m in (measurements or {}).items():
+            _send_measurements(rec, rr, result, name, m, t, keep)
         # -- time series --------------------------------------------------------------------------
         t = _Times(rr, t)
         _group(rec, rr, "plots/eta", t, _deg(result.eta), DOF_NAMES)
@@ -254,6 +289,16 @@ def write_recording(result, path: str | Path, *, vehicle_geometry: dict | None =
             f = np.asarray(f, np.float64)
             f4 = np.c_[f, np.linalg.norm(f, axis=1)]
             _group(rec, rr, "plots/tether_tension", t, f4, ("n", "e", "d", "abs"))
+        if nav:
+            eh = np.asarray(eta_hat, np.float64)
+            _group(rec, rr, "plots/eta_hat", t, _deg(eh), DOF_NAMES)
+            err = eh - np.asarray(result.eta, np.float64)
+            err[:, 3:6] = (err[:, 3:6] + np.pi) % (2.0 * np.pi) - np.pi
+            _group(rec, rr, "plots/estimation_error", t, _deg(err), DOF_NAMES)
+            nees = getattr(result, "nees", None)
+            if nees is not None and len(nees) == n:
+                _series(rec, rr, "plots/nees", t, np.asarray(nees, np.float64), "NEES",
+                        _COLORS[3])  # fmt: skip
         for name, arr in result.internals.items():
             arr2 = np.asarray(arr, dtype=np.float64).reshape(len(arr), -1)
             _group(
@@ -351,3 +396,120 @@ def _send_arrows(rec, rr, result, geom: dict, t: np.ndarray) -> None:
             np.full(len(idx), nt)
         ),
     )
+
+
+# ----------------------------------------------------------------------------------------------
+# navigation
+# ----------------------------------------------------------------------------------------------
+def janus_directions(beam_angle: float) -> np.ndarray:
+    """(4, 3) unit beam directions in the sensor frame: azimuths 45°, 135°, 225°, 315° at
+    ``beam_angle`` from the sensor's z axis (the same as ``navigation.sensors.janus_directions``,
+    repeated so that drawing imports no numba; a test holds them equal)."""
+    az = np.pi / 4.0 + np.arange(4) * np.pi / 2.0
+    sa, ca = np.sin(beam_angle), np.cos(beam_angle)
+    return np.stack([sa * np.cos(az), sa * np.sin(az), np.full(4, ca)], axis=1)
+
+
+def rot_zyx(phi: np.ndarray, theta: np.ndarray, psi: np.ndarray) -> np.ndarray:
+    """(n, 3, 3) body → NED rotations R(Θ) = Rz(ψ) Ry(θ) Rx(φ) (Fossen 2021 eq. 2.18)."""
+    cf, sf, ct, st, cp, sp = (np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta),
+                              np.cos(psi), np.sin(psi))  # fmt: skip
+    R = np.empty((len(phi), 3, 3))
+    R[:, 0, 0] = cp * ct
+    R[:, 0, 1] = -sp * cf + cp * st * sf
+    R[:, 0, 2] = sp * sf + cp * cf * st
+    R[:, 1, 0] = sp * ct
+    R[:, 1, 1] = cp * cf + sf * st * sp
+    R[:, 1, 2] = -cp * sf + st * sp * cf
+    R[:, 2, 0] = -st
+    R[:, 2, 1] = ct * sf
+    R[:, 2, 2] = ct * cf
+    return R
+
+
+def pose_at(result, keep: np.ndarray, tq: np.ndarray) -> np.ndarray:
+    """η (n × 6) at the times ``tq`` (s), linear between the recorded rows ``keep`` (angles
+    unwrapped first), held beyond the first/last row."""
+    t = np.asarray(result.t, np.float64)[keep]
+    eta = np.asarray(result.eta, np.float64)[keep].copy()
+    eta[:, 3:6] = np.unwrap(eta[:, 3:6], axis=0)
+    return np.stack([np.interp(tq, t, eta[:, j]) for j in range(6)], axis=1)
+
+
+def _field(m, key):
+    return m[key] if isinstance(m, dict) else getattr(m, key)
+
+
+def _gate_colors(gate: np.ndarray) -> np.ndarray:
+    g = np.asarray(gate)
+    out = np.tile(np.array([FIX_COLORS[None]], np.uint8), (len(g), 1))
+    for code in (0, 1):
+        out[g == code] = FIX_COLORS[code]
+    return out
+
+
+def _send_estimate_path(rec, rr, eta_hat: np.ndarray) -> None:
+    ok = _finite_rows(eta_hat)
+    if ok.sum() >= 2:
+        rec.log(
+            "world/trajectory_estimate",
+            rr.LineStrips3D([eta_hat[ok, :3]], colors=[(255, 120, 0)], radii=0.02),
+            static=True,
+        )
+
+
+def _send_measurements(rec, rr, result, name: str, m, t: np.ndarray, keep: np.ndarray) -> None:
+    """The fixes (USBL, GPS: points) or the beams (DVL: arrows) of one sensor table."""
+    kind = _field(m, "kind")
+    tv = np.asarray(_field(m, "t_valid"), np.float64)
+    val = np.asarray(_field(m, "value"), np.float64)
+    extra = _field(m, "extra") or {}
+    gate = np.asarray(extra.get("gate", np.full(len(tv), -3)))
+    if kind in ("usbl", "gps") and len(tv):
+        pos = np.zeros((len(tv), 3))
+        pos[:, : 3 if kind == "usbl" else 2] = val[:, : 3 if kind == "usbl" else 2]
+        if kind == "gps":
+            pos[:, 2] = 0.0  # a GPS fix is at the surface
+        ok = _finite_rows(pos)
+        idx = np.flatnonzero(ok)
+        if idx.size == 0:
+            return
+        colors = _gate_colors(gate[idx])
+        p32 = pos[idx].astype(np.float32)
+        rec.log(f"world/nav/{name}/all_fixes", rr.Points3D(p32, colors=colors, radii=0.04),
+                static=True)  # fmt: skip
+        idx_t = idx[:: max(1, int(np.ceil(idx.size / MAX_ARROW_ROWS)))]
+        rec.send_columns(
+            f"world/nav/{name}/fixes",
+            indexes=[rr.TimeColumn(TIMELINE, duration=tv[idx_t])],
+            columns=rr.Points3D.columns(
+                positions=pos[idx_t].astype(np.float32), colors=_gate_colors(gate[idx_t]),
+                radii=np.full(len(idx_t), 0.12, np.float32),
+            ).partition(np.ones(len(idx_t), dtype=int)),
+        )  # fmt: skip
+    elif kind == "dvl" and len(tv) and keep.any():
+        geom = extra.get("geometry") or {}
+        if "beam_angle" not in geom:
+            return
+        idx = np.arange(len(tv))[:: max(1, int(np.ceil(len(tv) / MAX_ARROW_ROWS)))]
+        eta = pose_at(result, keep, tv[idx])
+        R = rot_zyx(eta[:, 3], eta[:, 4], eta[:, 5])
+        r = np.asarray(geom.get("position", (0.0, 0.0, 0.0)), np.float64)
+        Rm = np.asarray(geom.get("R_m", np.eye(3).ravel()), np.float64).reshape(3, 3)
+        D = janus_directions(geom["beam_angle"]) @ Rm.T  # body frame, (4, 3)
+        origin = eta[:, :3] + R @ r  # (n, 3)
+        dirs = np.einsum("nij,bj->nbi", R, D)  # (n, 4, 3) NED
+        srange = val[idx, 4:8]
+        locked = np.isfinite(srange)
+        length = np.where(locked, srange, float(geom.get("max_range", 10.0)))
+        vec = (dirs * length[:, :, None]).astype(np.float32).reshape(-1, 3)
+        org = np.repeat(origin, 4, axis=0).astype(np.float32)
+        colors = np.where(locked.reshape(-1, 1), [BEAM_COLORS[True]], [BEAM_COLORS[False]])
+        rec.send_columns(
+            f"world/nav/{name}/beams",
+            indexes=[rr.TimeColumn(TIMELINE, duration=tv[idx])],
+            columns=rr.Arrows3D.columns(
+                vectors=vec, origins=org, colors=colors.astype(np.uint8),
+                radii=np.full(len(vec), 0.015, np.float32),
+            ).partition(np.full(len(idx), 4)),
+        )  # fmt: skip
