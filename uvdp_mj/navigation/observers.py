@@ -1001,7 +1001,9 @@ def run_observer(
     The estimate is sampled after the events of each recorded truth instant (every
     ``record_every`` physics rows; default: the IMU period or 10 ms). Returns a dict: t, eta_hat,
     nu_hat, estimate_std (n × 12), error (η̂ − η, angles wrapped; ν̂ − ν), rms_position (m, 3-D),
-    measurements, and with ``nees=True`` the 9-state NEES per recorded instant (ekf only).
+    measurements, innovations (per sensor, ``loopstate.innovation_columns``: the EKF's innovation,
+    its 1σ, NIS and gate code of each sample; NaN / −3 for other observers), and with
+    ``nees=True`` the 9-state NEES per recorded instant (ekf only).
 
     ``causal=True``: the closed loop's order (``loopstate``): at a record instant t_k only the
     samples taken at physics rows < k are deliverable (a zero-latency sample at t_k waits for the
@@ -1037,6 +1039,12 @@ def run_observer(
     def _row(ev):
         return int(measurements[ev[1]].extra["truth_index"][ev[2]])
 
+    # the innovation columns of every table (loopstate.innovation_columns' layout), filled as the
+    # EKF processes each sample
+    from uvdp_mj.navigation.loopstate import innovation_columns
+
+    innovations = [innovation_columns(s.kind, len(m.t_valid), np.zeros((0, 1)))
+                   for s, m in zip(sensors, measurements, strict=True)]  # fmt: skip
     by_row = sorted(events, key=_row) if causal else []
     br = 0
     out_eta = np.zeros((len(rec_idx), 6))
@@ -1063,6 +1071,12 @@ def run_observer(
             if observer == "passive":
                 obs.predict(ta, tau[min(int(round((ta - truth_t[0]) / h)), len(truth_t) - 1)])
             obs.update(si, (m.t_valid[j], m.value[j], m.valid[j]))
+            if observer == "ekf" and sensors[si].kind != "imu":
+                code, y, sy, nis = obs.innovation(si)
+                inn = innovations[si]
+                inn["innovation"][j, : len(y)] = y
+                inn["innovation_std"][j, : len(sy)] = sy
+                inn["nis"][j], inn["gate"][j] = nis, code
         if observer == "passive":
             obs.predict(tk, tau[k])
         if observer == "truth":
@@ -1087,5 +1101,6 @@ def run_observer(
         "error_nu": err_nu,
         "nees": out_nees,
         "measurements": measurements,
+        "innovations": innovations,
         "observer": obs,
     }
