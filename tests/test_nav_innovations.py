@@ -151,8 +151,8 @@ def test_recorded_innovation_is_measurement_minus_prediction():
 
 def test_innovations_are_white_and_nis_is_chi2_on_a_consistent_case():
     """Every sensor as the filter models it, no outliers, no gate, P₀ drawn: over N samples of
-    each sensor the normalised innovations y/σ have mean 0 within ±3.29/√N (99.9 %) and their
-    variance 1 within 20 %; Σ NIS ~ χ²(N·m), its mean inside the 99.9 % interval."""
+    each sensor the normalised innovations y/σ have mean 0 within ±3.29/√N and a variance inside
+    the χ²(N − 1)/(N − 1) interval; Σ NIS ~ χ²(N·m), its mean inside its interval (all 99.9 %)."""
     specs = suite()
     t, eta, nu, nud = trajectory(40.0)
     r = run_observer(t, eta, nu, nud, specs, "ekf", seed=21, seabed=SEABED,
@@ -173,6 +173,8 @@ def test_innovations_are_white_and_nis_is_chi2_on_a_consistent_case():
         report[s.name] = (N, mean.round(3).tolist(), zn.var(axis=0).round(3).tolist(),
                           round(float(nis.mean()), 3), (round(lo, 3), round(hi, 3)))  # fmt: skip
         assert np.all(np.abs(mean) < 3.29 / math.sqrt(N)), (s.name, mean, N)
-        assert np.all(np.abs(zn.var(axis=0) - 1.0) < 0.2), (s.name, zn.var(axis=0))
+        v_lo = stats.chi2.ppf(0.0005, N - 1) / (N - 1)
+        v_hi = stats.chi2.ppf(0.9995, N - 1) / (N - 1)
+        assert np.all((v_lo <= zn.var(axis=0)) & (zn.var(axis=0) <= v_hi)), (s.name, zn.var(0))
         assert lo <= nis.mean() <= hi, (s.name, nis.mean(), lo, hi)
     print("N, mean y/σ, var y/σ, NIS mean, 99.9 % interval:", report)
