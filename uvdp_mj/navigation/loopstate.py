@@ -71,23 +71,23 @@ GATE_NOT_PROCESSED = -3
 
 
 def innovation_columns(kind: str, n: int, rows: np.ndarray) -> dict:
-    """The innovation columns of a sensor's n samples from its innovation-log rows (loopkernels
-    IR_*, keyed by the sample index j = the table's row): ``innovation`` (n × m, the sensor's
-    units), ``innovation_std`` (n × m, √diag S), ``nis`` (n), ``gate`` (n, int8, GATE_* codes);
-    NaN / −3 where a sample was not processed."""
+    """The innovation columns of a sensor's n samples from its compact innovation-log rows
+    [j, code, NIS, y (m), σ_y (m)] (``NavBlock.flush``; j the sample index = the table's row):
+    ``innovation`` (n × m, the sensor's units), ``innovation_std`` (n × m, √diag S), ``nis`` (n),
+    ``gate`` (n, int8, GATE_* codes); NaN / −3 where a sample was not processed."""
     m = INNOVATION_DIM[kind]
     y = np.full((n, m), np.nan)
     sy = np.full((n, m), np.nan)
     nis = np.full(n, np.nan)
     gate = np.full(n, GATE_NOT_PROCESSED, dtype=np.int8)
     if len(rows):
-        j = rows[:, lk.IR_J].astype(np.int64)
+        j = rows[:, 0].astype(np.int64)
         ok = (j >= 0) & (j < n)
         j, rows = j[ok], rows[ok]
-        y[j] = rows[:, lk.IR_Y : lk.IR_Y + m]
-        sy[j] = rows[:, lk.IR_SY : lk.IR_SY + m]
-        nis[j] = rows[:, lk.IR_NIS]
-        gate[j] = rows[:, lk.IR_CODE].astype(np.int8)
+        gate[j] = rows[:, 1].astype(np.int8)
+        nis[j] = rows[:, 2]
+        y[j] = rows[:, 3 : 3 + m]
+        sy[j] = rows[:, 3 + m : 3 + 2 * m]
     return {"innovation": y, "innovation_std": sy, "nis": nis, "gate": gate}
 
 
@@ -370,7 +370,19 @@ class NavBlock:
             n = int(ni[b + lk.IL_CNT])
             if n:
                 r0 = filog + int(ni[b + lk.IL_OFF]) * lk.IR_SIZE
-                self.ilogs[i].append(nf[r0 : r0 + n * lk.IR_SIZE].reshape(n, lk.IR_SIZE).copy())
+                rows = nf[r0 : r0 + n * lk.IR_SIZE].reshape(n, lk.IR_SIZE)
+                m = INNOVATION_DIM[self.specs[i].kind]
+                # kept compact (j, code, NIS, y[:m], σ[:m]): a long run holds every sample's
+                self.ilogs[i].append(
+                    np.concatenate(
+                        [
+                            rows[:, [lk.IR_J, lk.IR_CODE, lk.IR_NIS]],
+                            rows[:, lk.IR_Y : lk.IR_Y + m],
+                            rows[:, lk.IR_SY : lk.IR_SY + m],
+                        ],
+                        axis=1,
+                    )  # fmt: skip
+                )
             ni[b + lk.IL_CNT] = 0
 
     def tables(self) -> list[Measurements]:
@@ -381,7 +393,8 @@ class NavBlock:
         for i, s in enumerate(self.specs):
             rows = np.concatenate(self.logs[i]) if self.logs[i] else np.zeros((0, lk.LR_SIZE))
             d = s.DIM
-            inn = np.concatenate(self.ilogs[i]) if self.ilogs[i] else np.zeros((0, lk.IR_SIZE))
+            m = INNOVATION_DIM[s.kind]
+            inn = np.concatenate(self.ilogs[i]) if self.ilogs[i] else np.zeros((0, 3 + 2 * m))
             extra = innovation_columns(s.kind, len(rows), inn)
             extra["geometry"] = sensor_geometry(s)
             out.append(
