@@ -13,6 +13,11 @@ mapping on asymmetric thrust limits passed them all).
   ``[plant.sensors]`` white noise on η and η̇ (one 12-row draw per observation from the
   environment's generator, none when the scenario declares none), ν = J(η_meas)⁻¹ η̇_meas, the
   error from the measured η, angles wrapped, every value clipped to its bounds.
+* **Estimate** (``observe_mode``, ``estimate_row``, ``estimate_info``, ``NavStepper``): on a
+  scenario with ``[navigation]`` the loop runs its sensors and observer (the ``NavBlock`` of
+  ``uvdp_mj.navigation.loopstate``) as ``uvdp run`` does, and the observation is the observer's
+  estimate η̂, J(η̂)ν̂, ν̂ (``loop._estimate_observation``, the path the controllers' observation
+  takes) with y_ref − η̂ as the error; ``observe="truth"`` keeps the measured true state.
 * **Reward** (``Reward``): on the true, clipped state; one compiled kernel for one environment
   and for N.
 * **Action** (``action_bounds``, ``to_command``, ``normalise``): the physical bounds of an action
@@ -34,10 +39,12 @@ thruster's own limits [min_thrust, max_thrust] (N).
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
 from numba import njit
 
@@ -272,6 +279,11 @@ def normalise(command: np.ndarray, bounds: tuple[np.ndarray, np.ndarray]) -> np.
 
 __all__ = [
     "OBSERVATION",
+    "OBSERVE",
+    "NavStepper",
+    "estimate_info",
+    "estimate_row",
+    "observe_mode",
     "OBS_KEYS",
     "Reward",
     "RewardFn",
@@ -285,15 +297,208 @@ __all__ = [
 ]
 
 
-def refuse_navigation(scn, where: str) -> None:
-    """The environments step the loop in their own chunks without the navigation block's
-    refills: a scenario with ``[navigation]`` sensors is refused (one line naming the key) until
-    they are wired, rather than silently starving its observer."""
-    from uvdp_mj.errors import UvdpInputError
+# -- navigation: the observer's estimate as the observation -----------------------------------------
+#: what the agent observes: the observer's estimate (a scenario with [navigation]) or the true state
+#: with the scenario's [plant.sensors] noise
+OBSERVE = ("estimate", "truth")
+#: a numerical breakdown inside a step (e.g. a singular J(η)): a divergence, as in sim.execute
+NUMERICAL = (np.linalg.LinAlgError, ZeroDivisionError, FloatingPointError)
 
-    nav = getattr(scn, "navigation", None)
-    if nav is not None and getattr(nav, "sensors", None):
-        raise UvdpInputError(
-            f"navigation.sensors: the {where} does not run an observer yet (issue 21); "
-            "remove [navigation] or use uvdp run"
+
+def has_navigation(scn) -> bool:
+    """Whether the scenario declares a ``[navigation]`` block (sensors and an observer)."""
+    return getattr(scn, "navigation", None) is not None
+
+
+def observe_mode(scn, observe: str | None) -> str:
+    """The environment's ``observe`` keyword resolved: None → ``"estimate"`` when the scenario
+    has ``[navigation]``, else ``"truth"``; ``"estimate"`` without ``[navigation]`` is an error
+    (there is no observer)."""
+    if observe is None:
+        return "estimate" if has_navigation(scn) else "truth"
+    if observe not in OBSERVE:
+        raise ValueError(f"observe: one of {', '.join(OBSERVE)} (got {observe!r})")
+    if observe == "estimate" and not has_navigation(scn):
+        raise ValueError(
+            "observe: 'estimate' needs a [navigation] block (an observer) in the scenario"
         )
+    return observe
+
+
+def navigation_rng(seed: int) -> np.random.Generator:
+    """The navigation Generator ``sim.build`` makes for ``scenario.seed = seed``: the 4th child
+    of ``default_rng(seed)`` (build spawns 3, then 1), so that an environment reset with seed s
+    draws the sensor errors (and the observer's) of ``uvdp run`` at seed s."""
+    return np.random.default_rng(int(seed)).spawn(4)[3]
+
+
+def estimate_row(V6: np.ndarray) -> np.ndarray:
+    """The observation (36, OBS_KEYS order, clipped) built from the estimate of the loop's last
+    control step: η̂, J(η̂)ν̂, ν̂ from ``loop._estimate_observation`` (the controllers' path, on
+    a copy of V6 so that the loop's measured rows are untouched), y_ref and ẏ_ref, error =
+    y_ref − η̂; angles wrapped."""
+    obs = np.zeros(36)
+    L._estimate_observation(V6.copy(), np.zeros((6, 6)), obs)
+    out = obs.copy()
+    out[30:36] = obs[18:24] - obs[0:6]
+    for j in range(3, 6):
+        out[j] = wrap_angle(out[j])
+        out[18 + j] = wrap_angle(out[18 + j])
+        out[30 + j] = wrap_angle(out[30 + j])
+    return clip_rows(out)
+
+
+def estimate_info(Ld) -> dict[str, np.ndarray | float]:
+    """The estimate of the last control step for ``info["estimate"]``: ``eta_hat`` (m, rad; ψ̂
+    continuous), ``nu_hat`` (m/s, rad/s), ``std`` (12: the 1σ of η̂ then ν̂; zeros for the truth
+    observer, NaN for the passive one) and ``nees`` (the EKF's 9-state NEES of the truth at that
+    step, as the record's ``nees``; NaN for the other observers)."""
+    from uvdp_mj.navigation.loopkernels import nav_nees
+
+    V6 = Ld.V6
+    return {
+        "eta_hat": V6[L.V_ETA_HAT].copy(),
+        "nu_hat": V6[L.V_NU_HAT].copy(),
+        "std": np.array(Ld.nstd, dtype=float),
+        "nees": float(nav_nees(V6[L.V_ETA], V6[L.V_NU], Ld.nf, Ld.ni)),
+    }
+
+
+def begin_step(model, data, Ld) -> bool:
+    """The first half of physics step k = I[I_K] (as the loop's chunk): the state check,
+    ``mj_step1``, ``pre_control`` — on a control step the navigation block delivers the pending
+    samples and the estimate fills the observation. True when the command is due (a control
+    step, nothing failed)."""
+    I = Ld.I
+    if not L.state_ok(data.qpos, data.qvel, I, Ld.F):
+        return False
+    mujoco.mj_step1(model, data)
+    run = L.pre_control(
+        data.qpos, data.qvel, I, Ld.F, Ld.V6, Ld.VN, Ld.faults, Ld.waypoints, Ld.noise, Ld.tam,
+        Ld.B_eff, Ld.B_pinv, Ld.R, Ld.J, Ld.obs, Ld.nf, Ld.ni, Ld.nstd,
+    )  # fmt: skip
+    return bool(run) and int(I[L.I_STATUS]) == L.ST_OK
+
+
+def finish_step(model, data, Ld, run: bool, command: np.ndarray | None) -> None:
+    """The second half of a begun step: the command (when ``run``), ``post_control`` (thrusters,
+    hydrodynamics, the sensors' samples), ``mj_step2`` and the reference's step — except after
+    the final evaluation (k = n_steps), as the loop's chunk."""
+    I = Ld.I
+    k = int(I[L.I_K])
+    if run:
+        Ld.cmd[:] = command
+    ok = L.post_control(
+        run, data.qfrc_bias, data.qfrc_applied, data.ctrl, I, Ld.F, Ld.V6, Ld.VN, Ld.M_RB,
+        Ld.M_A, Ld.M_inv, Ld.tam, Ld.B_eff, Ld.B_pinv, Ld.r_b, Ld.v_current, Ld.act_ids, Ld.R,
+        Ld.cmd, Ld.internals, Ld.rec, Ld.TN, Ld.TF, Ld.TT, Ld.nf, Ld.ni, Ld.nstd,
+    )  # fmt: skip
+    if not ok:
+        I[L.I_STATUS] = L.ST_NONFINITE
+        return
+    if k == int(I[L.I_NSTEPS]):
+        return
+    mujoco.mj_step2(model, data)
+    L.after_step(I, Ld.V6, Ld.Phi)
+
+
+class NavStepper:
+    """One action at a time on a Simulation's loop with its navigation block, paused at each
+    control step *after* its ``pre_control`` — so that the agent decides on the estimate a
+    controller would see at that step (the samples available then delivered), and the command
+    it returns is applied from that step on, as ``uvdp run`` applies a controller's.
+
+    An action (``advance``): the paused step's second half with the command, then ``run_chunk``
+    (the engine's chunk: the compiled loop or the Python one) to the next control step, then
+    that step's first half. Before each chunk of physics steps k0 … k_end the block's error
+    windows are refilled (``NavBlock.refill``, as ``sim.execute`` does between its chunks): each
+    sample is drawn once, in order, whatever the chunking, and the logs are flushed into the
+    block's measurement tables (``tables``). The final evaluation at k = n_steps is begun (its
+    estimate observed) but not finished: the sample the batch loop takes there is not taken."""
+
+    def __init__(self, sim, model, data, run_chunk: Callable[[int], None]):
+        self.sim, self.model, self.data = sim, model, data
+        self.run_chunk = run_chunk
+        self.nav = sim.nav
+        if self.nav.nf is not sim.loop.nf or self.nav.ni is not sim.loop.ni:
+            raise RuntimeError("the navigation block's arrays must be the loop's own")
+        self._streams0 = copy.deepcopy(self.nav.streams)  # the scenario seed's, undrawn
+        self.run = False  # the paused step's command is due
+        self.paused = False
+        self.numerical_error = ""
+
+    def restart(self, seed: int | None) -> None:
+        """After the caller restored the loop's arrays and the MuJoCo state in place: the
+        navigation draws of ``seed`` (``navigation_rng``; None: the scenario's own), empty
+        logs, then the first half of step 0 (the observer's first estimate)."""
+        nav, Ld = self.nav, self.sim.loop
+        if seed is None:
+            nav.streams = copy.deepcopy(self._streams0)
+        elif len(nav.specs) or nav.observer != "truth":
+            fresh = nav.rebuild(navigation_rng(seed))
+            np.copyto(Ld.nf, fresh.nf)
+            np.copyto(Ld.ni, fresh.ni)
+            nav.streams = fresh.streams
+        nav.logs = [[] for _ in nav.specs]
+        self.numerical_error = ""
+        self.paused = False
+        self._begin()
+
+    def _begin(self) -> None:
+        Ld = self.sim.loop
+        if int(Ld.I[L.I_STATUS]) != L.ST_OK:
+            return
+        try:
+            self.run = begin_step(self.model, self.data, Ld)
+        except NUMERICAL as exc:
+            self._numerical(exc)
+            return
+        self.paused = int(Ld.I[L.I_STATUS]) == L.ST_OK
+
+    def _numerical(self, exc) -> None:
+        self.sim.loop.I[L.I_STATUS] = L.ST_NUMERICAL
+        self.numerical_error = f"{type(exc).__name__}: {exc}"
+        self.paused = False
+
+    def advance(self, command: np.ndarray, repeat: int) -> None:
+        """One action: ``command`` (physical) from the paused control step for ``repeat``
+        physics steps, then paused at the next one. Nothing once ended or diverged."""
+        from uvdp_mj.sim import CHUNK
+
+        Ld, nav = self.sim.loop, self.nav
+        I = Ld.I
+        n_steps = int(I[L.I_NSTEPS])
+        k = int(I[L.I_K])
+        if not self.paused or k >= n_steps:
+            return
+        self.paused = False
+        target = min(k + int(repeat), n_steps)
+        try:
+            nav.refill(k, min(target, k + CHUNK))
+            finish_step(self.model, self.data, Ld, self.run, command)
+            while int(I[L.I_STATUS]) == L.ST_OK and int(I[L.I_K]) < target:
+                k0 = int(I[L.I_K])
+                k_end = min(target, k0 + CHUNK)
+                nav.refill(k0, k_end)
+                if k_end < n_steps:
+                    self.run_chunk(k_end)
+                    continue
+                # the loop's chunk to n_steps would also run the final evaluation: stop one
+                # step short and take the last (not a control) step here
+                if k_end - 1 > k0:
+                    self.run_chunk(k_end - 1)
+                if int(I[L.I_STATUS]) == L.ST_OK and int(I[L.I_K]) == n_steps - 1:
+                    run = begin_step(self.model, self.data, Ld)
+                    if int(I[L.I_STATUS]) == L.ST_OK:
+                        finish_step(self.model, self.data, Ld, run, command)
+        except NUMERICAL as exc:
+            self._numerical(exc)
+            return
+        if nav.status != 0 and int(I[L.I_STATUS]) == L.ST_OK:  # a full queue, a missed window
+            I[L.I_STATUS] = L.ST_NAV
+        self._begin()
+
+    def tables(self):
+        """The measurement tables of the episode so far (one ``Measurements`` per sensor)."""
+        self.nav.flush()
+        return self.nav.tables()

@@ -100,24 +100,48 @@ class DPPhysics(dm_mujoco.Physics):
     _pristine: L.LoopData
     _holder: _ActionHolder
 
+    #: with [navigation]: steps one action at a time, paused at each control step after the
+    #: observer's delivery (``uvdp_mj.agent.NavStepper``); None without
+    _nav: agent.NavStepper | None = None
+
     def attach(self, sim: simmod.Simulation, holder: _ActionHolder) -> None:
         self._sim = sim
         self._holder = holder
         self._pristine = copy.deepcopy(sim.loop)
         self._qpos0 = sim.data.qpos.copy()
         self._qvel0 = sim.data.qvel.copy()
+        if int(sim.loop.I[L.I_NAV]) == 1:
+            self._nav = agent.NavStepper(
+                sim, self.model.ptr, self.data.ptr,
+                lambda k_end: L.run_python(self.model.ptr, self.data.ptr, sim.loop, k_end,
+                                           holder, []),
+            )  # fmt: skip
+            self._nav.restart(None)
 
-    def restart(self) -> None:
-        """Back to the scenario's initial state (loop arrays, MuJoCo state)."""
-        fresh = copy.deepcopy(self._pristine)
-        for name in vars(fresh):
-            setattr(self._sim.loop, name, getattr(fresh, name))
+    def restart(self, nav_seed: int | None = None) -> None:
+        """Back to the scenario's initial state (loop arrays in place — the navigation block's
+        are the loop's —, MuJoCo state). With [navigation]: the sensors' and the observer's
+        draws of ``nav_seed`` (``uvdp_mj.agent.navigation_rng``; None: the scenario's seed) and
+        the first half of step 0 (the observer's first estimate is the first observation)."""
+        Ld = self._sim.loop
+        for name, value in vars(self._pristine).items():
+            cur = getattr(Ld, name)
+            if isinstance(cur, np.ndarray):
+                if cur.flags.writeable:  # the read-only ones the loop never writes
+                    np.copyto(cur, value)
+            else:
+                setattr(Ld, name, copy.deepcopy(value))
         self._holder.action[:] = 0.0
         with self.reset_context():
             self.data.qpos[:] = self._qpos0
             self.data.qvel[:] = self._qvel0
+        if self._nav is not None:
+            self._nav.restart(nav_seed)
 
     def step(self, nstep: int = 1) -> None:
+        if self._nav is not None:
+            self._nav.advance(self._holder.action, nstep)
+            return
         Ld = self._sim.loop
         k_end = min(int(Ld.I[L.I_K]) + nstep, self._sim.n_steps)
         L.run_python(self.model.ptr, self.data.ptr, Ld, k_end, self._holder, [])
@@ -153,10 +177,18 @@ class DPTask(base.Task):
     """Station keeping / tracking of the scenario's reference with the agent's command."""
 
     def __init__(
-        self, scenario, action: str, n_thrusters: int, random=None, reward: RewardFn | None = None
+        self,
+        scenario,
+        action: str,
+        n_thrusters: int,
+        random=None,
+        reward: RewardFn | None = None,
+        observe: str | None = None,
     ):
         super().__init__(random=random)
         self.scenario = scenario
+        #: "estimate" (the [navigation] observer's η̂, ν̂) or "truth" (the measured true state)
+        self.observe = agent.observe_mode(scenario, observe)
         self.action_kind = action
         self.n_thrusters = n_thrusters
         self.reward = reward if reward is not None else Reward()
@@ -207,7 +239,14 @@ class DPTask(base.Task):
         """A physical action (N, N·m) as a fraction of its bound (``uvdp_mj.agent.normalise``)."""
         return agent.normalise(action, self.action_bounds)
 
+    def estimate(self, physics: DPPhysics) -> dict[str, np.ndarray]:
+        """The observation from the observer's estimate of the last control step
+        (``uvdp_mj.agent.estimate_row``; a scenario with [navigation])."""
+        return _named(agent.estimate_row(physics._sim.loop.V6))
+
     def get_observation(self, physics: DPPhysics):
+        if self.observe == "estimate":
+            return self.estimate(physics)
         return self.measure(self.true_state(physics))
 
     def get_reward(self, physics: DPPhysics) -> float:
@@ -248,14 +287,13 @@ def make_parts(
     action: str = "wrench",
     overrides=None,
     reward: RewardFn | None = None,
+    observe: str | None = None,
 ) -> tuple[DPPhysics, DPTask]:
     """The Physics and Task of an environment (``load`` and ``uvdp_mj.gym`` wrap them)."""
     if action not in ("wrench", "thrusts"):
         raise ValueError("action must be 'wrench' or 'thrusts'")
     scn = load_scenario(scenario_path, overrides)
-    from uvdp_mj.agent import refuse_navigation
-
-    refuse_navigation(scn, "dm_env/Gymnasium environment")
+    agent.observe_mode(scn, observe)  # a bad keyword before the build
     holder = _ActionHolder(action, 6)
     sim = simmod.build(scn, controller=holder)
     n = sim.vehicle.n_thrusters
@@ -268,7 +306,7 @@ def make_parts(
     mujoco.mj_forward(physics.model.ptr, physics.data.ptr)
     sim.model, sim.data = physics.model.ptr, physics.data.ptr
     physics.attach(sim, holder)
-    task = DPTask(scn, action, n, random=scn.scenario.seed, reward=reward)
+    task = DPTask(scn, action, n, random=scn.scenario.seed, reward=reward, observe=observe)
     task.action_bounds = agent.action_bounds(sim.vehicle, action)
     return physics, task
 
@@ -280,16 +318,19 @@ def load(
     *,
     control_period: float | None = None,
     reward: RewardFn | None = None,
+    observe: str | None = None,
 ) -> control.Environment:
     """A dm_env environment for the scenario; ``action`` is "wrench" (6) or "thrusts" (n).
 
     control_period (s): one environment step (default the scenario's ``sim.control_period``);
-    reward: a ``Reward`` (default ``Reward()``) or a callable (true state, normalised action).
+    reward: a ``Reward`` (default ``Reward()``) or a callable (true state, normalised action);
+    observe: ``"estimate"`` (the [navigation] observer's estimate; the default with a
+    [navigation] block) or ``"truth"`` (the measured true state; the default without).
     """
     sets = overrides
     if control_period is not None:
         sets = with_overrides(overrides, {"sim.control_period": float(control_period)})
-    physics, task = make_parts(scenario_path, action, sets, reward)
+    physics, task = make_parts(scenario_path, action, sets, reward, observe)
     scn = task.scenario
     return control.Environment(
         physics,

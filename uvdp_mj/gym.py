@@ -99,6 +99,7 @@ class StationKeepingEnv(gym.Env):
         reward: dpenv.RewardFn | None = None,
         flatten: bool = False,
         overrides: list[str] | dict[str, Any] | None = None,
+        observe: str | None = None,
         render_mode: str | None = None,
         width: int = 480,
         height: int = 360,
@@ -118,8 +119,13 @@ class StationKeepingEnv(gym.Env):
                 "output.compare": {},
             },
         )
-        self._physics, self._task = dpenv.make_parts(self.scenario_path, action, sets, reward)
+        self._physics, self._task = dpenv.make_parts(
+            self.scenario_path, action, sets, reward, observe
+        )
         self.scenario = self._task.scenario
+        #: "estimate" or "truth" (module docstring, **Navigation**)
+        self.observe = self._task.observe
+        self.navigation = agent.has_navigation(self.scenario)
         sim = self._physics._sim
         self._repeat = sim.ctrl_every  # physics steps per action
         self.action_bounds = self._task.action_bounds
@@ -144,7 +150,10 @@ class StationKeepingEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
         self._task.noise_rng = self.np_random
-        self._physics.restart()
+        nav_seed = None
+        if self.navigation:  # seed s: uvdp run's navigation draws at scenario.seed = s
+            nav_seed = seed if seed is not None else int(self.np_random.integers(2**63))
+        self._physics.restart(nav_seed)
         self._steps = 0
         true = self._task.true_state(self._physics)
         return self._observe(true), self._info(true)
@@ -190,19 +199,32 @@ class StationKeepingEnv(gym.Env):
             self._renderer = None
 
     # -- helpers -----------------------------------------------------------------------------------
+    def measurements(self):
+        """The navigation sensors' samples of the episode so far, one
+        ``uvdp_mj.navigation.sensors.Measurements`` per sensor (as ``Result.measurements``);
+        None without [navigation]."""
+        nav = self._physics._nav
+        return nav.tables() if nav is not None else None
+
     def _observe(self, true: dict[str, np.ndarray]):
-        obs = self._task.measure(true)
+        if self.observe == "estimate":
+            obs = self._task.estimate(self._physics)
+        else:
+            obs = self._task.measure(true)
         if self.flatten:
             return np.concatenate([obs[k] for k in OBS_KEYS])
         return {k: obs[k] for k in OBS_KEYS}
 
     def _info(self, true: dict[str, np.ndarray]) -> dict[str, Any]:
-        return {
+        info = {
             "true": {k: np.array(v) for k, v in dpenv._clip(true).items()},
             "t": float(self._physics.time_now),
             "diverged": bool(self._physics.diverged),
             "command": np.array(self._physics._holder.action, dtype=np.float64),
         }
+        if self.navigation:
+            info["estimate"] = agent.estimate_info(self._physics._sim.loop)
+        return info
 
 
 def _renderer(model, height: int, width: int):
