@@ -59,9 +59,6 @@ class _Unit:
     (the sensor noise), with ``DPPhysics``' ``pose``, ``diverged`` and ``time_now``."""
 
     def __init__(self, scn, action: str):
-        from uvdp_mj.agent import refuse_navigation
-
-        refuse_navigation(scn, "vector environment")
         holder = ActionHold(action)
         # no record (sim.build record="none"): memory flat in the episode length
         sim = simmod.build(scn, controller=holder, record="none")
@@ -84,6 +81,14 @@ class _Unit:
         self.numerical_error = ""
         self.scratch = np.zeros((3, 3))  # R for agent.true_state_row
         L.prepare_compiled(self.model, self.data, self.loop)
+        #: with [navigation]: the compiled chunks between control steps, paused after each
+        #: one's delivery (``uvdp_mj.agent.NavStepper``); None without
+        self.nav: agent.NavStepper | None = None
+        if int(self.loop.I[L.I_NAV]) == 1:
+            self.nav = agent.NavStepper(
+                sim, self.model, self.data,
+                lambda k_end: L.run_compiled(self.model, self.data, self.loop, k_end),
+            )  # fmt: skip
 
     # -- as uvdp_mj.env.DPPhysics ---------------------------------------------------------------
     def pose(self):
@@ -113,10 +118,17 @@ class _Unit:
         mujoco.mj_forward(self.model, self.data)
         self.steps = 0
         self.numerical_error = ""
+        if self.nav is not None:  # seed s: uvdp run's navigation draws at scenario.seed = s
+            self.nav.restart(seed if seed is not None else int(self.np_random.integers(2**63)))
 
     def advance(self) -> None:
         """One action: ``repeat`` physics steps of the compiled loop (GIL released inside)."""
         Ld = self.loop
+        if self.nav is not None:
+            self.nav.advance(Ld.cparams, self.repeat)
+            self.numerical_error = self.nav.numerical_error
+            self.steps += 1
+            return
         k_end = min(int(Ld.I[L.I_K]) + self.repeat, self.n_steps)
         try:
             L.run_compiled(self.model, self.data, Ld, k_end)
@@ -147,6 +159,7 @@ class StationKeepingVectorEnv(VectorEnv):
         reward: agent.RewardFn | None = None,
         flatten: bool = False,
         overrides: list[str] | dict[str, Any] | None = None,
+        observe: str | None = None,
         threads: int | None = None,
         autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
     ):
@@ -176,6 +189,9 @@ class StationKeepingVectorEnv(VectorEnv):
         )
         scn = load_scenario(self.scenario_path, sets)
         self.scenario = scn
+        #: "estimate" or "truth" (as ``uvdp_mj.gym.StationKeepingEnv``)
+        self.observe = agent.observe_mode(scn, observe)
+        self.navigation = agent.has_navigation(scn)
         self.units = [_Unit(scn, action) for _ in range(self.num_envs)]
         u0 = self.units[0]
         self.steps_per_action = u0.repeat
@@ -305,6 +321,12 @@ class StationKeepingVectorEnv(VectorEnv):
         lo, hi = self.action_bounds
         return -lo, hi.copy()
 
+    def measurements(self, i: int = 0):
+        """Environment i's navigation samples of its episode so far (one
+        ``uvdp_mj.navigation.sensors.Measurements`` per sensor); None without [navigation]."""
+        nav = self.units[i].nav
+        return nav.tables() if nav is not None else None
+
     def close_extras(self, **kwargs: Any) -> None:
         if self._pool is not None:
             self._pool.shutdown(wait=True)
@@ -341,6 +363,10 @@ class StationKeepingVectorEnv(VectorEnv):
         idx = np.asarray(idx, dtype=np.intp)
         if idx.size == 0:
             return
+        if self.observe == "estimate":  # the observer's estimate of the paused control step
+            for i in idx:
+                self._O[i] = agent.estimate_row(self.units[i].loop.V6)
+            return
         noise = [agent.draw_noise(self._noise_std, self.units[i].np_random) for i in idx]
         self._O[idx] = agent.measure_rows(self._T[idx], noise)
 
@@ -359,18 +385,27 @@ class StationKeepingVectorEnv(VectorEnv):
 
     def _info_of(self, i: int, true: dict[str, np.ndarray]) -> dict[str, Any]:
         u = self.units[i]
-        return {
+        info = {
             "true": {k: true[k][i].copy() for k in OBS_KEYS},
             "t": float(u.time_now),
             "diverged": bool(u.diverged),
             "command": self._commands[i].copy(),
         }
+        if self.navigation:
+            info["estimate"] = agent.estimate_info(u.loop)
+        return info
 
     def _infos(self, true: dict[str, np.ndarray], mask: np.ndarray) -> dict[str, Any]:
         """Batched info (Gymnasium's layout: each key with its ``_key`` mask)."""
         m = np.asarray(mask, bool)
         info_true: dict[str, Any] = {k: true[k].copy() for k in OBS_KEYS}
         info_true.update({f"_{k}": m.copy() for k in OBS_KEYS})
+        extra: dict[str, Any] = {}
+        if self.navigation:
+            each = [agent.estimate_info(u.loop) for u in self.units]
+            est: dict[str, Any] = {k: np.array([e[k] for e in each]) for k in each[0]}
+            est.update({f"_{k}": m.copy() for k in each[0]})
+            extra = {"estimate": est, "_estimate": m.copy()}
         return {
             "true": info_true,
             "_true": m.copy(),
@@ -380,7 +415,7 @@ class StationKeepingVectorEnv(VectorEnv):
             "_diverged": m.copy(),
             "command": self._commands.copy(),
             "_command": m.copy(),
-        }
+        } | extra
 
 
 def _autoreset_mode(mode) -> AutoresetMode:
