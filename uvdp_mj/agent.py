@@ -474,12 +474,15 @@ class NavStepper:
         self.paused = False
         target = min(k + int(repeat), n_steps)
         try:
-            nav.refill(k, min(target, k + CHUNK))
+            covered = min(target, k + CHUNK)  # the windows hold the samples of steps k … covered
+            nav.refill(k, covered)
             finish_step(self.model, self.data, Ld, self.run, command)
             while int(I[L.I_STATUS]) == L.ST_OK and int(I[L.I_K]) < target:
                 k0 = int(I[L.I_K])
                 k_end = min(target, k0 + CHUNK)
-                nav.refill(k0, k_end)
+                if k_end > covered:
+                    nav.refill(k0, k_end)
+                    covered = k_end
                 if k_end < n_steps:
                     self.run_chunk(k_end)
                     continue
