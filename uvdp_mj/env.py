@@ -33,6 +33,13 @@ The true state is ``DPTask.true_state(physics)`` (same names; Gymnasium: ``info`
 Observation, noise, true state, reward and action bounds are ``uvdp_mj.agent``'s, the one
 implementation that the Gymnasium and vector environments call too.
 
+Navigation: on a scenario with ``[navigation]`` the loop runs its sensors and observer as ``uvdp
+run`` does (``uvdp_mj.agent.NavStepper``: paused at each control step after the observer's
+delivery), and with ``observe="estimate"`` (the default there) the observation is built from the
+estimate — η̂, J(η̂)ν̂, ν̂ and y_ref − η̂, the controllers' observation — instead of the measured
+truth (``observe="truth"``, the default without ``[navigation]``). Every dm_env episode draws the
+scenario seed's sensor errors (the Gymnasium environment reseeds them with ``reset(seed)``).
+
 Reward (``Reward``, computed from the *true* state): dm_control's ``rewards.tolerance`` on the
 position-error norm (1 inside ``pos_band`` = 5 cm, smooth outside, 0.1 at ``pos_margin`` = 1 m
 beyond) times the same on the attitude-error norm (1 inside 1°, 0.1 at 0.2 rad beyond), minus

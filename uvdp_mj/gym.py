@@ -50,6 +50,16 @@ mean(a²) with dm_control's gaussian ``tolerance`` (1 inside the band, 0.1 at th
 and action_cost = 0: r ∈ [0, 1] per step, 600 at most per episode. Pass ``Reward(pos_band=…,
 action_cost=…)`` or any callable (true state dict, normalised action) → float.
 
+**Navigation** (``observe=``): on a scenario with ``[navigation]`` the loop runs its sensors and
+observer as ``uvdp run`` does, paused at each control step after the observer's delivery
+(``uvdp_mj.agent.NavStepper``), and with ``observe="estimate"`` (the default there) the
+observation is the estimate: eta = η̂, eta_dot = J(η̂)ν̂, nu = ν̂, error = y_ref − η̂ (no
+``[plant.sensors]`` noise added); ``observe="truth"`` (the default without ``[navigation]``)
+observes the measured true state. ``info["estimate"]``: ``eta_hat``, ``nu_hat``, ``std`` (12, the
+1σ of η̂ and ν̂), ``nees`` (the EKF's; NaN otherwise); ``reset(seed=s)`` draws the sensors' errors
+of ``uvdp run`` at ``scenario.seed = s`` (no seed: a fresh one from ``np_random``);
+``measurements()`` the episode's samples. The reward stays on the truth.
+
 **Seeding**: ``reset(seed=s)`` seeds ``np_random`` (the sensor noise); the plant itself is
 deterministic (the scenario's own random draws — its noise table — are not used), so the same seed
 and actions give the same episode bit for bit. ``options`` are accepted and ignored.

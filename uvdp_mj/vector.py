@@ -19,6 +19,13 @@ or any callable (true state, normalised action) → float. Environment i reset w
 single environment reset with ``seed=s + i`` (Gymnasium's ``SyncVectorEnv`` rule): same noise, same
 trajectory (to rounding, tests/test_vector.py).
 
+A scenario with ``[navigation]``: the sensors and the observer run in each environment's loop,
+the agent observes the estimate (``observe="estimate"``, the default there) or the measured truth
+(``observe="truth"``), ``info["estimate"]`` batches η̂, ν̂, σ and NEES, environment i reset with
+seed s draws the sensor errors of ``uvdp run`` at ``scenario.seed = s + i`` — as the single
+environment (``uvdp_mj.gym``: **Navigation**); each action is then the compiled chunk between two
+control steps plus the two half steps around the pause in Python (``uvdp_mj.agent.NavStepper``).
+
 How an action is held on the compiled loop: each environment's Simulation is built with
 ``uvdp_mj.controllers.action_hold.ActionHold``, whose plug-in kernel copies its ``params`` (the physical
 command, written by ``step``) into the loop's command on each control step. Recording is off
