@@ -273,3 +273,30 @@ def test_observe_keyword_errors():
         StationKeepingEnv(NAV, observe="measured")
     with pytest.raises(ValueError, match=r"^observe: 'estimate' needs a \[navigation\]"):
         StationKeepingEnv(CALM, observe="estimate")
+
+
+def test_check_env_passes_on_a_navigation_scenario():
+    from gymnasium.utils.env_checker import check_env
+
+    env = StationKeepingEnv(NAV, action_period=PERIOD, episode_steps=5)
+    check_env(env, skip_render_check=True)
+
+
+def test_vector_threads_change_nothing_with_navigation():
+    from uvdp_mj.vector import StationKeepingVectorEnv
+
+    acts = np.random.default_rng(4).uniform(-0.05, 0.05, (4, 2, 6))
+    runs = []
+    for threads in (1, 2):
+        venv = StationKeepingVectorEnv(
+            NAV, 2, action_period=PERIOD, episode_steps=4, flatten=True, threads=threads
+        )
+        obs, _ = venv.reset(seed=7)
+        seq = [obs]
+        for a in acts:
+            obs, *_ = venv.step(a)
+            seq.append(obs)
+        venv.close()
+        runs.append(np.array(seq))
+    np.testing.assert_array_equal(runs[0], runs[1])
+    assert np.abs(runs[0][:, 0] - runs[0][:, 1]).max() > 0  # seeds 7 and 8 differ
