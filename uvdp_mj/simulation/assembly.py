@@ -30,6 +30,7 @@ filled here, in its owner's assembler.
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 from dataclasses import dataclass, replace
@@ -816,6 +817,12 @@ def _nav_block(scn, nominal, h, eta0, nu0, rng_nav, I):
     )  # fmt: skip
     for note in blk.notes:
         warnings.warn(note, stacklevel=3)
+    # rebuild(rng): the same block on another navigation Generator (the environments' reset(seed))
+    blk.rebuild = functools.partial(
+        NavBlock.build, navigation_specs(scn), cfg.observer, params, nominal, h,
+        scn.scenario.duration, seabed=seabed, control_period=scn.sim.control_period,
+        chunk_steps=CHUNK,
+    )  # fmt: skip
     I[L.I_NAV] = 1
     return blk
 
