@@ -725,6 +725,13 @@ class NavSensorConfig(_Model):
     bias: NavBiasConfig | None = key("the bias (keys below)", default=None, default_text="none")
     dropout: NavDropoutConfig | None = key("dropouts", default=None, default_text="none")
     outliers: NavOutlierConfig | None = key("outliers", default=None, default_text="none")
+    outages: Annotated[list[Vec(Real(ge=0, le=MAX_DURATION), 2)], Field(max_length=8)] | None = key(
+        "deterministic outages [[t_start, duration], ...]: no sample with t_start ≤ t < t_start + "
+        "duration is delivered",
+        "s", None, default_text="none",
+        range_text="t_start ≥ 0, duration > 0, inside scenario.duration, increasing, "
+        "non-overlapping, ≤ 8 windows",
+    )  # fmt: skip
     position: Vec(Coord, 3) = key("mounting position (body FRD)", "m", ZEROS3)
     orientation: Vec(Angle, 3) = key("mounting roll pitch yaw (sensor → body)", "deg", ZEROS3)
     transceiver: Vec(Coord, 3) | None = key(

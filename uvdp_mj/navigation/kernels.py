@@ -117,58 +117,128 @@ def _bias_q(sig, tau, dt):
 # ==================================================================================================
 @njit(cache=True)
 def ekf_propagate(x, P, u, dt, prm):
-    """One IMU step of the nominal state and covariance (in place)."""
-    Rmi = prm[P_RMI : P_RMI + 9].copy().reshape(3, 3)
-    R = rotation_from_quat(x[6:10])
-    f = Rmi @ u[:3] - x[10:13]
-    w = Rmi @ u[3:6] - x[13:16]
-    a = R @ f
+    """One IMU step of the nominal state and covariance (in place): x ← f(x, u) over dt, and
+    P ← F P Fᵀ + Q with F and Q of the error state (Solà 2017 §7.2, the second-order position
+    terms kept). Written as scalar loops on F's block structure (``_propagate_cov``): at 100 Hz
+    this is the EKF's largest cost, and small-matrix products through BLAS plus temporaries cost
+    more than the arithmetic (the dense F P Fᵀ of ``_sandwich`` gives the same P to ≈ 1e-16)."""
+    R = rotation_from_quat(x[6:10])  # attitude at the start of the step
+    f = np.empty(3)
+    w = np.empty(3)
+    a = np.empty(3)
+    for i in range(3):
+        o = P_RMI + 3 * i
+        f[i] = (prm[o] * u[0] + prm[o + 1] * u[1] + prm[o + 2] * u[2]) - x[10 + i]
+        w[i] = (prm[o] * u[3] + prm[o + 1] * u[4] + prm[o + 2] * u[5]) - x[13 + i]
+    for i in range(3):
+        a[i] = R[i, 0] * f[0] + R[i, 1] * f[1] + R[i, 2] * f[2]
     a[2] += prm[P_G]
     for i in range(3):
         x[i] += x[3 + i] * dt + 0.5 * a[i] * dt * dt
         x[3 + i] += a[i] * dt
-    q = _qmul(x[6:10], _qexp(w * dt))
-    x[6:10] = q / math.sqrt(np.sum(q * q))
-    F = np.eye(NE)
-    Q = np.zeros((NE, NE))
-    RS = R @ _skew(f)
-    Ew = _rexp(w * dt)
+    th = np.empty(3)
     for i in range(3):
-        F[i, 3 + i] = dt
-        F[i, 9 + i] = 0.0
+        th[i] = w[i] * dt
+    q = _qmul(x[6:10], _qexp(th))
+    nq = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    for i in range(4):
+        x[6 + i] = q[i] / nq
+    # F's blocks: RS = R S(f); Ew = Exp(ω dt) by Rodrigues, I + s K + c K² with K² = θθᵀ − |θ|² I
+    RS = np.empty((3, 3))
+    for i in range(3):
+        RS[i, 0] = R[i, 1] * f[2] - R[i, 2] * f[1]
+        RS[i, 1] = R[i, 2] * f[0] - R[i, 0] * f[2]
+        RS[i, 2] = R[i, 0] * f[1] - R[i, 1] * f[0]
+    n2 = th[0] * th[0] + th[1] * th[1] + th[2] * th[2]
+    n = math.sqrt(n2)
+    if n < 1e-12:
+        sk, ck = 1.0, 0.0
+    else:
+        sk, ck = math.sin(n) / n, (1.0 - math.cos(n)) / n2
+    Ew = np.empty((3, 3))
+    for i in range(3):
         for j in range(3):
-            F[i, 6 + j] = -0.5 * RS[i, j] * dt * dt
-            F[i, 9 + j] = -0.5 * R[i, j] * dt * dt
-            F[3 + i, 6 + j] = -RS[i, j] * dt
-            F[3 + i, 9 + j] = -R[i, j] * dt
-            F[6 + i, 6 + j] = Ew[j, i]
-        F[6 + i, 12 + i] = -dt
+            Ew[i, j] = ck * th[i] * th[j]
+        Ew[i, i] += 1.0 - ck * n2
+    Ew[0, 1] -= sk * th[2]
+    Ew[0, 2] += sk * th[1]
+    Ew[1, 0] += sk * th[2]
+    Ew[1, 2] -= sk * th[0]
+    Ew[2, 0] -= sk * th[1]
+    Ew[2, 1] += sk * th[0]
+    # bias decay (diagonal of F) and the process noise Q (diagonal but for the p–v blocks)
+    eb = np.empty(7)
+    qd = np.empty(NE)
     sf2 = prm[P_SF] ** 2
     sg2 = prm[P_SG] ** 2
     for i in range(3):
-        Q[i, i] = 0.25 * dt**4 * sf2
-        Q[i, 3 + i] = 0.5 * dt**3 * sf2
-        Q[3 + i, i] = 0.5 * dt**3 * sf2
-        Q[3 + i, 3 + i] = dt * dt * sf2
-        Q[6 + i, 6 + i] = dt * dt * sg2
+        qd[i] = 0.25 * dt**4 * sf2
+        qd[3 + i] = dt * dt * sf2
+        qd[6 + i] = dt * dt * sg2
         qa, ea = _bias_q(prm[P_SBA + i], prm[P_TA], dt)
         qg, eg = _bias_q(prm[P_SBG + i], prm[P_TG], dt)
-        F[9 + i, 9 + i] = ea
-        F[12 + i, 12 + i] = eg
-        Q[9 + i, 9 + i] = qa
-        Q[12 + i, 12 + i] = qg
+        eb[i] = ea
+        eb[3 + i] = eg
+        qd[9 + i] = qa
+        qd[12 + i] = qg
         x[10 + i] *= ea
         x[13 + i] *= eg
     qp, ep = _bias_q(prm[P_SBPSI], prm[P_TPSI], dt)
-    F[15, 15] = ep
-    Q[15, 15] = qp
+    eb[6] = ep
+    qd[15] = qp
     x[16] *= ep
-    _sandwich(F, P, Q)
+    _propagate_cov(P, R, RS, Ew, eb, dt, qd, 0.5 * dt**3 * sf2)
+
+
+@njit(cache=True, inline="always")
+def _f_times(r, c, S, R, RS, Ew, eb, dt):
+    """(F S)[r, c] for the error-state F of ``ekf_propagate`` (rows: δp, δv, δθ, δb_a, δb_g, δb_ψ):
+
+    δp: [I, dt I, −½RS dt², −½R dt², 0, 0]   δv: [0, I, −RS dt, −R dt, 0, 0]
+    δθ: [0, 0, Ewᵀ, 0, −dt I, 0]             biases: diag(e_a, e_g, e_ψ)."""
+    if r < 3:
+        acc = S[r, c] + dt * S[3 + r, c]
+        h = -0.5 * dt * dt
+        for k in range(3):
+            acc += h * RS[r, k] * S[6 + k, c] + h * R[r, k] * S[9 + k, c]
+        return acc
+    if r < 6:
+        i = r - 3
+        acc = S[r, c]
+        for k in range(3):
+            acc += -RS[i, k] * dt * S[6 + k, c] - R[i, k] * dt * S[9 + k, c]
+        return acc
+    if r < 9:
+        i = r - 6
+        acc = Ew[0, i] * S[6, c] + Ew[1, i] * S[7, c] + Ew[2, i] * S[8, c]
+        return acc - dt * S[12 + i, c]
+    return eb[r - 9] * S[r, c]
+
+
+@njit(cache=True)
+def _propagate_cov(P, R, RS, Ew, eb, dt, qd, qpv):
+    """P ← F P Fᵀ + Q in place: G = (F P)ᵀ (= P Fᵀ, P symmetric), then the upper triangle of F G,
+    mirrored (P stays exactly symmetric); Q = diag(qd) plus qpv on the p–v cross terms."""
+    G = np.empty((NE, NE))
+    for r in range(NE):
+        for c in range(NE):
+            G[c, r] = _f_times(r, c, P, R, RS, Ew, eb, dt)
+    for r in range(NE):
+        for c in range(r, NE):
+            v = _f_times(r, c, G, R, RS, Ew, eb, dt)
+            P[r, c] = v
+            P[c, r] = v
+    for i in range(NE):
+        P[i, i] += qd[i]
+    for i in range(3):
+        P[i, 3 + i] += qpv
+        P[3 + i, i] += qpv
 
 
 @njit(cache=True)
 def _sandwich(F, P, Q):
-    """P ← F P Fᵀ + Q in place, using F's sparsity (≈ 4 non-zeros per row of 16) and symmetry."""
+    """P ← F P Fᵀ + Q in place, using F's sparsity (≈ 4 non-zeros per row of 16) and symmetry
+    (a general F; ``ekf_propagate`` uses the structured ``_propagate_cov``)."""
     n = F.shape[0]
     cols = np.empty((n, n), dtype=np.int64)
     cnt = np.zeros(n, dtype=np.int64)
@@ -424,7 +494,9 @@ def ekf_measure(
 
 @njit(cache=True)
 def ekf_estimate(x, P, u, prm, eta, nu, std):
-    """η̂, ν̂ (ν̂₂ = ω − b̂_g of the latest IMU sample) and the 1σ of both (12)."""
+    """η̂, ν̂ (ν̂₂ = ω − b̂_g of the latest IMU sample) and the 1σ of both (12): the diagonal of
+    G P Gᵀ, G the Jacobian of (η, ν) in the error state (rows: δp; T δθ; Rᵀ δv + S(v_b) δθ; −δb_g),
+    each row with ≤ 6 non-zeros (called every control step: only the 12 diagonal entries)."""
     R = rotation_from_quat(x[6:10])
     phi, theta, psi = euler_from_rotation(R)
     for i in range(3):
@@ -432,28 +504,33 @@ def ekf_estimate(x, P, u, prm, eta, nu, std):
     eta[3] = phi
     eta[4] = theta
     eta[5] = psi
-    vb = R.T @ x[3:6]
-    Rmi = prm[P_RMI : P_RMI + 9].copy().reshape(3, 3)
-    w = Rmi @ u[3:6] - x[13:16]
+    vb = np.empty(3)
     for i in range(3):
+        vb[i] = R[0, i] * x[3] + R[1, i] * x[4] + R[2, i] * x[5]
+    for i in range(3):
+        o = P_RMI + 3 * i
         nu[i] = vb[i]
-        nu[3 + i] = w[i]
-    Gm = np.zeros((12, NE))
+        nu[3 + i] = (prm[o] * u[3] + prm[o + 1] * u[4] + prm[o + 2] * u[5]) - x[13 + i]
     T = tzyx(phi, theta)
     Sv = _skew(vb)
+    g = np.empty(6)
+    sg2 = prm[P_SG] ** 2
     for i in range(3):
-        Gm[i, i] = 1.0
-        Gm[9 + i, 12 + i] = -1.0
+        std[i] = math.sqrt(max(P[i, i], 0.0))
+        c = 0.0  # T_i P_θθ T_iᵀ
         for j in range(3):
-            Gm[3 + i, 6 + j] = T[i, j]
-            Gm[6 + i, 3 + j] = R[j, i]
-            Gm[6 + i, 6 + j] = Sv[i, j]
-    C = Gm @ P @ Gm.T
-    for i in range(12):
-        c = C[i, i]
-        if i >= 9:
-            c += prm[P_SG] ** 2
-        std[i] = math.sqrt(max(c, 0.0))
+            for k in range(3):
+                c += T[i, j] * T[i, k] * P[6 + j, 6 + k]
+        std[3 + i] = math.sqrt(max(c, 0.0))
+        for j in range(3):  # ν₁ row i over (δv, δθ): [R[:, i]ᵀ, S(v_b)[i, :]]
+            g[j] = R[j, i]
+            g[3 + j] = Sv[i, j]
+        c = 0.0
+        for j in range(6):
+            for k in range(6):
+                c += g[j] * g[k] * P[3 + j, 3 + k]
+        std[6 + i] = math.sqrt(max(c, 0.0))
+        std[9 + i] = math.sqrt(max(P[12 + i, 12 + i] + sg2, 0.0))
 
 
 # ==================================================================================================

@@ -40,6 +40,7 @@ from uvdp_mj.navigation.sensors import (
     ER_NORMAL,
     ER_OUTVEC,
     ER_SIZE,
+    OUTAGE_EPS,
     SP_C,
     SP_D,
     SP_KIND,
@@ -47,6 +48,8 @@ from uvdp_mj.navigation.sensors import (
     SP_MAXR,
     SP_MINR,
     SP_NOISE,
+    SP_NOUT,
+    SP_OUT,
     SP_POS,
     SP_RM,
     SP_SIZE,
@@ -109,6 +112,16 @@ def ekf_int_offsets(nl):
 # one sample of one sensor
 # ==================================================================================================
 @njit(cache=True)
+def in_outage(sp, t):
+    """Whether t (s) is inside one of the spec row's outage windows [t_start, t_end)
+    (``sensors.SensorSpec.in_outage``)."""
+    for i in range(int(sp[SP_NOUT])):
+        if t >= sp[SP_OUT + 2 * i] - OUTAGE_EPS and t < sp[SP_OUT + 2 * i + 1] - OUTAGE_EPS:
+            return True
+    return False
+
+
+@njit(cache=True)
 def measure_one(sp, err, sb, t, eta, nu, nu_dot, value, valid):
     """The physics of one sensor (spec row ``sp``) at time t from (η, ν, ν̇) with the error row
     ``err`` (``sensors.error_rows``) and the seabed row ``sb`` ([depth, tan slope_n, tan slope_e]).
@@ -132,7 +145,8 @@ def measure_one(sp, err, sb, t, eta, nu, nu_dot, value, valid):
         valid[i] = 0.0
     ta = t + sp[SP_LAT]
     n0 = sp[SP_NOISE]
-    ok = err[ER_DROP] == 0.0
+    out = in_outage(sp, t)  # an outage loses every channel, like a dropout (no random draw)
+    ok = err[ER_DROP] == 0.0 and not out
     if kind == K_USBL:
         d0 = ps[0] - sp[SP_TX]
         d1 = ps[1] - sp[SP_TX + 1]
@@ -219,7 +233,7 @@ def measure_one(sp, err, sb, t, eta, nu, nu_dot, value, valid):
             srange[b] = num / den if den > 1e-12 else np.inf
             dz[b] = dn[2]
             geom = srange[b] >= sp[SP_MINR] and srange[b] <= sp[SP_MAXR] and num > 0.0
-            lock[b] = geom and err[ER_DROP + b] == 0.0
+            lock[b] = geom and err[ER_DROP + b] == 0.0 and not out
             if lock[b]:
                 nlock += 1
             bvel[b] = (D[b, 0] * vs[0] + D[b, 1] * vs[1] + D[b, 2] * vs[2]) + sig * err[

@@ -21,6 +21,12 @@ Common keys (every kind):
   P(lost → ok) = 1/L, P(ok → lost) = p / (L (1 − p)); needs p ≤ L/(L + 1);
 - ``outliers`` — ``{probability = p, magnitude = m}``: each sample independently (Bernoulli p) gets
   m times a uniformly random unit vector added (a sign for a 1-D value);
+- ``outages`` — ``[[t_start, duration], ...]`` (s): deterministic windows in which the sensor
+  delivers nothing: every sample whose time of validity t satisfies t_start ≤ t < t_start +
+  duration is lost (all channels; its row is kept, invalid, as in a dropout). Inside the run
+  (t_start ≥ 0, duration > 0, t_start + duration ≤ ``scenario.duration``), in increasing order and
+  non-overlapping, at most ``MAX_OUTAGES``; they use no random draws (a scenario's other errors
+  stay the same draws with and without them);
 - ``position`` (m, body FRD) and ``orientation`` (deg, ZYX roll/pitch/yaw of the sensor frame in the
   body frame, R_m: sensor → body) — the mounting.
 
@@ -75,6 +81,12 @@ import numpy as np
 from uvdp_mj.errors import UvdpInputError
 
 G = 9.81  # m/s² (the MJCF's gravity, DESIGN.md §1)
+#: the most ``outages`` windows a sensor may have (fixed columns of its ``spec_row``)
+MAX_OUTAGES = 8
+#: a sample at t is inside [t0, t1) when t0 − ε ≤ t < t1 − ε: the physics grid's k·h carries
+#: round-off (e.g. 30000 · 0.001 = 30.000000000000004), so a window edge on a sample instant is
+#: decided by the nominal time
+OUTAGE_EPS = 1e-9
 KINDS = ("dvl", "usbl", "depth", "ahrs", "imu", "gps")
 BIAS_MODELS = ("none", "random_walk", "gauss_markov")
 #: Janus beam azimuths (rad) in the sensor frame
@@ -156,7 +168,7 @@ class SensorSpec:
     kind; name; rate (Hz); latency (s, processing); noise (kind-specific, SI); bias (Bias);
     dropout_probability (stationary loss probability per sample), dropout_burst (mean burst length,
     samples); outlier_probability, outlier_magnitude (SI); position (m, body); orientation (rad,
-    ZYX of the sensor frame in the body frame).
+    ZYX of the sensor frame in the body frame); outages ((t_start, t_end) windows, s).
     """
 
     kind: str
@@ -171,6 +183,7 @@ class SensorSpec:
     outlier_magnitude: float = 0.0
     position: np.ndarray = field(default_factory=lambda: np.zeros(3))
     orientation: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    outages: tuple[tuple[float, float], ...] = ()  # (t_start, t_end) s, increasing, disjoint
 
     #: value columns and the columns the bias / outliers act on
     DIM = 0
@@ -186,6 +199,14 @@ class SensorSpec:
     @property
     def period(self) -> float:
         return 1.0 / self.rate
+
+    def in_outage(self, t) -> np.ndarray:
+        """bool per sample instant t (s): inside one of the ``outages`` windows."""
+        t = np.asarray(t, dtype=float)
+        out = np.zeros(t.shape, dtype=bool)
+        for t0, t1 in self.outages:
+            out |= (t >= t0 - OUTAGE_EPS) & (t < t1 - OUTAGE_EPS)
+        return out
 
 
 @dataclass(frozen=True)
@@ -266,8 +287,8 @@ _KIND_KEYS = {
     "gps": {"surface_depth"},
 }
 _COMMON_KEYS = {
-    "kind", "name", "rate", "latency", "noise", "bias", "dropout", "outliers", "position",
-    "orientation",
+    "kind", "name", "rate", "latency", "noise", "bias", "dropout", "outliers", "outages",
+    "position", "orientation",
 }  # fmt: skip
 #: default noise per kind (file units)
 _DEFAULT_NOISE = {
@@ -407,12 +428,13 @@ def parse_sensor(
         raise _err(f"{p}.outliers", "must be a table {probability, magnitude}")
     op = _number(ou, "probability", f"{p}.outliers", 0.0, lo=0.0, hi=1.0)
     om = _number(ou, "magnitude", f"{p}.outliers", 0.0, lo=0.0)
+    outages = _outages(d.get("outages", []), f"{p}.outages", duration)
     position = _vector(d.get("position", [0.0, 0.0, 0.0]), 3, f"{p}.position")
     orientation = np.radians(_vector(d.get("orientation", [0.0, 0.0, 0.0]), 3, f"{p}.orientation"))
     kw = dict(
         kind=kind, name=name, rate=rate, latency=latency, noise=noise, bias=bias,
         dropout_probability=dp, dropout_burst=burst, outlier_probability=op,
-        outlier_magnitude=om, position=position, orientation=orientation,
+        outlier_magnitude=om, position=position, orientation=orientation, outages=outages,
     )  # fmt: skip
     if kind == "usbl":
         kw["transceiver"] = _vector(d.get("transceiver", [0.0, 0.0, 0.0]), 3, f"{p}.transceiver")
@@ -429,6 +451,31 @@ def parse_sensor(
     elif kind == "gps":
         kw["surface_depth"] = _number(d, "surface_depth", p, 0.5, lo=0.0)
     return cls(**kw)
+
+
+def _outages(v, key: str, duration: float | None) -> tuple[tuple[float, float], ...]:
+    """``outages = [[t_start, duration], ...]`` (s) → ((t_start, t_end), ...), checked: numbers,
+    t_start ≥ 0, duration > 0, inside the run (when its duration is given), increasing and
+    non-overlapping, at most MAX_OUTAGES."""
+    if not isinstance(v, list | tuple):
+        raise _err(key, f"must be a list of [t_start, duration] pairs (s), got {v!r}")
+    if len(v) > MAX_OUTAGES:
+        raise _err(key, f"at most {MAX_OUTAGES} windows, got {len(v)}")
+    out: list[tuple[float, float]] = []
+    for i, w in enumerate(v):
+        ok = isinstance(w, list | tuple) and len(w) == 2
+        ok = ok and all(isinstance(a, int | float) and not isinstance(a, bool) for a in w)
+        if not ok or not all(math.isfinite(a) for a in w):
+            raise _err(key, f"window {i} must be [t_start, duration] (s), got {w!r}")
+        t0, dur = float(w[0]), float(w[1])
+        if t0 < 0.0 or dur <= 0.0:
+            raise _err(key, f"window {i} {list(w)}: t_start must be >= 0 s and duration > 0 s")
+        if duration is not None and t0 + dur > duration + OUTAGE_EPS:
+            raise _err(key, f"window {i} {list(w)} ends after the run ({duration:g} s)")
+        if out and t0 < out[-1][1]:
+            raise _err(key, f"window {i} {list(w)} starts before window {i - 1} ends")
+        out.append((t0, t0 + dur))
+    return tuple(out)
 
 
 def parse_sensors(
@@ -582,27 +629,31 @@ def measure(
     # NED position of the sensor
     p_s = eta[:, :3] + np.einsum("nij,j->ni", R, r)
     extra: dict = {"outlier": err.outlier.copy(), "dropout": err.dropped.copy(), "bias": err.bias}
+    # an outage loses the sample like a dropout of every channel (no random draw)
+    outage = spec.in_outage(t)
+    lost = err.dropped | outage[:, None]
+    extra["outage"] = outage
     t_avail = t + spec.latency
     if spec.kind == "usbl":
         rel = p_s - spec.transceiver
         rng_ = np.linalg.norm(rel, axis=1)
         value = p_s + spec.noise[0] * rng_[:, None] * err.normals + err.bias + err.outlier_vec
-        valid = np.repeat(~err.dropped[:, :1], 3, axis=1)
+        valid = np.repeat(~lost[:, :1], 3, axis=1)
         t_avail = t + 2.0 * rng_ / spec.sound_speed + spec.latency
         extra["slant_range"] = rng_
     elif spec.kind == "depth":
         value = p_s[:, 2:3] + spec.noise[0] * err.normals + err.bias + err.outlier_vec
-        valid = ~err.dropped[:, :1]
+        valid = ~lost[:, :1]
     elif spec.kind == "gps":
         value = p_s[:, :2] + spec.noise[0] * err.normals + err.bias + err.outlier_vec
-        ok = (p_s[:, 2] <= spec.surface_depth) & ~err.dropped[:, 0]
+        ok = (p_s[:, 2] <= spec.surface_depth) & ~lost[:, 0]
         valid = np.repeat(ok[:, None], 2, axis=1)
     elif spec.kind == "ahrs":
         Rs = R @ Rm
         ang = euler_zyx(Rs) + spec.noise * err.normals + err.bias + err.outlier_vec
         ang = ang - 2.0 * np.pi * np.ceil((ang - np.pi) / (2.0 * np.pi))  # wrap to (−π, π]
         value = ang
-        valid = np.repeat(~err.dropped[:, :1], 3, axis=1)
+        valid = np.repeat(~lost[:, :1], 3, axis=1)
     elif spec.kind == "imu":
         a_b = nu_dot[:, :3] + _cross(w_b, v_b)  # body-frame components of the origin's acceleration
         wd = nu_dot[:, 3:]
@@ -616,7 +667,7 @@ def measure(
         w = w_b @ Rm
         value = np.hstack([f, w])
         value = value + np.repeat(spec.noise, 3) * err.normals + err.bias + err.outlier_vec
-        valid = np.repeat(~err.dropped[:, :1], 6, axis=1)
+        valid = np.repeat(~lost[:, :1], 6, axis=1)
     elif spec.kind == "dvl":
         assert seabed is not None
         v_s = (v_b + _cross(w_b, np.broadcast_to(r, w_b.shape))) @ Rm  # sensor frame
@@ -630,7 +681,7 @@ def measure(
         with np.errstate(divide="ignore", invalid="ignore"):
             srange = np.where(den > 1e-12, num / den, np.inf)
         geom = (srange >= spec.min_range) & (srange <= spec.max_range) & (num > 0)
-        lock = geom & ~err.dropped
+        lock = geom & ~lost
         speed = np.linalg.norm(v_s, axis=1)
         sig_b = spec.noise[0] * speed + spec.noise[1]
         b = v_s @ D.T + sig_b[:, None] * err.normals  # (n,4) beam velocities
@@ -685,9 +736,11 @@ def generate(
 #: outlier flag (0/1), outlier vector (≤ 6, SI)
 ER_NORMAL, ER_BIAS, ER_DROP, ER_OUTLIER, ER_OUTVEC, ER_SIZE = 0, 6, 12, 16, 17, 24
 #: spec row columns (SP_*): kind code, position (3), R_m (9, row-major), noise (3, SI), latency,
-#: transceiver (3), sound speed, min_range, max_range, surface_depth, Janus directions (4 × 3)
+#: transceiver (3), sound speed, min_range, max_range, surface_depth, Janus directions (4 × 3),
 SP_KIND, SP_POS, SP_RM, SP_NOISE, SP_LAT, SP_TX, SP_C = 0, 1, 4, 13, 16, 17, 20
-SP_MINR, SP_MAXR, SP_SURF, SP_D, SP_SIZE = 21, 22, 23, 24, 36
+#: outage windows: their count, then (t_start, t_end) pairs (MAX_OUTAGES of them)
+SP_MINR, SP_MAXR, SP_SURF, SP_D, SP_NOUT, SP_OUT = 21, 22, 23, 24, 36, 37
+SP_SIZE = SP_OUT + 2 * MAX_OUTAGES
 _NORMALS = {"usbl": 3, "dvl": 4, "depth": 1, "ahrs": 3, "imu": 6, "gps": 2}
 KIND_CODES = {"usbl": 0, "dvl": 1, "depth": 2, "ahrs": 3, "imu": 4, "gps": 5}  # = kernels.KIND_CODE
 
@@ -790,6 +843,10 @@ def spec_row(spec: SensorSpec) -> np.ndarray:
         r[SP_D : SP_D + 12] = janus_directions(spec.beam_angle).ravel()
     if spec.kind == "gps":
         r[SP_SURF] = spec.surface_depth
+    r[SP_NOUT] = len(spec.outages)
+    for i, (t0, t1) in enumerate(spec.outages):
+        r[SP_OUT + 2 * i] = t0
+        r[SP_OUT + 2 * i + 1] = t1
     return r
 
 
