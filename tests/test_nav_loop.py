@@ -80,11 +80,13 @@ KIND_TABLES = [
     {"kind": "usbl", "rate": 1.0, "noise": 0.01, "transceiver": [3.0, -2.0, 1.0], "latency": 0.2,
      "position": [0.2, -0.1, 0.3], "orientation": [1, 2, 3],
      "bias": {"constant": [0.1, -0.2, 0.05], "model": "random_walk", "sigma": 0.01},
-     "dropout": {"probability": 0.2, "burst": 2}, "outliers": {"probability": 0.2, "magnitude": 5}},
+     "dropout": {"probability": 0.2, "burst": 2}, "outliers": {"probability": 0.2, "magnitude": 5},
+     "outages": [[10.0, 5.0], [40.0, 20.0]]},
     {"kind": "dvl", "rate": 5.0, "noise": [0.01, 0.003], "max_range": 40.0, "min_range": 0.5,
      "beam_angle": 25.0, "position": [0.5, 0.1, 0.6], "orientation": [0, 0, 45],
      "dropout": {"probability": 0.3, "burst": 2}, "outliers": {"probability": 0.1, "magnitude": 1},
-     "bias": {"constant": [0.01, 0, 0], "model": "gauss_markov", "sigma": 0.002, "tau": 10.0}},
+     "bias": {"constant": [0.01, 0, 0], "model": "gauss_markov", "sigma": 0.002, "tau": 10.0},
+     "outages": [[70.0, 10.0]]},
     {"kind": "depth", "rate": 10.0, "noise": 0.02, "position": [-0.5, 0.0, -0.3],
      "dropout": {"probability": 0.1}, "outliers": {"probability": 0.1, "magnitude": 2}},
     {"kind": "ahrs", "rate": 10.0, "noise": [0.1, 0.2, 0.5], "orientation": [2, -3, 170],
@@ -138,6 +140,9 @@ def test_measure_one_equals_measure(table):
         assert {0, 1, 2, 3, 4} <= set(nlock.tolist()), np.bincount(nlock)
     if spec.kind == "gps":
         assert 0.2 < ref.valid[:, 0].mean() < 0.8
+    if spec.outages:  # the compiled twin loses the same samples in the windows
+        out = ref.extra["outage"]
+        assert out.sum() > 5 and not ref.valid[out].any() and not vld[out].any()
 
 
 # ------------------------------------------------------------------------------------------------

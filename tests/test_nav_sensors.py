@@ -71,6 +71,24 @@ def chi2_ok(sum_sq_over_var, dof, p=0.999):
             {"kind": "depth", "rate": 1.0, "dropout": {"probability": 0.9, "burst": 2}},
             "navigation.sensors[0].dropout.probability",
         ),
+        # outages: inside the run, non-negative, non-overlapping, [t_start, duration] pairs
+        ({"kind": "usbl", "rate": 1.0, "outages": [[58.0, 5.0]]}, "navigation.sensors[0].outages"),
+        ({"kind": "usbl", "rate": 1.0, "outages": [[-1.0, 5.0]]}, "navigation.sensors[0].outages"),
+        ({"kind": "usbl", "rate": 1.0, "outages": [[10.0, 0.0]]}, "navigation.sensors[0].outages"),
+        (
+            {"kind": "usbl", "rate": 1.0, "outages": [[10.0, 5.0], [14.0, 2.0]]},
+            "navigation.sensors[0].outages",
+        ),
+        (
+            {"kind": "usbl", "rate": 1.0, "outages": [[20.0, 5.0], [10.0, 2.0]]},
+            "navigation.sensors[0].outages",
+        ),
+        ({"kind": "usbl", "rate": 1.0, "outages": [10.0, 5.0]}, "navigation.sensors[0].outages"),
+        ({"kind": "usbl", "rate": 1.0, "outages": 10.0}, "navigation.sensors[0].outages"),
+        (
+            {"kind": "usbl", "rate": 1.0, "outages": [[2.0 * i, 1.0] for i in range(9)]},
+            "navigation.sensors[0].outages",
+        ),
     ],
 )
 def test_bad_input_names_the_key(table, key):
@@ -313,6 +331,31 @@ def test_usbl_dropout_marks_invalid():
     (m,) = generate([spec], t, eta, nu, nud, np.random.default_rng(10))
     np.testing.assert_array_equal(~m.valid[:, 0], m.extra["dropout"][:, 0])
     assert np.isnan(m.value[~m.valid]).all()
+
+
+@pytest.mark.parametrize("kind", ["usbl", "dvl", "depth"])
+def test_outage_loses_exactly_the_samples_in_its_windows(kind):
+    """outages = [[30, 5], [41.5, 2]] at 1 Hz on a 60 s run (physics step 1 ms, whose k·h carries
+    round-off at the edges): the samples with t_valid in [30, 35) and [41.5, 43.5) are invalid,
+    every other one is valid, and the table keeps the rate (61 rows, 1 s apart); the outage draws
+    nothing, so the valid samples equal the same sensor's without it."""
+    t, eta, nu, nud = static_truth(60.0, 0.001)
+    base = {"kind": kind, "rate": 1.0}
+    seabed = Seabed(depth=130.0) if kind == "dvl" else None
+    win = [[30.0, 5.0], [41.5, 2.0]]
+    spec = parse_sensor(base | {"outages": win}, duration=60.0, seabed=seabed)
+    ref = parse_sensor(base, duration=60.0, seabed=seabed)
+    (m,) = generate([spec], t, eta, nu, nud, np.random.default_rng(4), seabed)
+    (m0,) = generate([ref], t, eta, nu, nud, np.random.default_rng(4), seabed)
+    assert len(m.t_valid) == 61
+    np.testing.assert_allclose(np.diff(m.t_valid), 1.0, atol=1e-12)
+    tv = np.round(m.t_valid, 6)  # the nominal instants j / rate
+    inside = ((tv >= 30.0) & (tv < 35.0)) | ((tv >= 41.5) & (tv < 43.5))
+    assert inside.sum() == 5 + 2  # 30 … 34 s and 42, 43 s
+    assert not m.valid[inside].any()
+    assert m.valid[~inside, 0].all()
+    np.testing.assert_array_equal(m.extra["outage"], inside)
+    np.testing.assert_array_equal(m.value[~inside], m0.value[~inside])
 
 
 # ------------------------------------------------------------------------------------------------

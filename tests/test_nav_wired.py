@@ -217,6 +217,13 @@ def test_navigation_scenarios_meet_their_expectations(path):
         n_out = int(np.sum(err > 3.0))
         assert n_out >= 2 and (~u.valid[:, 0]).sum() >= 5  # outliers and an outage in this draw
         assert int(s.nav.diag()[0, 3]) == n_out
+    if "outage" in path.stem:  # 30–35 s: no USBL fix delivered; every other one, at 1 Hz
+        u = tables["usbl"]
+        np.testing.assert_allclose(np.diff(u.t_valid), 1.0, atol=1e-9)
+        inside = (u.t_valid >= 30.0 - 1e-9) & (u.t_valid < 35.0 - 1e-9)
+        assert inside.sum() == 5 and not u.valid[inside].any()
+        assert u.valid[~inside].all()
+        assert int(s.nav.diag()[0, 3]) == 0  # nothing gated
 
 
 def test_plant_sensors_noise_with_an_estimator_is_warned_of():

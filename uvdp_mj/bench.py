@@ -17,7 +17,13 @@ Measured (median and spread over ``repeats``):
   the hydrodynamics; "other" is the closed loop minus their sum (disturbance, recording, checks,
   accumulators, pre-filter, loop overhead);
 * ``end_to_end_cold`` (``cold=True``): the same with an empty numba cache, i.e. the first run after
-  installing or editing the sources, which compiles the kernels.
+  installing or editing the sources, which compiles the kernels;
+* ``observer_vs_truth`` (a ``[navigation]`` scenario whose observer is not ``truth``): the same
+  closed loop with ``navigation.observer = "truth"`` (the sensors still sampled), timed in
+  alternation with it (each repeat: one run of each), wall and thread CPU time per step, and the
+  ratios observer / truth: of the medians and per pair (min, max) — the issue's "closed loop with
+  the EKF at a 100 Hz IMU ≤ 1.5× the same loop with truth" on a loaded machine, where the CPU
+  time is the steadier figure.
 
 Speed is reported, never asserted in tests.
 """
@@ -155,7 +161,15 @@ def bench(
     n = sim0.n_steps
     model, data = sim0.model, sim0.data
 
+    nav = getattr(scn, "navigation", None)
+    vs_truth = nav is not None and nav.observer != "truth"
+    if vs_truth:
+        scn_t = load_scenario(
+            path, ["output.rerun=false", "output.plots=false", 'navigation.observer="truth"']
+        )
+        simmod.execute(simmod.build(scn_t))  # warm-up of the truth path
     bare_py, bare_c, closed = [], [], []
+    cpu, wall_t, cpu_t = [], [], []
     _bare_c(model._address, data._address, 10)  # load the compiled function
     # warm-up (a [navigation] sensor's latency must stay shorter than the run: the whole run)
     warm = [] if getattr(scn, "navigation", None) is not None else ["scenario.duration=0.01"]
@@ -171,8 +185,15 @@ def bench(
         _bare_c(model._address, data._address, n)
         bare_c.append(time.perf_counter() - t)
         sim = simmod.build(scn)
+        c0 = time.thread_time()
         res = simmod.execute(sim)
+        cpu.append(time.thread_time() - c0)
         closed.append(res.wall_time)
+        if vs_truth:
+            c0 = time.thread_time()
+            rt = simmod.execute(simmod.build(scn_t))
+            cpu_t.append(time.thread_time() - c0)
+            wall_t.append(rt.wall_time)
     out = {
         "scenario": str(path),
         "controller": scn.controller.name,
@@ -188,6 +209,20 @@ def bench(
     cl = out["closed_loop"]["us_per_step_median"]
     out["ratio_vs_bare_python"] = cl / out["bare_python"]["us_per_step_median"]
     out["ratio_vs_bare_c"] = cl / out["bare_c"]["us_per_step_median"]
+    if vs_truth:
+        rw = np.array(closed) / np.array(wall_t)
+        rc = np.array(cpu) / np.array(cpu_t)
+        out["observer_vs_truth"] = {
+            "observer": nav.observer,
+            "wall_observer": _stats(closed, n),
+            "wall_truth": _stats(wall_t, n),
+            "cpu_observer": _stats(cpu, n),
+            "cpu_truth": _stats(cpu_t, n),
+            "ratio_wall_median": float(np.median(closed) / np.median(wall_t)),
+            "ratio_wall_pairs": [float(rw.min()), float(rw.max())],
+            "ratio_cpu_median": float(np.median(cpu) / np.median(cpu_t)),
+            "ratio_cpu_pairs": [float(rc.min()), float(rc.max())],
+        }
     if profile_stages:
         st = stages(sim, res)
         parts = sum(v for k, v in st.items() if k in STAGES and v is not None)
@@ -269,6 +304,15 @@ def format_bench(b: dict) -> str:
         f"ratio closed loop / bare: {b['ratio_vs_bare_python']:.2f}× (Python mj_step), "
         f"{b['ratio_vs_bare_c']:.2f}× (C mj_step)"
     )
+    if "observer_vs_truth" in b:
+        o = b["observer_vs_truth"]
+        lines.append(
+            f"{o['observer']} / truth observer, same loop: {o['ratio_cpu_median']:.2f}× CPU time "
+            f"(pairs {o['ratio_cpu_pairs'][0]:.2f}–{o['ratio_cpu_pairs'][1]:.2f}), "
+            f"{o['ratio_wall_median']:.2f}× wall (pairs {o['ratio_wall_pairs'][0]:.2f}–"
+            f"{o['ratio_wall_pairs'][1]:.2f}); truth {o['cpu_truth']['us_per_step_median']:.2f} "
+            f"µs/step CPU"
+        )
     if "stages_us" in b:
         st = b["stages_us"]
         parts = ", ".join(f"{k} {st[k]:.2f}" for k in (*STAGES, "other") if st.get(k) is not None)

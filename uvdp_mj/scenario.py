@@ -728,7 +728,7 @@ class NavSensorConfig(_Model):
     outages: Annotated[list[Vec(Real(ge=0, le=MAX_DURATION), 2)], Field(max_length=8)] | None = key(
         "deterministic outages [[t_start, duration], ...]: no sample with t_start ≤ t < t_start + "
         "duration is delivered",
-        "s", None, default_text="none",
+        "s", None, default_text="no outage",
         range_text="t_start ≥ 0, duration > 0, inside scenario.duration, increasing, "
         "non-overlapping, ≤ 8 windows",
     )  # fmt: skip

@@ -582,5 +582,24 @@ def nav_nees(eta, nu, nf, ni):
     e[6] = (dR[2, 1] - dR[1, 2]) * f
     e[7] = (dR[0, 2] - dR[2, 0]) * f
     e[8] = (dR[1, 0] - dR[0, 1]) * f
-    P9 = P[:9, :9].copy()
-    return e @ np.linalg.solve(P9, e)
+    # δxᵀ P₉⁻¹ δx = |L⁻¹ δx|² with P₉ = L Lᵀ (Cholesky, scalar loops: every control step, where a
+    # LAPACK solve on a copy cost ≈ 2 µs); NaN if P₉ is not positive definite
+    Lc = np.empty((9, 9))
+    acc = 0.0
+    for i in range(9):
+        for j in range(i + 1):
+            s = P[i, j]
+            for k in range(j):
+                s -= Lc[i, k] * Lc[j, k]
+            if i == j:
+                if not s > 0.0:
+                    return np.nan
+                Lc[i, i] = math.sqrt(s)
+            else:
+                Lc[i, j] = s / Lc[j, j]
+        y = e[i]
+        for k in range(i):
+            y -= Lc[i, k] * e[k]
+        e[i] = y / Lc[i, i]  # forward substitution in place: e ← L⁻¹ δx
+        acc += e[i] * e[i]
+    return acc
