@@ -94,6 +94,7 @@ nav:
       - Against the baselines: results/baselines.md
       - Leaderboard: RESULTS.md
       - The benchmark suite: results/suite.md
+      - "Navigation: estimate against truth": results/navigation.md
       - Figures: results/figures.md
   - Explanation:
       - What a run gives you: explanation/outputs.md
