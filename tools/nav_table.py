@@ -18,7 +18,8 @@ sampled, so the random draws are the same). Every metric is on the truth:
 * raw USBL RMS (m): √mean |p_usbl − p|² of the valid fixes (where the scenario has a USBL; the
   transponder is at the body origin in these scenarios).
 
-Writes a markdown page (the table, per-axis figures in the JSON) and prints it. Deterministic:
+Writes a markdown page and the rows as JSON (per-axis figures too; ``--from-json`` renders the page
+from it without running), and prints the page. Deterministic:
 the scenarios' seeds; regenerate after a change to the loop, the observers or the scenarios.
 """
 
@@ -153,7 +154,9 @@ def markdown(rows: list[dict]) -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=OUT)
-    ap.add_argument("--json", type=Path, default=None, help="also write the rows (per-axis too)")
+    ap.add_argument(
+        "--json", type=Path, default=OUT.with_suffix(".json"), help="the rows (per axis too)"
+    )
     ap.add_argument("--only", nargs="*", default=None, help="scenario stems (default: all)")
     ap.add_argument("--from-json", type=Path, default=None, help="render rows a --json run wrote")
     a = ap.parse_args(argv)
