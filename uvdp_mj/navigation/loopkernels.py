@@ -45,6 +45,7 @@ from uvdp_mj.navigation.sensors import (
     ER_NORMAL,
     ER_OUTVEC,
     ER_SIZE,
+    OUTAGE_EPS,
     SP_C,
     SP_D,
     SP_KIND,
@@ -52,6 +53,8 @@ from uvdp_mj.navigation.sensors import (
     SP_MAXR,
     SP_MINR,
     SP_NOISE,
+    SP_NOUT,
+    SP_OUT,
     SP_POS,
     SP_RM,
     SP_SIZE,
@@ -121,6 +124,16 @@ def ekf_int_offsets(nl):
 # one sample of one sensor
 # ==================================================================================================
 @njit(cache=True)
+def in_outage(sp, t):
+    """Whether t (s) is inside one of the spec row's outage windows [t_start, t_end)
+    (``sensors.SensorSpec.in_outage``)."""
+    for i in range(int(sp[SP_NOUT])):
+        if t >= sp[SP_OUT + 2 * i] - OUTAGE_EPS and t < sp[SP_OUT + 2 * i + 1] - OUTAGE_EPS:
+            return True
+    return False
+
+
+@njit(cache=True)
 def measure_one(sp, err, sb, t, eta, nu, nu_dot, value, valid):
     """The physics of one sensor (spec row ``sp``) at time t from (η, ν, ν̇) with the error row
     ``err`` (``sensors.error_rows``) and the seabed row ``sb`` ([depth, tan slope_n, tan slope_e]).
@@ -144,7 +157,8 @@ def measure_one(sp, err, sb, t, eta, nu, nu_dot, value, valid):
         valid[i] = 0.0
     ta = t + sp[SP_LAT]
     n0 = sp[SP_NOISE]
-    ok = err[ER_DROP] == 0.0
+    out = in_outage(sp, t)  # an outage loses every channel, like a dropout (no random draw)
+    ok = err[ER_DROP] == 0.0 and not out
     if kind == K_USBL:
         d0 = ps[0] - sp[SP_TX]
         d1 = ps[1] - sp[SP_TX + 1]
@@ -231,7 +245,7 @@ def measure_one(sp, err, sb, t, eta, nu, nu_dot, value, valid):
             srange[b] = num / den if den > 1e-12 else np.inf
             dz[b] = dn[2]
             geom = srange[b] >= sp[SP_MINR] and srange[b] <= sp[SP_MAXR] and num > 0.0
-            lock[b] = geom and err[ER_DROP + b] == 0.0
+            lock[b] = geom and err[ER_DROP + b] == 0.0 and not out
             if lock[b]:
                 nlock += 1
             bvel[b] = (D[b, 0] * vs[0] + D[b, 1] * vs[1] + D[b, 2] * vs[2]) + sig * err[
@@ -605,5 +619,24 @@ def nav_nees(eta, nu, nf, ni):
     e[6] = (dR[2, 1] - dR[1, 2]) * f
     e[7] = (dR[0, 2] - dR[2, 0]) * f
     e[8] = (dR[1, 0] - dR[0, 1]) * f
-    P9 = P[:9, :9].copy()
-    return e @ np.linalg.solve(P9, e)
+    # δxᵀ P₉⁻¹ δx = |L⁻¹ δx|² with P₉ = L Lᵀ (Cholesky, scalar loops: every control step, where a
+    # LAPACK solve on a copy cost ≈ 2 µs); NaN if P₉ is not positive definite
+    Lc = np.empty((9, 9))
+    acc = 0.0
+    for i in range(9):
+        for j in range(i + 1):
+            s = P[i, j]
+            for k in range(j):
+                s -= Lc[i, k] * Lc[j, k]
+            if i == j:
+                if not s > 0.0:
+                    return np.nan
+                Lc[i, i] = math.sqrt(s)
+            else:
+                Lc[i, j] = s / Lc[j, j]
+        y = e[i]
+        for k in range(i):
+            y -= Lc[i, k] * e[k]
+        e[i] = y / Lc[i, i]  # forward substitution in place: e ← L⁻¹ δx
+        acc += e[i] * e[i]
+    return acc
