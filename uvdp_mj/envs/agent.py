@@ -463,7 +463,7 @@ class NavStepper:
     def advance(self, command: np.ndarray, repeat: int) -> None:
         """One action: ``command`` (physical) from the paused control step for ``repeat``
         physics steps, then paused at the next one. Nothing once ended or diverged."""
-        from uvdp_mj.simulation.sim import CHUNK
+        from uvdp_mj.simulation.assembly import CHUNK
 
         Ld, nav = self.sim.loop, self.nav
         I = Ld.I
