@@ -217,3 +217,29 @@ def geometry():
     pos = np.c_[np.cos(ang), np.sin(ang), np.full(8, 0.3)]
     dirs = np.c_[np.cos(ang + 0.5), np.sin(ang + 0.5), np.zeros(8)]
     return {"thruster_positions": pos, "thruster_directions": dirs}
+
+
+# -- parallel runs: which tests must share a worker -----------------------------------------------
+#: fixture scopes built once per module (or class): the tests using one must run in one worker,
+#: else each worker builds it again (a module's simulated scenario, a built wheel, the site)
+_SHARED_SCOPES = frozenset({"module", "class", "package"})
+
+
+def pytest_collection_modifyitems(config, items):
+    """Under ``--dist loadgroup`` (``make test``): a test that uses a module- or class-scoped
+    fixture joins its module's group, so the fixture is built once; every other test is dealt out
+    on its own. (``--dist loadfile`` pinned a whole long file to one worker while the other
+    idled; grouping every test of a file only where a fixture asks for it keeps both busy.)"""
+    if getattr(config.option, "dist", "no") != "loadgroup":
+        return
+    for item in items:
+        info = getattr(item, "_fixtureinfo", None)
+        if info is None or item.get_closest_marker("xdist_group"):
+            continue
+        scopes = {
+            defs[-1].scope
+            for name in info.names_closure
+            if (defs := info.name2fixturedefs.get(name))
+        }
+        if scopes & _SHARED_SCOPES:
+            item.add_marker(pytest.mark.xdist_group(item.module.__name__))

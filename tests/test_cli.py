@@ -535,9 +535,10 @@ def test_bench_report_is_complete_and_consistent(tmp_path):
 
 @pytest.mark.slow
 def test_bench_stage_timings_and_peak_rss_are_the_runs_own(tmp_path):
-    """Timings and memory (``-m slow`` only: wall-clock and RSS bounds flake on a loaded machine):
-    mj_step1 + mj_step2 alone is the order of mj_step alone, and the peak RSS is the run's own,
-    not inherited from this process."""
+    """Timings and memory (``-m slow`` only: RSS bounds flake on a loaded machine): the stage
+    timings are reported, not bounded (no test fails on wall-clock time: the ratios are printed,
+    ``uvdp bench`` is where speed is judged), and the peak RSS is the run's own, not inherited
+    from this process."""
     import resource
 
     from uvdp_mj import bench
@@ -546,8 +547,12 @@ def test_bench_stage_timings_and_peak_rss_are_the_runs_own(tmp_path):
     b = bench.bench(p, repeats=2)
     closed = b["closed_loop"]["us_per_step_median"]
     st = b["stages_us"]
-    assert all(0 < st[k] < 10 * closed for k in bench.STAGES)
-    assert 0.1 < st["mujoco"] / b["bare_c"]["us_per_step_median"] < 10.0
+    assert all(st[k] > 0 for k in bench.STAGES)  # each stage was measured
+    print(
+        "bench stages / closed loop:",
+        {k: round(st[k] / closed, 3) for k in bench.STAGES},
+        f"mj_step1+mj_step2 / mj_step: {st['mujoco'] / b['bare_c']['us_per_step_median']:.2f}",
+    )
     e = b["end_to_end"]
     assert 50 < e["peak_rss_mb"] < 2000
     # the run's own peak, not ours: with 320 MB more in this process the child's peak stays put

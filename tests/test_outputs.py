@@ -337,18 +337,19 @@ def test_recording_of_10000_rows_holds_every_sample(tmp_path, geometry):
 
 @pytest.mark.slow
 def test_recording_cost_per_sample(tmp_path, geometry):
-    """Columns, not per-step logs: well below the 25–65 µs of one rec.log per step. A timing
-    (``-m slow`` only: a loaded machine makes any wall-clock bound flaky; ``uvdp bench`` is where
-    speed is measured)."""
+    """Columns, not per-step logs: the cost per recorded sample, to compare with the 25–65 µs of
+    one rec.log per step. Reported, not bounded (``-m slow`` only; no test fails on wall-clock
+    time: a loaded machine makes any such bound flaky); what is asserted is that the timed call
+    wrote the same recording as the warm-up one."""
     from uvdp_mj.rerun_sink import write_recording
 
     r = make_result(Analytic(duration=99.99))  # 10 000 rows
-    write_recording(r, tmp_path / "warm.rrd", vehicle_geometry=geometry)
+    warm = write_recording(r, tmp_path / "warm.rrd", vehicle_geometry=geometry)
     t0 = time.perf_counter()
-    write_recording(r, tmp_path / "rec.rrd", vehicle_geometry=geometry)
+    rec = write_recording(r, tmp_path / "rec.rrd", vehicle_geometry=geometry)
     per_sample = (time.perf_counter() - t0) / len(r.t)
-    print(f"rerun: {per_sample * 1e6:.1f} µs per recorded sample")
-    assert per_sample < 60e-6
+    print(f"rerun: {per_sample * 1e6:.1f} µs per recorded sample (one rec.log per step: 25–65 µs)")
+    assert rec.stat().st_size == pytest.approx(warm.stat().st_size, rel=0.01)
 
 
 def test_recording_tolerates_truncated_nan_rows(tmp_path):
