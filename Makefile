@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup run test test-slow test-all lint bench results clean mutate docs
+.PHONY: setup run test test-slow test-all test-soak lint bench results clean mutate docs
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -20,17 +20,27 @@ run: $(STAMP)  ## the paper case: summary, figures and a rerun recording in runs
 # the kernels are compiled once, before the workers start (they share the on-disk cache)
 WARM := $(BIN)/uvdp run paper_case_projected --set scenario.duration=0.01 --set 'expect={}' --no-plots --no-rerun --out .pytest_warm >/dev/null
 
-test: $(STAMP)  ## default test suite, both cores (see the README for the time; budget < 5 min)
-	$(WARM)
-	$(BIN)/python -m pytest -q -n 2 --dist loadfile -m "not slow"
+# -n 2 --dist loadgroup: tests are dealt out one by one to both cores, except those sharing a
+# module-scoped fixture, which stay in one worker (tests/conftest.py groups them); `--dist
+# loadfile` pinned whole long files to one worker. Markers: `slow` (minutes; CI runs them after
+# the default suite), `soak` (hours; never in CI: `make test-soak`).
+PYTEST := $(BIN)/python -m pytest -q -n 2 --dist loadgroup
 
-test-slow: $(STAMP)  ## the tests marked slow (CI runs them after the default suite)
+test: $(STAMP)  ## default suite, both cores: TEST_TIME_DEFAULT (README); budget < 5 min
 	$(WARM)
-	$(BIN)/python -m pytest -q -n 2 --dist loadfile -m slow
+	$(PYTEST) -m "not slow and not soak"
 
-test-all: $(STAMP)
+test-slow: $(STAMP)  ## the tests marked slow, both cores: TEST_TIME_SLOW (.ci/run runs them after make test)
 	$(WARM)
-	$(BIN)/python -m pytest -q -n 2 --dist loadfile
+	$(PYTEST) -m "slow and not soak"
+
+test-all: $(STAMP)  ## default + slow (not soak)
+	$(WARM)
+	$(PYTEST) -m "not soak"
+
+test-soak: $(STAMP)  ## the soak tests (hours; not in CI)
+	$(WARM)
+	$(PYTEST) -m soak
 
 lint: $(STAMP)
 	$(BIN)/ruff check . && $(BIN)/ruff format --check .

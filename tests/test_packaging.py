@@ -2,11 +2,12 @@
 name but ``uvdp_mj``, installed into a fresh virtual environment outside the checkout, runs a
 shipped scenario by name and a copied example folder.
 
-The default test gives the fresh environment the dependencies of the project's own .venv through a
+The offline test gives the fresh environment the dependencies of the project's own .venv through a
 ``.pth`` line (its ``site-packages``; the editable install's finder there is *not* activated: a
 path added by a .pth file has its own .pth files ignored), so it proves what the wheel contains
-without downloading anything. The ``slow`` test installs the wheel with its declared dependencies
-from the package index, as ``pip install uvdp-mj`` would.
+without downloading anything (``slow``: numba compiles the kernels anew there). The other
+``slow`` test installs the wheel with its declared dependencies from the package index, as
+``pip install uvdp-mj`` would.
 """
 
 from __future__ import annotations
@@ -106,6 +107,9 @@ def _check_installed(py: Path, work: Path) -> None:
     assert proc.stderr.startswith("uvdp: error: ") and len(proc.stderr.strip().splitlines()) == 1
 
 
+# slow: the fresh install is a new path, so numba compiles the closed loop again there (its cache
+# is keyed on the file path): minutes of one core, the longest case of the default run
+@pytest.mark.slow
 def test_wheel_runs_a_shipped_scenario_outside_the_checkout(wheel, tmp_path):
     py = _fresh_env(tmp_path, wheel, borrow_deps=True)
     _check_installed(py, tmp_path)
