@@ -230,7 +230,11 @@ def pytest_collection_modifyitems(config, items):
     fixture joins its module's group, so the fixture is built once; every other test is dealt out
     on its own. (``--dist loadfile`` pinned a whole long file to one worker while the other
     idled; grouping every test of a file only where a fixture asks for it keeps both busy.)"""
-    if getattr(config.option, "dist", "no") != "loadgroup":
+    # a worker sees dist = "no" and loadgroup = True (xdist's setup_config); the controller "loadgroup"
+    if not (
+        getattr(config.option, "loadgroup", False)
+        or getattr(config.option, "dist", "no") == "loadgroup"
+    ):
         return
     for item in items:
         info = getattr(item, "_fixtureinfo", None)
