@@ -26,11 +26,11 @@ WARM := $(BIN)/uvdp run paper_case_projected --set scenario.duration=0.01 --set 
 # the default suite), `soak` (hours; never in CI: `make test-soak`).
 PYTEST := $(BIN)/python -m pytest -q -n 2 --dist loadgroup
 
-test: $(STAMP)  ## default suite, both cores: TEST_TIME_DEFAULT (README); budget < 5 min
+test: $(STAMP)  ## default suite, both cores (budget < 5 min): 8 min 15 s measured under load, ≈ 4.5 min idle (README)
 	$(WARM)
 	$(PYTEST) -m "not slow and not soak"
 
-test-slow: $(STAMP)  ## the tests marked slow, both cores: TEST_TIME_SLOW (.ci/run runs them after make test)
+test-slow: $(STAMP)  ## the tests marked slow (.ci/run runs them after make test): ≈ 9 CPU-min, network for one wheel install
 	$(WARM)
 	$(PYTEST) -m "slow and not soak"
 
@@ -38,9 +38,9 @@ test-all: $(STAMP)  ## default + slow (not soak)
 	$(WARM)
 	$(PYTEST) -m "not soak"
 
-test-soak: $(STAMP)  ## the soak tests (hours; not in CI)
+test-soak: $(STAMP)  ## the soak tests (hours; not in CI; none yet: pytest's exit 5, "no tests", is not a failure)
 	$(WARM)
-	$(PYTEST) -m soak
+	$(PYTEST) -m soak || test $$? -eq 5
 
 lint: $(STAMP)
 	$(BIN)/ruff check . && $(BIN)/ruff format --check .
