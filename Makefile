@@ -26,11 +26,11 @@ WARM := $(BIN)/uvdp run paper_case_projected --set scenario.duration=0.01 --set 
 # the default suite), `soak` (hours; never in CI: `make test-soak`).
 PYTEST := $(BIN)/python -m pytest -q -n 2 --dist loadgroup
 
-test: $(STAMP)  ## default suite, both cores (budget < 5 min): 8 min 15 s measured under load, ≈ 4.5 min idle (README)
+test: $(STAMP)  ## default suite, both cores (budget < 5 min): 4 min 4 s here at load 1–2 (README)
 	$(WARM)
 	$(PYTEST) -m "not slow and not soak"
 
-test-slow: $(STAMP)  ## the tests marked slow (.ci/run runs them after make test): ≈ 9 CPU-min, network for one wheel install
+test-slow: $(STAMP)  ## the tests marked slow (.ci/run runs them after make test): 7 min 34 s here
 	$(WARM)
 	$(PYTEST) -m "slow and not soak"
 
