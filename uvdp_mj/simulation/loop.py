@@ -193,6 +193,12 @@ V_TAU_EXT, V_TAU_TETHER, V_TETHER_F = _V.take("tether", "TAU_EXT TAU_TETHER TETH
 I_NAV = _I.take("navigation", "NAV")
 F_NEES = _F.take("navigation", "NEES")
 V_ETA_HAT, V_NU_HAT = _V.take("navigation", "ETA_HAT NU_HAT")
+# the estimate's health (estimate_accumulate, every control step of the run): the control steps
+# counted and Σ(η̂ − η)² per DOF (attitude wrapped); the EKF's NEES summed over them and their count (a NaN NEES — P not positive definite — is counted apart)
+F_EST_STEPS, F_NEES_SUM, F_NEES_STEPS, F_NEES_BAD = _F.take(
+    "navigation", "EST_STEPS NEES_SUM NEES_STEPS NEES_BAD"
+)
+V_EST_SSE = _V.take("navigation", "EST_SSE")
 
 I_SIZE, F_SIZE, V_SIZE, N_SIZE = _I.size, _F.size, _V.size, _N.size
 SLOTS = {"I": _I, "F": _F, "V6": _V, "VN": _N}
@@ -574,6 +580,8 @@ def post_control(
         for i in range(6):
             F[F_TAU_TV] += abs(V6[V_TAU_CMD, i] - V6[V_PREV_TAU, i])
         health_accumulate(k, I, F, VN)
+        if I[I_NAV] == 1:  # the whole run: a filter's consistency is not the reference's transient
+            estimate_accumulate(k, I, F, V6, nf, ni)
     for j in range(n):
         VN[N_PREV_U, j] = VN[N_OUT, j]
     for i in range(6):
@@ -590,6 +598,31 @@ def post_control(
             F[F_NEES] = nav_nees(V6[V_ETA], V6[V_NU], nf, ni)
         _record(I, F, V6, VN, internals, rec, t, n, TN, nstd)
     return ok
+
+
+@njit(cache=True)
+def estimate_accumulate(k, I, F, V6, nf, ni):
+    """The estimate's health accumulators of applied step k (a [navigation] run, every control
+    step of the run; uvdp_mj.simulation.metrics.estimate_health): Σ(η̂ − η)² per DOF, the
+    estimate the controller is given at this step against this step's truth (attitude wrapped),
+    and the EKF's 9-state NEES of the truth (nav_nees), whose mean is ≈ 9 for a consistent
+    filter. On control steps only: there the estimate is of this very step (between them the
+    controller holds it, and the hold's lag is not the observer's error)."""
+    if k % I[I_CTRL_EVERY] != 0:
+        return
+    F[F_EST_STEPS] += 1.0
+    for i in range(6):
+        e = V6[V_ETA_HAT, i] - V6[V_ETA, i]
+        if i >= 3:
+            e = wrap_angle(e)
+        V6[V_EST_SSE, i] += e * e
+    if ni[H_OBS] == OBS_EKF:
+        q = nav_nees(V6[V_ETA], V6[V_NU], nf, ni)
+        if math.isfinite(q):
+            F[F_NEES_SUM] += q
+            F[F_NEES_STEPS] += 1.0
+        else:
+            F[F_NEES_BAD] += 1.0
 
 
 @njit(cache=True)

@@ -416,6 +416,55 @@ def health_tolerance(step, length: float | None) -> np.ndarray:
     return np.maximum(TOLERANCE_STEP * step, floor)
 
 
+#: the EKF's time-mean 9-state NEES above which its estimate is called overconfident: the χ²(9)
+#: 99.9 % quantile (a consistent filter's per-step NEES has mean 9)
+NEES_LIMIT = 27.877
+
+
+def estimate_health(acc: dict[str, Any]) -> dict[str, Any] | None:
+    """The estimate's health of a [navigation] run from the loop's full-rate accumulators
+    (loop.estimate_accumulate), over the whole run — a filter overconfident in a manoeuvre is
+    unhealthy even if the manoeuvre is the reference's transient; None without [navigation].
+
+    ``position_rms`` (m, x y z) and ``attitude_rms`` (deg, φ θ ψ): RMS of η̂ − η over the
+    control steps (the estimate the controller is given against that step's truth: 0 for the
+    truth observer); ``nees_mean``: the EKF's 9-state NEES averaged over the same steps (None for
+    truth and passive); ``unhealthy`` with its ``reason``: a
+    NEES mean above ``NEES_LIMIT`` (overconfident: the truth lies outside what the filter
+    believes), a NEES that could not be formed (P not positive definite), or an estimate that
+    is not finite. The RMS is reported, not judged: what is good depends on the sensors.
+    """
+    if "estimate_steps" not in acc:
+        return None
+    n = acc["estimate_steps"]
+    sse = np.asarray(acc["estimate_sse"], float)
+    rms = np.sqrt(sse / n) if n > 0 else np.full(6, np.nan)
+    finite = bool(np.all(np.isfinite(rms))) or n == 0
+    ns = acc.get("nees_steps") or 0
+    nees = acc["nees_sum"] / ns if ns > 0 else None
+    bad = acc.get("nees_not_finite") or 0
+    reason = None
+    if not finite:
+        reason = "the estimate is not finite"
+    elif bad:
+        reason = f"the EKF's covariance was not positive definite at {bad} control steps"
+    elif nees is not None and nees > NEES_LIMIT:
+        reason = f"NEES mean {nees:.3g} > {NEES_LIMIT:g} (overconfident)"
+
+    def listed(v):
+        return [float(x) if math.isfinite(x) else None for x in v]
+
+    return {
+        "position_rms": listed(rms[:3]) if n else None,
+        "attitude_rms": listed(np.degrees(rms[3:])) if n else None,
+        "nees_mean": nees,
+        "nees_limit": NEES_LIMIT,
+        "unhealthy": reason is not None,
+        "reason": reason,
+        "steps": int(n),
+    }
+
+
 def health(result, final_pose_error, step) -> dict[str, Any]:
     """The run's health (module docstring) from the loop's accumulators; not yet cleaned."""
     acc = result.accum or {}
@@ -457,6 +506,7 @@ def health(result, final_pose_error, step) -> dict[str, Any]:
         "tolerance": tol,
         "vehicle_length": length,
         "sensor_noise": hin.get("sensor_noise"),
+        "estimate": estimate_health(acc),
     }
 
 
@@ -486,6 +536,13 @@ def health_warnings(h: dict[str, Any]) -> list[str]:
             f"transient (t > {g(h.get('transient_end'))} s; more than "
             f"{100 * SATURATION_WARN_SHARE:g} %)"
         )
+    est = h.get("estimate") or {}
+    if est.get("unhealthy"):
+        pos = est.get("position_rms") or [None] * 3
+        out.append(
+            f"estimate unhealthy: {est['reason']}; position estimate error RMS "
+            f"{' / '.join(g(v) for v in pos)} m (x / y / z) over the run"
+        )
     return out
 
 
@@ -498,11 +555,23 @@ def format_health(h: dict[str, Any]) -> str:
     sat = "— (the run ends within the transient)" if s is None else f"{100 * s:.1f} %"
     te = h.get("transient_end")
     after = f" after {te:.3g} s" if (s is not None and te is not None) else ""
-    return (
+    line = (
         f"health: chatter {'YES' if h.get('chatter') else 'no'} (index {idx_s}), "
         f"saturation {sat}{after}, within tolerance "
         f"{'yes' if h.get('within_tolerance') else 'NO'}"
     )
+    est = h.get("estimate")
+    if est:
+        pos = est.get("position_rms") or []
+        rms = max((v for v in pos if v is not None), default=None)
+        nees = est.get("nees_mean")
+        line += (
+            f", estimate {'UNHEALTHY' if est.get('unhealthy') else 'ok'} (position error RMS ≤ "
+            f"{'—' if rms is None else f'{rms:.3g}'} m"
+            + ("" if nees is None else f", NEES mean {nees:.3g}")
+            + ")"
+        )
+    return line
 
 
 def _limit_entry(name: str, value: Any, limit: float) -> dict[str, Any]:

@@ -314,6 +314,14 @@ def _result(sim: Simulation, wall: float, jit_time: float) -> Result:
         "post_transient_steps": int(F[L.F_POST_STEPS]),
         "saturated_steps_per_thruster": [int(v) for v in Ld.VN[L.N_SAT]],
     }
+    if Ld.I[L.I_NAV] == 1:  # the estimate's health (loop.estimate_accumulate: every applied step)
+        res.accum |= {
+            "estimate_steps": int(F[L.F_EST_STEPS]),
+            "estimate_sse": Ld.V6[L.V_EST_SSE].tolist(),
+            "nees_sum": float(F[L.F_NEES_SUM]),
+            "nees_steps": int(F[L.F_NEES_STEPS]),
+            "nees_not_finite": int(F[L.F_NEES_BAD]),
+        }
     res.health_inputs = dict(sim.health or {})
 
     _tether_accum(res, Ld)

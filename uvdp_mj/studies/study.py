@@ -311,7 +311,7 @@ def run_cell(
 
 #: χ²(9) 0.999 quantile: the time-mean NEES of a consistent 9-state filter is ≈ 9 and spreads less
 #: than one sample, so a mean above one sample's 99.9 % quantile says the filter is overconfident
-NEES_LIMIT = 27.877
+from uvdp_mj.simulation.metrics import NEES_LIMIT  # noqa: E402  (one definition)
 
 
 def estimate_health(result) -> dict[str, Any]:
@@ -320,7 +320,16 @@ def estimate_health(result) -> dict[str, Any]:
     recorded rows), ``nees_mean`` (the time-mean of the EKF's 9-state NEES; None for truth — its
     NEES is 0 by definition — and for passive, which has none) and ``unhealthy`` with its
     ``reason``: a NEES mean above ``NEES_LIMIT`` (overconfident), or an estimate that is not
-    finite. The RMS is reported, not judged: what is good depends on the sensors."""
+    finite. The RMS is reported, not judged: what is good depends on the sensors.
+
+    A run from the loop carries the same at full rate and over the whole run
+    (``metrics.estimate_health`` of its accumulators, also its summary's ``health.estimate``):
+    that is used when present; the recorded rows only for a result without them."""
+    from uvdp_mj.simulation.metrics import estimate_health as full_rate
+
+    full = full_rate(getattr(result, "accum", None) or {})
+    if full is not None:
+        return full
     t = np.asarray(result.t, float)
     hin = result.health_inputs or {}
     t0 = hin.get("transient_end") or 0.0
