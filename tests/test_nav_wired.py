@@ -37,6 +37,10 @@ def _same(a, b):
     return np.array_equal(np.asarray(a), np.asarray(b), equal_nan=True)
 
 
+#: the accumulators of loop.estimate_accumulate, present only with [navigation]
+ESTIMATE_ACCUM = ("estimate_steps", "estimate_sse", "nees_sum", "nees_steps", "nees_not_finite")
+
+
 def test_truth_observer_is_todays_loop_bit_for_bit():
     """[navigation] observer = "truth" with sensors (their tables recorded) leaves every array and
     accumulator of the run as without [navigation], [plant.sensors] noise included."""
@@ -59,7 +63,10 @@ def test_truth_observer_is_todays_loop_bit_for_bit():
     assert r0.status == r1.status == "ok"
     for name in ARRAYS:
         assert _same(getattr(r0, name), getattr(r1, name)), name
+    est = {k: r1.accum.pop(k) for k in ESTIMATE_ACCUM}  # the estimate's health: [navigation] only
     assert r0.accum == r1.accum
+    assert est["estimate_sse"] == [0.0] * 6 and est["estimate_steps"] == 3000  # 3 s at 1 ms control
+    assert est["nees_steps"] == 0  # truth has no NEES
     assert r0.eta_hat is None and r1.eta_hat is not None
     assert _same(r1.eta_hat, r1.eta) and _same(r1.nu_hat, r1.nu)  # truth: the true state
     assert np.all(r1.estimate_std == 0.0)
