@@ -17,8 +17,10 @@ setup: $(STAMP)
 run: $(STAMP)  ## the paper case: summary, figures and a rerun recording in runs/paper_case
 	$(BIN)/uvdp run scenarios/paper_case.toml --out runs/paper_case
 
-# the kernels are compiled once, before the workers start (they share the on-disk cache)
-WARM := $(BIN)/uvdp run paper_case_projected --set scenario.duration=0.01 --set 'expect={}' --no-plots --no-rerun --out .pytest_warm >/dev/null
+# the kernels are compiled once, before the workers start (they share the on-disk cache): the
+# compiled loop, then the step functions the Python engine and the environments call one by one
+WARM := $(BIN)/uvdp run paper_case_projected --set scenario.duration=0.01 --set 'expect={}' --no-plots --no-rerun --out .pytest_warm >/dev/null 2>&1 \
+	&& $(BIN)/python -W ignore -c "import uvdp_mj; from uvdp_mj.simulation.sim import run; run(uvdp_mj.load_scenario('scenarios/navigation/bluerov2_tank_ekf.toml', ['scenario.duration=0.05', 'expect={}']), engine='python')"
 
 # -n 2 --dist loadgroup: tests are dealt out one by one to both cores, except those sharing a
 # module-scoped fixture, which stay in one worker (tests/conftest.py groups them); `--dist
