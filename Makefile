@@ -28,11 +28,11 @@ WARM := $(BIN)/uvdp run paper_case_projected --set scenario.duration=0.01 --set 
 # the default suite), `soak` (hours; never in CI: `make test-soak`).
 PYTEST := $(BIN)/python -m pytest -q -n 2 --dist loadgroup
 
-test: $(STAMP)  ## default suite, both cores (budget < 5 min): 4 min 4 s here at load 1–2 (README)
+test: $(STAMP)  ## default suite, both cores (budget < 5 min): 4 min 35 s of pytest with the kernels cached, 5 min 10 s on a fresh clone (README)
 	$(WARM)
 	$(PYTEST) -m "not slow and not soak"
 
-test-slow: $(STAMP)  ## the tests marked slow (.ci/run runs them after make test): 7 min 34 s here
+test-slow: $(STAMP)  ## the tests marked slow (.ci/run runs them after make test): 7 min 29 s here
 	$(WARM)
 	$(PYTEST) -m "slow and not soak"
 
