@@ -44,7 +44,6 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 from numba import njit
 
@@ -365,41 +364,17 @@ def estimate_info(Ld) -> dict[str, np.ndarray | float]:
 
 
 def begin_step(model, data, Ld) -> bool:
-    """The first half of physics step k = I[I_K] (as the loop's chunk): the state check,
-    ``mj_step1``, ``pre_control`` — on a control step the navigation block delivers the pending
-    samples and the estimate fills the observation. True when the command is due (a control
-    step, nothing failed)."""
-    I = Ld.I
-    if not L.state_ok(data.qpos, data.qvel, I, Ld.F):
-        return False
-    mujoco.mj_step1(model, data)
-    run = L.pre_control(
-        data.qpos, data.qvel, I, Ld.F, Ld.V6, Ld.VN, Ld.faults, Ld.waypoints, Ld.noise, Ld.tam,
-        Ld.B_eff, Ld.B_pinv, Ld.R, Ld.J, Ld.obs, Ld.nf, Ld.ni, Ld.nstd,
-    )  # fmt: skip
-    return bool(run) and int(I[L.I_STATUS]) == L.ST_OK
+    """The first half of physics step k = I[I_K] (``loop.step_begin``): True when the command
+    is due (a control step, nothing failed)."""
+    return bool(L.step_begin(model, data, Ld))
 
 
 def finish_step(model, data, Ld, run: bool, command: np.ndarray | None) -> None:
-    """The second half of a begun step: the command (when ``run``), ``post_control`` (thrusters,
-    hydrodynamics, the sensors' samples), ``mj_step2`` and the reference's step — except after
-    the final evaluation (k = n_steps), as the loop's chunk."""
-    I = Ld.I
-    k = int(I[L.I_K])
+    """The second half of a begun step with the agent's command when ``run``
+    (``loop.step_finish``; nothing after the final evaluation, k = n_steps)."""
     if run:
         Ld.cmd[:] = command
-    ok = L.post_control(
-        run, data.qfrc_bias, data.qfrc_applied, data.ctrl, I, Ld.F, Ld.V6, Ld.VN, Ld.M_RB,
-        Ld.M_A, Ld.M_inv, Ld.tam, Ld.B_eff, Ld.B_pinv, Ld.r_b, Ld.v_current, Ld.act_ids, Ld.R,
-        Ld.cmd, Ld.internals, Ld.rec, Ld.TN, Ld.TF, Ld.TT, Ld.nf, Ld.ni, Ld.nstd,
-    )  # fmt: skip
-    if not ok:
-        I[L.I_STATUS] = L.ST_NONFINITE
-        return
-    if k == int(I[L.I_NSTEPS]):
-        return
-    mujoco.mj_step2(model, data)
-    L.after_step(I, Ld.V6, Ld.Phi)
+    L.step_finish(model, data, Ld, run)
 
 
 class NavStepper:

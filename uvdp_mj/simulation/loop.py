@@ -942,6 +942,44 @@ def run_compiled(model, data, L: LoopData, k_end: int) -> None:
     _compiled_chunk(*_compiled_args(model, data, L, k_end))
 
 
+def step_begin(model, data, L: LoopData) -> bool | None:
+    """The first half of physics step k = I[I_K] called from Python (the compiled chunk's
+    order): the state check, ``mj_step1``, ``pre_control`` — on a control step the navigation
+    block delivers its pending samples and the observation is filled. None when the run stops
+    here (a bad state, a non-finite estimate), else whether the controller is due."""
+    if not state_ok(data.qpos, data.qvel, L.I, L.F):
+        return None
+    mujoco.mj_step1(model, data)
+    run = pre_control(
+        data.qpos, data.qvel, L.I, L.F, L.V6, L.VN, L.faults, L.waypoints, L.noise, L.tam,
+        L.B_eff, L.B_pinv, L.R, L.J, L.obs, L.nf, L.ni, L.nstd,
+    )  # fmt: skip
+    if L.I[I_STATUS] != ST_OK:
+        return None
+    return bool(run)
+
+
+def step_finish(model, data, L: LoopData, run: bool) -> bool:
+    """The second half of a begun step with the command in ``L.cmd``: ``post_control``
+    (thrusters, hydrodynamics, the sensors' samples, recording), then ``mj_step2`` and the
+    reference's step — except after the final evaluation (k = n_steps). False when the run
+    stops here (something non-finite, or the final evaluation)."""
+    k = int(L.I[I_K])
+    ok = post_control(
+        run, data.qfrc_bias, data.qfrc_applied, data.ctrl, L.I, L.F, L.V6, L.VN, L.M_RB,
+        L.M_A, L.M_inv, L.tam, L.B_eff, L.B_pinv, L.r_b, L.v_current, L.act_ids, L.R, L.cmd,
+        L.internals, L.rec, L.TN, L.TF, L.TT, L.nf, L.ni, L.nstd,
+    )  # fmt: skip
+    if not ok:
+        L.I[I_STATUS] = ST_NONFINITE
+        return False
+    if k == int(L.I[I_NSTEPS]):
+        return False
+    mujoco.mj_step2(model, data)
+    after_step(L.I, L.V6, L.Phi)
+    return True
+
+
 def run_python(model, data, L: LoopData, k_end: int, controller, internal_names) -> None:
     """The same steps with a Python plug-in controller (``controller.step(Observation)``)."""
     from uvdp_mj.control.controller import Observation
@@ -949,14 +987,8 @@ def run_python(model, data, L: LoopData, k_end: int, controller, internal_names)
     n_steps = int(L.I[I_NSTEPS])
     while L.I[I_K] <= k_end:
         k = int(L.I[I_K])
-        if not state_ok(data.qpos, data.qvel, L.I, L.F):
-            return
-        mujoco.mj_step1(model, data)
-        run = pre_control(
-            data.qpos, data.qvel, L.I, L.F, L.V6, L.VN, L.faults, L.waypoints, L.noise, L.tam,
-            L.B_eff, L.B_pinv, L.R, L.J, L.obs, L.nf, L.ni, L.nstd,
-        )  # fmt: skip
-        if L.I[I_STATUS] != ST_OK:
+        run = step_begin(model, data, L)
+        if run is None:
             return
         if run:
             o = L.obs
@@ -969,18 +1001,8 @@ def run_python(model, data, L: LoopData, k_end: int, controller, internal_names)
             if internal_names:
                 vals = controller.internals()
                 L.internals[:] = np.concatenate([np.ravel(vals[nm]) for nm in internal_names])
-        ok = post_control(
-            run, data.qfrc_bias, data.qfrc_applied, data.ctrl, L.I, L.F, L.V6, L.VN, L.M_RB,
-            L.M_A, L.M_inv, L.tam, L.B_eff, L.B_pinv, L.r_b, L.v_current, L.act_ids, L.R, L.cmd,
-            L.internals, L.rec, L.TN, L.TF, L.TT, L.nf, L.ni, L.nstd,
-        )  # fmt: skip
-        if not ok:
-            L.I[I_STATUS] = ST_NONFINITE
+        if not step_finish(model, data, L, run):
             return
-        if k == n_steps:
-            return
-        mujoco.mj_step2(model, data)
-        after_step(L.I, L.V6, L.Phi)
         if L.I[I_K] == k_end and k_end < n_steps:
             return
 
