@@ -439,6 +439,7 @@ def tether(a: Assembly) -> None:
 def navigation(a: Assembly) -> None:
     """[navigation]'s block (sensors and observer, NavBlock), or NavBlock.empty."""
     a.nav = _nav_block(a.scn, a.nominal, a.h, a.eta0, a.nu0, a.rng_nav, a.I)
+    a.F[L.F_NEES_K] = -1.0  # no step's NEES computed yet
 
 
 def finish(a: Assembly) -> Simulation:

@@ -198,6 +198,8 @@ V_ETA_HAT, V_NU_HAT = _V.take("navigation", "ETA_HAT NU_HAT")
 F_EST_STEPS, F_NEES_SUM, F_NEES_STEPS, F_NEES_BAD = _F.take(
     "navigation", "EST_STEPS NEES_SUM NEES_STEPS NEES_BAD"
 )
+# the step k whose NEES F_NEES holds (step_nees: computed once per step; −1: none yet)
+F_NEES_K = _F.take("navigation", "NEES_K")
 V_EST_SSE = _V.take("navigation", "EST_SSE")
 
 I_SIZE, F_SIZE, V_SIZE, N_SIZE = _I.size, _F.size, _V.size, _N.size
@@ -595,9 +597,19 @@ def post_control(
     # every record_every-th step and the final state; a non-finite step is never recorded
     if ok and (k % I[I_REC_EVERY] == 0 or k == I[I_NSTEPS]):
         if I[I_NAV] == 1 and ni[H_OBS] != OBS_TRUTH:  # the filter's state against this step's truth
-            F[F_NEES] = nav_nees(V6[V_ETA], V6[V_NU], nf, ni)
+            step_nees(k, F, V6, nf, ni)
         _record(I, F, V6, VN, internals, rec, t, n, TN, nstd)
     return ok
+
+
+@njit(cache=True)
+def step_nees(k, F, V6, nf, ni):
+    """The observer's NEES of step k's truth (nav_nees) in F[F_NEES], computed once per step:
+    the health accumulator of a control step and the record of the same step share it."""
+    if F[F_NEES_K] != k:
+        F[F_NEES] = nav_nees(V6[V_ETA], V6[V_NU], nf, ni)
+        F[F_NEES_K] = k
+    return F[F_NEES]
 
 
 @njit(cache=True)
@@ -617,7 +629,7 @@ def estimate_accumulate(k, I, F, V6, nf, ni):
             e = wrap_angle(e)
         V6[V_EST_SSE, i] += e * e
     if ni[H_OBS] == OBS_EKF:
-        q = nav_nees(V6[V_ETA], V6[V_NU], nf, ni)
+        q = step_nees(k, F, V6, nf, ni)
         if math.isfinite(q):
             F[F_NEES_SUM] += q
             F[F_NEES_STEPS] += 1.0
