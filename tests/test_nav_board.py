@@ -66,13 +66,28 @@ def test_the_override_sets_the_observer_and_drops_the_others_params():
 def _fake_cell(path, name, preset, sets=None, scale=None, observer=None):
     """A leaderboard row without a simulation: IAE from a fixed table (the board's arithmetic)."""
     iae = {"ctpid": 1.0, "pid": 2.0, "smc": 4.0}[name] * (1.5 if observer == "ekf" else 1.0)
-    row = {"scenario": Path(path).stem, "file": str(path), "controller": name, "preset": preset,
-           "split": "test", "status": "finished", "run_status": "ok", "diverged_at": None,
-           "final_pose_error": [0.0] * 6, "iae": [iae] * 6, "rms_error": [0.0] * 6,
-           "settling_time": [0.0] * 6, "thrust_tv": 1.0, "max_abs_thrust": 1.0, "health": {},
-           "estimate": {"position_rms": [0.1 if observer == "ekf" else 0.0] * 3,
-                        "nees_mean": 40.0 if observer == "ekf" else None,
-                        "unhealthy": observer == "ekf", "reason": "NEES mean 40 > 27.9"}}  # fmt: skip
+    # the estimate as run_cell gives it: the summary's health.estimate, also in the row's health
+    est = {"position_rms": [0.1 if observer == "ekf" else 0.0] * 3,
+           "nees_mean": 40.0 if observer == "ekf" else None,
+           "unhealthy": observer == "ekf", "reason": "NEES mean 40 > 27.9"}  # fmt: skip
+    row = {
+        "scenario": Path(path).stem,
+        "file": str(path),
+        "controller": name,
+        "preset": preset,
+        "split": "test",
+        "status": "finished",
+        "run_status": "ok",
+        "diverged_at": None,
+        "final_pose_error": [0.0] * 6,
+        "iae": [iae] * 6,
+        "rms_error": [0.0] * 6,
+        "settling_time": [0.0] * 6,
+        "thrust_tv": 1.0,
+        "max_abs_thrust": 1.0,
+        "health": {"estimate": est},
+        "estimate": est,
+    }  # fmt: skip (as run_cell: the summary's)
     if observer is not None:
         row["observer"] = observer
     return row
@@ -112,7 +127,10 @@ def test_the_board_is_every_spec_times_every_observer(monkeypatch, tmp_path):
     assert "| rank | controller | observer | aggregate score |" in md
     assert "| 3 | pid:default @ ekf | ekf | 3 | 0/2 | **2/2** |" in md
     assert "Skipped: `calm_station_keeping.toml`" in md
-    assert any("estimate: NEES mean" in line for line in study.unhealthy_lines(board))
+    # one line per unhealthy cell (the four ekf cells), in the run's own warning words
+    lines = [ln for ln in study.unhealthy_lines(board) if "estimate unhealthy: NEES mean" in ln]
+    assert len(lines) == 4 and sum("pid:default @ ekf" in ln for ln in lines) == 2
+    assert sum("smc:default @ ekf" in ln for ln in lines) == 2
     # without observers: the controller board as before (no observer key, no pair labels)
     plain = study.run_suite(files[:1], specs, sets=SHORT, cache=False)
     assert all("observer" not in r for r in plain["rows"]) and "skipped" not in plain
@@ -210,30 +228,31 @@ def test_uvdp_suite_with_observers_skips_the_scenarios_without_sensors(tmp_path,
 
 
 def test_estimate_health_against_a_known_error():
-    """A constant offset (3, 4, 0) cm and a sinusoid of amplitude a (RMS a/√2) on a synthetic
-    record; NEES 9 (consistent) or 40 (overconfident); the rows before the transient are left out."""
-    from types import SimpleNamespace
-
+    """A constant offset (3, 4, 0) cm and a sinusoid of amplitude a (RMS a/√2) at the control
+    steps of a synthetic run, summed as the loop sums them (``loop.estimate_accumulate``) into
+    what the board's cells carry (the summary's ``health.estimate``); NEES 9 (consistent) or 40
+    (overconfident); the truth observer has no NEES."""
     import numpy as np
 
-    t = np.linspace(0.0, 20.0, 2001)
-    eta = np.zeros((t.size, 6))
-    hat = eta.copy()
-    hat[:, 0], hat[:, 1] = 0.03, 0.04
-    hat[:, 2] = 0.1 * np.sin(2 * np.pi * t)  # 20 whole periods after t = 10 s: RMS 0.1/√2
-    hat[t < 10.0, :3] = 5.0  # the transient, excluded
-    nees = np.where(t < 10.0, 1e6, 9.0)
+    from uvdp_mj.simulation.metrics import estimate_health
 
-    def rec(nees):
-        return SimpleNamespace(t=t, eta=eta, eta_hat=hat, nees=nees, status="ok",
-                               health_inputs={"transient_end": 10.0})  # fmt: skip
+    t = np.arange(1000) * 0.01  # 10 s of control steps at 100 Hz: 10 whole periods of 1 Hz
+    err = np.zeros((t.size, 6))
+    err[:, 0], err[:, 1] = 0.03, 0.04
+    err[:, 2] = 0.1 * np.sin(2 * np.pi * t)
 
-    e = study.estimate_health(rec(nees))
+    def acc(nees):
+        ekf = bool(np.any(nees != 0.0))  # only the EKF's NEES is accumulated
+        return {"estimate_steps": t.size, "estimate_sse": np.sum(err**2, axis=0).tolist(),
+                "nees_sum": float(np.sum(nees)) if ekf else 0.0,
+                "nees_steps": t.size if ekf else 0, "nees_not_finite": 0}  # fmt: skip
+
+    e = estimate_health(acc(np.full(t.size, 9.0)))
     assert e["position_rms"] == pytest.approx([0.03, 0.04, 0.1 / math.sqrt(2)], rel=1e-3)
-    assert e["nees_mean"] == pytest.approx(9.0) and not e["unhealthy"] and e["since"] >= 10.0
-    bad = study.estimate_health(rec(np.full(t.size, 40.0)))
+    assert e["nees_mean"] == pytest.approx(9.0) and not e["unhealthy"] and e["steps"] == t.size
+    bad = estimate_health(acc(np.full(t.size, 40.0)))
     assert bad["unhealthy"] and "NEES mean 40" in bad["reason"]
-    assert study.estimate_health(rec(np.zeros(t.size)))["nees_mean"] is None  # truth: NEES ≡ 0
+    assert estimate_health(acc(np.zeros(t.size)))["nees_mean"] is None  # truth: NEES ≡ 0
 
 
 def test_a_paired_anchor_is_not_cached_as_the_anchor(monkeypatch, tmp_path):

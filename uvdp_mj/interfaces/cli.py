@@ -348,7 +348,7 @@ def format_compare(rows: list[dict]) -> str:
 
 
 def format_estimates(rows: list[dict]) -> str:
-    """The estimate's health per row of ``uvdp compare --observers`` (uvdp_mj.studies.study.estimate_health;
+    """The estimate's health per row of ``uvdp compare --observers`` (each run's health.estimate;
     the table above stays on the truth)."""
 
     def g(v):
@@ -364,9 +364,9 @@ def format_estimates(rows: list[dict]) -> str:
         lines.append(f"{r['controller']:<{w}} {rms:<26} {g(e.get('nees_mean')):>9}  "
                      + (e.get("reason") or "ok"))  # fmt: skip
     lines.append(
-        "estimate: RMS of the position estimate's error after the transient, per axis; NEES mean: "
-        "the EKF's 9-state NEES averaged over time (≈ 9 when consistent; unhealthy above "
-        "27.9, the χ²(9) 99.9 % quantile); — for truth and passive"
+        "estimate: RMS of the position estimate's error over the run's control steps, per axis; "
+        "NEES mean: the EKF's 9-state NEES averaged over them (≈ 9 when consistent; unhealthy "
+        "above 27.9, the χ²(9) 99.9 % quantile); — for truth and passive"
     )
     return "\n".join(lines)
 
@@ -450,7 +450,7 @@ def cmd_compare(args) -> int:
         rows.append(_compare_row(c, summaries[c], scn.controller.preset, own[c]))
         if observers is not None:
             rows[-1]["observer"] = scn.navigation.observer
-            rows[-1]["estimate"] = study.estimate_health(results[c])
+            rows[-1]["estimate"] = (summaries[c].get("health") or {}).get("estimate")
     figs = []
     if plots:
         from uvdp_mj.interfaces.figures import write_figures

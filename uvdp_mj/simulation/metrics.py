@@ -416,8 +416,9 @@ def health_tolerance(step, length: float | None) -> np.ndarray:
     return np.maximum(TOLERANCE_STEP * step, floor)
 
 
-#: the EKF's time-mean 9-state NEES above which its estimate is called overconfident: the χ²(9)
-#: 99.9 % quantile (a consistent filter's per-step NEES has mean 9)
+#: the EKF's mean 9-state NEES above which its estimate is called overconfident: the χ²(9)
+#: 99.9 % quantile (a consistent filter's per-step NEES has mean 9, and its mean over many steps
+#: spreads less than one sample: a mean above one sample's 99.9 % quantile is overconfidence)
 NEES_LIMIT = 27.877
 
 

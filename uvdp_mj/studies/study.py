@@ -34,7 +34,7 @@ skips it for every pair with a printed reason (so that every pair's aggregate is
 scenarios) and refuses a selection where none is left. The anchor runs each scenario as written (its
 own observer), so every pair of a scenario is scored against the same anchor cell; a board row's key
 is ``NAME[:PRESET] @ OBSERVER`` (``pair_label``). The cells' metrics stay on the truth; the estimate's
-health (``estimate_health``) is a per-cell record beside them.
+health (the run's ``health.estimate``) is a per-cell record beside them.
 
 **Tuning** (``tune``): Optuna's TPE sampler, seeded; the first trial is the starting parameters
 (every multiplier 1: the preset as shipped). A trial samples the multipliers of the controller's
@@ -57,6 +57,7 @@ from typing import Any
 import numpy as np
 
 from uvdp_mj.core.errors import UvdpInputError
+from uvdp_mj.simulation.metrics import NEES_LIMIT
 
 ANCHOR = ("ctpid", "default")
 #: TV above this multiple of the anchor's counts against a cell's score
@@ -301,57 +302,12 @@ def run_cell(
     row["health"] = s["health"]
     if observer is not None:
         row["observer"] = observer
-    if result.eta_hat is not None:  # a [navigation] run: how good the estimate was
-        row["estimate"] = estimate_health(result)
+    if s["health"].get("estimate") is not None:  # a [navigation] run: how good the estimate was
+        row["estimate"] = s["health"]["estimate"]
     row["controller_params"] = result.controller_params
     if scale:
         row["scale"] = dict(scale)
     return row
-
-
-#: χ²(9) 0.999 quantile: the time-mean NEES of a consistent 9-state filter is ≈ 9 and spreads less
-#: than one sample, so a mean above one sample's 99.9 % quantile says the filter is overconfident
-from uvdp_mj.simulation.metrics import NEES_LIMIT  # noqa: E402  (one definition)
-
-
-def estimate_health(result) -> dict[str, Any]:
-    """The estimate's health of a [navigation] run, after the transient (``transient_end``; the
-    whole run if that leaves no row; ``since``, s, the first row used): ``position_rms`` (m, per axis x, y, z: RMS of η̂ − η over the
-    recorded rows), ``nees_mean`` (the time-mean of the EKF's 9-state NEES; None for truth — its
-    NEES is 0 by definition — and for passive, which has none) and ``unhealthy`` with its
-    ``reason``: a NEES mean above ``NEES_LIMIT`` (overconfident), or an estimate that is not
-    finite. The RMS is reported, not judged: what is good depends on the sensors.
-
-    A run from the loop carries the same at full rate and over the whole run
-    (``metrics.estimate_health`` of its accumulators, also its summary's ``health.estimate``):
-    that is used when present; the recorded rows only for a result without them."""
-    from uvdp_mj.simulation.metrics import estimate_health as full_rate
-
-    full = full_rate(getattr(result, "accum", None) or {})
-    if full is not None:
-        return full
-    t = np.asarray(result.t, float)
-    hin = result.health_inputs or {}
-    t0 = hin.get("transient_end") or 0.0
-    keep = t >= t0
-    if not np.any(keep):
-        keep = np.ones_like(t, bool)
-    err = np.asarray(result.eta_hat, float)[keep, :3] - np.asarray(result.eta, float)[keep, :3]
-    finite = bool(np.all(np.isfinite(err)))
-    err = err[np.all(np.isfinite(err), axis=1)]
-    rms = [float(v) for v in np.sqrt(np.mean(err**2, axis=0))] if len(err) else [None] * 3
-    nees = None
-    if result.nees is not None:
-        n = np.asarray(result.nees, float)[keep]
-        n = n[np.isfinite(n)]
-        nees = float(np.mean(n)) if len(n) and np.any(n != 0.0) else None
-    reason = None
-    if not finite and result.status != "diverged":
-        reason = "the estimate is not finite"
-    elif nees is not None and nees > NEES_LIMIT:
-        reason = f"NEES mean {nees:.3g} > {NEES_LIMIT:g} (overconfident)"
-    return {"position_rms": rms, "nees_mean": nees, "unhealthy": reason is not None,
-            "reason": reason, "since": float(t[keep][0]) if len(t) else 0.0}  # fmt: skip
 
 
 def _run_cell_job(job: tuple) -> dict:
@@ -838,9 +794,9 @@ def format_leaderboard(board: dict) -> str:
 #: how a board shows the anchor's observer (it runs each scenario as written)
 OWN_OBSERVER = "(scenario's)"
 ESTIMATE_NOTE = (
-    "Estimate (navigation cells, uvdp_mj.studies.study.estimate_health; the scores stay on the truth): "
-    "est. pos RMS = RMS of η̂ − η per axis after the transient; NEES mean = the time-mean of the "
-    f"EKF's 9-state NEES (≈ 9 when consistent; **bold** above {NEES_LIMIT:g}, the χ²(9) 99.9 % "
+    "Estimate (navigation cells: each run's health.estimate; the scores stay on the truth): "
+    "est. pos RMS = RMS of η̂ − η per axis over the run's control steps; NEES mean = the mean of "
+    f"the EKF's 9-state NEES over the same steps (≈ 9 when consistent; **bold** above {NEES_LIMIT:g}, the χ²(9) 99.9 % "
     "quantile: overconfident, the estimate is unhealthy); — for truth and passive (no NEES)."
 )
 
@@ -900,10 +856,8 @@ def unhealthy_lines(board: dict) -> list[str]:
 
     out = []
     for r in sorted(board["rows"], key=lambda r: (str(r["split"]), r["scenario"])):
-        for w in health_warnings(r.get("health") or {}):
+        for w in health_warnings(r.get("health") or {}):  # an unhealthy estimate among them
             out.append(f"{r['scenario']} {row_label(r)}: {w}")
-        if (r.get("estimate") or {}).get("unhealthy"):
-            out.append(f"{r['scenario']} {row_label(r)}: estimate: {r['estimate']['reason']}")
     return out
 
 
