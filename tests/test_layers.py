@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 import uvdp_mj
-from uvdp_mj._layers import LAYERS, MOVED
+from uvdp_mj._layers import LAYERS
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -75,10 +75,6 @@ def test_no_import_points_up_or_sideways():
         own = parts[1] if parts[1] in LAYERS else None
         for line, name in _imports(path, parts):
             where = f"{path.relative_to(ROOT)}:{line} imports {name}"
-            leaf = name.split(".")
-            if len(leaf) > 1 and leaf[1] in MOVED:
-                bad.append(f"{where} (a former path: use uvdp_mj.{MOVED[leaf[1]]})")
-                continue
             if own is None:  # uvdp_mj/__init__.py, the facade over everything
                 continue
             target = _layer(name)
@@ -100,11 +96,16 @@ def test_the_checker_sees_an_upward_import(tmp_path):
     assert all(LAYERS[_layer(n)] > LAYERS["physics"] for n in names)
 
 
-@pytest.mark.parametrize("old", sorted(MOVED))
-def test_former_paths_import_the_same_module(old):
-    """``uvdp_mj.sim`` and the rest (documented before the layers) are the modules themselves."""
-    alias = importlib.import_module(f"uvdp_mj.{old}")
-    real = importlib.import_module(f"uvdp_mj.{MOVED[old]}")
-    assert alias is real
-    assert real.__spec__.name == real.__name__ == f"uvdp_mj.{MOVED[old]}"
-    assert getattr(uvdp_mj, old) is real
+@pytest.mark.parametrize("name", ["env", "gym"])
+def test_the_contracts_module_names_are_attributes_of_the_package(name):
+    """DESIGN.md §6/§8 write ``uvdp_mj.env.load(...)`` and ``uvdp_mj.gym``: the modules of envs/."""
+    assert getattr(uvdp_mj, name) is importlib.import_module(f"uvdp_mj.envs.{name}")
+
+
+@pytest.mark.parametrize("old", ["sim", "controller", "scenario", "cli"])
+def test_the_flat_layouts_paths_are_gone(old):
+    """Nothing was released with the flat layout's paths (0.1.0 shipped the layers): no alias."""
+    with pytest.raises(ModuleNotFoundError):
+        importlib.import_module(f"uvdp_mj.{old}")
+    with pytest.raises(AttributeError):
+        getattr(uvdp_mj, old)

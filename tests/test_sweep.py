@@ -830,7 +830,7 @@ def test_importing_uvdp_mj_gives_single_threaded_openblas_unless_set():
     """Without it OpenBLAS starts a helper thread per core that spins beside the loop; a user's
     own OPENBLAS_NUM_THREADS is kept."""
     code = (
-        "import os, uvdp_mj; from uvdp_mj import sim;"
+        "import os, uvdp_mj; from uvdp_mj.simulation import sim;"
         "r = uvdp_mj.run(uvdp_mj.load_scenario('scenarios/paper_case.toml',"
         " ['scenario.duration=0.2']));"
         "print(os.environ['OPENBLAS_NUM_THREADS'], len(os.listdir('/proc/self/task')), r.status)"

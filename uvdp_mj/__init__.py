@@ -19,37 +19,12 @@ import os as _os
 _os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import importlib as _importlib  # noqa: E402
-import importlib.abc as _abc  # noqa: E402
-import importlib.machinery as _machinery  # noqa: E402
-import sys as _sys  # noqa: E402
 
-from uvdp_mj._layers import MOVED as _MOVED  # noqa: E402
 from uvdp_mj.core import _jit_cache  # noqa: E402,F401  (before any numba kernel is defined)
 
-
-class _FormerPath(_abc.MetaPathFinder, _abc.Loader):
-    """``import uvdp_mj.sim`` (a path documented before the layers had folders) gives the module
-    at its place, ``uvdp_mj.simulation.sim`` — the same object, so patching either patches both."""
-
-    def find_spec(self, fullname, path=None, target=None):
-        head, _, leaf = fullname.partition(".")
-        if head == "uvdp_mj" and leaf in _MOVED:
-            return _machinery.ModuleSpec(fullname, self)
-        return None
-
-    def create_module(self, spec):
-        module = _importlib.import_module("uvdp_mj." + _MOVED[spec.name.split(".", 1)[1]])
-        spec.loader_state = (
-            module.__spec__
-        )  # the import system overwrites __spec__ with the alias's
-        return module
-
-    def exec_module(self, module):  # already executed at its own path: give it back its spec
-        module.__spec__ = module.__spec__.loader_state
-
-
-if not any(isinstance(f, _FormerPath) for f in _sys.meta_path):
-    _sys.meta_path.insert(0, _FormerPath())
+# the two module names the design contract writes under the package (DESIGN.md §6, §8):
+# ``uvdp_mj.env.load(...)`` (dm_env) and ``uvdp_mj.gym`` (Gymnasium ids), as attributes
+_FACADE_MODULES = {"env": "uvdp_mj.envs.env", "gym": "uvdp_mj.envs.gym"}
 
 __all__ = ["load_scenario", "load_timeseries", "run", "__version__"]
 
@@ -78,7 +53,8 @@ def load_timeseries(run_dir, keys=None, **kwargs):
 
 
 def __getattr__(name):
-    """``uvdp_mj.env``, ``uvdp_mj.sim`` … (former paths) as attributes too, imported on first use."""
-    if name in _MOVED:
-        return _importlib.import_module("uvdp_mj." + name)
+    """``uvdp_mj.env`` and ``uvdp_mj.gym`` (the contract's names) as attributes, imported on first
+    use; every other module is imported at its place (``uvdp_mj.simulation.sim`` …)."""
+    if name in _FACADE_MODULES:
+        return _importlib.import_module(_FACADE_MODULES[name])
     raise AttributeError(f"module 'uvdp_mj' has no attribute {name!r}")

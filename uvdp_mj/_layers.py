@@ -21,9 +21,6 @@ rank       sub-package — what changes together
 8 interfaces  outputs, figures, the rerun recording, the command line
 =========  ====================================================================================
 
-``MOVED`` maps each module's former path (``uvdp_mj.sim``, ``uvdp_mj.controller`` …, documented
-before the layers had folders) to its place; ``uvdp_mj/__init__.py`` keeps the former paths
-importable as aliases of the same module objects. Code inside the package uses the new paths.
 """
 
 LAYERS: dict[str, int] = {
@@ -37,42 +34,4 @@ LAYERS: dict[str, int] = {
     "studies": 7,
     "envs": 7,
     "interfaces": 8,
-}
-
-MOVED: dict[str, str] = {
-    "errors": "core.errors",
-    "data": "core.data",
-    "_jit_cache": "core._jit_cache",
-    "kinematics": "physics.kinematics",
-    "vehicle": "physics.vehicle",
-    "vehicle_family": "studies.vehicle_family",
-    "plant": "physics.plant",
-    "thruster_models": "physics.thruster_models",
-    "allocation": "physics.allocation",
-    "ocean": "physics.ocean",
-    "tether": "physics.tether",
-    "controller": "control.controller",
-    "tuned": "control.tuned",
-    "reference": "control.reference",
-    "scenario": "config.scenario",
-    "keyref": "config.keyref",
-    "limits": "config.limits",
-    "loop": "simulation.loop",
-    "sim": "simulation.sim",
-    "store": "simulation.store",
-    "result": "simulation.result",
-    "metrics": "simulation.metrics",
-    "testing": "simulation.testing",
-    "study": "studies.study",
-    "sweep": "studies.sweep",
-    "bench": "studies.bench",
-    "agent": "envs.agent",
-    "env": "envs.env",
-    "gym": "envs.gym",
-    "vector": "envs.vector",
-    "output": "interfaces.output",
-    "figures": "interfaces.figures",
-    "render": "interfaces.render",
-    "rerun_sink": "interfaces.rerun_sink",
-    "cli": "interfaces.cli",
 }
