@@ -39,9 +39,15 @@ def gl() -> bool:
 
 @pytest.mark.parametrize("kwargs", [{}, {"action": "thrusts", "flatten": True}])
 def test_check_env_passes_without_warnings(gl, kwargs):
+    """Gymnasium's checker warns of nothing. Only numba's compile-time performance notes are
+    let through (they appear when the kernels compile inside this test, on a fresh cache, and say
+    nothing about the environment)."""
+    from numba.core.errors import NumbaPerformanceWarning
+
     env = gym.make(ID, **kwargs)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
+        warnings.filterwarnings("ignore", category=NumbaPerformanceWarning)
         check_env(env.unwrapped, skip_render_check=not gl)
     assert [str(w.message) for w in caught] == []
     env.close()

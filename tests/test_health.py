@@ -280,12 +280,30 @@ def test_paper_case_crisp_compensator_is_flagged_and_the_projected_one_is_not():
         assert metrics.health_warnings(hs) == []
 
 
-def test_diverged_run_is_not_within_tolerance(tmp_path):
-    s = _summary(ROOT / "scenarios" / "paper_case.toml", "scenario.duration=3",
-                 "controller.params.K=[-3000,-3000,-3000,-3000,-3000,-3000]",
-                 'expect.status="diverged"')  # fmt: skip
-    if s["run_status"] == "diverged":
-        assert s["health"]["within_tolerance"] is False
+def test_diverged_run_is_not_within_tolerance(tmp_path, monkeypatch):
+    """pid holds the vehicle at its start (final error ≈ 0, within the tolerance) until a
+    non-finite velocity is injected at 0.5 s (its net buoyancy has moved it ≈ 3 mm): the run diverges, and a diverged run is not
+    within tolerance whatever its last recorded error (the same Result called "ok" would be)."""
+    from uvdp_mj.simulation import assembly
+
+    body = ("duration = 1.0\n[reference]\nsetpoint = [0, 0, 0, 0, 0, 0]\n"
+            '[controller]\nname = "pid"\n[output]\nrerun = false\nplots = false\n')  # fmt: skip
+    scn = _scenario(tmp_path, body, name="div")
+    monkeypatch.setattr(assembly, "CHUNK", 100)
+    sim = simmod.build(scn)
+
+    def inject(frac):
+        if frac >= 0.5:
+            sim.data.qvel[0] = math.nan
+
+    res = simmod.execute(sim, progress=inject)
+    s = metrics.summarize(res, scn)
+    assert s["run_status"] == "diverged" and res.diverged_at == pytest.approx(0.5, abs=0.01)
+    assert s["health"]["within_tolerance"] is False
+    tol = metrics.health_tolerance(s["step"], res.health_inputs["vehicle_length"])
+    assert np.all(np.abs(s["final_pose_error"]) < tol), (s["final_pose_error"], tol)
+    res.status = "ok"
+    assert metrics.health(res, s["final_pose_error"], s["step"])["within_tolerance"] is True
 
 
 # -- status, terminal, compare, suite ----------------------------------------------------------

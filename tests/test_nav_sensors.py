@@ -185,32 +185,46 @@ def test_depth_and_gps_and_ahrs_noise_variance():
 
 
 def test_usbl_noise_is_fraction_of_slant_range():
-    t, eta, nu, nud = static_truth(2000.0, 0.1, eta0=(30.0, 40.0, 120.0, 0, 0, 0))
-    spec = parse_sensor({"kind": "usbl", "rate": 10, "noise": 0.01})
+    """The transceiver off the origin (a ship at (−10, 25, 5) m) and the transponder on a lever
+    arm of a yawed vehicle: σ = k · |p_s − transceiver|, p_s = p + R r, per axis."""
+    eta0 = (30.0, 40.0, 120.0, 0, 0, math.radians(90.0))
+    t, eta, nu, nud = static_truth(2000.0, 0.1, eta0=eta0)
+    spec = parse_sensor({"kind": "usbl", "rate": 10, "noise": 0.01,
+                         "transceiver": [-10.0, 25.0, 5.0], "position": [2.0, 0.0, -1.0]})  # fmt: skip
     (m,) = generate([spec], t, eta, nu, nud, np.random.default_rng(2))
-    R = math.sqrt(30**2 + 40**2 + 120**2)  # = 130 m
-    r = (m.value - [30.0, 40.0, 120.0]) / (0.01 * R)
+    p_s = np.array([30.0, 42.0, 119.0])  # R_z(90°) [2, 0, −1] = [0, 2, −1]
+    R = np.linalg.norm(p_s - [-10.0, 25.0, 5.0])  # = √(40² + 17² + 114²) = 122.0 m
+    assert R == pytest.approx(122.004, abs=1e-3)
+    r = (m.value - p_s) / (0.01 * R)
     ok, info = chi2_ok(np.sum(r**2), r.size)
     assert ok, info
+    # against the range from the origin (129.7 m) the variance is off by (129.7/122)² = 1.13
+    r0 = (m.value - p_s) / (0.01 * np.linalg.norm(p_s))
+    assert not chi2_ok(np.sum(r0**2), r0.size)[0]
 
 
 def test_dvl_noise_from_beams():
-    """Four Janus beams, σ_b = f|v| + c per beam ⇒ Var(u) = Var(v) = σ_b²/(2 sin²a), Var(w) =
-    σ_b²/(4 cos²a) (AᵀA = diag(2 sin²a, 2 sin²a, 4 cos²a))."""
-    nu0 = [0.5, -0.2, 0.1, 0, 0, 0]
+    """Four Janus beams, σ_b = f|v_s| + c per beam ⇒ Var(u) = Var(v) = σ_b²/(2 sin²a), Var(w) =
+    σ_b²/(4 cos²a) (AᵀA = diag(2 sin²a, 2 sin²a, 4 cos²a)); a turning vehicle (ω ≠ 0) with the
+    DVL on a lever arm r: the sensor's velocity v_s = v + ω × r is the mean and sets σ_b."""
+    nu0 = [0.5, -0.2, 0.1, 0.05, -0.04, 0.3]  # rad/s on p, q, r
+    r = np.array([0.8, -0.3, 0.5])
     t, eta, nu, nud = static_truth(100.0, 0.02, eta0=(0, 0, 50.0, 0, 0, 0.3), nu0=nu0)
     sb = Seabed(depth=80.0)
     spec = parse_sensor(
-        {"kind": "dvl", "rate": 50, "noise": [0.01, 0.003], "beam_angle": 25.0, "max_range": 60},
+        {"kind": "dvl", "rate": 50, "noise": [0.01, 0.003], "beam_angle": 25.0, "max_range": 60,
+         "position": r.tolist()},
         seabed=sb,
-    )
+    )  # fmt: skip
     (m,) = generate([spec], t, eta, nu, nud, np.random.default_rng(3), sb)
     assert m.valid[:, :3].all()
+    v_s = np.asarray(nu0[:3]) + np.cross(nu0[3:], r)  # ω × r = [0.07, 0.215, 0.017]
+    np.testing.assert_allclose(v_s, [0.57, 0.015, 0.117], atol=1e-12)
     a = math.radians(25.0)
-    sb_ = 0.01 * np.linalg.norm(nu0[:3]) + 0.003
+    sb_ = 0.01 * np.linalg.norm(v_s) + 0.003
     var = np.array([sb_**2 / (2 * math.sin(a) ** 2)] * 2 + [sb_**2 / (4 * math.cos(a) ** 2)])
     for i in range(3):
-        ok, info = chi2_ok(np.sum((m.value[:, i] - nu0[i]) ** 2) / var[i], len(m.value))
+        ok, info = chi2_ok(np.sum((m.value[:, i] - v_s[i]) ** 2) / var[i], len(m.value))
         assert ok, (i, info)
 
 

@@ -219,12 +219,18 @@ def test_tether_in_uniform_current_matches_quasi_static_solution():
 
 
 # -- energy: drag and damping off -------------------------------------------------------------------
+#: max |E − E0| / swing over 60 s; measured 0.053 % (isotropic added mass) and 0.645 %
+#: (anisotropic): bounds 2× and 1.55×
+DRIFT_BOUND = {(1.0, 1.0): 0.0011, (1.0, 0.0): 0.01}
+
+
 @pytest.mark.parametrize("ca", [(1.0, 1.0), (1.0, 0.0)])
 def test_energy_is_not_created(ca):
     """A tether swung 60° out of its vertical plane and released (ends held), drag and damping
-    off: the mechanical energy stays within 1 % of the swing's energy over 60 s — with isotropic
-    added mass (C_an = C_at: M constant) and with the default anisotropic one (M turns with the
-    tangent; conservative thanks to the Lagrangian terms of ``tether.added_mass_terms``)."""
+    off: the mechanical energy stays within twice its measured drift (DRIFT_BOUND) over 60 s,
+    and at the bottom of the swing 90 % of that energy is kinetic — with isotropic added mass
+    (C_an = C_at: M constant) and with the default anisotropic one (M turns with the tangent;
+    conservative thanks to the Lagrangian terms of ``tether.added_mass_terms``)."""
     cfg = T.TetherConfig(
         **{**CABLE, "cd_normal": 0.0, "cd_tangential": 0.0},
         segments=20,
@@ -250,21 +256,22 @@ def test_energy_is_not_created(ca):
     tension = np.empty(n)
     E0 = T.energy(pos, vel, P)
     swing = E0 - E_rest
-    Es = []
+    Es, kes = [], []
     for _ in range(600):  # 60 s, energy every 0.1 s
         for _ in range(100):
             T.tether_step(pos, vel, fluid, P, anchor, z, attach, z, h, f, work, tension)
         Es.append(T.energy(pos, vel, P))
+        kes.append(Es[-1] - T.energy(pos, np.zeros_like(vel), P))  # kinetic part (added mass in)
     Es = np.array(Es)
     drift = np.abs(Es - E0).max() / swing
-    ke_max = max(0.5 * np.sum(vel**2), 1e-300)  # the tether did swing (kinetic energy at the end)
+    ke_max = max(kes)
     print(
         f"energy (C_an, C_at) = {ca}: swing {swing:.2f} J, max |E − E0| = {100 * drift:.4f} % "
         f"of it over 60 s (final − initial {100 * (Es[-1] - E0) / swing:+.4f} %)"
     )
-    assert ke_max > 0.0
-    assert np.ptp(Es) < 2 * swing  # sanity
-    assert drift < 0.01
+    # the tether did swing: its potential energy became kinetic (at the bottom of the swing)
+    assert ke_max > 0.9 * swing, (ke_max, swing)  # measured 0.98 of the swing's energy
+    assert drift < DRIFT_BOUND[ca], drift
 
 
 # -- one segment: a spring–damper–drag link ---------------------------------------------------------

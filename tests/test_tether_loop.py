@@ -59,6 +59,16 @@ def test_compiled_and_python_loops_agree_with_a_tether():
     assert np.linalg.norm(a.tether_tension, axis=1).min() > 0.1  # the tether does pull
 
 
+def _rzyx(phi, theta, psi):
+    """Body → NED rotation R_z(ψ) R_y(θ) R_x(φ) (Fossen 2021 eq. 2.18)."""
+    cf, sf, ct, st, cp, sp = (math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta),
+                              math.cos(psi), math.sin(psi))  # fmt: skip
+    Rx = np.array([[1, 0, 0], [0, cf, -sf], [0, sf, cf]])
+    Ry = np.array([[ct, 0, st], [0, 1, 0], [-st, 0, ct]])
+    Rz = np.array([[cp, -sp, 0], [sp, cp, 0], [0, 0, 1]])
+    return Rz @ Ry @ Rx
+
+
 # -- a vehicle held in a uniform current: the quasi-static tension ---------------------------------
 def quasi_static(L, w, EA, rho, d, cn, ct, U, anchor, attach):
     """F(L) of the static cable in a uniform current (tests/test_tether.py's independent shooting
@@ -105,10 +115,15 @@ def test_vehicle_held_in_a_uniform_current_sees_the_quasi_static_tension():
     np.testing.assert_allclose(res.tau_tether[-1, 3:], np.cross(r_a, fb), rtol=1e-2, atol=1e-3)
 
 
-def test_straight_tether_in_still_water_adds_its_submerged_weight():
+@pytest.mark.parametrize("att", [(0.0, 0.0, 0.0), (10.0, -5.0, 40.0)], ids=["level", "tilted"])
+def test_straight_tether_in_still_water_adds_its_submerged_weight(att):
     # vertical, exactly its length between the surface anchor and the attach point: no tension,
-    # no drag at t = 0, so the force at the attach point is the last half segment's submerged weight
-    pose = [1.3, 0.0, 20.8, 0.0, 0.0, 0.0]  # the attach point (−1.3, 0, −0.8) at (0, 0, 20)
+    # no drag at t = 0, so the force at the attach point is the last half segment's submerged
+    # weight; at a non-zero attitude the attach point is p + R r_a and the body wrench
+    # [Rᵀf; r_a × Rᵀf] (R = R_zyx(φ, θ, ψ), written out here)
+    R = _rzyx(*np.radians(att))
+    r_a0 = np.array([-1.3, 0.0, -0.8])
+    pose = [*(np.array([0.0, 0.0, 20.0]) - R @ r_a0).tolist(), *att]  # attach point at (0, 0, 20)
     scn = scenario(
         REXROV, scenario__duration=0.01, vehicle__initial_pose=pose, reference__setpoint=pose,
         output__decimation=1,
@@ -123,8 +138,10 @@ def test_straight_tether_in_still_water_adds_its_submerged_weight():
     fz = (cfg.mass_per_length - 1028.0 * area) * 9.81 * l0 / 2
     np.testing.assert_allclose(res.tether_tension[0], [0.0, 0.0, fz], rtol=1e-9, atol=1e-9)
     r_a = np.asarray(cfg.attach)
-    f = np.array([0.0, 0.0, fz])
-    np.testing.assert_allclose(res.tau_tether[0], np.r_[f, np.cross(r_a, f)], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(r_a, r_a0)
+    fb = R.T @ np.array([0.0, 0.0, fz])  # the world force in the body frame
+    np.testing.assert_allclose(res.tau_tether[0], np.r_[fb, np.cross(r_a, fb)], rtol=1e-9,
+                               atol=1e-9)  # fmt: skip
     np.testing.assert_array_equal(res.tau_dist, 0.0)  # tau_dist stays the pure disturbance
     # the wrench reaches the vehicle: after one step its velocity differs from the untethered
     # one by h (M_RB + M_A)⁻¹ τ_tether
