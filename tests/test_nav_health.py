@@ -9,6 +9,8 @@ fine when the filter is overconfident: the verdict, the warning line and the ter
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import pytest
 
@@ -43,6 +45,38 @@ def test_full_rate_estimate_health_equals_the_recorded_steps(tank):
     assert est["nees_mean"] == pytest.approx(float(np.mean(nees)), rel=1e-9)
     # the tank's EKF is consistent here: ≈ 9, well below the χ²(9) 99.9 % limit
     assert 2.0 < est["nees_mean"] < metrics.NEES_LIMIT and not est["unhealthy"]
+
+
+def test_recorded_nees_equals_an_offline_replay_of_the_run(tank):
+    """The NEES the loop records (and accumulates) at a control step is δxᵀ P₉⁻¹ δx of the truth
+    against the filter: recomputed here from the run's own measurement tables replayed through the
+    NumPy EKF (observers.EKFReference: rotation matrices, dense F P Fᵀ) in the loop's order, with
+    δx and P₉ from its ``error_state`` at the recorded η, ν and a dense solve — not from the
+    loop's cached value. First 10 s (1000 control steps)."""
+    from uvdp_mj.config.scenario import navigation_specs
+    from uvdp_mj.navigation.observers import run_observer
+
+    scn, res = tank
+    h = scn.sim.timestep
+    ce = round(scn.sim.control_period / h)
+    n = 10 * round(1.0 / h) + 1
+    meas = []
+    for m in res.measurements:
+        keep = m.t_valid < (n - 1) * h - 1e-9
+        mm = copy.copy(m)
+        mm.t_valid, mm.t_avail = m.t_valid[keep], m.t_avail[keep]
+        mm.value, mm.valid = m.value[keep], m.valid[keep]
+        mm.extra = {"truth_index": np.rint(m.t_valid[keep] / h).astype(int)}
+        meas.append(mm)
+    t, eta, nu = (np.asarray(a)[:n] for a in (res.t, res.eta, res.nu))
+    params = dict(scn.navigation.params)
+    ref = run_observer(t, eta, nu, np.zeros_like(nu), navigation_specs(scn), "ekf",
+                       params=params, measurements=meas, record_every=ce, causal=True,
+                       engine="python", nees=True)  # fmt: skip
+    rec = np.asarray(res.nees)[:n:ce]
+    assert np.isfinite(rec[1:]).all() and len(rec) == 1001
+    np.testing.assert_allclose(rec[1:], ref["nees"][1:], rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(np.asarray(res.eta_hat)[:n:ce][1:], ref["eta_hat"][1:], atol=1e-9)
 
 
 def test_summary_and_terminal_line_carry_the_estimate(tank):

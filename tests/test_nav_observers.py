@@ -32,7 +32,9 @@ def suite(usbl_latency=0.0, usbl_outliers=None, dvl_dropout=None, ahrs_bias=None
         "kind": "usbl",
         "rate": 1.0,
         "noise": 0.005,
-        "transceiver": [0.0, 0.0, 0.0],
+        # off the origin (a ship 29 m from the vehicle's mean horizontal position, at the
+        # surface): the slant range is not |p|
+        "transceiver": [15.0, -25.0, 0.0],
         "latency": usbl_latency,
     }
     if usbl_outliers:
@@ -244,7 +246,10 @@ def test_gate_rejects_usbl_outliers():
     print(f"USBL outliers {n_out}, rejected {n_rej}; RMS gated {position_rms(gated):.3f} m, "
           f"ungated {position_rms(open_):.3f} m")  # fmt: skip
     assert n_out >= 10 and abs(n_rej - n_out) <= max(2, 0.1 * n_out)
-    assert position_rms(gated) < 0.7 * position_rms(open_)
+    # measured (seed 22): 22 outliers, 22 rejected; RMS gated 0.123 m, ungated 0.797 m (ratio
+    # 0.154); bounds 2×
+    assert position_rms(gated) < 0.25
+    assert position_rms(gated) < 0.3 * position_rms(open_)
 
 
 def test_rexrov_100m_ekf_rms_below_half_the_usbl_noise():
@@ -260,6 +265,7 @@ def test_rexrov_100m_ekf_rms_below_half_the_usbl_noise():
     ekf_rms = position_rms(r, skip_s=30.0)
     print(f"RexROV at 100 m: EKF position RMS {ekf_rms:.3f} m vs raw USBL {raw_rms:.3f} m")
     assert ekf_rms <= 0.5 * raw_rms
+    assert ekf_rms <= 0.088  # measured (seed 5) 0.044 m against raw 0.874 m: bound 2×
 
 
 # ------------------------------------------------------------------------------------------------
