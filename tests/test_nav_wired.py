@@ -11,6 +11,7 @@ import warnings
 
 import numpy as np
 import pytest
+from scipy.stats import chi2
 
 from tests.conftest import REPO, assert_input_error, uvdp
 from uvdp_mj.config.scenario import load_scenario, read_toml, validate_scenario
@@ -100,13 +101,18 @@ def test_ekf_position_error_is_at_most_half_the_raw_usbl_noise(rexrov):
     assert np.allclose(r.t[rows], usbl.t_valid)
     raw = usbl.value - r.eta[rows, :3]  # the transponder is at the body origin
     raw_rms = np.sqrt(np.mean(raw**2, axis=0))
-    assert np.allclose(raw_rms[:2], 0.5, rtol=0.35)  # 0.005 × 100 m, 61 fixes
+    # each fix's 1σ is 0.5 % of its slant range to the transceiver: Σ (raw/σ)² ~ χ²(3N), 99.9 %
+    spec = next(s for s in read_toml(REXROV)["navigation"]["sensors"] if s["kind"] == "usbl")
+    tx = np.asarray(spec.get("transceiver", [0.0, 0.0, 0.0]), float)
+    sig = spec["noise"] * np.linalg.norm(r.eta[rows, :3] - tx, axis=1)
+    q = float(np.sum((raw / sig[:, None]) ** 2))
+    assert chi2.ppf(0.0005, raw.size) < q < chi2.ppf(0.9995, raw.size), (q, raw.size)
     m = r.t >= T_SETTLED
     est = np.sqrt(np.mean((r.eta_hat[m, :3] - r.eta[m, :3]) ** 2, axis=0))
     print(f"\nraw USBL RMS {raw_rms} m, EKF position error RMS {est} m")
     assert np.all(est[:2] <= 0.5 * raw_rms[:2]), (est, raw_rms)
-    # measured (seed 0): raw 0.53, 0.47, 0.47 m; EKF 0.085, 0.046, 0.0016 m
-    assert np.all(est <= 0.2)
+    # measured (seed 0): raw 0.53, 0.47, 0.47 m; EKF 0.085, 0.046, 0.0016 m (bounds: 2×)
+    assert np.all(est <= 2.0 * np.array([0.085, 0.046, 0.0016])), est
     assert np.all(np.isfinite(r.estimate_std[m])) and np.all(r.estimate_std[m] > 0)
 
 
