@@ -274,16 +274,21 @@ def test_waves_reach_the_nodes_every_fluid_period():
 
 
 def test_summary_has_the_full_rate_tether_block():
+    """Recorded at every step, the record's |f| and |τ_applied[:3]| give the summary's tether
+    block by hand: max and mean tension, the thrusters' mean force and the tension's share of it
+    (measured: 1.99 N, 1.85 N, share 1.075)."""
     from uvdp_mj.simulation.metrics import summarize
 
-    scn = scenario(BLUEROV2, scenario__duration=0.5)
+    scn = scenario(BLUEROV2, scenario__duration=0.5, output__decimation=1)
     res = S.run(scn)
     tb = summarize(res, scn)["tether"]
-    T = np.linalg.norm(res.tether_tension, axis=1)
-    assert tb["max_tension"] >= T[:-1].max() - 1e-12  # full rate ≥ the decimated record
-    assert tb["max_tension"] == pytest.approx(T.max(), rel=0.05)
-    assert tb["mean_tension"] == pytest.approx(T.mean(), rel=0.05)
-    assert 0 < tb["tension_share"] < 10 and tb["segments"] == 20
+    T = np.linalg.norm(res.tether_tension, axis=1)[:-1]  # the applied steps (not the final row)
+    U = np.linalg.norm(np.asarray(res.tau_applied)[:-1, :3], axis=1)
+    assert tb["max_tension"] == pytest.approx(T.max(), rel=1e-9)
+    assert tb["mean_tension"] == pytest.approx(T.mean(), rel=1e-9)
+    assert tb["mean_thrust_force"] == pytest.approx(U.mean(), rel=1e-9)
+    assert tb["tension_share"] == pytest.approx(T.mean() / U.mean(), rel=1e-9)
+    assert 0.5 < tb["tension_share"] < 2.0 and tb["segments"] == 20
     plain = S.run(scenario(BLUEROV2, scenario__duration=0.5, plant__tether=None))
     assert "tether" not in summarize(plain, scn)
 
