@@ -62,3 +62,4 @@ def test_key_reference_resolves_indices_of_any_width(index):
     assert rows and [r.key for r in rows] == [r.key for r in keyref.select("plant.faults[i]")]
     assert keyref.select(f"plant.faults[{index}].at")[0].key == "plant.faults[i].at"
     assert keyref.suggest(f"plant.faults[{index}].thrustr") == "plant.faults[i].thruster"
+    assert keyref.select(f"plant.faults.{index}.at")[0].key == "plant.faults[i].at"  # --set form

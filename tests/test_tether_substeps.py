@@ -2,7 +2,7 @@
 (uvdp_mj.physics.tether.tether_step and its NumPy twin tether_step_py).
 
 A force that changes within the step: the attach point moves at 2 m/s along a taut one-segment
-tether (no free node), so over the substeps the segment stretches by v·τ and its tension
+tether (no free node; the anchor moves too), so over the substeps the segment stretches by v·τ and its tension
 EA(l − l₀)/l₀ + c_ax l̇ grows; the force on the attach node is −T t plus the half segment's
 submerged weight, written out here at each substep instant and averaged by hand. For a 20-segment
 tether (free nodes, ⌈h/h_stable⌉ substeps), the step's force equals the mean of the forces of
@@ -32,8 +32,9 @@ def _one_segment(nsub):
     return cfg, P, h
 
 
-def _hand_average(cfg, a, b, v, h, nsub):
-    """The mean over τ_s = s·h/nsub (s = 0 … nsub−1) of the force on the attach node."""
+def _hand_average(cfg, a, b, v, h, nsub, va=np.zeros(3)):
+    """The mean over τ_s = s·h/nsub (s = 0 … nsub−1) of the force on the attach node (the anchor
+    at a + va τ, the attach point at b + v τ)."""
     l0 = cfg.length
     k = cfg.EA / l0
     m = cfg.mass_per_length * l0
@@ -42,11 +43,11 @@ def _hand_average(cfg, a, b, v, h, nsub):
     w_half = (cfg.mass_per_length - RHO * area) * 0.5 * l0 * G  # submerged (z ≫ d)
     out = np.zeros(3)
     for s in range(nsub):
-        p = b + v * (s * h / nsub)
-        e = p - a
+        tau = s * h / nsub
+        e = (b + v * tau) - (a + va * tau)
         ln = np.linalg.norm(e)
         t = e / ln
-        ten = max(0.0, cfg.EA * (ln - l0) / l0 + cax * float(v @ t)) if ln > l0 else 0.0
+        ten = max(0.0, cfg.EA * (ln - l0) / l0 + cax * float((v - va) @ t)) if ln > l0 else 0.0
         out += -ten * t + np.array([0.0, 0.0, w_half])
     return out / nsub
 
@@ -59,17 +60,19 @@ def test_one_segment_force_is_the_substep_average(engine, nsub):
     d = np.array([0.6, 0.0, 0.8])  # unit chord
     b = a + 10.01 * d  # 1 mm stretched: T ≈ 20 N at the start of the step
     v = 2.0 * d  # + 40 mm over the step: T grows by ≈ 800 N within it
+    va = np.array([0.0, 0.5, -0.2])  # the anchor (a moving TMS) too
     pos = np.array([a, b])
-    vel = np.array([np.zeros(3), v])
+    vel = np.array([va, v])
     fluid = np.zeros((2, 3))
     if engine == "numba":
         f = np.empty(3)
-        T.tether_step(pos, vel, fluid, P, a, np.zeros(3), b, v, h, f, np.empty((3, 2, 3)),
+        T.tether_step(pos, vel, fluid, P, a, va, b, v, h, f, np.empty((3, 2, 3)),
                       np.empty(1))  # fmt: skip
     else:
-        _, _, f = T.tether_step_py(pos, vel, fluid, P, a, np.zeros(3), b, v, h)
-    want = _hand_average(cfg, a, b, v, h, nsub)
-    last = _hand_average(cfg, a, b + v * (nsub - 1) * h / nsub, v, h / nsub, 1)
+        _, _, f = T.tether_step_py(pos, vel, fluid, P, a, va, b, v, h)
+    want = _hand_average(cfg, a, b, v, h, nsub, va)
+    tl = (nsub - 1) * h / nsub
+    last = _hand_average(cfg, a + va * tl, b + v * tl, v, h / nsub, 1, va)
     assert np.linalg.norm(want - last) > 100.0  # the force does change within the step
     np.testing.assert_allclose(f, want, rtol=1e-12, atol=1e-9)
 
