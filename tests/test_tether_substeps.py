@@ -32,7 +32,7 @@ def _one_segment(nsub):
     return cfg, P, h
 
 
-def _hand_average(cfg, a, b, v, h, nsub, va=np.zeros(3)):
+def _hand_average(cfg, a, b, v, h, nsub, va):
     """The mean over τ_s = s·h/nsub (s = 0 … nsub−1) of the force on the attach node (the anchor
     at a + va τ, the attach point at b + v τ)."""
     l0 = cfg.length
