@@ -57,7 +57,8 @@ def test_ahrs_innovation_is_z_minus_heading_minus_bias(engine, att, b, z):
     np.testing.assert_allclose(y, want, rtol=0, atol=1e-12)
 
 
-def test_a_constant_heading_bias_is_recovered_with_its_sign():
+@pytest.mark.parametrize("engine", ["numba", "python"])
+def test_a_constant_heading_bias_is_recovered_with_its_sign(engine):
     """A sinusoidal motion at 100 m (±10 m in x and y, heading 23° ± 11°), USBL + DVL + depth + IMU + an AHRS whose
     heading reads 4° high (a constant bias: the filter's prior 1σ on b_ψ is that constant): after
     60 s the EKF's b̂_ψ is +4° within 3σ of its own covariance (measured 3.87°), and its heading
@@ -71,9 +72,9 @@ def test_a_constant_heading_bias_is_recovered_with_its_sign():
          "bias": {"constant": [0.0, 0.0, 4.0]}},
     ], seabed=SEABED)  # fmt: skip
     t, eta, nu, nud = trajectory(60.0, amp=(10.0, 10.0, 0.3, 0.03, 0.03, 0.2))
-    r = run_observer(t, eta, nu, nud, specs, "ekf", seed=8, seabed=SEABED)
+    r = run_observer(t, eta, nu, nud, specs, "ekf", seed=8, seabed=SEABED, engine=engine)
     obs = r["observer"]
-    b_hat = math.degrees(obs.x[16])
+    b_hat = math.degrees(obs.x[16] if engine == "numba" else obs.bpsi)
     sd = math.degrees(math.sqrt(obs.P[15, 15]))
     print(f"b_psi estimate {b_hat:.3f} deg (1 sigma {sd:.3f} deg), truth 4 deg")
     assert abs(b_hat - 4.0) < max(3.0 * sd, 0.05) and abs(b_hat - 4.0) < 1.0, (b_hat, sd)

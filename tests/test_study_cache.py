@@ -81,3 +81,12 @@ def test_a_diverged_anchor_is_not_reused(tmp_path, monkeypatch):
     study.run_anchor_cells([f], [])
     rows = study.run_anchor_cells([f], [])  # a finished anchor is kept and reused
     assert ran[2:] == [("ctpid", "ok")] and rows[f]["cached"] is True
+    # only the anchor's cells are kept: another controller's row on the same key is not stored
+    (cached,) = (tmp_path / "cache").rglob("*.json")
+    cached.unlink()
+    _, _, keys = study.anchor_lookup([f], [])
+    row = {k: v for k, v in rows[f].items() if k != "cached"}
+    study.keep_anchor({**row, "controller": "pid"}, keys)
+    assert not list((tmp_path / "cache").rglob("*.json"))
+    study.keep_anchor(row, keys)
+    assert len(list((tmp_path / "cache").rglob("*.json"))) == 1
