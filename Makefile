@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup run test test-slow test-all test-soak lint bench results clean mutate docs
+.PHONY: setup run test test-slow test-all test-soak test-ros2 lint bench results clean mutate docs
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -30,19 +30,30 @@ PYTEST := $(BIN)/python -m pytest -q -n 2 --dist loadgroup
 
 test: $(STAMP)  ## default suite, both cores (budget < 5 min): 4 min 35 s of pytest with the kernels cached, 5 min 10 s on a fresh clone (README)
 	$(WARM)
-	$(PYTEST) -m "not slow and not soak"
+	$(PYTEST) -m "not slow and not soak and not ros2"
 
 test-slow: $(STAMP)  ## the tests marked slow (.ci/run runs them after make test): 7 min 29 s here
 	$(WARM)
-	$(PYTEST) -m "slow and not soak"
+	$(PYTEST) -m "slow and not soak and not ros2"
 
 test-all: $(STAMP)  ## default + slow (not soak)
 	$(WARM)
-	$(PYTEST) -m "not soak"
+	$(PYTEST) -m "not soak and not ros2"
 
 test-soak: $(STAMP)  ## the soak tests (hours; not in CI; none yet: pytest's exit 5, "no tests", is not a failure)
 	$(WARM)
 	$(PYTEST) -m soak || test $$? -eq 5
+
+ROS2_STAMP := $(VENV)/.installed-ros2
+
+$(ROS2_STAMP): pyproject.toml $(STAMP)
+	$(BIN)/python -m pip install -q -e '.[dev,ros2]'
+	touch $(ROS2_STAMP)
+
+# each test picks its own ROS domain and namespace; discovery stays on this machine
+test-ros2: $(ROS2_STAMP)  ## the ROS 2 bridge and bags: installs the ros2 extra into .venv, runs the tests marked ros2
+	$(WARM)
+	ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST $(PYTEST) -m "ros2 and not soak"
 
 lint: $(STAMP)
 	$(BIN)/ruff check . && $(BIN)/ruff format --check .

@@ -985,6 +985,11 @@ class OutputConfig(_Model):
     compare: Annotated[dict[str, list[str]], Field(max_length=100)] = key(
         'variants run alongside: {label = ["key=value", …]} (--set syntax)', default={}
     )
+    rosbag: StrictBool = key(
+        "write rosbag/ (rosbag2, MCAP storage) with the run's series as ROS 2 messages "
+        "(the ros2 extra: pip install 'uvdp-mj[ros2]'; docs/tutorials/ros2.md)",
+        default=False,
+    )
 
 
 class Scenario(_Model):
@@ -1476,6 +1481,7 @@ def validate_scenario(
     _check_tether(scn, file)
     _check_navigation(scn, file)
     _check_controller_params(scn, file)
+    _check_rosbag(scn, file)
     found = scenario_warnings(scn, file, _override_keys(overrides))
     if found:
         import warnings
@@ -1661,6 +1667,20 @@ def _check_navigation(scn: Scenario, file: str) -> None:
                 pass  # the rest is checked against the vehicle when the run is built
     except UvdpInputError as exc:
         raise UvdpInputError(f"{file}: {exc}") from None
+
+
+def _check_rosbag(scn: Scenario, file: str) -> None:
+    """output.rosbag needs the bag writer (rosbags) and the message packages (the ros2 extra)."""
+    if not scn.output.rosbag:
+        return
+    import importlib.util
+
+    missing = [m for m in ("rosbags", "rclpy", "nav_msgs") if importlib.util.find_spec(m) is None]
+    if missing:
+        raise UvdpInputError(
+            f"{file}: output.rosbag: needs ROS 2's Python packages ({', '.join(missing)} not "
+            "installed): pip install 'uvdp-mj[ros2]'"
+        )
 
 
 def _check_controller_params(scn: Scenario, file: str) -> None:

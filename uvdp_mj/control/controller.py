@@ -9,6 +9,9 @@ A controller is a class with
   ``command == "wrench"`` or an n-vector of thrusts (N) when ``command == "thrusts"``;
 * ``internals() -> dict[str, np.ndarray]``: the exported adaptive state (fixed sizes, see
   ``internal_sizes``), recorded into the Result each control step;
+* optionally ``attach(sim)`` / ``detach()``: called by ``sim.execute`` with the prepared
+  Simulation before the first step and after the last (a bridge that publishes more than the
+  Observation: the truth, the sensors' samples); ``step`` may raise ``ControllerLost``;
 * optionally ``fast_kernel() -> FastKernel`` for the compiled closed loop: the built-ins are
   dispatched by a kind number in ``uvdp_mj.controllers.kernels``; a third-party controller returns
   ``kind=KIND_PLUGIN`` with its ``@njit`` kernel as ``function`` (called through a C function
@@ -70,6 +73,8 @@ _BUILTINS = {
     "smc": "uvdp_mj.controllers.smc:SMCController",
     "open_loop": "uvdp_mj.controllers.open_loop:OpenLoopController",
     "ctpid": "uvdp_mj.controllers.ctpid:CTPIDController",
+    # an external ROS 2 node in the loop (the ros2 extra; rclpy is imported only when it is built)
+    "ros2": "uvdp_mj.interfaces.ros2_bridge:ROS2Controller",
 }
 
 #: layout of the flat observation vector given to compiled kernels
@@ -83,6 +88,13 @@ OBS_SIZE = 36
 
 #: ``FastKernel.kind`` of a third-party kernel (``FastKernel.function``; the built-ins use 1–5)
 KIND_PLUGIN = 100
+
+
+class ControllerLost(RuntimeError):
+    """Raised by a controller's ``step`` when it can no longer answer (e.g. the ``ros2`` bridge:
+    the external node stopped answering, or sent a command of the wrong size or not finite). The
+    run ends at that step with status ``controller_lost`` and this message as its reason; what
+    was recorded up to it is kept (``uvdp_mj.simulation.sim.execute``)."""
 
 
 @dataclass(frozen=True)

@@ -516,12 +516,31 @@ def cmd_model(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from uvdp_mj.studies import bench
-
     if args.scenario is not None and not Path(args.scenario).is_file():
         raise UvdpInputError(f"{args.scenario}: file not found")
     if args.repeats < 1:
         raise UvdpInputError("--repeats: must be >= 1")
+    if args.scenario is not None:
+        from uvdp_mj.config.scenario import read_toml
+
+        from_file = (read_toml(args.scenario).get("controller") or {}).get("name")
+        names = [s.split("=", 1)[1].strip().strip("'\"") for s in args.set
+                 if s.startswith("controller.name=")]  # fmt: skip
+        if (names[-1] if names else from_file) == "ros2":  # an external node: its round trip
+            from uvdp_mj.interfaces import ros2_bridge
+
+            report = ros2_bridge.bench(args.scenario, args.set, repeats=args.repeats)
+            if args.json:
+                from uvdp_mj.simulation.metrics import clean
+
+                print(json.dumps(clean(report), indent=2, allow_nan=False))
+            else:
+                print(ros2_bridge.format_bench(report))
+            return EXIT_OK
+    if args.set:
+        raise UvdpInputError("--set: only with a scenario whose controller is ros2")
+    from uvdp_mj.studies import bench
+
     try:
         report = bench.bench(args.scenario, repeats=args.repeats, cold=args.cold)
     except UvdpInputError as exc:
@@ -532,6 +551,24 @@ def cmd_bench(args) -> int:
         print(json.dumps(clean(report), indent=2, allow_nan=False))
     else:
         print(bench.format_bench(report))
+    return EXIT_OK
+
+
+def cmd_export(args) -> int:
+    run_dir = Path(args.run_dir)
+    if not (run_dir / "summary.json").is_file():
+        raise UvdpInputError(f"{run_dir}: not a run directory (no summary.json)")
+    if not args.rosbag:
+        raise UvdpInputError("uvdp export: give a format: --rosbag")
+    from uvdp_mj.interfaces.ros2_bridge import require_ros2
+
+    require_ros2("uvdp export --rosbag")
+    if args.namespace is not None and not args.namespace.startswith("/"):
+        raise UvdpInputError(f"--namespace: {args.namespace!r} is not an absolute ROS name")
+    from uvdp_mj.interfaces.rosbag import write_rosbag
+
+    dest = write_rosbag(run_dir, namespace=args.namespace, frames=args.frames)
+    print(f"rosbag:    {dest}   (ros2 bag info {dest}; opens in Foxglove)")
     return EXIT_OK
 
 
@@ -943,7 +980,9 @@ def cmd_suite(args) -> int:
     for line in study.unhealthy_lines(board):
         print(f"uvdp: warning: {line}", file=sys.stderr)
     print(f"leaderboard: {out / 'leaderboard.json'}  ({out / 'leaderboard.md'})")
-    return EXIT_OK if all(r["run_status"] != "diverged" for r in board["rows"]) else EXIT_FAILED
+    from uvdp_mj.simulation.result import RUN_FAILED
+
+    return EXIT_OK if all(r["run_status"] not in RUN_FAILED for r in board["rows"]) else EXIT_FAILED
 
 
 def cmd_tune(args) -> int:
@@ -1177,7 +1216,30 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--json", action="store_true")
     b.add_argument("--repeats", type=int, default=5)
     b.add_argument("--cold", action="store_true", help="also time a run with an empty JIT cache")
+    b.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE",
+        help="override a scenario key (a ros2 scenario only: its round trip and real-time factor)",
+    )  # fmt: skip
     b.set_defaults(func=cmd_bench)
+
+    ex = sub.add_parser("export", help="write a finished run in another format (--rosbag)")
+    ex.add_argument("run_dir", help="a run directory (uvdp run --out)")
+    ex.add_argument(
+        "--rosbag", action="store_true",
+        help="write RUN_DIR/rosbag (rosbag2, MCAP): the run's series as ROS 2 messages",
+    )  # fmt: skip
+    ex.add_argument(
+        "--frames",
+        choices=("ros", "ned"),
+        default=None,
+        help="frame convention (default: the run's ros2 controller's, else ros)",
+    )
+    ex.add_argument(
+        "--namespace",
+        default=None,
+        help="topics' namespace (default: the run's ros2 controller's, else /uvdp)",
+    )
+    ex.set_defaults(func=cmd_export)
 
     ini = sub.add_parser("init", help="copy the shipped example scenarios into a new folder")
     ini.add_argument("dir", help="a folder that does not exist yet (or is empty)")

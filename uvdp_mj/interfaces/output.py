@@ -32,6 +32,9 @@ Contents:
     the rerun recording (``uvdp_mj.interfaces.rerun_sink``), if requested.
 ``figures/*.png``
     Figs. 4–8 (``uvdp_mj.interfaces.figures``), if requested.
+``rosbag/``
+    the series as a ROS 2 bag (rosbag2, MCAP; ``uvdp_mj.interfaces.rosbag``), with
+    ``output.rosbag = true`` (or later: ``uvdp export RUN_DIR --rosbag``).
 
 The recording and the figures are drawn from the store, at most ``store.MAX_VIEW_ROWS``
 (20 000) rows evenly strided (first and last kept); the metrics in ``summary.json`` come from
@@ -230,6 +233,11 @@ def finish_run(
     if drawn is None and (rerun or plots):
         drawn = draw(tmp, view, rerun=rerun, plots=plots, geometry=geometry, compare=compare)
     files.update(drawn or {})
+    if scenario.output.rosbag:  # the series as a ROS 2 bag (uvdp_mj.interfaces.rosbag)
+        from uvdp_mj.interfaces.rosbag import ROSBAG, write_rosbag
+
+        write_rosbag(tmp, config=summary["config"])
+        files["rosbag"] = ROSBAG
     summary["files"] = files
     own = store.peak_rss_bytes()  # of this process, up to here
     summary["peak_rss_bytes"] = max(own or 0, child_peak or 0) or None

@@ -101,6 +101,8 @@ class Simulation:
     ctrl_every: int
     rec_every: int
     numerical_error: str = ""
+    #: why the controller was lost mid-run ("": it was not; sim.execute, ControllerLost)
+    controller_lost: str = ""
     sea: Any = None  #: the realised ocean.Sea of [plant.waves], or None
     current: Any = None  #: the ocean.Current of a Gauss–Markov [plant.current], or None
     fast_kernel: Any = None  #: the controller's FastKernel, or None (a Python-only controller)

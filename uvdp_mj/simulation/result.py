@@ -69,6 +69,10 @@ NAV_ARRAYS: dict[str, tuple[str, str]] = {
 OPTIONAL_ARRAYS = {**TETHER_ARRAYS, **NAV_ARRAYS}
 
 
+#: the run statuses of a run that did not finish (a failed cell whatever its [expect] says)
+RUN_FAILED = ("diverged", "controller_lost")
+
+
 @dataclass
 class Result:
     """Named arrays of one run plus status and in-loop accumulators.
@@ -111,7 +115,9 @@ class Result:
     wave_elevation: np.ndarray
     internals: dict[str, np.ndarray] = field(default_factory=dict)
     accum: dict[str, float | list[float]] = field(default_factory=dict)
-    status: str = "ok"  # "ok" | "diverged" (expectation_failed is set by the scenario checks)
+    #: "ok" | "diverged" | "controller_lost" (an external controller stopped answering: the ros2
+    #: bridge; RUN_FAILED) — expectation_failed is set by the scenario checks
+    status: str = "ok"
     status_reason: str = ""
     diverged_at: float | None = None
     n_steps: int = 0  # physics steps actually taken

@@ -15,7 +15,7 @@ from dataclasses import asdict, is_dataclass
 import mujoco
 import numpy as np
 
-from uvdp_mj.control.controller import KIND_PLUGIN, Controller
+from uvdp_mj.control.controller import KIND_PLUGIN, Controller, ControllerLost
 from uvdp_mj.core.errors import UvdpInputError
 from uvdp_mj.simulation import assembly as A
 from uvdp_mj.simulation import loop as L
@@ -171,7 +171,34 @@ def execute(sim: Simulation, *, progress=None, engine: str = "auto", sink=None) 
     if use_compiled:
         L.prepare_compiled(sim.model, sim.data, Ld)
     jit_time = time.perf_counter() - t_jit
+    # a controller with attach/detach (e.g. the ros2 bridge; Controller docstring) sees the
+    # prepared run before the first step and is let go after the last, whatever happens
+    attach = getattr(sim.controller, "attach", None) if not use_compiled else None
+    detach = getattr(sim.controller, "detach", None) if not use_compiled else None
     t0, c0 = time.perf_counter(), time.process_time()
+    try:
+        if attach is not None:
+            attach(sim)
+        sim.controller_lost = _run_chunks(sim, use_compiled, names, sink, progress)
+    finally:
+        if detach is not None:
+            detach()
+    wall = time.perf_counter() - t0
+    sim.cpu_time = time.process_time() - c0
+    sim.nav.flush()
+    sim.nav_tables = sim.nav.tables()
+    if sim.nav.status != 0 and Ld.I[L.I_STATUS] == L.ST_OK:
+        Ld.I[L.I_STATUS] = L.ST_NAV
+    if use_compiled:
+        sim.controller.load_fast_state(Ld.cstate)
+    return _result(sim, wall, jit_time)
+
+
+def _run_chunks(sim: Simulation, use_compiled: bool, names, sink, progress) -> str:
+    """The run's chunks of steps until its end, a stop or a lost controller; returns the
+    reason a controller was lost ("" if none: ``ControllerLost``)."""
+    Ld = sim.loop
+    lost = ""
     k_end = 0
     chunk = A.CHUNK
     if sim.record == "stream":  # a chunk must fit the buffer: ≤ step/decimation + 1 rows + final
@@ -191,22 +218,15 @@ def execute(sim: Simulation, *, progress=None, engine: str = "auto", sink=None) 
             # numerical breakdown inside a step (e.g. a singular J(η) at θ = ±90°): a divergence
             Ld.I[L.I_STATUS] = L.ST_NUMERICAL
             sim.numerical_error = f"{type(exc).__name__}: {exc}"
-        done = Ld.I[L.I_STATUS] != L.ST_OK or k_end >= sim.n_steps
+        except ControllerLost as exc:  # the run ends at this step; its rows so far are kept
+            lost = str(exc) or "the controller was lost"
+        done = bool(lost) or Ld.I[L.I_STATUS] != L.ST_OK or k_end >= sim.n_steps
         if sink is not None and (done or Ld.I[L.I_ROW] + chunk_rows > Ld.rec.shape[0]):
             _flush(sim, sink)
         if progress is not None:
             progress(min(1.0, Ld.I[L.I_K] / max(sim.n_steps, 1)))
         if done:
-            break
-    wall = time.perf_counter() - t0
-    sim.cpu_time = time.process_time() - c0
-    sim.nav.flush()
-    sim.nav_tables = sim.nav.tables()
-    if sim.nav.status != 0 and Ld.I[L.I_STATUS] == L.ST_OK:
-        Ld.I[L.I_STATUS] = L.ST_NAV
-    if use_compiled:
-        sim.controller.load_fast_state(Ld.cstate)
-    return _result(sim, wall, jit_time)
+            return lost
 
 
 def _flush(sim: Simulation, sink) -> None:
@@ -351,6 +371,9 @@ def _result(sim: Simulation, wall: float, jit_time: float) -> Result:
         if sim.numerical_error:
             res.status_reason += f" ({sim.numerical_error})"
         res.diverged_at = res.n_steps * sim.scenario.sim.timestep
+    elif sim.controller_lost:
+        res.status = "controller_lost"
+        res.status_reason = sim.controller_lost
     elif bad_warnings:
         res.status = "diverged"
         res.status_reason = f"MuJoCo reported {bad_warnings[0].name} (it reset the state)"

@@ -58,6 +58,7 @@ import numpy as np
 
 from uvdp_mj.core.errors import UvdpInputError
 from uvdp_mj.simulation.metrics import NEES_LIMIT
+from uvdp_mj.simulation.result import RUN_FAILED
 
 ANCHOR = ("ctpid", "default")
 #: TV above this multiple of the anchor's counts against a cell's score
@@ -388,7 +389,7 @@ def map_jobs(
 # -- scores -----------------------------------------------------------------------------------------
 def cell_score(row: dict, anchor: dict | None) -> float:
     """The cell score of the module docstring (∞ for a divergence or a diverged anchor)."""
-    if row["run_status"] == "diverged" or anchor is None or anchor["run_status"] == "diverged":
+    if row["run_status"] in RUN_FAILED or anchor is None or anchor["run_status"] in RUN_FAILED:
         return math.inf
     iae = np.array([np.nan if v is None else v for v in row["iae"]], float)
     ref = np.array([np.nan if v is None else v for v in anchor["iae"]], float)
@@ -697,7 +698,7 @@ def leaderboard(rows: list[dict]) -> dict:
                 by.setdefault(row_label(r), []).append(r)
         table = []
         for label, rs in by.items():
-            div = sum(r["run_status"] == "diverged" for r in rs)
+            div = sum(r["run_status"] in RUN_FAILED for r in rs)
             entry = {
                 "controller": label,
                 "scenarios": len(rs),
