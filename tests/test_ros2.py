@@ -11,7 +11,6 @@ import math
 import os
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +23,7 @@ import uvdp_mj  # noqa: E402
 from uvdp_mj.interfaces import ros_frames as rf  # noqa: E402
 from uvdp_mj.interfaces.cli import main  # noqa: E402
 from uvdp_mj.simulation import sim  # noqa: E402
+from uvdp_mj.simulation.store import load_measurements  # noqa: E402
 
 pytestmark = pytest.mark.ros2
 
@@ -213,7 +213,7 @@ def test_bag_of_a_navigation_run_reads_back_equal_to_the_series(tmp_path):
     s = json.loads((out / "summary.json").read_text())
     assert s["files"]["rosbag"] == "rosbag" and (out / "rosbag" / "metadata.yaml").is_file()
     ts = uvdp_mj.load_timeseries(out)
-    meas = uvdp_mj.load_measurements(out)
+    meas = load_measurements(out)
     bag = _bag_messages(out / "rosbag")
     fr = rf.frames("ros")
     n = len(ts["t"])
@@ -243,8 +243,19 @@ def test_bag_of_a_navigation_run_reads_back_equal_to_the_series(tmp_path):
     e, tw = _odom_arrays(bag["/uvdp/reference"], fr)
     np.testing.assert_allclose(e[:, :3], ts["eta_ref"][:, :3], atol=1e-9)
     np.testing.assert_allclose(tw[:, :3], ts["eta_ref_dot"][:, [1, 0, 2]] * [1, 1, -1], atol=1e-12)
-    w = np.array([[m.wrench.force.x, m.wrench.force.y, m.wrench.force.z, m.wrench.torque.x,
-                   m.wrench.torque.y, m.wrench.torque.z] for _, m in bag["/uvdp/cmd_wrench"]])
+    w = np.array(
+        [
+            [
+                m.wrench.force.x,
+                m.wrench.force.y,
+                m.wrench.force.z,
+                m.wrench.torque.x,
+                m.wrench.torque.y,
+                m.wrench.torque.z,
+            ]
+            for _, m in bag["/uvdp/cmd_wrench"]
+        ]
+    )
     np.testing.assert_allclose(w, ts["tau_cmd"] * [1, -1, -1, 1, -1, -1], atol=1e-12)
     th = np.array([list(m.data) for _, m in bag["/uvdp/thrusts"]])
     np.testing.assert_allclose(th, ts["thrust"], atol=0)
@@ -271,11 +282,14 @@ def test_bag_of_a_navigation_run_reads_back_equal_to_the_series(tmp_path):
                             m.orientation.z, m.orientation.w), fr)[3:] for _, m in items])  # fmt: skip
             np.testing.assert_allclose(_wrap(got - v), 0.0, atol=1e-9)
             assert items[0][1].orientation_covariance[8] == pytest.approx(
-                math.radians(spec["ahrs"]["noise"][2]) ** 2)
+                math.radians(spec["ahrs"]["noise"][2]) ** 2
+            )
         elif tab.kind == "depth":
             p = np.array([m.fluid_pressure for _, m in items])
             np.testing.assert_allclose(p, 101325.0 + 1025.0 * 9.81 * v[:, 0], rtol=1e-12)
-            assert items[0][1].variance == pytest.approx((1025 * 9.81 * spec["depth"]["noise"]) ** 2)
+            assert items[0][1].variance == pytest.approx(
+                (1025 * 9.81 * spec["depth"]["noise"]) ** 2
+            )
         elif tab.kind == "dvl":
             got = np.array([[m.twist.twist.linear.x, m.twist.twist.linear.y,
                              m.twist.twist.linear.z] for _, m in items])  # fmt: skip
