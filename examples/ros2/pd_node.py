@@ -51,7 +51,7 @@ def rotation_log(R):
 
 class PDNode(Node):
     def __init__(self):
-        super().__init__("pd_station_keeping")
+        super().__init__("pd_station_keeping", namespace="/uvdp")  # -r __ns:=… overrides it
         self.declare_parameter("kp", [2000.0, 2000.0, 2000.0, 8000.0, 8000.0, 8000.0])
         self.declare_parameter("kd", [4000.0, 4000.0, 4000.0, 6000.0, 6000.0, 6000.0])
         self.declare_parameter("net_buoyancy", 0.0)

@@ -116,11 +116,40 @@ def euler_rates_matrix_inv(phi: float, theta: float) -> np.ndarray:
     return np.array([[1.0, 0.0, -st], [0.0, cf, ct * sf], [0.0, -sf, ct * cf]])
 
 
-def pose(eta, fr: Frames) -> tuple[np.ndarray, np.ndarray]:
-    """η = [x, y, z, φ, θ, ψ] (NED, m, rad) → (position (3, m), quaternion (x, y, z, w)) in ``fr``."""
-    eta = np.asarray(eta, float)
-    R = fr.W @ rot_zyx(eta[3], eta[4], eta[5]) @ fr.Bm
-    return fr.W @ eta[:3], quat_from_matrix(R)
+def quat_zyx(phi: float, theta: float, psi: float) -> tuple[float, float, float, float]:
+    """(x, y, z, w) of R_z(ψ) R_y(θ) R_x(φ) (closed form of q_z ⊗ q_y ⊗ q_x)."""
+    cf, sf = math.cos(phi / 2), math.sin(phi / 2)
+    ct, st = math.cos(theta / 2), math.sin(theta / 2)
+    cp, sp = math.cos(psi / 2), math.sin(psi / 2)
+    return (sf * ct * cp - cf * st * sp, cf * st * cp + sf * ct * sp,
+            cf * ct * sp - sf * st * cp, cf * ct * cp + sf * st * sp)  # fmt: skip
+
+
+def _qmul(a, b) -> tuple[float, float, float, float]:
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return (aw * bx + ax * bw + ay * bz - az * by, aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw, aw * bw - ax * bx - ay * by - az * bz)  # fmt: skip
+
+
+_Q_T = (math.sqrt(0.5), math.sqrt(0.5), 0.0, 0.0)  # the quaternion of T (NED → ENU)
+_Q_B = (1.0, 0.0, 0.0, 0.0)  # of B (FRD → FLU)
+
+
+def pose(eta, fr: Frames) -> tuple[tuple, tuple]:
+    """η = [x, y, z, φ, θ, ψ] (NED, m, rad) → (position (3, m), quaternion (x, y, z, w), w ≥ 0)
+    in ``fr``: q_T ⊗ q(φ, θ, ψ) ⊗ q_B for "ros" (the quaternion of T R B); scalars, as the
+    bridge publishes them every step."""
+    x, y, z, phi, theta, psi = (float(v) for v in eta[:6])
+    q = quat_zyx(phi, theta, psi)
+    if fr.name == "ros":
+        p = (y, x, -z)
+        q = _qmul(_qmul(_Q_T, q), _Q_B)
+    else:
+        p = (x, y, z)
+    if q[3] < 0:
+        q = (-q[0], -q[1], -q[2], -q[3])
+    return p, q
 
 
 def eta_from_pose(position, quat, fr: Frames) -> np.ndarray:
@@ -129,10 +158,12 @@ def eta_from_pose(position, quat, fr: Frames) -> np.ndarray:
     return np.r_[fr.W @ np.asarray(position, float), euler_zyx(R)]
 
 
-def body_twist(nu, fr: Frames) -> tuple[np.ndarray, np.ndarray]:
+def body_twist(nu, fr: Frames) -> tuple[tuple, tuple]:
     """ν = [u, v, w, p, q, r] (FRD) → (linear, angular) in the body frame of ``fr``."""
-    nu = np.asarray(nu, float)
-    return fr.Bm @ nu[:3], fr.Bm @ nu[3:]
+    u, v, w, p, q, r = (float(x) for x in nu[:6])
+    if fr.name == "ros":
+        return (u, -v, -w), (p, -q, -r)
+    return (u, v, w), (p, q, r)
 
 
 def reference_twist(y_ref, y_ref_dot, fr: Frames) -> tuple[np.ndarray, np.ndarray]:

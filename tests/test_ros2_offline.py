@@ -1,6 +1,7 @@
-"""Frame conventions of the ROS 2 bridge and bags (uvdp_mj.interfaces.ros_frames; numpy only,
-no ROS needed) against hand-computed poses, twists and wrenches, and the one-line error of a
-ros2 scenario without the extra."""
+"""The ROS 2 bridge without ROS (these run in ``make test``, the extra installed or not): the
+frame conventions (uvdp_mj.interfaces.ros_frames) against hand-computed poses, twists and
+wrenches; the one-line error of a ros2 scenario or a bag without the extra; one run per
+namespace; the parameters' checks."""
 
 import math
 
@@ -112,3 +113,56 @@ def test_ros2_controller_without_the_extra_says_how_to_install(monkeypatch, tmp_
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "output.rosbag" in err[0] and "pip install 'uvdp-mj[ros2]'" in err[0]
     assert not out.exists()
+
+
+def test_one_run_per_namespace_and_worker_slots(tmp_path):
+    """Parallel runs never cross: a namespace held by another process is not taken (its cells
+    wait), and a namespace with {worker} takes the first free slot."""
+    import os
+    import subprocess
+    import sys
+
+    from uvdp_mj.interfaces.ros2_bridge import ROS2Controller, ROS2Params, _acquire, _release
+
+    ns, dom = f"/lk{os.getpid()}", 199
+    holder = subprocess.Popen(
+        [sys.executable, "-c",
+         "import sys, time; from uvdp_mj.interfaces.ros2_bridge import _acquire; "
+         f"_acquire({dom}, '{ns}', True); _acquire({dom}, '{ns}/w0', True); "
+         "print('held', flush=True); time.sleep(60)"],
+        stdout=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        assert not _acquire(dom, ns, block=False)  # another process runs on it: wait
+        c = ROS2Controller(ROS2Params(namespace=ns + "/{worker}", domain_id=dom))
+        c._claim_namespace()
+        assert c.namespace == f"{ns}/w1" and c.topic("odom") == f"{ns}/w1/odom"
+        _release(dom, c.namespace)
+    finally:
+        holder.kill()
+        holder.wait()
+    assert _acquire(dom, ns, block=False)  # free once the other run has ended
+    _release(dom, ns)
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "msg"),
+    [
+        ("namespace", "uvdp", "not an absolute ROS name"),
+        ("namespace", "/uvdp/", "not an absolute ROS name"),
+        ("namespace", "/1uvdp", "not an absolute ROS name"),
+        ("command", "force", "not 'wrench' or 'thrusts'"),
+        ("timeout", 0.0, "must be > 0 s"),
+        ("frames", "enu", "not one of ros, ned"),
+        ("domain_id", 300, "must be in 0…232"),
+    ],
+)
+def test_bad_parameters_name_the_key(key, value, msg, monkeypatch):
+    from uvdp_mj.core.errors import UvdpInputError
+    from uvdp_mj.interfaces import ros2_bridge
+    from uvdp_mj.interfaces.ros2_bridge import ROS2Controller
+
+    monkeypatch.setattr(ros2_bridge, "require_ros2", lambda what: None)  # with or without rclpy
+    with pytest.raises(UvdpInputError, match=f"controller.params.{key}: .*{msg}"):
+        ROS2Controller.from_config({key: value})
