@@ -86,6 +86,7 @@ nav:
       - "Writing a controller: the walk-through": WRITING_A_CONTROLLER.md
       - Gymnasium: tutorials/gymnasium.md
       - Vectorised rollouts: VECTOR.md
+      - "ROS 2: a node as the controller, bags": tutorials/ros2.md
   - Results:
       - The paper case: results/paper-case.md
       - Presets and robustness: results/presets.md

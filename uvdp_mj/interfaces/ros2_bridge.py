@@ -44,7 +44,7 @@ import os
 import re
 import tempfile
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -54,6 +54,8 @@ from uvdp_mj.core.errors import UvdpInputError
 from uvdp_mj.interfaces import ros_frames as rf
 
 INSTALL_HINT = "pip install 'uvdp-mj[ros2]'"
+#: the environment variable of the namespace's default (ROS2Params)
+NAMESPACE_ENV = "UVDP_ROS2_NAMESPACE"
 #: the most ``{worker}`` slots tried for a free namespace
 MAX_WORKER_SLOTS = 64
 _NAME = re.compile(r"(/[A-Za-z_][A-Za-z0-9_]*)+|/")
@@ -82,9 +84,12 @@ class ROS2Params:
     (``cmd_wrench``, body frame) | ``"thrusts"`` (``cmd_thrusts``, N); timeout: s of wall clock to
     wait for each command (and for the node to appear); frames: ``"ros"`` (REP 103/105: map ENU,
     base_link FLU) | ``"ned"`` (map_ned, base_link_frd); realtime: pace the run by the wall
-    clock; domain_id: the ROS domain (None: ``ROS_DOMAIN_ID``, else 0)."""
+    clock; domain_id: the ROS domain (None: ``ROS_DOMAIN_ID``, else 0). The namespace's default
+    is ``$UVDP_ROS2_NAMESPACE`` or ``/uvdp``: a ``ros2`` row of ``compare``/``suite``/``sweep`` on
+    another controller's scenario starts from the defaults (the derive rule), so that is where
+    its namespace is set."""
 
-    namespace: str = "/uvdp"
+    namespace: str = field(default_factory=lambda: os.environ.get(NAMESPACE_ENV) or "/uvdp")
     command: str = "wrench"
     timeout: float = 5.0
     frames: str = "ros"
