@@ -5,10 +5,14 @@
 MODE: ``stop`` — answer K odom messages with a zero wrench, then stay silent (a node that hangs);
 ``exit`` — the same, then exit (a node that dies); ``size`` — answer on cmd_thrusts with N values
 (a wrong size when N is not the model's thruster count) from the first message; ``nan`` — a
-zero wrench K times, then one with a NaN force.
+zero wrench K times, then one with a NaN force; ``record`` — a zero wrench to every odom, and
+every sensor message received (topics ``imu``, ``ahrs``, ``depth``, ``dvl``, ``usbl``) appended
+as a JSON line to the file named by the environment variable UVDP_TEST_RECORD.
 """
 
+import json
 import math
+import os
 import sys
 
 import rclpy
@@ -50,6 +54,39 @@ def main():
         pub.publish(out)
 
     node.create_subscription(Odometry, "odom", on_odom, q)
+    if mode == "record":
+        from geometry_msgs.msg import PoseWithCovarianceStamped, TwistWithCovarianceStamped
+        from sensor_msgs.msg import FluidPressure, Imu
+
+        log = open(os.environ["UVDP_TEST_RECORD"], "a")  # noqa: SIM115
+
+        def v3(v):
+            return [v.x, v.y, v.z]
+
+        def values(topic, m):
+            if topic == "imu":
+                return v3(m.linear_acceleration) + v3(m.angular_velocity)
+            if topic == "ahrs":
+                o = m.orientation
+                return [o.x, o.y, o.z, o.w]
+            if topic == "depth":
+                return [m.fluid_pressure]
+            if topic == "dvl":
+                return v3(m.twist.twist.linear)
+            return v3(m.pose.pose.position)
+
+        def recorder(topic):
+            def cb(m):
+                st = m.header.stamp
+                log.write(json.dumps([topic, st.sec, st.nanosec, values(topic, m)]) + "\n")
+                log.flush()
+
+            return cb
+
+        for topic, cls in (("imu", Imu), ("ahrs", Imu), ("depth", FluidPressure),
+                           ("dvl", TwistWithCovarianceStamped),
+                           ("usbl", PoseWithCovarianceStamped)):  # fmt: skip
+            node.create_subscription(cls, topic, recorder(topic), QoSProfile(depth=100))
     try:
         rclpy.spin(node)
     except (SystemExit, KeyboardInterrupt, rclpy.executors.ExternalShutdownException):

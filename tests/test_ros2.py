@@ -11,6 +11,7 @@ import math
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -341,3 +342,54 @@ def test_sensor_messages_by_hand():
     m = rm.Messages("ros").sensor(imu, 0.1, [0.0, 0.0, -9.81, 0.1, 0.2, 0.3], [True] * 6)
     assert m.header.frame_id == "imu_link" and m.linear_acceleration.z == 9.81  # REP 145: +g up
     assert (m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z) == (0.1, -0.2, -0.3)
+
+
+def test_live_sensor_messages_are_the_measurement_tables(ros, tmp_path):
+    """A navigation run with the bridge: the node receives every valid sample that became
+    available before the last control step, once, with its time of validity as stamp and the
+    table's value in ROS frames — across a chunk boundary (the logs are flushed between chunks)."""
+    from uvdp_mj.simulation import assembly
+
+    text = NAV.read_text().replace("[reference]", USBL + "\n[reference]", 1)
+    own = '[controller]\nname = "pid"\npreset = "default"'
+    assert own in text
+    scen = tmp_path / "nav.toml"
+    scen.write_text(text.replace(own, '[controller]\nname = "ros2"'))
+    rec = tmp_path / "received.jsonl"
+    ros["env"]["UVDP_TEST_RECORD"] = str(rec)
+    ros["start"](NODES, "record", "0")
+    sets = ["scenario.duration=3.0", "expect={}", *ros["sets"]]
+    scn = uvdp_mj.load_scenario(scen, sets)
+    assert 3.0 / scn.sim.timestep > assembly.CHUNK  # the run spans more than one chunk
+    res = sim.run(scn)
+    assert res.status == "ok"
+    time.sleep(0.5)  # the last messages reach the recorder
+    got = {}
+    for line in rec.read_text().splitlines():
+        topic, sec, ns, val = json.loads(line)
+        got.setdefault(topic, []).append((sec + ns * 1e-9, val))
+    t_last = (res.n_steps // round(scn.sim.control_period / scn.sim.timestep)) * (
+        scn.sim.control_period
+    )  # the last control step
+    tables = {m.name: m for m in res.measurements}
+    assert set(got) == set(tables) == {"dvl", "depth", "ahrs", "imu", "usbl"}
+    fr = rf.frames("ros")
+    for name, tab in tables.items():
+        d = {"dvl": 3}.get(tab.kind, tab.valid.shape[1])
+        # the observer's rule: a sample reaches the first control step after the physics step it
+        # was taken at whose t ≥ t_avail (one taken at the last control step, after it, never)
+        due = tab.valid[:, :d].all(axis=1) & (tab.t_avail <= t_last + 1e-9)
+        due &= tab.t_valid < t_last - 1e-9
+        stamps = np.array([t for t, _ in got[name]])
+        np.testing.assert_allclose(np.sort(stamps), tab.t_valid[due], atol=1e-9, err_msg=name)
+        vals = np.array([v for _, v in sorted(got[name], key=lambda x: x[0])])
+        ref = tab.value[due]
+        if tab.kind in ("imu", "dvl"):
+            np.testing.assert_allclose(vals, ref[:, :d] * [1, -1, -1, 1, -1, -1][:d], atol=1e-12)
+        elif tab.kind == "depth":
+            np.testing.assert_allclose(vals[:, 0], 101325 + 1025 * 9.81 * ref[:, 0], rtol=1e-12)
+        elif tab.kind == "usbl":
+            np.testing.assert_allclose(vals, ref[:, [1, 0, 2]] * [1, 1, -1], atol=1e-12)
+        else:
+            ang = np.array([rf.eta_from_pose((0, 0, 0), q, fr)[3:] for q in vals])
+            np.testing.assert_allclose(_wrap(ang - ref), 0.0, atol=1e-9)
