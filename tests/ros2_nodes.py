@@ -87,6 +87,7 @@ def main():
                            ("dvl", TwistWithCovarianceStamped),
                            ("usbl", PoseWithCovarianceStamped)):  # fmt: skip
             node.create_subscription(cls, topic, recorder(topic), QoSProfile(depth=100))
+    print("ready", flush=True)  # the test waits for it before it runs
     try:
         rclpy.spin(node)
     except (SystemExit, KeyboardInterrupt, rclpy.executors.ExternalShutdownException):

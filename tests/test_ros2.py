@@ -41,7 +41,8 @@ def ros(monkeypatch):
     """(domain id, namespace, env) of this test alone; started nodes are stopped after it."""
     worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
     w = int(worker[2:]) if worker[2:].isdigit() else 0
-    domain = 120 + 40 * (w % 2) + next(_COUNTER) % 40
+    # 10…89: above 101 a domain's ports fall in Linux's ephemeral range (ROS 2's domain id docs)
+    domain = 10 + 40 * (w % 2) + next(_COUNTER) % 40
     ns = f"/t{os.getpid()}_{next(_COUNTER)}"
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -51,7 +52,9 @@ def ros(monkeypatch):
         cmd = [sys.executable, str(script), *args, "--ros-args", "-r", f"__ns:={ns}"]
         for p in params:
             cmd += ["-p", p]
-        procs.append(subprocess.Popen(cmd, env=env))
+        procs.append(subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, text=True))
+        # its first line once its topics exist: a loaded machine takes seconds to import rclpy
+        assert procs[-1].stdout.readline().strip(), f"{script} did not start"
         return procs[-1]
 
     sets = [f'controller.params.namespace="{ns}"', f"controller.params.domain_id={domain}"]

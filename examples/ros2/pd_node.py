@@ -107,6 +107,8 @@ class PDNode(Node):
 def main():
     rclpy.init()
     node = PDNode()
+    print(f"pd_station_keeping: answering {node.resolve_topic_name('odom')} on "
+          f"{node.resolve_topic_name('cmd_wrench')}", flush=True)  # fmt: skip
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):

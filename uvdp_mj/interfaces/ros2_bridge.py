@@ -18,8 +18,8 @@ the model's order, N; no stamp: one answer per ``odom``). The run is determinist
 the node answers. ``realtime = true`` paces it by the wall clock (t of the run = wall time since
 its start) for a node on wall time or hardware in the loop.
 
-Failures: no node on the command topic (or none subscribed to ``odom``) within ``timeout`` when
-the run is built → ``UvdpInputError`` naming the topic, the namespace and the domain (exit 2,
+Failures: no node on the command topic (or none subscribed to ``odom``) within ``timeout`` (at
+least ``DISCOVERY_WAIT``, 5 s: discovery on a loaded machine) when the run is built → ``UvdpInputError`` naming the topic, the namespace and the domain (exit 2,
 nothing written); no command within ``timeout`` mid-run, a command of the wrong size or with a
 non-finite value → ``ControllerLost`` (the run ends with status ``controller_lost``, its outputs
 up to that step written).
@@ -56,6 +56,10 @@ from uvdp_mj.interfaces import ros_frames as rf
 INSTALL_HINT = "pip install 'uvdp-mj[ros2]'"
 #: the environment variable of the namespace's default (ROS2Params)
 NAMESPACE_ENV = "UVDP_ROS2_NAMESPACE"
+#: s between the first step's resends of odom while no command has come (``_wait_command``)
+RESEND = 0.25
+#: s at least to wait for the node to appear (DDS discovery on a loaded machine takes seconds)
+DISCOVERY_WAIT = 5.0
 #: the most ``{worker}`` slots tried for a free namespace
 MAX_WORKER_SLOTS = 64
 _NAME = re.compile(r"(/[A-Za-z_][A-Za-z0-9_]*)+|/")
@@ -236,11 +240,12 @@ class ROS2Controller(Controller):
     def _wait_for_node(self) -> None:
         """Block until a node publishes the command topic and subscribes to ``odom`` (both
         matched), or raise the input error of a missing node."""
-        deadline = time.monotonic() + self.params.timeout
+        wait = max(self.params.timeout, DISCOVERY_WAIT)
+        deadline = time.monotonic() + wait
         n, odom = self._node, self.topic("odom")
         while time.monotonic() < deadline:
             if self._sub.get_publisher_count() > 0 and self._pub_odom.get_subscription_count() > 0:
-                time.sleep(0.1)  # let the node's side of the match settle before the first step
+                time.sleep(0.2)  # let the node's side of the match settle before the first step
                 return
             time.sleep(0.01)
         have_pub = n.count_publishers(self.cmd_topic) > 0
@@ -252,8 +257,8 @@ class ROS2Controller(Controller):
         self.close()
         raise UvdpInputError(
             f"controller.params: {what} (namespace {self.namespace}, domain {self._domain()}, "
-            f"waited {self.params.timeout:g} s: controller.params.timeout); start the node "
-            "first (docs/tutorials/ros2.md)"
+            f"waited {wait:g} s: controller.params.timeout, at least {DISCOVERY_WAIT:g} s); start "
+            "the node first (docs/tutorials/ros2.md)"
         )
 
     def close(self) -> None:
@@ -291,7 +296,15 @@ class ROS2Controller(Controller):
                 self._sensor_pubs[s.name] = self._node.create_publisher(
                     message_class(SENSOR_TYPES[s.kind]), self.topic(s.name), Q
                 )
+        # a sensor topic the node subscribes to (in the graph) must be matched before the first
+        # sample, or the first samples would be lost (volatile topics)
+        deadline = time.monotonic() + self.params.timeout
+        for name, pub in self._sensor_pubs.items():
+            want = self._node.count_subscribers(self.topic(name))
+            while pub.get_subscription_count() < want and time.monotonic() < deadline:
+                time.sleep(0.005)
         self._nav_on = int(sim.loop.I[L.I_NAV]) == 1
+        self._answered = False  # until the first command: resend (see _wait_command)
         #: per control step (s of wall clock): (publishing, odom sent → command taken)
         self.timing: list[tuple[float, float]] = []
 
@@ -362,14 +375,21 @@ class ROS2Controller(Controller):
             pass
         self._pub_odom.publish(m.odometry(t, obs.eta, obs.nu, std, self._odom))
         t_pub = time.perf_counter()
-        cmd = self._wait_command(t)
+        cmd = self._wait_command(t, resend=self._odom if not self._answered else None)
+        self._answered = True
         t_end = time.perf_counter()
         self.timing.append((t_pub - t_start, t_end - t_pub))
         return cmd
 
-    def _wait_command(self, t: float) -> np.ndarray:
+    def _wait_command(self, t: float, resend=None) -> np.ndarray:
+        """The command of the step at t, or ControllerLost after ``timeout``. ``resend``: the
+        first step's odom, sent again every RESEND s until a command comes (wrench only: its
+        stamp makes a second answer harmless) — the node's publisher may not have matched this
+        subscription yet when it answers the very first message, and that answer is lost."""
         want = rf.stamp(t)
-        deadline = time.monotonic() + self.params.timeout
+        now = time.monotonic()
+        deadline = now + self.params.timeout
+        again = now + RESEND if resend is not None and self.command == "wrench" else math.inf
         ws, sub = self._ws, self._sub
         while True:
             msg = self._take()
@@ -387,9 +407,12 @@ class ROS2Controller(Controller):
                     f"(controller.params.timeout) at t = {t:.6g} s (namespace {self.namespace}, "
                     f"domain {self._domain()})"
                 )
+            if time.monotonic() >= again:
+                self._pub_odom.publish(resend)
+                again = time.monotonic() + RESEND
             ws.clear_entities()
             ws.add_subscription(sub.handle)
-            ws.wait(int(min(left, 0.1) * 1e9))
+            ws.wait(int(min(left, 0.05) * 1e9))
 
     def _check(self, cmd: np.ndarray, t: float) -> np.ndarray:
         n = 6 if self.command == "wrench" else self.n_thrusters
