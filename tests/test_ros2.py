@@ -142,6 +142,29 @@ def test_node_lost_mid_run_keeps_the_outputs_up_to_that_step(ros, tmp_path, caps
     assert s["n_steps"] == 1500
 
 
+def test_thrusts_in_the_model_order(ros, tmp_path):
+    """command = "thrusts": 8 values (rov6dof's thrusters) are applied as given (zero here)."""
+    ros["start"](NODES, "size", "0", "8")
+    out = tmp_path / "run"
+    rc = main(["run", str(SCEN), "--out", str(out), *sum((["--set", s] for s in ros["sets"]), []),
+               "--set", 'controller.params.command="thrusts"', "--set", "scenario.duration=0.5"])  # fmt: skip
+    s = json.loads((out / "summary.json").read_text())
+    ts = uvdp_mj.load_timeseries(out, ["thrust_cmd", "t"])
+    assert rc == 0 and s["run_status"] == "ok" and ts["t"][-1] == pytest.approx(0.5)
+    assert np.all(ts["thrust_cmd"] == 0.0)
+
+
+def test_realtime_paces_the_run_by_the_wall_clock(ros):
+    """realtime = true: the run takes at least its simulated time (lockstep does not)."""
+    _pd_node(ros)
+    scn = uvdp_mj.load_scenario(
+        SCEN, ["scenario.duration=1.0", "controller.params.realtime=true", *ros["sets"]]
+    )
+    t0 = time.monotonic()
+    res = sim.run(scn)
+    assert res.status == "ok" and time.monotonic() - t0 >= 1.0 - 0.011  # the last step: t = 1
+
+
 def test_command_of_the_wrong_size(ros, tmp_path):
     ros["start"](NODES, "size", "0", "3")
     out = tmp_path / "run"
@@ -324,6 +347,27 @@ def test_bag_of_a_navigation_run_reads_back_equal_to_the_series(tmp_path):
         counts = {c.topic: c.msgcount for c in r.connections}
         assert counts == {k: len(v) for k, v in bag.items()}
         assert r.duration > 0
+
+
+def test_bag_of_a_tethered_run_carries_the_tension(tmp_path):
+    """uvdp export RUN_DIR --rosbag on a run without a bag: tether_tension in the world frame
+    (ENU) equal to the series, frames "ned" on request (no conversion)."""
+    out = tmp_path / "run"
+    rc = main(["run", str(ROOT / "scenarios" / "tether" / "bluerov2_tether_pid.toml"), "--out",
+               str(out), "--set", "scenario.duration=0.3", "--set", "expect={}",
+               "--set", "output.decimation=20"])  # fmt: skip
+    assert rc == 0 and not (out / "rosbag").exists()
+    ts = uvdp_mj.load_timeseries(out)
+    for frames, conv in (("ros", lambda f: f[:, [1, 0, 2]] * [1, 1, -1]), ("ned", lambda f: f)):
+        assert main(["export", str(out), "--rosbag", "--frames", frames]) == 0
+        bag = _bag_messages(out / "rosbag")
+        got = np.array(
+            [[m.vector.x, m.vector.y, m.vector.z] for _, m in bag["/uvdp/tether_tension"]]
+        )
+        assert np.abs(ts["tether_tension"]).max() > 0
+        np.testing.assert_allclose(got, conv(ts["tether_tension"]), atol=1e-12)
+        frame = {m.header.frame_id for _, m in bag["/uvdp/tether_tension"]}
+        assert frame == {"map" if frames == "ros" else "map_ned"}
 
 
 def test_sensor_messages_by_hand():
