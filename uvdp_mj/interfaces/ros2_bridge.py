@@ -459,6 +459,9 @@ def bench(path, sets=(), repeats: int = 3) -> dict:
             "publish_us": _pct(tm[:, 0]), "roundtrip_us": _pct(tm[:, 1]),
             "step_us": _pct(tm.sum(axis=1)),
             "bridge_share": float(tm.sum() / wall) if wall > 0 else None,
+            # this process's CPU time (physics + bridge; not the node's): on a loaded machine the
+            # steadier figure
+            "cpu_time": res.cpu_time, "cpu_per_control_step_us": 1e6 * res.cpu_time / max(len(tm), 1),
         })  # fmt: skip
     best = sorted(runs, key=lambda r: r["realtime_factor"])[len(runs) // 2]
     return {
@@ -496,4 +499,6 @@ def format_bench(b: dict) -> str:
         f"  round trip        {us(r['roundtrip_us'])}  (odom sent → command taken)",
         f"  publishing        {us(r['publish_us'])}  (clock, sensors, truth, reference, odom)",
         f"  bridge share      {100 * r['bridge_share']:.0f} % of the wall time (the rest: physics)",
+        f"  CPU, this process {r['cpu_per_control_step_us']:.0f} µs per control step "
+        f"({r['sim_time'] / r['cpu_time']:.1f}x real time on its CPU alone; the node's not counted)",
     ])  # fmt: skip
