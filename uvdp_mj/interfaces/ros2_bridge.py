@@ -38,6 +38,7 @@ is a one-line input error saying how to install it.
 from __future__ import annotations
 
 import atexit
+import dataclasses
 import fcntl
 import math
 import os
@@ -209,6 +210,8 @@ class ROS2Controller(Controller):
         from uvdp_mj.interfaces.ros_messages import Messages, message_class
 
         self._claim_namespace()
+        if self.namespace != self.params.namespace:  # the {worker} slot taken: summary.json says it
+            self.params = dataclasses.replace(self.params, namespace=self.namespace)
         self.msgs = Messages(self.params.frames)
         self._ctx = Context()
         rclpy.init(context=self._ctx, domain_id=self._domain())
