@@ -440,3 +440,18 @@ def test_live_sensor_messages_are_the_measurement_tables(ros, tmp_path):
         else:
             ang = np.array([rf.eta_from_pose((0, 0, 0), q, fr)[3:] for q in vals])
             np.testing.assert_allclose(_wrap(ang - ref), 0.0, atol=1e-9)
+
+
+def test_bench_reports_the_round_trip(ros, capsys):
+    """uvdp bench on a ros2 scenario: per control step round trip and publishing, the
+    real-time factor (reported, not asserted on its value)."""
+    _pd_node(ros)
+    rc = main(["bench", str(SCEN), "--repeats", "1", "--json", "--set", "scenario.duration=0.5",
+               *sum((["--set", s] for s in ros["sets"]), [])])  # fmt: skip
+    b = json.loads(capsys.readouterr().out)
+    r = b["median_run"]
+    assert rc == 0 and r["status"] == "ok" and b["control_rate_hz"] == 100
+    assert r["control_steps"] == 51  # t = 0, 0.01, …, 0.5
+    assert r["realtime_factor"] == pytest.approx(r["sim_time"] / r["wall_time"])
+    assert 0 < r["roundtrip_us"]["median"] <= r["roundtrip_us"]["max"]
+    assert 0 < r["bridge_share"] <= 1 and b["namespace"] == ros["ns"]
