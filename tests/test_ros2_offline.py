@@ -104,11 +104,12 @@ def test_ros2_controller_without_the_extra_says_how_to_install(monkeypatch, tmp_
         lambda name, *a: None if name.split(".")[0] in ("rclpy", "rosbags") else real(name, *a),
     )
     out = tmp_path / "run"
-    scen = "examples/ros2/station_keeping.toml"
+    root = __import__("pathlib").Path(__file__).resolve().parents[1]
+    scen = str(root / "examples" / "ros2" / "station_keeping.toml")
     assert main(["run", scen, "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "pip install 'uvdp-mj[ros2]'" in err[0] and "ros2" in err[0]
-    assert main(["run", "scenarios/pid_station_keeping.toml", "--out", str(out),
+    assert main(["run", str(root / "scenarios" / "pid_station_keeping.toml"), "--out", str(out),
                  "--set", "output.rosbag=true"]) == 2  # fmt: skip
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "output.rosbag" in err[0] and "pip install 'uvdp-mj[ros2]'" in err[0]
