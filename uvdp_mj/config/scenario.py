@@ -980,11 +980,24 @@ class OutputConfig(_Model):
     z_lambda: Real(gt=0, le=1e3) | None = key(
         "λ of the recorded z = ė + λe", "1/s", None, default_text="the controller's λ"
     )
+    # [t0, t1] (s) of the steady-state block of summary.json (metrics.steady_state): the
+    # station-keeping statistics (watch circle, heading band, per-DOF RMS and max) over it
+    steady_state_window: Vec(Time, 2) | None = key(
+        "the steady-state statistics' window [t0, t1] (t0 < t1 ≤ scenario.duration)", "s", None,
+        default_text="[the transient's end, scenario.duration]",
+    )  # fmt: skip
     # label → overrides (--set syntax) of variants run alongside for the figures and the summary,
     # e.g. {"without compensator" = ["controller.params.use_compensator=false"]}
     compare: Annotated[dict[str, list[str]], Field(max_length=100)] = key(
         'variants run alongside: {label = ["key=value", …]} (--set syntax)', default={}
     )
+
+    @field_validator("steady_state_window")
+    @classmethod
+    def _window_order(cls, v):
+        if v is not None and not v[0] < v[1]:
+            raise ValueError(f"[t0, t1] = [{v[0]:g}, {v[1]:g}] s needs t0 < t1")
+        return v
 
 
 class Scenario(_Model):
@@ -1595,6 +1608,12 @@ def _check_cross_keys(scn: Scenario, file: str) -> None:
         raise UvdpInputError(
             f"{file}: plant.waves.tp: {waves.tp:g} s is too short for sim.timestep = {ts:g} s "
             f"(the highest wave component, 5·ω_p, needs tp ≥ 20·timestep = {20 * ts:g} s)"
+        )
+    win = scn.output.steady_state_window
+    if win is not None and win[1] > duration * (1 + 1e-9):
+        raise UvdpInputError(
+            f"{file}: output.steady_state_window: t1 = {win[1]:g} s is after the end of the run "
+            f"(scenario.duration = {duration:g} s)"
         )
     omega = scn.plant.disturbance.omega
     if omega > math.pi / ts:

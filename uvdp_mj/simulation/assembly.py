@@ -158,6 +158,7 @@ class Assembly:
     eta0: Any = None  #: (6,) m, rad
     nu0: Any = None  #: (6,) m/s, rad/s
     ocean_block: Any = None  #: F's tail (loop.ocean_block)
+    station_block: Any = None  #: after it: the station-keeping block (loop.station_block)
     sea: Any = None
     current: Any = None
     waypoints: Any = None
@@ -329,12 +330,39 @@ def reference(a: Assembly) -> None:
 
 
 def metrics(a: Assembly) -> None:
-    """The settling and z bands of the full-rate metrics, from the overall step."""
+    """The settling and z bands of the full-rate metrics, from the overall step; the
+    station-keeping block (loop.station_accumulate): the steady-state window in steps and each
+    fault's onset step."""
     scn = a.scn
     a.V6[L.V_SETTLE_BAND], a.V6[L.V_Z_BAND] = metric_bands(
         _final_setpoint(scn.reference, a.n_steps * a.h), a.eta0, scn.output.z_tolerance
     )
     a.V6[L.V_LAST_OUT] = a.V6[L.V_LAST_OUT_Z] = -1.0
+    t0, t1 = steady_state_window(scn, a.waypoints)
+    # the steps k with t0 ≤ k·h ≤ t1 (a window after the end: no sample, an empty block)
+    k0 = math.ceil(t0 / a.h - 1e-9)
+    k1 = min(math.floor(t1 / a.h + 1e-9), a.n_steps)
+    # a fault acts from the first step with k·h ≥ at (loop._apply_faults)
+    onsets = [math.ceil(float(f.at) / a.h - 1e-9) for f in scn.plant.faults]
+    a.station_block = L.station_block(k0, k1, onsets)
+
+
+def steady_state_window(scn, waypoints) -> tuple[float, float]:
+    """[t0, t1] (s) of the steady-state statistics: ``output.steady_state_window``, else from the
+    transient's end (metrics.transient_end: the last waypoint switch + the pre-filter's settling
+    time) to the end of the run."""
+    if scn.output.steady_state_window is not None:
+        t0, t1 = scn.output.steady_state_window
+        return float(t0), float(t1)
+    return _transient_end(scn, waypoints), float(scn.scenario.duration)
+
+
+def _transient_end(scn, waypoints) -> float:
+    from uvdp_mj.simulation import metrics as M
+
+    pf = scn.reference.prefilter
+    switches = waypoints[waypoints[:, 0] <= scn.scenario.duration + 1e-12, 0]
+    return M.transient_end(float(switches.max()), pf.zeta_vec(), pf.omega_vec())
 
 
 def thrusters(a: Assembly) -> None:
@@ -453,8 +481,9 @@ def finish(a: Assembly) -> Simulation:
     n_rows = {"memory": n_rows, "stream": min(n_rows, STREAM_ROWS), "none": 0}[a.record]
     layout = L.record_layout(n, n_int, a.TN.shape[1] if I[L.I_TETHER] else 0, bool(I[L.I_NAV]))
     fk = a.fk
+    I[L.I_STATION] = L.F_SIZE + len(a.ocean_block)
     loopdata = L.LoopData(
-        I=I, F=np.concatenate([a.F, a.ocean_block]), V6=a.V6, VN=a.VN,
+        I=I, F=np.concatenate([a.F, a.ocean_block, a.station_block]), V6=a.V6, VN=a.VN,
         M_RB=np.ascontiguousarray(vehicle.M_RB), M_A=np.ascontiguousarray(vehicle.M_A),
         M_inv=np.linalg.inv(vehicle.M_RB + vehicle.M_A), tam=np.ascontiguousarray(vehicle.tam),
         B_eff=a.B_eff, B_pinv=np.ascontiguousarray(a.B_pinv),
@@ -711,11 +740,9 @@ def _health_inputs(scn, vehicle, waypoints, F, I) -> dict:
     inputs (uvdp_mj.simulation.metrics: chatter filter, transient, vehicle length)."""
     from uvdp_mj.simulation import metrics
 
-    pf = scn.reference.prefilter
     h = scn.sim.timestep
     tc = metrics.chatter_time_constant(scn.sim.control_period)
-    switches = waypoints[waypoints[:, 0] <= scn.scenario.duration + 1e-12, 0]
-    t_tr = metrics.transient_end(float(switches.max()), pf.zeta_vec(), pf.omega_vec())
+    t_tr = _transient_end(scn, waypoints)
     F[L.F_LP_ALPHA] = -math.expm1(-h / tc)
     F[L.F_SAT_FRACTION] = metrics.SATURATION_FRACTION
     # the first step after the transient (past the run's end when it never settles: None share)
@@ -724,7 +751,9 @@ def _health_inputs(scn, vehicle, waypoints, F, I) -> dict:
     sn = scn.plant.sensors
     noise = any(v > 0 for v in (sn.position_std, sn.attitude_std, sn.velocity_std))
     return {"chatter_time_constant": tc, "transient_end": t_tr, "vehicle_length": length,
-            "sensor_noise": noise}  # fmt: skip
+            "sensor_noise": noise, "passive_dofs": list(vehicle.passive_dofs),
+            "observer": scn.navigation.observer if scn.navigation is not None else None,
+            "steady_state_window": list(steady_state_window(scn, waypoints))}  # fmt: skip
 
 
 def _tether_arrays(scn, model, vehicle, I, h, eta0, sea, current):

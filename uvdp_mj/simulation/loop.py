@@ -168,6 +168,9 @@ V_E, V_Z, V_IAE, V_ISE, V_SETTLE_BAND, V_Z_BAND, V_LAST_OUT, V_LAST_OUT_Z = _V.t
     "metrics", "E Z IAE ISE SETTLE_BAND Z_BAND LAST_OUT LAST_OUT_Z"
 )
 V_ISE_RAMP = _V.take("metrics", "ISE_RAMP")
+# the station-keeping block (station_accumulate; metrics.steady_state, metrics.fault_recovery): its
+# offset in F (after the ocean block; station_block builds it)
+I_STATION = _I.take("metrics", "STATION")
 # health (assembly.health; uvdp_mj.simulation.metrics.health): the first physics step after the
 # transient; the low-pass coefficient a = 1 − exp(−h/T_c) of the chatter filter, the total
 # variation of the low-passed thrust, the steps after the transient with any thruster at a limit,
@@ -208,6 +211,122 @@ SLOTS = {"I": _I, "F": _F, "V6": _V, "VN": _N}
 # the sea state: the N wave components (ocean.Sea.args) amp, omega, k, cos β, sin β, phase (N each),
 # then the Gauss–Markov current's parameters (2 × 6, ocean.Current.params, row-major) and its
 # state [V_c, β_c] (2). ocean_block() builds it.
+
+# F[I[I_STATION]:] is the station-keeping block (station_block; its length depends on the faults):
+# the steady-state window's first and last step, the histograms' bins (lowest edge, log of the
+# bin ratio, count), the number of faults, the window's sample count, Σe² and max |e| per DOF of
+# e = y_d − η (SI, rad, attitude wrapped), the largest horizontal distance (m) and |heading
+# error| (deg); then per fault (FR_*) and the two histograms (horizontal distance in m,
+# |heading error| in deg: HIST_BINS bins each)
+SB_K0, SB_K1, SB_LO, SB_LOGR, SB_NB, SB_NF, SB_N = 0, 1, 2, 3, 4, 5, 6
+SB_SSE, SB_MAX, SB_DMAX, SB_PMAX, SB_FAULTS = 7, 13, 19, 20, 21
+# per fault: its onset step, the pre-fault watch circle's p95 (m; NaN: no pre-fault sample), the
+# peak horizontal distance after it, the last step outside that p95 (−1: never), the steps after
+# it and their Σe² per DOF
+FR_K, FR_R95, FR_PEAK, FR_LAST, FR_N, FR_SSE, FR_SIZE = 0, 1, 2, 3, 4, 5, 11
+#: the histograms: bin 0 holds [0, HIST_LO), bin b ≥ 1 holds [HIST_LO·r^(b−1), HIST_LO·r^b) with
+#: r = HIST_RATIO (a relative resolution of 0.5 %), the last bin everything above (≥ 10⁴ m or deg)
+HIST_LO, HIST_RATIO = 1.0e-4, 1.005
+HIST_BINS = 2 + math.ceil(math.log(1.0e4 / HIST_LO) / math.log(HIST_RATIO))
+
+
+def station_block(k0: int, k1: int, fault_steps) -> np.ndarray:
+    """The station-keeping block of F (see SB_*): the window [k0, k1] (steps) and the onset step of
+    each fault (any order; an onset after the run never happens)."""
+    nf = len(fault_steps)
+    b = np.zeros(SB_FAULTS + nf * FR_SIZE + 2 * HIST_BINS)
+    b[SB_K0], b[SB_K1] = k0, k1
+    b[SB_LO], b[SB_LOGR], b[SB_NB], b[SB_NF] = HIST_LO, math.log(HIST_RATIO), HIST_BINS, nf
+    for i, kf in enumerate(fault_steps):
+        r = SB_FAULTS + i * FR_SIZE
+        b[r + FR_K], b[r + FR_R95], b[r + FR_LAST] = kf, math.nan, -1.0
+    return b
+
+
+@njit(cache=True)
+def hist_quantile(hist, n, p, lo, logr, vmax):
+    """The p-quantile of the n samples binned in ``hist`` (the inverted CDF: the smallest value
+    with a share ≥ p of the samples at or below it) as its bin's upper edge, at most vmax (the
+    exact largest sample): never below the exact quantile, at most a factor HIST_RATIO (or
+    HIST_LO) above it. NaN without samples."""
+    if n <= 0:
+        return math.nan
+    target = math.ceil(p * n - 1e-9)
+    if target < 1:
+        target = 1
+    c = 0.0
+    for b in range(hist.shape[0]):
+        c += hist[b]
+        if c >= target:
+            edge = lo if b == 0 else lo * math.exp(b * logr)
+            if b == hist.shape[0] - 1:
+                edge = vmax
+            return min(edge, vmax)
+    return vmax
+
+
+@njit(cache=True)
+def _hist_bin(v, lo, logr, nb):
+    if not v >= lo:
+        return 0
+    b = 1 + int(math.log(v / lo) / logr)
+    return b if b < nb else nb - 1
+
+
+@njit(cache=True)
+def station_accumulate(k, I, F, V6):
+    """The station-keeping accumulators of step k (every physics step k = 0 … N, never decimated;
+    uvdp_mj.simulation.metrics.steady_state and fault_recovery): the error from the set-point
+    e = y_d − η (attitude wrapped), its horizontal distance d = √(e_x² + e_y²) and |e_ψ|.
+
+    Each fault from its onset step on: at the onset the p95 of d over the steady-state window's
+    samples so far (the watch circle before the fault), then the peak d, the last step with d
+    outside that p95, and Σe² per DOF. Inside the window [k0, k1]: Σe², max |e| per DOF, max d,
+    max |e_ψ|, and the histograms of d (m) and |e_ψ| (deg)."""
+    o = I[I_STATION]
+    nb = int(F[o + SB_NB])
+    lo = F[o + SB_LO]
+    logr = F[o + SB_LOGR]
+    hd = o + SB_FAULTS + int(F[o + SB_NF]) * FR_SIZE
+    hp = hd + nb
+    ex = V6[V_YD, 0] - V6[V_ETA, 0]
+    ey = V6[V_YD, 1] - V6[V_ETA, 1]
+    d = math.sqrt(ex * ex + ey * ey)
+    for f in range(int(F[o + SB_NF])):
+        r = o + SB_FAULTS + f * FR_SIZE
+        if k < F[r + FR_K]:
+            continue
+        if k == F[r + FR_K]:
+            F[r + FR_R95] = hist_quantile(F[hd : hd + nb], F[o + SB_N], 0.95, lo, logr,
+                                          F[o + SB_DMAX])  # fmt: skip
+        if d > F[r + FR_PEAK]:
+            F[r + FR_PEAK] = d
+        if not d <= F[r + FR_R95]:
+            F[r + FR_LAST] = k
+        F[r + FR_N] += 1.0
+        for i in range(6):
+            e = V6[V_YD, i] - V6[V_ETA, i]
+            if i >= 3:
+                e = wrap_angle(e)
+            F[r + FR_SSE + i] += e * e
+    if k < F[o + SB_K0] or k > F[o + SB_K1]:
+        return
+    F[o + SB_N] += 1.0
+    for i in range(6):
+        e = V6[V_YD, i] - V6[V_ETA, i]
+        if i >= 3:
+            e = wrap_angle(e)
+        F[o + SB_SSE + i] += e * e
+        if abs(e) > F[o + SB_MAX + i]:
+            F[o + SB_MAX + i] = abs(e)
+    ep = abs(wrap_angle(V6[V_YD, 5] - V6[V_ETA, 5])) * (180.0 / math.pi)
+    if d > F[o + SB_DMAX]:
+        F[o + SB_DMAX] = d
+    if ep > F[o + SB_PMAX]:
+        F[o + SB_PMAX] = ep
+    F[hd + _hist_bin(d, lo, logr, nb)] += 1.0
+    F[hp + _hist_bin(ep, lo, logr, nb)] += 1.0
+
 
 # status codes (ST_OBSERVER: the observer's estimate is not finite; ST_NAV: the navigation
 # block's own status, a missing refill or a full queue)
@@ -590,6 +709,7 @@ def post_control(
         V6[V_PREV_TAU, i] = V6[V_TAU_CMD, i]
     if ok:
         motion_metrics(k, F[F_DT], F[F_LAM], V6)
+        station_accumulate(k, I, F, V6)
         if F[F_WAVE_RAMP] > 0.0 and (k + 1e-9) * F[F_DT] >= F[F_WAVE_RAMP]:
             # the RMS after the sea's start-up ramp (rectangle rule from the ramp's end on)
             for i in range(6):

@@ -331,6 +331,9 @@ def compute_metrics(result, z_tolerance: float = 0.01) -> dict[str, Any]:
             m.update(_recorded_motion_metrics(result, t, T, step, z_tolerance))
     m.update(_thrust_metrics(result))
     m["health"] = health(result, m["final_pose_error"] if n else None, m.get("step"))
+    station = (result.accum or {}).get("station")
+    if station is not None:
+        m["steady_state"] = steady_state(result, station)
     m["n_steps"] = int(result.n_steps)
     m["n_samples"] = n if getattr(result, "n_rows", None) is None else int(result.n_rows)
     m["sim_time"] = float(t[-1]) if n else 0.0
@@ -341,6 +344,118 @@ def compute_metrics(result, z_tolerance: float = 0.01) -> dict[str, Any]:
     m["cpu_time"] = cpu
     m["steps_per_cpu_second"] = result.n_steps / cpu if cpu > 0 else None
     return m
+
+
+# -- station keeping ------------------------------------------------------------------------------
+#: the steady-state percentiles' relative resolution: the histogram's bin ratio − 1 (loop.HIST_RATIO;
+#: a percentile is its bin's upper edge: at most 0.5 % above the exact one, never below it; values
+#: below loop.HIST_LO = 0.1 mm or 1e-4 deg share one bin)
+PERCENTILE_RESOLUTION = 0.005
+
+
+def _percentile(hist, n, p, station, vmax) -> float | None:
+    from uvdp_mj.simulation.loop import hist_quantile
+
+    if n <= 0:
+        return None
+    return float(hist_quantile(np.asarray(hist, float), float(n), p, station["hist_lo"],
+                               station["hist_logr"], float(vmax)))  # fmt: skip
+
+
+def steady_state(result, station: dict) -> dict[str, Any]:
+    """The steady-state block (DESIGN.md §10) from the loop's full-rate station-keeping
+    accumulators (loop.station_accumulate: every physics step in the window, never decimated).
+
+    e = y_d − η, the error from the set-point (attitude wrapped): ``rms`` sqrt(Σe²/N) and ``max``
+    max |e| per DOF over the N steps of ``window`` [t0, t1] (s; ``output.steady_state_window``, by
+    default from the transient's end, ``health.transient_end``, to the end of the run), m and deg;
+    ``watch_circle`` the 50th and 95th percentiles and the max of the horizontal distance
+    √(e_x² + e_y²) (m); ``heading_band`` the 95th percentile and the max of |e_ψ| (deg). The
+    percentiles come from a fixed histogram in the loop (memory independent of the duration):
+    the inverted-CDF percentile's bin's upper edge, at most PERCENTILE_RESOLUTION (0.5 %) above
+    the exact one (never below). ``passive_dofs``: the vehicle's passive DOFs (e.g. the standard
+    BlueROV2's pitch), reported in rms and max but left out of every verdict and tolerance.
+    All None when no step fell in the window (it starts after the run ended or diverged)."""
+    hin = getattr(result, "health_inputs", None) or {}
+    n = int(station["steps"])
+    deg = np.r_[np.ones(3), np.full(3, 180.0 / math.pi)]
+    win = hin.get("steady_state_window") or [station["k0"] * result.timestep,
+                                              station["k1"] * result.timestep]  # fmt: skip
+    out: dict[str, Any] = {
+        "window": [float(win[0]), float(win[1])],
+        "samples": n,
+        "rms": np.sqrt(np.asarray(station["sse"]) / n) * deg if n else [None] * 6,
+        "max": np.asarray(station["max"]) * deg if n else [None] * 6,
+        "watch_circle": {
+            "p50": _percentile(station["distance_hist"], n, 0.50, station, station["distance_max"]),
+            "p95": _percentile(station["distance_hist"], n, 0.95, station, station["distance_max"]),
+            "max": station["distance_max"] if n else None,
+        },
+        "heading_band": {
+            "p95": _percentile(station["heading_hist"], n, 0.95, station, station["heading_max"]),
+            "max": station["heading_max"] if n else None,
+        },
+        "passive_dofs": list(hin.get("passive_dofs") or []),
+        "percentile_resolution": PERCENTILE_RESOLUTION,
+    }
+    return out
+
+
+def fault_recovery(result, station: dict, index: int) -> dict[str, Any]:
+    """The recovery of fault ``index`` (scenario order; DESIGN.md §10 ``faults[i].recovery``) from
+    the loop's full-rate accumulators (loop.station_accumulate), from the fault's onset step t_f
+    (the first step at or after its ``at``) to the end of the run:
+
+    ``peak_error`` the largest horizontal distance from the set-point (m); ``recovery_time`` the
+    time from t_f after which the horizontal distance stays within ``pre_fault_p95`` (the watch
+    circle's p95 over the steady-state window's steps before the fault), 0 if it never left it,
+    None if it is outside at the end, if it held less than MIN_DWELL (1 s) before the end, if the
+    run diverged, or if no steady-state step precedes the fault (a fault inside the transient:
+    no watch circle of before); ``rms_after`` sqrt(Σe²/N) per DOF of e = y_d − η over those steps
+    (m, deg). All None for a fault that never happens (at or after the end)."""
+    f = station["faults"][index]
+    h = float(result.timestep)
+    k_end = int(result.n_steps)
+    n = int(f["steps"])
+    deg = np.r_[np.ones(3), np.full(3, 180.0 / math.pi)]
+    r95 = f["r95"] if math.isfinite(f["r95"]) else None
+    out: dict[str, Any] = {
+        "onset": f["onset_step"] * h,
+        "pre_fault_p95": r95,
+        "peak_error": f["peak"] if n else None,
+        "recovery_time": None,
+        "rms_after": np.sqrt(np.asarray(f["sse"]) / n) * deg if n else None,
+    }
+    if n and r95 is not None and result.status == "ok":
+        last = f["last_out"]
+        if last < 0:
+            out["recovery_time"] = 0.0
+        else:
+            t_in = (last + 1) * h
+            if last < k_end and k_end * h - t_in >= MIN_DWELL:
+                out["recovery_time"] = t_in - f["onset_step"] * h
+    return out
+
+
+def fault_entries(result, scenario) -> list[dict[str, Any]]:
+    """summary.json ``faults``: one entry per [[plant.faults]] (scenario order: ``index``) with
+    its thruster, kind, ``at`` (s) and ``recovery`` (``fault_recovery``)."""
+    station = (result.accum or {}).get("station")
+    out = []
+    for i, f in enumerate(scenario.plant.faults):
+        entry = {"index": i, "thruster": f.thruster, "kind": f.kind, "at": float(f.at)}
+        if station is not None and i < len(station["faults"]):
+            entry["recovery"] = fault_recovery(result, station, i)
+        out.append(entry)
+    return out
+
+
+def holds_station(scenario) -> bool:
+    """Whether a scenario holds station: a constant set-point (``reference.setpoint``, or one
+    waypoint). Compare and the leaderboard rank such a scenario on its watch circle (the
+    steady-state p95), a tracking one on the IAE."""
+    ref = scenario.reference
+    return ref.setpoint is not None or len(ref.waypoints or []) <= 1
 
 
 # -- health ---------------------------------------------------------------------------------------
@@ -422,7 +537,46 @@ def health_tolerance(step, length: float | None) -> np.ndarray:
 NEES_LIMIT = 27.877
 
 
-def estimate_health(acc: dict[str, Any]) -> dict[str, Any] | None:
+#: a sensor whose share of fixes refused by the observer's gate exceeds this is warned of
+REJECTED_WARN_SHARE = 0.10
+
+
+def sensor_health(tables, observer: str | None, t_end: float) -> dict[str, dict[str, Any]]:
+    """``health.estimate.sensors`` (DESIGN.md §10): per sensor (its name) the counts of its samples
+    over the run, from its measurement table (``Result.measurements``, the ``measurements/``
+    Parquet files): ``received`` every sample the sensor produced; ``lost`` those with no valid
+    channel (a dropout, an outage, out of range or without bottom lock); ``rejected`` those the
+    observer's χ² gate refused (the table's ``gate`` = 0); ``used`` those the observer took: the
+    EKF's fused samples (``gate`` = 1), and for a sample without an innovation (the EKF's IMU,
+    every sensor of the passive observer) a valid one available by the end; 0 for the truth
+    observer (it takes none). ``rejected_share`` = rejected / received. What is left over
+    (received − used − rejected − lost) was still pending at the end or older than the EKF's
+    replay buffer."""
+    out: dict[str, dict[str, Any]] = {}
+    for m in tables or []:
+        n = len(m.t_valid)
+        valid = np.asarray(m.valid, bool).reshape(n, -1)
+        lost = ~valid.any(axis=1) if n else np.zeros(0, bool)
+        gate = np.asarray(m.extra.get("gate", np.full(n, -3)))
+        rejected = int(np.count_nonzero(gate == 0))
+        if observer == "truth" or observer is None:
+            used = 0
+        elif np.any(gate >= 0) or (observer == "ekf" and m.kind != "imu"):
+            used = int(np.count_nonzero(gate == 1))
+        else:  # no innovation: the observer takes every valid sample it is given
+            used = int(np.count_nonzero(~lost & (np.asarray(m.t_avail) <= t_end + 1e-9)))
+        out[m.name] = {
+            "kind": m.kind,
+            "received": n,
+            "used": used,
+            "rejected": rejected,
+            "lost": int(np.count_nonzero(lost)),
+            "rejected_share": rejected / n if n else None,
+        }
+    return out
+
+
+def estimate_health(acc: dict[str, Any], sensors=None, observer: str | None = None):
     """The estimate's health of a [navigation] run from the loop's full-rate accumulators
     (loop.estimate_accumulate), over the whole run — a filter overconfident in a manoeuvre is
     unhealthy even if the manoeuvre is the reference's transient; None without [navigation].
@@ -437,6 +591,7 @@ def estimate_health(acc: dict[str, Any]) -> dict[str, Any] | None:
     """
     if "estimate_steps" not in acc:
         return None
+    sensors = sensors or {}
     n = acc["estimate_steps"]
     sse = np.asarray(acc["estimate_sse"], float)
     rms = np.sqrt(sse / n) if n > 0 else np.full(6, np.nan)
@@ -450,7 +605,23 @@ def estimate_health(acc: dict[str, Any]) -> dict[str, Any] | None:
     elif bad:
         reason = f"the EKF's covariance was not positive definite at {bad} control steps"
     elif nees is not None and nees > NEES_LIMIT:
-        reason = f"NEES mean {nees:.3g} > {NEES_LIMIT:g} (overconfident)"
+        reason = f"NEES mean {nees:.3g} ≫ {NEES_LIMIT:g}: the filter is overconfident"
+    refused = [
+        f"{name}: {100 * v['rejected_share']:.0f} % rejected"
+        for name, v in sensors.items()
+        if v.get("rejected_share") is not None and v["rejected_share"] > REJECTED_WARN_SHARE
+    ]
+    if reason is not None and nees is not None and nees > NEES_LIMIT and finite and not bad:
+        # the likely cause: its covariance is smaller than its error, so its gate refuses fixes
+        # that disagree with it (most often in manoeuvres, where the prediction is worst)
+        reason += (
+            " (its covariance is smaller than its error; its χ² gate refuses the fixes that "
+            "disagree with it, most in manoeuvres)"
+            if refused
+            else " (its covariance is smaller than its error)"
+        )
+    if refused and reason is not None:
+        reason = ", ".join(refused) + "; " + reason
 
     def listed(v):
         return [float(x) if math.isfinite(x) else None for x in v]
@@ -462,7 +633,9 @@ def estimate_health(acc: dict[str, Any]) -> dict[str, Any] | None:
         "nees_limit": NEES_LIMIT,
         "unhealthy": reason is not None,
         "reason": reason,
+        "observer": observer,
         "steps": int(n),
+        "sensors": sensors,
     }
 
 
@@ -487,15 +660,34 @@ def health(result, final_pose_error, step) -> dict[str, Any]:
         share, per = None, None
     length = hin.get("vehicle_length")
     tol = health_tolerance(step if step is not None else np.zeros(6), length)
+    observer = hin.get("observer")
+    sensors = (
+        sensor_health(getattr(result, "measurements", None), observer,
+                      float(result.n_steps) * float(result.timestep))
+        if "estimate_steps" in acc else None
+    )  # fmt: skip
+    est = estimate_health(acc, sensors, observer)
+    sigma = estimate_sigma(result, est)
+    if sigma is not None:  # the controller holds η̂, not η: it cannot do better than η̂'s error
+        tol = tol + 3.0 * sigma
+    passive = set(hin.get("passive_dofs") or [])
+    judged = [j for j, name in enumerate(DOF_NAMES) if name not in passive]
     fe = final_pose_error
     within = (
         result.status == "ok"
         and fe is not None
-        and all(v is not None and math.isfinite(v) for v in fe)
-        and bool(np.all(np.abs(np.asarray(fe, float)) <= tol))
+        and all(fe[j] is not None and math.isfinite(fe[j]) for j in judged)
+        and all(abs(float(fe[j])) <= tol[j] for j in judged)
     )
+    unit = ("m", "m", "m", "deg", "deg", "deg")
+    outside = [
+        f"{DOF_NAMES[j]} {float(fe[j]):.3g} > {tol[j]:.3g} {unit[j]}"
+        for j in judged
+        if fe is not None and fe[j] is not None and not abs(float(fe[j])) <= tol[j]
+    ]
     return {
         "chatter": bool(index is not None and math.isfinite(index) and index > CHATTER_THRESHOLD),
+        "outside_tolerance": outside,
         "chatter_index": index,
         "saturation_share": share,
         "within_tolerance": bool(within),
@@ -505,10 +697,30 @@ def health(result, final_pose_error, step) -> dict[str, Any]:
         "transient_end": hin.get("transient_end"),
         "saturation_share_per_thruster": per,
         "tolerance": tol,
+        "tolerance_estimate_3sigma": None if sigma is None else 3.0 * sigma,
+        "passive_dofs": sorted(passive, key=DOF_NAMES.index),
         "vehicle_length": length,
         "sensor_noise": hin.get("sensor_noise"),
-        "estimate": estimate_health(acc),
+        "estimate": est,
     }
+
+
+def estimate_sigma(result, est: dict[str, Any] | None) -> np.ndarray | None:
+    """The estimate's 1σ per DOF (m, deg) that ``within_tolerance`` adds 3× of on a [navigation]
+    run: the larger of the RMS of η̂ − η over the run (``health.estimate``: what the estimate's
+    error was) and the observer's own final 1σ (its covariance; the ``estimate_std`` of the last
+    recorded row); None without an observer, 0 for the truth."""
+    if not est or est.get("position_rms") is None:
+        return None
+    rms = np.array([np.nan if v is None else v for v in
+                    (est["position_rms"] + est["attitude_rms"])], float)  # fmt: skip
+    own = np.zeros(6)
+    std = getattr(result, "estimate_std", None)
+    if std is not None and len(std):
+        last = np.asarray(std[-1, :6], float)
+        if np.all(np.isfinite(last)):
+            own = to_deg(last)
+    return np.fmax(np.nan_to_num(rms, nan=0.0), own)
 
 
 def health_warnings(h: dict[str, Any]) -> list[str]:
@@ -538,12 +750,22 @@ def health_warnings(h: dict[str, Any]) -> list[str]:
             f"{100 * SATURATION_WARN_SHARE:g} %)"
         )
     est = h.get("estimate") or {}
+    obs = est.get("observer") or "the"
     if est.get("unhealthy"):
         pos = est.get("position_rms") or [None] * 3
         out.append(
-            f"estimate unhealthy: {est['reason']}; position estimate error RMS "
+            f"the {obs} observer's estimate is unhealthy (the navigation's, not the "
+            f"controller's): {est['reason']}; position estimate error RMS "
             f"{' / '.join(g(v) for v in pos)} m (x / y / z) over the run"
         )
+    else:
+        for name, v in (est.get("sensors") or {}).items():
+            sh = v.get("rejected_share")
+            if sh is not None and sh > REJECTED_WARN_SHARE:
+                out.append(
+                    f"the {obs} observer's gate rejected {v['rejected']} of {v['received']} "
+                    f"{name} samples ({100 * sh:.0f} % > {100 * REJECTED_WARN_SHARE:g} %)"
+                )
     return out
 
 
@@ -561,18 +783,41 @@ def format_health(h: dict[str, Any]) -> str:
         f"saturation {sat}{after}, within tolerance "
         f"{'yes' if h.get('within_tolerance') else 'NO'}"
     )
+    out = h.get("outside_tolerance") or []
+    if out:
+        line += " (" + ", ".join(out) + ")"
     est = h.get("estimate")
     if est:
         pos = est.get("position_rms") or []
         rms = max((v for v in pos if v is not None), default=None)
         nees = est.get("nees_mean")
         line += (
-            f", estimate {'UNHEALTHY' if est.get('unhealthy') else 'ok'} (position error RMS ≤ "
+            f", {est.get('observer') or 'observer'} estimate "
+            f"{'UNHEALTHY' if est.get('unhealthy') else 'ok'} (position error RMS ≤ "
             f"{'—' if rms is None else f'{rms:.3g}'} m"
             + ("" if nees is None else f", NEES mean {nees:.3g}")
             + ")"
         )
+        if est.get("sensors"):
+            line += "; sensors " + format_sensors(est["sensors"])
+    passive = h.get("passive_dofs")
+    if passive:
+        line += f" ({', '.join(passive)} passive: not judged)"
     return line
+
+
+def format_sensors(sensors: dict[str, dict[str, Any]], sep: str = ", ") -> str:
+    """``dvl 417 used / 484 rejected (54 % !) / 0 lost of 901`` per sensor; ``!`` above
+    REJECTED_WARN_SHARE."""
+    parts = []
+    for name, v in sensors.items():
+        sh = v.get("rejected_share")
+        pct = "" if not v.get("rejected") else (
+            f" ({100 * sh:.0f} %{' !' if sh > REJECTED_WARN_SHARE else ''})"
+        )  # fmt: skip
+        parts.append(f"{name} {v['used']} used / {v['rejected']} rejected{pct} / {v['lost']} lost "
+                     f"of {v['received']}")  # fmt: skip
+    return sep.join(parts)
 
 
 def _limit_entry(name: str, value: Any, limit: float) -> dict[str, Any]:
@@ -584,7 +829,7 @@ def failed_checks(summary: dict[str, Any]) -> list[str]:
     """One line per failed ``[expect]`` check of a summary: ``FAILED name: value (limit …)``."""
     out = []
     for e in summary.get("expectations", []):
-        if not e["passed"]:
+        if not e["passed"] and not e.get("passive"):
             v = f"{e['value']:.4g}" if isinstance(e["value"], float) else e["value"]
             out.append(f"FAILED {e['name']}: {v} (limit {e['limit']})")
     return out
@@ -612,13 +857,22 @@ def check_expectations(summary: dict[str, Any], expect) -> list[dict[str, Any]]:
     def val(x):
         return None if x is None or not math.isfinite(float(x)) else float(x)
 
+    # a passive DOF (the vehicle's; e.g. the standard BlueROV2's pitch) is reported, never judged
+    passive = set((summary.get("health") or {}).get("passive_dofs") or [])
+
+    def dof_entry(name, j, v, lim):
+        e = _limit_entry(f"{name}.{DOF_NAMES[j]}", v, lim)
+        if DOF_NAMES[j] in passive:
+            e["passive"] = True
+        return e
+
     if expect.final_pose_error_max is not None:
         for j, lim in enumerate(expect.final_pose_error_max):
             v = val(summary["final_pose_error"][j])
-            out.append(_limit_entry(f"final_pose_error.{DOF_NAMES[j]}", v, lim))
+            out.append(dof_entry("final_pose_error", j, v, lim))
     if expect.iae_max is not None:
         for j, lim in enumerate(expect.iae_max):
-            out.append(_limit_entry(f"iae.{DOF_NAMES[j]}", val(summary["iae"][j]), lim))
+            out.append(dof_entry("iae", j, val(summary["iae"][j]), lim))
     if expect.z_settle_time_max is not None:
         v = summary["z_settle_time"]["max"]
         out.append(
@@ -657,9 +911,18 @@ def summarize(result, scenario) -> dict[str, Any]:
     summary.update(clean(m))
     if "tether" in (result.accum or {}):  # [plant.tether]: sim._tether_accum (N, full rate)
         summary["tether"] = clean(result.accum["tether"])
+    summary["holds_station"] = holds_station(scenario)
+    if scenario.plant.faults:
+        # an entry per fault (another part of the summary may have built them: recovery is added)
+        mine = {e["index"]: e for e in fault_entries(result, scenario)}
+        entries = summary.get("faults") or [dict(e) for e in mine.values()]
+        for e in entries:
+            if "recovery" in mine.get(e.get("index"), {}):
+                e["recovery"] = mine[e["index"]]["recovery"]
+        summary["faults"] = clean(entries)
     exps = check_expectations(summary, scenario.expect)
     summary["expectations"] = clean(exps)
-    summary["passed"] = all(e["passed"] for e in exps)
+    summary["passed"] = all(e["passed"] for e in exps if not e.get("passive"))
     if result.status == "ok" and not summary["passed"]:
         summary["status"] = "expectation_failed"
     elif result.status == "ok" and not has_expect(scenario.expect):
@@ -673,24 +936,40 @@ def has_expect(expect) -> bool:
 
 
 def format_table(summary: dict[str, Any]) -> str:
-    """A short human table: per DOF final error, settling, z settle time, IAE; status line."""
+    """A short human table: per DOF the final error (the last sample), settling time, z-criterion
+    settling time, IAE, the whole run's RMS and the steady state's RMS and max; the steady-state
+    line (watch circle, heading band), the faults' recovery, the health line and the status."""
 
     def f(v, fmt="{:.4g}"):
         return "—" if v is None else fmt.format(v)
 
     unit = ["m", "m", "m", "deg", "deg", "deg"]
+    ss = summary.get("steady_state") or {}
+    passive = set(ss.get("passive_dofs") or [])
     lines = [
-        f"{'DOF':<6} {'final error':>14} {'settling (s)':>13} {'z settle (s)':>13} "
-        f"{'IAE':>14} {'RMS':>12}"
+        f"{'DOF':<9} {'final error':>13} {'settling s':>10} {'z-crit. s':>9} "
+        f"{'IAE':>14} {'RMS run':>11} {'RMS steady':>11} {'max steady':>11}"
     ]
     for j, name in enumerate(DOF_NAMES):
+        rms_ss = (ss.get("rms") or [None] * 6)[j]
+        max_ss = (ss.get("max") or [None] * 6)[j]
+        label = name + (" (p)" if name in passive else "")
         lines.append(
-            f"{name:<6} {f(summary['final_pose_error'][j]) + ' ' + unit[j]:>14} "
-            f"{f(summary['settling_time'][j]):>13} "
-            f"{f(summary['z_settle_time']['per_dof'][j]):>13} "
+            f"{label:<9} {f(summary['final_pose_error'][j]) + ' ' + unit[j]:>13} "
+            f"{f(summary['settling_time'][j]):>10} "
+            f"{f(summary['z_settle_time']['per_dof'][j]):>9} "
             f"{f(summary['iae'][j]) + ' ' + unit[j] + '·s':>14} "
-            f"{f(summary['rms_error'][j]) + ' ' + unit[j]:>12}"
+            f"{f(summary['rms_error'][j]) + ' ' + unit[j]:>11} "
+            f"{f(rms_ss) + ' ' + unit[j]:>11} {f(max_ss) + ' ' + unit[j]:>11}"
         )
+    notes = "final error: the last sample; z-crit.: |z| settled; RMS run: of y_ref − η"
+    if passive:
+        notes += "; (p) passive DOF: reported, never judged"
+    lines.append(notes)
+    if ss:
+        lines.append(format_steady_state(ss))
+    for e in summary.get("faults") or []:
+        lines.append(format_recovery(e))
     sps = summary.get("steps_per_second")
     lines.append(
         f"max |u| {f(summary.get('max_abs_thrust'), '{:.1f}')} N, thrust energy "
@@ -706,3 +985,37 @@ def format_table(summary: dict[str, Any]) -> str:
         status += f" ({summary['status_reason']})"
     lines.append(f"status: {status}" + ("" if summary.get("passed", True) else "  [FAIL]"))
     return "\n".join(lines)
+
+
+def format_steady_state(ss: dict[str, Any]) -> str:
+    """``steady state 11.5–120 s: watch circle p50 / p95 / max 0.012 / 0.031 / 0.05 m, heading
+    p95 / max 0.12 / 0.3 deg``."""
+
+    def g(v):
+        return "—" if v is None else f"{v:.3g}"
+
+    w, hb = ss.get("watch_circle") or {}, ss.get("heading_band") or {}
+    t0, t1 = ss.get("window") or (None, None)
+    return (
+        f"steady state {g(t0)}–{g(t1)} s (every physics step): watch circle p50 / p95 / max "
+        f"{g(w.get('p50'))} / {g(w.get('p95'))} / {g(w.get('max'))} m, heading band p95 / max "
+        f"{g(hb.get('p95'))} / {g(hb.get('max'))} deg"
+    )
+
+
+def format_recovery(entry: dict[str, Any]) -> str:
+    """``fault 0 (thruster 2, off at 30 s): peak 0.21 m, back inside the p95 0.03 m after 4.1 s``."""
+
+    def g(v):
+        return "—" if v is None else f"{v:.3g}"
+
+    r = entry.get("recovery") or {}
+    rt = r.get("recovery_time")
+    back = "never back inside" if rt is None else f"back inside after {g(rt)} s"
+    rms = r.get("rms_after") or [None] * 6
+    return (
+        f"fault {entry.get('index')} (thruster {entry.get('thruster')}, {entry.get('kind')} at "
+        f"{g(entry.get('at'))} s): peak horizontal error {g(r.get('peak_error'))} m, {back} the "
+        f"pre-fault watch circle p95 {g(r.get('pre_fault_p95'))} m; RMS after x / y / z "
+        f"{' / '.join(g(v) for v in rms[:3])} m"
+    )

@@ -130,7 +130,8 @@ class Result:
     #: the realised sea of [plant.waves] (sim.sea_summary: hs, tp, gamma, …, amp, omega), or None
     waves: dict | None = None
     #: the inputs of the health definitions (uvdp_mj.simulation.metrics.health): chatter_time_constant (s),
-    #: transient_end (s), vehicle_length (m), sensor_noise (bool: [plant.sensors] declares noise)
+    #: transient_end (s), vehicle_length (m), sensor_noise (bool: [plant.sensors] declares noise),
+    #: passive_dofs (names), steady_state_window ([t0, t1] s), observer (name, None without one)
     health_inputs: dict = field(default_factory=dict)
     #: with a [plant.tether] (else None): TETHER_ARRAYS
     tether_tension: np.ndarray | None = None

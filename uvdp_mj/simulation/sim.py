@@ -85,6 +85,32 @@ def _tether_accum(res: Result, Ld) -> None:
     }
 
 
+def _station_accum(Ld) -> dict:
+    """The station-keeping block (loop.station_accumulate, every physics step; SI, rad; the
+    |heading error| histogram in deg) for metrics.steady_state and metrics.fault_recovery."""
+    o = int(Ld.I[L.I_STATION])
+    F = Ld.F
+    nb, nf = int(F[o + L.SB_NB]), int(F[o + L.SB_NF])
+    hd = o + L.SB_FAULTS + nf * L.FR_SIZE
+    faults = []
+    for i in range(nf):
+        r = o + L.SB_FAULTS + i * L.FR_SIZE
+        faults.append({
+            "onset_step": int(F[r + L.FR_K]), "r95": float(F[r + L.FR_R95]),
+            "peak": float(F[r + L.FR_PEAK]), "last_out": int(F[r + L.FR_LAST]),
+            "steps": int(F[r + L.FR_N]), "sse": F[r + L.FR_SSE : r + L.FR_SSE + 6].tolist(),
+        })  # fmt: skip
+    return {
+        "k0": int(F[o + L.SB_K0]), "k1": int(F[o + L.SB_K1]), "steps": int(F[o + L.SB_N]),
+        "sse": F[o + L.SB_SSE : o + L.SB_SSE + 6].tolist(),
+        "max": F[o + L.SB_MAX : o + L.SB_MAX + 6].tolist(),
+        "distance_max": float(F[o + L.SB_DMAX]), "heading_max": float(F[o + L.SB_PMAX]),
+        "hist_lo": float(F[o + L.SB_LO]), "hist_logr": float(F[o + L.SB_LOGR]),
+        "distance_hist": F[hd : hd + nb].copy(), "heading_hist": F[hd + nb : hd + 2 * nb].copy(),
+        "faults": faults,
+    }  # fmt: skip
+
+
 def sea_summary(sea) -> dict:
     """The realised sea for the Result (JSON-ready): its parameters and components (SI, rad)."""
     return {
@@ -323,6 +349,7 @@ def _result(sim: Simulation, wall: float, jit_time: float) -> Result:
             "nees_not_finite": int(F[L.F_NEES_BAD]),
         }
     res.health_inputs = dict(sim.health or {})
+    res.accum["station"] = _station_accum(Ld)
 
     _tether_accum(res, Ld)
     res.measurements = sim.nav_tables or None
