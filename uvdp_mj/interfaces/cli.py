@@ -256,10 +256,15 @@ def _note_output_size(scn, prepared) -> None:
 
 
 # -- compare --------------------------------------------------------------------------------------
-def _compare_row(name: str, s: dict, preset: str | None = None, checked: bool = True) -> dict:
+def _compare_row(name: str, s: dict, preset: str | None = None) -> dict:
+    """One compare row (compare.json): its own verdict (``status``, ``passed``: the scenario's
+    [expect], held to every row), the steady state (watch circle, heading band), the final
+    error of the last sample, the IAE (the attitude's over the actuated DOFs), thrust and health."""
     import math
 
     fe = s["final_pose_error"]
+    ss = s.get("steady_state") or {}
+    passive = set(ss.get("passive_dofs") or [])
 
     def norm(v):
         if any(x is None for x in v):
@@ -269,32 +274,41 @@ def _compare_row(name: str, s: dict, preset: str | None = None, checked: bool = 
     def total(v):
         return None if any(x is None for x in v) else sum(v)
 
+    att = [
+        v for v, n in zip(s["iae"][3:], ("roll", "pitch", "yaw"), strict=True) if n not in passive
+    ]
     return {
         "controller": name,
         "preset": preset,
-        "limits_checked": checked,  # False: another controller, held only to not diverging
         "status": s["status"],
         "passed": s["passed"],
+        "failed": [e["name"] for e in s.get("expectations", [])
+                   if not e["passed"] and not e.get("passive")],  # fmt: skip
+        "holds_station": s.get("holds_station"),
+        "steady_state": ss or None,
         "final_position_error": norm(fe[:3]),
-        "final_attitude_error": norm(fe[3:]),
+        "final_attitude_error": norm([v for v, n in zip(fe[3:], ("roll", "pitch", "yaw"),
+                                                        strict=True) if n not in passive]),
         "z_settle_time": s["z_settle_time"]["max"],
         "iae_position": total(s["iae"][:3]),
-        "iae_attitude": total(s["iae"][3:]),
+        "iae_attitude": total(att),
         "max_abs_thrust": s.get("max_abs_thrust"),
         "thrust_energy": s.get("thrust_energy"),
         "thrust_tv": s.get("thrust_tv"),
         "steps_per_second": s.get("steps_per_second"),
         "health": _health_brief(s.get("health")),
-    }
+        "faults": s.get("faults"),
+    }  # fmt: skip
 
 
 def _health_brief(h: dict | None) -> dict | None:
-    """The four fixed health keys of a summary (DESIGN.md §9), for a compare row."""
+    """The four fixed health keys of a summary (DESIGN.md §9), for a compare row, and the DOFs
+    outside the tolerance."""
     if not h:
         return None
-    return {
-        k: h.get(k) for k in ("chatter", "chatter_index", "saturation_share", "within_tolerance")
-    }
+    keys = ("chatter", "chatter_index", "saturation_share", "within_tolerance",
+            "outside_tolerance")  # fmt: skip
+    return {k: h.get(k) for k in keys}
 
 
 def _health_cells(h: dict | None) -> tuple[str, str, str]:
@@ -305,68 +319,138 @@ def _health_cells(h: dict | None) -> tuple[str, str, str]:
     chat = "—" if idx is None else f"{idx:.3g}" + (" !" if h.get("chatter") else "")
     s = h.get("saturation_share")
     sat = "—" if s is None else f"{100 * s:.1f}"
-    return chat, sat, "yes" if h.get("within_tolerance") else "NO"
+    if h.get("within_tolerance"):
+        return chat, sat, "yes"
+    out = [t.split()[0] for t in h.get("outside_tolerance") or []]
+    return chat, sat, "NO" + (f" ({','.join(out)})" if out else "")
+
+
+def compare_ranks(rows: list[dict]) -> list[int | None]:
+    """Each row's rank (1 = best): on a scenario that holds station by the steady state's watch
+    circle p95 (then the heading band's), on a tracking one by the IAE of the position; rows that
+    diverged or have no number rank last (None)."""
+    import math
+
+    def key(r):
+        ss = r.get("steady_state") or {}
+        if r.get("holds_station"):
+            v = (
+                (ss.get("watch_circle") or {}).get("p95"),
+                (ss.get("heading_band") or {}).get("p95"),
+            )
+        else:
+            v = (r.get("iae_position"), r.get("iae_attitude"))
+        bad = r["status"] == "diverged" or v[0] is None
+        return (bad, math.inf if v[0] is None else v[0], math.inf if v[1] is None else v[1])
+
+    order = sorted(range(len(rows)), key=lambda i: key(rows[i]))
+    ranks: list[int | None] = [None] * len(rows)
+    for k, i in enumerate(order, 1):
+        if not key(rows[i])[0]:
+            ranks[i] = k
+    return ranks
 
 
 def format_compare(rows: list[dict]) -> str:
-    def f(v, fmt="{:.4g}"):
+    def f(v, fmt="{:.3g}"):
         return "—" if v is None else fmt.format(v)
 
+    station = any(r.get("holds_station") for r in rows)
+    ranks = compare_ranks(rows)
     w = max([12, *(len(r["controller"]) for r in rows)])
     head = (
-        f"{'controller':<{w}} {'preset':<9} {'status':<19} {'|e_pos| m':>10} {'|e_att| deg':>11} "
-        f"{'z settle s':>10} {'IAE pos':>9} {'IAE att':>9} {'max|u| N':>9} {'TV N':>9} "
-        f"{'energy':>10} {'chatter':>9} {'sat %':>6} {'in tol':>6}"
+        f"{'rank':>4} {'controller':<{w}} {'verdict':<7} {'status':<18} "
+        f"{'WC p50 m':>8} {'WC p95 m':>8} {'WC max m':>8} {'hdg p95°':>8} {'hdg max°':>8} "
+        f"{'|e_pos| end m':>13} {'IAE pos m·s':>11} {'IAE att °·s':>11} {'max|u| N':>8} "
+        f"{'TV N':>8} {'chatter':>8} {'sat %':>6} {'in tol':<14}"
     )
     lines = [head, "-" * len(head)]
-    for r in rows:
-        # "ok" only where the scenario's limits were checked; otherwise it only finished
-        status = r["status"]
-        if status == "ok" and not r.get("limits_checked", True):
-            status = "finished"
+    for r, rank in zip(rows, ranks, strict=True):
+        ss = r.get("steady_state") or {}
+        wc, hb = ss.get("watch_circle") or {}, ss.get("heading_band") or {}
+        verdict = "PASS" if r.get("passed") else "FAIL"
         lines.append(
-            f"{r['controller']:<{w}} {r.get('preset') or '—':<9} {status:<19} "
-            f"{f(r['final_position_error']):>10} "
-            f"{f(r['final_attitude_error']):>11} {f(r['z_settle_time']):>10} "
-            f"{f(r['iae_position']):>9} {f(r['iae_attitude']):>9} "
-            f"{f(r['max_abs_thrust'], '{:.1f}'):>9} {f(r['thrust_tv'], '{:.3g}'):>9} "
-            f"{f(r['thrust_energy'], '{:.3g}'):>10} "
+            f"{f(rank, '{:d}'):>4} {r['controller']:<{w}} {verdict:<7} {r['status']:<18} "
+            f"{f(wc.get('p50')):>8} {f(wc.get('p95')):>8} {f(wc.get('max')):>8} "
+            f"{f(hb.get('p95')):>8} {f(hb.get('max')):>8} "
+            f"{f(r['final_position_error']):>13} {f(r['iae_position']):>11} "
+            f"{f(r['iae_attitude']):>11} {f(r['max_abs_thrust'], '{:.1f}'):>8} "
+            f"{f(r['thrust_tv']):>8} "
             + " ".join(
-                f"{c:>{w}}" for c, w in zip(_health_cells(r.get("health")), (9, 6, 6), strict=True)
+                f"{c:>{w}}" for c, w in zip(_health_cells(r.get("health")), (8, 6, 0), strict=True)
             )
         )
+    first = next((r.get("steady_state") for r in rows if r.get("steady_state")), None) or {}
+    win = first.get("window")
+    passive = first.get("passive_dofs") or []
     lines.append(
-        "NAME (scenario): the scenario's own [controller] table (its preset and params); "
-        "NAME:PRESET: that preset alone. "
-        "status 'finished': no divergence, the only check for a controller that is not the "
-        "scenario's own (or of a scenario without [expect]); units: IAE pos m·s (sum over x, y, z), "
-        "IAE att deg·s; TV: thrust total variation; energy N²·s; health: chatter = thrust TV over "
-        "that of its low-passed copy ('!': chatter), sat % = share of the time after the transient "
-        "with a thruster at a limit, in tol = final error within the vehicle/step tolerance"
-    )
+        "verdict: the scenario's [expect] limits, held to every row (FAIL: a limit missed or a "
+        "divergence; a passive DOF is never judged); rank: "
+        + ("by the watch circle p95 (the scenario holds station)" if station else
+           "by IAE pos (the scenario tracks waypoints)")
+        + "; WC: watch circle, the horizontal distance from the set-point (50th, 95th percentile, "
+        "max), hdg: |heading error| (95th percentile, max), both over the steady state"
+        + (f" {win[0]:.3g}–{win[1]:.3g} s" if win else "")
+        + " at every physics step; |e_pos| end: the last sample's position error; IAE att over "
+        "the actuated attitude DOFs"
+        + (f" ({', '.join(passive)} passive: left out)" if passive else "")
+        + "; TV: thrust total variation; chatter: thrust TV over that of its low-passed copy "
+        "('!': chatter); sat %: share of the time after the transient with a thruster at a "
+        "limit; in tol: the final error of the actuated DOFs within the vehicle/step tolerance "
+        "(+ 3σ of the estimate on an observer; the DOFs outside it in brackets)"
+    )  # fmt: skip
     return "\n".join(lines)
 
 
 def format_estimates(rows: list[dict]) -> str:
-    """The estimate's health per row of ``uvdp compare --observers`` (each run's health.estimate;
-    the table above stays on the truth)."""
+    """The estimate's health per row of ``uvdp compare --observers`` (each run's
+    health.estimate: the observer's, not the controller's), with its sensors' samples used /
+    rejected by the observer's gate / lost, per sensor."""
+    from uvdp_mj.simulation.metrics import REJECTED_WARN_SHARE
 
     def g(v):
         return "—" if v is None else f"{v:.3g}"
 
+    names: list[str] = []
+    for r in rows:
+        for n in (r.get("estimate") or {}).get("sensors") or {}:
+            if n not in names:
+                names.append(n)
     w = max([12, *(len(r["controller"]) for r in rows)])
-    lines = [
-        f"{'controller @ observer':<{w}} {'est. pos RMS x, y, z (m)':<26} {'NEES mean':>9}  health"
-    ]
+    sw = 22
+    head = (f"{'controller @ observer':<{w}} {'est. pos RMS x, y, z (m)':<26} {'NEES mean':>9} "
+            + " ".join(f"{n + ' used/rej/lost':>{sw}}" for n in names) + "  estimate health")  # fmt: skip
+    lines = [head]
     for r in rows:
         e = r.get("estimate") or {}
         rms = ", ".join(g(v) for v in e.get("position_rms", [None] * 3))
-        lines.append(f"{r['controller']:<{w}} {rms:<26} {g(e.get('nees_mean')):>9}  "
-                     + (e.get("reason") or "ok"))  # fmt: skip
+        sens = e.get("sensors") or {}
+        cells = []
+        for n in names:
+            v = sens.get(n)
+            if v is None or e.get("observer") == "truth":  # the truth takes no sensor
+                cells.append(f"{'—':>{sw}}")
+                continue
+            sh = v.get("rejected_share") or 0.0
+            mark = (
+                f" {100 * sh:.0f}%" + ("!" if sh > REJECTED_WARN_SHARE else "")
+                if v["rejected"]
+                else ""
+            )
+            cells.append(
+                f"{str(v['used']) + '/' + str(v['rejected']) + '/' + str(v['lost']) + mark:>{sw}}"
+            )
+        obs = e.get("observer") or r.get("observer") or "observer"
+        verdict = f"the {obs} observer's: {e['reason']}" if e.get("unhealthy") else "ok"
+        lines.append(f"{r['controller']:<{w}} {rms:<26} {g(e.get('nees_mean')):>9} "
+                     + " ".join(cells) + f"  {verdict}")  # fmt: skip
     lines.append(
         "estimate: RMS of the position estimate's error over the run's control steps, per axis; "
         "NEES mean: the EKF's 9-state NEES averaged over them (≈ 9 when consistent; unhealthy "
-        "above 27.9, the χ²(9) 99.9 % quantile); — for truth and passive"
+        "above 27.9, the χ²(9) 99.9 % quantile); — for truth and passive; per sensor: samples "
+        "used by the observer / rejected by its χ² gate (share of those received; '!' above "
+        f"{100 * REJECTED_WARN_SHARE:g} %) / lost (dropout, outage, range); an unhealthy "
+        "estimate is the observer's (its tuning or its sensors), not the controller's"
     )
     return "\n".join(lines)
 
@@ -406,17 +490,16 @@ def cmd_compare(args) -> int:
     if lam is None:
         base_cls = get_controller_class(base.controller.name)
         lam = base_cls.from_config(dict(base.controller.params)).lam
-    # the one rule of uvdp_mj.studies.study.derive: the scenario's parameters and [expect] limits belong
-    # to its own controller; another is only expected to finish without diverging. A label means
-    # what ran: NAME:PRESET that preset, "NAME (scenario)" the scenario's own [controller] table
+    # the one rule of uvdp_mj.studies.study.derive: the scenario's parameters belong to its own
+    # controller, its [expect] limits to the task (every row is held to them). A label means what
+    # ran: NAME:PRESET that preset, "NAME (scenario)" the scenario's own [controller] table
     # --observers: every spec × every observer (an observer not the scenario's own drops its
-    # [navigation.params] and [expect] as another controller does)
-    scns, own, names = {}, {}, []
+    # [navigation.params] as another controller does)
+    scns, names = {}, []
     for (name, preset), obs in ((sp, o) for sp in specs for o in (observers or [None])):
         sets = list(args.set or []) + [f"output.z_lambda={lam!r}"]
         scn = study.derive(args.scenario, name, preset, sets, obs)
         same = scn.controller == base.controller
-        mine = same and scn.navigation == base.navigation
         c = study.own_label(name) if same and preset is None else study.spec_label(name, preset)
         if obs is not None:
             c = f"{c} @ {obs}"
@@ -425,7 +508,7 @@ def cmd_compare(args) -> int:
                 f"--controllers: '{c}' is given twice (NAME alone is the scenario's own table)"
             )
         names.append(c)
-        scns[c], own[c] = scn, mine
+        scns[c] = scn
     # every controller's simulation is built before anything runs or is written: a build-time
     # input error in the last one leaves no run directory of the first behind
     prepared = {c: _build(scn, args.scenario) for c, scn in scns.items()}
@@ -447,10 +530,15 @@ def cmd_compare(args) -> int:
         sub = out / _run_dir_name(c)
         run_dir = write_run(results[c], scn, sub, rerun=rerun, plots=plots, geometry=geometry)
         summaries[c] = read_summary(run_dir)
-        rows.append(_compare_row(c, summaries[c], scn.controller.preset, own[c]))
+        rows.append(_compare_row(c, summaries[c], scn.controller.preset))
         if observers is not None:
             rows[-1]["observer"] = scn.navigation.observer
-            rows[-1]["estimate"] = (summaries[c].get("health") or {}).get("estimate")
+        est = (summaries[c].get("health") or {}).get("estimate")
+        if est is not None:  # a [navigation] run: the observer's health, per sensor
+            rows[-1]["estimate"] = est
+    from uvdp_mj.simulation.metrics import holds_station
+
+    base_station = holds_station(base)
     figs = []
     if plots:
         from uvdp_mj.interfaces.figures import write_figures
@@ -469,17 +557,19 @@ def cmd_compare(args) -> int:
                 "scenario": base.scenario.name,
                 "controllers": names,
                 "rows": rows,
+                "ranks": dict(zip(names, compare_ranks(rows), strict=True)),
+                "ranked_on": "watch_circle.p95" if base_station else "iae_position",
+                "passed": all(r["passed"] for r in rows),
                 "runs": {c: str(out / _run_dir_name(c)) for c in names},
             }
         ),
     )
     print(format_compare(rows))
-    if observers is not None:
+    if any(r.get("estimate") for r in rows):
         print(format_estimates(rows))
     for c, summ in summaries.items():
-        checked = "the scenario's [expect]" if own[c] else "no divergence"
         for line in failed_checks(summ):
-            print(f"{c}: {line} (checked: {checked})")
+            print(f"{c}: {line}")
         for w in health_warnings(summ.get("health") or {}):
             print(f"uvdp: warning: {c}: {w}", file=sys.stderr)
     print(f"compare:   {out / 'compare.json'}")
@@ -937,7 +1027,7 @@ def cmd_suite(args) -> int:
                 est = f"  estimate unhealthy {t['estimate_unhealthy']}/{t['estimate_cells']}"
             print(
                 f"  {k}. {t['controller']:<18} score {sc:<16} diverged {t['diverged']}/{t['scenarios']}"
-                + est
+                f", passed [expect] {t.get('passed', '—')}/{t['scenarios']}" + est
             )
     print(f"score: {board['definition']}")
     for line in study.unhealthy_lines(board):

@@ -5,20 +5,24 @@
 **Deriving a scenario for a controller** (``derive``, the one rule of ``uvdp compare``, ``uvdp suite``
 and ``uvdp tune``): a controller spec is ``NAME`` or ``NAME:PRESET``, and a label means what ran.
 ``NAME`` alone, when it is the scenario's own controller, runs the scenario's own ``[controller]``
-table (preset and ``[controller.params]``) with its ``[expect]`` — ``uvdp compare`` labels that row
-``NAME (scenario)`` (``own_label``). ``NAME:PRESET`` runs that preset and nothing else: the scenario
-is unchanged only when its own table is exactly that preset (same name and preset, no parameters);
-otherwise — and for any other controller — its ``[controller]`` table is replaced by
-``{name, preset}`` (the scenario's parameters belong to its own controller) and its ``[expect]``
-limits are dropped (another controller is only expected not to diverge). ``output.compare``
-variants are never run by a study.
+table (preset and ``[controller.params]``) — ``uvdp compare`` labels that row ``NAME (scenario)``
+(``own_label``). ``NAME:PRESET`` runs that preset and nothing else: the scenario is unchanged only
+when its own table is exactly that preset (same name and preset, no parameters); otherwise — and
+for any other controller — its ``[controller]`` table is replaced by ``{name, preset}`` (the
+scenario's parameters belong to its own controller). The ``[expect]`` limits are the task's, not a
+controller's: every controller (and every observer) of a compare or a suite is held to them, and
+each row has its own ``status`` and ``passed`` (issue 30). ``output.compare`` variants are never
+run by a study.
 
 **The suite score** (``cell_score``, ``aggregate_score``): each scenario is also run with the
 anchor ``ctpid:default`` (the computed-torque PID on the vehicle's Fossen model). A cell's score is
 
     s = geomean_i( IAE_i / IAE_anchor,i ) · max(1, TV / (10·TV_anchor))     (i over the 6 DOF)
 
-so 1 means "as good as the model-based anchor", 0.5 "half its integrated error"; thrust total
+so 1 means "as good as the model-based anchor", 0.5 "half its integrated error". A scenario that
+holds station (a constant set-point, ``metrics.holds_station``) is scored on its steady state
+instead, as DP practice judges it: i over the watch circle's p95 (m) and the heading band's p95
+(deg) (``summary.json`` ``steady_state``), floored at STATION_FLOOR; thrust total
 variation above 10× the anchor's counts against it linearly (a chattering command is not a win). A
 diverged cell scores ∞. A controller's aggregate is the geometric mean of its cell scores over the
 split; any divergence makes it ∞, and controllers are ranked by (divergences, aggregate). IAE_anchor,i
@@ -26,9 +30,9 @@ is floored at 1e-6 (m·s or deg·s) so that a DOF the manoeuvre does not move ca
 
 **Observers** (``--observers``, issue 21): ``uvdp suite``/``uvdp compare`` run every controller
 spec × every observer name (``truth``, ``passive``, ``ekf``; ``parse_observers``). An observer
-override sets ``navigation.observer`` and, as for a controller, drops ``[navigation.params]`` and
-``[expect]`` when the observer is not the scenario's own (they belong to its own observer); the
-sensors are the scenario's. A scenario without ``[[navigation.sensors]]`` has nothing to estimate from:
+override sets ``navigation.observer`` and, as for a controller, drops ``[navigation.params]`` when
+the observer is not the scenario's own (they belong to its own observer); the sensors and the
+``[expect]`` limits are the scenario's. A scenario without ``[[navigation.sensors]]`` has nothing to estimate from:
 ``uvdp compare`` refuses it (exit 2, naming the file and ``navigation.sensors``), ``uvdp suite``
 skips it for every pair with a printed reason (so that every pair's aggregate is over the same
 scenarios) and refuses a selection where none is left. The anchor runs each scenario as written (its
@@ -63,6 +67,8 @@ ANCHOR = ("ctpid", "default")
 #: TV above this multiple of the anchor's counts against a cell's score
 TV_ALLOWANCE = 10.0
 IAE_FLOOR = 1e-6
+#: the floor of a station-keeping cell's p95 (m, deg): the steady-state histogram's lowest bin
+STATION_FLOOR = 1e-4
 #: what Optuna is told for a diverged (∞) objective
 WORST = 1e6
 PER_DOF = ("final_pose_error", "iae", "rms_error", "settling_time")
@@ -193,9 +199,8 @@ def is_own(data: dict, name: str, preset: str | None) -> bool:
 def derive_data(data: dict, name: str, preset: str | None) -> dict:
     """The derive rule (module docstring) on a TOML document (mutated and returned)."""
     same = is_own(data, name, preset)
-    if not same:
+    if not same:  # [expect] stays: the task's limits hold for every controller
         data["controller"] = {"name": name} | ({"preset": preset} if preset else {})
-        data.pop("expect", None)
     data.setdefault("output", {})["compare"] = {}
     return data
 
@@ -228,9 +233,9 @@ def observe_data(data: dict, observer: str, source) -> dict:
         )
     nav = data["navigation"]
     if nav.get("observer", "truth") != observer:
-        # the scenario's parameters and limits belong to its own observer (as for a controller)
+        # the scenario's parameters belong to its own observer (as for a controller); its
+        # [expect] limits are the task's and stay
         nav.pop("params", None)
-        data.pop("expect", None)
     nav["observer"] = observer
     return data
 
@@ -291,9 +296,14 @@ def run_cell(
         "preset": preset,
         "split": scn.scenario.split,
         "status": s["status"],
+        "passed": s["passed"],
         "run_status": s["run_status"],
         "diverged_at": s["diverged_at"],
+        "holds_station": s.get("holds_station"),
+        "steady_state": s.get("steady_state"),
     }
+    if s.get("faults"):
+        row["faults"] = s["faults"]
     for key in PER_DOF:
         row[key] = s[key]
     row["z_settle_time"] = s["z_settle_time"]
@@ -386,15 +396,32 @@ def map_jobs(
 
 
 # -- scores -----------------------------------------------------------------------------------------
+def station_measures(row: dict) -> list[float] | None:
+    """[watch circle p95 (m), heading band p95 (deg)] of a station-keeping cell (``holds_station``,
+    a steady state with samples), else None (the cell is scored on its IAE)."""
+    ss = row.get("steady_state") or {}
+    if not row.get("holds_station") or not ss.get("samples"):
+        return None
+    v = [(ss.get("watch_circle") or {}).get("p95"), (ss.get("heading_band") or {}).get("p95")]
+    return None if any(x is None for x in v) else [float(x) for x in v]
+
+
 def cell_score(row: dict, anchor: dict | None) -> float:
-    """The cell score of the module docstring (∞ for a divergence or a diverged anchor)."""
+    """The cell score of the module docstring (∞ for a divergence or a diverged anchor): on a
+    scenario that holds station the watch circle's and the heading band's p95 against the
+    anchor's, else the IAE per DOF against the anchor's."""
     if row["run_status"] == "diverged" or anchor is None or anchor["run_status"] == "diverged":
         return math.inf
-    iae = np.array([np.nan if v is None else v for v in row["iae"]], float)
-    ref = np.array([np.nan if v is None else v for v in anchor["iae"]], float)
+    mine, ref_ss = station_measures(row), station_measures(anchor)
+    if mine is not None and ref_ss is not None:
+        iae, ref, floor = np.array(mine), np.array(ref_ss), STATION_FLOOR
+    else:
+        iae = np.array([np.nan if v is None else v for v in row["iae"]], float)
+        ref = np.array([np.nan if v is None else v for v in anchor["iae"]], float)
+        floor = IAE_FLOOR
     if not (np.all(np.isfinite(iae)) and np.all(np.isfinite(ref))):
         return math.inf
-    ratio = np.maximum(iae, IAE_FLOOR) / np.maximum(ref, IAE_FLOOR)
+    ratio = np.maximum(iae, floor) / np.maximum(ref, floor)
     score = float(np.exp(np.mean(np.log(ratio))))
     tv, tv_ref = row.get("thrust_tv"), anchor.get("thrust_tv")
     if tv is not None and tv_ref:
@@ -412,9 +439,12 @@ def aggregate_score(scores: Iterable[float]) -> float:
 
 
 SCORE_DEFINITION = (
-    "score per cell = geometric mean over the 6 DOF of IAE / IAE of ctpid:default on the same "
-    f"scenario, × max(1, thrust TV / ({TV_ALLOWANCE:g} × anchor TV)); diverged = ∞. Aggregate = "
-    "geometric mean over the split's scenarios; ranked by (divergences, aggregate); lower is better."
+    "score per cell = on a scenario that holds station (a constant set-point): the geometric mean "
+    "of the steady state's watch circle p95 and heading band p95 over those of ctpid:default on "
+    "the same scenario; on a tracking scenario: the geometric mean over the 6 DOF of IAE / IAE of "
+    f"ctpid:default; × max(1, thrust TV / ({TV_ALLOWANCE:g} × anchor TV)); diverged = ∞. "
+    "Aggregate = geometric mean over the split's scenarios; ranked by (divergences, aggregate); "
+    "lower is better."
 )
 
 
@@ -702,6 +732,7 @@ def leaderboard(rows: list[dict]) -> dict:
                 "controller": label,
                 "scenarios": len(rs),
                 "diverged": div,
+                "passed": sum(bool(r.get("passed")) for r in rs),
                 "aggregate_score": aggregate_score(r["score"] for r in rs),
             }
             if paired:
@@ -746,7 +777,7 @@ def format_leaderboard(board: dict) -> str:
     out = [f"Score: {board['definition']}", ""]
     for split, table in board["ranking"].items():
         head = "| rank | controller | " + ("observer | " if paired else "")
-        head += "aggregate score | diverged |"
+        head += "aggregate score | diverged | passed [expect] |"
         if nav:
             head += " estimate unhealthy | max est. pos RMS (m) | max NEES mean |"
         out += [f"**{split} split**", "", head, "|---" * (head.count("|") - 1) + "|"]
@@ -754,7 +785,8 @@ def format_leaderboard(board: dict) -> str:
             line = f"| {k} | {t['controller']} | "
             if paired:
                 line += f"{t.get('observer') or OWN_OBSERVER} | "
-            line += f"{score(t['aggregate_score'])} | {t['diverged']}/{t['scenarios']} |"
+            line += (f"{score(t['aggregate_score'])} | {t['diverged']}/{t['scenarios']} | "
+                     f"{t.get('passed', '—')}/{t['scenarios']} |")  # fmt: skip
             if nav:
                 line += _estimate_rank_md(t)
             out.append(line)
@@ -765,21 +797,29 @@ def format_leaderboard(board: dict) -> str:
         out.append("")
     head = "| scenario | split | controller | " + ("observer | " if paired else "")
     head += (
-        "status | score | final \\|e_pos\\| (m) "
-        "| final \\|e_att\\| (deg) | IAE pos (m·s) | IAE att (deg·s) | thrust TV (N) | max \\|u\\| (N) "
-        "| chatter index | saturated (%) | within tolerance |"
+        "status | passed | score | watch circle p95 (m) | heading band p95 (deg) "
+        "| final \\|e_pos\\| last sample (m) | IAE pos (m·s) | IAE att, actuated (deg·s) "
+        "| thrust TV (N) | max \\|u\\| (N) | chatter index | saturated (%) | within tolerance |"
     )
     if nav:
-        head += " est. pos RMS x, y, z (m) | NEES mean |"
+        head += " est. pos RMS x, y, z (m) | NEES mean | sensors: rejected by the gate |"
     out += [head, "|---" * (head.count("|") - head.count("\\|") - 1) + "|"]
     for r in sorted(board["rows"], key=lambda r: (str(r["split"]), r["scenario"])):
         fe = [math.nan if v is None else v for v in r["final_pose_error"]]
         iae = [math.nan if v is None else v for v in r["iae"]]
         obs = f"{r.get('observer') or OWN_OBSERVER} | " if paired else ""
+        ss = r.get("steady_state") or {}
+        wc = (ss.get("watch_circle") or {}).get("p95")
+        hb = (ss.get("heading_band") or {}).get("p95")
+        passive = set(ss.get("passive_dofs") or [])
+        att = [
+            v for v, n in zip(iae[3:], ("roll", "pitch", "yaw"), strict=True) if n not in passive
+        ]
+        passed = "—" if r.get("passed") is None else ("yes" if r["passed"] else "**NO**")
         line = (
             f"| {r['scenario']} | {r['split']} | {spec_label(r['controller'], r['preset'])} "
-            f"| {obs}{r['status']} | {score(r['score'])} | {f(math.hypot(*fe[:3]))} "
-            f"| {f(math.hypot(*fe[3:]))} | {f(sum(iae[:3]))} | {f(sum(iae[3:]))} "
+            f"| {obs}{r['status']} | {passed} | {score(r['score'])} | {f(wc)} | {f(hb)} "
+            f"| {f(math.hypot(*fe[:3]))} | {f(sum(iae[:3]))} | {f(sum(att))} "
             f"| {f(r['thrust_tv'])} | {f(r['max_abs_thrust'], '{:.0f}')} | {_health_md(r)} |"
         )
         if nav:
@@ -794,22 +834,41 @@ def format_leaderboard(board: dict) -> str:
 #: how a board shows the anchor's observer (it runs each scenario as written)
 OWN_OBSERVER = "(scenario's)"
 ESTIMATE_NOTE = (
-    "Estimate (navigation cells: each run's health.estimate; the scores stay on the truth): "
-    "est. pos RMS = RMS of η̂ − η per axis over the run's control steps; NEES mean = the mean of "
-    f"the EKF's 9-state NEES over the same steps (≈ 9 when consistent; **bold** above {NEES_LIMIT:g}, the χ²(9) 99.9 % "
-    "quantile: overconfident, the estimate is unhealthy); — for truth and passive (no NEES)."
+    "Estimate (navigation cells: each run's health.estimate, the observer's, not the controller's; "
+    "the scores stay on the truth): est. pos RMS = RMS of η̂ − η per axis over the run's control "
+    "steps; NEES mean = the mean of the EKF's 9-state NEES over the same steps (≈ 9 when "
+    f"consistent; **bold** above {NEES_LIMIT:g}, the χ²(9) 99.9 % quantile: overconfident, the "
+    "estimate is unhealthy); — for truth and passive (no NEES); sensors: samples refused by the "
+    "observer's χ² gate / received, per sensor (health.estimate.sensors; **bold** above 10 %)."
 )
 
 
 def _estimate_cell_md(e: dict | None) -> str:
     if not e:
-        return " — | — |"
+        return " — | — | — |"
     rms = ", ".join("—" if v is None else f"{v:.3g}" for v in e["position_rms"])
     n = e.get("nees_mean")
     nees = "—" if n is None else f"{n:.3g}"
     if e.get("unhealthy"):
         nees = f"**{nees}**"
-    return f" {rms} | {nees} |"
+    return f" {rms} | {nees} | {rejected_cell(e.get('sensors'), bold='**')} |"
+
+
+def rejected_cell(sensors: dict | None, bold: str = "") -> str:
+    """``dvl 484/901 (54 %), ahrs 3/1001`` (rejected / received per sensor with a rejection; a
+    share above metrics.REJECTED_WARN_SHARE between ``bold`` marks); ``none`` or —."""
+    from uvdp_mj.simulation.metrics import REJECTED_WARN_SHARE
+
+    if not sensors:
+        return "—"
+    parts = []
+    for name, v in sensors.items():
+        if not v.get("rejected"):
+            continue
+        sh = v.get("rejected_share") or 0.0
+        t = f"{name} {v['rejected']}/{v['received']} ({100 * sh:.0f} %)"
+        parts.append(f"{bold}{t}{bold}" if sh > REJECTED_WARN_SHARE else t)
+    return ", ".join(parts) or "none"
 
 
 def _estimate_rank_md(t: dict) -> str:
@@ -824,10 +883,14 @@ def _estimate_rank_md(t: dict) -> str:
 
 
 HEALTH_NOTE = (
-    "Health (uvdp_mj.simulation.metrics): chatter index = thrust total variation over that of its low-passed "
-    "copy (**bold**: chatter); saturated = share of the time after the transient with a thruster "
-    "at a limit (**bold**: sustained); within tolerance = final error within the vehicle- and "
-    "step-derived tolerance."
+    "passed: the scenario's [expect] limits, held to every controller and observer (a passive DOF "
+    "is never judged). Watch circle p95 / heading band p95: the 95th percentile of the horizontal "
+    "distance from the set-point and of |heading error| over the steady state (after the "
+    "transient, every physics step). Health (uvdp_mj.simulation.metrics): chatter index = thrust "
+    "total variation over that of its low-passed copy (**bold**: chatter); saturated = share of "
+    "the time after the transient with a thruster at a limit (**bold**: sustained); within "
+    "tolerance = final error of the actuated DOFs within the vehicle- and step-derived tolerance "
+    "(+ 3σ of the estimate on an observer)."
 )
 
 
@@ -899,7 +962,8 @@ def leaderboard_figure(board: dict, path: Path) -> Path:
     ax.set_yticks(range(len(scen)), ylabels, fontsize=9)
     fig.colorbar(im, ax=ax, label="log₂ score", shrink=min(1.0, 0.35 + 0.15 * len(scen)))
     ax.set_title(
-        "Score per cell: IAE relative to ctpid:default\n(lower is better; 1 = the anchor)",
+        "Score per cell: watch circle p95 (station keeping) or IAE (tracking) relative to "
+        "ctpid:default\n(lower is better; 1 = the anchor)",
         fontsize=10,
     )
     fig.savefig(path, dpi=110)
