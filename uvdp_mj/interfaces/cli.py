@@ -433,7 +433,7 @@ def format_estimates(rows: list[dict]) -> str:
                 continue
             sh = v.get("rejected_share") or 0.0
             mark = (
-                f" {100 * sh:.0f}%" + ("!" if sh > REJECTED_WARN_SHARE else "")
+                f" {100 * sh:.2g}%" + ("!" if sh > REJECTED_WARN_SHARE else "")
                 if v["rejected"]
                 else ""
             )
