@@ -257,7 +257,7 @@ def test_the_end_of_run_summary_prints_every_dof_and_says_n():
            "max_abs_thrust": 100.0} | {f"final_pose_error_{d}": 0.1 * k for k, d in
                                        enumerate(dofs, 1)}  # fmt: skip
     one = summary_lines(aggregate([row], []))
-    assert len(one) == len(SUMMARY_METRICS) == 8
+    assert len(one) == len(SUMMARY_METRICS) == 9
     for d, line in zip(dofs, one, strict=False):
         assert (
             line.split()[0] == f"final_pose_error_{d}" and "(n = 1)" in line and "p50" not in line

@@ -49,18 +49,35 @@ def sweep_sample(base: str, overrides: dict, index: int, columns: tuple[str, ...
     said = dict.fromkeys(str(w.message) for w in caught if issubclass(w.category, UserWarning))
     row.update(status=s["status"], passed=s["passed"], error="", warnings=" | ".join(said))
     # per expectation: did this sample fail it (aggregate.json: failure rate, Wilson interval)
-    for e in s.get("expectations", []):
-        row[FAILED + e["name"].replace(".", "_")] = not e["passed"]
+    for e in s.get("expectations", []):  # a passive DOF's limit is reported, never failed
+        row[FAILED + e["name"].replace(".", "_")] = not e["passed"] and not e.get("passive")
     for key in _SWEEP_PER_DOF:
         for j, dof in enumerate(DOF_NAMES):
             row[f"{key}_{dof}"] = s[key][j]
     row["z_settle_time"] = s["z_settle_time"]["max"]
     for key in _SWEEP_SCALARS:
         row[key] = s.get(key)
+    row.update(steady_state_columns(s.get("steady_state")))
     h = s.get("health") or {}  # uvdp_mj.simulation.metrics.health: one column per verdict
     for key in ("chatter", "chatter_index", "saturation_share", "within_tolerance"):
         row[f"health_{key}"] = h.get(key)
     return row
+
+
+def steady_state_columns(ss: dict | None) -> dict[str, Any]:
+    """The steady-state block (summary.json ``steady_state``) as row columns: watch_circle_p50,
+    watch_circle_p95, watch_circle_max (m), heading_band_p95, heading_band_max (deg),
+    steady_rms_<dof> and steady_max_<dof> (m, deg); None where the window had no sample."""
+    from uvdp_mj.config.scenario import DOF_NAMES
+
+    ss = ss or {}
+    wc, hb = ss.get("watch_circle") or {}, ss.get("heading_band") or {}
+    out: dict[str, Any] = {f"watch_circle_{k}": wc.get(k) for k in ("p50", "p95", "max")}
+    out |= {f"heading_band_{k}": hb.get(k) for k in ("p95", "max")}
+    for key in ("rms", "max"):
+        vals = ss.get(key) or [None] * 6
+        out |= {f"steady_{key}_{d}": vals[j] for j, d in enumerate(DOF_NAMES)}
+    return out
 
 
 #: row columns "failed_<expectation>" (e.g. failed_final_pose_error_x): the sample failed that limit
@@ -86,14 +103,16 @@ def _rate(failures: int, n: int) -> dict:
 
 
 #: the metrics the end-of-run summary of ``uvdp sweep`` prints (``summary_lines``): every DOF's
-#: final error (a pitch failure shows), the z settle time and the largest thrust
+#: final error (a pitch failure shows), the z settle time, the largest thrust and the steady
+#: state's watch circle p95
 SUMMARY_METRICS = (
     *(f"final_pose_error_{d}" for d in ("x", "y", "z", "roll", "pitch", "yaw")),
     "z_settle_time",
     "max_abs_thrust",
+    "watch_circle_p95",
 )
 SUMMARY_UNITS = {"x": "m", "y": "m", "z": "m", "roll": "deg", "pitch": "deg", "yaw": "deg",
-                 "z_settle_time": "s", "max_abs_thrust": "N"}  # fmt: skip
+                 "z_settle_time": "s", "max_abs_thrust": "N", "watch_circle_p95": "m"}  # fmt: skip
 
 
 def summary_lines(agg: dict) -> list[str]:
