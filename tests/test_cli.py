@@ -330,14 +330,14 @@ def test_compare(tmp_path, fake_sim, capsys, dummy_controller):
     rc = cli.main(
         ["compare", str(p), "--controllers", "dummy,pid", "--out", str(out), "--no-rerun"]
     )
-    # 1: the scenario's own controller (τ = 3 s) misses its [expect]; the PID only has to finish
+    # 1: the scenario's own controller (τ = 3 s) misses its [expect]
     assert rc == 1
     assert [s.controller.name for s in fake_sim] == ["dummy", "pid"]
     assert fake_sim[0].controller.params == {"gain": 3.0}  # the scenario's own controller
     assert fake_sim[1].controller.params == {}  # the others start from their defaults
-    # ... and are held only to finishing without divergence, not to the scenario's [expect]
+    # ... and are held to the scenario's [expect] as well: the limits are the task's (issue 30)
     assert fake_sim[0].expect.final_pose_error_max is not None
-    assert fake_sim[1].expect.final_pose_error_max is None and fake_sim[1].expect.status == "ok"
+    assert fake_sim[1].expect == fake_sim[0].expect
     # every controller's run has its own figures (Fig. 8: its inputs); the scenario's own table
     # is labelled as such ("dummy (scenario)", run directory dummy_scenario)
     for c in ("dummy_scenario", "pid"):
@@ -346,7 +346,7 @@ def test_compare(tmp_path, fake_sim, capsys, dummy_controller):
     assert [r["controller"] for r in data["rows"]] == ["dummy (scenario)", "pid"]
     assert [(r["status"], r["passed"]) for r in data["rows"]] == [
         ("expectation_failed", False),
-        ("finished", True),  # no [expect] of its own: it ran, nothing to meet
+        ("ok", True),  # held to the same [expect], and meets it
     ]
     assert (out / "dummy_scenario" / "summary.json").is_file()
     assert (out / "pid" / "summary.json").is_file()
@@ -367,13 +367,13 @@ def test_compare_label_means_what_ran(tmp_path, fake_sim, capsys):
     cli.main(argv)
     preset_run, own_run = fake_sim
     assert preset_run.controller.preset == "default" and dict(preset_run.controller.params) == {}
-    assert preset_run.expect.final_pose_error_max is None  # not the scenario's controller
+    assert preset_run.expect == own_run.expect  # every row is held to the [expect]
     assert own_run.controller.preset == "default"
     assert dict(own_run.controller.params) == {"Kp": [1, 2, 3, 4, 5, 6]}
     assert own_run.expect.final_pose_error_max is not None
     data = json.loads((out / "compare.json").read_text())
     assert [r["controller"] for r in data["rows"]] == ["pid:default", "pid (scenario)"]
-    assert [r["limits_checked"] for r in data["rows"]] == [False, True]
+    assert all(isinstance(r["passed"], bool) for r in data["rows"])  # each its own verdict
     assert sorted(data["runs"]) == ["pid (scenario)", "pid:default"]
     assert (out / "pid_default" / "summary.json").is_file()
     assert (out / "pid_scenario" / "summary.json").is_file()
@@ -386,7 +386,7 @@ def test_compare_label_means_what_ran(tmp_path, fake_sim, capsys):
               "--no-rerun", "--no-plots"])  # fmt: skip
     assert fake_sim[0].expect.final_pose_error_max is not None
     rows = json.loads((tmp_path / "c2" / "compare.json").read_text())["rows"]
-    assert rows[0]["controller"] == "pid:default" and rows[0]["limits_checked"] is True
+    assert rows[0]["controller"] == "pid:default" and "passed" in rows[0]
 
 
 def test_interrupt_exits_130_without_run_dir(tmp_path, monkeypatch, fake_sim, dummy_controller):

@@ -343,9 +343,10 @@ def test_table_shows_dashes_for_missing_values():
          "rms_error": [None] * 6, "z_settle_time": {"per_dof": [None] * 6, "max": None},
          "status": "ok", "n_steps": 0}  # fmt: skip
     lines = M.format_table(s).splitlines()
-    assert lines[1].split() == ["x", "—", "m", "—", "—", "—", "m·s", "—", "m"]
-    assert lines[4].split() == ["roll", "—", "deg", "—", "—", "—", "deg·s", "—", "deg"]
-    assert "max |u| — N" in lines[7] and "(— steps/s)" in lines[7]
+    assert lines[1].split() == ["x", "—", "m", "—", "—", "—", "m·s", "—", "m", "—", "m", "—", "m"]
+    assert lines[4].split() == ["roll", "—", "deg", "—", "—", "—", "deg·s", "—", "deg", "—",
+                                "deg", "—", "deg"]  # fmt: skip
+    assert "max |u| — N" in lines[8] and "(— steps/s)" in lines[8]
 
 
 # -- edges found by the mutation run -------------------------------------------------------------------

@@ -125,10 +125,11 @@ def test_the_board_is_every_spec_times_every_observer(monkeypatch, tmp_path):
     assert by["pid:default @ truth"]["estimate_unhealthy"] == 0
     md = study.format_leaderboard(board)
     assert "| rank | controller | observer | aggregate score |" in md
-    assert "| 3 | pid:default @ ekf | ekf | 3 | 0/2 | **2/2** |" in md
+    assert "| 3 | pid:default @ ekf | ekf | 3 | 0/2 | — | **2/2** |" in md  # no verdict: —
     assert "Skipped: `calm_station_keeping.toml`" in md
     # one line per unhealthy cell (the four ekf cells), in the run's own warning words
-    lines = [ln for ln in study.unhealthy_lines(board) if "estimate unhealthy: NEES mean" in ln]
+    lines = [ln for ln in study.unhealthy_lines(board)
+             if "observer's estimate is unhealthy" in ln and "NEES mean" in ln]  # fmt: skip
     assert len(lines) == 4 and sum("pid:default @ ekf" in ln for ln in lines) == 2
     assert sum("smc:default @ ekf" in ln for ln in lines) == 2
     # without observers: the controller board as before (no observer key, no pair labels)

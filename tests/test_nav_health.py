@@ -48,21 +48,24 @@ def test_full_rate_estimate_health_equals_the_recorded_steps(tank):
 def test_summary_and_terminal_line_carry_the_estimate(tank):
     scn, res = tank
     hl = metrics.health(res, [0.0] * 6, np.zeros(6))
-    assert hl["estimate"] == metrics.estimate_health(res.accum)
+    assert hl["estimate"] == metrics.estimate_health(res.accum, hl["estimate"]["sensors"], "ekf")
     line = metrics.format_health(hl)
-    assert "estimate ok (position error RMS ≤ " in line and "NEES mean" in line
+    assert "ekf estimate ok (position error RMS ≤ " in line and "NEES mean" in line
 
 
 def test_an_overconfident_filter_is_called_unhealthy():
     acc = {"estimate_steps": 100, "estimate_sse": [0.04] * 3 + [1e-6] * 3,
            "nees_sum": 100 * 40.0, "nees_steps": 100, "nees_not_finite": 0}  # fmt: skip
     est = metrics.estimate_health(acc)
-    assert est["unhealthy"] and "NEES mean 40 > 27.877" in est["reason"]
+    assert est["unhealthy"] and "NEES mean 40 ≫ 27.877" in est["reason"]
     np.testing.assert_allclose(est["position_rms"], [0.02] * 3)
     h = {"estimate": est}
     (w,) = metrics.health_warnings(h)
     assert (
-        w.startswith("estimate unhealthy: NEES mean 40")
+        w.startswith(
+            "the observer's estimate is unhealthy (the navigation's, not the controller's)"
+            ": NEES mean 40"
+        )
         and "0.02 / 0.02 / 0.02 m (x / y / z) over the run" in w
     )
     ok = metrics.estimate_health({**acc, "nees_sum": 100 * 9.0})

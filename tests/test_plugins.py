@@ -84,8 +84,8 @@ def test_file_plugin_compare_and_suite(tmp_path, monkeypatch, capsys):
     assert code == 0, err
     rows = {r["controller"]: r for r in json.loads((out / "compare.json").read_text())["rows"]}
     assert set(rows) == {"pd.py:PD:default", "pid:default"}
-    assert rows["pd.py:PD:default"]["limits_checked"] is True  # its own: [expect] applies
-    assert rows["pid:default"]["limits_checked"] is False
+    # the [expect] applies to every row (issue 30): each has its own verdict
+    assert rows["pd.py:PD:default"]["passed"] is True and rows["pid:default"]["passed"] is True
     assert (out / "pd.py_PD_default" / "summary.json").is_file()
     # one scenario of a suite, the plug-in against pid and the anchor
     suite = tmp_path / "suite"
@@ -128,7 +128,7 @@ def test_module_plugin_run_and_compare(tmp_path, monkeypatch, capsys):
     assert code == 0, err
     rows = json.loads((out / "compare.json").read_text())["rows"]
     assert [r["controller"] for r in rows] == [f"{name}:default", "pid"]
-    assert rows[0]["limits_checked"] is True and rows[0]["status"] == "ok"
+    assert rows[0]["passed"] is True and rows[0]["status"] == "ok"
 
 
 def test_spawn_pool_reimports_the_file(tmp_path):

@@ -116,6 +116,7 @@ def test_fault_recovery_equals_the_full_rate_record(station):
     the full-rate record."""
     scn, res, s = station
     (entry,) = s["faults"]
+    # index: the thruster's in the model (FaultConfig.resolved)
     assert (entry["index"], entry["thruster"], entry["kind"], entry["at"]) == (
         0, "thruster_1", "stuck", 3.0
     )  # fmt: skip
@@ -138,6 +139,9 @@ def test_fault_recovery_equals_the_full_rate_record(station):
     else:
         assert rec["recovery_time"] == pytest.approx(t[out[-1]] + h - 3.0, abs=1e-9)
     assert rec["peak_error"] > rec["pre_fault_p95"]  # the stuck thruster pushes it out
+    from uvdp_mj.interfaces.output import build_summary
+
+    assert build_summary(res, scn)["faults"][0]["recovery"] == rec  # summary.json carries it
 
 
 def test_recovery_time_rule():

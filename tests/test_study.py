@@ -100,7 +100,8 @@ def test_derive_rule():
     assert dict(other.controller.params) == {}
     base = uvdp_mj.load_scenario(ROOT / "scenarios" / "paper_case.toml")
     assert base.expect.final_pose_error_max is not None
-    assert other.expect.final_pose_error_max is None  # another controller: only "no divergence"
+    # the [expect] limits are the task's: another controller is held to them too (issue 30)
+    assert other.expect == base.expect
     assert study.parse_specs("pid, drfnn:robust") == [("pid", None), ("drfnn", "robust")]
     # a named preset runs that preset, never the scenario's own parameters under its label
     doc = {"controller": {"name": "pid", "preset": "default", "params": {"Kp": [1.0] * 6}},
@@ -108,7 +109,7 @@ def test_derive_rule():
     assert study.derive_data(json.loads(json.dumps(doc)), "pid", "default")["controller"] == {
         "name": "pid", "preset": "default"
     }  # fmt: skip
-    assert "expect" not in study.derive_data(json.loads(json.dumps(doc)), "pid", "default")
+    assert "expect" in study.derive_data(json.loads(json.dumps(doc)), "pid", "default")
     kept = study.derive_data(json.loads(json.dumps(doc)), "pid", None)  # NAME alone: its own table
     assert kept["controller"]["params"] == {"Kp": [1.0] * 6} and "expect" in kept
     assert study.own_label("pid") == "pid (scenario)"

@@ -1581,6 +1581,7 @@ RELATIONS = (
     ("reference.waypoints", "the first row at t = 0, times strictly increasing; a row at or after "
      "scenario.duration is never reached (warned of)"),
     ("plant.deadzone.lower", "at level 'dof': required, a scalar or 6 values (likewise upper)"),
+    ("output.steady_state_window", "[t0, t1] with t0 < t1 ≤ scenario.duration"),
 )  # fmt: skip
 
 

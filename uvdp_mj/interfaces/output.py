@@ -91,7 +91,10 @@ def build_summary(result, scenario) -> dict[str, Any]:
     s["controller_preset"] = getattr(result, "controller_preset", None)
     s["controller_params"] = dict(getattr(result, "controller_params", {}) or {})
     names = tuple(getattr(result, "thruster_names", ()) or ())  # each fault's thruster by name
+    recovery = [e.get("recovery") for e in s.get("faults") or []]  # summarize's, in file order
     s["faults"] = [f.resolved(names) for f in scenario.plant.faults]
+    for entry, rec in zip(s["faults"], recovery, strict=False):
+        entry["recovery"] = rec
     s["versions"] = versions()
     # the load-time warnings (also printed): a summary read later still says the limits were doubtful
     s["warnings"] = list(getattr(scenario, "warnings", ()))

@@ -438,12 +438,14 @@ def fault_recovery(result, station: dict, index: int) -> dict[str, Any]:
 
 
 def fault_entries(result, scenario) -> list[dict[str, Any]]:
-    """summary.json ``faults``: one entry per [[plant.faults]] (scenario order: ``index``) with
-    its thruster, kind, ``at`` (s) and ``recovery`` (``fault_recovery``)."""
+    """summary.json ``faults``: one entry per [[plant.faults]], in the file's order, as it ran
+    (``FaultConfig.resolved``: the thruster's name and index, kind, ``at``, value) with its
+    ``recovery`` (``fault_recovery``)."""
     station = (result.accum or {}).get("station")
+    names = tuple(getattr(result, "thruster_names", ()) or ())
     out = []
     for i, f in enumerate(scenario.plant.faults):
-        entry = {"index": i, "thruster": f.thruster, "kind": f.kind, "at": float(f.at)}
+        entry = f.resolved(names)
         if station is not None and i < len(station["faults"]):
             entry["recovery"] = fault_recovery(result, station, i)
         out.append(entry)
@@ -750,11 +752,11 @@ def health_warnings(h: dict[str, Any]) -> list[str]:
             f"{100 * SATURATION_WARN_SHARE:g} %)"
         )
     est = h.get("estimate") or {}
-    obs = est.get("observer") or "the"
+    obs = f"the {est['observer']} observer's" if est.get("observer") else "the observer's"
     if est.get("unhealthy"):
         pos = est.get("position_rms") or [None] * 3
         out.append(
-            f"the {obs} observer's estimate is unhealthy (the navigation's, not the "
+            f"{obs} estimate is unhealthy (the navigation's, not the "
             f"controller's): {est['reason']}; position estimate error RMS "
             f"{' / '.join(g(v) for v in pos)} m (x / y / z) over the run"
         )
@@ -763,7 +765,7 @@ def health_warnings(h: dict[str, Any]) -> list[str]:
             sh = v.get("rejected_share")
             if sh is not None and sh > REJECTED_WARN_SHARE:
                 out.append(
-                    f"the {obs} observer's gate rejected {v['rejected']} of {v['received']} "
+                    f"{obs} gate rejected {v['rejected']} of {v['received']} "
                     f"{name} samples ({100 * sh:.0f} % > {100 * REJECTED_WARN_SHARE:g} %)"
                 )
     return out
@@ -912,14 +914,8 @@ def summarize(result, scenario) -> dict[str, Any]:
     if "tether" in (result.accum or {}):  # [plant.tether]: sim._tether_accum (N, full rate)
         summary["tether"] = clean(result.accum["tether"])
     summary["holds_station"] = holds_station(scenario)
-    if scenario.plant.faults:
-        # an entry per fault (another part of the summary may have built them: recovery is added)
-        mine = {e["index"]: e for e in fault_entries(result, scenario)}
-        entries = summary.get("faults") or [dict(e) for e in mine.values()]
-        for e in entries:
-            if "recovery" in mine.get(e.get("index"), {}):
-                e["recovery"] = mine[e["index"]]["recovery"]
-        summary["faults"] = clean(entries)
+    if scenario.plant.faults:  # an entry per fault, in the file's order, with its recovery
+        summary["faults"] = clean(fault_entries(result, scenario))
     exps = check_expectations(summary, scenario.expect)
     summary["expectations"] = clean(exps)
     summary["passed"] = all(e["passed"] for e in exps if not e.get("passive"))
@@ -1004,7 +1000,8 @@ def format_steady_state(ss: dict[str, Any]) -> str:
 
 
 def format_recovery(entry: dict[str, Any]) -> str:
-    """``fault 0 (thruster 2, off at 30 s): peak 0.21 m, back inside the p95 0.03 m after 4.1 s``."""
+    """``fault of thruster_2 (off at 30 s): peak horizontal error 0.21 m, back inside after 4.1 s
+    the pre-fault watch circle p95 0.03 m; RMS after …``."""
 
     def g(v):
         return "—" if v is None else f"{v:.3g}"
@@ -1014,7 +1011,7 @@ def format_recovery(entry: dict[str, Any]) -> str:
     back = "never back inside" if rt is None else f"back inside after {g(rt)} s"
     rms = r.get("rms_after") or [None] * 6
     return (
-        f"fault {entry.get('index')} (thruster {entry.get('thruster')}, {entry.get('kind')} at "
+        f"fault of {entry.get('thruster')} ({entry.get('kind')} at "
         f"{g(entry.get('at'))} s): peak horizontal error {g(r.get('peak_error'))} m, {back} the "
         f"pre-fault watch circle p95 {g(r.get('pre_fault_p95'))} m; RMS after x / y / z "
         f"{' / '.join(g(v) for v in rms[:3])} m"

@@ -732,7 +732,10 @@ def leaderboard(rows: list[dict]) -> dict:
                 "controller": label,
                 "scenarios": len(rs),
                 "diverged": div,
-                "passed": sum(bool(r.get("passed")) for r in rs),
+                # rows without a verdict (a cache of an older version): None
+                "passed": (
+                    sum(bool(r["passed"]) for r in rs) if all("passed" in r for r in rs) else None
+                ),  # fmt: skip
                 "aggregate_score": aggregate_score(r["score"] for r in rs),
             }
             if paired:
@@ -786,7 +789,7 @@ def format_leaderboard(board: dict) -> str:
             if paired:
                 line += f"{t.get('observer') or OWN_OBSERVER} | "
             line += (f"{score(t['aggregate_score'])} | {t['diverged']}/{t['scenarios']} | "
-                     f"{t.get('passed', '—')}/{t['scenarios']} |")  # fmt: skip
+                     + ("— |" if t.get("passed") is None else f"{t['passed']}/{t['scenarios']} |"))  # fmt: skip
             if nav:
                 line += _estimate_rank_md(t)
             out.append(line)
@@ -962,8 +965,8 @@ def leaderboard_figure(board: dict, path: Path) -> Path:
     ax.set_yticks(range(len(scen)), ylabels, fontsize=9)
     fig.colorbar(im, ax=ax, label="log₂ score", shrink=min(1.0, 0.35 + 0.15 * len(scen)))
     ax.set_title(
-        "Score per cell: watch circle p95 (station keeping) or IAE (tracking) relative to "
-        "ctpid:default\n(lower is better; 1 = the anchor)",
+        "Score per cell relative to ctpid:default\n(watch circle p95 when holding station, "
+        "IAE when tracking;\nlower is better; 1 = the anchor)",
         fontsize=10,
     )
     fig.savefig(path, dpi=110)
