@@ -40,7 +40,7 @@ the run was ok but an expectation failed, and ``"finished"`` when it ran without
 scenario has no ``[expect]`` (no limit and no ``expect.status``): "ok" means "ran and met its
 [expect]", "finished" only "did not diverge" (exit code 0 for both). ``passed`` is True when every
 expectation holds — including ``expect.status``, so a scenario that *expects* divergence passes
-when it diverges.
+when it diverges; an entry on a passive DOF (``"passive": true``) is reported, never counted.
 
 **Health** (``summary["health"]``, ``health``): whether the run looks healthy, whatever its
 ``[expect]`` says. All of it is accumulated in the loop at every physics step
@@ -74,7 +74,28 @@ within_tolerance       every |final_pose_error_i| ≤ tolerance_i, tolerance = m
 =====================  ==========================================================================
 
 A chatter index above the threshold or a saturation share above SATURATION_WARN_SHARE adds a
-warning (``health_warnings``: the terminal and ``summary.json`` ``warnings``).
+warning (``health_warnings``: the terminal and ``summary.json`` ``warnings``). ``within_tolerance``
+leaves the vehicle's passive DOFs out and, on an observer, adds 3σ of the estimate
+(``estimate_sigma``); ``outside_tolerance`` names the DOFs that miss it. ``health.estimate.sensors``
+counts each sensor's samples (``sensor_health``: received, used, rejected by the χ² gate, lost), a
+share rejected above REJECTED_WARN_SHARE (10 %) is warned of, and an unhealthy estimate's reason
+is the observer's, with its likely cause.
+
+**Steady state and faults** (``steady_state``, ``fault_recovery``; DESIGN.md §10), from the loop's
+station-keeping accumulators (``loop.station_accumulate``, every physics step):
+
+=====================  ==========================================================================
+key                    definition
+=====================  ==========================================================================
+steady_state.window    [t0, t1] s: ``output.steady_state_window``, else [transient_end, duration]
+steady_state.rms/max   per DOF of e = y_d − η over the window (attitude wrapped); m, deg
+watch_circle           p50, p95, max of √(e_x² + e_y²) over the window; m (percentiles from a
+                       log histogram: at most PERCENTILE_RESOLUTION = 0.5 % above the exact one)
+heading_band           p95, max of |e_ψ| over the window; deg
+passive_dofs           the vehicle's passive DOFs: in rms/max, never in a verdict or tolerance
+faults[i].recovery     peak_error (m), recovery_time (s, back inside the pre-fault watch circle's
+                       p95 for good; null if never), rms_after (6; m, deg), pre_fault_p95 (m)
+=====================  ==========================================================================
 
 **The chatter threshold, measured** (2026-12-20, full runs of the shipped files; the index for
 T_c = 0.1 / 0.25 / 0.5 / 1 / 2 s, computed from every-step records by the same filter):
