@@ -341,10 +341,11 @@ def test_uvdp_compare_shows_health(tmp_path, capsys):
     rows = json.loads((out / "compare.json").read_text())["rows"]
     by = {r["controller"].split(" ")[0]: r for r in rows}  # "drfnn (scenario)": its own table
     assert by["drfnn"]["health"]["chatter"] is True and by["pid"]["health"]["chatter"] is False
-    assert by["pid"]["status"] == "finished"
+    # held to the scenario's [expect] too (issue 30): its own verdict
+    assert by["pid"]["passed"] is (by["pid"]["status"] == "ok")
     head = io.out.splitlines()[0]
     assert "chatter" in head and "sat %" in head and "in tol" in head
-    line = next(ln for ln in io.out.splitlines() if ln.startswith("drfnn "))
+    line = next(ln for ln in io.out.splitlines() if " drfnn (scenario) " in ln)
     assert f"{by['drfnn']['health']['chatter_index']:.3g} !" in line
     assert "drfnn (scenario): thrust chatter" in io.err
 
