@@ -836,7 +836,7 @@ def format_sensors(sensors: dict[str, dict[str, Any]], sep: str = ", ") -> str:
     for name, v in sensors.items():
         sh = v.get("rejected_share")
         pct = "" if not v.get("rejected") else (
-            f" ({100 * sh:.0f} %{' !' if sh > REJECTED_WARN_SHARE else ''})"
+            f" ({100 * sh:.2g} %{' !' if sh > REJECTED_WARN_SHARE else ''})"
         )  # fmt: skip
         parts.append(f"{name} {v['used']} used / {v['rejected']} rejected{pct} / {v['lost']} lost "
                      f"of {v['received']}")  # fmt: skip
@@ -1029,7 +1029,12 @@ def format_recovery(entry: dict[str, Any]) -> str:
 
     r = entry.get("recovery") or {}
     rt = r.get("recovery_time")
-    back = "never back inside" if rt is None else f"back inside after {g(rt)} s"
+    if rt is None:
+        back = "not back inside (for good, ≥ 1 s before the end)"
+    elif rt == 0.0:
+        back = "never left"
+    else:
+        back = f"back inside after {g(rt)} s"
     rms = r.get("rms_after") or [None] * 6
     return (
         f"fault of {entry.get('thruster')} ({entry.get('kind')} at "
