@@ -292,3 +292,15 @@ def test_compare_holds_every_controller_to_the_expect(tmp_path, capsys):
     line = next(ln for ln in text.splitlines() if "smc:default" in ln and "FAIL" in ln)
     assert "expectation_failed" in line
     assert "WC p95 m" in text and "dvl used/rej/lost" in text
+
+
+def test_holds_station_is_a_set_point_the_vehicle_starts_at():
+    """Ranked on the watch circle: one set-point within 1.5 m and 15° of the start (the harbour,
+    the suite's calm case 1.4 m off); a step (the paper case, 5.4 m) or waypoints on the IAE."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for name, holds in (("bluerov2_standard/harbour_ekf", True), ("paper_case", False),
+                            ("suite/calm_station_keeping", True), ("suite/turn_180", False),
+                            ("yaw_waypoints", False)):  # fmt: skip
+            scn = load_scenario(ROOT / "scenarios" / f"{name}.toml")
+            assert metrics.holds_station(scn) is holds, name

@@ -144,6 +144,8 @@ def test_results_have_one_row_per_sample_with_the_documented_columns(campaign):
         assert isinstance(r["health_chatter"], bool) and r["health_chatter_index"] >= 1.0 - 1e-9
         assert isinstance(r["health_within_tolerance"], bool)
         assert "health_saturation_share" in r  # None: a 2 s run ends within the transient
+        # the steady state's columns (summary.json steady_state): None here for the same reason
+        assert {"watch_circle_p95", "heading_band_max", "steady_rms_x", "steady_max_yaw"} <= set(r)
     # every sample has its own seed
     assert len({r["seed"] for r in rows}) == 6
 

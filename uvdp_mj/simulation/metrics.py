@@ -473,12 +473,27 @@ def fault_entries(result, scenario) -> list[dict[str, Any]]:
     return out
 
 
+#: a scenario holds station when its one set-point is this close to the initial pose (m,
+#: horizontal; deg, heading): a start 1.4 m off (suite calm_station_keeping) is an approach to
+#: the station, the paper case's 5.4 m step a manoeuvre (ranked on the IAE)
+HOLD_DISTANCE, HOLD_HEADING = 1.5, 15.0
+
+
 def holds_station(scenario) -> bool:
-    """Whether a scenario holds station: a constant set-point (``reference.setpoint``, or one
-    waypoint). Compare and the leaderboard rank such a scenario on its watch circle (the
-    steady-state p95), a tracking one on the IAE."""
+    """Whether a scenario holds station: one constant set-point (``reference.setpoint``, or a
+    single waypoint) within HOLD_DISTANCE horizontally and HOLD_HEADING in heading of the initial
+    pose. Compare and the leaderboard rank such a scenario on its watch circle (the steady-state
+    p95), a manoeuvre or a tracking one on the IAE."""
     ref = scenario.reference
-    return ref.setpoint is not None or len(ref.waypoints or []) <= 1
+    if ref.setpoint is not None:
+        sp = list(ref.setpoint)
+    elif len(ref.waypoints or []) == 1:
+        sp = list(ref.waypoints[0][1:])
+    else:
+        return False
+    p0 = list(scenario.vehicle.initial_pose)
+    dpsi = (float(sp[5]) - float(p0[5]) + 180.0) % 360.0 - 180.0
+    return math.hypot(sp[0] - p0[0], sp[1] - p0[1]) <= HOLD_DISTANCE and abs(dpsi) <= HOLD_HEADING
 
 
 # -- health ---------------------------------------------------------------------------------------
