@@ -112,11 +112,6 @@ def test_chatter_index_equals_a_hand_filtered_synthetic_thrust(tmp_path, amp):
     # the other engine accumulates the same
     py = simmod.run(scn, engine="python")
     for key, v in res.accum.items():
-        if key == "station":  # the station-keeping block: a dict of its accumulators
-            for k2, v2 in v.items():
-                if k2 != "faults":
-                    np.testing.assert_allclose(py.accum[key][k2], v2, rtol=1e-12, err_msg=k2)
-            continue
         np.testing.assert_allclose(py.accum[key], v, rtol=1e-12, atol=0, err_msg=key)
 
 

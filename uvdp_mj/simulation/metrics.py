@@ -352,7 +352,7 @@ def compute_metrics(result, z_tolerance: float = 0.01) -> dict[str, Any]:
             m.update(_recorded_motion_metrics(result, t, T, step, z_tolerance))
     m.update(_thrust_metrics(result))
     m["health"] = health(result, m["final_pose_error"] if n else None, m.get("step"))
-    station = (result.accum or {}).get("station")
+    station = station_from_accum(result.accum or {})
     if station is not None:
         m["steady_state"] = steady_state(result, station)
     m["n_steps"] = int(result.n_steps)
@@ -372,6 +372,22 @@ def compute_metrics(result, z_tolerance: float = 0.01) -> dict[str, Any]:
 #: a percentile is its bin's upper edge: at most 0.5 % above the exact one, never below it; values
 #: below loop.HIST_LO = 0.1 mm or 1e-4 deg share one bin)
 PERCENTILE_RESOLUTION = 0.005
+
+
+def station_from_accum(acc: dict[str, Any]) -> dict[str, Any] | None:
+    """The station-keeping accumulators (``station_*`` of a Result's accum, sim._station_accum)
+    as one dict, the faults as a list of dicts; None for a Result without them."""
+    if "station_steps" not in acc:
+        return None
+    st = {k[len("station_"):]: v for k, v in acc.items()
+          if k.startswith("station_") and not k.startswith("station_fault_")}  # fmt: skip
+    fields = ("onset_step", "r95", "peak", "last_out", "steps", "sse")
+    cols = [acc[f"station_fault_{f}"] for f in fields]
+    st["faults"] = [
+        dict(zip(fields, vals, strict=True)) | {"r95": vals[1] if vals[1] >= 0 else math.nan}
+        for vals in zip(*cols, strict=True)
+    ]
+    return st
 
 
 def _percentile(hist, n, p, station, vmax) -> float | None:
@@ -462,7 +478,7 @@ def fault_entries(result, scenario) -> list[dict[str, Any]]:
     """summary.json ``faults``: one entry per [[plant.faults]], in the file's order, as it ran
     (``FaultConfig.resolved``: the thruster's name and index, kind, ``at``, value) with its
     ``recovery`` (``fault_recovery``)."""
-    station = (result.accum or {}).get("station")
+    station = station_from_accum(result.accum or {})
     names = tuple(getattr(result, "thruster_names", ()) or ())
     out = []
     for i, f in enumerate(scenario.plant.faults):

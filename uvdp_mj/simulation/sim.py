@@ -9,6 +9,7 @@ path is tested against.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import asdict, is_dataclass
 
@@ -87,27 +88,31 @@ def _tether_accum(res: Result, Ld) -> None:
 
 def _station_accum(Ld) -> dict:
     """The station-keeping block (loop.station_accumulate, every physics step; SI, rad; the
-    |heading error| histogram in deg) for metrics.steady_state and metrics.fault_recovery."""
+    |heading error| histogram in deg) as flat ``station_*`` accumulators of numbers and lists
+    (metrics.station_from_accum reads them back): per fault one entry of each ``station_fault_*``
+    list, a pre-fault p95 of −1 when no steady-state step preceded the fault."""
     o = int(Ld.I[L.I_STATION])
     F = Ld.F
     nb, nf = int(F[o + L.SB_NB]), int(F[o + L.SB_NF])
     hd = o + L.SB_FAULTS + nf * L.FR_SIZE
-    faults = []
-    for i in range(nf):
-        r = o + L.SB_FAULTS + i * L.FR_SIZE
-        faults.append({
-            "onset_step": int(F[r + L.FR_K]), "r95": float(F[r + L.FR_R95]),
-            "peak": float(F[r + L.FR_PEAK]), "last_out": int(F[r + L.FR_LAST]),
-            "steps": int(F[r + L.FR_N]), "sse": F[r + L.FR_SSE : r + L.FR_SSE + 6].tolist(),
-        })  # fmt: skip
+    rows = [o + L.SB_FAULTS + i * L.FR_SIZE for i in range(nf)]
+    r95 = [float(F[r + L.FR_R95]) for r in rows]
     return {
-        "k0": int(F[o + L.SB_K0]), "k1": int(F[o + L.SB_K1]), "steps": int(F[o + L.SB_N]),
-        "sse": F[o + L.SB_SSE : o + L.SB_SSE + 6].tolist(),
-        "max": F[o + L.SB_MAX : o + L.SB_MAX + 6].tolist(),
-        "distance_max": float(F[o + L.SB_DMAX]), "heading_max": float(F[o + L.SB_PMAX]),
-        "hist_lo": float(F[o + L.SB_LO]), "hist_logr": float(F[o + L.SB_LOGR]),
-        "distance_hist": F[hd : hd + nb].copy(), "heading_hist": F[hd + nb : hd + 2 * nb].copy(),
-        "faults": faults,
+        "station_k0": int(F[o + L.SB_K0]), "station_k1": int(F[o + L.SB_K1]),
+        "station_steps": int(F[o + L.SB_N]),
+        "station_sse": F[o + L.SB_SSE : o + L.SB_SSE + 6].tolist(),
+        "station_max": F[o + L.SB_MAX : o + L.SB_MAX + 6].tolist(),
+        "station_distance_max": float(F[o + L.SB_DMAX]),
+        "station_heading_max": float(F[o + L.SB_PMAX]),
+        "station_hist_lo": float(F[o + L.SB_LO]), "station_hist_logr": float(F[o + L.SB_LOGR]),
+        "station_distance_hist": F[hd : hd + nb].tolist(),
+        "station_heading_hist": F[hd + nb : hd + 2 * nb].tolist(),
+        "station_fault_onset_step": [int(F[r + L.FR_K]) for r in rows],
+        "station_fault_r95": [v if math.isfinite(v) else -1.0 for v in r95],
+        "station_fault_peak": [float(F[r + L.FR_PEAK]) for r in rows],
+        "station_fault_last_out": [int(F[r + L.FR_LAST]) for r in rows],
+        "station_fault_steps": [int(F[r + L.FR_N]) for r in rows],
+        "station_fault_sse": [F[r + L.FR_SSE : r + L.FR_SSE + 6].tolist() for r in rows],
     }  # fmt: skip
 
 
@@ -349,7 +354,7 @@ def _result(sim: Simulation, wall: float, jit_time: float) -> Result:
             "nees_not_finite": int(F[L.F_NEES_BAD]),
         }
     res.health_inputs = dict(sim.health or {})
-    res.accum["station"] = _station_accum(Ld)
+    res.accum |= _station_accum(Ld)
 
     _tether_accum(res, Ld)
     res.measurements = sim.nav_tables or None
