@@ -304,3 +304,20 @@ def test_holds_station_is_a_set_point_the_vehicle_starts_at():
                             ("yaw_waypoints", False)):  # fmt: skip
             scn = load_scenario(ROOT / "scenarios" / f"{name}.toml")
             assert metrics.holds_station(scn) is holds, name
+
+
+def test_a_station_keeping_cell_is_scored_on_its_watch_circle():
+    """The leaderboard's cell score of a station-keeping cell: the geometric mean of its watch
+    circle and heading band p95 over the anchor's (× the TV penalty); the IAE otherwise."""
+    from uvdp_mj.studies import study
+
+    def row(p95, hp95, iae, station=True):
+        ss = {"samples": 10, "watch_circle": {"p95": p95}, "heading_band": {"p95": hp95}}
+        return {"run_status": "ok", "holds_station": station, "steady_state": ss,
+                "iae": [iae] * 6, "thrust_tv": 1.0}  # fmt: skip
+
+    anchor = row(0.10, 2.0, 1.0)
+    assert study.cell_score(row(0.05, 8.0, 100.0), anchor) == pytest.approx(math.sqrt(0.5 * 4))
+    assert study.cell_score(row(0.05, 8.0, 3.0, station=False), anchor) == pytest.approx(3.0)
+    tv = row(0.10, 2.0, 1.0) | {"thrust_tv": 20.0}  # 20× the anchor's TV: × 2
+    assert study.cell_score(tv, anchor) == pytest.approx(2.0)
