@@ -321,3 +321,20 @@ def test_a_station_keeping_cell_is_scored_on_its_watch_circle():
     assert study.cell_score(row(0.05, 8.0, 3.0, station=False), anchor) == pytest.approx(3.0)
     tv = row(0.10, 2.0, 1.0) | {"thrust_tv": 20.0}  # 20× the anchor's TV: × 2
     assert study.cell_score(tv, anchor) == pytest.approx(2.0)
+
+
+def test_sensor_health_of_a_sensor_without_a_sample():
+    """A run that ends before a sensor's first sample (duration 0, or a slow sensor) has an empty
+    measurement table: every count is 0 and the share is undefined (None), no exception."""
+    from types import SimpleNamespace
+
+    from uvdp_mj.simulation.metrics import sensor_health
+
+    empty = SimpleNamespace(
+        name="depth", kind="depth", t_valid=np.zeros(0), t_avail=np.zeros(0),
+        valid=np.zeros(0, bool), extra={"gate": np.zeros(0, np.int8)},
+    )  # fmt: skip
+    for observer in ("truth", "ekf", "passive"):
+        h = sensor_health([empty], observer, 0.0)["depth"]
+        assert (h["received"], h["used"], h["rejected"], h["lost"]) == (0, 0, 0, 0)
+        assert h["rejected_share"] is None

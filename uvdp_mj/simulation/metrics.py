@@ -609,8 +609,8 @@ def sensor_health(tables, observer: str | None, t_end: float) -> dict[str, dict[
     out: dict[str, dict[str, Any]] = {}
     for m in tables or []:
         n = len(m.t_valid)
-        valid = np.asarray(m.valid, bool).reshape(n, -1)
-        lost = ~valid.any(axis=1) if n else np.zeros(0, bool)
+        # (n, channels); a sensor that produced no sample has an empty table of any shape
+        lost = ~np.asarray(m.valid, bool).reshape(n, -1).any(axis=1) if n else np.zeros(0, bool)
         gate = np.asarray(m.extra.get("gate", np.full(n, -3)))
         rejected = int(np.count_nonzero(gate == 0))
         if observer == "truth" or observer is None:
