@@ -615,6 +615,13 @@ class FaultConfig(_Model):
     kind: Literal["off", "stuck", "efficiency"] = key(
         "off; stuck at value (N); efficiency value (0..1)"
     )
+    detect_after: Annotated[float, Strict(), Field(ge=0, allow_inf_nan=True)] = key(
+        "how long after `at` the allocation learns of the fault and re-allocates around it "
+        "(until then it allocates as if the thruster were healthy); inf: never",
+        "s",
+        0.0,
+        range_text="≥ 0, or inf (never detected)",
+    )
     value: Force | None = key(
         "the stuck thrust (N) or the efficiency (0..1); absent for off",
         "N or —",
@@ -622,6 +629,19 @@ class FaultConfig(_Model):
         range_text="stuck: within the thruster's limits; efficiency: [0, 1]",
         validate_default=True,
     )
+
+    @field_validator("detect_after")
+    @classmethod
+    def _check_detect_after(cls, v: float) -> float:
+        if math.isnan(v) or (math.isfinite(v) and v > MAX_DURATION):
+            raise ValueError(f"must be in [0, {MAX_DURATION:g}] s or inf (never), not {v}")
+        return v
+
+    def detected_at(self, duration: float) -> float | None:
+        """When the allocation learns of the fault (s): at + detect_after, None if never within
+        a run of ``duration`` (detect_after = inf, or at or after the end)."""
+        t = self.at + self.detect_after
+        return t if math.isfinite(t) and t < duration else None
 
     @field_validator("value")
     @classmethod
@@ -648,11 +668,12 @@ class FaultConfig(_Model):
             index = names.index(t)
         name = None if index is None else names[index]
         return {"thruster": name, "index": index, "given": t, "at": self.at, "kind": self.kind,
-                "value": self.value}  # fmt: skip
+                "value": self.value, "detect_after": self.detect_after}  # fmt: skip
 
 
 class SeabedConfig(_Model):
-    """[plant.seabed]: a flat bottom (optionally sloped) that gives a DVL its altitude; no contact."""
+    """[plant.seabed]: a flat bottom (optionally sloped): a DVL's altitude, and a contact surface
+    for the vehicle's collision geometry (a MuJoCo plane; friction and softness below)."""
 
     depth: Real(gt=0, le=1.2e4) = key("NED z of the bottom under the world origin", "m")
     slope: Vec(Real(ge=-60, le=60), 2) = key(
@@ -660,6 +681,11 @@ class SeabedConfig(_Model):
         "deg",
         (0.0, 0.0),
     )
+
+    def depth_at(self, x: float, y: float) -> float:
+        """The bottom's z (NED, m) under (x, y)."""
+        sn, se = (math.radians(v) for v in self.slope)
+        return self.depth + x * math.tan(sn) + y * math.tan(se)
 
     def seabed(self):
         from uvdp_mj.navigation.sensors import Seabed
@@ -806,7 +832,15 @@ class PlantConfig(_Model):
         default_text="no tether",
     )
     seabed: SeabedConfig | None = key(
-        "a flat bottom for a DVL (the keys below)", default=None, default_text="no seabed"
+        "a flat bottom: a DVL's altitude and a contact surface (the keys below)",
+        default=None,
+        default_text="no seabed",
+    )
+    surface: StrictBool = key(
+        "the free surface at z = 0 (NED): the buoyancy and its moment follow the submerged part "
+        "of the hull, a thruster above it delivers nothing (false: deep water, z = 0 is only the "
+        "origin, as in the paper case)",
+        default=False,
     )
 
 
@@ -1473,10 +1507,11 @@ def validate_scenario(
     except ValidationError as exc:
         raise UvdpInputError(_format_validation_error(exc, data, file)) from None
     _check_cross_keys(scn, file)
+    bounds_notes = _check_bounds(scn, file)
     _check_tether(scn, file)
     _check_navigation(scn, file)
     _check_controller_params(scn, file)
-    found = scenario_warnings(scn, file, _override_keys(overrides))
+    found = bounds_notes + scenario_warnings(scn, file, _override_keys(overrides))
     if found:
         import warnings
 
@@ -1568,6 +1603,9 @@ RELATIONS = (
     ("reference.waypoints", "the first row at t = 0, times strictly increasing; a row at or after "
      "scenario.duration is never reached (warned of)"),
     ("plant.deadzone.lower", "at level 'dof': required, a scalar or 6 values (likewise upper)"),
+    ("vehicle.initial_pose", "with [plant.seabed]: z above the seabed under (x, y); with "
+     "plant.surface: z ≥ 0 (likewise reference.setpoint and every reference.waypoints row; a "
+     "set-point at z = 0 is warned of)"),
 )  # fmt: skip
 
 
@@ -1602,6 +1640,41 @@ def _check_cross_keys(scn: Scenario, file: str) -> None:
             f"{file}: plant.disturbance.omega: {omega:g} rad/s is above the Nyquist frequency "
             f"π / sim.timestep = {math.pi / ts:g} rad/s (the physics step cannot resolve it)"
         )
+
+
+def _check_bounds(scn: Scenario, file: str) -> list[str]:
+    """The vehicle's origin at t = 0 and every set-point (reference.setpoint, each row of
+    reference.waypoints) between the free surface (plant.surface: z ≥ 0, NED) and the seabed
+    ([plant.seabed]: z < its depth under the pose): else exit 2 naming the key. A set-point
+    exactly at the surface is allowed, and warned of (the hull is then partly out of the water)."""
+    bed = scn.plant.seabed
+    ref = scn.reference
+    poses = [("vehicle.initial_pose", scn.vehicle.initial_pose)]
+    if ref.setpoint is not None:
+        poses.append(("reference.setpoint", ref.setpoint))
+    for i, row in enumerate(ref.waypoints or []):
+        poses.append((f"reference.waypoints[{i}]", tuple(row[1:])))
+    notes = []
+    for what, pose in poses:
+        x, y, z = (float(v) for v in pose[:3])
+        if bed is not None:
+            zb = bed.depth_at(x, y)
+            if z >= zb:
+                raise UvdpInputError(
+                    f"{file}: {what}: z = {z:g} m is at or below the seabed (plant.seabed: "
+                    f"z = {zb:g} m under x = {x:g}, y = {y:g} m; NED, z down)"
+                )
+        if scn.plant.surface and z < 0.0:
+            raise UvdpInputError(
+                f"{file}: {what}: z = {z:g} m is above the free surface z = 0 (plant.surface = "
+                "true; NED: depth is +z)"
+            )
+        if scn.plant.surface and z == 0.0 and what != "vehicle.initial_pose":
+            notes.append(
+                f"{file}: {what}: z = 0 holds the vehicle's origin at the free surface: the hull "
+                "is partly out of the water there (its buoyancy reduced, thrusters above it idle)"
+            )
+    return notes
 
 
 def _check_tether(scn: Scenario, file: str) -> None:

@@ -324,6 +324,39 @@ def observe_mode(scn, observe: str | None) -> str:
     return observe
 
 
+#: what an episode may end on besides a divergence (``terminate_on``; default none): "surface"
+#: — the hull's top broke the still-water level z = 0 (NED; with or without plant.surface's
+#: physics); "seabed" — the hull touched the [plant.seabed] (the contact plane)
+TERMINATE_ON = ("surface", "seabed")
+
+
+def terminate_on(scn, terms) -> tuple[str, ...]:
+    """The ``terminate_on`` keyword checked against the scenario (ValueError naming it)."""
+    terms = tuple(terms or ())
+    bad = [t for t in terms if t not in TERMINATE_ON]
+    if bad:
+        raise ValueError(f"terminate_on: unknown {bad[0]!r} (one of {', '.join(TERMINATE_ON)})")
+    if "seabed" in terms and scn.plant.seabed is None:
+        raise ValueError("terminate_on: 'seabed' needs a [plant.seabed] in the scenario")
+    return terms
+
+
+def bound_counts(Ld) -> tuple[float, float]:
+    """(steps with the hull through the surface, steps in contact with the seabed) so far: the
+    loop's full-rate counters (loop.post_control)."""
+    return float(Ld.F[L.F_SURF_STEPS]), float(Ld.F[L.F_CONTACT_STEPS])
+
+
+def bound_reached(Ld, terms: tuple[str, ...], before: tuple[float, float]) -> str | None:
+    """The first of ``terms`` whose counter grew since ``before`` (bound_counts at the start of
+    the action: any physics step of it counts), or None."""
+    now = bound_counts(Ld)
+    for name, b, n in zip(TERMINATE_ON, before, now, strict=True):
+        if name in terms and n > b:
+            return name
+    return None
+
+
 def navigation_rng(seed: int) -> np.random.Generator:
     """The navigation Generator ``sim.build`` makes for ``scenario.seed = seed``: the 4th child
     of ``default_rng(seed)`` (build spawns 3, then 1), so that an environment reset with seed s

@@ -191,9 +191,15 @@ class DPTask(base.Task):
         random=None,
         reward: RewardFn | None = None,
         observe: str | None = None,
+        terminate_on=(),
     ):
         super().__init__(random=random)
         self.scenario = scenario
+        #: the bounds an episode ends on (``uvdp_mj.envs.agent.TERMINATE_ON``) and why the last
+        #: one ended: "diverged", "surface", "seabed" or None (not terminated)
+        self.terminate_on = agent.terminate_on(scenario, terminate_on)
+        self.termination_reason: str | None = None
+        self._counts = (0.0, 0.0)
         #: "estimate" (the [navigation] observer's η̂, ν̂) or "truth" (the measured true state)
         self.observe = agent.observe_mode(scenario, observe)
         self.action_kind = action
@@ -207,9 +213,22 @@ class DPTask(base.Task):
 
     def initialize_episode(self, physics: DPPhysics) -> None:
         physics.restart()
+        self.termination_reason = None
 
     def before_step(self, action, physics: DPPhysics) -> None:
         physics._holder.action[:] = action
+        self._counts = agent.bound_counts(physics._sim.loop)
+
+    def check_termination(self, physics: DPPhysics) -> str | None:
+        """After an action: "diverged", the bound of ``terminate_on`` the hull reached during
+        it (``uvdp_mj.envs.agent.bound_reached``), or None; kept in ``termination_reason``."""
+        if physics.diverged:
+            self.termination_reason = "diverged"
+        else:
+            self.termination_reason = agent.bound_reached(
+                physics._sim.loop, self.terminate_on, self._counts
+            )
+        return self.termination_reason
 
     def action_spec(self, physics: DPPhysics):
         """The physical action's bounds: ``uvdp_mj.envs.agent.action_bounds`` (the capacity rule that
@@ -262,7 +281,7 @@ class DPTask(base.Task):
         return float(agent.rewards(self.reward, true[None], a[None])[0])
 
     def get_termination(self, physics: DPPhysics):
-        if physics.diverged:
+        if self.check_termination(physics) is not None:
             return 0.0
         return None
 
@@ -295,12 +314,14 @@ def make_parts(
     overrides=None,
     reward: RewardFn | None = None,
     observe: str | None = None,
+    terminate_on=(),
 ) -> tuple[DPPhysics, DPTask]:
     """The Physics and Task of an environment (``load`` and ``uvdp_mj.envs.gym`` wrap them)."""
     if action not in ("wrench", "thrusts"):
         raise ValueError("action must be 'wrench' or 'thrusts'")
     scn = load_scenario(scenario_path, overrides)
     agent.observe_mode(scn, observe)  # a bad keyword before the build
+    agent.terminate_on(scn, terminate_on)
     holder = _ActionHolder(action, 6)
     sim = simmod.build(scn, controller=holder)
     n = sim.vehicle.n_thrusters
@@ -313,7 +334,8 @@ def make_parts(
     mujoco.mj_forward(physics.model.ptr, physics.data.ptr)
     sim.model, sim.data = physics.model.ptr, physics.data.ptr
     physics.attach(sim, holder)
-    task = DPTask(scn, action, n, random=scn.scenario.seed, reward=reward, observe=observe)
+    task = DPTask(scn, action, n, random=scn.scenario.seed, reward=reward, observe=observe,
+                  terminate_on=terminate_on)  # fmt: skip
     task.action_bounds = agent.action_bounds(sim.vehicle, action)
     return physics, task
 
@@ -326,18 +348,22 @@ def load(
     control_period: float | None = None,
     reward: RewardFn | None = None,
     observe: str | None = None,
+    terminate_on=(),
 ) -> control.Environment:
     """A dm_env environment for the scenario; ``action`` is "wrench" (6) or "thrusts" (n).
 
     control_period (s): one environment step (default the scenario's ``sim.control_period``);
     reward: a ``Reward`` (default ``Reward()``) or a callable (true state, normalised action);
     observe: ``"estimate"`` (the [navigation] observer's estimate; the default with a
-    [navigation] block) or ``"truth"`` (the measured true state; the default without).
+    [navigation] block) or ``"truth"`` (the measured true state; the default without);
+    terminate_on: any of ``("surface", "seabed")`` (default none): the episode also ends (discount
+    0) when the hull breaks the surface z = 0 or touches the seabed during a step, and
+    ``env.task.termination_reason`` says which ("diverged", "surface", "seabed"; None).
     """
     sets = overrides
     if control_period is not None:
         sets = with_overrides(overrides, {"sim.control_period": float(control_period)})
-    physics, task = make_parts(scenario_path, action, sets, reward, observe)
+    physics, task = make_parts(scenario_path, action, sets, reward, observe, terminate_on)
     scn = task.scenario
     return control.Environment(
         physics,

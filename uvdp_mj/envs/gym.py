@@ -35,7 +35,11 @@ one implementation the dm_env and vector environments call too.
 scenario's ``sim.control_period`` is replaced by it; a whole number of physics steps) and an
 episode is ``episode_steps`` = 600 actions = 60 s of simulated time (the scenario's duration is
 replaced by it); ``truncated`` is True at the last step, ``terminated`` when the run diverges
-(the state left |position| ≤ 1e4 m, |velocity| ≤ 1e3, or became non-finite).
+(the state left |position| ≤ 1e4 m, |velocity| ≤ 1e3, or became non-finite) or, with
+``terminate_on`` = any of ``("surface", "seabed")`` (default none), when during the action the
+hull broke the still-water level z = 0 (NED; whether or not ``plant.surface`` models it) or
+touched the ``[plant.seabed]``; ``info["termination"]`` says why ("diverged", "surface",
+"seabed"; None while the episode runs).
 
 **Observation** (``flatten=False``, default): a ``Dict`` of six float64 6-vectors, the names, units
 and bounds of ``uvdp_mj.envs.env.OBSERVATION`` (eta, eta_dot, nu — m, m/s, rad, rad/s, ψ wrapped —,
@@ -110,6 +114,7 @@ class StationKeepingEnv(gym.Env):
         flatten: bool = False,
         overrides: list[str] | dict[str, Any] | None = None,
         observe: str | None = None,
+        terminate_on=(),
         render_mode: str | None = None,
         width: int = 480,
         height: int = 360,
@@ -130,7 +135,7 @@ class StationKeepingEnv(gym.Env):
             },
         )
         self._physics, self._task = dpenv.make_parts(
-            self.scenario_path, action, sets, reward, observe
+            self.scenario_path, action, sets, reward, observe, terminate_on
         )
         self.scenario = self._task.scenario
         #: "estimate" or "truth" (module docstring, **Navigation**)
@@ -164,6 +169,7 @@ class StationKeepingEnv(gym.Env):
         if self.navigation:  # seed s: uvdp run's navigation draws at scenario.seed = s
             nav_seed = seed if seed is not None else int(self.np_random.integers(2**63))
         self._physics.restart(nav_seed)
+        self._task.termination_reason = None
         self._steps = 0
         true = self._task.true_state(self._physics)
         return self._observe(true), self._info(true)
@@ -176,7 +182,7 @@ class StationKeepingEnv(gym.Env):
         true = self._task.true_state(self._physics)
         clipped = agent.clip_rows(agent.as_row(true))
         reward = float(agent.rewards(self._task.reward, clipped[None], a[None])[0])
-        terminated = bool(self._physics.diverged)
+        terminated = self._task.check_termination(self._physics) is not None
         truncated = (not terminated) and self._steps >= self.episode_steps
         return self._observe(true), reward, terminated, truncated, self._info(true)
 
@@ -231,6 +237,8 @@ class StationKeepingEnv(gym.Env):
             "t": float(self._physics.time_now),
             "diverged": bool(self._physics.diverged),
             "command": np.array(self._physics._holder.action, dtype=np.float64),
+            # why the episode ended: "diverged", "surface", "seabed" (terminate_on) or None
+            "termination": self._task.termination_reason,
         }
         if self.navigation:
             info["estimate"] = agent.estimate_info(self._physics._sim.loop)

@@ -90,8 +90,6 @@ def build_summary(result, scenario) -> dict[str, Any]:
     # every parameter the controller ran with, defaults included (the file may give only some)
     s["controller_preset"] = getattr(result, "controller_preset", None)
     s["controller_params"] = dict(getattr(result, "controller_params", {}) or {})
-    names = tuple(getattr(result, "thruster_names", ()) or ())  # each fault's thruster by name
-    s["faults"] = [f.resolved(names) for f in scenario.plant.faults]
     s["versions"] = versions()
     # the load-time warnings (also printed): a summary read later still says the limits were doubtful
     s["warnings"] = list(getattr(scenario, "warnings", ()))
@@ -217,6 +215,10 @@ def finish_run(
         files["measurements"] = meas
     if (rerun or plots) and geometry is None:
         geometry = vehicle_geometry(scenario)
+    if rerun:  # the faults' onsets and detections, as this run had them (the summary's faults)
+        from uvdp_mj.interfaces.rerun_sink import fault_events
+
+        geometry = dict(geometry or {}, events=fault_events(summary.get("faults")))
     drawn, child_peak = None, None
     if child and (rerun or plots):
         try:

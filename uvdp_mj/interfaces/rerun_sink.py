@@ -62,6 +62,7 @@ DOF_NAMES = ("x", "y", "z", "roll", "pitch", "yaw")
 
 APPLICATION_ID = "uvdp_mj"
 TIMELINE = "sim_time"
+EVENTS = "events"  #: the entity of the run's events (fault onsets and detections)
 HULL_HALF_SIZES = (1.3, 0.75, 0.8)  # m
 #: thruster arrow length at the vehicle's largest thrust limit (m)
 ARROW_M_AT_MAX_THRUST = 1.0
@@ -261,6 +262,7 @@ def write_recording(
                     translation=eta[:, :3], quaternion=quat_xyzw(eta[:, 3], eta[:, 4], eta[:, 5])
                 ),
             )
+        _send_events(rec, rr, geom.get("events", ()))
         _send_arrows(rec, rr, result, geom, t)
         _send_fluid_arrows(rec, rr, result, t)
         _send_tether(rec, rr, result, t)
@@ -308,6 +310,33 @@ def write_recording(
     finally:
         rec.disconnect()
     return path
+
+
+def _send_events(rec, rr, events) -> None:
+    """The run's events (``fault_events``: each fault's onset and detection) as text log
+    entries on the timeline, at ``EVENTS``."""
+    for t, level, text in events:
+        rec.set_time(TIMELINE, duration=float(t))
+        rec.log(EVENTS, rr.TextLog(text, level=level))
+    rec.reset_time()
+
+
+def fault_events(faults: list[dict]) -> list[tuple[float, str, str]]:
+    """(t s, level, text) of the summary's ``faults`` entries: the onset (WARN) and, when it came,
+    the detection (INFO) of each, in time order."""
+    out = []
+    for i, f in enumerate(faults or []):
+        what = f"fault {i}: {f.get('thruster') or f.get('given')} {f.get('kind')}"
+        if f.get("value") is not None:
+            what += f" {f['value']:g}"
+        out.append((float(f["at"]), "WARN", f"{what} (onset)"))
+        if f.get("detected_at") is not None:
+            after = float(f["detected_at"]) - float(f["at"])
+            out.append((float(f["detected_at"]), "INFO",
+                        f"{what} detected {after:g} s after onset: re-allocated"))  # fmt: skip
+        else:
+            out.append((float(f["at"]), "WARN", f"{what}: never detected in this run"))
+    return sorted(out, key=lambda e: e[0])
 
 
 def max_thrust(geom: dict) -> float:

@@ -300,3 +300,80 @@ def wrench_of(tam, u, out):
         for j in range(u.shape[0]):
             s += tam[i, j] * u[j]
         out[i] = s
+
+
+# -- the sea's bounds: the free surface at z = 0 (NED) and the seabed ----------------------------
+#: columns per side of the hull's box in submerged_buoyancy (HULL_COLUMNS² vertical columns)
+HULL_COLUMNS = 8
+
+
+@njit(cache=True)
+def hull_extent(R, z, hull):
+    """(z_top, z_bottom): the world z (NED, m) of the highest and the lowest point of the hull's
+    box (hull = [centre (3), half sizes (3)], body frame) for the body at depth z with R."""
+    c = z + R[2, 0] * hull[0] + R[2, 1] * hull[1] + R[2, 2] * hull[2]
+    e = abs(R[2, 0]) * hull[3] + abs(R[2, 1]) * hull[4] + abs(R[2, 2]) * hull[5]
+    return c - e, c + e
+
+
+@njit(cache=True)
+def submerged_buoyancy(R, z, hull, r_b, r_out):
+    """The submerged share s ∈ [0, 1] of the displaced volume ∇ below the free surface z = 0, and
+    the centre of buoyancy of that part in r_out[:3] (body frame, m).
+
+    The approximation (models/README.md, "The free surface"): ∇ is spread uniformly over the
+    hull's box (the vehicle's collision geometry), as HULL_COLUMNS² columns along the body's z
+    axis; each column's submerged length is exact (the surface cuts it at one point), so s and
+    the centroid are continuous in the pose. The centroid is shifted so that the whole box's is
+    the model's r_b: fully below the surface s = 1 and r_out = r_b (the model's buoyancy,
+    exactly), fully above s = 0.
+    """
+    n = HULL_COLUMNS
+    h = hull[5]
+    sub = 0.0
+    cx = 0.0
+    cy = 0.0
+    cz = 0.0
+    for a in range(n):
+        x = hull[0] + hull[3] * ((2.0 * a + 1.0) / n - 1.0)
+        for b in range(n):
+            y = hull[1] + hull[4] * ((2.0 * b + 1.0) / n - 1.0)
+            zc = z + R[2, 0] * x + R[2, 1] * y + R[2, 2] * hull[2]
+            top = zc - R[2, 2] * h  # the column's end at body z = c_z − h
+            bot = zc + R[2, 2] * h
+            if top == bot:
+                f = 1.0 if zc > 0.0 else 0.0
+                m = 0.5
+            else:
+                s0 = min(max(-top / (bot - top), 0.0), 1.0)  # where the surface cuts it
+                if bot > top:  # the submerged part is s ∈ [s0, 1]
+                    f = 1.0 - s0
+                    m = 0.5 * (s0 + 1.0)
+                else:  # upside down: s ∈ [0, s0]
+                    f = s0
+                    m = 0.5 * s0
+            sub += f
+            cx += f * x
+            cy += f * y
+            cz += f * (hull[2] - h + 2.0 * h * m)
+    if sub <= 0.0:
+        for i in range(3):
+            r_out[i] = r_b[i]
+        return 0.0
+    r_out[0] = r_b[0] + cx / sub - hull[0]
+    r_out[1] = r_b[1] + cy / sub - hull[1]
+    r_out[2] = r_b[2] + cz / sub - hull[2]
+    return sub / (n * n)
+
+
+@njit(cache=True)
+def seabed_clearance(R, eta, hull, plane):
+    """The hull box's least distance to the seabed plane (m; ≤ 0: in contact, penetrating):
+    plane = [unit normal into the water (3, NED), the plane's z under the world origin]."""
+    d = plane[0] * eta[0] + plane[1] * eta[1] + plane[2] * (eta[2] - plane[3])
+    e = 0.0
+    for i in range(3):
+        nr = plane[0] * R[0, i] + plane[1] * R[1, i] + plane[2] * R[2, i]  # n · R e_i
+        d += nr * hull[i]
+        e += abs(nr) * hull[3 + i]
+    return d - e

@@ -72,15 +72,77 @@ def _one_line(text: str) -> str:
     return "; ".join(part.strip() for part in str(text).splitlines() if part.strip())
 
 
-def load_model(path) -> mujoco.MjModel:
-    """Compile the MJCF at ``path``; ModelError (one line, names the file) if missing or invalid."""
+#: the seabed plane's contact (load_model(seabed=…)): Coulomb friction μ = 0.5 (sliding; MuJoCo's
+#: torsional and rolling 0.005, 0.0001), MuJoCo's soft contact with a 20 ms time constant,
+#: critically damped (dampratio 1: no bounce — no restitution), impedance 0.9 → 0.95 over 1 mm.
+#: priority 1: these, not the vehicle geom's, set the pair's parameters
+SEABED_FRICTION = (0.5, 0.005, 0.0001)
+SEABED_SOLREF = (0.02, 1.0)
+SEABED_SOLIMP = (0.9, 0.95, 0.001, 0.5, 2.0)
+
+
+def seabed_plane(depth: float, slope=(0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
+    """(point, unit normal into the water) of the bottom z_b = depth + x tan s_n + y tan s_e
+    (NED, m; slope in deg): the normal points up (−z) and is tilted by the slope."""
+    tn, te = (math.tan(math.radians(float(v))) for v in slope)
+    n = np.array([tn, te, -1.0])
+    return np.array([0.0, 0.0, float(depth)]), n / np.linalg.norm(n)
+
+
+def load_model(path, seabed=None) -> mujoco.MjModel:
+    """Compile the MJCF at ``path``; ModelError (one line, names the file) if missing or invalid.
+
+    ``seabed`` = (depth, (slope_n, slope_e)) (m, deg) adds the bottom as a MuJoCo plane named
+    "seabed" in the world body (the model files describe only the vehicle), with the contact
+    parameters SEABED_*; it collides with every geom whose contype/conaffinity match (the
+    models' ``hull_collision`` boxes)."""
     p = Path(path)
     if not p.is_file():
         raise ModelError(f"{p}: file not found")
     try:
-        return mujoco.MjModel.from_xml_path(str(p))
+        if seabed is None:
+            return mujoco.MjModel.from_xml_path(str(p))
+        spec = mujoco.MjSpec.from_file(str(p))
+        point, normal = seabed_plane(*seabed)
+        g = spec.worldbody.add_geom()
+        g.name = "seabed"
+        g.type = mujoco.mjtGeom.mjGEOM_PLANE
+        g.size = [0.0, 0.0, 1.0]  # infinite; 1 m grid spacing when drawn
+        g.pos = point
+        quat = np.zeros(4)  # the plane's z axis (its collision side) along the normal
+        mujoco.mju_quatZ2Vec(quat, normal)
+        g.quat = quat
+        g.contype, g.conaffinity, g.priority, g.condim = 1, 1, 1, 3
+        g.friction = SEABED_FRICTION
+        g.solref = SEABED_SOLREF
+        g.solimp = SEABED_SOLIMP
+        g.rgba = [0.55, 0.5, 0.4, 1.0]
+        return spec.compile()
     except ValueError as exc:
         raise ModelError(f"{p}: MJCF error: {_one_line(exc)}") from None
+
+
+def hull_box(model: mujoco.MjModel, body: int) -> np.ndarray:
+    """The hull's box in the body frame, [centre (3), half sizes (3)] (m): the bounding box of the
+    vehicle body's collision geoms (contype or conaffinity ≠ 0), else of all its geoms (zeros
+    without geoms: the caller then uses a cube of the displaced volume). The free surface's and
+    the seabed's hull (uvdp_mj.physics.plant.submerged_buoyancy, seabed_clearance)."""
+    geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] == body]
+    hit = [g for g in geoms if model.geom_contype[g] or model.geom_conaffinity[g]]
+    geoms = hit or geoms
+    if not geoms:
+        return np.zeros(6)
+    corners = []
+    for g in geoms:
+        c, h = model.geom_aabb[g, :3], model.geom_aabb[g, 3:]
+        R = np.empty(9)
+        mujoco.mju_quat2Mat(R, model.geom_quat[g])
+        R = R.reshape(3, 3)
+        for sign in itertools.product((-1.0, 1.0), repeat=3):
+            corners.append(model.geom_pos[g] + R @ (c + np.array(sign) * h))
+    corners = np.array(corners)
+    lo, hi = corners.min(axis=0), corners.max(axis=0)
+    return np.r_[0.5 * (lo + hi), 0.5 * (hi - lo)]
 
 
 def _frozen(a) -> np.ndarray:

@@ -12,6 +12,7 @@
 ``plant``          Fossen's D_l, D_q, B, the disturbance and the constant current
 ``ocean``          the realised sea and the Gauss–Markov current, and their block of F
 ``reference``      the pre-filter (eq. 6) and the waypoints
+``bounds``         the free surface and the seabed's contact plane: the hull's box, the plane
 ``metrics``        the full-rate metrics' bands and the z-criterion's λ
 ``thrusters``      limits, dead-zones (eq. 26), lag, t200 rows, effective TAM
 ``faults``         the fault table, checked against the vehicle
@@ -189,7 +190,9 @@ def begin(scn, record: str) -> Assembly:
     and the loop arrays of their declared sizes."""
     if record not in RECORD_MODES:
         raise ValueError(f"record must be one of {RECORD_MODES}, not {record!r}")
-    model = load_model(scn.vehicle.model)
+    bed = scn.plant.seabed
+    # the seabed is a contact plane added at load (the model files describe only the vehicle)
+    model = load_model(scn.vehicle.model, None if bed is None else (bed.depth, tuple(bed.slope)))
     model.opt.timestep = scn.sim.timestep
     model.opt.integrator = {
         "Euler": mujoco.mjtIntegrator.mjINT_EULER,
@@ -305,6 +308,47 @@ def plant(a: Assembly) -> None:
     a.V6[L.V_DIST] = p.disturbance.amplitude
 
 
+def bounds(a: Assembly) -> None:
+    """The free surface (plant.surface) and the seabed's contact plane ([plant.seabed], added to
+    the model by ``begin``): their flags, the hull's box (vehicle.hull_box: the collision
+    geometry), the plane, and the accumulators' start; warnings for a hull that starts through
+    the surface or the floor, or whose set-point puts it into the floor."""
+    scn, vehicle = a.scn, a.vehicle
+    hull = V.hull_box(a.model, vehicle.body_id)
+    if not hull[3:].any():  # no geoms: a cube of the displaced volume at the centre of buoyancy
+        hull = np.r_[vehicle.r_b, np.full(3, 0.5 * vehicle.volume ** (1.0 / 3.0))]
+    a.V6[L.V_HULL] = hull
+    a.I[L.I_SURFACE] = 1 if scn.plant.surface else 0
+    a.F[L.F_MIN_CLEAR] = math.inf
+    bed = scn.plant.seabed
+    notes = []
+    R0 = rzyx(*a.eta0[3:])
+    top = a.eta0[2] + R0[2] @ hull[:3] - np.abs(R0[2]) @ hull[3:]
+    if scn.plant.surface and top < 0.0:
+        notes.append(
+            f"vehicle.initial_pose: the hull's top starts {-top:.3g} m above the free surface "
+            f"(z = {a.eta0[2]:g} m; its box reaches {hull[2] - hull[5]:.3g} m above the origin)"
+        )
+    if bed is not None:
+        point, normal = V.seabed_plane(bed.depth, bed.slope)
+        a.V6[L.V_SEABED] = np.r_[normal, point[2], 0.0, 0.0]
+        a.I[L.I_SEABED] = 1
+        for what, eta in [("vehicle.initial_pose", a.eta0)] + [
+            (f"reference set-point (t = {w[0]:g} s)", w[1:]) for w in a.waypoints
+        ]:
+            R = rzyx(*eta[3:])
+            c = normal @ (eta[:3] + R @ hull[:3] - point) - np.abs(normal @ R) @ hull[3:]
+            if c < 0.0:
+                notes.append(
+                    f"{what}: the hull reaches {-c:.3g} m into the seabed there (z = {eta[2]:g} "
+                    f"m; the box's lowest point is {hull[2] + hull[5]:.3g} m below the origin): "
+                    "it rests on the floor instead"
+                )
+    for msg in notes:
+        where = f"{scn.source}: " if getattr(scn, "source", None) else ""
+        warnings.warn(where + msg, stacklevel=3)
+
+
 def ocean(a: Assembly) -> None:
     """The realised JONSWAP sea and the Gauss–Markov current (their own RNG), their slots, and
     F's ocean block (appended by ``finish``)."""
@@ -347,6 +391,8 @@ def thrusters(a: Assembly) -> None:
     if level == "dof":
         a.V6[L.V_DOF_LO] = _per(scn.plant.deadzone.lower, 6, "plant.deadzone.lower")
         a.V6[L.V_DOF_HI] = _per(scn.plant.deadzone.upper, 6, "plant.deadzone.upper")
+    for j, t in enumerate(vehicle.thrusters):  # the sites (loop._ventilate at the surface)
+        VN[L.N_TPOS : L.N_TPOS + 3, j] = t.position
     VN[L.N_UMIN] = [t.min_thrust for t in vehicle.thrusters]
     VN[L.N_UMAX] = [t.max_thrust for t in vehicle.thrusters]
     if level == "thruster":
@@ -641,9 +687,11 @@ def _faults(faults, vehicle) -> np.ndarray:
                 f"plant.faults[{i}].value: a thruster stuck at {value:g} N is outside its limits "
                 f"[{t.min_thrust:g}, {t.max_thrust:g}] N"
             )
-        rows.append((float(f.at), j, FAULT_KINDS[f.kind], value))
+        # onset, thruster, kind, value, detection time, detected at (the loop writes it), and
+        # the fault's index in plant.faults (the table is sorted by onset)
+        rows.append((float(f.at), j, FAULT_KINDS[f.kind], value, f.at + f.detect_after, np.nan, i))
     rows.sort(key=lambda r: r[0])
-    return np.array(rows, float).reshape(-1, 4)
+    return np.array(rows, float).reshape(-1, 7)
 
 
 def _lost_thrusters(faults: np.ndarray) -> list[tuple[float, int]]:

@@ -67,8 +67,11 @@ from uvdp_mj.physics.plant import (
     FAULT_STUCK,
     body_state,
     deadzone,
+    hull_extent,
     hydro_qfrc,  # noqa: F401 (uvdp bench times it as the hydrodynamics stage)
     hydro_qfrc_fluid,
+    seabed_clearance,
+    submerged_buoyancy,
     thruster_update,
     wrench_of,
 )
@@ -136,6 +139,9 @@ I_DOF_DZ, I_REALLOC, I_FAULT, I_SATURATED, I_T200 = _I.take(
     "thrusters", "DOF_DZ REALLOC FAULT SATURATED T200"
 )
 F_T_FAIL = _F.take("thrusters", "T_FAIL")
+# the faults detected so far (_apply_faults: a fault hits the thrusters at its onset, the
+# allocation learns of it detect_after later)
+I_FAULT_DET = _I.take("thrusters", "FAULT_DET")
 V_DOF_LO, V_DOF_HI, V_TAU_DZ = _V.take("thrusters", "DOF_LO DOF_HI TAU_DZ")
 N_UMIN, N_UMAX, N_DZ_LO, N_DZ_HI, N_LAG, N_THRUST_CMD, N_MOTOR, N_OUT = _N.take(
     "thrusters", "UMIN UMAX DZ_LO DZ_HI LAG THRUST_CMD MOTOR OUT"
@@ -150,6 +156,8 @@ N_MODEL, N_MAP, N_TD, N_TKP, N_TKN, N_UCMD, N_FSTATIC, N_DD = _N.take(
     "thrusters", "MODEL MAP TD TKP TKN UCMD FSTATIC DD"
 )
 N_AD, N_BD, N_CD, N_X = _N.take("thrusters", "AD:9 BD:3 CD:3 X:3")
+# each thruster's site (body frame, m): above the free surface it delivers no thrust
+N_TPOS = _N.take("thrusters", "TPOS:3")
 # the ocean (assembly.ocean; uvdp_mj.physics.ocean, ocean_step): number of wave components (0: no
 # waves), 1 if the current is a Gauss–Markov process, its counter-based RNG key (the uint64's
 # bits), and the offset in F of the ocean block (below); water depth (m, inf = deep), start-up
@@ -159,6 +167,18 @@ I_WAVES, I_CUR_GM, I_CUR_KEY, I_OCEAN = _I.take("ocean", "WAVES CUR_GM CUR_KEY O
 F_WAVE_DEPTH, F_WAVE_RAMP, F_FK_MASS, F_WAVE_ETA = _F.take(
     "ocean", "WAVE_DEPTH WAVE_RAMP FK_MASS WAVE_ETA"
 )
+# the sea's bounds (assembly.bounds; uvdp_mj.physics.plant hull_extent, submerged_buoyancy,
+# seabed_clearance): 1 with the free surface at z = 0 (plant.surface), 1 with the seabed's contact
+# plane ([plant.seabed]); the hull's box in the body frame (centre, half sizes: m), the seabed
+# plane (its unit normal into the water, NED, and its z under the world origin), the centre of
+# buoyancy of this step's submerged part (scratch), the last step's contact wrench (body frame)
+# and τ_ext + it (scratch); full-rate accumulators over the applied steps: steps with the hull
+# through the surface, steps in contact with the seabed, the hull's least clearance (m)
+I_SURFACE, I_SEABED = _I.take("bounds", "SURFACE SEABED")
+V_HULL, V_SEABED, V_RB_EFF, V_TAU_C, V_TAU_SUM = _V.take(
+    "bounds", "HULL SEABED RB_EFF TAU_C TAU_SUM"
+)
+F_SURF_STEPS, F_CONTACT_STEPS, F_MIN_CLEAR = _F.take("bounds", "SURF_STEPS CONTACT_STEPS MIN_CLEAR")
 # full-rate motion metrics (assembly.metrics; SI, rad): the z-criterion's λ, energy, thrust TV,
 # max |u|, wrench TV; e and z of this step, ∫|e|dt and ∫e²dt (trapezoid), the settling and z
 # bands, the last step k outside each band (−1: never), ∫e² dt from the end of the waves' start-up
@@ -277,7 +297,10 @@ class LoopData:
     v_current: np.ndarray
     Phi: np.ndarray  # 6×2×2 pre-filter transitions
     waypoints: np.ndarray  # (nw, 7): t, y_d (rad)
-    faults: np.ndarray  # (nf, 4): t, thruster index, kind, value — sorted by t
+    #: (nf, 7): onset t, thruster index, kind, value, detection time t + detect_after (inf:
+    #: never), the step time it was detected at (NaN until then; written by _apply_faults),
+    #: the fault's index in plant.faults — sorted by onset
+    faults: np.ndarray
     noise: np.ndarray  # (n_control_steps, 12) measurement noise on η and η̇
     act_ids: np.ndarray  # int64 (n): actuator index of each thruster
     R: np.ndarray  # 3×3 scratch
@@ -356,15 +379,29 @@ def ocean_step(k, t, I, F, V6, v_current):
 
 @njit(cache=True)
 def _apply_faults(t, I, VN, faults, tam, B_eff, B_pinv):
-    """Activate the faults whose time has come; rebuild the allocator's TAM if re-allocating."""
-    changed = False
-    while I[I_FAULT] < faults.shape[0] and faults[I[I_FAULT], 0] <= t + 1e-12:
+    """The faults whose onset has come hit their thruster (thruster_update, t200_thrusters); those
+    whose detection time (onset + detect_after) has come re-allocate: the allocator's bounds and
+    effective TAM learn of them only then (faults[:, 5] ← the step time, once)."""
+    nf = faults.shape[0]
+    while I[I_FAULT] < nf and faults[I[I_FAULT], 0] <= t + 1e-12:
         f = faults[I[I_FAULT]]
         j = int(f[1])
-        kind = int(f[2])
-        VN[N_FKIND, j] = kind
+        VN[N_FKIND, j] = int(f[2])
         VN[N_FVAL, j] = f[3]
+        I[I_FAULT] += 1
+    if I[I_FAULT_DET] == nf:
+        return
+    changed = False
+    for r in range(I[I_FAULT]):  # a fault is detected after its onset, in any order
+        f = faults[r]
+        if not math.isnan(f[5]) or not f[4] <= t + 1e-12:
+            continue
+        f[5] = t
+        I[I_FAULT_DET] += 1
+        changed = True
         if I[I_REALLOC] == 1:
+            j = int(f[1])
+            kind = int(f[2])
             if kind == 0:  # off
                 VN[N_LO, j] = 0.0
                 VN[N_HI, j] = 0.0
@@ -373,8 +410,6 @@ def _apply_faults(t, I, VN, faults, tam, B_eff, B_pinv):
                 VN[N_HI, j] = f[3]
             else:
                 VN[N_EFF, j] = f[3]
-        I[I_FAULT] += 1
-        changed = True
     if changed and I[I_REALLOC] == 1:
         # in the same actuated subspace: an under-actuated vehicle's passive rows stay zero
         refresh_effective_tam(tam, VN[N_EFF], B_eff, B_pinv)
@@ -486,10 +521,42 @@ def _finite6(v):
 
 
 @njit(cache=True)
+def _ventilate(R, V6, VN):
+    """A thruster whose site is above the free surface delivers no thrust (all or nothing)."""
+    for j in range(VN.shape[1]):
+        zj = V6[V_ETA, 2]
+        for i in range(3):
+            zj += R[2, i] * VN[N_TPOS + i, j]
+        if zj < 0.0:
+            VN[N_OUT, j] = 0.0
+
+
+@njit(cache=True)
+def _with_contact(R, qv, qfrc_constraint, tau_ext, V6):
+    """τ_ext + the seabed's contact wrench of the last step (body frame, Pᵀ qfrc_constraint) in
+    V6[V_TAU_SUM]: Fossen's ν̇ then includes the contact (so the added-mass force −M_A ν̇ is not
+    that of a free fall the floor stops), and the loop takes it out of qfrc_applied again —
+    MuJoCo's constraint solver applies this step's contact itself (DESIGN.md, Round 4)."""
+    tc = V6[V_TAU_C]
+    for i in range(3):
+        tc[i] = (
+            R[0, i] * qfrc_constraint[qv]
+            + R[1, i] * qfrc_constraint[qv + 1]
+            + R[2, i] * qfrc_constraint[qv + 2]
+        )
+        tc[3 + i] = qfrc_constraint[qv + 3 + i]
+    out = V6[V_TAU_SUM]
+    for i in range(6):
+        out[i] = tau_ext[i] + tc[i]
+    return out
+
+
+@njit(cache=True)
 def post_control(
     ran_controller,
     qfrc_bias,
     qfrc_applied,
+    qfrc_constraint,
     ctrl,
     I,
     F,
@@ -544,6 +611,13 @@ def post_control(
     )  # fmt: skip
     if I[I_T200] == 1:  # t200 thrusters replace what thruster_update gave them
         t200_thrusters(VN)
+    # the free surface: only a hull through it (its top above z = 0) changes anything, so a
+    # vehicle below it sees exactly the model's forces; the hull is counted through it (bounds,
+    # the environments' terminate_on) even when plant.surface does not model it
+    z_top, _ = hull_extent(R, V6[V_ETA, 2], V6[V_HULL])
+    surfaced = z_top < 0.0
+    if surfaced and I[I_SURFACE] == 1:
+        _ventilate(R, V6, VN)
     wrench_of(tam, VN[N_OUT], V6[V_TAU_APP])
     s = math.sin(F[F_DIST_OMEGA] * t + F[F_DIST_PHASE])
     for i in range(6):
@@ -555,11 +629,20 @@ def post_control(
     if I[I_TETHER] == 1:  # the tether's wrench: an explicit external force in the Fossen solve
         tether_physics(k, t, I, F, V6, R, TN, TF, TT)
         tau_ext = V6[V_TAU_EXT]
+    if I[I_SEABED] == 1:  # the seabed's last contact wrench enters the acceleration (below)
+        tau_ext = _with_contact(R, I[I_QVEL], qfrc_constraint, tau_ext, V6)
+    rb, buoy, fk = r_b, F[F_BUOY], F[F_FK_MASS]
+    if surfaced and I[I_SURFACE] == 1:  # the submerged part's buoyancy, at its centre (and its
+        # Froude–Krylov mass)
+        share = submerged_buoyancy(R, V6[V_ETA, 2], V6[V_HULL], r_b, V6[V_RB_EFF])
+        rb, buoy, fk = V6[V_RB_EFF], share * buoy, share * fk
     hydro_qfrc_fluid(
         R, V6[V_NU], qfrc_bias, I[I_QVEL], V6[V_TAU_APP], tau_ext, M_RB, M_A, M_inv,
-        V6[V_DL], V6[V_DQ], r_b, F[F_BUOY], V6[V_FLUID], V6[V_AFLUID], F[F_FK_MASS],
-        qfrc_applied, V6[V_NU_DOT],
+        V6[V_DL], V6[V_DQ], rb, buoy, V6[V_FLUID], V6[V_AFLUID], fk, qfrc_applied, V6[V_NU_DOT],
     )  # fmt: skip
+    if I[I_SEABED] == 1:  # MuJoCo applies the contact itself: not twice
+        for i in range(6):
+            qfrc_applied[I[I_QVEL] + i] -= qfrc_constraint[I[I_QVEL] + i]
     nav_sample(k, t, V6[V_ETA], V6[V_NU], V6[V_NU_DOT], nf, ni)
     for j in range(n):
         ctrl[act_ids[j]] = VN[N_OUT, j]
@@ -582,6 +665,13 @@ def post_control(
         for i in range(6):
             F[F_TAU_TV] += abs(V6[V_TAU_CMD, i] - V6[V_PREV_TAU, i])
         health_accumulate(k, I, F, VN)
+        if surfaced:
+            F[F_SURF_STEPS] += 1.0
+        if I[I_SEABED] == 1:
+            c = seabed_clearance(R, V6[V_ETA], V6[V_HULL], V6[V_SEABED])
+            F[F_MIN_CLEAR] = min(F[F_MIN_CLEAR], c)
+            if c <= 0.0:
+                F[F_CONTACT_STEPS] += 1.0
         if I[I_NAV] == 1:  # the whole run: a filter's consistency is not the reference's transient
             estimate_accumulate(k, I, F, V6, nf, ni)
     for j in range(n):
@@ -856,6 +946,7 @@ def _compiled_chunk(
     qvel,
     qfrc_bias,
     qfrc_applied,
+    qfrc_constraint,
     ctrl,
     I,
     F,
@@ -907,7 +998,7 @@ def _compiled_chunk(
                 I[I_KIND], I[I_KADDR], k * F[F_DT], obs, J, cparams, cstate, cmd, internals
             )
         ok = post_control(
-            run, qfrc_bias, qfrc_applied, ctrl, I, F, V6, VN, M_RB, M_A, M_inv, tam, B_eff,
+            run, qfrc_bias, qfrc_applied, qfrc_constraint, ctrl, I, F, V6, VN, M_RB, M_A, M_inv, tam, B_eff,
             B_pinv, r_b, v_current, act_ids, R, cmd, internals, rec, TN, TF, TT, nf, ni, nstd,
         )  # fmt: skip
         if not ok:
@@ -925,7 +1016,7 @@ def _compiled_args(model, data, L: LoopData, k_end: int) -> tuple:
     # fmt: off
     return (
         model._address, data._address, k_end, data.qpos, data.qvel, data.qfrc_bias,
-        data.qfrc_applied, data.ctrl, L.I, L.F, L.V6, L.VN, L.M_RB, L.M_A, L.M_inv, L.tam,
+        data.qfrc_applied, data.qfrc_constraint, data.ctrl, L.I, L.F, L.V6, L.VN, L.M_RB, L.M_A, L.M_inv, L.tam,
         L.B_eff, L.B_pinv, L.r_b, L.v_current, L.Phi, L.waypoints, L.faults, L.noise, L.act_ids,
         L.R, L.J, L.obs, L.cmd, L.internals, L.cparams, L.cstate, L.rec, L.TN, L.TF, L.TT,
         L.nf, L.ni, L.nstd,
@@ -978,7 +1069,7 @@ def step_finish(model, data, L: LoopData, run: bool) -> bool:
     stops here (something non-finite, or the final evaluation)."""
     k = int(L.I[I_K])
     ok = post_control(
-        run, data.qfrc_bias, data.qfrc_applied, data.ctrl, L.I, L.F, L.V6, L.VN, L.M_RB,
+        run, data.qfrc_bias, data.qfrc_applied, data.qfrc_constraint, data.ctrl, L.I, L.F, L.V6, L.VN, L.M_RB,
         L.M_A, L.M_inv, L.tam, L.B_eff, L.B_pinv, L.r_b, L.v_current, L.act_ids, L.R, L.cmd,
         L.internals, L.rec, L.TN, L.TF, L.TT, L.nf, L.ni, L.nstd,
     )  # fmt: skip

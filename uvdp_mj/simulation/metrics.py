@@ -636,6 +636,35 @@ def check_expectations(summary: dict[str, Any], expect) -> list[dict[str, Any]]:
     return out
 
 
+def fault_entries(result, scenario) -> list[dict[str, Any]]:
+    """summary.json ``faults``: one entry per [[plant.faults]] in the file's order — the
+    thruster (name, 0-based ``index``, what the file ``given``), ``kind``, ``value``, ``at`` (s,
+    onset: the thruster fails), ``detect_after`` (s; None for inf: never) and ``detected_at``
+    (s: the step the allocation learnt of it, from the loop; None if it never did within the
+    run). The place for per-fault metrics (e.g. ``recovery``) is these entries."""
+    names = tuple(getattr(result, "thruster_names", ()) or ())
+    detected = (result.accum or {}).get("faults_detected_at")
+    out = []
+    for i, f in enumerate(scenario.plant.faults):
+        e = f.resolved(names)
+        e["detect_after"] = f.detect_after if math.isfinite(f.detect_after) else None
+        if detected is not None and i < len(detected):
+            e["detected_at"] = detected[i]
+        else:  # a Result without the loop's record of it (e.g. read back from an old store)
+            e["detected_at"] = f.detected_at(scenario.scenario.duration)
+        out.append(e)
+    return out
+
+
+def bounds_entry(result) -> dict[str, Any]:
+    """summary.json ``bounds`` (full rate, loop.post_control): ``surfaced_time`` (s with the hull
+    through the free surface; None without plant.surface), ``seabed_contact_time`` (s in contact
+    with the seabed) and ``min_altitude`` (m: the hull's least clearance above it, ≤ 0 in
+    contact; both None without [plant.seabed])."""
+    b = (result.accum or {}).get("bounds") or {}
+    return {k: b.get(k) for k in ("surfaced_time", "seabed_contact_time", "min_altitude")}
+
+
 def summarize(result, scenario) -> dict[str, Any]:
     """Metrics, expectations and status of one run (JSON-ready: no NaN/inf, numpy → Python).
 
@@ -657,6 +686,8 @@ def summarize(result, scenario) -> dict[str, Any]:
     summary.update(clean(m))
     if "tether" in (result.accum or {}):  # [plant.tether]: sim._tether_accum (N, full rate)
         summary["tether"] = clean(result.accum["tether"])
+    summary["faults"] = fault_entries(result, scenario)
+    summary["bounds"] = bounds_entry(result)
     exps = check_expectations(summary, scenario.expect)
     summary["expectations"] = clean(exps)
     summary["passed"] = all(e["passed"] for e in exps)

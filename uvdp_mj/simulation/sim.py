@@ -58,6 +58,7 @@ def build(
     A.plant(a)
     A.ocean(a)
     A.reference(a)
+    A.bounds(a)
     A.metrics(a)
     A.thrusters(a)
     A.faults(a)
@@ -323,6 +324,17 @@ def _result(sim: Simulation, wall: float, jit_time: float) -> Result:
             "nees_not_finite": int(F[L.F_NEES_BAD]),
         }
     res.health_inputs = dict(sim.health or {})
+    # the sea's bounds (loop.post_control, every applied step) and when each fault was detected
+    h = sim.scenario.sim.timestep
+    res.accum["bounds"] = {
+        "surfaced_time": float(F[L.F_SURF_STEPS]) * h if Ld.I[L.I_SURFACE] == 1 else None,
+        "seabed_contact_time": float(F[L.F_CONTACT_STEPS]) * h if Ld.I[L.I_SEABED] else None,
+        "min_altitude": float(F[L.F_MIN_CLEAR]) if Ld.I[L.I_SEABED] == 1 else None,
+    }
+    detected = [None] * len(Ld.faults)
+    for row in Ld.faults:
+        detected[int(row[6])] = None if np.isnan(row[5]) else float(row[5])
+    res.accum["faults_detected_at"] = detected
 
     _tether_accum(res, Ld)
     res.measurements = sim.nav_tables or None

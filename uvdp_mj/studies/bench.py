@@ -63,7 +63,8 @@ STAGES = ("mujoco", "pre_control", "controller", "allocation", "thrusters", "hyd
 
 
 @njit(cache=True)
-def _stage(stage, reps, mp, dp, k_end, qpos, qvel, qfrc_bias, qfrc_applied, ctrl, I, F, V6, VN,
+def _stage(stage, reps, mp, dp, k_end, qpos, qvel, qfrc_bias, qfrc_applied, qfrc_constraint, ctrl,
+           I, F, V6, VN,
            M_RB, M_A, M_inv, tam, B_eff, B_pinv, r_b, v_current, Phi, waypoints, faults, noise,
            act_ids, R, J, obs, cmd, internals, cparams, cstate, rec, TN, TF, TT, nf, ni,
            nstd):  # fmt: skip
