@@ -699,7 +699,7 @@ def test_keys_prefix_filters_and_tables_are_known():
     assert waves in keyref.render() or "## [plant.waves]" in keyref.render()
     assert [k.key for k in keyref.select("plant.faults.0")] == [
         "plant.faults[i].thruster", "plant.faults[i].at", "plant.faults[i].kind",
-        "plant.faults[i].value",
+        "plant.faults[i].value", "plant.faults[i].detect_after",
     ]  # fmt: skip
     assert keyref.select("plant.wave") == []
     assert "plant.waves" in keyref.tables() and "plant.faults[i]" in keyref.tables()

@@ -615,13 +615,6 @@ class FaultConfig(_Model):
     kind: Literal["off", "stuck", "efficiency"] = key(
         "off; stuck at value (N); efficiency value (0..1)"
     )
-    detect_after: Annotated[float, Strict(), Field(ge=0, allow_inf_nan=True)] = key(
-        "how long after `at` the allocation learns of the fault and re-allocates around it "
-        "(until then it allocates as if the thruster were healthy); inf: never",
-        "s",
-        0.0,
-        range_text="≥ 0, or inf (never detected)",
-    )
     value: Force | None = key(
         "the stuck thrust (N) or the efficiency (0..1); absent for off",
         "N or —",
@@ -629,13 +622,13 @@ class FaultConfig(_Model):
         range_text="stuck: within the thruster's limits; efficiency: [0, 1]",
         validate_default=True,
     )
-
-    @field_validator("detect_after")
-    @classmethod
-    def _check_detect_after(cls, v: float) -> float:
-        if math.isnan(v) or (math.isfinite(v) and v > MAX_DURATION):
-            raise ValueError(f"must be in [0, {MAX_DURATION:g}] s or inf (never), not {v}")
-        return v
+    detect_after: Time | Literal[math.inf] = key(
+        "how long after `at` the allocation learns of the fault and re-allocates around it "
+        "(until then it allocates as if the thruster were healthy); inf: never",
+        "s",
+        0.0,
+        range_text="[0, 1e7], or inf (never detected)",
+    )
 
     def detected_at(self, duration: float) -> float | None:
         """When the allocation learns of the fault (s): at + detect_after, None if never within
@@ -668,7 +661,7 @@ class FaultConfig(_Model):
             index = names.index(t)
         name = None if index is None else names[index]
         return {"thruster": name, "index": index, "given": t, "at": self.at, "kind": self.kind,
-                "value": self.value, "detect_after": self.detect_after}  # fmt: skip
+                "value": self.value}  # fmt: skip
 
 
 class SeabedConfig(_Model):

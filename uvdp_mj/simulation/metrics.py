@@ -649,20 +649,32 @@ def fault_entries(result, scenario) -> list[dict[str, Any]]:
         e = f.resolved(names)
         e["detect_after"] = f.detect_after if math.isfinite(f.detect_after) else None
         if detected is not None and i < len(detected):
-            e["detected_at"] = detected[i]
+            e["detected_at"] = None if math.isnan(detected[i]) else float(detected[i])
         else:  # a Result without the loop's record of it (e.g. read back from an old store)
             e["detected_at"] = f.detected_at(scenario.scenario.duration)
         out.append(e)
     return out
 
 
-def bounds_entry(result) -> dict[str, Any]:
-    """summary.json ``bounds`` (full rate, loop.post_control): ``surfaced_time`` (s with the hull
-    through the free surface; None without plant.surface), ``seabed_contact_time`` (s in contact
-    with the seabed) and ``min_altitude`` (m: the hull's least clearance above it, ≤ 0 in
+def bounds_entry(result, scenario) -> dict[str, Any]:
+    """summary.json ``bounds`` (full rate, loop.post_control): ``surfaced_time`` (s with the hull's
+    top above the free surface; None without plant.surface), ``seabed_contact_time`` (s in
+    contact with the seabed) and ``min_altitude`` (m: the hull's least clearance above it, ≤ 0 in
     contact; both None without [plant.seabed])."""
-    b = (result.accum or {}).get("bounds") or {}
-    return {k: b.get(k) for k in ("surfaced_time", "seabed_contact_time", "min_altitude")}
+    acc = result.accum or {}
+    h = scenario.sim.timestep
+    bed = scenario.plant.seabed is not None
+
+    def steps(key, on):
+        return float(acc[key]) * h if on and key in acc else None
+
+    clear = acc.get("min_seabed_clearance")
+    return {
+        "surfaced_time": steps("surfaced_steps", scenario.plant.surface),
+        "seabed_contact_time": steps("seabed_contact_steps", bed),
+        "min_altitude": float(clear) if bed and clear is not None and math.isfinite(clear)
+        else None,
+    }  # fmt: skip
 
 
 def summarize(result, scenario) -> dict[str, Any]:
@@ -687,7 +699,7 @@ def summarize(result, scenario) -> dict[str, Any]:
     if "tether" in (result.accum or {}):  # [plant.tether]: sim._tether_accum (N, full rate)
         summary["tether"] = clean(result.accum["tether"])
     summary["faults"] = fault_entries(result, scenario)
-    summary["bounds"] = bounds_entry(result)
+    summary["bounds"] = bounds_entry(result, scenario)
     exps = check_expectations(summary, scenario.expect)
     summary["expectations"] = clean(exps)
     summary["passed"] = all(e["passed"] for e in exps)

@@ -9,6 +9,7 @@ path is tested against.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import asdict, is_dataclass
 
@@ -324,16 +325,15 @@ def _result(sim: Simulation, wall: float, jit_time: float) -> Result:
             "nees_not_finite": int(F[L.F_NEES_BAD]),
         }
     res.health_inputs = dict(sim.health or {})
-    # the sea's bounds (loop.post_control, every applied step) and when each fault was detected
-    h = sim.scenario.sim.timestep
-    res.accum["bounds"] = {
-        "surfaced_time": float(F[L.F_SURF_STEPS]) * h if Ld.I[L.I_SURFACE] == 1 else None,
-        "seabed_contact_time": float(F[L.F_CONTACT_STEPS]) * h if Ld.I[L.I_SEABED] else None,
-        "min_altitude": float(F[L.F_MIN_CLEAR]) if Ld.I[L.I_SEABED] == 1 else None,
-    }
-    detected = [None] * len(Ld.faults)
+    # the sea's bounds (loop.post_control, every applied step: the steps with the hull through
+    # z = 0 and in contact with the seabed, the least clearance, inf without a seabed) and when
+    # each fault was detected (s, in plant.faults order; NaN: never)
+    res.accum["surfaced_steps"] = float(F[L.F_SURF_STEPS])
+    res.accum["seabed_contact_steps"] = float(F[L.F_CONTACT_STEPS])
+    res.accum["min_seabed_clearance"] = float(F[L.F_MIN_CLEAR])
+    detected = [math.nan] * len(Ld.faults)
     for row in Ld.faults:
-        detected[int(row[6])] = None if np.isnan(row[5]) else float(row[5])
+        detected[int(row[6])] = float(row[5])
     res.accum["faults_detected_at"] = detected
 
     _tether_accum(res, Ld)
