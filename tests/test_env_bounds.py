@@ -82,3 +82,21 @@ def test_bad_terminate_on():
     ):
         warnings.simplefilter("ignore")
         ugym.StationKeepingEnv(SCN, terminate_on=["seabed"], episode_steps=2)
+
+
+def test_vector_env_terminates_each_on_its_own():
+    from uvdp_mj.envs.vector import StationKeepingVectorEnv
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        env = StationKeepingVectorEnv(SCN, 2, overrides=SETS, episode_steps=100, threads=1,
+                                      terminate_on=["surface"])  # fmt: skip
+    env.reset(seed=0)
+    actions = np.stack([UP, np.zeros(6)])  # the first goes up, the second holds still
+    for _ in range(100):
+        _, _, terminated, truncated, info = env.step(actions)
+        if terminated[0]:
+            break
+    assert terminated[0] and not terminated[1] and not truncated[1]
+    assert list(info["termination"]) == ["surface", None]
+    env.close()

@@ -167,6 +167,7 @@ class StationKeepingVectorEnv(VectorEnv):
         flatten: bool = False,
         overrides: list[str] | dict[str, Any] | None = None,
         observe: str | None = None,
+        terminate_on=(),
         threads: int | None = None,
         autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
     ):
@@ -199,6 +200,9 @@ class StationKeepingVectorEnv(VectorEnv):
         #: "estimate" or "truth" (as ``uvdp_mj.envs.gym.StationKeepingEnv``)
         self.observe = agent.observe_mode(scn, observe)
         self.navigation = agent.has_navigation(scn)
+        #: the bounds an episode ends on (as ``uvdp_mj.envs.gym.StationKeepingEnv``)
+        self.terminate_on = agent.terminate_on(scn, terminate_on)
+        self._reasons = np.full(self.num_envs, None, dtype=object)
         self.units = [_Unit(scn, action) for _ in range(self.num_envs)]
         u0 = self.units[0]
         self.steps_per_action = u0.repeat
@@ -261,6 +265,7 @@ class StationKeepingVectorEnv(VectorEnv):
         for i in idx:
             self.units[i].reset(seeds[i])
             self._commands[i] = 0.0
+            self._reasons[i] = None
         self._autoreset[mask] = False
         self._update_true(idx)
         self._measure(idx)  # the others keep their last observation
@@ -285,6 +290,8 @@ class StationKeepingVectorEnv(VectorEnv):
         for i in np.flatnonzero(resetting):
             self.units[i].reset(None)
             self._commands[i] = 0.0
+            self._reasons[i] = None
+        counts = [agent.bound_counts(u.loop) for u in self.units]
         self._run(stepping)
 
         every = np.arange(self.num_envs)
@@ -298,7 +305,11 @@ class StationKeepingVectorEnv(VectorEnv):
             rewards[idx] = agent.rewards(self.reward_fn, agent.clip_rows(self._T[idx]), a[idx])
         for i in idx:
             u = self.units[i]
-            terminated[i] = u.diverged
+            reason = "diverged" if u.diverged else None
+            if reason is None:
+                reason = agent.bound_reached(u.loop, self.terminate_on, counts[i])
+            self._reasons[i] = reason
+            terminated[i] = reason is not None
             truncated[i] = (not terminated[i]) and u.steps >= self.episode_steps
         self._measure(every)
         done = terminated | truncated
@@ -312,6 +323,7 @@ class StationKeepingVectorEnv(VectorEnv):
                 final_info = self._add_info(final_info, self._info_of(i, true), i)
                 self.units[i].reset(None)
                 self._commands[i] = 0.0
+                self._reasons[i] = None
             self._update_true(idx)
             self._measure(idx)
             true = self._clipped_true()
@@ -397,6 +409,7 @@ class StationKeepingVectorEnv(VectorEnv):
             "t": float(u.time_now),
             "diverged": bool(u.diverged),
             "command": self._commands[i].copy(),
+            "termination": self._reasons[i],
         }
         if self.navigation:
             info["estimate"] = agent.estimate_info(u.loop)
@@ -422,6 +435,9 @@ class StationKeepingVectorEnv(VectorEnv):
             "_diverged": m.copy(),
             "command": self._commands.copy(),
             "_command": m.copy(),
+            # why each episode ended ("diverged", "surface", "seabed"; None: it runs)
+            "termination": self._reasons.copy(),
+            "_termination": m.copy(),
         } | extra
 
 
