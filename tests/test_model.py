@@ -670,3 +670,29 @@ def test_check_t200_variants(tmp_path):
     path = _vehicle(tmp_path, "none.xml", user=T200_USER, motors=_t200_motors("0 0 0.2 1 0.1 0"))
     t = check(path)[0].thrusters[0]
     assert (t.dynamics, t.time_constant) == (tm.DYN_NONE, 0.0)
+
+
+@VEHICLES
+def test_seabed_plane_touches_only_the_collision_box(path):
+    """load_model(seabed=…) adds the floor; with the hull's box 1 mm into it, MuJoCo's contacts
+    are between the plane and the collision box only (the display geoms never collide), at the
+    box's lowest corners; the box is vehicle.hull_box."""
+    from uvdp_mj.physics import vehicle as V
+
+    m = load_model(path, seabed=(10.0, (0.0, 0.0)))
+    assert m.ngeom == load_model(path).ngeom + 1
+    desc = describe(m, path)
+    hull = V.hull_box(m, desc.body_id)
+    g = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "hull_collision")
+    np.testing.assert_allclose(hull[:3], m.geom_pos[g], atol=1e-12)
+    np.testing.assert_allclose(hull[3:], m.geom_size[g], atol=1e-12)
+    d = mujoco.MjData(m)
+    d.qpos[desc.qpos_adr + 2] = 10.0 - (hull[2] + hull[5]) + 1e-3
+    mujoco.mj_forward(m, d)
+    plane = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "seabed")
+    pairs = {tuple(sorted((int(c.geom1), int(c.geom2)))) for c in d.contact[: d.ncon]}
+    assert d.ncon == 4 and pairs == {tuple(sorted((g, plane)))}
+    np.testing.assert_allclose(d.contact.dist[: d.ncon], -1e-3, atol=1e-9)
+    # the floor's parameters win the pair (priority): friction 0.5, the documented solref
+    np.testing.assert_allclose(d.contact.friction[0, :2], 0.5)
+    np.testing.assert_allclose(d.contact.solref[0], V.SEABED_SOLREF)
