@@ -224,3 +224,15 @@ def test_setpoint_at_the_surface_is_warned_of(tmp_path):
     p = _scenario(tmp_path, "bluerov2", "[plant]\nsurface = true", (0, 0, 5), setpoint=(0, 0, 0))
     with pytest.warns(UserWarning, match=r"reference\.setpoint: z = 0 holds"):
         load_scenario(p)
+
+
+def test_bounds_warnings_give_the_numbers():
+    from uvdp_mj.simulation.metrics import bounds_warnings
+
+    assert bounds_warnings({"surfaced_time": None, "seabed_contact_time": None}) == []
+    assert bounds_warnings({"surfaced_time": 0.0, "seabed_contact_time": 0.0}) == []
+    (s, g) = bounds_warnings(
+        {"surfaced_time": 22.65, "seabed_contact_time": 14.69, "min_altitude": -0.00306}
+    )
+    assert "22.6 s" in s and "surface" in s
+    assert "14.7 s" in g and "3.06 mm" in g

@@ -186,7 +186,7 @@ def _output_flag(args, name: str, default: bool) -> bool:
 def cmd_run(args) -> int:
     from uvdp_mj.config.scenario import load_scenario
     from uvdp_mj.interfaces.output import check_replaceable, read_summary, stream_run
-    from uvdp_mj.simulation.metrics import format_table, health_warnings
+    from uvdp_mj.simulation.metrics import bounds_warnings, format_table, health_warnings
     from uvdp_mj.simulation.store import MAX_VIEW_ROWS
 
     scn = load_scenario(args.scenario, overrides=args.set)
@@ -231,6 +231,8 @@ def cmd_run(args) -> int:
     )
     print(format_table(summary))
     for w in health_warnings(summary.get("health") or {}):
+        print(f"uvdp: warning: {w}", file=sys.stderr)
+    for w in bounds_warnings(summary.get("bounds")):
         print(f"uvdp: warning: {w}", file=sys.stderr)
     for label, v in summary.get("variants", {}).items():
         ratio = ", ".join("—" if r is None else f"{r:.2f}" for r in v["iae_ratio_vs_main"])
@@ -391,7 +393,7 @@ def cmd_compare(args) -> int:
         write_json,
         write_run,
     )
-    from uvdp_mj.simulation.metrics import clean, failed_checks, health_warnings
+    from uvdp_mj.simulation.metrics import bounds_warnings, clean, failed_checks, health_warnings
     from uvdp_mj.studies import study
 
     specs = study.parse_specs(args.controllers)
@@ -481,6 +483,8 @@ def cmd_compare(args) -> int:
         for line in failed_checks(summ):
             print(f"{c}: {line} (checked: {checked})")
         for w in health_warnings(summ.get("health") or {}):
+            print(f"uvdp: warning: {c}: {w}", file=sys.stderr)
+        for w in bounds_warnings(summ.get("bounds")):
             print(f"uvdp: warning: {c}: {w}", file=sys.stderr)
     print(f"compare:   {out / 'compare.json'}")
     for c in names:

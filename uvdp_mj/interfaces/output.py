@@ -56,7 +56,7 @@ import numpy as np
 from uvdp_mj.config.scenario import scenario_to_dict
 from uvdp_mj.core.errors import UvdpInputError
 from uvdp_mj.simulation import store
-from uvdp_mj.simulation.metrics import clean, health_warnings, summarize
+from uvdp_mj.simulation.metrics import bounds_warnings, clean, health_warnings, summarize
 
 SUMMARY = "summary.json"
 TIMESERIES = store.TIMESERIES
@@ -95,6 +95,7 @@ def build_summary(result, scenario) -> dict[str, Any]:
     s["warnings"] = list(getattr(scenario, "warnings", ()))
     # and the run's health warnings (chatter, sustained saturation; uvdp_mj.simulation.metrics.health)
     s["warnings"] += health_warnings(s.get("health") or {})
+    s["warnings"] += bounds_warnings(s.get("bounds"))  # surfaced or grounded, with the numbers
     return clean(s)
 
 

@@ -677,6 +677,21 @@ def bounds_entry(result, scenario) -> dict[str, Any]:
     }  # fmt: skip
 
 
+def bounds_warnings(b: dict[str, Any] | None) -> list[str]:
+    """The warnings of a summary's ``bounds``: the hull through the surface, on the seabed."""
+    b = b or {}
+    out = []
+    if b.get("surfaced_time"):
+        out.append(f"surfaced: the hull was through the free surface for {b['surfaced_time']:.3g} s "
+                   "(its buoyancy reduced, thrusters above the water idle)")  # fmt: skip
+    if b.get("seabed_contact_time"):
+        alt = b.get("min_altitude")
+        depth = "" if alt is None else f", {max(-alt, 0.0) * 1e3:.3g} mm into it at most"
+        out.append(f"grounded: the hull touched the seabed for {b['seabed_contact_time']:.3g} s"
+                   f"{depth}")  # fmt: skip
+    return out
+
+
 def summarize(result, scenario) -> dict[str, Any]:
     """Metrics, expectations and status of one run (JSON-ready: no NaN/inf, numpy → Python).
 
