@@ -236,3 +236,60 @@ def test_bounds_warnings_give_the_numbers():
     )
     assert "22.6 s" in s and "surface" in s
     assert "14.7 s" in g and "3.06 mm" in g
+
+
+@pytest.mark.parametrize("key", list(MODELS))
+def test_clearance_is_mujocos_contact_distance_on_a_sloped_floor(key):
+    """seabed_clearance (the loop's count of contact and min_altitude) against MuJoCo's own
+    box–plane distance, on a 10°/−5° slope with the vehicle rolled, pitched and turned."""
+    import mujoco
+
+    from uvdp_mj.physics.kinematics import quat_from_euler, rzyx
+    from uvdp_mj.physics.plant import seabed_clearance
+
+    model = MODELS[key]
+    slope = (10.0, -5.0)
+    m = V.load_model(ROOT / "models" / f"{model}.xml", seabed=(10.0, slope))
+    desc = V.describe(m)
+    hull = V.hull_box(m, desc.body_id)
+    point, normal = V.seabed_plane(10.0, slope)
+    plane = np.r_[normal, point[2], 0.0, 0.0]
+    d = mujoco.MjData(m)
+    m.geom_margin[:] = 5.0  # MuJoCo reports the distance of every pair within 5 m
+    att = np.radians([7.0, -4.0, 30.0])
+    for x, z in ((3.0, 9.0), (-2.0, 9.4), (1.0, 10.2)):
+        eta = np.r_[x, 1.5, z, att]
+        d.qpos[desc.qpos_adr : desc.qpos_adr + 3] = eta[:3]
+        d.qpos[desc.qpos_adr + 3 : desc.qpos_adr + 7] = quat_from_euler(*att)
+        mujoco.mj_forward(m, d)
+        dist = min(float(c.dist) for c in d.contact[: d.ncon])
+        R = np.ascontiguousarray(rzyx(*att))
+        assert seabed_clearance(R, eta, hull, plane) == pytest.approx(dist, abs=1e-9)
+
+
+def test_submerged_part_against_a_fine_voxel_count():
+    """submerged_buoyancy (8 × 8 columns, each cut exactly) against a 80³ voxel count of the
+    uniform box under z = 0, tilted: the share to 0.5 %, the centre of buoyancy to 3 mm; and
+    exactly the model's (s = 1, r_b) when the box's top is just at the surface."""
+    from uvdp_mj.physics.kinematics import rzyx
+    from uvdp_mj.physics.plant import hull_extent, submerged_buoyancy
+
+    d, hull, _ = _hand("bluerov2")
+    r_b = np.asarray(d.r_b, float)
+    n = 80
+    u = (np.arange(n) + 0.5) / n * 2 - 1
+    X, Y, Z = np.meshgrid(u, u, u, indexing="ij")
+    pts = hull[:3] + np.c_[X.ravel(), Y.ravel(), Z.ravel()] * hull[3:]
+    out = np.zeros(6)
+    for att, z in (((10.0, 5.0, 30.0), 0.02), ((-25.0, 15.0, 0.0), 0.08), ((0.0, 0.0, 0.0), 0.0)):
+        R = np.ascontiguousarray(rzyx(*np.radians(att)))
+        wet = z + pts @ R[2] > 0.0
+        s = submerged_buoyancy(R, z, hull, r_b, out)
+        assert s == pytest.approx(wet.mean(), abs=5e-3), att
+        want = r_b + pts[wet].mean(axis=0) - hull[:3]
+        np.testing.assert_allclose(out[:3], want, atol=3e-3, err_msg=str(att))
+    R = np.ascontiguousarray(rzyx(*np.radians((10.0, 5.0, 30.0))))
+    top, _ = hull_extent(R, 0.0, hull)
+    z = -top  # the box's top exactly at z = 0
+    assert submerged_buoyancy(R, z, hull, r_b, out) == 1.0
+    np.testing.assert_allclose(out[:3], r_b, atol=1e-15)
