@@ -84,7 +84,8 @@ def test_make_vec_uses_the_vector_entry_point_and_the_single_spaces():
     np.testing.assert_array_equal(venv.unwrapped.action_scale, single.action_scale)
     obs, info = venv.reset(seed=0)
     assert obs in venv.observation_space
-    assert set(info) == {"true", "_true", "t", "_t", "diverged", "_diverged", "command", "_command"}
+    assert set(info) == {"true", "_true", "t", "_t", "diverged", "_diverged", "command", "_command",
+                         "termination", "_termination"}  # fmt: skip
     obs, r, term, trunc, info = venv.step(venv.action_space.sample())
     assert obs in venv.observation_space and set(obs) == set(dpenv.OBSERVATION)
     assert r.shape == (N,) and r.dtype == np.float64
