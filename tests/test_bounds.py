@@ -293,3 +293,15 @@ def test_submerged_part_against_a_fine_voxel_count():
     z = -top  # the box's top exactly at z = 0
     assert submerged_buoyancy(R, z, hull, r_b, out) == 1.0
     np.testing.assert_allclose(out[:3], r_b, atol=1e-15)
+
+
+def test_cli_refuses_a_setpoint_below_the_seabed(tmp_path, capsys):
+    from uvdp_mj.interfaces.cli import main
+
+    p = _scenario(
+        tmp_path, "bluerov2", "[plant.seabed]\ndepth = 10", (0, 0, 5), setpoint=(0, 0, 12)
+    )
+    rc = main(["run", str(p), "--out", str(tmp_path / "out"), "--no-plots", "--no-rerun"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and not (tmp_path / "out").exists()
+    assert "reference.setpoint: z = 12 m is at or below the seabed" in err[0]
