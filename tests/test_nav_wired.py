@@ -64,6 +64,9 @@ def test_truth_observer_is_todays_loop_bit_for_bit():
     for name in ARRAYS:
         assert _same(getattr(r0, name), getattr(r1, name)), name
     est = {k: r1.accum.pop(k) for k in ESTIMATE_ACCUM}  # the estimate's health: [navigation] only
+    # the DVL's [plant.seabed] is also a contact plane: its clearance is measured (inf without)
+    assert r0.accum.pop("min_seabed_clearance") == np.inf
+    assert 0 < r1.accum.pop("min_seabed_clearance") < 30.0
     assert r0.accum == r1.accum
     assert est["estimate_sse"] == [0.0] * 6 and est["estimate_steps"] == 3000  # 3 s at 1 ms control
     assert est["nees_steps"] == 0  # truth has no NEES
