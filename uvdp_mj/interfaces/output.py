@@ -59,7 +59,7 @@ import numpy as np
 from uvdp_mj.config.scenario import scenario_to_dict
 from uvdp_mj.core.errors import UvdpInputError
 from uvdp_mj.simulation import store
-from uvdp_mj.simulation.metrics import clean, health_warnings, summarize
+from uvdp_mj.simulation.metrics import bounds_warnings, clean, health_warnings, summarize
 
 SUMMARY = "summary.json"
 TIMESERIES = store.TIMESERIES
@@ -93,16 +93,12 @@ def build_summary(result, scenario) -> dict[str, Any]:
     # every parameter the controller ran with, defaults included (the file may give only some)
     s["controller_preset"] = getattr(result, "controller_preset", None)
     s["controller_params"] = dict(getattr(result, "controller_params", {}) or {})
-    names = tuple(getattr(result, "thruster_names", ()) or ())  # each fault's thruster by name
-    recovery = [e.get("recovery") for e in s.get("faults") or []]  # summarize's, in file order
-    s["faults"] = [f.resolved(names) for f in scenario.plant.faults]
-    for entry, rec in zip(s["faults"], recovery, strict=False):
-        entry["recovery"] = rec
     s["versions"] = versions()
     # the load-time warnings (also printed): a summary read later still says the limits were doubtful
     s["warnings"] = list(getattr(scenario, "warnings", ()))
     # and the run's health warnings (chatter, sustained saturation; uvdp_mj.simulation.metrics.health)
     s["warnings"] += health_warnings(s.get("health") or {})
+    s["warnings"] += bounds_warnings(s.get("bounds"))  # surfaced or grounded, with the numbers
     return clean(s)
 
 
@@ -223,6 +219,10 @@ def finish_run(
         files["measurements"] = meas
     if (rerun or plots) and geometry is None:
         geometry = vehicle_geometry(scenario)
+    if rerun:  # the faults' onsets and detections, as this run had them (the summary's faults)
+        from uvdp_mj.interfaces.rerun_sink import fault_events
+
+        geometry = dict(geometry or {}, events=fault_events(summary.get("faults")))
     drawn, child_peak = None, None
     if child and (rerun or plots):
         try:

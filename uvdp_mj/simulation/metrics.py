@@ -474,21 +474,6 @@ def fault_recovery(result, station: dict, index: int) -> dict[str, Any]:
     return out
 
 
-def fault_entries(result, scenario) -> list[dict[str, Any]]:
-    """summary.json ``faults``: one entry per [[plant.faults]], in the file's order, as it ran
-    (``FaultConfig.resolved``: the thruster's name and index, kind, ``at``, value) with its
-    ``recovery`` (``fault_recovery``)."""
-    station = station_from_accum(result.accum or {})
-    names = tuple(getattr(result, "thruster_names", ()) or ())
-    out = []
-    for i, f in enumerate(scenario.plant.faults):
-        entry = f.resolved(names)
-        if station is not None and i < len(station["faults"]):
-            entry["recovery"] = fault_recovery(result, station, i)
-        out.append(entry)
-    return out
-
-
 #: a scenario holds station when its one set-point is this close to the initial pose (m,
 #: horizontal; deg, heading): a start 1.4 m off (suite calm_station_keeping) is an approach to
 #: the station, the paper case's 5.4 m step a manoeuvre (ranked on the IAE)
@@ -944,6 +929,65 @@ def check_expectations(summary: dict[str, Any], expect) -> list[dict[str, Any]]:
     return out
 
 
+def fault_entries(result, scenario) -> list[dict[str, Any]]:
+    """summary.json ``faults``: one entry per [[plant.faults]] in the file's order — the
+    thruster (name, 0-based ``index``, what the file ``given``), ``kind``, ``value``, ``at`` (s,
+    onset: the thruster fails), ``detect_after`` (s; None for inf: never) and ``detected_at``
+    (s: the step the allocation learnt of it, from the loop; None if it never did within the
+    run) — and its ``recovery`` (``fault_recovery``: from the loop's station accumulators)."""
+    names = tuple(getattr(result, "thruster_names", ()) or ())
+    detected = (result.accum or {}).get("faults_detected_at")
+    station = station_from_accum(result.accum or {})
+    out = []
+    for i, f in enumerate(scenario.plant.faults):
+        e = f.resolved(names)
+        e["detect_after"] = f.detect_after if math.isfinite(f.detect_after) else None
+        if detected is not None and i < len(detected):
+            e["detected_at"] = None if math.isnan(detected[i]) else float(detected[i])
+        else:  # a Result without the loop's record of it (e.g. read back from an old store)
+            e["detected_at"] = f.detected_at(scenario.scenario.duration)
+        if station is not None and i < len(station["faults"]):
+            e["recovery"] = fault_recovery(result, station, i)
+        out.append(e)
+    return out
+
+
+def bounds_entry(result, scenario) -> dict[str, Any]:
+    """summary.json ``bounds`` (full rate, loop.post_control): ``surfaced_time`` (s with the hull's
+    top above the free surface; None without plant.surface), ``seabed_contact_time`` (s in
+    contact with the seabed) and ``min_altitude`` (m: the hull's least clearance above it, ≤ 0 in
+    contact; both None without [plant.seabed])."""
+    acc = result.accum or {}
+    h = scenario.sim.timestep
+    bed = scenario.plant.seabed is not None
+
+    def steps(key, on):
+        return float(acc[key]) * h if on and key in acc else None
+
+    clear = acc.get("min_seabed_clearance")
+    return {
+        "surfaced_time": steps("surfaced_steps", scenario.plant.surface),
+        "seabed_contact_time": steps("seabed_contact_steps", bed),
+        "min_altitude": float(clear) if bed and clear is not None and math.isfinite(clear)
+        else None,
+    }  # fmt: skip
+
+
+def bounds_warnings(b: dict[str, Any] | None) -> list[str]:
+    """The warnings of a summary's ``bounds``: the hull through the surface, on the seabed."""
+    b = b or {}
+    out = []
+    if b.get("surfaced_time"):
+        out.append(f"surfaced: the hull was through the free surface for {b['surfaced_time']:.3g} s "
+                   "(its buoyancy reduced, thrusters above the water idle)")  # fmt: skip
+    if b.get("seabed_contact_time"):
+        alt = b.get("min_altitude")
+        depth = "" if alt is None else f", {max(-alt, 0.0) * 1e3:.3g} mm into it at most"
+        out.append(f"grounded: the hull touched the seabed for {b['seabed_contact_time']:.3g} s"
+                   f"{depth}")  # fmt: skip
+    return out
+
+
 def summarize(result, scenario) -> dict[str, Any]:
     """Metrics, expectations and status of one run (JSON-ready: no NaN/inf, numpy → Python).
 
@@ -966,8 +1010,9 @@ def summarize(result, scenario) -> dict[str, Any]:
     if "tether" in (result.accum or {}):  # [plant.tether]: sim._tether_accum (N, full rate)
         summary["tether"] = clean(result.accum["tether"])
     summary["holds_station"] = holds_station(scenario)
-    if scenario.plant.faults:  # an entry per fault, in the file's order, with its recovery
-        summary["faults"] = clean(fault_entries(result, scenario))
+    # an entry per fault, in the file's order, with its detection and recovery
+    summary["faults"] = clean(fault_entries(result, scenario))
+    summary["bounds"] = bounds_entry(result, scenario)
     exps = check_expectations(summary, scenario.expect)
     summary["expectations"] = clean(exps)
     summary["passed"] = all(e["passed"] for e in exps if not e.get("passive"))

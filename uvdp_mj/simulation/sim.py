@@ -59,6 +59,7 @@ def build(
     A.plant(a)
     A.ocean(a)
     A.reference(a)
+    A.bounds(a)
     A.metrics(a)
     A.thrusters(a)
     A.faults(a)
@@ -375,6 +376,16 @@ def _result(sim: Simulation, wall: float, jit_time: float) -> Result:
         }
     res.health_inputs = dict(sim.health or {})
     res.accum |= _station_accum(Ld)
+    # the sea's bounds (loop.post_control, every applied step: the steps with the hull through
+    # z = 0 and in contact with the seabed, the least clearance, inf without a seabed) and when
+    # each fault was detected (s, in plant.faults order; NaN: never)
+    res.accum["surfaced_steps"] = float(F[L.F_SURF_STEPS])
+    res.accum["seabed_contact_steps"] = float(F[L.F_CONTACT_STEPS])
+    res.accum["min_seabed_clearance"] = float(F[L.F_MIN_CLEAR])
+    detected = [math.nan] * len(Ld.faults)
+    for row in Ld.faults:
+        detected[int(row[6])] = float(row[5])
+    res.accum["faults_detected_at"] = detected
 
     _tether_accum(res, Ld)
     res.measurements = sim.nav_tables or None
