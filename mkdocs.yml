@@ -76,7 +76,8 @@ nav:
   - Getting started: getting-started.md
   - Tutorials:
       - Your own scenario: tutorials/scenarios.md
-      - BlueROV2: BLUEROV2.md
+      - BlueROV2 Heavy: BLUEROV2.md
+      - Standard BlueROV2: BLUEROV2_STANDARD.md
       - Waves and currents: OCEAN.md
       - The tether: tutorials/tether.md
       - "Navigation: DP on an estimate": tutorials/navigation.md

@@ -198,7 +198,7 @@ def one_error_line(err: str, *needles: str, allowed=()) -> str:
 @pytest.fixture
 def quiet_compile(monkeypatch):
     """No "compiling the closed loop" note (it depends on the JIT cache; tested on its own below)."""
-    monkeypatch.setattr(loop, "compiled_loop_cached", lambda: True)
+    monkeypatch.setattr(loop, "compiled_loop_cached", lambda *a: True)
 
 
 def _assert_nothing_written(runs: Path) -> None:
@@ -319,7 +319,7 @@ def test_compare_stderr_is_one_line(tmp_path, capsys, quiet_compile, key, flags)
 
 
 def test_run_stderr_is_one_line_with_a_cold_jit_cache(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(loop, "compiled_loop_cached", lambda: False)
+    monkeypatch.setattr(loop, "compiled_loop_cached", lambda *a: False)
     p, needles, _ = write_case(tmp_path, "fault_unknown_thruster_name")
     assert cli.main(["run", str(p), "--out", str(tmp_path / "o"), "--no-plots"]) == 2
     err = capsys.readouterr().err

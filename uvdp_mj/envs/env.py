@@ -52,6 +52,7 @@ from __future__ import annotations
 import collections
 import copy
 import os
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -274,6 +275,21 @@ def action_scale(vehicle, action: str) -> tuple[np.ndarray, np.ndarray]:
     return -lo, hi
 
 
+def scenario_file(scenario) -> Path:
+    """A scenario argument as ``uvdp run`` takes it: a path, or — when no such file exists — the
+    name of a shipped example (``bluerov2_standard/station_keeping_pid.toml``, ``paper_case``;
+    ``uvdp_mj.core.data.resolve_scenario``)."""
+    from uvdp_mj.core.data import resolve_scenario
+
+    return Path(resolve_scenario(str(scenario)))
+
+
+#: overrides every environment adds: the environments never check ``[expect]`` (an agent is not
+#: the scenario's controller), so an episode length that replaces scenario.duration must not warn
+#: that the file's [expect] limits were written for another duration
+NO_EXPECT = {"expect": {}}
+
+
 def with_overrides(overrides, extra: dict) -> dict:
     """``overrides`` (a ``--set`` list or a dict, as ``load_scenario`` takes) with ``extra`` added."""
     from uvdp_mj.config.scenario import _split_override
@@ -299,7 +315,7 @@ def make_parts(
     """The Physics and Task of an environment (``load`` and ``uvdp_mj.envs.gym`` wrap them)."""
     if action not in ("wrench", "thrusts"):
         raise ValueError("action must be 'wrench' or 'thrusts'")
-    scn = load_scenario(scenario_path, overrides)
+    scn = load_scenario(scenario_file(scenario_path), with_overrides(overrides, NO_EXPECT))
     agent.observe_mode(scn, observe)  # a bad keyword before the build
     holder = _ActionHolder(action, 6)
     sim = simmod.build(scn, controller=holder)

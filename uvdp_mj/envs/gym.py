@@ -118,7 +118,10 @@ class StationKeepingEnv(gym.Env):
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None")
         if episode_steps < 1:
             raise ValueError("episode_steps must be >= 1")
-        self.scenario_path = Path(scenario) if scenario is not None else DEFAULT_SCENARIO
+        # a path or a shipped example's name, as `uvdp run` takes it
+        self.scenario_path = (
+            dpenv.scenario_file(scenario) if scenario is not None else DEFAULT_SCENARIO
+        )
         self.action_period = float(action_period)
         self.episode_steps = int(episode_steps)
         sets = dpenv.with_overrides(

@@ -177,7 +177,10 @@ class StationKeepingVectorEnv(VectorEnv):
         if action not in ("wrench", "thrusts"):
             raise ValueError("action must be 'wrench' or 'thrusts'")
         self.num_envs = int(num_envs)
-        self.scenario_path = Path(scenario) if scenario is not None else DEFAULT_SCENARIO
+        # a path or a shipped example's name, as `uvdp run` takes it
+        self.scenario_path = (
+            dpenv.scenario_file(scenario) if scenario is not None else DEFAULT_SCENARIO
+        )
         self.action_kind = action
         self.action_period = float(action_period)
         self.episode_steps = int(episode_steps)
@@ -192,6 +195,7 @@ class StationKeepingVectorEnv(VectorEnv):
                 "output.compare": {},
                 "output.rerun": False,
                 "output.plots": False,
+                **dpenv.NO_EXPECT,
             },
         )
         scn = load_scenario(self.scenario_path, sets)

@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import sys
 import warnings
 from pathlib import Path
@@ -131,7 +132,7 @@ def _simulate(scn, source, prepared=None, *, sink=None, max_rows=None) -> Any:
     from uvdp_mj.simulation import loop, sim
 
     prepared = prepared if prepared is not None else _build(scn, source)
-    if not loop.compiled_loop_cached():
+    if not loop.compiled_loop_cached(prepared.loop):
         print(
             "uvdp: compiling the closed loop (first run after installing or changing a source: "
             "≈ 20–30 s, cached afterwards) …",
@@ -461,6 +462,7 @@ def cmd_compare(args) -> int:
             out / "figures",
             compare={c: results[c] for c in others},
             vehicle=geometry,
+            label=first,  # every run by its row's label (pid:default), the first one too
         )
     write_json(
         out / "compare.json",
@@ -1202,19 +1204,25 @@ def _error(msg: str) -> int:
     return EXIT_INPUT
 
 
+#: a terminal escape sequence (colour, bold) as numba writes them into its warnings
+_ANSI = re.compile(r"\x1b\[[0-9;]*[A-Za-z]")
+
+
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    # one line, like the errors; no source location (it is the tool speaking, not a script)
-    print(f"uvdp: warning: {message}", file=sys.stderr)
+    # one line, like the errors; no source location (it is the tool speaking, not a script);
+    # no terminal escapes (numba highlights its messages for a terminal of its own)
+    print(f"uvdp: warning: {_ANSI.sub('', str(message))}", file=sys.stderr)
 
 
 def main(argv: list[str] | None = None) -> int:
     warnings.showwarning = _show_warning
     try:
         args = build_parser().parse_args(argv)
-        if isinstance(getattr(args, "scenario", None), str):
-            from uvdp_mj.core.data import resolve_scenario
+        from uvdp_mj.core.data import resolve_scenario
 
-            args.scenario = resolve_scenario(args.scenario)  # a shipped example by name
+        for name in ("scenario", "sweep_file"):  # a shipped example by name (sweeps/…)
+            if isinstance(getattr(args, name, None), str):
+                setattr(args, name, resolve_scenario(getattr(args, name)))
         return int(args.func(args))
     except KeyboardInterrupt:
         print("uvdp: interrupted", file=sys.stderr)

@@ -93,12 +93,66 @@ class _Thin:
         return v
 
 
-def _runs(result, compare) -> list[tuple[str, object]]:
-    main = f"{result.controller}" if result.controller else "run"
+def _runs(result, compare, label: str | None = None) -> list[tuple[str, object]]:
+    """[(label, result)]: the main run first (``label``, e.g. compare's row label
+    ``pid:default``; else its controller's name), then the compared runs by their labels."""
+    main = label or (f"{result.controller}" if result.controller else "run")
     runs = [(main, result)]
     for label, res in (compare or {}).items():
         runs.append((label, _Thin(res)))
     return runs
+
+
+#: how each kind of event is drawn on the time axes: colour (none of a run's C0–C9), line style,
+#: legend label
+EVENT_STYLE = {
+    "fault": ("m", "--", "fault"),
+    "detected": ("m", ":", "fault detected"),
+    "waypoint": ("0.35", "-.", "waypoint switch"),
+}
+
+
+def run_events(result, vehicle: dict | None = None) -> list[tuple[float, str, str]]:
+    """The events marked on every time axis, [(t (s), kind, text)] in time order: each fault at
+    its onset ``at`` (kind "fault") and, when the allocation and the controller learn of it
+    later (``detect_after`` > 0 and finite), at ``at + detect_after`` ("detected"); each switch
+    of the recorded set-point y_d after t = 0 ("waypoint", at the first recorded row that holds
+    the new y_d). ``vehicle["faults"]``: (at, thruster, kind[, detect_after]) per fault, as
+    ``output.vehicle_geometry`` gives them. Events after the run's last row are left out."""
+    r = getattr(result, "_r", result)  # the full record, not a strided view
+    t = np.asarray(r.t, float)
+    if t.size == 0:
+        return []
+    t_end = float(t[-1])
+    out = []
+    for f in (vehicle or {}).get("faults", []) or []:
+        at, thruster, kind, *rest = f
+        if at > t_end:
+            continue
+        out.append((float(at), "fault", f"{thruster} {kind}"))
+        detect = float(rest[0]) if rest and rest[0] is not None else 0.0
+        if 0.0 < detect < np.inf and at + detect <= t_end:
+            out.append((float(at + detect), "detected", "detected"))
+    sp = np.asarray(r.setpoint, float)
+    if sp.ndim == 2 and len(sp) > 1:
+        with np.errstate(invalid="ignore"):
+            moved = np.any(np.abs(np.diff(sp, axis=0)) > 1e-9, axis=1)
+        out += [(float(t[i + 1]), "waypoint", "y_d") for i in np.flatnonzero(moved)]
+    return sorted(out)
+
+
+def mark_events(ax, events, *, text: bool = False) -> None:
+    """Vertical lines at ``events`` (``run_events``) on ``ax``, one legend entry per kind;
+    ``text``: the fault's thruster and kind written at the top of the axes."""
+    seen = set()
+    for t, kind, what in events:
+        color, ls, label = EVENT_STYLE[kind]
+        ax.axvline(t, color=color, ls=ls, lw=0.9, label=None if kind in seen else label)
+        seen.add(kind)
+        if text and kind != "waypoint":  # the detection a line lower: it may follow closely
+            y = 1.0 if kind == "fault" else 0.93
+            ax.annotate(f" {what}", (t, y), xycoords=("data", "axes fraction"), va="top",
+                        fontsize=7, color=color)  # fmt: skip
 
 
 def _style(i: int) -> dict:
@@ -107,13 +161,14 @@ def _style(i: int) -> dict:
     return {"color": f"C{i}", "ls": "-" if i == 0 else (0, (5, 3))}
 
 
-def fig_reference(result, path: Path) -> Path:
+def fig_reference(result, path: Path, events=()) -> Path:
     fig = _figure((10, 7))
     axes = fig.subplots(3, 2, sharex=True).T.ravel()
     ref, sp = _deg(result.eta_ref), _deg(result.setpoint)
     for j, ax in enumerate(axes):
         ax.plot(result.t, ref[:, j], color="C0", label="y_ref")
         ax.plot(result.t, sp[:, j], color="k", ls="--", lw=0.8, label="y_d")
+        mark_events(ax, events, text=j == 0)
         ax.set_ylabel(f"{DOF_LABELS[j]} ({POSE_UNITS[j]})")
         ax.grid(alpha=0.3)
     for ax in (axes[2], axes[5]):
@@ -123,11 +178,11 @@ def fig_reference(result, path: Path) -> Path:
     return _save(fig, path)
 
 
-def fig_trajectory3d(result, path: Path, compare=None) -> Path:
+def fig_trajectory3d(result, path: Path, compare=None, label=None) -> Path:
     fig = _figure((8, 7), left=0.02, right=0.95, bottom=0.04, top=0.95)
     ax = fig.add_subplot(projection="3d")
-    for i, (label, res) in enumerate(_runs(result, compare)):
-        ax.plot(res.eta[:, 0], res.eta[:, 1], res.eta[:, 2], **_style(i), label=label)
+    for i, (name, res) in enumerate(_runs(result, compare, label)):
+        ax.plot(res.eta[:, 0], res.eta[:, 1], res.eta[:, 2], **_style(i), label=name)
     ax.plot(
         result.eta_ref[:, 0],
         result.eta_ref[:, 1],
@@ -149,15 +204,16 @@ def fig_trajectory3d(result, path: Path, compare=None) -> Path:
     return _save(fig, path)
 
 
-def fig_pose(result, path: Path, compare=None) -> Path:
+def fig_pose(result, path: Path, compare=None, label=None, events=()) -> Path:
     fig = _figure((11, 8))
     axes = fig.subplots(3, 2, sharex=True).T.ravel()
     ref = _deg(result.eta_ref)
-    runs = [(label, _deg(res.eta), res.t) for label, res in _runs(result, compare)]
+    runs = [(name, _deg(res.eta), res.t) for name, res in _runs(result, compare, label)]
     for j, ax in enumerate(axes):
         ax.plot(result.t, ref[:, j], color="k", ls="--", lw=1, label="y_ref")
-        for i, (label, eta, t) in enumerate(runs):
-            ax.plot(t, eta[:, j], **_style(i), lw=1.2, label=f"η ({label})")
+        for i, (name, eta, t) in enumerate(runs):
+            ax.plot(t, eta[:, j], **_style(i), lw=1.2, label=f"η ({name})")
+        mark_events(ax, events, text=j == 0)
         ax.set_ylabel(f"{DOF_LABELS[j]} ({POSE_UNITS[j]})")
         ax.grid(alpha=0.3)
     for ax in (axes[2], axes[5]):
@@ -167,14 +223,15 @@ def fig_pose(result, path: Path, compare=None) -> Path:
     return _save(fig, path)
 
 
-def fig_z(result, path: Path, compare=None) -> Path:
+def fig_z(result, path: Path, compare=None, label=None, events=()) -> Path:
     fig = _figure((11, 8))
     axes = fig.subplots(3, 2, sharex=True).T.ravel()
-    runs = [(label, _deg(res.z), res.t) for label, res in _runs(result, compare)]
+    runs = [(name, _deg(res.z), res.t) for name, res in _runs(result, compare, label)]
     for j, ax in enumerate(axes):
-        for i, (label, z, t) in enumerate(runs):
-            ax.plot(t, z[:, j], **_style(i), lw=1.1, label=label)
+        for i, (name, z, t) in enumerate(runs):
+            ax.plot(t, z[:, j], **_style(i), lw=1.1, label=name)
         ax.axhline(0.0, color="k", lw=0.6)
+        mark_events(ax, events, text=j == 0)
         ax.set_ylabel(f"z {DOF_LABELS[j]} ({RATE_UNITS[j]})")
         ax.grid(alpha=0.3)
     for ax in (axes[2], axes[5]):
@@ -184,19 +241,43 @@ def fig_z(result, path: Path, compare=None) -> Path:
     return _save(fig, path)
 
 
-def fig_inputs(result, path: Path, vehicle: dict | None = None, compare=None) -> Path:
+def fig_inputs(result, path: Path, vehicle: dict | None = None, compare=None, label=None,
+               events=None) -> Path:  # fmt: skip
     """Fig. 8. ``vehicle`` (optional, ``output.vehicle_geometry``): thrust limits drawn as dotted
     lines and fault onsets as vertical lines. ``compare`` ({label: Result}, e.g. ``uvdp compare``'s
     other controllers): every run overlaid — τ_cmd (solid, one colour per run) and τ_applied
     (dotted, same colour) per DOF, and every run's thrusts in its colour."""
-    return _save(inputs_figure(result, vehicle, compare), path)
+    return _save(inputs_figure(result, vehicle, compare, label, events), path)
 
 
-def inputs_figure(result, vehicle: dict | None = None, compare=None):
-    """The Figure of ``fig_inputs`` (its axes: 6 DOF panels, then the thrusts)."""
+#: a thrust limit is drawn (and the axis stretched to it) while it is within this factor of the
+#: largest recorded |thrust|; beyond, it would flatten the thrusts: the panel names it instead
+LIMIT_IN_VIEW = 2.0
+
+
+def thrust_axis_limits(thrusts, limits) -> tuple[tuple[float, float], list[float], list[float]]:
+    """The thrust panel's y-range (N) from the data, and which thrust limits are drawn inside
+    it and which are off its scale: ((lo, hi), drawn, off). A limit is drawn when
+    |limit| ≤ LIMIT_IN_VIEW · max|thrust| (then the range reaches it); 8 % margins."""
+    vals = np.concatenate([np.asarray(a, float).ravel() for a in thrusts] or [np.zeros(1)])
+    vals = vals[np.isfinite(vals)]
+    lo, hi = (float(vals.min()), float(vals.max())) if vals.size else (0.0, 0.0)
+    top = max(abs(lo), abs(hi))
+    drawn = [b for b in limits if top > 0.0 and abs(b) <= LIMIT_IN_VIEW * top]
+    off = [b for b in limits if b not in drawn]
+    lo, hi = min([lo, *drawn]), max([hi, *drawn])
+    pad = 0.08 * (hi - lo) if hi > lo else max(1.0, 0.1 * top)
+    return (lo - pad, hi + pad), drawn, off
+
+
+def inputs_figure(result, vehicle: dict | None = None, compare=None, label=None, events=None):
+    """The Figure of ``fig_inputs`` (its axes: 6 DOF panels, then the thrusts). The thrust
+    panel is scaled to the recorded thrusts (``thrust_axis_limits``); faults and waypoint
+    switches (``run_events``) are marked on every panel."""
     vehicle = vehicle or {}
-    runs = _runs(result, compare)
+    runs = _runs(result, compare, label)
     overlay = len(runs) > 1
+    events = run_events(result, vehicle) if events is None else events
     fig = _figure((11, 10.5), hspace=0.22, bottom=0.1, top=0.94)
     grid = fig.add_gridspec(4, 2)
     for j in range(6):
@@ -206,10 +287,11 @@ def inputs_figure(result, vehicle: dict | None = None, compare=None):
             ax.plot(result.t, result.tau_applied[:, j], color="C1", lw=1.0, ls="--",
                     label="τ_applied")  # fmt: skip
         else:
-            for i, (label, res) in enumerate(runs):
-                ax.plot(res.t, res.tau_cmd[:, j], color=f"C{i}", lw=1.0, label=f"τ_cmd ({label})")
+            for i, (name, res) in enumerate(runs):
+                ax.plot(res.t, res.tau_cmd[:, j], color=f"C{i}", lw=1.0, label=f"τ_cmd ({name})")
                 ax.plot(res.t, res.tau_applied[:, j], color=f"C{i}", lw=0.9, ls=":",
-                        label=f"τ_applied ({label})")  # fmt: skip
+                        label=f"τ_applied ({name})")  # fmt: skip
+        mark_events(ax, events)
         ax.set_ylabel(f"{FORCE_LABELS[j]} ({FORCE_UNITS[j]})")
         ax.grid(alpha=0.3)
         if j == 0:
@@ -219,23 +301,25 @@ def inputs_figure(result, vehicle: dict | None = None, compare=None):
         for i, name in enumerate(result.thruster_names):
             ax.plot(result.t, result.thrust[:, i], lw=0.9, label=name)
     else:  # every thruster of a run in the run's colour: which controller works its thrusters
-        for i, (label, res) in enumerate(runs):
+        for i, (name, res) in enumerate(runs):
             for k in range(res.thrust.shape[1]):
                 ax.plot(res.t, res.thrust[:, k], color=f"C{i}", lw=0.7, alpha=0.7,
-                        label=f"thrusts ({label})" if k == 0 else None)  # fmt: skip
-    bounds = {b for pair in vehicle.get("thrust_limits", []) for b in pair if b is not None}
-    for k, b in enumerate(sorted(bounds)):
+                        label=f"thrusts ({name})" if k == 0 else None)  # fmt: skip
+    bounds = sorted({b for pair in vehicle.get("thrust_limits", []) for b in pair if b is not None})
+    ylim, drawn, off = thrust_axis_limits([res.thrust for _, res in runs], bounds)
+    for k, b in enumerate(drawn):
         ax.axhline(b, color="k", ls=":", lw=1.0, label="thrust limit" if k == 0 else None)
-    for k, (at, thruster, kind) in enumerate(vehicle.get("faults", [])):
-        ax.axvline(at, color="r", ls="--", lw=1.0, label="fault" if k == 0 else None)
-        ax.annotate(f" {thruster} {kind}", (at, 1.0), xycoords=("data", "axes fraction"),
-                    va="top", fontsize=7, color="r")  # fmt: skip
+    if off:
+        ax.annotate("thrust limit " + " / ".join(f"{b:+g}" for b in off) + " N: off this scale",
+                    (0.005, 0.02), xycoords="axes fraction", fontsize=7, color="0.3")  # fmt: skip
+    ax.set_ylim(*ylim)
+    mark_events(ax, events, text=True)
     ax.set_ylabel("thrust (N)")
     ax.set_xlabel("time (s)")
     ax.grid(alpha=0.3)
     if result.thruster_names:  # below the axes: the thrusts fill the plot
         ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.28), fontsize=7, ncols=5)
-    who = ", ".join(label for label, _ in runs) if overlay else result.controller
+    who = ", ".join(name for name, _ in runs)
     fig.suptitle(f"Fig. 8 — control inputs ({result.scenario}, {who})")
     return fig
 
@@ -274,7 +358,7 @@ def realised_wave_spectrum(result) -> tuple[np.ndarray, np.ndarray]:
     return welch_spectrum(result.wave_elevation[keep], dt, 8.0 * w["tp"])
 
 
-def fig_wave_spectrum(result, path: Path) -> Path:
+def fig_wave_spectrum(result, path: Path, events=()) -> Path:
     """Fig. 9: the realised sea against its JONSWAP target (``result.waves``, sim.sea_summary)."""
     from uvdp_mj.physics.ocean import jonswap
 
@@ -306,6 +390,7 @@ def fig_wave_spectrum(result, path: Path) -> Path:
     ax.legend(fontsize=8, loc="upper right")
     ax2.plot(result.t, result.wave_elevation, color="C0", lw=0.7)
     ax2.axvline(w["ramp_time"], color="k", ls=":", lw=1.0, label="end of the start-up ramp")
+    mark_events(ax2, events, text=True)
     ax2.set_xlabel("time (s)")
     ax2.set_ylabel("η_w at the vehicle (m)")
     ax2.grid(alpha=0.3)
@@ -327,36 +412,58 @@ def write_figures(
     compare: dict | None = None,
     vehicle: dict | None = None,
     measurements: dict | None = None,
+    label: str | None = None,
 ) -> list[Path]:
     """Write Figs. 4–8 into ``out_dir`` (created), Fig. 9 when the run had waves, Fig. 10 with a
     tether, Figs. 11–13 with ``[navigation]`` (12 only with innovations); ``compare`` = {label:
-    Result} overlaid on 5–8; ``vehicle`` (thrust limits, faults) annotates Fig. 8;
-    ``measurements``: the run's measurement tables (``store.read_measurement_tables``) for Fig. 12.
+    Result} overlaid on 5–8, 10, 11 and 13 (each run in its colour, named by its label; the main
+    run by ``label``, e.g. ``uvdp compare``'s row label ``pid:default``, else its controller);
+    ``vehicle`` (thrust limits, faults) annotates Fig. 8; faults (at their onset and, with a
+    ``detect_after``, when detected) and waypoint switches are marked on every time axis
+    (``run_events``); ``measurements``: the run's measurement tables
+    (``store.read_measurement_tables``) for Fig. 12 (the main run's: a compare draws it in each
+    run's own folder).
 
     Returns the written paths. Raises UvdpInputError when matplotlib is missing.
     """
     require_matplotlib()
+    events = run_events(result, vehicle)
     result = _Thin(result)
+    runs = _runs(result, compare, label)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = [
-        fig_reference(result, out / "fig4_reference.png"),
-        fig_trajectory3d(result, out / "fig5_trajectory3d.png", compare),
-        fig_pose(result, out / "fig6_pose.png", compare),
-        fig_z(result, out / "fig7_z.png", compare),
-        fig_inputs(result, out / "fig8_inputs.png", vehicle, compare),
+        fig_reference(result, out / "fig4_reference.png", events),
+        fig_trajectory3d(result, out / "fig5_trajectory3d.png", compare, label),
+        fig_pose(result, out / "fig6_pose.png", compare, label, events),
+        fig_z(result, out / "fig7_z.png", compare, label, events),
+        fig_inputs(result, out / "fig8_inputs.png", vehicle, compare, label, events),
     ]
     if getattr(result, "waves", None):  # the full-resolution record for the spectrum
-        paths.append(fig_wave_spectrum(result._r, out / "fig9_wave_spectrum.png"))
-    if getattr(result, "tether_shape", None) is not None:
-        paths.append(fig_tether(result, out / "fig10_tether.png"))
-    if getattr(result, "eta_hat", None) is not None:
-        paths.append(fig_estimation_error(result, out / "fig11_estimation_error.png"))
+        paths.append(fig_wave_spectrum(result._r, out / "fig9_wave_spectrum.png", events))
+    tethered = [(n, r) for n, r in runs if getattr(r, "tether_shape", None) is not None]
+    if tethered:
+        paths.append(fig_tether(tethered, out / "fig10_tether.png", events))
+    navigated = [(n, r) for n, r in runs if getattr(r, "eta_hat", None) is not None]
+    if navigated:
+        paths.append(fig_estimation_error(navigated, out / "fig11_estimation_error.png", events))
         inn = innovation_data(measurements)
         if inn:
-            paths.append(fig_innovations(result, inn, out / "fig12_innovations.png"))
-        paths.append(fig_control_error(result, out / "fig13_control_error.png"))
+            paths.append(fig_innovations(runs[0], inn, out / "fig12_innovations.png", events))
+        paths.append(fig_control_error(navigated, out / "fig13_control_error.png", events))
     return paths
+
+
+def _as_runs(runs) -> list[tuple[str, object]]:
+    """[(label, result)] from a list of them or one Result (its controller's name the label)."""
+    if isinstance(runs, list | tuple) and runs and isinstance(runs[0], tuple):
+        return list(runs)
+    return _runs(runs, None)
+
+
+def _title_runs(runs) -> str:
+    """The scenario and every run's label, for a suptitle: "(scenario, pid:default, smc:default)"."""
+    return f"({runs[0][1].scenario}, {', '.join(name for name, _ in runs)})"
 
 
 # ==================================================================================================
@@ -423,34 +530,46 @@ def innovation_data(measurements: dict | None) -> list[dict]:
     return out
 
 
-def fig_estimation_error(result, path: Path) -> Path:
-    """Fig. 11: η̂ − η per DOF inside its ±3σ band (``estimation_error_data``)."""
-    d = estimation_error_data(result)
+def fig_estimation_error(runs, path: Path, events=()) -> Path:
+    """Fig. 11: η̂ − η per DOF inside its ±3σ band (``estimation_error_data``); ``runs``:
+    [(label, Result)] overlaid (each its colour; a single run: the band blue, the error red), or
+    one Result."""
+    runs = _as_runs(runs)
+    data = [(name, estimation_error_data(res)) for name, res in runs]
+    single = len(runs) == 1
     fig = _figure((11, 8))
     axes = fig.subplots(3, 2, sharex=True).T.ravel()
     for j, ax in enumerate(axes):
-        b = d["band"][:, j]
-        if np.isfinite(b).any():
-            ax.fill_between(d["t"], -b, b, color="C0", alpha=0.18, lw=0, label="±3σ")
-        ax.plot(d["t"], d["error"][:, j], color="C3", lw=0.9, label="η̂ − η")
+        top = 0.0
+        for i, (name, d) in enumerate(data):
+            band_c, line_c = ("C0", "C3") if single else (f"C{i}", f"C{i}")
+            tag = "" if single else f" ({name})"
+            b = d["band"][:, j]
+            if np.isfinite(b).any():
+                ax.fill_between(d["t"], -b, b, color=band_c, alpha=0.18 if single else 0.1, lw=0,
+                                label=f"±3σ{tag}")  # fmt: skip
+            ax.plot(d["t"], d["error"][:, j], color=line_c, lw=0.9, label=f"η̂ − η{tag}")
+            # the limits from the settled part: the initial σ₀ would squash the rest of the run
+            tail = slice(len(b) // 10, None)
+            top = np.nanmax(np.r_[top, np.abs(d["error"][tail, j]), b[tail], 0.0])
         ax.axhline(0.0, color="k", lw=0.5)
-        # the limits from the settled part: the initial σ₀ would squash the rest of the run
-        tail = slice(len(b) // 10, None)
-        top = np.nanmax(np.r_[np.abs(d["error"][tail, j]), b[tail], 0.0])
+        mark_events(ax, events, text=j == 0)
         if np.isfinite(top) and top > 0.0:
             ax.set_ylim(-1.3 * top, 1.3 * top)
         ax.set_ylabel(f"{DOF_LABELS[j]} ({POSE_UNITS[j]})")
         ax.grid(alpha=0.3)
     for ax in (axes[2], axes[5]):
         ax.set_xlabel("time (s)")
-    axes[0].legend(loc="upper right", fontsize=8)
-    fig.suptitle(f"Fig. 11 — estimation error η̂ − η with ±3σ ({result.scenario})")
+    axes[0].legend(loc="upper right", fontsize=7 if not single else 8)
+    fig.suptitle(f"Fig. 11 — estimation error η̂ − η with ±3σ {_title_runs(runs)}")
     return _save(fig, path)
 
 
-def fig_innovations(result, data: list[dict], path: Path) -> Path:
+def fig_innovations(run, data: list[dict], path: Path, events=()) -> Path:
     """Fig. 12: one panel per sensor, each component's innovation over its 1σ against t_valid,
-    the ±3 lines, and the samples the χ² gate rejected marked × (``innovation_data``)."""
+    the ±3 lines, and the samples the χ² gate rejected marked × (``innovation_data``); ``run``:
+    (label, Result) or a Result (its controller the label)."""
+    (run,) = _as_runs(run) if not isinstance(run, tuple) else [run]
     fig = _figure((11, 2.3 * len(data) + 1.2), hspace=0.35, bottom=0.06, top=0.94)
     axes = np.atleast_1d(fig.subplots(len(data), 1, sharex=True))
     for ax, d in zip(axes, data, strict=True):
@@ -463,32 +582,42 @@ def fig_innovations(result, data: list[dict], path: Path) -> Path:
                     color="k", ms=6, label=f"rejected ({int(rej.sum())})")  # fmt: skip
         for v in (-3.0, 3.0):
             ax.axhline(v, color="k", ls="--", lw=0.8)
+        mark_events(ax, events, text=ax is axes[0])
         ax.set_ylim(-6.0, 6.0)
         ax.set_ylabel(f"{d['name']}\ny / σ_y")
         ax.grid(alpha=0.3)
         ax.legend(loc="upper right", fontsize=7, ncols=4)
     axes[-1].set_xlabel("time of validity (s)")
-    fig.suptitle(f"Fig. 12 — normalised innovations per sensor ({result.scenario}; |y/σ| > 6 "
-                 "clipped)")  # fmt: skip
+    fig.suptitle(f"Fig. 12 — normalised innovations per sensor ({run[1].scenario}, {run[0]}; "
+                 "|y/σ| > 6 clipped)")  # fmt: skip
     return _save(fig, path)
 
 
-def fig_control_error(result, path: Path) -> Path:
-    """Fig. 13: y_ref − η (truth) and y_ref − η̂ (the estimate) per DOF (``control_error_data``)."""
-    d = control_error_data(result)
+def fig_control_error(runs, path: Path, events=()) -> Path:
+    """Fig. 13: y_ref − η (truth, solid) and y_ref − η̂ (the estimate, dotted) per DOF
+    (``control_error_data``); ``runs``: [(label, Result)] overlaid, each its colour, or one
+    Result (truth blue, estimate orange)."""
+    runs = _as_runs(runs)
+    single = len(runs) == 1
     fig = _figure((11, 8))
     axes = fig.subplots(3, 2, sharex=True).T.ravel()
+    data = [(name, control_error_data(res)) for name, res in runs]
     for j, ax in enumerate(axes):
-        ax.plot(d["t"], d["estimate"][:, j], color="C1", lw=0.8, label="y_ref − η̂ (estimate)")
-        ax.plot(d["t"], d["truth"][:, j], color="C0", lw=1.1, label="y_ref − η (truth)")
+        for i, (name, d) in enumerate(data):
+            est_c, tru_c = ("C1", "C0") if single else (f"C{i}", f"C{i}")
+            tag = "" if single else f" ({name})"
+            ax.plot(d["t"], d["estimate"][:, j], color=est_c, lw=0.8, ls="-" if single else ":",
+                    label=f"y_ref − η̂ (estimate){tag}")  # fmt: skip
+            ax.plot(d["t"], d["truth"][:, j], color=tru_c, lw=1.1, label=f"y_ref − η (truth){tag}")
         ax.axhline(0.0, color="k", lw=0.5)
+        mark_events(ax, events, text=j == 0)
         ax.set_ylabel(f"{DOF_LABELS[j]} ({POSE_UNITS[j]})")
         ax.grid(alpha=0.3)
     for ax in (axes[2], axes[5]):
         ax.set_xlabel("time (s)")
-    axes[0].legend(loc="upper right", fontsize=8)
+    axes[0].legend(loc="upper right", fontsize=8 if single else 6)
     fig.suptitle(f"Fig. 13 — the controller's error on the truth and on the estimate "
-                 f"({result.scenario}, {result.controller})")  # fmt: skip
+                 f"{_title_runs(runs)}")  # fmt: skip
     return _save(fig, path)
 
 
@@ -496,26 +625,40 @@ def fig_control_error(result, path: Path) -> Path:
 TETHER_SHAPES = 5
 
 
-def fig_tether(result, path: Path) -> Path:
-    """Fig. 10 (with a [plant.tether]): the tether's shape at TETHER_SHAPES times, evenly spread
-    over the run, in the x–z and y–z planes (NED, depth down), and the force it applies at the
-    attach point over time (world NED components and magnitude)."""
+def fig_tether(runs, path: Path, events=()) -> Path:
+    """Fig. 10 (with a [plant.tether]): the tether's shape in the x–z and y–z planes (NED,
+    depth down) and the force it applies at the attach point over time. One run (a Result, or
+    [(label, Result)] of one): the shape at TETHER_SHAPES times evenly spread over the run, the
+    force's world NED components and magnitude. Several: each run's final shape and its |f|, in
+    the run's colour."""
+    runs = _as_runs(runs)
+    single = len(runs) == 1
     fig = _figure((12, 8))
     gs = fig.add_gridspec(2, 2, height_ratios=[3, 2])
     ax_xz, ax_yz = fig.add_subplot(gs[0, 0]), fig.add_subplot(gs[0, 1])
     ax_f = fig.add_subplot(gs[1, :])
-    t = np.asarray(result.t, float)
-    shape = np.asarray(result.tether_shape, float)
-    ok = np.flatnonzero(np.all(np.isfinite(shape), axis=1))
-    if ok.size:
-        picks = ok[np.unique(np.linspace(0, ok.size - 1, TETHER_SHAPES).round().astype(int))]
-        for i, r in enumerate(picks):
-            p = shape[r].reshape(-1, 3)
-            color = f"C{i}"
-            ax_xz.plot(p[:, 0], p[:, 2], ".-", color=color, ms=3, lw=1, label=f"t = {t[r]:.4g} s")
-            ax_yz.plot(p[:, 1], p[:, 2], ".-", color=color, ms=3, lw=1)
-            ax_xz.plot(p[-1, 0], p[-1, 2], "s", color=color, ms=5)
-            ax_yz.plot(p[-1, 1], p[-1, 2], "s", color=color, ms=5)
+    for ri, (name, result) in enumerate(runs):
+        t = np.asarray(result.t, float)
+        shape = np.asarray(result.tether_shape, float)
+        ok = np.flatnonzero(np.all(np.isfinite(shape), axis=1))
+        if ok.size:
+            picks = (ok[np.unique(np.linspace(0, ok.size - 1, TETHER_SHAPES).round().astype(int))]
+                     if single else ok[-1:])  # fmt: skip
+            for i, r in enumerate(picks):
+                p = shape[r].reshape(-1, 3)
+                color = f"C{i}" if single else f"C{ri}"
+                lab = f"t = {t[r]:.4g} s" if single else f"{name}, t = {t[r]:.4g} s"
+                ax_xz.plot(p[:, 0], p[:, 2], ".-", color=color, ms=3, lw=1, label=lab)
+                ax_yz.plot(p[:, 1], p[:, 2], ".-", color=color, ms=3, lw=1)
+                ax_xz.plot(p[-1, 0], p[-1, 2], "s", color=color, ms=5)
+                ax_yz.plot(p[-1, 1], p[-1, 2], "s", color=color, ms=5)
+        f = np.asarray(result.tether_tension, float)
+        if single:
+            for j, comp in enumerate(("north", "east", "down")):
+                ax_f.plot(t, f[:, j], color=f"C{j}", lw=0.8, label=comp)
+            ax_f.plot(t, np.linalg.norm(f, axis=1), color="k", lw=1.0, label="|f|")
+        else:
+            ax_f.plot(t, np.linalg.norm(f, axis=1), color=f"C{ri}", lw=1.0, label=f"|f| ({name})")
     for ax, h in ((ax_xz, "x (north), m"), (ax_yz, "y (east), m")):
         ax.set_xlabel(h)
         ax.set_ylabel("z (down), m")
@@ -523,14 +666,12 @@ def fig_tether(result, path: Path) -> Path:
         ax.set_aspect("equal", adjustable="datalim")
         ax.grid(alpha=0.3)
     ax_xz.legend(fontsize=8, loc="best")
-    ax_xz.set_title("tether shape (■ the attach point)", fontsize=10)
-    f = np.asarray(result.tether_tension, float)
-    for j, name in enumerate(("north", "east", "down")):
-        ax_f.plot(t, f[:, j], color=f"C{j}", lw=0.8, label=name)
-    ax_f.plot(t, np.linalg.norm(f, axis=1), color="k", lw=1.0, label="|f|")
+    ax_xz.set_title("tether shape (■ the attach point)" + ("" if single else ", at the end"),
+                    fontsize=10)  # fmt: skip
+    mark_events(ax_f, events, text=True)
     ax_f.set_xlabel("t, s")
     ax_f.set_ylabel("force at the attach point, N (NED)")
     ax_f.legend(fontsize=8, ncol=4, loc="best")
     ax_f.grid(alpha=0.3)
-    fig.suptitle(f"Fig. 10 — tether ({result.scenario}, {result.controller})", fontsize=10)
+    fig.suptitle(f"Fig. 10 — tether {_title_runs(runs)}", fontsize=10)
     return _save(fig, path)

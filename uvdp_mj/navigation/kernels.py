@@ -422,11 +422,12 @@ def ekf_fuse(s, val, vld, x, P, u, prm, sens, diag):
         x[10 + i] += dx[9 + i]
     # reset Jacobian G = I − [½δθ]× on the attitude block only: P ← G P Gᵀ (Solà 2017 §7.2)
     G3 = np.eye(3) - _skew(0.5 * dx[6:9])
-    rows = G3 @ P[6:9, :]
+    # contiguous copies: '@' on the strided views copied them anyway, with a performance warning
+    rows = G3 @ np.ascontiguousarray(P[6:9, :])
     for i in range(3):
         for j in range(NE):
             P[6 + i, j] = rows[i, j]
-    cols = P[:, 6:9] @ G3.T
+    cols = np.ascontiguousarray(P[:, 6:9]) @ G3.T
     for i in range(NE):
         for j in range(3):
             P[i, 6 + j] = cols[i, j]

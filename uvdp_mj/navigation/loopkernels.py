@@ -530,7 +530,9 @@ def nav_deliver(t, eta, nu, tau, nf, ni, eta_hat, nu_hat, std):
             nf, ni
         )
     while True:
-        best = -1
+        # np.intp: a literal −1 would have numba compile every callee of `best` twice (for the
+        # type Literal[int](−1) first, then int64): ≈ 8 s of the first run's compile
+        best = np.intp(-1)
         bta = np.inf
         for s in range(ns):
             b = ni[H_ISEN] + s * SI_SIZE

@@ -83,8 +83,12 @@ def tzyx(phi, theta):
 def jacobian(eta):
     """J(η) = diag(R(Θ), T(Θ)) so that η̇ = J(η) ν (Fossen 2021 eq. 2.40)."""
     J = np.zeros((6, 6))
-    J[:3, :3] = rzyx(eta[3], eta[4], eta[5])
-    J[3:, 3:] = tzyx(eta[3], eta[4])
+    R = rzyx(eta[3], eta[4], eta[5])
+    T = tzyx(eta[3], eta[4])
+    for i in range(3):  # element copies: a slice assignment compiles numba's shape-error
+        for j in range(3):  # message formatting (≈ 4 s of the first run's compile)
+            J[i, j] = R[i, j]
+            J[3 + i, 3 + j] = T[i, j]
     return J
 
 

@@ -407,16 +407,21 @@ def pre_control(
         prefilter_accel(V6[V_ZETA], V6[V_OMEGA], V6[V_YD], V6[V_REF], V6[V_REF_DOT], V6[V_REF_DDOT])
     if k % I[I_CTRL_EVERY] != 0:
         return False
-    # the EKF's estimate changes only with a delivered sample: without one it is held (the same
-    # values nav_deliver would return, without recomputing the 12 σ from P)
-    if ni[H_OBS] != OBS_EKF or k == 0 or _nav_pending(t, nf, ni):
-        if not nav_deliver(t, V6[V_ETA], V6[V_NU], V6[V_TAU_APP], nf, ni, V6[V_ETA_HAT],
-                           V6[V_NU_HAT], nstd):  # fmt: skip
-            I[I_STATUS] = ST_OBSERVER
-            return False
-    if ni[H_OBS] != OBS_TRUTH:
-        _estimate_observation(V6, J, obs)
-        return True
+    if ni is None:  # no [navigation] (optional_args): the estimate is the truth, as nav_deliver's
+        for i in range(6):
+            V6[V_ETA_HAT, i] = V6[V_ETA, i]
+            V6[V_NU_HAT, i] = V6[V_NU, i]
+    else:
+        # the EKF's estimate changes only with a delivered sample: without one it is held (the
+        # same values nav_deliver would return, without recomputing the 12 σ from P)
+        if ni[H_OBS] != OBS_EKF or k == 0 or _nav_pending(t, nf, ni):
+            if not nav_deliver(t, V6[V_ETA], V6[V_NU], V6[V_TAU_APP], nf, ni, V6[V_ETA_HAT],
+                               V6[V_NU_HAT], nstd):  # fmt: skip
+                I[I_STATUS] = ST_OBSERVER
+                return False
+        if ni[H_OBS] != OBS_TRUTH:
+            _estimate_observation(V6, J, obs)
+            return True
     c = k // I[I_CTRL_EVERY] - I[I_NOISE_BASE]
     for i in range(6):
         V6[V_ETA_MEAS, i] = V6[V_ETA, i] + noise[c, i]
@@ -552,15 +557,17 @@ def post_control(
         ocean_step(k, t, I, F, V6, v_current)
     # without waves and a varying current V6[V_FLUID] is v_current and V6[V_AFLUID] = 0 (sim.build)
     tau_ext = V6[V_TAU_DIST]
-    if I[I_TETHER] == 1:  # the tether's wrench: an explicit external force in the Fossen solve
-        tether_physics(k, t, I, F, V6, R, TN, TF, TT)
-        tau_ext = V6[V_TAU_EXT]
+    if TN is not None:  # a tethered run (optional_args)
+        if I[I_TETHER] == 1:  # the tether's wrench: an explicit external force in the Fossen solve
+            tether_physics(k, t, I, F, V6, R, TN, TF, TT)
+            tau_ext = V6[V_TAU_EXT]
     hydro_qfrc_fluid(
         R, V6[V_NU], qfrc_bias, I[I_QVEL], V6[V_TAU_APP], tau_ext, M_RB, M_A, M_inv,
         V6[V_DL], V6[V_DQ], r_b, F[F_BUOY], V6[V_FLUID], V6[V_AFLUID], F[F_FK_MASS],
         qfrc_applied, V6[V_NU_DOT],
     )  # fmt: skip
-    nav_sample(k, t, V6[V_ETA], V6[V_NU], V6[V_NU_DOT], nf, ni)
+    if ni is not None:
+        nav_sample(k, t, V6[V_ETA], V6[V_NU], V6[V_NU_DOT], nf, ni)
     for j in range(n):
         ctrl[act_ids[j]] = VN[N_OUT, j]
     ok = (
@@ -582,8 +589,9 @@ def post_control(
         for i in range(6):
             F[F_TAU_TV] += abs(V6[V_TAU_CMD, i] - V6[V_PREV_TAU, i])
         health_accumulate(k, I, F, VN)
-        if I[I_NAV] == 1:  # the whole run: a filter's consistency is not the reference's transient
-            estimate_accumulate(k, I, F, V6, nf, ni)
+        if ni is not None:  # the whole run: a filter's consistency is not the transient's
+            if I[I_NAV] == 1:
+                estimate_accumulate(k, I, F, V6, nf, ni)
     for j in range(n):
         VN[N_PREV_U, j] = VN[N_OUT, j]
     for i in range(6):
@@ -596,8 +604,9 @@ def post_control(
                 V6[V_ISE_RAMP, i] += F[F_DT] * V6[V_E, i] * V6[V_E, i]
     # every record_every-th step and the final state; a non-finite step is never recorded
     if ok and (k % I[I_REC_EVERY] == 0 or k == I[I_NSTEPS]):
-        if I[I_NAV] == 1 and ni[H_OBS] != OBS_TRUTH:  # the filter's state against this step's truth
-            step_nees(k, F, V6, nf, ni)
+        if ni is not None:
+            if I[I_NAV] == 1 and ni[H_OBS] != OBS_TRUTH:  # the filter's state against the truth
+                step_nees(k, F, V6, nf, ni)
         _record(I, F, V6, VN, internals, rec, t, n, TN, nstd)
     return ok
 
@@ -801,8 +810,9 @@ def _record(I, F, V6, VN, internals, rec, t, n, TN, nstd):
         row[c + i] = V6[V_FLUID, i]
     row[c + 3] = F[F_WAVE_ETA]
     c += 4
-    if I[I_TETHER] == 1:
-        c = _record_tether(V6, TN, row, c)
+    if TN is not None:  # a tethered run (optional_args)
+        if I[I_TETHER] == 1:
+            c = _record_tether(V6, TN, row, c)
     if I[I_NAV] == 1:
         for i in range(6):
             row[c + i] = V6[V_ETA_HAT, i]
@@ -921,24 +931,56 @@ def _compiled_chunk(
             return
 
 
+def optional_args(L: LoopData) -> tuple:
+    """(TN, TF, TT, nf, ni) for pre_control/post_control: the tether's arrays, or None without a
+    [plant.tether] (I_TETHER = 0), and the navigation block's, or None without a [navigation]
+    (I_NAV = 0). numba prunes every branch on ``TN is None`` / ``ni is None``, so the loop of a
+    run compiles only the parts it uses: without navigation and tether it leaves out the
+    observers' and the tether's kernels, 40 % of the compile time of the loop with both. A run
+    with them compiles its own specialisation (once: the cache keeps each)."""
+    tether = (L.TN, L.TF, L.TT) if L.I[I_TETHER] == 1 else (None, None, None)
+    return (*tether, *((L.nf, L.ni) if L.I[I_NAV] == 1 else (None, None)))
+
+
 def _compiled_args(model, data, L: LoopData, k_end: int) -> tuple:
+    TN, TF, TT, nf, ni = optional_args(L)
     # fmt: off
     return (
         model._address, data._address, k_end, data.qpos, data.qvel, data.qfrc_bias,
         data.qfrc_applied, data.ctrl, L.I, L.F, L.V6, L.VN, L.M_RB, L.M_A, L.M_inv, L.tam,
         L.B_eff, L.B_pinv, L.r_b, L.v_current, L.Phi, L.waypoints, L.faults, L.noise, L.act_ids,
-        L.R, L.J, L.obs, L.cmd, L.internals, L.cparams, L.cstate, L.rec, L.TN, L.TF, L.TT,
-        L.nf, L.ni, L.nstd,
+        L.R, L.J, L.obs, L.cmd, L.internals, L.cparams, L.cstate, L.rec, TN, TF, TT,
+        nf, ni, L.nstd,
     )
     # fmt: on
 
 
-def compiled_loop_cached() -> bool:
+def compiled_loop_cached(L: LoopData | None = None) -> bool:
     """Whether the on-disk cache (``_jit_cache``) already holds a compiled closed loop for this
-    version of the sources (else the next compiled run first compiles it, ≈ 20–30 s)."""
+    version of the sources — with ``L``, the specialisation its run needs (with or without
+    [navigation] and a tether, ``optional_args``) — else the next compiled run first compiles it (``uvdp bench
+    --cold`` measures how long)."""
+    import pickle
+
     from uvdp_mj.core._jit_cache import CACHE_DIR
 
-    return any(CACHE_DIR.glob("*/loop._compiled_chunk-*.nbi"))
+    found = False
+    for index in CACHE_DIR.glob("*/loop._compiled_chunk-*.nbi"):
+        found = True
+        if L is None:
+            return True
+        try:  # numba's index: a pickled version, then the pickled (stamp, {(signature, …): …})
+            with open(index, "rb") as f:
+                pickle.load(f)
+                _, overloads = pickle.loads(f.read())
+            nav, tether = L.I[I_NAV] == 1, L.I[I_TETHER] == 1
+            for key in overloads:  # (…, TN, TF, TT, nf, ni, nstd): None where the run has none
+                sig = key[0]
+                if (str(sig[-2]) != "none") == nav and (str(sig[-6]) != "none") == tether:
+                    return True
+        except Exception:  # an index numba may read differently: say it is there
+            return True
+    return found and L is None
 
 
 def prepare_compiled(model, data, L: LoopData) -> None:
@@ -962,9 +1004,10 @@ def step_begin(model, data, L: LoopData) -> bool | None:
     if not state_ok(data.qpos, data.qvel, L.I, L.F):
         return None
     mujoco.mj_step1(model, data)
+    nf, ni = optional_args(L)[3:]
     run = pre_control(
         data.qpos, data.qvel, L.I, L.F, L.V6, L.VN, L.faults, L.waypoints, L.noise, L.tam,
-        L.B_eff, L.B_pinv, L.R, L.J, L.obs, L.nf, L.ni, L.nstd,
+        L.B_eff, L.B_pinv, L.R, L.J, L.obs, nf, ni, L.nstd,
     )  # fmt: skip
     if L.I[I_STATUS] != ST_OK:
         return None
@@ -977,10 +1020,11 @@ def step_finish(model, data, L: LoopData, run: bool) -> bool:
     reference's step — except after the final evaluation (k = n_steps). False when the run
     stops here (something non-finite, or the final evaluation)."""
     k = int(L.I[I_K])
+    TN, TF, TT, nf, ni = optional_args(L)
     ok = post_control(
         run, data.qfrc_bias, data.qfrc_applied, data.ctrl, L.I, L.F, L.V6, L.VN, L.M_RB,
         L.M_A, L.M_inv, L.tam, L.B_eff, L.B_pinv, L.r_b, L.v_current, L.act_ids, L.R, L.cmd,
-        L.internals, L.rec, L.TN, L.TF, L.TT, L.nf, L.ni, L.nstd,
+        L.internals, L.rec, TN, TF, TT, nf, ni, L.nstd,
     )  # fmt: skip
     if not ok:
         L.I[I_STATUS] = ST_NONFINITE
