@@ -79,7 +79,8 @@ def test_plugin_kernel_does_not_rebuild_the_loop_cache():
     misses = sum(L._compiled_chunk.stats.cache_misses.values())
     assert L.compiled_loop_cached()
     assert sim.run(_short(0.2)).status == "ok"
-    assert len(L._compiled_chunk.signatures) == n_sig == 1
+    # no new specialisation (one per feature set: a [navigation] run earlier in the process has its own)
+    assert len(L._compiled_chunk.signatures) == n_sig
     assert sum(L._compiled_chunk.stats.cache_misses.values()) == misses
     assert L.compiled_loop_cached()
     # a fresh process running only the plug-in loads the loop from the on-disk cache

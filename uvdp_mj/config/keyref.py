@@ -288,10 +288,32 @@ lists them): an index is 0-based and means another thruster on another vehicle.
 """
 
 
+def observer_params() -> list[str]:
+    """The section of ``[navigation.params]``: one table per observer (S.OBSERVER_PARAMS)."""
+    lines = ["", "## [navigation.params]", "",
+             "The observer's parameters; each observer takes its own keys (another is an error "
+             "naming the key). Angles in degrees, like every angle in a file.", ""]  # fmt: skip
+    for observer, params in S.OBSERVER_PARAMS.items():
+        if not params:
+            lines += [f"`{observer}` takes none.", ""]
+            continue
+        lines += [f"`navigation.observer = \"{observer}\"`:", "",
+                  "| key | type | unit | default | meaning |", "|---|---|---|---|---|"]  # fmt: skip
+        for name, (typ, unit, default, meaning) in params.items():
+            cells = (f"`navigation.params.{name}`", typ, unit, default, meaning)
+            lines.append("| " + " | ".join(_cell(c) for c in cells) + " |")
+        lines.append("")
+    return lines[:-1]
+
+
 def render(prefix: str | None = None) -> str:
     """The reference as Markdown: one table per scenario table, then the relations between keys
     (only the rows under ``prefix`` when given, without the page's header)."""
     rows = select(prefix)
+    # one section per table: a table's keys after its sub-tables ([[navigation.sensors]]'s
+    # outages after its bias) join the rows before them instead of opening a second section
+    first = {k.table: i for i, k in reversed(list(enumerate(rows)))}
+    rows = sorted(rows, key=lambda k: first[k.table])
     docs = {"": S.Scenario, **tables()}
     lines = [HEADER] if not prefix else []
     current = None
@@ -309,8 +331,10 @@ def render(prefix: str | None = None) -> str:
             ]
         cells = (f"`{k.key}`", k.type, k.unit, k.default, k.range, k.meaning)
         lines.append("| " + " | ".join(_cell(c) for c in cells) + " |")
-    selected = {r.key for r in rows}
     p = _generic(prefix.strip().strip(".")) if prefix else ""
+    if not p or "navigation.params".startswith(p) or p.startswith("navigation.params"):
+        lines += observer_params()
+    selected = {r.key for r in rows}
     relations = [
         (key, rule)
         for key, rule in S.RELATIONS

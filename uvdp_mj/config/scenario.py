@@ -66,6 +66,7 @@ Notes
 from __future__ import annotations
 
 import copy
+import difflib
 import json
 import math
 import re
@@ -423,12 +424,18 @@ class DisturbanceConfig(_Model):
     omega: Real(ge=0, le=1e3) = key(
         "angular frequency", "rad/s", 0.0, range_text="[0, 1000], ≤ π / sim.timestep"
     )
-    phase: Real(ge=-MAX_POSE, le=MAX_POSE) = key("phase at t = 0", "rad", 0.0)
+    phase: Real(ge=-MAX_POSE, le=MAX_POSE) = key("phase at t = 0", "deg", 0.0)
+
+    @property
+    def phase_si(self) -> float:
+        """The phase in rad (the loop's unit)."""
+        return math.radians(self.phase)
 
 
 class CurrentConfig(_Model):
     """[plant.current]: a constant current (NED, ``velocity``) or, with ``speed``, a Gauss–Markov
-    speed and direction of travel (Fossen 2021 §10.3; ``uvdp_mj.physics.ocean.make_current``)."""
+    speed and direction of travel: turbulence about a mean (Fossen 2021 §10.3;
+    ``uvdp_mj.physics.ocean.make_current``)."""
 
     velocity: Vel3 = key("a constant current, north east down", "m/s", ZEROS3)
     speed: Speed | None = key(
@@ -437,7 +444,10 @@ class CurrentConfig(_Model):
         None,
         default_text="constant current",
     )
-    speed_std: Speed = key("stationary standard deviation of the speed", "m/s", 0.0)
+    speed_std: Speed = key(
+        "stationary standard deviation of the speed: the current's turbulence (Gauss–Markov)",
+        "m/s", 0.0,
+    )  # fmt: skip
     speed_time_constant: TimeConstant | None = key(
         "correlation time of the speed (1/μ); required when speed_std > 0",
         "s",
@@ -761,6 +771,67 @@ class NavSensorConfig(_Model):
 #: the observers with a compiled kernel (uvdp_mj.navigation.loopstate.OBSERVER_CODES)
 OBSERVERS = ("truth", "passive", "ekf")
 
+#: [navigation.params] of each observer: key → (type, unit, default, meaning), as
+#: uvdp_mj.navigation.observers reads them (EKF.reset, ekf_params, ekf_initial_cov,
+#: passive_gains, Passive.reset); the key reference prints them (keyref.observer_params)
+OBSERVER_PARAMS: dict[str, dict[str, tuple[str, str, str, str]]] = {
+    "ekf": {
+        "initial_std": (
+            "9 floats",
+            "m, m/s, deg",
+            "[1, 1, 1, 0.1, 0.1, 0.1, 2, 2, 2]",
+            "1σ of the initial position (NED), velocity (NED) and attitude error: P₀'s first 9 "
+            "diagonal entries (the biases' from their sensors' bias specifications)",
+        ),
+        "gate_probability": (
+            "float",
+            "—",
+            "0.999",
+            "χ² innovation gate: a measurement whose NIS exceeds the χ² quantile of this "
+            "probability (its dimension's degrees of freedom) is rejected; 1 disables the gate",
+        ),
+        "delay": (
+            '"replay" / "ignore"',
+            "—",
+            '"replay"',
+            "a delayed measurement: replay = fused at its time of validity and the IMU "
+            "propagation re-run to now; ignore = fused now as if current",
+        ),
+        "buffer_window": (
+            "float",
+            "s",
+            "largest latency + 2·2000 m / sound speed + 0.5",
+            "how far back the replay buffer reaches (older measurements are dropped, code −2)",
+        ),
+        "perturb_initial": (
+            "bool",
+            "—",
+            "false",
+            "draw the initial state from N(x₀, P₀) (the navigation seed) instead of starting "
+            "at the truth: for consistency studies",
+        ),
+        "g": ("float", "m/s²", "9.81", "gravity in the IMU's specific-force model"),
+    },
+    "passive": {
+        "bandwidth_max": (
+            "6 floats",
+            "rad/s",
+            "[0.1, 0.1, 1, 1, 1, 1]",
+            "the largest notch frequency Ω per DOF of the gain rule (the observer's bandwidth)",
+        ),
+        "omega": ("6 floats", "rad/s", "the gain rule's", "Ω per DOF, replacing the rule's"),
+        "omega_velocity": (
+            "6 floats",
+            "rad/s",
+            "the gain rule's",
+            "the velocity injection's bandwidth per DOF",
+        ),
+        "bias_time_constant": ("float", "s", "1000", "T_b of the bias (slowly varying force)"),
+        "max_step": ("float", "s", "0.01", "the longest step of its prediction between samples"),
+    },
+    "truth": {},
+}
+
 
 class NavigationConfig(_Model):
     """[navigation]: sensors with rates, delays and errors, and the observer the controller's
@@ -774,8 +845,31 @@ class NavigationConfig(_Model):
         default="truth", range_text="truth, passive, ekf",
     )  # fmt: skip
     params: dict[str, Any] = key(
-        "the observer's parameters (initial_std, gate_probability, delay, …)", "see observer", {}
-    )
+        "the observer's parameters: the table [navigation.params] below (keys per observer)",
+        "per key", {}, range_text="the keys of the observer (below)",
+    )  # fmt: skip
+
+    @model_validator(mode="after")
+    def _known_params(self) -> NavigationConfig:
+        known = OBSERVER_PARAMS.get(self.observer, {})
+        for name in self.params:
+            if name not in known:
+                hint = difflib.get_close_matches(name, list(known), n=1)
+                said = f"did you mean '{hint[0]}'? " if hint else ""
+                raise ValueError(
+                    f"params.{name}: not a parameter of the {self.observer} observer ({said}"
+                    f"{', '.join(known) or 'it takes none'})"
+                )
+        return self
+
+    def params_si(self) -> dict[str, Any]:
+        """[navigation.params] as the observers read them: ``initial_std``'s attitude (its last
+        three, deg in the file) in rad; every other key as given (SI)."""
+        out = dict(self.params)
+        if "initial_std" in out:
+            sd = [float(v) for v in out["initial_std"]]
+            out["initial_std"] = sd[:6] + [math.radians(v) for v in sd[6:]]
+        return out
 
     @field_validator("observer")
     @classmethod
@@ -1653,7 +1747,7 @@ def _check_navigation(scn: Scenario, file: str) -> None:
                 D_l = np.ones(6)
 
             try:
-                passive_gains(_Unit, specs, dict(nav.params))
+                passive_gains(_Unit, specs, nav.params_si())
             except ValueError as exc:
                 if "pose measurement" in str(exc):
                     raise UvdpInputError(str(exc)) from None

@@ -134,8 +134,9 @@ def _simulate(scn, source, prepared=None, *, sink=None, max_rows=None) -> Any:
     prepared = prepared if prepared is not None else _build(scn, source)
     if not loop.compiled_loop_cached(prepared.loop):
         print(
-            "uvdp: compiling the closed loop (first run after installing or changing a source: "
-            "≈ 20–30 s, cached afterwards) …",
+            "uvdp: compiling the closed loop for this run's features (first run after installing "
+            "or changing a source: ≈ 25 s of CPU time, ≈ 55 s with [navigation] and a tether; "
+            "cached afterwards) …",
             file=sys.stderr,
             flush=True,
         )

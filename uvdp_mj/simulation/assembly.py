@@ -298,7 +298,7 @@ def plant(a: Assembly) -> None:
     disturbance of [plant.disturbance], the constant current of [plant.current]."""
     p = a.scn.plant
     a.F[L.F_DIST_OMEGA] = p.disturbance.omega
-    a.F[L.F_DIST_PHASE] = p.disturbance.phase
+    a.F[L.F_DIST_PHASE] = p.disturbance.phase_si  # the file's degrees in rad
     a.F[L.F_BUOY] = a.vehicle.buoyancy
     a.V6[L.V_FLUID, :3] = p.current.velocity
     a.V6[L.V_DL], a.V6[L.V_DQ] = a.vehicle.D_l, a.vehicle.D_q
@@ -811,7 +811,7 @@ def _nav_block(scn, nominal, h, eta0, nu0, rng_nav, I):
     if cfg is None:
         return NavBlock.empty(h)
     seabed = scn.plant.seabed.seabed() if scn.plant.seabed is not None else None
-    params = dict(cfg.params) | {"initial_eta": eta0.copy(), "initial_nu": nu0.copy()}
+    params = cfg.params_si() | {"initial_eta": eta0.copy(), "initial_nu": nu0.copy()}
     blk = NavBlock.build(
         navigation_specs(scn), cfg.observer, params, nominal, h, scn.scenario.duration, rng_nav,
         seabed=seabed, control_period=scn.sim.control_period, chunk_steps=CHUNK,

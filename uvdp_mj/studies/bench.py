@@ -154,7 +154,8 @@ def bench(
     profile_stages: bool = True,
 ) -> dict:
     """Run the benchmark; returns a JSON-ready dict. ``cold`` adds an end-to-end run with an
-    empty JIT cache (≈ 20–40 s on a 2-core machine)."""
+    empty JIT cache: the first run after installing (the compile of the loop's specialisation
+    for this scenario's features: 25 s of CPU time for the paper case, README "First run")."""
     path = Path(scenario_path) if scenario_path else DEFAULT_SCENARIO
     scn = load_scenario(path, ["output.rerun=false", "output.plots=false"])
     sim0 = simmod.build(scn)
@@ -256,17 +257,22 @@ def _end_to_end(path: Path, cold: bool = False) -> dict:
         # Linux carries a process's peak RSS across fork and exec, so a child forked from this
         # (large) process would report at least our own peak. A small launcher process forks the
         # run and reports the run's own peak (kB) on its last line.
+        # It also reports the run's CPU time (user + system, s): on a shared machine the wall
+        # time of a compile measures the other jobs too.
         launcher = (
             "import resource, subprocess, sys; r = subprocess.run(sys.argv[1:]).returncode; "
-            "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss); sys.exit(r)"
+            "u = resource.getrusage(resource.RUSAGE_CHILDREN); "
+            "print(u.ru_utime + u.ru_stime); print(u.ru_maxrss); sys.exit(r)"
         )
+        load = os.getloadavg()[0]
         t = time.perf_counter()
         proc = subprocess.run(
             [sys.executable, "-c", launcher, *cmd], capture_output=True, text=True, env=env
         )
         wall = time.perf_counter() - t
         code = proc.returncode
-        peak_kb = int(proc.stdout.strip().splitlines()[-1])
+        *_, cpu, peak_kb = proc.stdout.strip().splitlines()
+        cpu, peak_kb = float(cpu), int(peak_kb)
         t = time.perf_counter()
         subprocess.run([sys.executable, "-c", "import uvdp_mj.simulation.sim"], check=True, env=env)
         imp = time.perf_counter() - t
@@ -280,6 +286,8 @@ def _end_to_end(path: Path, cold: bool = False) -> dict:
         "jit_s": jit,
         "loop_s": loop,
         "other_s": rest,
+        "cpu_s": cpu,
+        "load_1min": load,
         "peak_rss_mb": peak_kb / 1024.0,
         "exit_code": code,
     }
@@ -330,8 +338,9 @@ def format_bench(b: dict) -> str:
                 f", JIT {e['jit_s']:.2f} s, loop {e['loop_s']:.2f} s, "
                 f"model + outputs {e['other_s']:.2f} s"
             )
+        cpu = f", {e['cpu_s']:.2f} s CPU (load {e['load_1min']:.1f})" if "cpu_s" in e else ""
         lines.append(
-            f"end to end `uvdp run`, {label} (no figures/recording): {e['wall_s']:.2f} s wall "
+            f"end to end `uvdp run`, {label} (no figures/recording): {e['wall_s']:.2f} s wall{cpu} "
             f"({parts}), peak RSS {e['peak_rss_mb']:.0f} MB, exit {e['exit_code']}"
         )
     return "\n".join(lines)
