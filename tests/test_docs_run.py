@@ -3,8 +3,8 @@
 Convention (docs/explanation/outputs.md has none of this; it is the pages' own): a fenced ``sh``
 or ``python`` block preceded by ``<!-- runnable -->`` is run by this test; ``<!-- runnable: ARGS
 -->`` appends ARGS to every ``uvdp run`` / ``uvdp compare`` line of the block (short durations:
-``--set scenario.duration=1``), so the page shows the command a user types and the test stays
-short. A page's runnable blocks run in order in one fresh temporary directory (a page is one
+``--set scenario.duration=1 --set expect={}``: a shortened run is not held to the limits written
+for the whole one), so the page shows the command a user types and the test stays short. A page's runnable blocks run in order in one fresh temporary directory (a page is one
 session: ``uvdp init`` then ``cp`` then ``uvdp run``), with the installed package's ``uvdp`` and
 ``python`` (the environment of this interpreter) first on PATH; ``pip install`` lines are skipped
 (the package is installed). Every ``sh`` block of a page in PAGES is either runnable or marked
@@ -63,7 +63,7 @@ def blocks(text: str) -> list[dict]:
 def shell_script(code: str, args: str) -> str:
     """A runnable sh block as a bash script: continuation lines joined, ``pip install`` lines
     dropped, ``args`` appended to each ``uvdp run`` / ``uvdp compare`` (before any comment)."""
-    joined = re.sub(r"\\\n\s*", " ", code)
+    joined = re.sub(r"\s*\\\n\s*", " ", code)
     out = []
     for line in joined.splitlines():
         cmd, hash_, comment = line.partition("  #")

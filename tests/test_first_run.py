@@ -126,7 +126,7 @@ def test_gymnasium_and_dm_env_take_a_shipped_scenario_name_without_a_duration_wa
         assert g.scenario.scenario.name == "bluerov2_standard_station_keeping_pid"
         assert g.scenario_path == scenarios_dir() / STANDARD
         e = dm.load("bluerov2_standard/station_keeping_pid")
-        assert e.task.scenario.vehicle.model.endswith("bluerov2.xml")
+        assert str(e.task.scenario.vehicle.model).endswith("bluerov2.xml")
         v = StationKeepingVectorEnv(STANDARD, num_envs=1, episode_steps=3)
         assert v.scenario.scenario.name == g.scenario.scenario.name
         v.close()
