@@ -4,7 +4,9 @@ Convention (docs/explanation/outputs.md has none of this; it is the pages' own):
 or ``python`` block preceded by ``<!-- runnable -->`` is run by this test; ``<!-- runnable: ARGS
 -->`` appends ARGS to every ``uvdp run`` / ``uvdp compare`` line of the block (short durations:
 ``--set scenario.duration=1 --set expect={}``: a shortened run is not held to the limits written
-for the whole one), so the page shows the command a user types and the test stays short. A page's runnable blocks run in order in one fresh temporary directory (a page is one
+for the whole one), so the page shows the command a user types and the test stays short.
+``<!-- runnable (slow): ARGS -->`` marks a block that compiles or runs for minutes (the harbour
+compare: a navigation + tether loop, six rows): it runs in its own test, marked ``slow``. A page's runnable blocks run in order in one fresh temporary directory (a page is one
 session: ``uvdp init`` then ``cp`` then ``uvdp run``), with the installed package's ``uvdp`` and
 ``python`` (the environment of this interpreter) first on PATH; ``pip install`` lines are skipped
 (the package is installed). Every ``sh`` block of a page in PAGES is either runnable or marked
@@ -33,7 +35,7 @@ PAGES = sorted(
         *(DOCS / "tutorials").glob("*.md"),
     ]  # fmt: skip
 )
-MARK = re.compile(r"<!--\s*(runnable|not runnable)\s*(?::\s*(.*?))?\s*-->")
+MARK = re.compile(r"<!--\s*(runnable \(slow\)|runnable|not runnable)\s*(?::\s*(.*?))?\s*-->")
 FENCE = re.compile(r"^```(\w*)\s*$")
 
 
@@ -111,15 +113,16 @@ def test_every_shell_block_is_runnable_or_says_why_not(page):
     )
 
 
-RUNNABLE = [p for p in PAGES if any(b["mark"] == "runnable" for b in blocks(p.read_text("utf-8")))]
+def _pages_with(mark: str) -> list[Path]:
+    return [p for p in PAGES if any(b["mark"] == mark for b in blocks(p.read_text("utf-8")))]
 
 
-@pytest.mark.parametrize("page", RUNNABLE, ids=lambda p: p.name)
-def test_runnable_blocks_run_from_an_empty_directory(page, tmp_path):
-    """Each runnable block of the page, in order, in one empty directory; a failing command
-    names the page, the block's line and the command's output."""
+def _run_blocks(page: Path, tmp_path: Path, marks: tuple[str, ...]) -> None:
+    """Each block of the page with one of ``marks``, in order, in one empty directory (a later
+    block may use what an earlier one wrote); a failing command names the page, the block's
+    line and the command's output."""
     for b in blocks(page.read_text(encoding="utf-8")):
-        if b["mark"] != "runnable":
+        if b["mark"] not in marks:
             continue
         if b["lang"] == "sh":
             cmd = ["bash", "-e", "-o", "pipefail", "-c", shell_script(b["code"], b["args"])]
@@ -128,9 +131,21 @@ def test_runnable_blocks_run_from_an_empty_directory(page, tmp_path):
         else:
             pytest.fail(f"{page.name}:{b['line']}: a runnable block must be sh or python")
         proc = subprocess.run(cmd, cwd=tmp_path, env=_env(), capture_output=True, text=True,
-                              timeout=600)  # fmt: skip
+                              timeout=1800)  # fmt: skip
         assert proc.returncode == 0, (
             f"{page.relative_to(ROOT)}:{b['line']}: exit {proc.returncode}\n{b['code']}\n"
             f"--- stdout\n{proc.stdout[-3000:]}\n--- stderr\n{proc.stderr[-3000:]}"
         )
         assert "Traceback" not in proc.stderr, proc.stderr[-3000:]
+
+
+@pytest.mark.parametrize("page", _pages_with("runnable"), ids=lambda p: p.name)
+def test_runnable_blocks_run_from_an_empty_directory(page, tmp_path):
+    _run_blocks(page, tmp_path, ("runnable",))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("page", _pages_with("runnable (slow)"), ids=lambda p: p.name)
+def test_slow_runnable_blocks_run_from_an_empty_directory(page, tmp_path):
+    """The long blocks, after the page's other runnable blocks (the same session)."""
+    _run_blocks(page, tmp_path, ("runnable", "runnable (slow)"))
