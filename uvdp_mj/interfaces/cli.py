@@ -135,7 +135,7 @@ def _simulate(scn, source, prepared=None, *, sink=None, max_rows=None) -> Any:
     if not loop.compiled_loop_cached(prepared.loop):
         print(
             "uvdp: compiling the closed loop for this run's features (first run after installing "
-            "or changing a source: ≈ 25 s of CPU time, ≈ 55 s with [navigation] and a tether; "
+            "or changing a source: ≈ 25 s of CPU time, ≈ 60 s with [navigation] and a tether; "
             "cached afterwards) …",
             file=sys.stderr,
             flush=True,
