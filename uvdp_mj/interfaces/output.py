@@ -133,9 +133,13 @@ def vehicle_geometry(scenario) -> dict | None:
         return {
             "thruster_positions": np.array([t["position"] for t in thr], dtype=float),
             "thruster_directions": np.array([t["direction"] for t in thr], dtype=float),
-            # for Fig. 8: the limits (None = unbounded) and when each fault starts
+            # for the figures: the limits (None = unbounded), when each fault starts and how
+            # long until the allocation learns of it (detect_after, s; 0 without the key)
             "thrust_limits": [(t["min_thrust"], t["max_thrust"]) for t in thr],
-            "faults": [(f.at, f.thruster, f.kind) for f in scenario.plant.faults],
+            "faults": [
+                (f.at, f.thruster, f.kind, getattr(f, "detect_after", 0.0))
+                for f in scenario.plant.faults
+            ],
         }
     except Exception as exc:  # recording and figures work without it
         warnings.warn(f"recording and Fig. 8 without thruster geometry: {exc}", stacklevel=2)
