@@ -69,7 +69,7 @@ def test_recorded_nees_equals_an_offline_replay_of_the_run(tank):
         mm.extra = {"truth_index": np.rint(m.t_valid[keep] / h).astype(int)}
         meas.append(mm)
     t, eta, nu = (np.asarray(a)[:n] for a in (res.t, res.eta, res.nu))
-    params = dict(scn.navigation.params)
+    params = scn.navigation.params_si()  # as the loop reads them (attitude σ in rad)
     ref = run_observer(t, eta, nu, np.zeros_like(nu), navigation_specs(scn), "ekf",
                        params=params, measurements=meas, record_every=ce, causal=True,
                        engine="python", nees=True)  # fmt: skip

@@ -385,8 +385,9 @@ def metrics(a: Assembly) -> None:
     )
     a.V6[L.V_LAST_OUT] = a.V6[L.V_LAST_OUT_Z] = -1.0
     t0, t1 = steady_state_window(scn, a.waypoints)
-    # the steps k with t0 ≤ k·h ≤ t1 (a window after the end: no sample, an empty block)
-    k0 = math.ceil(t0 / a.h - 1e-9)
+    # the steps k with t0 ≤ k·h ≤ t1 (a window after the end — also a transient that never ends,
+    # e.g. a pre-filter with Ω → 0 — has no sample: an empty block)
+    k0 = math.ceil(t0 / a.h - 1e-9) if t0 <= a.n_steps * a.h else a.n_steps + 1
     k1 = min(math.floor(t1 / a.h + 1e-9), a.n_steps)
     # a fault acts from the first step with k·h ≥ at (loop._apply_faults)
     onsets = [math.ceil(float(f.at) / a.h - 1e-9) for f in scn.plant.faults]
