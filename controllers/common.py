@@ -147,6 +147,42 @@ def max_rate_gain(vehicle, control_period: float) -> float:
     return 1.0 / (float(control_period) / HW_LIMIT + rotor_time_constant(vehicle))
 
 
+def context_lag(context) -> float:
+    """The thrusters' lag a preset designs for, s: ``context.thruster_lag`` ([plant.thrusters] lag)
+    when given, else the vehicle's own rotor dynamics (``rotor_time_constant``)."""
+    lag = getattr(context, "thruster_lag", None)
+    return float(lag) if lag is not None else rotor_time_constant(context.vehicle)
+
+
+#: noise-aware bandwidth: the rate gain may turn the declared velocity noise into at most this
+#: fraction of a DOF's capacity (1σ thrust noise), see ``rate_bound``
+NOISE_FRACTION = 0.05
+
+
+def rate_bound(context, mass=None, capacity=None) -> np.ndarray:
+    """Per DOF, the largest rate bandwidth b_i = K_ė,i/m_i (1/s) a preset may use (6,):
+
+        b_i = min(1/(h/HW_LIMIT + τ),  NOISE_FRACTION·c_i/(m_i·σ_ν,i))
+
+    The first bound is ``max_rate_gain`` with τ = ``context_lag`` (the sampled loop and the
+    thruster lag). The second is the noise bound: a rate gain K_ė = b·m turns the velocity noise
+    σ_ν (``context.noise()``: [plant.sensors] and the estimate's, m/s on x y z and deg/s → rad/s on
+    the attitudes) into a thrust noise b·m·σ_ν, which must stay below NOISE_FRACTION (5 %) of the
+    DOF's capacity c_i (``vehicle_scales``); without declared noise it is inactive. mass,
+    capacity: ``vehicle_scales`` (computed when not given)."""
+    if mass is None or capacity is None:
+        mass, capacity, _ = vehicle_scales(context.vehicle)
+    h = float(context.control_period)
+    b = np.full(6, 1.0 / (h / HW_LIMIT + context_lag(context)))
+    noise = context.noise() if hasattr(context, "noise") else (0.0, 0.0, 0.0)
+    sv = np.r_[np.full(3, noise[2]), np.full(3, math.radians(noise[2]))]
+    with np.errstate(divide="ignore"):
+        bn = np.where(
+            sv > 0, NOISE_FRACTION * np.asarray(capacity) / (np.asarray(mass) * sv), np.inf
+        )
+    return np.minimum(b, bn)
+
+
 def time_scale_loop(Kp, Ki, Kd, b_cap_K):
     """Slow a PID loop down where its rate gain K_d exceeds the cap ``b_cap_K`` (= b_max·m, same
     units): f = min(1, cap/K_d) per DOF and (K_p, K_i, K_d) → (f² K_p, f³ K_i, f K_d), the same

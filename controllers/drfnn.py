@@ -171,7 +171,8 @@ tau_width          50.0        "smooth" only: N (N·m), ≈ 1/8 of the case stud
                                a number or one per channel (paper_case_projected: 0.3 N for
                                positions, 10 N·m for attitudes, see the boundary layer above)
 d_max              0.0         off (eq. 32 as written). > 0: d̂₊ ∈ [0, d_max], d̂₋ ∈ [−d_max, 0]
-                               after every step (projection with a known bound). Applied after
+                               after every step (projection with a known bound; per channel, a
+                               0 among positive bounds turns that channel off). Applied after
                                width_max. paper_case_projected: 1000 N = 2.5× the widths, leaving
                                room for B − W (263 N) and Δf in heave
 adapt_band         0.0         off (eq. 32 as written). > 0: d̂± adapt only while |s| exceeds it
@@ -184,6 +185,14 @@ gamma_b            0.0         off (the paper has no offset term); a number or o
 b_limit            0.0         off: b̂ unbounded. > 0: |b̂_i| ≤ b_limit_i (projection); the robust
                                preset bounds it by the DOF's capacity
 leakage_update     "exact"     the paper is silent; "exact" is stable for any h (see Integration)
+delta_floor        0.0         off (eq. 35 as written). > 0: δ_i ≥ delta_floor_i, the robust
+                               term's boundary layer (robust_preset sizes it from b_max and the
+                               declared noise)
+Delta_max          None        off (Δ̂ unbounded, eq. 35). Δ̂_i ∈ [0, Delta_max_i] (projection;
+                               0 on a DOF: no robust term there)
+freeze_on_sat.     False       off (the paper). True: while the command saturates the allocation
+                               (TAM⁺τ outside a thruster's limits) no adaptive law is driven:
+                               W, Wᴿ, Δ̂ only leak, d̂±, b̂, δ are held; internal "frozen"
 =================  ==========  ================================================================
 """
 
@@ -198,10 +207,10 @@ from numba import njit
 from uvdp_mj.controllers.common import (
     actuated_mask,
     angle_factors,
+    context_lag,
     dof_error,
     error_signals,
-    max_rate_gain,
-    rotor_time_constant,
+    rate_bound,
     tuned_rule,
     vehicle_scales,
 )
@@ -291,7 +300,8 @@ class DRFNNParams:
     sigma_d: float = 0.0  #: σ_d of eq. 32 (leakage), 1/(controller unit of z)
     d_plus0: float = 0.0  #: initial d̂₊, N (N·m)
     d_minus0: float = 0.0  #: initial d̂₋, N (N·m)
-    #: projection bound: d̂₊ ∈ [0, d_max], d̂₋ ∈ [−d_max, 0] after every step, N (N·m); 0 = off;
+    #: projection bound: d̂₊ ∈ [0, d_max], d̂₋ ∈ [−d_max, 0] after every step, N (N·m); 0 = off (a
+    #: channel given 0 among positive bounds: no compensation there);
     #: a number or one per compensator channel (like tau_width)
     d_max: float | tuple[float, ...] = 0.0
     #: dead-zone on the compensator's adaptation (Ioannou & Sun 1996, §8.5.4): d̂± adapt only while
@@ -311,6 +321,21 @@ class DRFNNParams:
     Delta0: float = 0.0  #: Δ̂(0), N (N·m) (paper §5)
     delta0: float = 0.5  #: δ(0) (paper §5), (controller unit of z)²
     delta_min: float = 1e-6  #: projection floor of δ (> 0)
+    #: boundary layer of the robust term: δ_i projected onto [max(delta_min, delta_floor_i), ∞)
+    #: (and δ(0) raised to it), (controller unit of z)²; a number or one per DOF; 0 = off (eq. 35
+    #: as written). Reason: eq. 35 drives δ → 0, so u_s → Δ̂·sign(z), a relay of amplitude Δ̂; with
+    #: δ ≥ δ_f its largest slope ∂u_s/∂z = (9/8)·Δ̂/√(3δ) (at |z| = √(δ/3)) stays bounded
+    delta_floor: float | tuple[float, ...] = 0.0
+    #: projection bound of the robust gain: Δ̂_i ∈ [0, Delta_max_i] after every step, N (N·m); a
+    #: number or one per DOF (0 on a DOF: no robust term there); None = off (eq. 35 as written,
+    #: Δ̂ unbounded). Reason: |u_s| ≤ Δ̂, and a term the thrusters cannot deliver only relays
+    Delta_max: float | tuple[float, ...] | None = None
+    #: saturation-aware adaptation: while the command saturates the allocation (the minimum-norm
+    #: thrusts TAM⁺τ outside a thruster's limits, exactly the allocation's own test; with
+    #: command = "thrusts" a thrust outside its limits) no adaptive law is driven: W, Wᴿ and Δ̂
+    #: keep only their leakage, d̂±, b̂ and δ are held (conditional integration; Åström &
+    #: Hägglund 2006, §3.5). False = the paper (every law always driven)
+    freeze_on_saturation: bool = False
     robust_abs: str = "abs"  #: "abs": |z| | "tanh": z·tanh(z/eps_tanh) (the paper's remark)
     eps_tanh: float = 0.01  #: tanh width, controller units of z
     robust_variant: str = "paper"  #: "paper": Δ̂̇ = γ_Δ|z| | "leakage": γ_Δ(|z| − σ_Δ Δ̂)
@@ -381,6 +406,17 @@ class DRFNNParams:
             raise ValueError("d_plus0, d_minus0: must lie in [0, d_max] and [-d_max, 0]")
         if self.delta0 < self.delta_min:
             raise ValueError("delta0: must be >= delta_min")
+        for name in ("delta_floor", "Delta_max"):
+            v = getattr(self, name)
+            if v is None:
+                continue
+            arr = np.atleast_1d(np.asarray(v, dtype=float))
+            if arr.ndim != 1 or arr.size not in (1, 6) or not np.all(np.isfinite(arr)):
+                raise ValueError(f"{name}: expected a number or 6 finite numbers, got {v!r}")
+            if not np.all(arr >= 0):
+                raise ValueError(f"{name}: must be >= 0, got {v!r}")
+            if not np.isscalar(v):
+                object.__setattr__(self, name, _per_dof(name, v))
         if self.n_rules == 1 and self.centres is None:
             raise ValueError("n_rules: 1 rule needs explicit centres and widths")
 
@@ -560,6 +596,11 @@ ROBUST = {
     "gd_frac": 0.03,  # γ_d = 0.03 × the smallest translational capacity, N per (unit z)·s
     "gb_ratio": 0.75,  # γ_b = 0.75·K on the attitudes (offset estimate b̂)
     "gb_pos": 0.2,  # γ_b = 0.2·m_i on the positions (b̂: the integral of a PID, T_i ≈ 5 s)
+    "s_frac": 0.1,  # Δ_max = 0.1 × capacity: the robust term's bound |u_s| ≤ Δ̂ ≤ Δ_max
+    "s_slope": 0.25,  # u_s's in-layer slope ≤ 0.25·b_max·m, K ≤ 0.75·b_max·m: the sum ≤ b_max·m
+    "n_sigma": 3.0,  # boundary layers (√δ, tau_width) ≥ 3σ of the declared noise in z
+    "gamma_Delta": 0.1,  # γ_Δ of eq. 35 (the paper's)
+    "leak_T": 1000.0,  # Δ̂'s leakage time constant 1/(γ_Δσ_Δ) without a declared time scale, s
 }
 
 
@@ -573,9 +614,12 @@ def robust_preset(context: ControllerContext) -> dict:
     (``uvdp_mj.controllers.common.vehicle_scales``: m_i = diag(M_RB + M_A), the per-DOF capacity
     c_i of the allocation), with the constants ``ROBUST``:
 
+    * b_max,i = ``uvdp_mj.controllers.common.rate_bound``: the sampled loop's bound
+      b ≤ 1/(h/0.25 + τ) with τ the thrusters' lag (``context_lag``: [plant.thrusters] lag, else
+      the rotor dynamics), and the noise bound 0.05·c_i/(m_i·σ_ν,i) when noise is declared
+      (``ControllerContext.noise()``: [plant.sensors] or the observer's estimate std);
     * K_i = k·m_i (k = 1 1/s on positions, 10 1/s on attitudes; N·s/m, N·m·s/deg), at most
-      b_max·m_i (``uvdp_mj.controllers.common.max_rate_gain``: the sampled loop's bound
-      b ≤ 1/(h/0.25 + τ_rotor));
+      0.75·b_max·m_i: the remaining 0.25·b_max·m_i is the robust term's slope (below);
     * d_max = 0.2·c_i (N, N·m);
     * tau_width = d_max·K_i/(m_i·b_w) with b_w = c/(h + τ_rotor), c = 0.1: the boundary layer's
       in-band gain S ≈ d_max/w makes the in-band rate bandwidth S·K/m = b_w, held a factor
@@ -591,12 +635,31 @@ def robust_preset(context: ControllerContext) -> dict:
       K > λm (Routh: K(λK + γ_b) > mλγ_b), here K = m > 0.7 m; |b̂_i| ≤ c_i (b_limit): the
       integral carries any constant load the thrusters can hold (a heavy payload, B − W, a
       current's drag) and winds up no further; zero on DOFs the thrusters do not act on;
-    * membership_filter = 0.03 s when the sensor specification declares noise, else 0: with sensor
+    * membership_filter = 0.03 s when noise is declared (sensors or estimate), else 0: with sensor
       noise (5 mm, 1 cm/s) K·z puts noise into τ, ≈ 3× the positions' boundary layer,
       and the in-band gain S turned it into a relay (thrust TV 40× the uncompensated run);
       filtered (T = 0.01 / 0.03 / 0.1 s): 7.8× / 3.7× / 1.9×, error 6.2 / 5.8 / 5.4 mm instead of
       14 mm (measured with the earlier k_pos = 0.1). Not without noise: with a 0.05 s thruster lag
       the filter's lag in the boundary layer makes it a limit cycle;
+    * the robust term (issue 29: on the standard BlueROV2 in a Gauss–Markov current at 10 ms the
+      old rule's Δ̂ grew to 19 N·m in roll and 82 N·m in yaw, 2–3× the DOFs' capacity 8.9 and
+      27 N·m, and eq. 35 drove δ to delta_min, so u_s ≈ Δ̂·sign(z) relayed between the thrust
+      limits: 32 % of the time at a limit, yaw 19° off on the truth, 53 % and 2.7 m on the EKF;
+      with u_s off the same run held 0.047 m): Delta_max = 0.1·c_i (|u_s| ≤ Δ̂ ≤ Delta_max: a
+      projection onto what the thrusters deliver, 0 on a passive DOF); delta_floor = r² with
+      r = max((9/8)·Delta_max/(√3·0.25·b_max·m_i), 3σ_z): the largest slope of
+      u_s = z|z|Δ̂/(z² + δ), (9/8)·Δ̂/√(3δ) at |z| = √(δ/3), stays ≤ 0.25·b_max·m_i (so K plus the
+      slope stays within b_max: no relay at any control period or rotor lag), and the layer √δ
+      is at least 3σ of the declared noise in z, σ_z = √(σ_ν² + (λσ_η)²) (controller units);
+      σ_Δ = 1/(γ_Δ·T_leak): Δ̂'s leakage time constant T_leak is the disturbance's time scale
+      (``ControllerContext.disturbance_time_scale``: the Gauss–Markov correlation time, the
+      waves' peak period) within [1/λ, 1000 s], 1000 s (the earlier σ_Δ = 0.01) without one —
+      Δ̂ then follows the disturbance's level over its own time scale instead of integrating |z|
+      for ever; freeze_on_saturation = True: no adaptive law is driven while the command
+      saturates the allocation (conditional integration: b̂ and d̂ do not wind up in a
+      saturated transient);
+    * tau_width at least 3·K_i·σ_z (the noise the feedback puts into τ stays inside the layer);
+    * d_max = 0 on a passive DOF: that compensator channel is off;
     * compensator_at = "dof" at either dead-zone level: with a dead-zone on each thruster the
       thruster-space compensator ended 0.46 m off (the thrusts sit far from their dead-zone under
       the loads, so each d̂ acts as a pure integrator), the DOF-space one 4.6 mm
@@ -605,24 +668,38 @@ def robust_preset(context: ControllerContext) -> dict:
     v = context.vehicle
     mass, capacity, _ = vehicle_scales(v)
     h = float(context.control_period)
+    lag = context_lag(context)
     R = ROBUST
+    lam = 0.7
     deg = math.pi / 180.0
     per = np.r_[np.ones(3), np.full(3, deg)]
     act = actuated_mask(v)
+    b_max = rate_bound(context, mass, capacity)
     k = np.r_[np.full(3, R["k_pos"]), np.full(3, R["k_att"])]
-    k = np.minimum(k, max_rate_gain(v, h))
+    k = np.minimum(k, (1.0 - R["s_slope"]) * b_max)
     K_si = k * mass  # N·s/m, N·m·s/rad
     K = K_si * per  # controller units (deg)
     d_max = R["d_frac"] * capacity
-    b_w = R["chatter"] / (h + rotor_time_constant(v))
+    b_w = R["chatter"] / (h + lag)
     width = d_max * K_si / (mass * b_w)
+    # declared noise in z = ė + λe (controller units): σ_z = √(σ_ν² + (λσ_η)²)
+    pos_n, att_n, vel_n = context.noise()
+    s_eta = np.r_[np.full(3, pos_n), np.full(3, att_n)]  # m, deg
+    s_z = np.sqrt(vel_n**2 + (lam * s_eta) ** 2)
+    width = np.maximum(width, R["n_sigma"] * K * s_z)
     gamma_b = np.r_[R["gb_pos"] * mass[:3], R["gb_ratio"] * K[3:]]
+    # robust term: |u_s| ≤ Δ_max, slope (9/8)Δ_max/√(3δ) ≤ s_slope·b_max·m, √δ ≥ n_σ σ_z
+    Delta_max = R["s_frac"] * capacity
+    slope = R["s_slope"] * b_max * mass * per
+    root = np.maximum(9.0 / 8.0 * Delta_max / (math.sqrt(3.0) * slope), R["n_sigma"] * s_z)
+    T_d = float(getattr(context, "disturbance_time_scale", 0.0))
+    T_leak = min(max(T_d, 1.0 / lam), R["leak_T"]) if T_d > 0 else R["leak_T"]
 
     def t(a):
         return tuple(float(x) for x in a)
 
     return {
-        "lam": 0.7,
+        "lam": lam,
         "K": t(np.where(act, K, 0.0)),
         "feedback": "kz",
         "frame": "earth",
@@ -634,9 +711,14 @@ def robust_preset(context: ControllerContext) -> dict:
         "gamma_b": t(np.where(act, gamma_b, 0.0)),
         "b_limit": t(np.where(act, capacity, 0.0)),
         "robust_variant": "leakage",
+        "gamma_Delta": R["gamma_Delta"],
+        "sigma_Delta": 1.0 / (R["gamma_Delta"] * T_leak),
+        "Delta_max": t(np.where(act, Delta_max, 0.0)),
+        "delta_floor": t(np.where(act, root**2, 0.0)),
+        "freeze_on_saturation": True,
         "leakage_update": "exact",
         "compensator_at": "dof",
-        "membership_filter": R["filter_s"] if any(v > 0 for v in context.sensor_noise) else 0.0,
+        "membership_filter": R["filter_s"] if any(n > 0 for n in context.noise()) else 0.0,
     }
 
 
@@ -691,8 +773,8 @@ P_M, P_NC, P_NT, P_H, P_LAM, P_MU, P_GAMMA, P_SIGMA = 0, 1, 2, 3, 4, 5, 6, 7
 P_GAMMA_D, P_SIGMA_D, P_GAMMA_DELTA, P_SIGMA_DELTA, P_DELTA_MIN, P_EPS = 8, 9, 10, 11, 12, 13
 P_USE_NN, P_USE_COMP, P_USE_ROBUST, P_RECUR, P_ABS, P_VARIANT = 14, 15, 16, 17, 18, 19
 P_FEEDBACK, P_FRAME, P_COMP_AT, P_ANGLE, P_UPDATE, P_SMOOTH = 20, 21, 22, 23, 24, 25
-P_D_MAX, P_WIDTH_MAX, P_OFFSET, P_VFILT = 26, 27, 28, 29
-P_HEADER = 30
+P_D_MAX, P_WIDTH_MAX, P_OFFSET, P_VFILT, P_FREEZE = 26, 27, 28, 29, 30
+P_HEADER = 31
 
 
 class DRFNNController(Controller):
@@ -733,7 +815,7 @@ class DRFNNController(Controller):
             _, _, thrust = vehicle_scales(context.vehicle)
             R = ROBUST
             d_max = R["d_frac"] * np.asarray(thrust, float)
-            h_eff = float(context.control_period) + rotor_time_constant(context.vehicle)
+            h_eff = float(context.control_period) + context_lag(context)
             width = d_max * R["k_pos"] * h_eff / R["chatter"]
             values["d_max"] = tuple(float(v) for v in d_max)
             values["tau_width"] = tuple(float(v) for v in width)
@@ -799,6 +881,11 @@ class DRFNNController(Controller):
                 f"adapt_band: expected a number or {self.nc} numbers, got {p.adapt_band!r}"
             )
         self.adapt_band = np.broadcast_to(ab, (self.nc,)).copy()
+        self.delta_lo = np.maximum(p.delta_min, np.broadcast_to(np.asarray(p.delta_floor), (6,)))
+        dmax = np.inf if p.Delta_max is None else np.asarray(p.Delta_max, float)
+        self.Delta_max = np.broadcast_to(dmax, (6,)).astype(float)
+        self.thrust_lo = np.array([t.min_thrust for t in vehicle.thrusters], float)
+        self.thrust_hi = np.array([t.max_thrust for t in vehicle.thrusters], float)
         m, nc = p.n_rules, self.nc
         self.state = DRFNNState(
             W=np.full((6, m), p.W0),
@@ -806,8 +893,8 @@ class DRFNNController(Controller):
             alpha=np.full((6, m), p.alpha0),
             d_plus=np.full(nc, p.d_plus0),
             d_minus=np.full(nc, p.d_minus0),
-            Delta_hat=np.full(6, p.Delta0),
-            delta=np.full(6, p.delta0),
+            Delta_hat=np.minimum(np.full(6, p.Delta0), self.Delta_max),
+            delta=np.maximum(np.full(6, p.delta0), self.delta_lo),
             b_hat=np.zeros(6),
             v_filt=np.zeros(nc),
         )
@@ -854,8 +941,9 @@ class DRFNNController(Controller):
             leak = p.sigma_Delta if p.robust_variant == "leakage" else 0.0
             Delta_new = self._leak(s.Delta_hat, a, p.gamma_Delta, leak)
             delta_new = delta_update(
-                s.delta, z, a, s.Delta_hat, self.h * p.gamma_Delta, p.delta_min, p.leakage_update
+                s.delta, z, a, s.Delta_hat, self.h * p.gamma_Delta, self.delta_lo, p.leakage_update
             )
+            Delta_new = np.minimum(Delta_new, self.Delta_max)
 
         # pre-compensation command τ = λKe + û_r + u_s (+ b̂), in the law's frame, then at the plant
         # input
@@ -892,30 +980,48 @@ class DRFNNController(Controller):
                 mid = 0.5 * (dp_new + dm_new)
                 half = 0.5 * np.minimum(np.maximum(dp_new - dm_new, 0.0), p.width_max)
                 dp_new, dm_new = mid + half, mid - half
-            on = self.d_max > 0.0
-            dp_new = np.where(on, np.clip(dp_new, 0.0, self.d_max), dp_new)
-            dm_new = np.where(on, np.clip(dm_new, -self.d_max, 0.0), dm_new)
+            if self.d_max.max() > 0.0:  # projection on; a channel with d_max = 0 is off
+                dp_new = np.clip(dp_new, 0.0, self.d_max)
+                dm_new = np.clip(dm_new, -self.d_max, 0.0)
         cmd = v + tau_F
 
-        # export the values this command used, then commit the Euler step
-        self._last = self._exported(u_r, u_s, tau_F)
+        # saturation-aware adaptation: the allocation's own test on this command
+        frozen = p.freeze_on_saturation and self.saturates(cmd)
+        self._last = self._exported(u_r, u_s, tau_F, frozen)
+        # export the values this command used, then commit the Euler step (frozen: leakage only)
         if p.use_nn:
             s.alpha[...] = alpha
+            if frozen:
+                W_new = self._leak(s.W, 0.0, p.gamma, p.sigma * az)
+                WR_new = self._leak(s.WR, 0.0, p.gamma, p.sigma * az)
             s.W[...] = W_new
             s.WR[...] = WR_new
         if p.use_robust:
+            if frozen:
+                Delta_new = np.minimum(
+                    self._leak(s.Delta_hat, 0.0, p.gamma_Delta, leak), s.Delta_hat
+                )
+                delta_new = s.delta
             s.Delta_hat[...] = Delta_new
             s.delta[...] = delta_new
         if p.use_compensator:
             if p.membership_filter > 0.0:
                 s.v_filt[...] = vf
-            s.d_plus[...] = dp_new
-            s.d_minus[...] = dm_new
-        if self.use_offset:
+            if not frozen:
+                s.d_plus[...] = dp_new
+                s.d_minus[...] = dm_new
+        if self.use_offset and not frozen:
             s.b_hat[...] = b_new
         return cmd
 
-    def _exported(self, u_r, u_s, tau_F) -> dict[str, np.ndarray]:
+    def saturates(self, cmd: np.ndarray) -> bool:
+        """Whether ``cmd`` saturates the allocation: the minimum-norm thrusts TAM⁺τ (the nominal
+        vehicle's actuated rows, as ``uvdp_mj.physics.allocation.allocate`` computes them) outside
+        a thruster's [min_thrust, max_thrust]; with command = "thrusts" the thrusts themselves."""
+        u = cmd if self.params.compensator_at == "thruster" else self.tam_pinv @ cmd
+        return bool(np.any(u < self.thrust_lo) or np.any(u > self.thrust_hi))
+
+    def _exported(self, u_r, u_s, tau_F, frozen=False) -> dict[str, np.ndarray]:
         s = self.state
         return {
             "u_r": np.array(u_r, dtype=float),
@@ -928,6 +1034,7 @@ class DRFNNController(Controller):
             "W_norm": np.linalg.norm(s.W, axis=1),
             "WR_norm": np.linalg.norm(s.WR, axis=1),
             "b_hat": s.b_hat.copy(),
+            "frozen": np.array([float(frozen)]),
         }
 
     def internal_sizes(self) -> dict[str, int]:
@@ -945,6 +1052,7 @@ class DRFNNController(Controller):
             "W_norm": 6,
             "WR_norm": 6,
             "b_hat": 6,
+            "frozen": 1,
         }
 
     def internals(self) -> dict[str, np.ndarray]:
@@ -977,6 +1085,7 @@ class DRFNNController(Controller):
         header[P_D_MAX], header[P_WIDTH_MAX] = float(self.d_max.max()), p.width_max
         header[P_OFFSET] = float(self.use_offset)
         header[P_VFILT] = self.filter_gain if p.membership_filter > 0.0 else 0.0
+        header[P_FREEZE] = float(p.freeze_on_saturation)
         return np.concatenate(
             [
                 header,
@@ -992,13 +1101,18 @@ class DRFNNController(Controller):
                 self.d_max,
                 self.adapt_band,
                 self.b_limit,
+                self.delta_lo,
+                np.minimum(self.Delta_max, 1e300),
+                self.thrust_lo,
+                self.thrust_hi,
             ]
         )
 
     def fast_kernel(self) -> FastKernel:
         if self.state is None:
             raise RuntimeError("fast_kernel: call reset() first")
-        scratch = np.zeros(24 + self.params.n_rules + self.n_thrusters)
+        m = self.params.n_rules
+        scratch = np.zeros(24 + m + self.n_thrusters + 12 * m)
         return FastKernel(
             kind=KIND,
             params=self.fast_params(),
@@ -1057,7 +1171,6 @@ def drfnn_kernel(t, obs, J, params, state, cmd, internals):
     sigma_d = params[P_SIGMA_D]
     gamma_D = params[P_GAMMA_DELTA]
     sigma_D = params[P_SIGMA_DELTA]
-    delta_min = params[P_DELTA_MIN]
     eps = params[P_EPS]
     use_nn = params[P_USE_NN] != 0.0
     use_comp = params[P_USE_COMP] != 0.0
@@ -1074,6 +1187,7 @@ def drfnn_kernel(t, obs, J, params, state, cmd, internals):
     use_offset = params[P_OFFSET] != 0.0
     vfilt = params[P_VFILT]
     width_max = params[P_WIDTH_MAX]
+    freeze = params[P_FREEZE] != 0.0
     # params offsets
     oK = P_HEADER
     oIS = oK + 6
@@ -1087,6 +1201,10 @@ def drfnn_kernel(t, obs, J, params, state, cmd, internals):
     oDMX = oGB + 6
     oAB = oDMX + nc
     oBL = oAB + nc
+    oDL = oBL + 6  # δ floor per DOF
+    oDX = oDL + 6  # Δ_max per DOF
+    oLO = oDX + 6  # thrust limits (saturation test)
+    oHI = oLO + nt
     # state offsets (scratch after the adaptive state)
     sW = 0
     sWR = 6 * m
@@ -1102,6 +1220,7 @@ def drfnn_kernel(t, obs, J, params, state, cmd, internals):
     sTB = sZ + 6
     sZB = sTB + 6
     sAN = sZB + 6
+    sOW = sAN + m + nt  # W, Wᴿ before this step's update (freeze_on_saturation), 12m
     # internals offsets
     iUR = 0
     iUS = 6
@@ -1113,6 +1232,7 @@ def drfnn_kernel(t, obs, J, params, state, cmd, internals):
     iWN = 24 + 3 * nc
     iWRN = 30 + 3 * nc
     iB = 36 + 3 * nc
+    iFR = 42 + 3 * nc
 
     for i in range(6):
         f = 1.0 if i < 3 else ang  # controller units of y, y_ref (the NN inputs)
@@ -1168,6 +1288,8 @@ def drfnn_kernel(t, obs, J, params, state, cmd, internals):
                 else:
                     dWR = (Wl - y) * inv_S * (mu * al * (1.0 - al)) * state[sA + base + l]
                 dW = al * inv_S
+                state[sOW + base + l] = Wl
+                state[sOW + 6 * m + base + l] = state[sWR + base + l]
                 state[sW + base + l] = _leak_step(Wl, z * dW, gamma, sigma * az, h, update)
                 WRl = state[sWR + base + l]
                 state[sWR + base + l] = _leak_step(WRl, z * dWR, gamma, sigma * az, h, update)
@@ -1183,8 +1305,10 @@ def drfnn_kernel(t, obs, J, params, state, cmd, internals):
             a = z * math.tanh(z / eps) if use_tanh else az
             ratio = Dh / (z * z + dl)
             u_s = z * a * ratio
-            state[sDEL + i] = _leak_step(Dh, a, gamma_D, sigma_D, h, update)
-            state[sdel + i] = _delta_step(dl, z, a, Dh, h * gamma_D, delta_min, update)
+            Dn = _leak_step(Dh, a, gamma_D, sigma_D, h, update)
+            state[sDEL + i] = min(Dn, params[oDX + i])
+            dlo = params[oDL + i]
+            state[sdel + i] = _delta_step(dl, z, a, Dh, h * gamma_D, dlo, update)
         internals[iUS + i] = u_s
         bh = state[sB + i]
         internals[iB + i] = bh
@@ -1263,10 +1387,43 @@ def drfnn_kernel(t, obs, J, params, state, cmd, internals):
                 dp = mid + half
                 dm = mid - half
             dmx = params[oDMX + j]
-            if d_max > 0.0 and dmx > 0.0:
+            if d_max > 0.0:  # projection on; a channel with d_max = 0 is off
                 dp = min(max(dp, 0.0), dmx)
                 dm = min(max(dm, -dmx), 0.0)
             state[sDP + j] = dp
             state[sDM + j] = dm
         internals[iTF + j] = tF
         cmd[j] = v + tF
+
+    # saturation-aware adaptation: the allocation's test on this command; frozen: undo the drive
+    # (W, Wᴿ, Δ̂ keep their leakage from the pre-step values; d̂±, b̂, δ are held)
+    frozen = False
+    if freeze:
+        for j in range(nt):
+            u = cmd[j]
+            if not at_thr:
+                u = 0.0
+                for i in range(6):
+                    u += params[oPINV + j * 6 + i] * cmd[i]
+            if u < params[oLO + j] or u > params[oHI + j]:
+                frozen = True
+    internals[iFR] = 1.0 if frozen else 0.0
+    if frozen:
+        for i in range(6):
+            az = abs(state[sZ + i])
+            if use_nn:
+                for l in range(m):
+                    k = i * m + l
+                    state[sW + k] = _leak_step(state[sOW + k], 0.0, gamma, sigma * az, h, update)
+                    wr = state[sOW + 6 * m + k]
+                    state[sWR + k] = _leak_step(wr, 0.0, gamma, sigma * az, h, update)
+            if use_rob:
+                Dh = internals[iDEL + i]
+                state[sDEL + i] = min(_leak_step(Dh, 0.0, gamma_D, sigma_D, h, update), Dh)
+                state[sdel + i] = internals[idel + i]
+            if use_offset:
+                state[sB + i] = internals[iB + i]
+        if use_comp:
+            for j in range(nc):
+                state[sDP + j] = internals[iDP + j]
+                state[sDM + j] = internals[iDM + j]

@@ -455,7 +455,7 @@ KERNEL_CASES = [
         gamma_b=(0.0, 0.0, 0.0, 150.0, 150.0, 150.0),
     ),
     dict(d_max=25.0, width_max=35.0, gamma_b=5.0, frame="earth"),
-    # a per-channel bound of 0 leaves that channel unprojected (d̂₊(0) = 20 stays above it)
+    # a per-channel bound of 0 turns that channel off (d̂± projected to 0 after the first step)
     dict(d_max=(25.0, 0.0, 25.0, 0.0, 25.0, 0.0)),
     dict(
         compensator_at="thruster",

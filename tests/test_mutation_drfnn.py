@@ -309,25 +309,40 @@ def _described(model="linear", dynamics=0, time_constant=0.0):
                                  M_RB=M_RB, M_A=M_A)  # fmt: skip
 
 
-def _robust_by_hand(h, tau, noisy):
-    """robust_preset's docstring: K_i = k·m_i (k = 1 1/s on x, y, z; 10 1/s on φ, θ, ψ, then per
-    degree: × π/180), k at most b_max = 1/(h/0.25 + τ_rotor); d_max = 0.2·c_i;
-    tau_width = d_max·K_i/(m_i·b_w) with b_w = 0.1/(h + τ_rotor); γ_d = 0.03·min(c_x, c_y, c_z);
-    γ_b = 0.2·m_i on the positions and 0.75·K_i on the attitudes, |b̂| ≤ c_i; membership_filter =
-    0.03 s with declared sensor noise, else 0."""
-    b_max = 1.0 / (h / 0.25 + tau)
-    k = [min(x, b_max) for x in (1.0, 1.0, 1.0, 10.0, 10.0, 10.0)]
-    K, width, d_max, gamma_b = [], [], [], []
+def _robust_by_hand(h, tau, noisy, noise=(0.0, 0.0, 0.0), T_d=0.0):
+    """robust_preset's docstring: b_max,i = min(1/(h/0.25 + τ_rotor), 0.05·c_i/(m_i·σ_ν,i)) (the
+    noise bound, σ_ν in m/s and rad/s); K_i = k·m_i (k = 1 1/s on x, y, z; 10 1/s on φ, θ, ψ, then
+    per degree: × π/180), k at most 0.75·b_max; d_max = 0.2·c_i; tau_width = max(d_max·K_i/(m_i·b_w),
+    3·K_i·σ_z) with b_w = 0.1/(h + τ_rotor), σ_z = √(σ_ν² + (λσ_η)²); γ_d = 0.03·min(c_x, c_y, c_z);
+    γ_b = 0.2·m_i on the positions and 0.75·K_i on the attitudes, |b̂| ≤ c_i; Δ_max = 0.1·c_i;
+    δ_floor = max((9/8)·Δ_max/(√3·0.25·b_max·m_i), 3σ_z)² (controller units); σ_Δ =
+    1/(0.1·T_leak), T_leak = 1000 s or the disturbance's time scale within [1/λ, 1000]; frozen
+    adaptation on saturation; membership_filter = 0.03 s with declared noise, else 0."""
+    pos_n, att_n, vel_n = noise
+    K, width, d_max, gamma_b, Dmax, floor = [], [], [], [], [], []
     for i in range(6):
-        K_si = k[i] * MASS[i]
-        K.append(K_si * (DEG if i >= 3 else 1.0))
+        per = DEG if i >= 3 else 1.0
+        sv = vel_n * (DEG if i >= 3 else 1.0)
+        b_max = 1.0 / (h / 0.25 + tau)
+        if sv > 0:
+            b_max = min(b_max, 0.05 * CAP[i] / (MASS[i] * sv))
+        k = min(10.0 if i >= 3 else 1.0, 0.75 * b_max)
+        K_si = k * MASS[i]
+        K.append(K_si * per)
+        s_z = math.sqrt(vel_n**2 + (0.7 * (att_n if i >= 3 else pos_n)) ** 2)
         d_max.append(0.2 * CAP[i])
-        width.append(d_max[i] * K_si * (h + tau) / (MASS[i] * 0.1))
+        width.append(max(d_max[i] * K_si * (h + tau) / (MASS[i] * 0.1), 3.0 * K[i] * s_z))
         gamma_b.append(0.75 * K[i] if i >= 3 else 0.2 * MASS[i])
+        Dmax.append(0.1 * CAP[i])
+        slope = 0.25 * b_max * MASS[i] * per
+        floor.append(max(9.0 / 8.0 * Dmax[i] / (math.sqrt(3.0) * slope), 3.0 * s_z) ** 2)
+    T_leak = min(max(T_d, 1.0 / 0.7), 1000.0) if T_d > 0 else 1000.0
     return {
         "lam": 0.7, "K": K, "feedback": "kz", "frame": "earth", "membership": "smooth",
         "tau_width": width, "d_max": d_max, "gamma_d": 0.03 * min(CAP[:3]), "sigma_d": 0.0,
         "gamma_b": gamma_b, "b_limit": list(CAP), "robust_variant": "leakage",
+        "gamma_Delta": 0.1, "sigma_Delta": 1.0 / (0.1 * T_leak), "Delta_max": Dmax,
+        "delta_floor": floor, "freeze_on_saturation": True,
         "leakage_update": "exact", "compensator_at": "dof",
         "membership_filter": 0.03 if noisy else 0.0,
     }  # fmt: skip
@@ -336,7 +351,7 @@ def _robust_by_hand(h, tau, noisy):
 def _assert_params_equal(got, want):
     assert set(got) == set(want)
     for key, v in want.items():
-        if isinstance(v, str):
+        if isinstance(v, str | bool):
             assert got[key] == v, key
         else:
             np.testing.assert_allclose(got[key], v, rtol=1e-12, atol=0.0, err_msg=key)
@@ -344,25 +359,50 @@ def _assert_params_equal(got, want):
 
 @pytest.mark.parametrize(
     ("noise", "noisy"),
-    [((0.0, 0.0, 0.0), False), ((0.005, 0.0, 0.0), True), ((0.0, 0.0, 1e-6), True)],
+    [
+        ((0.0, 0.0, 0.0), False),
+        ((0.005, 0.0, 0.0), True),
+        ((0.0, 0.0, 1e-6), True),
+        ((0.005, 0.05, 0.01), True),  # the noise bound binds on the attitudes (0.05·c/(m·σ_ν))
+        ((0.0, 0.0, 0.5), True),  # and on every DOF
+    ],
 )
 def test_robust_preset_by_hand_for_a_described_vehicle(noise, noisy):
     h = 0.002
     got = robust_preset(ControllerContext(_described(), h, "dof", noise))
-    _assert_params_equal(got, _robust_by_hand(h, 0.0, noisy))  # linear thrusters: τ_rotor = 0
+    want = _robust_by_hand(h, 0.0, noisy, noise)  # linear thrusters: τ_rotor = 0
+    _assert_params_equal(got, want)
+    # the same noise declared as the observer's estimate (ControllerContext.estimate_std)
+    got = robust_preset(ControllerContext(_described(), h, "dof", estimate_std=noise))
+    _assert_params_equal(got, want)
+
+
+@pytest.mark.parametrize(("T_d", "T_leak"), [(5.0, 5.0), (0.5, 1.0 / 0.7), (1e4, 1000.0)])
+def test_robust_preset_leakage_follows_the_disturbance_time_scale(T_d, T_leak):
+    h = 0.002
+    got = robust_preset(ControllerContext(_described(), h, "dof", disturbance_time_scale=T_d))
+    assert got["sigma_Delta"] == pytest.approx(1.0 / (0.1 * T_leak), rel=1e-12)
+    _assert_params_equal(got, _robust_by_hand(h, 0.0, False, T_d=T_d))
+
+
+def test_robust_preset_follows_a_declared_thruster_lag():
+    # [plant.thrusters] lag (ControllerContext.thruster_lag) replaces the vehicle's own rotor τ
+    got = robust_preset(ControllerContext(_described(), 0.002, "dof", thruster_lag=0.05))
+    _assert_params_equal(got, _robust_by_hand(0.002, 0.05, False))
 
 
 def test_robust_preset_attitude_layer_follows_the_rotor_lag():
     # a t200 thruster with its own dynamics, τ = 0.05 s: every width uses h + τ, and the attitude
-    # rate gain cap 1/(h/0.25 + τ) = 17.2 1/s stays above 10 1/s
+    # rate gain cap 0.75/(h/0.25 + τ) = 12.9 1/s stays above 10 1/s
     v = _described(model="t200", dynamics=1, time_constant=0.05)
     got = robust_preset(ControllerContext(v, 0.002, "dof"))
     _assert_params_equal(got, _robust_by_hand(0.002, 0.05, False))
-    # τ = 0.2 s: the cap 1/(0.008 + 0.2) = 4.8 1/s binds on the attitudes
+    # τ = 0.2 s: the cap 0.75/(0.008 + 0.2) = 3.6 1/s binds on the attitudes (0.25 b_max is left
+    # to the robust term's slope)
     v = _described(model="t200", dynamics=1, time_constant=0.2)
     got = robust_preset(ControllerContext(v, 0.002, "dof"))
     want = _robust_by_hand(0.002, 0.2, False)
-    np.testing.assert_allclose(want["K"][3:], 1.0 / 0.208 * MASS[3:] * DEG, rtol=1e-12)
+    np.testing.assert_allclose(want["K"][3:], 0.75 / 0.208 * MASS[3:] * DEG, rtol=1e-12)
     _assert_params_equal(got, want)
 
 
@@ -500,7 +540,7 @@ def test_internals_before_the_first_step_are_the_initial_state():
     """internals(): "before reset: the initial state" — sized as internal_sizes() says (6 per DOF
     for a DOF compensator, also before reset)."""
     want = {"u_r": 6, "u_s": 6, "tau_F": 6, "d_hat_plus": 6, "d_hat_minus": 6, "Delta_hat": 6,
-            "delta": 6, "W_norm": 6, "WR_norm": 6, "b_hat": 6}  # fmt: skip
+            "delta": 6, "W_norm": 6, "WR_norm": 6, "b_hat": 6, "frozen": 1}  # fmt: skip
     c = DRFNNController(n_rules=4, W0=0.5, d_plus0=2.0, d_minus0=-1.0, Delta0=0.3, delta0=0.7)
     assert c.internal_sizes() == want
     thr = types.SimpleNamespace(min_thrust=-10.0, max_thrust=10.0)
@@ -509,7 +549,7 @@ def test_internals_before_the_first_step_are_the_initial_state():
     assert c.internal_sizes() == want
     got = c.internals()
     assert {k: v.shape for k, v in got.items()} == {k: (n,) for k, n in want.items()}
-    for k in ("u_r", "u_s", "tau_F", "WR_norm", "b_hat"):
+    for k in ("u_r", "u_s", "tau_F", "WR_norm", "b_hat", "frozen"):
         np.testing.assert_array_equal(got[k], 0.0)
     np.testing.assert_array_equal(got["d_hat_plus"], 2.0)
     np.testing.assert_array_equal(got["d_hat_minus"], -1.0)

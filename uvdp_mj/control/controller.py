@@ -136,13 +136,31 @@ class ControllerContext:
     vehicle: the nominal ``VehicleDescription`` (the model file, never the perturbed plant);
     control_period: s; deadzone_level: the plant's ``"dof" | "thruster" | "none"``;
     sensor_noise: the sensor specification a designer knows, (position m, attitude deg, velocity
-    m/s and deg/s) standard deviations (``[plant.sensors]``; zeros = noise-free).
+    m/s and deg/s) standard deviations (``[plant.sensors]``; zeros = noise-free);
+    thruster_lag: the thrusters' lag / rotor time constant the plant applies, s (``[plant.thrusters]
+    lag``'s time constant); None: the vehicle's own rotor dynamics
+    (``uvdp_mj.controllers.common.rotor_time_constant``);
+    estimate_std: with ``[navigation]`` and an observer other than the truth, the standard
+    deviations (position m, attitude deg, velocity m/s and deg/s) of the estimate the controller
+    is fed, from the observer's sensors' declared noise (``assembly.declared_estimate_std``);
+    None without one;
+    disturbance_time_scale: the time scale of the declared disturbance, s: the Gauss–Markov
+    current's correlation time, the waves' peak period (the shortest); 0 = steady or none.
     """
 
     vehicle: Any
     control_period: float
     deadzone_level: str = "none"
     sensor_noise: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    thruster_lag: float | None = None
+    estimate_std: tuple[float, float, float] | None = None
+    disturbance_time_scale: float = 0.0
+
+    def noise(self) -> tuple[float, float, float]:
+        """The noise the controller's observation carries: per component the larger of
+        ``sensor_noise`` and ``estimate_std`` (position m, attitude deg, velocity m/s, deg/s)."""
+        est = self.estimate_std or (0.0, 0.0, 0.0)
+        return tuple(float(max(a, b)) for a, b in zip(self.sensor_noise, est, strict=True))
 
 
 @dataclass(frozen=True)

@@ -237,11 +237,7 @@ def controller(a: Assembly, controller: Controller | None, scale) -> None:
     scn = a.scn
     if controller is None:
         cls = get_controller_class(scn.controller.name)
-        sn = scn.plant.sensors
-        noise = (sn.position_std, sn.attitude_std, sn.velocity_std)
-        context = ControllerContext(
-            a.nominal, scn.sim.control_period, scn.plant.deadzone.level, noise
-        )
+        context = controller_context(scn, a.nominal)
         values = cls.resolve(scn.controller.preset, dict(scn.controller.params), context, scale)
         controller = cls.from_config(values)
         controller.preset = scn.controller.preset
@@ -687,6 +683,72 @@ def metric_bands(y_final: np.ndarray, eta0: np.ndarray, z_tolerance: float):
     unit = np.r_[np.ones(3), np.full(3, math.radians(1.0))]
     z_band = z_tolerance * np.where(zero, unit, step)
     return settle, z_band
+
+
+def controller_context(scn, nominal) -> ControllerContext:
+    """What a preset rule is told about the scenario (``ControllerContext``): the nominal vehicle,
+    the control period, the dead-zone level, the declared noise of [plant.sensors] and of the
+    observer's sensors, the thrusters' lag, the disturbance's time scale."""
+    sn = scn.plant.sensors
+    th = scn.plant.thrusters
+    lag = None
+    if th is not None and th.lag:
+        own = [float(t.time_constant) for t in nominal.thrusters]
+        lag = float(th.time_constant) if th.time_constant is not None else max(own, default=0.0)
+    return ControllerContext(
+        nominal,
+        scn.sim.control_period,
+        scn.plant.deadzone.level,
+        (sn.position_std, sn.attitude_std, sn.velocity_std),
+        thruster_lag=lag,
+        estimate_std=declared_estimate_std(scn),
+        disturbance_time_scale=disturbance_time_scale(scn),
+    )
+
+
+def declared_estimate_std(scn) -> tuple[float, float, float] | None:
+    """(position m, attitude deg, velocity m/s) standard deviations of the estimate an observer
+    builds from [[navigation.sensors]], from the sensors' declared noise: position the most precise
+    fix (a USBL's fraction × the slant range from its transceiver to the initial pose, a GPS's
+    noise; horizontal), attitude the AHRS's mean noise, velocity the DVL's per-beam noise (the
+    bottom-track velocity dominates the EKF's velocity). A stand-in for the observer's steady
+    covariance, known before the run; None with the truth observer or no [navigation]."""
+    from uvdp_mj.navigation.sensors import _DEFAULT_NOISE
+
+    nav = getattr(scn, "navigation", None)
+    if nav is None or nav.observer == "truth" or not nav.sensors:
+        return None
+    eta0 = np.asarray(scn.vehicle.initial_pose, float)
+    pos, att, vel = [], [], []
+    for sen in nav.sensors:
+        n = sen.noise if sen.noise is not None else _DEFAULT_NOISE[sen.kind]
+        n = np.atleast_1d(np.asarray(n, float))
+        if sen.kind == "usbl":
+            tr = np.asarray(sen.transceiver if sen.transceiver is not None else (0, 0, 0), float)
+            pos.append(float(n[0]) * float(np.linalg.norm(eta0[:3] - tr)))
+        elif sen.kind == "gps":
+            pos.append(float(n[0]))
+        elif sen.kind == "ahrs":
+            att.append(float(np.mean(n)))
+        elif sen.kind == "dvl":
+            vel.append(float(n[-1]))
+    return (min(pos, default=0.0), min(att, default=0.0), min(vel, default=0.0))
+
+
+def disturbance_time_scale(scn) -> float:
+    """The declared disturbance's shortest time scale, s: the Gauss–Markov current's correlation
+    times (where its std is > 0), the waves' peak period; 0 when the disturbance is steady."""
+    ts = []
+    c = scn.plant.current
+    if c is not None:
+        if getattr(c, "speed_std", 0.0) and c.speed_time_constant:
+            ts.append(float(c.speed_time_constant))
+        if getattr(c, "direction_std", 0.0) and c.direction_time_constant:
+            ts.append(float(c.direction_time_constant))
+    w = scn.plant.waves
+    if w is not None and w.hs > 0:
+        ts.append(float(w.tp))
+    return min(ts, default=0.0)
 
 
 def sensor_noise_std(sensors) -> np.ndarray:

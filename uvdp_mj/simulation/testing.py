@@ -21,7 +21,6 @@ from numba import njit
 from uvdp_mj.control.controller import (
     KIND_PLUGIN,
     Controller,
-    ControllerContext,
     get_controller_class,
 )
 from uvdp_mj.controllers.kernels import call_plugin, controller_step, plugin_cfunc
@@ -83,13 +82,9 @@ def _make(cls_or_instance, scn, preset: str | None) -> Controller:
     if preset is None and same:
         preset, params = scn.controller.preset, dict(scn.controller.params)
     nominal = describe(load_model(scn.vehicle.model), str(scn.vehicle.model))
-    sn = scn.plant.sensors
-    context = ControllerContext(
-        nominal,
-        scn.sim.control_period,
-        scn.plant.deadzone.level,
-        (sn.position_std, sn.attitude_std, sn.velocity_std),
-    )
+    from uvdp_mj.simulation.assembly import controller_context
+
+    context = controller_context(scn, nominal)
     controller = cls.from_config(cls.resolve(preset, params, context))
     controller.preset = preset
     return controller

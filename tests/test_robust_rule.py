@@ -1,0 +1,213 @@
+"""The drfnn ``robust`` rule of issue 29 (controllers/drfnn.py: robust_preset) and what it uses:
+saturation-aware adaptation, the robust term's bound and boundary layer, the noise-aware rate bound
+(controllers/common.py: rate_bound), the ControllerContext the scenario fills in
+(uvdp_mj/simulation/assembly.py: controller_context), and one closed loop that failed before."""
+
+from __future__ import annotations
+
+import math
+import types
+from pathlib import Path
+
+import numpy as np
+import pytest
+from uvdp_mj.controllers.common import rate_bound, vehicle_scales
+from uvdp_mj.controllers.drfnn import DRFNNController, drfnn_kernel
+
+from tests.test_drfnn import TAM, random_obs
+from uvdp_mj.control.controller import ControllerContext
+from uvdp_mj.physics.allocation import allocate
+from uvdp_mj.simulation.assembly import controller_context
+
+ROOT = Path(__file__).resolve().parents[1]
+HARBOUR = ROOT / "scenarios" / "bluerov2_standard" / "harbour_ekf.toml"
+H = 1e-3
+LIMIT = 2000.0
+
+
+def _vehicle():
+    thr = types.SimpleNamespace(min_thrust=-LIMIT, max_thrust=LIMIT)
+    return types.SimpleNamespace(tam=TAM, thrusters=(thr,) * 8, n_thrusters=8, timestep=H)
+
+
+# large gains so that the random observations saturate the allocation on some steps, not all
+FREEZE = dict(
+    K=(2e4, 2e4, 2e4, 1500.0, 1500.0, 1500.0),
+    membership="smooth",
+    tau_width=50.0,
+    gamma_b=(5.0, 5.0, 5.0, 50.0, 50.0, 50.0),
+    robust_variant="leakage",
+    sigma_Delta=0.5,
+    Delta_max=(40.0, 40.0, 40.0, 30.0, 30.0, 30.0),
+    delta_floor=(0.01, 0.01, 0.01, 2.0, 2.0, 2.0),
+    WR0=0.3,
+    W0=0.1,
+    Delta0=0.5,
+    d_plus0=20.0,
+    d_minus0=-10.0,
+)
+
+
+def _make(**kw):
+    c = DRFNNController(**kw)
+    c.reset(_vehicle(), np.random.default_rng(0), H)
+    return c
+
+
+def test_adaptation_freezes_exactly_when_the_allocation_saturates():
+    """On every step: frozen ⇔ uvdp_mj.physics.allocation.allocate reports active limits for the
+    command (the loop's own allocation, an independent computation); frozen: b̂, d̂±, δ unchanged,
+    Δ̂ and W, Wᴿ only leak (Δ̂·e^(−hγ_Δσ_Δ), W·e^(−hγσ|z|)); not frozen: the same update as a
+    controller without the option stepped from the same state."""
+    rng = np.random.default_rng(7)
+    c = _make(freeze_on_saturation=True, **FREEZE)
+    p = c.params
+    B = TAM.copy()
+    B_pinv = np.linalg.pinv(B)
+    lo, hi = np.full(8, -LIMIT), np.full(8, LIMIT)
+    n_frozen = 0
+    for k in range(400):
+        obs = random_obs(rng, t=k * H)
+        before = {f: getattr(c.state, f).copy() for f in ("W", "WR", "Delta_hat", "delta", "b_hat")}
+        before["d_plus"], before["d_minus"] = c.state.d_plus.copy(), c.state.d_minus.copy()
+        twin = _make(freeze_on_saturation=False, **FREEZE)
+        twin.load_fast_state(c.state.flat())
+        cmd = c.step(obs)
+        np.testing.assert_array_equal(twin.step(obs), cmd)  # the command does not depend on it
+        u = np.zeros(8)
+        saturated = allocate(cmd, B, B_pinv, lo, hi, u) == 1
+        assert bool(c.internals()["frozen"][0]) == saturated, k
+        if saturated:
+            n_frozen += 1
+            for f in ("b_hat", "delta", "d_plus", "d_minus"):
+                np.testing.assert_array_equal(getattr(c.state, f), before[f], err_msg=f)
+            decay = math.exp(-H * p.gamma_Delta * p.sigma_Delta)
+            np.testing.assert_allclose(c.state.Delta_hat, before["Delta_hat"] * decay, rtol=1e-14)
+            z = np.abs(obs.y_ref_dot - obs.eta_dot + p.lam * _err(obs)) * c.unit
+            leak = np.exp(-H * p.gamma * p.sigma * z)[:, None]
+            np.testing.assert_allclose(c.state.W, before["W"] * leak, rtol=1e-12)
+            np.testing.assert_allclose(c.state.WR, before["WR"] * leak, rtol=1e-12)
+        else:
+            np.testing.assert_allclose(c.state.flat(), twin.state.flat(), rtol=0, atol=0)
+    assert 20 <= n_frozen <= 380, n_frozen  # both branches exercised (30 of 400 here)
+
+
+def _err(obs):
+    e = obs.y_ref - obs.eta
+    e[3:] = (e[3:] + math.pi) % (2 * math.pi) - math.pi
+    return e
+
+
+@pytest.mark.parametrize("at", ["dof", "thruster"])
+def test_freeze_kernel_matches_step(at):
+    """The compiled kernel freezes on the same steps and leaves the same state as step()."""
+    rng = np.random.default_rng(11)
+    kw = dict(FREEZE, compensator_at=at, freeze_on_saturation=True, frame="earth", feedback="kz")
+    py = _make(**kw)
+    fk = py.fast_kernel()
+    state = fk.state.copy()
+    cmd = np.zeros(fk.n_cmd)
+    internals = np.zeros(sum(fk.internal_sizes.values()))
+    frozen = 0
+    for k in range(600):
+        obs = random_obs(rng, t=k * H)
+        expected = py.step(obs)
+        drfnn_kernel(obs.t, obs.flat(), obs.J, fk.params, state, cmd, internals)
+        np.testing.assert_allclose(cmd, expected, rtol=1e-12, atol=1e-12)
+        flat = np.concatenate(list(py.internals().values()))
+        np.testing.assert_allclose(internals, flat, rtol=1e-12, atol=1e-12)
+        frozen += int(py.internals()["frozen"][0])
+    n = py.state.flat().size
+    np.testing.assert_allclose(state[:n], py.state.flat(), rtol=1e-12, atol=1e-12)
+    assert 0 < frozen < 600
+
+
+def test_robust_bound_and_boundary_layer():
+    """Δ̂ ≤ Delta_max after every step, δ ≥ delta_floor (and δ(0) raised to it); a DOF with
+    Delta_max = 0 has no robust term; a compensator channel with d_max = 0 has no compensation."""
+    rng = np.random.default_rng(3)
+    Dm = (0.2, 0.0, 5.0, 1.0, 0.3, 2.0)
+    fl = (0.5, 0.0, 1.0, 4.0, 9.0, 0.0)
+    c = _make(Delta_max=Dm, delta_floor=fl, gamma_Delta=50.0, d_max=(30.0, 0.0, 30, 30, 0, 30))
+    np.testing.assert_array_equal(c.state.delta, np.maximum(0.5, fl))
+    for k in range(300):
+        c.step(random_obs(rng, t=k * H))
+        assert np.all(c.state.Delta_hat <= np.asarray(Dm))
+        assert np.all(c.state.delta >= np.maximum(np.asarray(fl), c.params.delta_min))
+    assert np.all(c.internals()["u_s"][[1]] == 0.0)
+    assert c.state.Delta_hat[0] == pytest.approx(0.2)  # γ_Δ = 50: at its bound
+    assert c.state.Delta_hat[3] == pytest.approx(1.0)
+    np.testing.assert_array_equal(c.state.d_plus[[1, 4]], 0.0)
+    np.testing.assert_array_equal(c.state.d_minus[[1, 4]], 0.0)
+
+
+def test_noise_aware_rate_bound_equals_its_formula():
+    """rate_bound: b_i = min(1/(h/0.25 + τ), 0.05·c_i/(m_i·σ_ν,i)), σ_ν in m/s and rad/s, from the
+    larger of [plant.sensors] and the estimate's std; τ from [plant.thrusters] lag if given."""
+    thr = types.SimpleNamespace(min_thrust=-40.0, max_thrust=50.0, model="linear", dynamics=0,
+                                time_constant=0.0)  # fmt: skip
+    arms = np.array([3.0, -4.0, 2.0, 0.5, -0.8, 1.5])
+    M = np.diag([100.0, 110.0, 120.0, 10.0, 20.0, 30.0])
+    v = types.SimpleNamespace(tam=np.diag(arms), thrusters=(thr,) * 6, n_thrusters=6, M_RB=M,
+                              M_A=0.5 * M)  # fmt: skip
+    mass = 1.5 * np.diag(M)
+    cap = 40.0 * np.abs(arms)
+    h = 0.01
+    np.testing.assert_allclose(rate_bound(ControllerContext(v, h)), 1.0 / (h / 0.25), rtol=1e-14)
+    ctx = ControllerContext(v, h, sensor_noise=(0.0, 0.0, 0.002), estimate_std=(0.1, 0.5, 0.02),
+                            thruster_lag=0.05)  # fmt: skip
+    sv = np.r_[np.full(3, 0.02), np.full(3, math.radians(0.02))]
+    want = np.minimum(1.0 / (h / 0.25 + 0.05), 0.05 * cap / (mass * sv))
+    np.testing.assert_allclose(rate_bound(ctx), want, rtol=1e-14)
+    assert np.all(want[:3] < 1.0 / (h / 0.25 + 0.05))  # the noise bound binds on x, y, z here
+    m2, c2, _ = vehicle_scales(v)
+    np.testing.assert_allclose(m2, mass)
+    np.testing.assert_allclose(c2, cap)
+
+
+def test_harbour_context_carries_noise_lag_and_time_scale():
+    """controller_context on the harbour case: the EKF's declared estimate std (USBL 1 % of the
+    slant range from the quay, AHRS mean 0.233°, DVL 1 mm/s per beam), the current's 5 s
+    correlation time; with the truth observer no estimate std."""
+    import uvdp_mj
+    from uvdp_mj.physics.vehicle import describe, load_model
+
+    scn = uvdp_mj.load_scenario(HARBOUR)
+    nominal = describe(load_model(scn.vehicle.model), str(scn.vehicle.model))
+    ctx = controller_context(scn, nominal)
+    rng = math.dist((15.0, 0.0, 9.0), (15.0, -15.0, 1.0))
+    assert ctx.estimate_std == pytest.approx((0.01 * rng, (0.1 + 0.1 + 0.5) / 3, 0.001))
+    assert ctx.disturbance_time_scale == 5.0
+    assert ctx.control_period == 0.01 and ctx.thruster_lag is None
+    scn2 = uvdp_mj.load_scenario(HARBOUR, {"navigation.observer": "truth"})
+    assert controller_context(scn2, nominal).estimate_std is None
+
+
+@pytest.mark.parametrize("observer", ["truth", "ekf"])
+def test_robust_holds_the_standard_bluerov2_in_a_gauss_markov_current(observer):
+    """Issue 29's harbour case, 40 s: standard BlueROV2 (pitch passive), Gauss–Markov current
+    0.3 ± 0.05 m/s (5 s), 30 m tether, 10 ms control at 0.5 ms physics. Before (the old rule):
+    the robust term's Δ̂ grew past the roll and yaw capacity (δ → 0 made u_s a relay of amplitude
+    Δ̂), 32–53 % of the time at a thrust limit, yaw 19° off (truth) — now within the issue's
+    harbour bars: horizontal RMS after 10 s ≤ 0.15 m, no thruster at a limit."""
+    import uvdp_mj
+    from uvdp_mj.simulation.sim import run
+
+    T = 40.0
+    scn = uvdp_mj.load_scenario(
+        HARBOUR,
+        {
+            "controller.name": "drfnn",
+            "controller.preset": "robust",
+            "navigation.observer": observer,
+            "scenario.duration": T,
+            "expect.duration": T,
+        },
+    )
+    r = run(scn)
+    k = r.t > 10.0
+    e = r.eta - r.setpoint
+    hor = np.hypot(e[k, 0], e[k, 1])
+    assert np.sqrt(np.mean(hor**2)) <= 0.15
+    assert abs(math.degrees(e[-1, 5])) <= 3.0 and abs(math.degrees(e[-1, 3])) <= 3.0
+    assert np.max(np.abs(r.thrust[k])) < 0.9 * 51.5  # far from the T200's forward limit
