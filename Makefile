@@ -54,8 +54,9 @@ mutate: $(STAMP)  ## mutation testing of the model core → docs/MUTATION.md (no
 	$(BIN)/python -c "import cosmic_ray" 2>/dev/null || $(BIN)/python -m pip install -q -e '.[dev,mutation]'
 	$(BIN)/python tools/mutate/run.py $(MUTATE_ARGS)
 
-results: $(STAMP)  ## the benchmark suite for every preset → docs/RESULTS.md (≈ 10 min)
+results: $(STAMP)  ## the benchmark suite for every preset → docs/RESULTS.md (≈ 10 min), then the preset grid → docs/results/preset_grid.md (432 runs)
 	$(BIN)/python tools/results.py --workers 2
+	$(BIN)/python tools/preset_grid.py
 
 docs: $(STAMP)  ## the documentation site → site/ (reference pages regenerated; --strict: a warning fails; then every internal link checked)
 	$(BIN)/python tools/gen_reference.py

@@ -86,16 +86,16 @@ class CTPIDParams:
 def default_preset(context: ControllerContext) -> dict:
     """The pid default's loop shape (ω_n, ζ, T_i, module docstring) bounded by the sampled loop's
     stability: the rate bandwidth 2ζω_n ≤ b_max = 1/(h/0.25 + τ_rotor)
-    (``uvdp_mj.controllers.common.max_rate_gain``), i.e. ω_n ≤ b_max/(2ζ); anti-windup
+    (``uvdp_mj.controllers.common.rate_bound``: the lag and the declared noise), i.e. ω_n ≤ b_max/(2ζ); anti-windup
     |K_i I| ≤ c_i/m_i (the allocation's capacity per DOF over diag(M)); DOFs the thrusters do not
     act on (``actuated_mask``) get ω_n = 0 and no integral."""
-    from uvdp_mj.controllers.common import actuated_mask, max_rate_gain, vehicle_scales
+    from uvdp_mj.controllers.common import actuated_mask, rate_bound, vehicle_scales
 
     v = context.vehicle
     mass, capacity, _ = vehicle_scales(v)
     p = CTPIDParams()
     zeta = np.asarray(p.zeta)
-    wn = np.minimum(np.asarray(p.wn), max_rate_gain(v, context.control_period) / (2.0 * zeta))
+    wn = np.minimum(np.asarray(p.wn), rate_bound(context, mass, capacity) / (2.0 * zeta))
     act = actuated_mask(v)
     return {
         "wn": tuple(float(x) for x in np.where(act, wn, 0.0)),

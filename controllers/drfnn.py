@@ -298,8 +298,10 @@ class DRFNNParams:
     membership_filter: float = 0.0
     gamma_d: float = 150.0  #: γ_d of eq. 32, N per (controller unit of z)·s
     sigma_d: float = 0.0  #: σ_d of eq. 32 (leakage), 1/(controller unit of z)
-    d_plus0: float = 0.0  #: initial d̂₊, N (N·m)
-    d_minus0: float = 0.0  #: initial d̂₋, N (N·m)
+    #: initial d̂₊, N (N·m): a number, or one per compensator channel (a known dead-band)
+    d_plus0: float | tuple[float, ...] = 0.0
+    #: initial d̂₋, N (N·m): a number, or one per compensator channel
+    d_minus0: float | tuple[float, ...] = 0.0
     #: projection bound: d̂₊ ∈ [0, d_max], d̂₋ ∈ [−d_max, 0] after every step, N (N·m); 0 = off (a
     #: channel given 0 among positive bounds: no compensation there);
     #: a number or one per compensator channel (like tau_width)
@@ -379,7 +381,7 @@ class DRFNNParams:
                 if name == "widths" and np.any(arr <= 0):
                     raise ValueError("widths: must be > 0")
                 object.__setattr__(self, name, tuple(tuple(float(c) for c in r) for r in arr))
-        positive = ("lam", "mu", "gamma", "sigma", "gamma_d", "gamma_Delta", "delta0", "delta_min")
+        positive = ("lam", "mu", "gamma", "sigma", "gamma_Delta", "delta0", "delta_min")
         positive += ("eps_tanh", "centre_span")
         for name in positive:
             if not getattr(self, name) > 0:
@@ -396,13 +398,32 @@ class DRFNNParams:
             )
         if not np.isscalar(self.adapt_band):
             object.__setattr__(self, "adapt_band", tuple(float(v) for v in ab))
-        for name in ("sigma_d", "sigma_Delta", "Delta0", "width_max", "membership_filter"):
+        for name in (
+            "sigma_d",
+            "sigma_Delta",
+            "Delta0",
+            "width_max",
+            "membership_filter",
+            "gamma_d",
+        ):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name}: must be >= 0, got {getattr(self, name)!r}")
-        if self.width_max > 0 and not 0 <= self.d_plus0 - self.d_minus0 <= self.width_max:
+        for name in ("d_plus0", "d_minus0"):
+            v = np.atleast_1d(np.asarray(getattr(self, name), dtype=float))
+            if v.ndim != 1 or v.size == 0 or not np.all(np.isfinite(v)):
+                raise ValueError(f"{name}: expected a number or a sequence of finite numbers")
+            if not np.isscalar(getattr(self, name)):
+                object.__setattr__(self, name, tuple(float(x) for x in v))
+        dp0 = np.atleast_1d(np.asarray(self.d_plus0, float))
+        dm0 = np.atleast_1d(np.asarray(self.d_minus0, float))
+        if self.width_max > 0 and not (
+            np.all(dp0.max() - dm0.min() <= self.width_max) and np.all(dp0.min() >= dm0.max())
+        ):
             raise ValueError("d_plus0 - d_minus0: must lie in [0, width_max]")
         dmin = float(dm.min())
-        if dmin > 0 and not (0 <= self.d_plus0 <= dmin and -dmin <= self.d_minus0 <= 0):
+        if dmin > 0 and not (
+            np.all((0 <= dp0) & (dp0 <= dmin)) and np.all((-dmin <= dm0) & (dm0 <= 0))
+        ):
             raise ValueError("d_plus0, d_minus0: must lie in [0, d_max] and [-d_max, 0]")
         if self.delta0 < self.delta_min:
             raise ValueError("delta0: must be >= delta_min")
@@ -597,7 +618,6 @@ ROBUST = {
     "gb_ratio": 0.75,  # γ_b = 0.75·K on the attitudes (offset estimate b̂)
     "gb_pos": 0.2,  # γ_b = 0.2·m_i on the positions (b̂: the integral of a PID, T_i ≈ 5 s)
     "s_frac": 0.1,  # Δ_max = 0.1 × capacity: the robust term's bound |u_s| ≤ Δ̂ ≤ Δ_max
-    "s_slope": 0.25,  # u_s's in-layer slope ≤ 0.25·b_max·m, K ≤ 0.75·b_max·m: the sum ≤ b_max·m
     "n_sigma": 3.0,  # boundary layers (√δ, tau_width) ≥ 3σ of the declared noise in z
     "gamma_Delta": 0.1,  # γ_Δ of eq. 35 (the paper's)
     "leak_T": 1000.0,  # Δ̂'s leakage time constant 1/(γ_Δσ_Δ) without a declared time scale, s
@@ -619,7 +639,7 @@ def robust_preset(context: ControllerContext) -> dict:
       the rotor dynamics), and the noise bound 0.05·c_i/(m_i·σ_ν,i) when noise is declared
       (``ControllerContext.noise()``: [plant.sensors] or the observer's estimate std);
     * K_i = k·m_i (k = 1 1/s on positions, 10 1/s on attitudes; N·s/m, N·m·s/deg), at most
-      0.75·b_max·m_i: the remaining 0.25·b_max·m_i is the robust term's slope (below);
+      b_max·m_i;
     * d_max = 0.2·c_i (N, N·m);
     * tau_width = d_max·K_i/(m_i·b_w) with b_w = c/(h + τ_rotor), c = 0.1: the boundary layer's
       in-band gain S ≈ d_max/w makes the in-band rate bandwidth S·K/m = b_w, held a factor
@@ -646,11 +666,14 @@ def robust_preset(context: ControllerContext) -> dict:
       27 N·m, and eq. 35 drove δ to delta_min, so u_s ≈ Δ̂·sign(z) relayed between the thrust
       limits: 32 % of the time at a limit, yaw 19° off on the truth, 53 % and 2.7 m on the EKF;
       with u_s off the same run held 0.047 m): Delta_max = 0.1·c_i (|u_s| ≤ Δ̂ ≤ Delta_max: a
-      projection onto what the thrusters deliver, 0 on a passive DOF); delta_floor = r² with
-      r = max((9/8)·Delta_max/(√3·0.25·b_max·m_i), 3σ_z): the largest slope of
-      u_s = z|z|Δ̂/(z² + δ), (9/8)·Δ̂/√(3δ) at |z| = √(δ/3), stays ≤ 0.25·b_max·m_i (so K plus the
-      slope stays within b_max: no relay at any control period or rotor lag), and the layer √δ
-      is at least 3σ of the declared noise in z, σ_z = √(σ_ν² + (λσ_η)²) (controller units);
+      projection onto what the thrusters deliver, 0 on a passive DOF: whatever u_s does, it
+      cannot take the thrusters from limit to limit); delta_floor = (3σ_z)², σ_z = √(σ_ν² +
+      (λσ_η)²) the declared noise in z (controller units): the layer √δ stays above the noise.
+      A floor sized from the sampled-loop bound instead (u_s's largest slope (9/8)Δ̂/√(3δ) ≤
+      0.25·b_max·m, with K ≤ 0.75·b_max·m) was measured and dropped: it removed the small relay
+      that damps the standard BlueROV2's attitude (thrust TV 51.6 → 97.6 N in the vehicle
+      family's beam current, 1 ms) and the harbour case held as well without it (0.047 m truth,
+      0.069–0.098 m EKF at 10 and 20 ms, no saturation);
       σ_Δ = 1/(γ_Δ·T_leak): Δ̂'s leakage time constant T_leak is the disturbance's time scale
       (``ControllerContext.disturbance_time_scale``: the Gauss–Markov correlation time, the
       waves' peak period) within [1/λ, 1000 s], 1000 s (the earlier σ_Δ = 0.01) without one —
@@ -660,6 +683,15 @@ def robust_preset(context: ControllerContext) -> dict:
       saturated transient);
     * tau_width at least 3·K_i·σ_z (the noise the feedback puts into τ stays inside the layer);
     * d_max = 0 on a passive DOF: that compensator channel is off;
+    * with the dead-zone on each thruster (``context.deadzone_level == "thruster"``) and a
+      dead-band in the nominal description of the thrusters (deadzone_lower/upper: the T200
+      curve's −3.02/+3.86 N, the RexROV model's −60/+80 N): the inverse of that dead-band on
+      each allocated thrust, compensator_at = "thruster", d̂±(0) = the dead-band, γ_d = 0 (a known
+      inverse, not adapted: adapted, each d̂ integrates the loads, see below), d_max = 0, smooth
+      memberships of width w_j = (D₊ − D₋)_j·k_pos/b_max; the loads are b̂'s. Measured (BlueROV2
+      Heavy, 0.2 m/s current, 60 s, 1 ms): 0.13 mm instead of 3.6/4.2 mm with the DOF-space
+      compensator, thrust TV 15.1 instead of 28.4 N; with a 30° turn 0.06 mm (pid default
+      3.6 mm). Without a declared dead-band:
     * compensator_at = "dof" at either dead-zone level: with a dead-zone on each thruster the
       thruster-space compensator ended 0.46 m off (the thrusts sit far from their dead-zone under
       the loads, so each d̂ acts as a pure integrator), the DOF-space one 4.6 mm
@@ -676,7 +708,7 @@ def robust_preset(context: ControllerContext) -> dict:
     act = actuated_mask(v)
     b_max = rate_bound(context, mass, capacity)
     k = np.r_[np.full(3, R["k_pos"]), np.full(3, R["k_att"])]
-    k = np.minimum(k, (1.0 - R["s_slope"]) * b_max)
+    k = np.minimum(k, b_max)
     K_si = k * mass  # N·s/m, N·m·s/rad
     K = K_si * per  # controller units (deg)
     d_max = R["d_frac"] * capacity
@@ -688,15 +720,32 @@ def robust_preset(context: ControllerContext) -> dict:
     s_z = np.sqrt(vel_n**2 + (lam * s_eta) ** 2)
     width = np.maximum(width, R["n_sigma"] * K * s_z)
     gamma_b = np.r_[R["gb_pos"] * mass[:3], R["gb_ratio"] * K[3:]]
-    # robust term: |u_s| ≤ Δ_max, slope (9/8)Δ_max/√(3δ) ≤ s_slope·b_max·m, √δ ≥ n_σ σ_z
+    # robust term: |u_s| ≤ Δ̂ ≤ Δ_max; its boundary layer √δ ≥ n_σ σ_z
     Delta_max = R["s_frac"] * capacity
-    slope = R["s_slope"] * b_max * mass * per
-    root = np.maximum(9.0 / 8.0 * Delta_max / (math.sqrt(3.0) * slope), R["n_sigma"] * s_z)
+    root = R["n_sigma"] * s_z
     T_d = float(getattr(context, "disturbance_time_scale", 0.0))
     T_leak = min(max(T_d, 1.0 / lam), R["leak_T"]) if T_d > 0 else R["leak_T"]
 
     def t(a):
         return tuple(float(x) for x in a)
+
+    thruster_inverse = {}
+    lower = np.array([float(getattr(th, "deadzone_lower", 0.0)) for th in v.thrusters])
+    upper = np.array([float(getattr(th, "deadzone_upper", 0.0)) for th in v.thrusters])
+    if context.deadzone_level == "thruster" and np.any(upper - lower > 0):
+        # the dead-band each thruster is specified with (the nominal description: the T200
+        # curve's, or the model's deadzone_lower/upper), inverted after the allocation: exact
+        # outside a layer w_j = (D₊ − D₋)_j·k_pos/b_max (the in-band slope S ≈ (D₊ − D₋)/(2w)
+        # times the position rate gain stays ≤ b_max/2); b̂ carries the loads
+        w = np.maximum((upper - lower) * k[0] / b_max[0], 1e-9)
+        thruster_inverse = {
+            "compensator_at": "thruster",
+            "d_plus0": t(upper),
+            "d_minus0": t(lower),
+            "gamma_d": 0.0,
+            "tau_width": t(w),
+            "d_max": 0.0,
+        }
 
     return {
         "lam": lam,
@@ -719,6 +768,7 @@ def robust_preset(context: ControllerContext) -> dict:
         "leakage_update": "exact",
         "compensator_at": "dof",
         "membership_filter": R["filter_s"] if any(n > 0 for n in context.noise()) else 0.0,
+        **thruster_inverse,
     }
 
 
@@ -809,7 +859,7 @@ class DRFNNController(Controller):
         # gets the per-thruster rule (robust_preset's docstring) unless its widths are given too
         if (
             preset == "robust"
-            and values.get("compensator_at") == "thruster"
+            and params.get("compensator_at") == "thruster"
             and not {"tau_width", "d_max"} & set(params)
         ):
             _, _, thrust = vehicle_scales(context.vehicle)
@@ -865,6 +915,9 @@ class DRFNNController(Controller):
         self.filter_gain = -math.expm1(-self.h / T_f) if T_f > 0.0 else 1.0
         self.centres, self.widths = p.rule_grid()
         self.nc = self.n_thrusters if p.compensator_at == "thruster" else 6
+        for name in ("d_plus0", "d_minus0"):
+            if np.atleast_1d(np.asarray(getattr(p, name))).size not in (1, self.nc):
+                raise ValueError(f"{name}: expected a number or {self.nc} numbers")
         tw = np.atleast_1d(np.asarray(p.tau_width, dtype=float))
         if tw.size not in (1, self.nc):
             raise ValueError(
@@ -891,8 +944,8 @@ class DRFNNController(Controller):
             W=np.full((6, m), p.W0),
             WR=np.full((6, m), p.WR0),
             alpha=np.full((6, m), p.alpha0),
-            d_plus=np.full(nc, p.d_plus0),
-            d_minus=np.full(nc, p.d_minus0),
+            d_plus=np.broadcast_to(np.asarray(p.d_plus0, float), (nc,)).copy(),
+            d_minus=np.broadcast_to(np.asarray(p.d_minus0, float), (nc,)).copy(),
             Delta_hat=np.minimum(np.full(6, p.Delta0), self.Delta_max),
             delta=np.maximum(np.full(6, p.delta0), self.delta_lo),
             b_hat=np.zeros(6),

@@ -35,8 +35,8 @@ from uvdp_mj.controllers.common import (
     check_frame_and_unit,
     dof_error,
     error_signals,
-    max_rate_gain,
     per_dof,
+    rate_bound,
     time_scale_loop,
     tuned_rule,
     vehicle_scales,
@@ -90,8 +90,8 @@ def default_preset(context: ControllerContext) -> dict:
     converted to per-degree units on the attitudes; anti-windup integral_limit = c_i (the integral
     never asks a DOF for more than the allocation delivers; it carries any steady load up to it).
     Bounded by the sampled loop's stability (``limit``): the rate bandwidth Kd/m ≤ b_max =
-    1/(h/0.25 + τ_rotor) (``uvdp_mj.controllers.common.max_rate_gain``); a DOF above it is slowed
-    down as a whole (ω_n → f ω_n, f = b_max/(2ω_n): the same loop shape in a slower time).
+    min(1/(h/0.25 + τ), the noise bound) (``uvdp_mj.controllers.common.rate_bound``: τ the
+    thrusters' lag, the declared sensor or estimate noise); a DOF above it is slowed down as a whole (ω_n → f ω_n, f = b_max/(2ω_n): the same loop shape in a slower time).
     DOFs the thrusters do not act on (``actuated_mask``) get zero gains.
     """
     mass, capacity, _ = vehicle_scales(context.vehicle)
@@ -114,7 +114,7 @@ def limit(context: ControllerContext, values: dict) -> dict:
     v = context.vehicle
     mass, capacity, _ = vehicle_scales(v)
     per = np.r_[np.ones(3), np.full(3, math.pi / 180.0)]
-    cap = max_rate_gain(v, context.control_period) * mass * per
+    cap = rate_bound(context, mass, capacity) * mass * per
     Kp, Ki, Kd = time_scale_loop(values["Kp"], values["Ki"], values["Kd"], cap)
     act = actuated_mask(v).astype(float)
 

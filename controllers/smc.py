@@ -39,8 +39,8 @@ from uvdp_mj.controllers.common import (
     check_frame_and_unit,
     dof_error,
     error_signals,
-    max_rate_gain,
     per_dof,
+    rate_bound,
     tuned_rule,
     vehicle_scales,
 )
@@ -102,7 +102,7 @@ def default_preset(context: ControllerContext) -> dict:
     m_i = diag(M_RB + M_A), at most 0.9·b_max·m_i; K_s = 0.08·c_i (the allocation's capacity)
     plus, on roll and pitch, the righting moment at 10° (B·BG·sin 10°, BG the vertical distance of
     r_b above r_g); λ = 0.7; then ``limit``: the in-layer rate gain K_l = b_max·m_i
-    (b_max = ``max_rate_gain``), φ = K_s/(K_l − K_d), K_i = K_l·λ/2, b_max(b̂) = c_i; zero gains
+    (b_max = ``rate_bound``: lag and declared noise), φ = K_s/(K_l − K_d), K_i = K_l·λ/2, b_max(b̂) = c_i; zero gains
     on DOFs the thrusters do not act on.
     """
     v = context.vehicle
@@ -129,7 +129,7 @@ def limit(context: ControllerContext, values: dict, layer: bool = False) -> dict
     v = context.vehicle
     mass, capacity, _ = vehicle_scales(v)
     per = np.r_[np.ones(3), np.full(3, math.pi / 180.0)]
-    K_cap = max_rate_gain(v, context.control_period) * mass * per
+    K_cap = rate_bound(context, mass, capacity) * mass * per
     act = actuated_mask(v)
     K_d = np.minimum(np.asarray(values["K_d"], float), 0.9 * K_cap)
     K_s = np.asarray(values["K_s"], float)

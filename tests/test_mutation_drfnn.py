@@ -188,7 +188,7 @@ from uvdp_mj.controllers.drfnn import DRFNNParams, paper_preset  # noqa: E402
 
 @pytest.mark.parametrize(
     "name",
-    ["lam", "mu", "gamma", "sigma", "gamma_d", "gamma_Delta", "delta0", "delta_min", "eps_tanh",
+    ["lam", "mu", "gamma", "sigma", "gamma_Delta", "delta0", "delta_min", "eps_tanh",
      "centre_span"],
 )  # fmt: skip
 def test_positive_parameters(name):
@@ -198,7 +198,7 @@ def test_positive_parameters(name):
 
 
 @pytest.mark.parametrize(
-    "name", ["sigma_d", "sigma_Delta", "Delta0", "width_max", "membership_filter"]
+    "name", ["sigma_d", "sigma_Delta", "Delta0", "width_max", "membership_filter", "gamma_d"]
 )
 def test_non_negative_parameters(name):
     DRFNNParams(**{name: 0.0})
@@ -312,10 +312,10 @@ def _described(model="linear", dynamics=0, time_constant=0.0):
 def _robust_by_hand(h, tau, noisy, noise=(0.0, 0.0, 0.0), T_d=0.0):
     """robust_preset's docstring: b_max,i = min(1/(h/0.25 + τ_rotor), 0.05·c_i/(m_i·σ_ν,i)) (the
     noise bound, σ_ν in m/s and rad/s); K_i = k·m_i (k = 1 1/s on x, y, z; 10 1/s on φ, θ, ψ, then
-    per degree: × π/180), k at most 0.75·b_max; d_max = 0.2·c_i; tau_width = max(d_max·K_i/(m_i·b_w),
+    per degree: × π/180), k at most b_max; d_max = 0.2·c_i; tau_width = max(d_max·K_i/(m_i·b_w),
     3·K_i·σ_z) with b_w = 0.1/(h + τ_rotor), σ_z = √(σ_ν² + (λσ_η)²); γ_d = 0.03·min(c_x, c_y, c_z);
     γ_b = 0.2·m_i on the positions and 0.75·K_i on the attitudes, |b̂| ≤ c_i; Δ_max = 0.1·c_i;
-    δ_floor = max((9/8)·Δ_max/(√3·0.25·b_max·m_i), 3σ_z)² (controller units); σ_Δ =
+    δ_floor = (3σ_z)² (controller units); σ_Δ =
     1/(0.1·T_leak), T_leak = 1000 s or the disturbance's time scale within [1/λ, 1000]; frozen
     adaptation on saturation; membership_filter = 0.03 s with declared noise, else 0."""
     pos_n, att_n, vel_n = noise
@@ -326,7 +326,7 @@ def _robust_by_hand(h, tau, noisy, noise=(0.0, 0.0, 0.0), T_d=0.0):
         b_max = 1.0 / (h / 0.25 + tau)
         if sv > 0:
             b_max = min(b_max, 0.05 * CAP[i] / (MASS[i] * sv))
-        k = min(10.0 if i >= 3 else 1.0, 0.75 * b_max)
+        k = min(10.0 if i >= 3 else 1.0, b_max)
         K_si = k * MASS[i]
         K.append(K_si * per)
         s_z = math.sqrt(vel_n**2 + (0.7 * (att_n if i >= 3 else pos_n)) ** 2)
@@ -334,8 +334,7 @@ def _robust_by_hand(h, tau, noisy, noise=(0.0, 0.0, 0.0), T_d=0.0):
         width.append(max(d_max[i] * K_si * (h + tau) / (MASS[i] * 0.1), 3.0 * K[i] * s_z))
         gamma_b.append(0.75 * K[i] if i >= 3 else 0.2 * MASS[i])
         Dmax.append(0.1 * CAP[i])
-        slope = 0.25 * b_max * MASS[i] * per
-        floor.append(max(9.0 / 8.0 * Dmax[i] / (math.sqrt(3.0) * slope), 3.0 * s_z) ** 2)
+        floor.append((3.0 * s_z) ** 2)
     T_leak = min(max(T_d, 1.0 / 0.7), 1000.0) if T_d > 0 else 1000.0
     return {
         "lam": 0.7, "K": K, "feedback": "kz", "frame": "earth", "membership": "smooth",
@@ -393,16 +392,15 @@ def test_robust_preset_follows_a_declared_thruster_lag():
 
 def test_robust_preset_attitude_layer_follows_the_rotor_lag():
     # a t200 thruster with its own dynamics, τ = 0.05 s: every width uses h + τ, and the attitude
-    # rate gain cap 0.75/(h/0.25 + τ) = 12.9 1/s stays above 10 1/s
+    # rate gain cap 1/(h/0.25 + τ) = 17.2 1/s stays above 10 1/s
     v = _described(model="t200", dynamics=1, time_constant=0.05)
     got = robust_preset(ControllerContext(v, 0.002, "dof"))
     _assert_params_equal(got, _robust_by_hand(0.002, 0.05, False))
-    # τ = 0.2 s: the cap 0.75/(0.008 + 0.2) = 3.6 1/s binds on the attitudes (0.25 b_max is left
-    # to the robust term's slope)
+    # τ = 0.2 s: the cap 1/(0.008 + 0.2) = 4.8 1/s binds on the attitudes
     v = _described(model="t200", dynamics=1, time_constant=0.2)
     got = robust_preset(ControllerContext(v, 0.002, "dof"))
     want = _robust_by_hand(0.002, 0.2, False)
-    np.testing.assert_allclose(want["K"][3:], 0.75 / 0.208 * MASS[3:] * DEG, rtol=1e-12)
+    np.testing.assert_allclose(want["K"][3:], 1.0 / 0.208 * MASS[3:] * DEG, rtol=1e-12)
     _assert_params_equal(got, want)
 
 

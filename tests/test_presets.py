@@ -192,10 +192,9 @@ def test_robust_preset_follows_its_rule():
     np.testing.assert_allclose(p["tau_width"], 0.2 * cap * np.r_[1.0, 1, 1, 10, 10, 10] * h / 0.1)
     p4 = robust_preset(ControllerContext(v, 10 * h, "dof"))
     np.testing.assert_allclose(p4["tau_width"], 10 * np.asarray(p["tau_width"]), rtol=1e-12)
-    # a long control period caps the attitude rate gain K/m at 0.75/(h/0.25) (3.75 1/s at 50 ms;
-    # the other 0.25·b_max is the robust term's slope)
+    # a long control period caps the attitude rate gain K/m at 1/(h/0.25) (here 5 1/s at 50 ms)
     p5 = robust_preset(ControllerContext(v, 0.05, "dof"))
-    np.testing.assert_allclose(p5["K"][3:], 3.75 * m[3:] * math.pi / 180.0, rtol=1e-12)
+    np.testing.assert_allclose(p5["K"][3:], 5.0 * m[3:] * math.pi / 180.0, rtol=1e-12)
     # a dead-zone on each thruster: the same DOF-space compensator (measured better, see the rule)
     pt = robust_preset(ControllerContext(v, h, "thruster"))
     assert pt["compensator_at"] == "dof" and pt["tau_width"] == p["tau_width"]
@@ -369,7 +368,7 @@ def test_robust_preset_by_hand_at_the_thrusters_and_rotor_lag_rule():
     pb = robust_preset(ControllerContext(blue, 0.001, "dof"))
     m, cap, _ = vehicle_scales(blue)
     k = np.r_[np.full(3, 1.0), np.full(3, 10.0)]
-    k = np.minimum(k, 0.75 / (0.001 / 0.25 + tau))  # 0.75 × the rate bound with the rotor lag
+    k = np.minimum(k, 1.0 / (0.001 / 0.25 + tau))  # the rate bound with the rotor lag
     h = 0.001 + tau  # every DOF's boundary layer sees the rotor lag
     np.testing.assert_allclose(pb["K"], k * m * np.r_[1, 1, 1, [math.pi / 180.0] * 3])
     np.testing.assert_allclose(pb["tau_width"], 0.2 * cap * k * h / 0.1, rtol=1e-12)

@@ -211,3 +211,36 @@ def test_robust_holds_the_standard_bluerov2_in_a_gauss_markov_current(observer):
     assert np.sqrt(np.mean(hor**2)) <= 0.15
     assert abs(math.degrees(e[-1, 5])) <= 3.0 and abs(math.degrees(e[-1, 3])) <= 3.0
     assert np.max(np.abs(r.thrust[k])) < 0.9 * 51.5  # far from the T200's forward limit
+
+
+@pytest.mark.parametrize("model", ["bluerov2_heavy.xml", "bluerov2.xml", "rov6dof.xml"])
+def test_thruster_dead_band_inverse_equals_the_dead_band(model):
+    """Issue 29 item 2: with the dead-zone on each thruster, robust inverts each thruster's
+    specified dead-band after the allocation: D(u + τ_F(u)) = u outside the layer (|u| ≥ 5 w_j),
+    D the dead-zone of eq. 26 written out here, τ_F the controller's own compensator rule."""
+    from uvdp_mj.controllers.drfnn import compensator_rule, robust_preset
+
+    from uvdp_mj.physics.vehicle import describe, load_model
+
+    v = describe(load_model(ROOT / "models" / model), model)
+    p = robust_preset(ControllerContext(v, 0.01, "thruster"))
+    lo = np.array([t.deadzone_lower for t in v.thrusters])
+    hi = np.array([t.deadzone_upper for t in v.thrusters])
+    assert p["compensator_at"] == "thruster" and p["gamma_d"] == 0.0
+    np.testing.assert_array_equal(p["d_plus0"], hi)
+    np.testing.assert_array_equal(p["d_minus0"], lo)
+    w = np.asarray(p["tau_width"])
+    c = DRFNNController.from_config(
+        DRFNNController.resolve("robust", {}, ControllerContext(v, 0.01, "thruster"))
+    )
+    c.reset(v, np.random.default_rng(0), 0.01)
+    np.testing.assert_array_equal(c.state.d_plus, hi)
+    for s in (-1.0, 1.0):
+        for mult in (5.0, 20.0, 100.0):
+            u = s * mult * w
+            tau_F, _, _ = compensator_rule(u, c.state.d_plus, c.state.d_minus, w)
+            x = u + tau_F
+            applied = np.where(x > hi, x - hi, np.where(x < lo, x - lo, 0.0))  # eq. 26
+            np.testing.assert_allclose(applied, u, atol=1e-3 * np.max(hi - lo))
+    # without the thruster-level dead-zone: the DOF-space compensator as before
+    assert robust_preset(ControllerContext(v, 0.01, "dof"))["compensator_at"] == "dof"
