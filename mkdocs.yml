@@ -89,6 +89,7 @@ nav:
   - Results:
       - The paper case: results/paper-case.md
       - Presets and robustness: results/presets.md
+      - Where each preset holds: results/preset_grid.md
       - Robustness table: robustness.md
       - Term contributions: term_contributions.md
       - Against the baselines: results/baselines.md

@@ -683,15 +683,7 @@ def robust_preset(context: ControllerContext) -> dict:
       saturated transient);
     * tau_width at least 3·K_i·σ_z (the noise the feedback puts into τ stays inside the layer);
     * d_max = 0 on a passive DOF: that compensator channel is off;
-    * with the dead-zone on each thruster (``context.deadzone_level == "thruster"``) and a
-      dead-band in the nominal description of the thrusters (deadzone_lower/upper: the T200
-      curve's −3.02/+3.86 N, the RexROV model's −60/+80 N): the inverse of that dead-band on
-      each allocated thrust, compensator_at = "thruster", d̂±(0) = the dead-band, γ_d = 0 (a known
-      inverse, not adapted: adapted, each d̂ integrates the loads, see below), d_max = 0, smooth
-      memberships of width w_j = (D₊ − D₋)_j·k_pos/b_max; the loads are b̂'s. Measured (BlueROV2
-      Heavy, 0.2 m/s current, 60 s, 1 ms): 0.13 mm instead of 3.6/4.2 mm with the DOF-space
-      compensator, thrust TV 15.1 instead of 28.4 N; with a 30° turn 0.06 mm (pid default
-      3.6 mm). Without a declared dead-band:
+    * the per-thruster dead-band inverse is the preset ``deadband`` (``deadband_preset``);
     * compensator_at = "dof" at either dead-zone level: with a dead-zone on each thruster the
       thruster-space compensator ended 0.46 m off (the thrusts sit far from their dead-zone under
       the loads, so each d̂ acts as a pure integrator), the DOF-space one 4.6 mm
@@ -729,24 +721,6 @@ def robust_preset(context: ControllerContext) -> dict:
     def t(a):
         return tuple(float(x) for x in a)
 
-    thruster_inverse = {}
-    lower = np.array([float(getattr(th, "deadzone_lower", 0.0)) for th in v.thrusters])
-    upper = np.array([float(getattr(th, "deadzone_upper", 0.0)) for th in v.thrusters])
-    if context.deadzone_level == "thruster" and np.any(upper - lower > 0):
-        # the dead-band each thruster is specified with (the nominal description: the T200
-        # curve's, or the model's deadzone_lower/upper), inverted after the allocation: exact
-        # outside a layer w_j = (D₊ − D₋)_j·k_pos/b_max (the in-band slope S ≈ (D₊ − D₋)/(2w)
-        # times the position rate gain stays ≤ b_max/2); b̂ carries the loads
-        w = np.maximum((upper - lower) * k[0] / b_max[0], 1e-9)
-        thruster_inverse = {
-            "compensator_at": "thruster",
-            "d_plus0": t(upper),
-            "d_minus0": t(lower),
-            "gamma_d": 0.0,
-            "tau_width": t(w),
-            "d_max": 0.0,
-        }
-
     return {
         "lam": lam,
         "K": t(np.where(act, K, 0.0)),
@@ -768,7 +742,56 @@ def robust_preset(context: ControllerContext) -> dict:
         "leakage_update": "exact",
         "compensator_at": "dof",
         "membership_filter": R["filter_s"] if any(n > 0 for n in context.noise()) else 0.0,
-        **thruster_inverse,
+    }
+
+
+def deadband_preset(context: ControllerContext) -> dict:
+    """``robust`` with each thruster's specified dead-band inverted after the allocation (issue 29
+    item 2), for a plant whose dead-zone is on the thrusters (``context.deadzone_level ==
+    "thruster"``) and whose nominal thrusters declare a dead-band (deadzone_lower/upper: the T200
+    curve's −3.02/+3.86 N, the RexROV model's −60/+80 N); otherwise exactly ``robust``.
+
+    compensator_at = "thruster", d̂±(0) = the dead-band per thruster, γ_d = 0 (a known inverse, not
+    adapted: adapted at the thrusters each d̂ integrates the loads, 0.46 m off in an earlier round),
+    d_max = 0, smooth memberships of width w_j = max((D₊ − D₋)_j·k_pos/b_max, 3·‖TAM⁺_j·Kσ_z‖)
+    (the in-band slope S ≈ (D₊ − D₋)/(2w) times the position rate gain stays ≤ b_max/2, and the
+    layer above the noise the feedback puts into each thrust); the loads are b̂'s. Measured on both
+    levels (60 s, 1 ms): BlueROV2 Heavy, T200 dead-band, 0.2 m/s current: 0.13 mm (thrust TV
+    15.1 N) against 3.6/4.2 mm (28.4 N) with robust's DOF-space compensator; with a 30° turn
+    0.06 mm (pid default 3.6 mm). Not the default of ``robust``: the controller then commands the
+    thrusts itself and bypasses the loop's re-allocation after a thruster failure —
+    ``scenarios/robustness/combined_survey_fault.toml`` (a failure, noise, mismatch) ends 30 mm
+    off with it against 10.9 mm with robust's DOF-space compensator.
+    """
+    values = robust_preset(context)
+    v = context.vehicle
+    lower = np.array([float(getattr(th, "deadzone_lower", 0.0)) for th in v.thrusters])
+    upper = np.array([float(getattr(th, "deadzone_upper", 0.0)) for th in v.thrusters])
+    if context.deadzone_level != "thruster" or not np.any(upper - lower > 0):
+        return values
+    mass, capacity, _ = vehicle_scales(v)
+    b_max = rate_bound(context, mass, capacity)
+    act = actuated_mask(v)
+    K = np.asarray(values["K"], float)
+    k_pos = K[0] / mass[0]
+    pos_n, att_n, vel_n = context.noise()
+    s_eta = np.r_[np.full(3, pos_n), np.full(3, att_n)]
+    s_z = np.sqrt(vel_n**2 + (values["lam"] * s_eta) ** 2)
+    pinv = np.linalg.pinv(np.asarray(v.tam, float) * act[:, None].astype(float))
+    w = (upper - lower) * k_pos / b_max[0]
+    w = np.maximum(np.maximum(w, ROBUST["n_sigma"] * np.sqrt((pinv**2) @ (K * s_z) ** 2)), 1e-9)
+
+    def t(a):
+        return tuple(float(x) for x in a)
+
+    return {
+        **values,
+        "compensator_at": "thruster",
+        "d_plus0": t(upper),
+        "d_minus0": t(lower),
+        "gamma_d": 0.0,
+        "tau_width": t(w),
+        "d_max": 0.0,
     }
 
 
@@ -841,6 +864,10 @@ class DRFNNController(Controller):
             "recommended for plants nobody tuned it on; gains from the vehicle", robust_preset
         ),
         "tuned": Preset("robust × multipliers tuned on the suite's train split", tuned_preset),
+        "deadband": Preset(
+            "robust with each thruster's specified dead-band inverted after the allocation",
+            deadband_preset,
+        ),
     }
     #: ``uvdp tune``: multipliers of the preset's values (uvdp_mj.control.controller.Search)
     search_space: ClassVar[dict[str, Search]] = {

@@ -215,15 +215,15 @@ def test_robust_holds_the_standard_bluerov2_in_a_gauss_markov_current(observer):
 
 @pytest.mark.parametrize("model", ["bluerov2_heavy.xml", "bluerov2.xml", "rov6dof.xml"])
 def test_thruster_dead_band_inverse_equals_the_dead_band(model):
-    """Issue 29 item 2: with the dead-zone on each thruster, robust inverts each thruster's
-    specified dead-band after the allocation: D(u + τ_F(u)) = u outside the layer (|u| ≥ 5 w_j),
-    D the dead-zone of eq. 26 written out here, τ_F the controller's own compensator rule."""
-    from uvdp_mj.controllers.drfnn import compensator_rule, robust_preset
+    """Issue 29 item 2: with the dead-zone on each thruster, preset "deadband" inverts each
+    thruster's specified dead-band after the allocation: D(u + τ_F(u)) = u outside the layer
+    (|u| ≥ 5 w_j), D the dead-zone of eq. 26 written out here, τ_F the controller's own rule."""
+    from uvdp_mj.controllers.drfnn import compensator_rule, deadband_preset, robust_preset
 
     from uvdp_mj.physics.vehicle import describe, load_model
 
     v = describe(load_model(ROOT / "models" / model), model)
-    p = robust_preset(ControllerContext(v, 0.01, "thruster"))
+    p = deadband_preset(ControllerContext(v, 0.01, "thruster"))
     lo = np.array([t.deadzone_lower for t in v.thrusters])
     hi = np.array([t.deadzone_upper for t in v.thrusters])
     assert p["compensator_at"] == "thruster" and p["gamma_d"] == 0.0
@@ -231,7 +231,7 @@ def test_thruster_dead_band_inverse_equals_the_dead_band(model):
     np.testing.assert_array_equal(p["d_minus0"], lo)
     w = np.asarray(p["tau_width"])
     c = DRFNNController.from_config(
-        DRFNNController.resolve("robust", {}, ControllerContext(v, 0.01, "thruster"))
+        DRFNNController.resolve("deadband", {}, ControllerContext(v, 0.01, "thruster"))
     )
     c.reset(v, np.random.default_rng(0), 0.01)
     np.testing.assert_array_equal(c.state.d_plus, hi)
@@ -242,5 +242,8 @@ def test_thruster_dead_band_inverse_equals_the_dead_band(model):
             x = u + tau_F
             applied = np.where(x > hi, x - hi, np.where(x < lo, x - lo, 0.0))  # eq. 26
             np.testing.assert_allclose(applied, u, atol=1e-3 * np.max(hi - lo))
-    # without the thruster-level dead-zone: the DOF-space compensator as before
-    assert robust_preset(ControllerContext(v, 0.01, "dof"))["compensator_at"] == "dof"
+    # robust keeps its DOF-space compensator; without the thruster-level dead-zone, deadband is
+    # robust
+    assert robust_preset(ControllerContext(v, 0.01, "thruster"))["compensator_at"] == "dof"
+    ctx = ControllerContext(v, 0.01, "dof")
+    assert deadband_preset(ctx) == robust_preset(ctx)
