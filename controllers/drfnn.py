@@ -678,9 +678,13 @@ def robust_preset(context: ControllerContext) -> dict:
       (``ControllerContext.disturbance_time_scale``: the Gauss–Markov correlation time, the
       waves' peak period) within [1/λ, 1000 s], 1000 s (the earlier σ_Δ = 0.01) without one —
       Δ̂ then follows the disturbance's level over its own time scale instead of integrating |z|
-      for ever; freeze_on_saturation = True: no adaptive law is driven while the command
-      saturates the allocation (conditional integration: b̂ and d̂ do not wind up in a
-      saturated transient);
+      for ever; freeze_on_saturation stays False (an option): freezing every law while the
+      allocation saturates was measured and left off — it changed nothing where nothing
+      saturates (the harbour case, the grid's cells), cost the paper case 3–6 s of settling in
+      the positions (IAE x 30.0 → 39.5 m·s), and with a heavy payload (RexROV + 5.2 kN,
+      tests/test_vehicle_family.py) it held b̂ below the load while K·e saturated the
+      allocation: 1.49 m deep for good (conditional integration without a direction test
+      deadlocks when the integral is what would take the loop out of saturation);
     * tau_width at least 3·K_i·σ_z (the noise the feedback puts into τ stays inside the layer);
     * d_max = 0 on a passive DOF: that compensator channel is off;
     * the per-thruster dead-band inverse is the preset ``deadband`` (``deadband_preset``);
@@ -738,7 +742,7 @@ def robust_preset(context: ControllerContext) -> dict:
         "sigma_Delta": 1.0 / (R["gamma_Delta"] * T_leak),
         "Delta_max": t(np.where(act, Delta_max, 0.0)),
         "delta_floor": t(np.where(act, root**2, 0.0)),
-        "freeze_on_saturation": True,
+        "freeze_on_saturation": False,
         "leakage_update": "exact",
         "compensator_at": "dof",
         "membership_filter": R["filter_s"] if any(n > 0 for n in context.noise()) else 0.0,

@@ -316,8 +316,8 @@ def _robust_by_hand(h, tau, noisy, noise=(0.0, 0.0, 0.0), T_d=0.0):
     3·K_i·σ_z) with b_w = 0.1/(h + τ_rotor), σ_z = √(σ_ν² + (λσ_η)²); γ_d = 0.03·min(c_x, c_y, c_z);
     γ_b = 0.2·m_i on the positions and 0.75·K_i on the attitudes, |b̂| ≤ c_i; Δ_max = 0.1·c_i;
     δ_floor = (3σ_z)² (controller units); σ_Δ =
-    1/(0.1·T_leak), T_leak = 1000 s or the disturbance's time scale within [1/λ, 1000]; frozen
-    adaptation on saturation; membership_filter = 0.03 s with declared noise, else 0."""
+    1/(0.1·T_leak), T_leak = 1000 s or the disturbance's time scale within [1/λ, 1000]; no
+    freezing on saturation; membership_filter = 0.03 s with declared noise, else 0."""
     pos_n, att_n, vel_n = noise
     K, width, d_max, gamma_b, Dmax, floor = [], [], [], [], [], []
     for i in range(6):
@@ -341,7 +341,7 @@ def _robust_by_hand(h, tau, noisy, noise=(0.0, 0.0, 0.0), T_d=0.0):
         "tau_width": width, "d_max": d_max, "gamma_d": 0.03 * min(CAP[:3]), "sigma_d": 0.0,
         "gamma_b": gamma_b, "b_limit": list(CAP), "robust_variant": "leakage",
         "gamma_Delta": 0.1, "sigma_Delta": 1.0 / (0.1 * T_leak), "Delta_max": Dmax,
-        "delta_floor": floor, "freeze_on_saturation": True,
+        "delta_floor": floor, "freeze_on_saturation": False,
         "leakage_update": "exact", "compensator_at": "dof",
         "membership_filter": 0.03 if noisy else 0.0,
     }  # fmt: skip
