@@ -765,7 +765,9 @@ def deadband_preset(context: ControllerContext) -> dict:
     0.06 mm (pid default 3.6 mm). Not the default of ``robust``: the controller then commands the
     thrusts itself and bypasses the loop's re-allocation after a thruster failure —
     ``scenarios/robustness/combined_survey_fault.toml`` (a failure, noise, mismatch) ends 30 mm
-    off with it against 10.9 mm with robust's DOF-space compensator.
+    off with it against 10.9 mm with robust's DOF-space compensator; and after the vehicle
+    family's 45° heading step its narrow layer relays (thrust TV 6–8e4 N against 34–72 N with
+    robust, docs/results/presets.md).
     """
     values = robust_preset(context)
     v = context.vehicle
