@@ -192,7 +192,7 @@ def test_robust_preset_follows_its_rule():
     np.testing.assert_allclose(p["tau_width"], 0.2 * cap * np.r_[1.0, 1, 1, 10, 10, 10] * h / 0.1)
     p4 = robust_preset(ControllerContext(v, 10 * h, "dof"))
     np.testing.assert_allclose(p4["tau_width"], 10 * np.asarray(p["tau_width"]), rtol=1e-12)
-    # a long control period caps the attitude rate gain K/m at 1/(h/0.25) (here 10 1/s at 25 ms)
+    # a long control period caps the attitude rate gain K/m at 1/(h/0.25) (here 5 1/s at 50 ms)
     p5 = robust_preset(ControllerContext(v, 0.05, "dof"))
     np.testing.assert_allclose(p5["K"][3:], 5.0 * m[3:] * math.pi / 180.0, rtol=1e-12)
     # a dead-zone on each thruster: the same DOF-space compensator (measured better, see the rule)
