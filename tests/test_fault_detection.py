@@ -120,3 +120,14 @@ def test_recording_marks_onset_and_detection(tmp_path, runs):
     assert "onset" in texts[0] and "thruster_1" in texts[0]
     assert "detected 2 s after onset" in texts[1]
     assert times == pytest.approx([AT, AT + 2.0], abs=1e-6)
+
+
+def test_the_terminal_line_of_a_fault_says_when_it_was_detected():
+    from uvdp_mj.simulation.metrics import format_recovery
+
+    rec = {"peak_error": 0.2, "recovery_time": 4.1, "pre_fault_p95": 0.03, "rms_after": [0.1] * 6}
+    base = {"thruster": "thruster_1", "kind": "off", "at": 30.0, "recovery": rec}
+    assert "(off at 30 s, detected at 32 s)" in format_recovery({**base, "detected_at": 32.0})
+    assert "(off at 30 s, never detected)" in format_recovery({**base, "detected_at": None})
+    assert "(off at 30 s)" in format_recovery(base)
+    assert "back inside after 4.1 s" in format_recovery(base)

@@ -1112,9 +1112,15 @@ def format_recovery(entry: dict[str, Any]) -> str:
     else:
         back = f"back inside after {g(rt)} s"
     rms = r.get("rms_after") or [None] * 6
+    if "detected_at" not in entry:  # an entry without the loop's detection (an older summary)
+        seen = ""
+    elif entry["detected_at"] is None:
+        seen = ", never detected"
+    else:
+        seen = f", detected at {g(entry['detected_at'])} s"
     return (
         f"fault of {entry.get('thruster')} ({entry.get('kind')} at "
-        f"{g(entry.get('at'))} s): peak horizontal error {g(r.get('peak_error'))} m, {back} the "
+        f"{g(entry.get('at'))} s{seen}): peak horizontal error {g(r.get('peak_error'))} m, {back} the "
         f"pre-fault watch circle p95 {g(r.get('pre_fault_p95'))} m; RMS after x / y / z "
         f"{' / '.join(g(v) for v in rms[:3])} m"
     )
