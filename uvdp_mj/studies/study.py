@@ -478,8 +478,11 @@ def code_version() -> str:
 
         h = hashlib.sha256()
         package = Path(__file__).resolve().parents[1]  # uvdp_mj/ (this file is uvdp_mj/studies/)
-        roots = {package, Path(uvdp_mj.controllers.__file__).parent}
-        for root in sorted(roots):
+        ctrl = Path(uvdp_mj.controllers.__file__).parent
+        # a fixed order (the package, then the controllers — one root in a wheel), not the paths'
+        # order: the same sources hash alike wherever the checkout lies
+        roots = [package] + ([ctrl] if ctrl != package / "controllers" else [])
+        for root in roots:
             for f in sorted(root.rglob("*.py")):
                 h.update(str(f.relative_to(root)).encode())
                 h.update(f.read_bytes())
