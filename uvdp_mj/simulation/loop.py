@@ -188,6 +188,9 @@ V_E, V_Z, V_IAE, V_ISE, V_SETTLE_BAND, V_Z_BAND, V_LAST_OUT, V_LAST_OUT_Z = _V.t
     "metrics", "E Z IAE ISE SETTLE_BAND Z_BAND LAST_OUT LAST_OUT_Z"
 )
 V_ISE_RAMP = _V.take("metrics", "ISE_RAMP")
+# this step's error from the set-point y_d − η (attitude wrapped; motion_metrics, read by
+# station_accumulate)
+V_ED = _V.take("metrics", "ED")
 # the station-keeping block (station_accumulate; metrics.steady_state, metrics.fault_recovery): its
 # offset in F (after the ocean block; station_block builds it)
 I_STATION = _I.take("metrics", "STATION")
@@ -297,7 +300,8 @@ def _hist_bin(v, lo, logr, nb):
 def station_accumulate(k, I, F, V6):
     """The station-keeping accumulators of step k (every physics step k = 0 … N, never decimated;
     uvdp_mj.simulation.metrics.steady_state and fault_recovery): the error from the set-point
-    e = y_d − η (attitude wrapped), its horizontal distance d = √(e_x² + e_y²) and |e_ψ|.
+    e = y_d − η (attitude wrapped; V6[V_ED], motion_metrics computed it this step), its
+    horizontal distance d = √(e_x² + e_y²) and |e_ψ|.
 
     Each fault from its onset step on: at the onset the p95 of d over the steady-state window's
     samples so far (the watch circle before the fault), then the peak d, the last step with d
@@ -309,9 +313,8 @@ def station_accumulate(k, I, F, V6):
     logr = F[o + SB_LOGR]
     hd = o + SB_FAULTS + int(F[o + SB_NF]) * FR_SIZE
     hp = hd + nb
-    ex = V6[V_YD, 0] - V6[V_ETA, 0]
-    ey = V6[V_YD, 1] - V6[V_ETA, 1]
-    d = math.sqrt(ex * ex + ey * ey)
+    ed = V6[V_ED]
+    d = math.sqrt(ed[0] * ed[0] + ed[1] * ed[1])
     for f in range(int(F[o + SB_NF])):
         r = o + SB_FAULTS + f * FR_SIZE
         if k < F[r + FR_K]:
@@ -325,21 +328,15 @@ def station_accumulate(k, I, F, V6):
             F[r + FR_LAST] = k
         F[r + FR_N] += 1.0
         for i in range(6):
-            e = V6[V_YD, i] - V6[V_ETA, i]
-            if i >= 3:
-                e = wrap_angle(e)
-            F[r + FR_SSE + i] += e * e
+            F[r + FR_SSE + i] += ed[i] * ed[i]
     if k < F[o + SB_K0] or k > F[o + SB_K1]:
         return
     F[o + SB_N] += 1.0
     for i in range(6):
-        e = V6[V_YD, i] - V6[V_ETA, i]
-        if i >= 3:
-            e = wrap_angle(e)
-        F[o + SB_SSE + i] += e * e
-        if abs(e) > F[o + SB_MAX + i]:
-            F[o + SB_MAX + i] = abs(e)
-    ep = abs(wrap_angle(V6[V_YD, 5] - V6[V_ETA, 5])) * (180.0 / math.pi)
+        F[o + SB_SSE + i] += ed[i] * ed[i]
+        if abs(ed[i]) > F[o + SB_MAX + i]:
+            F[o + SB_MAX + i] = abs(ed[i])
+    ep = abs(ed[5]) * (180.0 / math.pi)
     if d > F[o + SB_DMAX]:
         F[o + SB_DMAX] = d
     if ep > F[o + SB_PMAX]:
@@ -983,6 +980,7 @@ def motion_metrics(k, h, lam, V6):
             V6[V_ISE, i] += 0.5 * h * (e0 * e0 + e * e)
         V6[V_E, i] = e
         V6[V_Z, i] = z
+        V6[V_ED, i] = d
         if not abs(d) <= V6[V_SETTLE_BAND, i]:
             V6[V_LAST_OUT, i] = k
         if not abs(z) <= V6[V_Z_BAND, i]:
