@@ -605,16 +605,16 @@ def test_set_override_errors_name_the_key_and_the_value_in_the_way(tmp_path):
     p = tmp_path / "sweep.toml"
     with pytest.raises(UvdpInputError) as ei:
         _sweep(tmp_path, "set = 3\n", ["set.scenario.duration=1"])
-    assert str(ei.value) == f"{p}: --set set.scenario.duration: set is a value, not a table"
+    assert str(ei.value) == f"{p}: --set set.scenario.duration: set is a value (3), not a table"
     with pytest.raises(UvdpInputError) as ei:
         _sweep(tmp_path, overrides=["seed.a.b=1"])
-    assert str(ei.value) == f"{p}: --set seed.a.b: seed is a value, not a table"
+    assert str(ei.value) == f"{p}: --set seed.a.b: seed is a value (7), not a table"
     with pytest.raises(UvdpInputError) as ei:
         _sweep(tmp_path, '[parameters]\n"sim.timestep" = { uniform = [1, 2] }\n',
                ['parameters."sim.timestep".uniform.x=1'])  # fmt: skip
     assert str(ei.value) == (
-        f'{p}: --set parameters."sim.timestep".uniform.x: parameters.sim.timestep.uniform is a '
-        "value, not a table"
+        f'{p}: --set parameters."sim.timestep".uniform.x: parameters."sim.timestep".uniform.x: '
+        "index out of range (list has 2 items)"
     )
 
 

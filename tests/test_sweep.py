@@ -430,7 +430,7 @@ SET_ERRORS = {
         ['parameters."vehicle.overrides.buoyancy_scale"={ same_as = "nope" }'],
         '"nope" is not a sampled parameter',
     ),
-    "bad-key": (["parameters..x=1"], "not a TOML key"),
+    "bad-key": (["parameters..x=1"], "empty key segment"),
     "bad-component": (
         ['parameters."plant.current.velocity"=[{ uniform = [0, 1] }, "x"]'],
         'parameters."plant.current.velocity"[1]',

@@ -1117,17 +1117,10 @@ def best_toml(result: dict) -> str:
 
 
 def _toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int | float):
-        return repr(float(v)) if isinstance(v, float) else str(v)
-    if isinstance(v, str):
-        return f'"{v}"'
-    if isinstance(v, list | tuple):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    if v is None:
-        raise UvdpInputError("best.toml: a parameter is None (TOML has no null)")
-    return repr(v)
+    """A parameter as TOML (the one writer, ``uvdp_mj.config.tomlio.toml_value``: strings escaped)."""
+    from uvdp_mj.config.tomlio import toml_value
+
+    return toml_value(v, "best.toml: a parameter")
 
 
 def tune_figure(result: dict, path: Path) -> Path:
