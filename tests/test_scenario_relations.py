@@ -1,4 +1,4 @@
-"""The relations between keys at their boundaries (config.scenario.RELATIONS, checked at load).
+"""The relations between keys at their boundaries (config.relations.RELATIONS, checked at load).
 
 Each rule is tried at its limit and at 1 ± ε of it, so a rule moved by a few per cent is caught:
 ``sim.control_period ≤ scenario.duration`` (ε = 1e-5: one 10 µs step past a 1 s run) and
