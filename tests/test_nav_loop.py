@@ -10,6 +10,7 @@ import pytest
 from numba import njit
 
 from uvdp_mj.core.errors import UvdpInputError
+from uvdp_mj.navigation import reference
 from uvdp_mj.navigation.kernels import MV
 from uvdp_mj.navigation.loopkernels import (
     NAV_OK,
@@ -122,7 +123,7 @@ def test_measure_one_equals_measure(table):
     nu = g.normal(0, 0.5, (n, 6))
     nud = g.normal(0, 0.3, (n, 6))
     err = ErrorStream(spec, np.random.default_rng(3)).draw(n)
-    ref = measure(spec, t, eta, nu, nud, err, sb)
+    ref = reference.measure(spec, t, eta, nu, nud, err, sb)  # the vectorised NumPy oracle
     val = np.zeros((n, MV))
     vld = np.zeros((n, MV))
     ta = np.zeros(n)
@@ -140,6 +141,9 @@ def test_measure_one_equals_measure(table):
         assert {0, 1, 2, 3, 4} <= set(nlock.tolist()), np.bincount(nlock)
     if spec.kind == "gps":
         assert 0.2 < ref.valid[:, 0].mean() < 0.8
+    got = measure(spec, t, eta, nu, nud, err, sb)  # the offline tables: the same kernel
+    np.testing.assert_array_equal(got.valid, ref.valid)
+    np.testing.assert_allclose(got.value, ref.value, rtol=1e-12, atol=1e-12, equal_nan=True)
     if spec.outages:  # the compiled twin loses the same samples in the windows
         out = ref.extra["outage"]
         assert out.sum() > 5 and not ref.valid[out].any() and not vld[out].any()

@@ -39,6 +39,8 @@ import math
 import numpy as np
 
 from uvdp_mj.interfaces import ros_frames as rf
+from uvdp_mj.navigation.kinds import SENSOR_KINDS, dvl_covariance, usbl_covariance
+from uvdp_mj.navigation.spec import janus_directions
 
 P_ATM = 101325.0  # Pa
 RHO = 1025.0  # kg/m³ (sea water)
@@ -46,15 +48,8 @@ G = 9.81  # m/s²
 DATUM = (0.0, 0.0, 0.0)  #: (latitude deg, longitude deg, altitude m) of the NED origin
 _A_WGS84, _E2_WGS84 = 6378137.0, 6.69437999014e-3
 
-#: kind → ROS message type of a sensor's topic
-SENSOR_TYPES = {
-    "imu": "sensor_msgs/msg/Imu",
-    "ahrs": "sensor_msgs/msg/Imu",
-    "depth": "sensor_msgs/msg/FluidPressure",
-    "dvl": "geometry_msgs/msg/TwistWithCovarianceStamped",
-    "usbl": "geometry_msgs/msg/PoseWithCovarianceStamped",
-    "gps": "sensor_msgs/msg/NavSatFix",
-}
+#: kind → ROS message type of a sensor's topic (its ``navigation.kinds.SensorKind`` record)
+SENSOR_TYPES = {k.name: k.ros_type for k in SENSOR_KINDS if k.ros_type}
 TOPIC_TYPES = {
     "odom": "nav_msgs/msg/Odometry",
     "odom/truth": "nav_msgs/msg/Odometry",
@@ -105,24 +100,17 @@ class Messages:
     def __init__(self, frames: str = "ros"):
         self.fr = rf.frames(frames)
         from builtin_interfaces.msg import Time
-        from geometry_msgs.msg import (
-            PoseWithCovarianceStamped,
-            TwistWithCovarianceStamped,
-            Vector3Stamped,
-            WrenchStamped,
-        )
+        from geometry_msgs.msg import Vector3Stamped, WrenchStamped
         from nav_msgs.msg import Odometry
         from rosgraph_msgs.msg import Clock
-        from sensor_msgs.msg import FluidPressure, Imu, NavSatFix, NavSatStatus
+        from sensor_msgs.msg import NavSatFix, NavSatStatus
         from std_msgs.msg import Float64MultiArray
 
         self.Time, self.Clock, self.Odometry = Time, Clock, Odometry
         self.WrenchStamped, self.Vector3Stamped = WrenchStamped, Vector3Stamped
         self.Float64MultiArray = Float64MultiArray
-        self.kinds = {
-            "imu": Imu, "ahrs": Imu, "depth": FluidPressure, "dvl": TwistWithCovarianceStamped,
-            "usbl": PoseWithCovarianceStamped, "gps": NavSatFix,
-        }  # fmt: skip
+        # kind → message class, by the type its record names
+        self.kinds = {k: message_class(t) for k, t in SENSOR_TYPES.items()}
         self.NavSatFix, self.NavSatStatus = NavSatFix, NavSatStatus
 
     # -- small pieces ---------------------------------------------------------------------------
@@ -205,77 +193,90 @@ class Messages:
     def sensor(self, spec, t_valid: float, value, valid):
         """The message of one sample of ``spec`` (a ``navigation.sensors`` spec: kind, name,
         noise in SI, …) or None when a channel it carries is not valid."""
+        build = _SENSOR_BUILDERS.get(spec.kind)
+        if build is None or spec.kind not in self.kinds:
+            raise ValueError(f"no ROS message for a sensor of kind {spec.kind!r}")
         value = np.asarray(value, float)
         valid = np.asarray(valid, bool)
-        kind, fr = spec.kind, self.fr
-        frame = fr.sensor(spec.name)
         noise = np.atleast_1d(np.asarray(spec.noise, float))
-        cls = self.kinds[kind]
-        if kind == "imu":
-            if not valid[:6].all():
-                return None
-            m = self._header(cls(), t_valid, frame)
-            self._vec(m.linear_acceleration, rf.body_vector(value[:3], fr))
-            self._vec(m.angular_velocity, rf.body_vector(value[3:6], fr))
-            m.orientation_covariance = _neg(3)
-            m.linear_acceleration_covariance = (noise[0] ** 2 * np.eye(3)).ravel()
-            m.angular_velocity_covariance = (noise[1] ** 2 * np.eye(3)).ravel()
-            return m
-        if kind == "ahrs":
-            if not valid[:3].all():
-                return None
-            m = self._header(cls(), t_valid, frame)
-            _, q = rf.pose(np.r_[0.0, 0.0, 0.0, value[:3]], fr)
-            self._quat(m.orientation, q)
-            m.orientation_covariance = np.diag(noise[:3] ** 2).ravel()
-            m.angular_velocity_covariance = _neg(3)
-            m.linear_acceleration_covariance = _neg(3)
-            return m
-        if kind == "depth":
-            if not valid[0]:
-                return None
-            m = self._header(cls(), t_valid, frame)
-            m.fluid_pressure = float(P_ATM + RHO * G * value[0])
-            m.variance = float((RHO * G * noise[0]) ** 2)
-            return m
-        if kind == "dvl":
-            if not valid[:3].all():
-                return None
-            m = self._header(cls(), t_valid, frame)
-            self._vec(m.twist.twist.linear, rf.body_vector(value[:3], fr))
-            from uvdp_mj.navigation.sensors import janus_directions
+        return build(self, self.kinds[spec.kind], spec, t_valid, value, valid, noise)
 
-            A = janus_directions(spec.beam_angle)[valid[4:8]]
-            if len(A) < 3:  # the table's velocity needs three beams; a lock of its own
-                A = janus_directions(spec.beam_angle)
-            sb = noise[0] * float(np.linalg.norm(value[:3])) + noise[1]
-            cov = np.full((6, 6), 0.0)
-            Bm = fr.Bm
-            cov[:3, :3] = Bm @ (sb**2 * np.linalg.inv(A.T @ A)) @ Bm
-            cov[3:, 3:] = -np.eye(3)
-            m.twist.covariance = cov.ravel()
-            return m
-        if kind == "usbl":
-            if not valid[:3].all():
-                return None
-            m = self._header(cls(), t_valid, fr.world)
-            self._vec(m.pose.pose.position, rf.world_vector(value[:3], fr))
-            m.pose.pose.orientation.w = 1.0
-            rng = float(np.linalg.norm(value[:3] - np.asarray(spec.transceiver, float)))
-            cov = np.zeros((6, 6))
-            cov[:3, :3] = (noise[0] * rng) ** 2 * np.eye(3)
-            cov[3:, 3:] = -np.eye(3)
-            m.pose.covariance = cov.ravel()
-            return m
-        if kind == "gps":
-            if not valid[:2].all():
-                return None
-            m = self._header(cls(), t_valid, frame)
-            m.status.status = self.NavSatStatus.STATUS_FIX
-            m.status.service = self.NavSatStatus.SERVICE_GPS
-            m.latitude, m.longitude = geodetic(value[0], value[1])
-            m.altitude = float(DATUM[2])
-            m.position_covariance = np.diag([noise[0] ** 2, noise[0] ** 2, 1e6]).ravel()
-            m.position_covariance_type = self.NavSatFix.COVARIANCE_TYPE_DIAGONAL_KNOWN
-            return m
-        raise ValueError(f"no ROS message for a sensor of kind {kind!r}")
+    def _imu(self, cls, spec, t_valid, value, valid, noise):
+        if not valid[:6].all():
+            return None
+        fr = self.fr
+        m = self._header(cls(), t_valid, fr.sensor(spec.name))
+        self._vec(m.linear_acceleration, rf.body_vector(value[:3], fr))
+        self._vec(m.angular_velocity, rf.body_vector(value[3:6], fr))
+        m.orientation_covariance = _neg(3)
+        m.linear_acceleration_covariance = (noise[0] ** 2 * np.eye(3)).ravel()
+        m.angular_velocity_covariance = (noise[1] ** 2 * np.eye(3)).ravel()
+        return m
+
+    def _ahrs(self, cls, spec, t_valid, value, valid, noise):
+        if not valid[:3].all():
+            return None
+        fr = self.fr
+        m = self._header(cls(), t_valid, fr.sensor(spec.name))
+        _, q = rf.pose(np.r_[0.0, 0.0, 0.0, value[:3]], fr)
+        self._quat(m.orientation, q)
+        m.orientation_covariance = np.diag(noise[:3] ** 2).ravel()
+        m.angular_velocity_covariance = _neg(3)
+        m.linear_acceleration_covariance = _neg(3)
+        return m
+
+    def _depth(self, cls, spec, t_valid, value, valid, noise):
+        if not valid[0]:
+            return None
+        m = self._header(cls(), t_valid, self.fr.sensor(spec.name))
+        m.fluid_pressure = float(P_ATM + RHO * G * value[0])
+        m.variance = float((RHO * G * noise[0]) ** 2)
+        return m
+
+    def _dvl(self, cls, spec, t_valid, value, valid, noise):
+        if not valid[:3].all():
+            return None
+        fr = self.fr
+        m = self._header(cls(), t_valid, fr.sensor(spec.name))
+        self._vec(m.twist.twist.linear, rf.body_vector(value[:3], fr))
+        beams = valid[4:8]
+        if len(janus_directions(spec.beam_angle)[beams]) < 3:
+            beams = None  # the table's velocity needs three beams; a lock of its own
+        cov = np.full((6, 6), 0.0)
+        Bm = fr.Bm
+        cov[:3, :3] = Bm @ dvl_covariance(spec, float(np.linalg.norm(value[:3])), beams) @ Bm
+        cov[3:, 3:] = -np.eye(3)
+        m.twist.covariance = cov.ravel()
+        return m
+
+    def _usbl(self, cls, spec, t_valid, value, valid, noise):
+        if not valid[:3].all():
+            return None
+        fr = self.fr
+        m = self._header(cls(), t_valid, fr.world)
+        self._vec(m.pose.pose.position, rf.world_vector(value[:3], fr))
+        m.pose.pose.orientation.w = 1.0
+        cov = np.zeros((6, 6))
+        cov[:3, :3] = usbl_covariance(spec, value[:3])
+        cov[3:, 3:] = -np.eye(3)
+        m.pose.covariance = cov.ravel()
+        return m
+
+    def _gps(self, cls, spec, t_valid, value, valid, noise):
+        if not valid[:2].all():
+            return None
+        m = self._header(cls(), t_valid, self.fr.sensor(spec.name))
+        m.status.status = self.NavSatStatus.STATUS_FIX
+        m.status.service = self.NavSatStatus.SERVICE_GPS
+        m.latitude, m.longitude = geodetic(value[0], value[1])
+        m.altitude = float(DATUM[2])
+        m.position_covariance = np.diag([noise[0] ** 2, noise[0] ** 2, 1e6]).ravel()
+        m.position_covariance_type = self.NavSatFix.COVARIANCE_TYPE_DIAGONAL_KNOWN
+        return m
+
+
+#: kind → the Messages method building its message (a kind without one has no topic)
+_SENSOR_BUILDERS = {
+    "imu": Messages._imu, "ahrs": Messages._ahrs, "depth": Messages._depth,
+    "dvl": Messages._dvl, "usbl": Messages._usbl, "gps": Messages._gps,
+}  # fmt: skip

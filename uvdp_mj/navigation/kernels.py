@@ -9,57 +9,49 @@ import math
 import numpy as np
 from numba import njit
 
+# the sensor kinds' codes (kinds.py is their one definition) and the rows' allocator
+from uvdp_mj.navigation.kinds import (  # noqa: F401 (re-exported)
+    K_AHRS,
+    K_DEPTH,
+    K_DVL,
+    K_GPS,
+    K_IMU,
+    K_USBL,
+    KIND_CODE,
+)
+from uvdp_mj.navigation.layout import Columns
 from uvdp_mj.physics.kinematics import euler_from_rotation, rotation_from_quat, rzyx, skew, tzyx
 
-K_USBL, K_DVL, K_DEPTH, K_AHRS, K_IMU, K_GPS = 0, 1, 2, 3, 4, 5
-KIND_CODE = {
-    "usbl": K_USBL,
-    "dvl": K_DVL,
-    "depth": K_DEPTH,
-    "ahrs": K_AHRS,
-    "imu": K_IMU,
-    "gps": K_GPS,
-}
-
-# sensor table columns (one row per sensor)
-S_KIND, S_POS, S_RM, S_N0, S_N1, S_N2, S_BEAM, S_GATE, S_TX, S_SIZE = (
-    0,
-    1,
-    4,
-    13,
-    14,
-    15,
-    16,
-    17,
-    18,
-    24,
-)
-# EKF parameters
-P_G, P_SF, P_SG, P_SBA, P_TA, P_SBG, P_TG, P_SBPSI, P_TPSI, P_RMI, P_DELAY, P_SIZE = (
-    0, 1, 2, 3, 6, 7, 10, 11, 12, 13, 22, 24,
-)  # fmt: skip
-# integer state
-I_NSNAP, I_NLOG, I_NFUSED, I_NREJ, I_NOLD, I_NREPLAY, I_NB, I_NL, I_ISIZE = (
-    0,
-    1,
-    2,
-    3,
-    4,
-    5,
-    6,
-    7,
-    8,
-)
 NX, NE, MV = 17, 16, 8
+# sensor table columns (one row per sensor, ``observers.sensor_table``)
+S = Columns("EKF sensor row")
+S_KIND, S_POS, S_RM, S_N0, S_N1, S_N2, S_BEAM, S_GATE, S_TX = S.take(
+    "kind pos:3 rm:9 n0 n1 n2 beam gate tx:3"
+)
+S_SIZE = S.size
+# EKF parameters (``observers.ekf_params``)
+P = Columns("EKF parameters")
+P_G, P_SF, P_SG, P_SBA, P_TA, P_SBG, P_TG, P_SBPSI, P_TPSI, P_RMI, P_DELAY = P.take(
+    "g sf sg sba:3 ta sbg:3 tg sbpsi tpsi rmi:9 delay"
+)
+P_SIZE = P.size
+# integer state
+II = Columns("EKF integer state")
+I_NSNAP, I_NLOG, I_NFUSED, I_NREJ, I_NOLD, I_NREPLAY, I_NB, I_NL = II.take(
+    "nsnap nlog nfused nrej nold nreplay nb nl"
+)
+I_ISIZE = II.size
 # EKF diagnostics, one row per sensor (``diag``, ns × DG_SIZE): the last fuse's NIS, −, whether it
 # was accepted, the count of rejections (replays included); then the latest *new* measurement of
 # the sensor as ``ekf_measure`` processed it (its first fuse at its time of validity, not a replay):
 # its code (1 fused, 0 rejected by the χ² gate, −1 nothing to fuse, −2 older than the buffer), its
 # dimension m, its NIS, its innovation y = z − h(x̂⁻) (MV, the sensor's units; NaN beyond m) and the
 # innovation's 1σ √diag S (MV)
-DG_NIS, DG_ACC, DG_NREJ, DG_CODE, DG_DIM, DG_INIS, DG_Y = 0, 2, 3, 4, 5, 6, 7
-DG_SY = DG_Y + MV
-DG_SIZE = DG_SY + MV
+DG = Columns("EKF diagnostics row")
+DG_NIS, _DG_SPARE, DG_ACC, DG_NREJ, DG_CODE, DG_DIM, DG_INIS, DG_Y, DG_SY = DG.take(
+    f"nis spare acc nrej code dim inis y:{MV} sy:{MV}"
+)
+DG_SIZE = DG.size
 
 
 # ==================================================================================================

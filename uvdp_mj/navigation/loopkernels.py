@@ -39,7 +39,9 @@ from uvdp_mj.navigation.kernels import (
     ekf_measure,
     passive_step,
 )
-from uvdp_mj.navigation.sensors import (
+from uvdp_mj.navigation.kinds import K_AHRS, K_DEPTH, K_DVL, K_GPS, K_IMU, K_USBL  # noqa: F401
+from uvdp_mj.navigation.layout import Columns, Regions
+from uvdp_mj.navigation.spec import (
     ER_BIAS,
     ER_DROP,
     ER_NORMAL,
@@ -64,7 +66,6 @@ from uvdp_mj.navigation.sensors import (
 )
 from uvdp_mj.physics.kinematics import euler_from_rotation, rotation_from_quat, rzyx
 
-K_USBL, K_DVL, K_DEPTH, K_AHRS, K_IMU, K_GPS = 0, 1, 2, 3, 4, 5
 OBS_TRUTH, OBS_EKF, OBS_PASSIVE = 0, 1, 2
 # status (ni[H_STATUS]): 0 ok; a sample found no drawn error row (a missing refill); a queue full
 NAV_OK, NAV_WINDOW, NAV_QUEUE = 0, 1, 2
@@ -81,43 +82,65 @@ NAV_OK, NAV_WINDOW, NAV_QUEUE = 0, 1, 2
     SI_QOFF, SI_QCAP, SI_QHEAD, SI_QCNT, SI_LOGCNT, SI_SIZE,
 ) = range(14)  # fmt: skip
 # -- queue rows: t_avail, t_valid, sample index j, value (MV), valid (MV, 0/1) ----------------------
-QR_TA, QR_TV, QR_J, QR_VAL, QR_VLD, QR_SIZE = 0, 1, 2, 3, 3 + MV, 3 + 2 * MV
+QR = Columns("queue row")
+QR_TA, QR_TV, QR_J, QR_VAL, QR_VLD = QR.take(f"ta tv j val:{MV} vld:{MV}")
+QR_SIZE = QR.size
 # -- log rows: t_valid, t_avail, value (MV, NaN where invalid), valid (MV, 0/1) ---------------------
-LR_TV, LR_TA, LR_VAL, LR_VLD, LR_SIZE = 0, 1, 2, 2 + MV, 2 + 2 * MV
-# -- innovation log (EKF): per sensor (ni[H_IIL] + 3·s) its first row, capacity and count; rows at
-#    nf[H_FILOG]: sample index j, code (kernels.DG_CODE), dimension m, NIS, y (MV), √diag S (MV) ----
-IL_OFF, IL_CAP, IL_CNT, IL_SIZE = 0, 1, 2, 3
-IR_J, IR_CODE, IR_DIM, IR_NIS, IR_Y, IR_SY = 0, 1, 2, 3, 4, 4 + MV
-IR_SIZE = 4 + 2 * MV
+LR = Columns("log row")
+LR_TV, LR_TA, LR_VAL, LR_VLD = LR.take(f"tv ta val:{MV} vld:{MV}")
+LR_SIZE = LR.size
+# -- innovation log (EKF): per sensor (ni[H_IIL] + IL_SIZE·s) its first row, capacity and count;
+#    rows at nf[H_FILOG]: sample index j, code (kernels.DG_CODE), dimension m, NIS, y (MV),
+#    √diag S (MV) -----------------------------------------------------------------------------------
+IL = Columns("innovation log entry")
+IL_OFF, IL_CAP, IL_CNT = IL.take("off cap cnt")
+IL_SIZE = IL.size
+IR = Columns("innovation log row")
+IR_J, IR_CODE, IR_DIM, IR_NIS, IR_Y, IR_SY = IR.take(f"j code dim nis y:{MV} sy:{MV}")
+IR_SIZE = IR.size
 # -- estimate state (nf[H_FEST]): ψ̂ of the previous estimate (unwrapping) --------------------------
 E_PSI, E_SIZE = 0, 1
-# -- passive observer floats (nf[H_FOBS] + …) --------------------------------------------------------
-PS_Z, PS_Y, PS_VM, PS_ATT, PS_T, PS_MINV, PS_DL, PS_K2, PS_K4, PS_K3, PS_KV = (
-    0, 18, 24, 30, 33, 34, 70, 76, 112, 148, 184,
-)  # fmt: skip
-PS_TB, PS_W, PS_B, PS_RG, PS_RB, PS_MAXSTEP, PS_SIZE = 220, 221, 222, 223, 226, 229, 230
+# -- passive observer floats (nf[H_FOBS] + …): its state z = [η̂, ν̂, b̂], the held measurements
+#    y, ν_m, the AHRS attitude, the time of the last predict, then its constants -------------------
+PS = Columns("passive observer block")
+PS_Z, PS_Y, PS_VM, PS_ATT, PS_T = PS.take("z:18 y:6 vm:6 att:3 t")
+PS_MINV, PS_DL, PS_K2, PS_K4, PS_K3, PS_KV = PS.take("minv:36 dl:6 k2:36 k4:36 k3:36 kv:36")
+PS_TB, PS_W, PS_B, PS_RG, PS_RB, PS_MAXSTEP = PS.take("tb w b rg:3 rb:3 maxstep")
+PS_SIZE = PS.size
 # passive integers (ni[H_IOBS] + …): hy (6), hv (6)
-PI_HY, PI_HV, PI_SIZE = 0, 6, 12
+PI = Columns("passive observer integers")
+PI_HY, PI_HV = PI.take("hy:6 hv:6")
+PI_SIZE = PI.size
+#: the EKF's float arrays (relative to nf[H_FOBS]; sizes for ns sensors, nb snapshots, nl log
+#: entries) in the order ``_ekf_views`` reads them, and its integer arrays (ni[H_IOBS])
+EKF_FLOATS = (
+    ("x", lambda ns, nb, nl: NX), ("P", lambda ns, nb, nl: NE * NE),
+    ("prm", lambda ns, nb, nl: P_SIZE), ("sens", lambda ns, nb, nl: ns * S_SIZE),
+    ("diag", lambda ns, nb, nl: ns * DG_SIZE), ("bx", lambda ns, nb, nl: nb * NX),
+    ("bP", lambda ns, nb, nl: nb * NE * NE), ("bt", lambda ns, nb, nl: nb),
+    ("bu", lambda ns, nb, nl: nb * 6), ("lt", lambda ns, nb, nl: nl),
+    ("lval", lambda ns, nb, nl: nl * MV), ("u", lambda ns, nb, nl: 6),
+)  # fmt: skip
+EKF_INTS = (
+    ("ist", lambda nl: I_ISIZE), ("lsnap", lambda nl: nl), ("ls", lambda nl: nl),
+    ("lvld", lambda nl: nl * MV),
+)  # fmt: skip
 
 
 def ekf_float_offsets(ns, nb, nl):
     """Offsets (relative to nf[H_FOBS]) of the EKF's float arrays, and the total."""
-    o = {}
-    c = 0
-    for name, size in (
-        ("x", NX), ("P", NE * NE), ("prm", P_SIZE), ("sens", ns * S_SIZE),
-        ("diag", ns * DG_SIZE),
-        ("bx", nb * NX), ("bP", nb * NE * NE), ("bt", nb), ("bu", nb * 6), ("lt", nl),
-        ("lval", nl * MV), ("u", 6),
-    ):  # fmt: skip
-        o[name] = c
-        c += size
-    return o, c
+    o = Regions()
+    for name, size in EKF_FLOATS:
+        o.add(name, size(ns, nb, nl))
+    return o.offset, o.size
 
 
 def ekf_int_offsets(nl):
-    o = {"ist": 0, "lsnap": I_ISIZE, "ls": I_ISIZE + nl, "lvld": I_ISIZE + 2 * nl}
-    return o, I_ISIZE + 2 * nl + nl * MV
+    """Offsets (relative to ni[H_IOBS]) of the EKF's integer arrays, and the total."""
+    o = Regions()
+    for name, size in EKF_INTS:
+        o.add(name, size(nl))
+    return o.offset, o.size
 
 
 # ==================================================================================================
@@ -282,6 +305,13 @@ def measure_one(sp, err, sb, t, eta, nu, nu_dot, value, valid):
     return ta
 
 
+@njit(cache=True)
+def measure_rows(sp, ew, sb, t, eta, nu, nu_dot, value, valid, t_avail):
+    """``measure_one`` on n rows (``sensors.measure``: the offline tables by the loop's kernel)."""
+    for j in range(t.shape[0]):
+        t_avail[j] = measure_one(sp, ew[j], sb, t[j], eta[j], nu[j], nu_dot[j], value[j], valid[j])
+
+
 # ==================================================================================================
 # the loop's calls
 # ==================================================================================================
@@ -418,7 +448,9 @@ def _passive_predict(t, tau, nf, ni):
 
 @njit(cache=True)
 def _passive_update(s, val, vld, nf, ni):
-    """observers.Passive.update on the flat arrays (the held pose / velocity measurements)."""
+    """The passive observer's update on the flat arrays: hold the pose / velocity one sample of
+    sensor s implies (``observers.Passive.update`` calls it; ``reference.PassiveReference`` is its
+    NumPy oracle)."""
     o = ni[H_FOBS]
     oi = ni[H_IOBS]
     sp = nf[ni[H_FSP] + s * SP_SIZE : ni[H_FSP] + (s + 1) * SP_SIZE]

@@ -44,6 +44,14 @@ import numpy as np
 from uvdp_mj.core.errors import UvdpInputError
 from uvdp_mj.navigation import loopkernels as lk
 from uvdp_mj.navigation.kernels import DG_SIZE, I_NB, I_NL, MV
+from uvdp_mj.navigation.kinds import (  # noqa: F401 (re-exported: their former home)
+    GATE_NOT_PROCESSED,
+    INNOVATION_DIM,
+    KIND,
+    innovation_columns,
+)
+from uvdp_mj.navigation.layout import Regions
+from uvdp_mj.navigation.observers import EKF, Passive
 from uvdp_mj.navigation.sensors import (
     ER_SIZE,
     SP_SIZE,
@@ -58,37 +66,6 @@ from uvdp_mj.navigation.sensors import (
 MAX_SENSORS = 16
 USBL_MAX_RANGE = 4000.0  # m: bounds the acoustic delay when sizing the USBL's queue
 OBSERVER_CODES = {"truth": lk.OBS_TRUTH, "ekf": lk.OBS_EKF, "passive": lk.OBS_PASSIVE}
-
-
-#: the dimension of the innovation the EKF forms from each kind's sample (observers' docstring:
-#: USBL p (m), DVL the velocity (m/s), depth z (m), AHRS φ θ ψ (rad), GPS p_xy (m); the IMU drives
-#: the propagation and has none)
-INNOVATION_DIM = {"usbl": 3, "dvl": 3, "depth": 1, "ahrs": 3, "imu": 0, "gps": 2}
-#: ``gate`` of a sample: 1 fused, 0 rejected by the χ² gate, −1 nothing to fuse (invalid), −2
-#: older than the replay buffer, −3 not processed (still pending at the end, the IMU, or an
-#: observer without innovations: truth, passive)
-GATE_NOT_PROCESSED = -3
-
-
-def innovation_columns(kind: str, n: int, rows: np.ndarray) -> dict:
-    """The innovation columns of a sensor's n samples from its compact innovation-log rows
-    [j, code, NIS, y (m), σ_y (m)] (``NavBlock.flush``; j the sample index = the table's row):
-    ``innovation`` (n × m, the sensor's units), ``innovation_std`` (n × m, √diag S), ``nis`` (n),
-    ``gate`` (n, int8, GATE_* codes); NaN / −3 where a sample was not processed."""
-    m = INNOVATION_DIM[kind]
-    y = np.full((n, m), np.nan)
-    sy = np.full((n, m), np.nan)
-    nis = np.full(n, np.nan)
-    gate = np.full(n, GATE_NOT_PROCESSED, dtype=np.int8)
-    if len(rows):
-        j = rows[:, 0].astype(np.int64)
-        ok = (j >= 0) & (j < n)
-        j, rows = j[ok], rows[ok]
-        gate[j] = rows[:, 1].astype(np.int8)
-        nis[j] = rows[:, 2]
-        y[j] = rows[:, 3 : 3 + m]
-        sy[j] = rows[:, 3 + m : 3 + 2 * m]
-    return {"innovation": y, "innovation_std": sy, "nis": nis, "gate": gate}
 
 
 def sensor_geometry(s) -> dict:
@@ -121,6 +98,107 @@ def sampling_period(rate: float, h: float, key: str) -> tuple[int, str | None]:
             f"steps ({1.0 / (p * h):.6g} Hz)"
         )
     return p, None
+
+
+@dataclass
+class _ObsBlock:
+    """An observer's part of the block: its floats and integers, and the EKF's buffer sizes."""
+
+    nf: np.ndarray
+    ni: np.ndarray
+    nb: int = 0
+    nl: int = 0
+
+
+def _sampled_specs(specs, h, path):
+    """(specs at their effective rates, periods in physics steps, notes) by ``sampling_period``."""
+    periods, notes, eff = [], [], []
+    for i, s in enumerate(specs):
+        p, note = sampling_period(s.rate, h, f"{path}.sensors[{i}].rate")
+        periods.append(p)
+        if note:
+            notes.append(note)
+            s = _replace(s, rate=1.0 / (p * h))
+        eff.append(s)
+    return tuple(eff), periods, notes
+
+
+def _capacities(specs, periods, h, duration, control_period, chunk_steps):
+    """Per sensor: its error window / log rows (one chunk's samples, at most the run's: steps
+    k0 … k_end inclusive) and its pending queue (latency + acoustic time + a control period)."""
+    n_steps = int(round(float(duration) / h))
+    caps = [min(chunk_steps, n_steps) // p + 2 for p in periods]
+    qcaps = []
+    for s in specs:
+        wait = s.latency + control_period + h
+        if s.kind == "usbl":
+            wait += 2.0 * USBL_MAX_RANGE / s.sound_speed
+        qcaps.append(int(math.ceil(wait * s.rate)) + 2)
+    return caps, qcaps
+
+
+def _observer_block(observer, vehicle, specs, params, rng_obs) -> _ObsBlock:
+    """The observer's arrays, built by its Python class (the same one the offline replay uses)."""
+    if observer == "truth":
+        return _ObsBlock(np.zeros(0), np.zeros(0, dtype=np.int64))
+    try:
+        obs = (EKF if observer == "ekf" else Passive)().reset(vehicle, specs, params, rng_obs)
+    except ValueError as e:
+        raise UvdpInputError(str(e)) from None
+    if observer == "passive":
+        o = int(obs.ni[lk.H_IOBS])
+        return _ObsBlock(obs.floats.copy(), obs.ni[o : o + lk.PI_SIZE].copy())
+    nb, nl = int(obs.ist[I_NB]), int(obs.ist[I_NL])
+    fo, fsize = lk.ekf_float_offsets(len(specs), nb, nl)
+    io, isize = lk.ekf_int_offsets(nl)
+    nf = np.zeros(fsize)
+    ni = np.zeros(isize, dtype=np.int64)
+    for name, _ in lk.EKF_FLOATS:
+        a = np.ravel(getattr(obs, name))
+        nf[fo[name] : fo[name] + a.size] = a
+    for name, _ in lk.EKF_INTS:
+        a = np.ravel(getattr(obs, name)).astype(np.int64)
+        ni[io[name] : io[name] + a.size] = a
+    return _ObsBlock(nf, ni, nb, nl)
+
+
+def _fill_header(ni, fr, ir, observer, specs, obs):
+    """ni's header (lk.H_*): the observer, the counts and every region's offset."""
+    H = {
+        lk.H_OBS: OBSERVER_CODES[observer], lk.H_NS: len(specs), lk.H_NB: obs.nb,
+        lk.H_NL: obs.nl, lk.H_FSP: fr["sp"], lk.H_FSB: fr["sb"], lk.H_FEW: fr["ew"],
+        lk.H_FQ: fr["q"], lk.H_FLOG: fr["log"], lk.H_FSC: fr["sc"], lk.H_FEST: fr["est"],
+        lk.H_FOBS: fr["obs"], lk.H_ISEN: ir["sen"], lk.H_ISC: ir["sc"], lk.H_IOBS: ir["obs"],
+        lk.H_NEXT: 0, lk.H_FILOG: fr["ilog"], lk.H_IIL: ir["il"],
+        lk.H_HAS_DEPTH: int(any(s.kind == "depth" for s in specs)),
+    }  # fmt: skip
+    for k, v in H.items():
+        ni[k] = v
+    imu = [i for i, s in enumerate(specs) if s.kind == "imu"]
+    ni[lk.H_IMU] = imu[0] if imu else -1
+
+
+def _fill_sensors(nf, ni, fr, ir, specs, periods, caps, qcaps, icaps, seabed):
+    """The sensors' spec rows, the seabed row, and each sensor's integer entry (its kind code,
+    period, window, queue) and innovation-log entry."""
+    for i, s in enumerate(specs):
+        nf[fr["sp"] + i * SP_SIZE : fr["sp"] + (i + 1) * SP_SIZE] = spec_row(s)
+    nf[fr["sb"] : fr["sb"] + 3] = seabed_row(seabed)
+    ew0 = q0 = il0 = 0
+    for i, s in enumerate(specs):
+        b = ir["sen"] + i * lk.SI_SIZE
+        ni[b + lk.SI_KIND] = KIND[s.kind].code
+        ni[b + lk.SI_PERIOD] = periods[i]
+        ni[b + lk.SI_EWOFF] = ew0
+        ni[b + lk.SI_CAP] = caps[i]
+        ni[b + lk.SI_QOFF] = q0
+        ni[b + lk.SI_QCAP] = qcaps[i]
+        ew0 += caps[i]
+        q0 += qcaps[i]
+        b = ir["il"] + i * lk.IL_SIZE
+        ni[b + lk.IL_OFF] = il0
+        ni[b + lk.IL_CAP] = icaps[i]
+        il0 += icaps[i]
 
 
 @dataclass
@@ -173,146 +251,43 @@ class NavBlock:
         if not specs and observer == "truth":
             return cls.empty(h)
         control_period = h if control_period is None else float(control_period)
-        periods, notes, eff = [], [], []
-        for i, s in enumerate(specs):
-            p, note = sampling_period(s.rate, h, f"{path}.sensors[{i}].rate")
-            periods.append(p)
-            if note:
-                notes.append(note)
-                s = _replace(s, rate=1.0 / (p * h))
-            eff.append(s)
-        specs = tuple(eff)
+        specs, periods, notes = _sampled_specs(specs, h, path)
         rng_sensors, rng_obs = rng.spawn(2)
-        streams = error_streams(specs, rng_sensors)
-        ns = len(specs)
-        # a window holds one chunk's samples (at most the run's): steps k0 … k_end inclusive
-        n_steps = int(round(float(duration) / h))
-        caps = [min(chunk_steps, n_steps) // p + 2 for p in periods]
-        qcaps = []
-        for s in specs:
-            wait = s.latency + control_period + h
-            if s.kind == "usbl":
-                wait += 2.0 * USBL_MAX_RANGE / s.sound_speed
-            qcaps.append(int(math.ceil(wait * s.rate)) + 2)
-        # the EKF's innovation log: a chunk delivers at most its own samples and those queued
-        icaps = [
-            (c + q) if observer == "ekf" and s.kind != "imu" else 0
-            for c, q, s in zip(caps, qcaps, specs, strict=True)
-        ]
-        # the observer's arrays (its Python class builds them; copied into the block)
-        from uvdp_mj.navigation.observers import EKF, Passive
-
+        caps, qcaps = _capacities(specs, periods, h, duration, control_period, chunk_steps)
         params.setdefault("initial_eta", np.zeros(6))
         params.setdefault("initial_nu", np.zeros(6))
-        ekf = pas = None
-        nb = nl = 0
-        if observer == "ekf":
-            try:
-                ekf = EKF().reset(vehicle, specs, params, rng_obs)
-            except ValueError as e:
-                raise UvdpInputError(str(e)) from None
-            nb, nl = int(ekf.ist[I_NB]), int(ekf.ist[I_NL])
-            fo, fobs = lk.ekf_float_offsets(ns, nb, nl)
-            io, iobs = lk.ekf_int_offsets(nl)
-        elif observer == "passive":
-            try:
-                pas = Passive().reset(vehicle, specs, params, rng_obs)
-            except ValueError as e:
-                raise UvdpInputError(str(e)) from None
-            fobs, iobs = lk.PS_SIZE, lk.PI_SIZE
-        else:
-            fobs, iobs = 0, 0
-        # float regions
-        c = 0
-        off = {}
+        obs = _observer_block(observer, vehicle, specs, params, rng_obs)
+        # the EKF's innovation log: a chunk delivers at most its own samples and those queued
+        icaps = [
+            (c + q) if observer == "ekf" and KIND[s.kind].innovation_dim else 0
+            for c, q, s in zip(caps, qcaps, specs, strict=True)
+        ]
+        ns = len(specs)
+        fr = Regions()
         for name, size in (
             ("sp", ns * SP_SIZE), ("sb", 3), ("ew", sum(caps) * ER_SIZE),
             ("q", sum(qcaps) * lk.QR_SIZE), ("log", sum(caps) * lk.LR_SIZE), ("sc", MV),
-            ("est", lk.E_SIZE), ("obs", fobs), ("ilog", sum(icaps) * lk.IR_SIZE),
+            ("est", lk.E_SIZE), ("obs", obs.nf.size), ("ilog", sum(icaps) * lk.IR_SIZE),
         ):  # fmt: skip
-            off[name] = c
-            c += size
-        nf = np.zeros(max(c, 1))
-        ci = lk.H_SIZE
-        ioff = {}
+            fr.add(name, size)
+        ir = Regions(lk.H_SIZE)
         for name, size in (
-            ("sen", ns * lk.SI_SIZE), ("sc", MV), ("obs", iobs), ("il", ns * lk.IL_SIZE),
+            ("sen", ns * lk.SI_SIZE), ("sc", MV), ("obs", obs.ni.size), ("il", ns * lk.IL_SIZE),
         ):  # fmt: skip
-            ioff[name] = ci
-            ci += size
-        ni = np.zeros(ci, dtype=np.int64)
-        H = {
-            lk.H_OBS: OBSERVER_CODES[observer], lk.H_NS: ns, lk.H_NB: nb, lk.H_NL: nl,
-            lk.H_FSP: off["sp"], lk.H_FSB: off["sb"], lk.H_FEW: off["ew"], lk.H_FQ: off["q"],
-            lk.H_FLOG: off["log"], lk.H_FSC: off["sc"], lk.H_FEST: off["est"],
-            lk.H_FOBS: off["obs"], lk.H_ISEN: ioff["sen"], lk.H_ISC: ioff["sc"],
-            lk.H_IOBS: ioff["obs"], lk.H_NEXT: 0, lk.H_FILOG: off["ilog"], lk.H_IIL: ioff["il"],
-            lk.H_HAS_DEPTH: int(any(s.kind == "depth" for s in specs)),
-        }  # fmt: skip
-        for k, v in H.items():
-            ni[k] = v
-        imu = [i for i, s in enumerate(specs) if s.kind == "imu"]
-        ni[lk.H_IMU] = imu[0] if imu else -1
-        for i, s in enumerate(specs):
-            nf[off["sp"] + i * SP_SIZE : off["sp"] + (i + 1) * SP_SIZE] = spec_row(s)
-        nf[off["sb"] : off["sb"] + 3] = seabed_row(seabed)
-        ew0 = q0 = 0
-        for i, s in enumerate(specs):
-            b = ioff["sen"] + i * lk.SI_SIZE
-            ni[b + lk.SI_KIND] = lk.K_USBL + ["usbl", "dvl", "depth", "ahrs", "imu", "gps"].index(
-                s.kind
-            )
-            ni[b + lk.SI_PERIOD] = periods[i]
-            ni[b + lk.SI_EWOFF] = ew0
-            ni[b + lk.SI_CAP] = caps[i]
-            ni[b + lk.SI_QOFF] = q0
-            ni[b + lk.SI_QCAP] = qcaps[i]
-            ew0 += caps[i]
-            q0 += qcaps[i]
-        il0 = 0
-        for i in range(ns):
-            b = ioff["il"] + i * lk.IL_SIZE
-            ni[b + lk.IL_OFF] = il0
-            ni[b + lk.IL_CAP] = icaps[i]
-            il0 += icaps[i]
-        nf[off["est"] + lk.E_PSI] = float(np.asarray(params["initial_eta"], float)[5])
-        o, oi = off["obs"], ioff["obs"]
-        if ekf is not None:
-            for name, arr in (
-                ("x", ekf.x), ("P", ekf.P), ("prm", ekf.prm), ("sens", ekf.sens),
-                ("diag", ekf.diag), ("bx", ekf.bx), ("bP", ekf.bP), ("bt", ekf.bt),
-                ("bu", ekf.bu), ("lt", ekf.lt), ("lval", ekf.lval), ("u", ekf.u),
-            ):  # fmt: skip
-                a = np.ravel(arr)
-                nf[o + fo[name] : o + fo[name] + a.size] = a
-            for name, arr in (
-                ("ist", ekf.ist),
-                ("lsnap", ekf.lsnap),
-                ("ls", ekf.ls),
-                ("lvld", ekf.lvld),
-            ):
-                a = np.ravel(arr).astype(np.int64)
-                ni[oi + io[name] : oi + io[name] + a.size] = a
-        if pas is not None:
-            z = nf[o : o + lk.PS_SIZE]
-            z[lk.PS_Z : lk.PS_Z + 18] = pas.z
-            z[lk.PS_T] = np.nan  # "no time yet": the first predict only sets it
-            for name, arr in (
-                (lk.PS_MINV, pas.M_inv), (lk.PS_DL, pas.Dl), (lk.PS_K2, pas.K2),
-                (lk.PS_K4, pas.K4), (lk.PS_K3, pas.K3), (lk.PS_KV, pas.Kv),
-                (lk.PS_RG, pas.r_g), (lk.PS_RB, pas.r_b),
-            ):  # fmt: skip
-                a = np.ravel(arr)
-                z[name : name + a.size] = a
-            z[lk.PS_TB] = pas.Tb
-            z[lk.PS_W] = pas.W
-            z[lk.PS_B] = pas.B
-            z[lk.PS_MAXSTEP] = pas.max_step
+            ir.add(name, size)
+        nf = np.zeros(max(fr.size, 1))
+        ni = np.zeros(ir.size, dtype=np.int64)
+        _fill_header(ni, fr, ir, observer, specs, obs)
+        _fill_sensors(nf, ni, fr, ir, specs, periods, caps, qcaps, icaps, seabed)
+        nf[fr["est"] + lk.E_PSI] = float(np.asarray(params["initial_eta"], float)[5])
+        nf[fr["obs"] : fr["obs"] + obs.nf.size] = obs.nf
+        ni[ir["obs"] : ir["obs"] + obs.ni.size] = obs.ni
         blk = cls(
-            nf=nf, ni=ni, specs=specs, observer=observer, h=h, streams=streams, notes=notes,
+            nf=nf, ni=ni, specs=specs, observer=observer, h=h,
+            streams=error_streams(specs, rng_sensors), notes=notes,
             logs=[[] for _ in specs], ilogs=[[] for _ in specs],
         )  # fmt: skip
-        blk._off = off
+        blk._off = fr.offset
         return blk
 
     # ---------------------------------------------------------------------------------------

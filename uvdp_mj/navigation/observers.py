@@ -8,10 +8,11 @@ Interface (both)::
     obs.update(sensor_index, (t_valid, value, valid))   # one measurement row, in t_avail order
     eta_hat, nu_hat, std12 = obs.estimate()
 
-``engine="numba"`` runs the compiled kernels (flat arrays: what the closed loop will call);
-``engine="python"`` is the independent NumPy reference (different data structures: rotation
-matrices instead of quaternions, Python lists for the delay buffer), held equal to 1e-12 in
-tests/test_nav_observers.py.
+``engine="numba"`` runs the loop's own compiled kernels (``EKF`` on its flat arrays, ``Passive``
+on a block of the loop's layout: the same code the closed loop calls); ``engine="python"`` returns
+the independent NumPy oracles of ``reference`` (rotation matrices instead of quaternions, Python
+lists for the delay buffer, the kinds' textbook h/H/R), held equal to 1e-12 in
+tests/test_nav_observers.py and used by tests only.
 
 Error-state Kalman filter (ESKF; Solà 2017, "Quaternion kinematics for the error-state Kalman
 filter", arXiv:1711.02508, §5 and §7; Fossen 2021 §13.4 "INS aided by position and velocity")
@@ -159,15 +160,39 @@ from uvdp_mj.navigation.kernels import (  # noqa: F401 (re-exported)
     passive_step,
     restoring,
 )
-from uvdp_mj.navigation.sensors import (
-    KINDS,
-    janus_directions,
-    rot_zyx,
+from uvdp_mj.navigation.kinds import KIND, innovation_columns
+from uvdp_mj.navigation.layout import Regions
+from uvdp_mj.navigation.loopkernels import (
+    H_FOBS,
+    H_FSP,
+    H_HAS_DEPTH,
+    H_IOBS,
+    H_NS,
+    H_SIZE,
+    PI_SIZE,
+    PS_B,
+    PS_DL,
+    PS_K2,
+    PS_K3,
+    PS_K4,
+    PS_KV,
+    PS_MAXSTEP,
+    PS_MINV,
+    PS_RB,
+    PS_RG,
+    PS_SIZE,
+    PS_T,
+    PS_TB,
+    PS_W,
+    PS_Z,
+    _passive_predict,
+    _passive_update,
 )
-from uvdp_mj.physics.kinematics import euler_from_rotation, rotation_from_quat, tzyx
+from uvdp_mj.navigation.sensors import spec_row
+from uvdp_mj.navigation.spec import SP_SIZE, rot_zyx
+from uvdp_mj.physics.kinematics import rotation_from_quat
 
 G0 = 9.81
-assert set(KIND_CODE) == set(KINDS)
 
 
 # ==================================================================================================
@@ -225,19 +250,16 @@ def chi2_quantile(p: float, dof: int) -> float:
 def sensor_table(sensors, gate_probability: float = 0.999) -> np.ndarray:
     """(n_sensors, S_SIZE) float table of the sensors' mounting, noise and gate thresholds."""
     T = np.zeros((len(sensors), S_SIZE))
-    dims = {K_USBL: 3, K_DVL: 3, K_DEPTH: 1, K_AHRS: 3, K_IMU: 6, K_GPS: 2}
     for i, s in enumerate(sensors):
-        code = KIND_CODE[s.kind]
-        T[i, S_KIND] = code
+        m = KIND[s.kind].innovation_dim  # the χ²_m of the innovation it forms (0: none)
+        T[i, S_KIND] = KIND[s.kind].code
         T[i, S_POS : S_POS + 3] = s.position
         T[i, S_RM : S_RM + 9] = s.R_m.ravel()
         nz = np.zeros(3)
         nz[: s.noise.size] = s.noise
         T[i, S_N0 : S_N0 + 3] = nz
         T[i, S_BEAM] = getattr(s, "beam_angle", 0.0)
-        T[i, S_GATE] = (
-            chi2_quantile(gate_probability, dims[code]) if gate_probability < 1 else np.inf
-        )
+        T[i, S_GATE] = chi2_quantile(gate_probability, m) if gate_probability < 1 and m else np.inf
         if s.kind == "usbl":
             T[i, S_TX : S_TX + 3] = s.transceiver
     return T
@@ -475,270 +497,6 @@ class EKF(Observer):
         return e, self.P[:9, :9].copy()
 
 
-class EKFReference(EKF):
-    """The EKF in plain NumPy (rotation matrix, Python lists for the buffer): the reference the
-    kernel is held equal to. Same parameters and tables as ``EKF``."""
-
-    def reset(self, vehicle, sensors, params=None, rng=None):
-        super().reset(vehicle, sensors, params, rng)
-        from uvdp_mj.physics.kinematics import rotation_from_quat as rq
-
-        self.p = self.x[:3].copy()
-        self.v = self.x[3:6].copy()
-        self.R = np.asarray(rq.py_func(self.x[6:10]))
-        self.ba = self.x[10:13].copy()
-        self.bg = self.x[13:16].copy()
-        self.bpsi = float(self.x[16])
-        self.snaps = []  # list of dicts: t, state, P, u, meas (list of (s, value, valid))
-        self.window = self.ist[I_NB]
-        self.n_replays = 0
-        return self
-
-    # -- state packing --
-    def _state(self):
-        return (
-            self.p.copy(),
-            self.v.copy(),
-            self.R.copy(),
-            self.ba.copy(),
-            self.bg.copy(),
-            self.bpsi,
-        )
-
-    def _set(self, st):
-        self.p, self.v, self.R, self.ba, self.bg, self.bpsi = (
-            st[0].copy(), st[1].copy(), st[2].copy(), st[3].copy(), st[4].copy(), st[5],
-        )  # fmt: skip
-
-    @staticmethod
-    def _S(a):
-        return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
-
-    def _Exp(self, th):
-        n = np.linalg.norm(th)
-        K = self._S(th)
-        if n < 1e-12:
-            return np.eye(3) + K
-        return np.eye(3) + np.sin(n) / n * K + (1 - np.cos(n)) / n**2 * (K @ K)
-
-    def _prop(self, u, dt):
-        prm = self.prm
-        Rmi = prm[P_RMI : P_RMI + 9].copy().reshape(3, 3)
-        f = Rmi @ u[:3] - self.ba
-        w = Rmi @ u[3:] - self.bg
-        R = self.R
-        a = R @ f + np.array([0.0, 0.0, prm[P_G]])
-        self.p = self.p + self.v * dt + 0.5 * a * dt * dt
-        self.v = self.v + a * dt
-        E = self._Exp(w * dt)
-        self.R = R @ E
-        Z, I3 = np.zeros((3, 3)), np.eye(3)
-
-        def bq(sig, tau):
-            if np.isinf(tau):
-                return sig**2 * dt, 1.0
-            e = np.exp(-dt / tau)
-            return sig**2 * (1 - e * e), e
-
-        qa, ea = zip(*[bq(prm[P_SBA + i], prm[P_TA]) for i in range(3)], strict=True)
-        qg, eg = zip(*[bq(prm[P_SBG + i], prm[P_TG]) for i in range(3)], strict=True)
-        qp, ep = bq(prm[P_SBPSI], prm[P_TPSI])
-        RS = R @ self._S(f)
-        F = np.block(
-            [
-                [I3, I3 * dt, -0.5 * RS * dt**2, -0.5 * R * dt**2, Z, np.zeros((3, 1))],
-                [Z, I3, -RS * dt, -R * dt, Z, np.zeros((3, 1))],
-                [Z, Z, self._Exp(w * dt).T, Z, -I3 * dt, np.zeros((3, 1))],
-                [Z, Z, Z, np.diag(ea), Z, np.zeros((3, 1))],
-                [Z, Z, Z, Z, np.diag(eg), np.zeros((3, 1))],
-                [np.zeros((1, 15)), np.array([[ep]])],
-            ]
-        )
-        sf2, sg2 = prm[P_SF] ** 2, prm[P_SG] ** 2
-        Gn = np.vstack([-0.5 * dt * dt * I3, -dt * I3])  # position/velocity from the accel noise
-        Q = np.zeros((NE, NE))
-        Q[:6, :6] = Gn @ Gn.T * sf2
-        Q[6:9, 6:9] = I3 * dt * dt * sg2
-        Q[9:12, 9:12] = np.diag(qa)
-        Q[12:15, 12:15] = np.diag(qg)
-        Q[15, 15] = qp
-        self.ba = self.ba * np.array(ea)
-        self.bg = self.bg * np.array(eg)
-        self.bpsi = self.bpsi * ep
-        Pn = F @ self.P @ F.T + Q
-        self.P = 0.5 * (Pn + Pn.T)
-
-    def _model(self, s, value, valid, u):
-        k = int(self.sens[s, S_KIND])
-        sn = self.sensors[s]
-        R = self.R
-        r = sn.position
-        Rm = sn.R_m
-        wrap = lambda a: a - 2 * np.pi * np.ceil((a - np.pi) / (2 * np.pi))  # noqa: E731
-        if k in (K_USBL, K_GPS, K_DEPTH):
-            if not valid[0]:
-                return None
-            rows = {K_USBL: [0, 1, 2], K_GPS: [0, 1], K_DEPTH: [2]}[k]
-            h_full = self.p + R @ r
-            Hfull = np.hstack([np.eye(3), np.zeros((3, 3)), -R @ self._S(r), np.zeros((3, 7))])
-            if k == K_USBL:
-                sig = sn.noise[0] * np.linalg.norm(h_full - sn.transceiver)
-            else:
-                sig = sn.noise[0]
-            m = len(rows)
-            return value[:m] - h_full[rows], Hfull[rows], sig**2 * np.eye(m)
-        if k == K_AHRS:
-            if not valid[0]:
-                return None
-            Rs = R @ Rm
-            th = np.array(euler_from_rotation.py_func(Rs))
-            T = np.asarray(tzyx.py_func(th[0], th[1]))
-            H = np.zeros((3, NE))
-            H[:, 6:9] = T @ Rm.T
-            H[2, 15] = 1.0
-            y = wrap(value[:3] - th - np.array([0.0, 0.0, self.bpsi]))
-            return y, H, np.diag(sn.noise**2)
-        if k == K_DVL:
-            if not valid[0]:
-                return None
-            D = janus_directions(sn.beam_angle)[np.asarray(valid[4:8], bool)]
-            Rmi = self.prm[P_RMI : P_RMI + 9].reshape(3, 3)
-            w = Rmi @ u[3:] - self.bg
-            vb = R.T @ self.v
-            h = Rm.T @ (vb + np.cross(w, r))
-            H = np.zeros((3, NE))
-            H[:, 3:6] = Rm.T @ R.T
-            H[:, 6:9] = Rm.T @ self._S(vb)
-            H[:, 12:15] = Rm.T @ self._S(r)
-            sig = sn.noise[0] * np.linalg.norm(vb) + sn.noise[1]
-            return value[:3] - h, H, np.linalg.inv(D.T @ D) * sig**2
-        return None
-
-    def _fuse(self, s, value, valid, u):
-        mod = self._model(s, value, valid, u)
-        if mod is None:
-            self.diag[s, DG_DIM] = 0
-            self.diag[s, DG_INIS:] = np.nan
-            return -1
-        y, H, Rn = mod
-        S = H @ self.P @ H.T + Rn
-        nis = float(y @ np.linalg.solve(S, y))
-        m = len(y)
-        d = self.diag[s]
-        d[DG_NIS] = nis
-        d[DG_DIM], d[DG_INIS] = m, nis
-        d[DG_Y : DG_Y + MV] = np.nan
-        d[DG_SY : DG_SY + MV] = np.nan
-        d[DG_Y : DG_Y + m] = y
-        d[DG_SY : DG_SY + m] = np.sqrt(np.maximum(np.diag(S), 0.0))
-        if nis > self.sens[s, S_GATE]:
-            d[DG_ACC] = 0.0
-            d[DG_NREJ] += 1
-            return 0
-        d[DG_ACC] = 1.0
-        K = np.linalg.solve(S, H @ self.P).T  # P Hᵀ S⁻¹ (S, P symmetric)
-        dx = K @ y
-        A = np.eye(NE) - K @ H
-        Pn = A @ self.P @ A.T + K @ Rn @ K.T
-        self.p = self.p + dx[:3]
-        self.v = self.v + dx[3:6]
-        self.R = self.R @ self._Exp(dx[6:9])
-        self.ba = self.ba + dx[9:12]
-        self.bg = self.bg + dx[12:15]
-        self.bpsi = self.bpsi + dx[15]
-        Gr = np.eye(NE)
-        Gr[6:9, 6:9] -= self._S(0.5 * dx[6:9])
-        Pn = Gr @ Pn @ Gr.T
-        self.P = 0.5 * (Pn + Pn.T)
-        return 1
-
-    def update(self, sensor_index, measurement):
-        tv, value, valid = measurement
-        tv = float(tv)
-        if sensor_index == self.imu_index:
-            valid = np.asarray(valid, bool)
-            if not valid.all():
-                return -1
-            u = np.asarray(value, float).copy()
-            if self.snaps:
-                last = self.snaps[-1]
-                self._prop(last["u"], tv - last["t"])
-            self.snaps.append(
-                {"t": tv, "state": self._state(), "P": self.P.copy(), "u": u, "meas": []}
-            )
-            if len(self.snaps) > self.window:
-                self.snaps.pop(0)
-            self.u = u
-            return 1
-        if self.sensors[sensor_index].kind == "imu":
-            return -1
-        value, valid = _pad(value, valid)
-        code = self._measure(sensor_index, tv, value, valid)
-        self.diag[sensor_index, DG_CODE] = code
-        return code
-
-    def _measure(self, sensor_index, tv, value, valid):
-        if not self.snaps:
-            return self._fuse(sensor_index, value, valid, np.zeros(6))
-        j = len(self.snaps) - 1
-        if self.prm[P_DELAY] > 0.5:
-            while j > 0 and self.snaps[j]["t"] > tv + 1e-9:
-                j -= 1
-            if self.snaps[j]["t"] > tv + 1e-9:
-                self.diag[sensor_index, DG_DIM] = 0
-                self.diag[sensor_index, DG_INIS:] = np.nan
-                return -2
-        item = (sensor_index, value, valid)
-        if j == len(self.snaps) - 1:
-            self.snaps[j]["meas"].append(item)
-            return self._fuse(sensor_index, value, valid, self.snaps[j]["u"])
-        self.n_replays += 1
-        sn = self.snaps[j]
-        self._set(sn["state"])
-        self.P = sn["P"].copy()
-        for m in sn["meas"]:
-            self._fuse(m[0], m[1], m[2], sn["u"])
-        code = self._fuse(sensor_index, value, valid, sn["u"])
-        mine = self.diag[sensor_index, DG_DIM:].copy()  # its innovation, not a re-fuse's
-        sn["meas"].append(item)
-        for i in range(j + 1, len(self.snaps)):
-            prev, cur = self.snaps[i - 1], self.snaps[i]
-            self._prop(prev["u"], cur["t"] - prev["t"])
-            cur["state"] = self._state()
-            cur["P"] = self.P.copy()
-            for m in cur["meas"]:
-                self._fuse(m[0], m[1], m[2], cur["u"])
-        self.diag[sensor_index, DG_DIM:] = mine
-        return code
-
-    def estimate(self):
-        R = self.R
-        th = np.array(euler_from_rotation.py_func(R))
-        vb = R.T @ self.v
-        Rmi = self.prm[P_RMI : P_RMI + 9].reshape(3, 3)
-        w = Rmi @ self.u[3:] - self.bg
-        T = np.asarray(tzyx.py_func(th[0], th[1]))
-        Gm = np.zeros((12, NE))
-        Gm[:3, :3] = np.eye(3)
-        Gm[3:6, 6:9] = T
-        Gm[6:9, 3:6] = R.T
-        Gm[6:9, 6:9] = self._S(vb)
-        Gm[9:12, 12:15] = -np.eye(3)
-        C = Gm @ self.P @ Gm.T
-        var = np.diag(C).copy()
-        var[9:] += self.prm[P_SG] ** 2
-        return np.concatenate([self.p, th]), np.concatenate([vb, w]), np.sqrt(np.maximum(var, 0.0))
-
-    def error_state(self, eta, nu):
-        from uvdp_mj.physics.kinematics import quat_from_euler
-
-        self.x[:3], self.x[3:6] = self.p, self.v
-        th = euler_from_rotation.py_func(self.R)
-        self.x[6:10] = quat_from_euler.py_func(*th)
-        self.P = np.asarray(self.P)
-        return super().error_state(eta, nu)
-
-
 # ----------------------------------------------------------------------------------------------------
 def passive_gains(vehicle, sensors, params=None):
     """(K2, K4, K3, Kv, Ω) by the gain rule of the module docstring."""
@@ -750,24 +508,11 @@ def passive_gains(vehicle, sensors, params=None):
     )
     rates = [[] for _ in range(6)]
     vrates = [[] for _ in range(6)]
-    for s in sensors:
-        if s.kind in ("usbl",):
-            for i in range(3):
-                rates[i].append(s.rate)
-        elif s.kind == "gps":
-            rates[0].append(s.rate)
-            rates[1].append(s.rate)
-        elif s.kind == "depth":
-            rates[2].append(s.rate)
-        elif s.kind == "ahrs":
-            for i in range(3, 6):
-                rates[i].append(s.rate)
-        elif s.kind == "dvl":
-            for i in range(3):
-                vrates[i].append(s.rate)
-        elif s.kind == "imu":
-            for i in range(3, 6):
-                vrates[i].append(s.rate)
+    for s in sensors:  # the DOFs of η and ν each kind measures (kinds.SensorKind)
+        for i in KIND[s.kind].pose_dofs:
+            rates[i].append(s.rate)
+        for i in KIND[s.kind].velocity_dofs:
+            vrates[i].append(s.rate)
     om = np.array(
         [min(2 * np.pi * max(r) / 10.0, wmax[i]) if r else 0.0 for i, r in enumerate(rates)]
     )
@@ -806,163 +551,94 @@ def restoring_jacobian(vehicle, eta0=None, h=1e-6):
 
 
 class Passive(Observer):
-    """Fossen & Strand's passive observer, 6 DOF (module docstring). params: ``initial_eta``,
-    ``initial_nu`` (6), ``omega`` (6, rad/s: overrides the rule), ``omega_velocity``,
-    ``bandwidth_max`` (rad/s), ``bias_time_constant`` T_b (s), ``max_step`` (s, RK4 sub-step)."""
+    """Fossen & Strand's passive observer, 6 DOF (module docstring): the loop's kernels
+    (``loopkernels._passive_predict`` / ``_passive_update``) on a block of the loop's layout
+    (``passive_block``). params: ``initial_eta``, ``initial_nu`` (6), ``omega`` (6, rad/s:
+    overrides the rule), ``omega_velocity``, ``bandwidth_max`` (rad/s), ``bias_time_constant``
+    T_b (s), ``max_step`` (s, RK4 sub-step)."""
 
     name = "passive"
-    python = False
 
     def reset(self, vehicle, sensors, params=None, rng=None):
         params = dict(params or {})
         self.sensors = tuple(sensors)
         self.vehicle = vehicle
         self.K2, self.K4, self.K3, self.Kv, self.omega = passive_gains(vehicle, sensors, params)
-        M = vehicle.M_RB + vehicle.M_A
-        self.M_inv = np.linalg.inv(M)
-        self.Dl = np.asarray(vehicle.D_l, float).copy()
+        self.M_inv = np.linalg.inv(vehicle.M_RB + vehicle.M_A)
         self.Tb = float(params.get("bias_time_constant", 1000.0))
         self.max_step = float(params.get("max_step", 0.01))
-        self.W, self.B = float(vehicle.weight), float(vehicle.buoyancy)
-        self.r_g = np.asarray(vehicle.r_g, float).copy()
-        self.r_b = np.asarray(vehicle.r_b, float).copy()
-        self.z = np.zeros(18)
-        self.z[:6] = np.asarray(params.get("initial_eta", np.zeros(6)), float)
-        self.z[6:12] = np.asarray(params.get("initial_nu", np.zeros(6)), float)
-        self.y = np.zeros(6)
-        self.hy = np.zeros(6, dtype=np.bool_)
-        self.vm = np.zeros(6)
-        self.hv = np.zeros(6, dtype=np.bool_)
-        self.att = np.zeros(3)  # latest AHRS attitude (for lever arms)
-        self.t = None
+        z0 = np.zeros(18)
+        z0[:6] = np.asarray(params.get("initial_eta", np.zeros(6)), float)
+        z0[6:12] = np.asarray(params.get("initial_nu", np.zeros(6)), float)
+        self.floats = passive_floats(self, vehicle, z0)
+        # the observer alone on the loop's layout: the sensors' spec rows, its floats, integers
+        ns = len(self.sensors)
+        reg = Regions()
+        fsp, fobs = reg.add("sp", ns * SP_SIZE), reg.add("obs", PS_SIZE)
+        self.nf = np.zeros(reg.size)
+        self.ni = np.zeros(H_SIZE + PI_SIZE, dtype=np.int64)
+        for i, sen in enumerate(self.sensors):
+            self.nf[fsp + i * SP_SIZE : fsp + (i + 1) * SP_SIZE] = spec_row(sen)
+        self.nf[fobs : fobs + PS_SIZE] = self.floats
+        self.ni[H_NS], self.ni[H_FSP], self.ni[H_FOBS], self.ni[H_IOBS] = ns, fsp, fobs, H_SIZE
+        self.ni[H_HAS_DEPTH] = has_depth(self.sensors)
+        self._val = np.zeros(MV)
+        self._vld = np.zeros(MV, dtype=np.int64)
         return self
 
-    def _args(self, tau):
-        return (
-            tau, self.y, self.hy, self.vm, self.hv, self.M_inv, self.Dl, self.K2, self.K4,
-            self.K3, self.Kv, self.Tb, self.W, self.B, self.r_g, self.r_b,
-        )  # fmt: skip
-
-    def _step(self, dt, tau):
-        passive_step(self.z, dt, *self._args(tau))
+    @property
+    def z(self) -> np.ndarray:
+        """The state [η̂, ν̂, b̂] (18; a view: writing it sets the state)."""
+        o = int(self.ni[H_FOBS]) + PS_Z
+        return self.nf[o : o + 18]
 
     def predict(self, t, tau=None):
-        tau = np.zeros(6) if tau is None else np.asarray(tau, float)
-        if self.t is None:
-            self.t = float(t)
-            return
-        T = float(t) - self.t
-        if T <= 0:
-            return
-        n = max(1, int(math.ceil(T / self.max_step - 1e-9)))
-        for _ in range(n):
-            self._step(T / n, tau)
-        self.t = float(t)
+        tau = np.zeros(6) if tau is None else np.ascontiguousarray(tau, dtype=float)
+        _passive_predict(float(t), tau, self.nf, self.ni)
 
     def update(self, sensor_index, measurement):
         tv, value, valid = measurement
-        s = self.sensors[sensor_index]
         value = np.asarray(value, float)
         valid = np.asarray(valid, bool)
-        R = rot_zyx(*(self.att if self.hy[3:].all() else self.z[3:6]))
-        if s.kind in ("usbl", "gps", "depth"):
-            if not valid[0]:
-                return -1
-            off = R @ s.position
-            if s.kind == "usbl":
-                for i in range(3):
-                    if (
-                        s.kind == "usbl"
-                        and not any(o.kind == "depth" for o in self.sensors)
-                        or i < 2
-                    ):
-                        self.y[i] = value[i] - off[i]
-                        self.hy[i] = True
-            elif s.kind == "gps":
-                self.y[:2] = value[:2] - off[:2]
-                self.hy[:2] = True
-            else:
-                self.y[2] = value[0] - off[2]
-                self.hy[2] = True
-            return 1
-        if s.kind == "ahrs":
-            if not valid[0]:
-                return -1
-            Rb = rot_zyx(*value[:3]) @ s.R_m.T
-            th = np.array(euler_from_rotation(Rb))
-            # continuous heading against the estimate
-            th[2] = self.z[5] + float(_wrap(th[2] - self.z[5]))
-            self.y[3:] = th
-            self.hy[3:] = True
-            self.att = th
-            return 1
-        if s.kind == "dvl":
-            if not valid[0]:
-                self.hv[:3] = False
-                return -1
-            w = self.vm[3:] if self.hv[3:].all() else self.z[9:12]
-            self.vm[:3] = s.R_m @ value[:3] - np.cross(w, s.position)
-            self.hv[:3] = True
-            return 1
-        if s.kind == "imu":
-            if not valid[3]:
-                return -1
-            self.vm[3:] = s.R_m @ value[3:6]
-            self.hv[3:] = True
-            return 1
-        return -1
+        self._val[:] = 0.0
+        self._vld[:] = 0
+        self._val[: value.size] = np.where(valid, value, 0.0)
+        self._vld[: valid.size] = valid
+        _passive_update(sensor_index, self._val, self._vld, self.nf, self.ni)
 
     def estimate(self):
-        eta = self.z[:6].copy()
-        return eta, self.z[6:12].copy(), np.full(12, np.nan)
-
-
-class PassiveReference(Passive):
-    """The passive observer in plain NumPy (the reference the kernel is held equal to)."""
-
-    python = True
-
-    def _rhs(self, z, tau):
-        eta, nu, b = z[:6], z[6:12], z[12:]
-        J = np.zeros((6, 6))
-        J[:3, :3] = rot_zyx(*eta[3:6])
-        ph, th = eta[3], eta[4]
-        J[3:, 3:] = [
-            [1, np.sin(ph) * np.tan(th), np.cos(ph) * np.tan(th)],
-            [0, np.cos(ph), -np.sin(ph)],
-            [0, np.sin(ph) / np.cos(th), np.cos(ph) / np.cos(th)],
-        ]
-        yt = np.where(self.hy, self.y - eta, 0.0)
-        yt[3:] = np.where(self.hy[3:], (yt[3:] + np.pi) % (2 * np.pi) - np.pi, 0.0)
-        zeta = np.linalg.solve(J, yt)
-        R = J[:3, :3]
-        fg = R.T @ np.array([0, 0, self.W])
-        fb = -R.T @ np.array([0, 0, self.B])
-        g = -np.concatenate([fg + fb, np.cross(self.r_g, fg) + np.cross(self.r_b, fb)])
-        vt = np.where(self.hv, self.vm - nu, 0.0)
-        force = -self.Dl * nu - g + tau + J.T @ b + self.K4 @ zeta + self.Kv @ vt
-        return np.concatenate(
-            [
-                J @ nu + J @ self.K2 @ zeta,
-                self.M_inv @ force,
-                -b / self.Tb + np.linalg.solve(J.T, self.K3 @ zeta),
-            ]
-        )
-
-    def _step(self, dt, tau):
         z = self.z
-        k1 = self._rhs(z, tau)
-        k2 = self._rhs(z + 0.5 * dt * k1, tau)
-        k3 = self._rhs(z + 0.5 * dt * k2, tau)
-        k4 = self._rhs(z + dt * k3, tau)
-        self.z = z + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        return z[:6].copy(), z[6:12].copy(), np.full(12, np.nan)
 
 
-OBSERVERS = {
-    "ekf": (EKF, EKFReference),
-    "passive": (Passive, PassiveReference),
-    "truth": (TruthObserver, TruthObserver),
-}
+def has_depth(sensors) -> int:
+    """1 when a depth sensor is present (the passive observer then takes z from it, not the USBL)."""
+    return int(any(s.kind == "depth" for s in sensors))
+
+
+def passive_floats(pas, vehicle, z0) -> np.ndarray:
+    """The passive observer's float block (``loopkernels.PS_*``) from its gains and the nominal
+    vehicle: state z0, no time yet (NaN: the first predict only sets it), M⁻¹, D_l, K₂, K₄, K₃,
+    K_v, T_b, W, B, r_g, r_b, the RK4 sub-step."""
+    z = np.zeros(PS_SIZE)
+    z[PS_Z : PS_Z + 18] = z0
+    z[PS_T] = np.nan
+    for off, arr in (
+        (PS_MINV, pas.M_inv), (PS_DL, vehicle.D_l), (PS_K2, pas.K2), (PS_K4, pas.K4),
+        (PS_K3, pas.K3), (PS_KV, pas.Kv), (PS_RG, vehicle.r_g), (PS_RB, vehicle.r_b),
+    ):  # fmt: skip
+        a = np.ravel(np.asarray(arr, float))
+        z[off : off + a.size] = a
+    z[PS_TB] = pas.Tb
+    z[PS_W] = float(vehicle.weight)
+    z[PS_B] = float(vehicle.buoyancy)
+    z[PS_MAXSTEP] = pas.max_step
+    return z
+
+
+#: name → the compiled observer (``engine="numba"``); ``engine="python"`` takes the independent
+#: NumPy oracle of the same name from ``reference`` (tests only)
+OBSERVERS = {"ekf": EKF, "passive": Passive, "truth": TruthObserver}
 
 
 def make_observer(name: str, engine: str = "numba") -> Observer:
@@ -971,7 +647,11 @@ def make_observer(name: str, engine: str = "numba") -> Observer:
         raise ValueError(
             f"navigation.observer: unknown observer {name!r} (one of {', '.join(OBSERVERS)})"
         )
-    return OBSERVERS[name][0 if engine == "numba" else 1]()
+    if engine == "numba" or name == "truth":
+        return OBSERVERS[name]()
+    from uvdp_mj.navigation import reference
+
+    return {"ekf": reference.EKFReference, "passive": reference.PassiveReference}[name]()
 
 
 # ==================================================================================================
@@ -1039,10 +719,8 @@ def run_observer(
     def _row(ev):
         return int(measurements[ev[1]].extra["truth_index"][ev[2]])
 
-    # the innovation columns of every table (loopstate.innovation_columns' layout), filled as the
-    # EKF processes each sample
-    from uvdp_mj.navigation.loopstate import innovation_columns
-
+    # the innovation columns of every table (kinds.innovation_columns' layout), filled as the EKF
+    # processes each sample
     innovations = [innovation_columns(s.kind, len(m.t_valid), np.zeros((0, 1)))
                    for s, m in zip(sensors, measurements, strict=True)]  # fmt: skip
     by_row = sorted(events, key=_row) if causal else []

@@ -68,7 +68,9 @@ Kinds (value columns; the ``valid`` mask has the same shape):
 Generation is split in two, so the closed loop can evaluate the deterministic part in its kernel and
 draw the random part in windows: ``draw_errors`` (the stochastic part, independent of the motion:
 unit normals, bias path, dropout chain, outliers; one seeded ``numpy.random.Generator``) and
-``measure`` (the physics at the sample instants). ``generate`` does both for a recorded trajectory.
+``measure`` (the physics at the sample instants: the loop's kernel ``loopkernels.measure_one``).
+``generate`` does both for a recorded trajectory. The kinds' own keys and models are their
+``kinds.SensorKind`` records.
 """
 
 from __future__ import annotations
@@ -78,273 +80,62 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from uvdp_mj.core.errors import UvdpInputError
+from uvdp_mj.navigation.kinds import (  # noqa: F401 (re-exported: the spec classes)
+    KIND,
+    KIND_CODE,
+    KINDS,
+    AHRSSpec,
+    DepthSpec,
+    DVLSpec,
+    GPSSpec,
+    IMUSpec,
+    USBLSpec,
+)
+from uvdp_mj.navigation.spec import (  # noqa: F401 (re-exported)
+    BIAS_MODELS,
+    ER_BIAS,
+    ER_DROP,
+    ER_NORMAL,
+    ER_OUTLIER,
+    ER_OUTVEC,
+    ER_SIZE,
+    JANUS_AZIMUTHS,
+    MAX_OUTAGES,
+    OUTAGE_EPS,
+    SP_KIND,
+    SP_LAT,
+    SP_NOISE,
+    SP_NOUT,
+    SP_OUT,
+    SP_POS,
+    SP_RM,
+    SP_SIZE,
+    Bias,
+    G,
+    Seabed,
+    SensorSpec,
+    _err,
+    _number,
+    _vector,
+    euler_zyx,
+    janus_directions,
+    rot_zyx,
+)
 
-G = 9.81  # m/s² (the MJCF's gravity, DESIGN.md §1)
-#: the most ``outages`` windows a sensor may have (fixed columns of its ``spec_row``)
-MAX_OUTAGES = 8
-#: a sample at t is inside [t0, t1) when t0 − ε ≤ t < t1 − ε: the physics grid's k·h carries
-#: round-off (e.g. 30000 · 0.001 = 30.000000000000004), so a window edge on a sample instant is
-#: decided by the nominal time
-OUTAGE_EPS = 1e-9
-KINDS = ("dvl", "usbl", "depth", "ahrs", "imu", "gps")
-BIAS_MODELS = ("none", "random_walk", "gauss_markov")
-#: Janus beam azimuths (rad) in the sensor frame
-JANUS_AZIMUTHS = tuple(math.radians(a) for a in (45.0, 135.0, 225.0, 315.0))
-
-
-def rot_zyx(phi, theta, psi) -> np.ndarray:
-    """R = R_z(ψ)R_y(θ)R_x(φ) (Fossen 2021 eq. 2.31), vectorised: arrays of angles → (..., 3, 3)."""
-    phi, theta, psi = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (phi, theta, psi)))
-    cf, sf, ct, st, cp, sp = (
-        np.cos(phi),
-        np.sin(phi),
-        np.cos(theta),
-        np.sin(theta),
-        np.cos(psi),
-        np.sin(psi),
-    )
-    R = np.empty(phi.shape + (3, 3))
-    R[..., 0, 0] = cp * ct
-    R[..., 0, 1] = -sp * cf + cp * st * sf
-    R[..., 0, 2] = sp * sf + cp * cf * st
-    R[..., 1, 0] = sp * ct
-    R[..., 1, 1] = cp * cf + sf * st * sp
-    R[..., 1, 2] = -cp * sf + st * sp * cf
-    R[..., 2, 0] = -st
-    R[..., 2, 1] = ct * sf
-    R[..., 2, 2] = ct * cf
-    return R
-
-
-def euler_zyx(R: np.ndarray) -> np.ndarray:
-    """ZYX Euler angles (..., 3) of rotation matrices (..., 3, 3) (Fossen 2021 eq. 2.68)."""
-    phi = np.arctan2(R[..., 2, 1], R[..., 2, 2])
-    theta = np.arcsin(np.clip(-R[..., 2, 0], -1.0, 1.0))
-    psi = np.arctan2(R[..., 1, 0], R[..., 0, 0])
-    return np.stack([phi, theta, psi], axis=-1)
-
-
-def janus_directions(beam_angle: float) -> np.ndarray:
-    """(4, 3) unit beam directions (sensor frame, z down) for a beam angle (rad) from the z axis."""
-    sa, ca = math.sin(beam_angle), math.cos(beam_angle)
-    return np.array([[sa * math.cos(a), sa * math.sin(a), ca] for a in JANUS_AZIMUTHS])
-
-
-# ==================================================================================================
-# Configuration
-# ==================================================================================================
-@dataclass(frozen=True)
-class Seabed:
-    """``[plant.seabed]``: depth (m, NED z of the bottom under the world origin, > 0) and slope
-    (deg, [along north, along east]): z_b(x, y) = depth + x tan(slope_n) + y tan(slope_e)."""
-
-    depth: float
-    slope: tuple[float, float] = (0.0, 0.0)
-
-    def gradient(self) -> tuple[float, float]:
-        return (math.tan(math.radians(self.slope[0])), math.tan(math.radians(self.slope[1])))
-
-    def z_at(self, x, y):
-        gx, gy = self.gradient()
-        return self.depth + np.asarray(x) * gx + np.asarray(y) * gy
-
-
-@dataclass(frozen=True)
-class Bias:
-    """constant (per value axis, SI) + a process: ``model`` none | random_walk (sigma: unit/√s) |
-    gauss_markov (sigma: stationary 1σ, unit; tau: time constant, s)."""
-
-    constant: np.ndarray
-    model: str = "none"
-    sigma: np.ndarray | None = None
-    tau: float = math.inf
-
-
-@dataclass(frozen=True)
-class SensorSpec:
-    """Common fields of every sensor (SI, radians). Subclasses add the kind's own keys.
-
-    kind; name; rate (Hz); latency (s, processing); noise (kind-specific, SI); bias (Bias);
-    dropout_probability (stationary loss probability per sample), dropout_burst (mean burst length,
-    samples); outlier_probability, outlier_magnitude (SI); position (m, body); orientation (rad,
-    ZYX of the sensor frame in the body frame); outages ((t_start, t_end) windows, s).
-    """
-
-    kind: str
-    name: str
-    rate: float
-    latency: float
-    noise: np.ndarray
-    bias: Bias
-    dropout_probability: float = 0.0
-    dropout_burst: float = 1.0
-    outlier_probability: float = 0.0
-    outlier_magnitude: float = 0.0
-    position: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    orientation: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    outages: tuple[tuple[float, float], ...] = ()  # (t_start, t_end) s, increasing, disjoint
-
-    #: value columns and the columns the bias / outliers act on
-    DIM = 0
-    BIAS_DIM = 0
-    CHANNELS = 1  # independent dropout chains
-    NOISE_LEN = 1  # entries of the ``noise`` key
-
-    @property
-    def R_m(self) -> np.ndarray:
-        """Mounting rotation, sensor → body."""
-        return rot_zyx(*self.orientation)
-
-    @property
-    def period(self) -> float:
-        return 1.0 / self.rate
-
-    def in_outage(self, t) -> np.ndarray:
-        """bool per sample instant t (s): inside one of the ``outages`` windows."""
-        t = np.asarray(t, dtype=float)
-        out = np.zeros(t.shape, dtype=bool)
-        for t0, t1 in self.outages:
-            out |= (t >= t0 - OUTAGE_EPS) & (t < t1 - OUTAGE_EPS)
-        return out
-
-
-@dataclass(frozen=True)
-class USBLSpec(SensorSpec):
-    """USBL: noise = fraction of slant range (1σ per axis); transceiver (m, world NED);
-    sound_speed (m/s)."""
-
-    transceiver: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    sound_speed: float = 1500.0
-    DIM = 3
-    BIAS_DIM = 3
-
-
-@dataclass(frozen=True)
-class DVLSpec(SensorSpec):
-    """DVL: noise = [fraction of speed, constant m/s] per beam; max_range, min_range (m, slant);
-    beam_angle (rad, from the sensor's z axis)."""
-
-    max_range: float = 100.0
-    min_range: float = 0.3
-    beam_angle: float = math.radians(30.0)
-    DIM = 8
-    BIAS_DIM = 3
-    CHANNELS = 4
-    NOISE_LEN = 2
-
-
-@dataclass(frozen=True)
-class DepthSpec(SensorSpec):
-    """Depth (pressure): noise (m)."""
-
-    DIM = 1
-    BIAS_DIM = 1
-
-
-@dataclass(frozen=True)
-class AHRSSpec(SensorSpec):
-    """AHRS: noise [roll, pitch, heading] (rad inside; deg in the file)."""
-
-    DIM = 3
-    BIAS_DIM = 3
-    NOISE_LEN = 3
-
-
-@dataclass(frozen=True)
-class IMUSpec(SensorSpec):
-    """IMU: noise [specific force m/s², angular rate rad/s (deg/s in the file)]; bias (6)."""
-
-    DIM = 6
-    BIAS_DIM = 6
-    NOISE_LEN = 2
-
-
-@dataclass(frozen=True)
-class GPSSpec(SensorSpec):
-    """GPS: noise (m, per horizontal axis); valid while the antenna's z ≤ surface_depth (m)."""
-
-    surface_depth: float = 0.5
-    DIM = 2
-    BIAS_DIM = 2
-
-
-SPEC_CLASSES = {
-    "usbl": USBLSpec,
-    "dvl": DVLSpec,
-    "depth": DepthSpec,
-    "ahrs": AHRSSpec,
-    "imu": IMUSpec,
-    "gps": GPSSpec,
-}
+SPEC_CLASSES = {k.name: k.spec for k in KIND.values()}
 #: per kind: extra keys accepted (besides the common ones)
-_KIND_KEYS = {
-    "usbl": {"transceiver", "sound_speed"},
-    "dvl": {"max_range", "min_range", "beam_angle"},
-    "depth": set(),
-    "ahrs": set(),
-    "imu": set(),
-    "gps": {"surface_depth"},
-}
+_KIND_KEYS = {k.name: set(k.keys) for k in KIND.values()}
 _COMMON_KEYS = {
     "kind", "name", "rate", "latency", "noise", "bias", "dropout", "outliers", "outages",
     "position", "orientation",
 }  # fmt: skip
 #: default noise per kind (file units)
-_DEFAULT_NOISE = {
-    "usbl": [0.005],
-    "dvl": [0.002, 0.002],
-    "depth": [0.01],
-    "ahrs": [0.1, 0.1, 0.5],
-    "imu": [0.01, 0.01],
-    "gps": [1.0],
-}
-
-
-def _err(key: str, msg: str):
-    return UvdpInputError(f"{key}: {msg}")
-
-
-def _number(d, key, path, default, lo=None, lo_open=False, hi=None):
-    v = d.get(key, default)
-    if isinstance(v, bool) or not isinstance(v, int | float):
-        raise _err(f"{path}.{key}", f"must be a number, got {v!r}")
-    v = float(v)
-    if not math.isfinite(v):
-        raise _err(f"{path}.{key}", f"must be finite, got {v}")
-    if lo is not None and (v <= lo if lo_open else v < lo):
-        raise _err(f"{path}.{key}", f"must be {'>' if lo_open else '>='} {lo:g}, got {v:g}")
-    if hi is not None and v > hi:
-        raise _err(f"{path}.{key}", f"must be <= {hi:g}, got {v:g}")
-    return v
-
-
-def _vector(v, n, key, nonneg=False):
-    if isinstance(v, int | float) and not isinstance(v, bool):
-        v = [v] * n
-    if not isinstance(v, list | tuple | np.ndarray) or len(v) not in (1, n):
-        raise _err(key, f"must be a number or a list of {n} numbers, got {v!r}")
-    try:
-        a = np.array(v, dtype=float)
-    except (TypeError, ValueError):
-        raise _err(key, f"must be numbers, got {v!r}") from None
-    if a.size == 1:
-        a = np.full(n, a[0])
-    if not np.all(np.isfinite(a)):
-        raise _err(key, f"must be finite, got {v!r}")
-    if nonneg and np.any(a < 0):
-        raise _err(key, f"must be >= 0, got {v!r}")
-    return a
+_DEFAULT_NOISE = {k.name: list(k.noise_default) for k in KIND.values()}
 
 
 def _angle_scale(kind: str, n: int) -> np.ndarray:
     """Factor file units → SI for the value/bias axes (deg → rad on angles and rates)."""
-    s = np.ones(n)
-    if kind == "ahrs":
-        s[:] = math.pi / 180.0
-    elif kind == "imu":
-        s[3:] = math.pi / 180.0
-    return s
+    return np.where(np.asarray(KIND[kind].bias_angles[:n], bool), math.pi / 180.0, 1.0)
 
 
 def parse_sensor(
@@ -382,10 +173,7 @@ def parse_sensor(
     if duration is not None and latency >= duration:
         raise _err(f"{p}.latency", f"{latency:g} s is not shorter than the run ({duration:g} s)")
     noise = _vector(d.get("noise", _DEFAULT_NOISE[kind]), cls.NOISE_LEN, f"{p}.noise", nonneg=True)
-    if kind == "ahrs":
-        noise = np.radians(noise)
-    elif kind == "imu":
-        noise = np.array([noise[0], math.radians(noise[1])])
+    noise = np.where(np.asarray(KIND[kind].noise_angles), np.radians(noise), noise)
     # bias
     b = d.get("bias", {})
     bp = f"{p}.bias"
@@ -436,20 +224,7 @@ def parse_sensor(
         dropout_probability=dp, dropout_burst=burst, outlier_probability=op,
         outlier_magnitude=om, position=position, orientation=orientation, outages=outages,
     )  # fmt: skip
-    if kind == "usbl":
-        kw["transceiver"] = _vector(d.get("transceiver", [0.0, 0.0, 0.0]), 3, f"{p}.transceiver")
-        kw["sound_speed"] = _number(d, "sound_speed", p, 1500.0, lo=0.0, lo_open=True)
-    elif kind == "dvl":
-        if seabed is None:
-            raise _err(f"{p}.kind", "a dvl needs a seabed ([plant.seabed] depth)")
-        kw["max_range"] = _number(d, "max_range", p, 100.0, lo=0.0, lo_open=True)
-        kw["min_range"] = _number(d, "min_range", p, 0.3, lo=0.0)
-        if kw["min_range"] >= kw["max_range"]:
-            raise _err(f"{p}.min_range", "must be < max_range")
-        ba = _number(d, "beam_angle", p, 30.0, lo=0.0, lo_open=True, hi=80.0)
-        kw["beam_angle"] = math.radians(ba)
-    elif kind == "gps":
-        kw["surface_depth"] = _number(d, "surface_depth", p, 0.5, lo=0.0)
+    kw.update(KIND[kind].parse(d, p, seabed))
     return cls(**kw)
 
 
@@ -584,8 +359,7 @@ def dropout_chain(p: float, burst: float, n: int, channels: int, rng) -> np.ndar
 
 def draw_errors(spec: SensorSpec, n: int, rng: np.random.Generator) -> Errors:
     """The random part of n samples, in a fixed order of draws (normals, bias, dropout, outliers)."""
-    k = {"usbl": 3, "dvl": 4, "depth": 1, "ahrs": 3, "imu": 6, "gps": 2}[spec.kind]
-    normals = rng.standard_normal((n, k))
+    normals = rng.standard_normal((n, KIND[spec.kind].normals))
     bias = bias_path(spec.bias, n, spec.period, rng)
     dropped = dropout_chain(spec.dropout_probability, spec.dropout_burst, n, spec.CHANNELS, rng)
     m = spec.BIAS_DIM
@@ -606,10 +380,6 @@ def sample_indices(spec: SensorSpec, truth_t: np.ndarray) -> np.ndarray:
     return np.unique(np.clip(idx, 0, len(truth_t) - 1))
 
 
-def _cross(a, b):
-    return np.cross(a, b)
-
-
 def measure(
     spec: SensorSpec,
     t: np.ndarray,
@@ -619,92 +389,29 @@ def measure(
     err: Errors,
     seabed: Seabed | None = None,
 ) -> Measurements:
-    """The physics of one sensor at its n sample instants (rows of t, η, ν, ν̇) with errors ``err``."""
-    n = len(t)
-    R = rot_zyx(eta[:, 3], eta[:, 4], eta[:, 5])  # (n,3,3) body → NED
-    Rm = spec.R_m
-    r = spec.position
-    v_b = nu[:, :3]
-    w_b = nu[:, 3:]
-    # NED position of the sensor
-    p_s = eta[:, :3] + np.einsum("nij,j->ni", R, r)
+    """The physics of one sensor at its n sample instants (rows of t, η, ν, ν̇) with errors ``err``:
+    the loop's own kernel (``loopkernels.measure_rows``: ``measure_one`` per row), so an offline
+    table and the closed loop's measure alike; ``reference.measure`` is the vectorised NumPy
+    oracle it is tested against (tests/test_nav_loop.py)."""
+    from uvdp_mj.navigation.loopkernels import MV, measure_rows  # numba: only when measuring
+
+    if spec.kind == "dvl" and seabed is None:
+        raise ValueError(f"{spec.name}: a dvl needs a seabed")
+    n, d = len(t), spec.DIM
+    val, vld, ta = np.zeros((n, MV)), np.zeros((n, MV)), np.zeros(n)
+    f64 = lambda a: np.ascontiguousarray(a, dtype=float)  # noqa: E731
+    measure_rows(
+        spec_row(spec), error_rows(spec, err), seabed_row(seabed), f64(t), f64(eta), f64(nu),
+        f64(nu_dot), val, vld, ta,
+    )  # fmt: skip
+    valid = vld[:, :d] != 0.0
     extra: dict = {"outlier": err.outlier.copy(), "dropout": err.dropped.copy(), "bias": err.bias}
-    # an outage loses the sample like a dropout of every channel (no random draw)
-    outage = spec.in_outage(t)
-    lost = err.dropped | outage[:, None]
-    extra["outage"] = outage
-    t_avail = t + spec.latency
-    if spec.kind == "usbl":
-        rel = p_s - spec.transceiver
-        rng_ = np.linalg.norm(rel, axis=1)
-        value = p_s + spec.noise[0] * rng_[:, None] * err.normals + err.bias + err.outlier_vec
-        valid = np.repeat(~lost[:, :1], 3, axis=1)
-        t_avail = t + 2.0 * rng_ / spec.sound_speed + spec.latency
-        extra["slant_range"] = rng_
-    elif spec.kind == "depth":
-        value = p_s[:, 2:3] + spec.noise[0] * err.normals + err.bias + err.outlier_vec
-        valid = ~lost[:, :1]
-    elif spec.kind == "gps":
-        value = p_s[:, :2] + spec.noise[0] * err.normals + err.bias + err.outlier_vec
-        ok = (p_s[:, 2] <= spec.surface_depth) & ~lost[:, 0]
-        valid = np.repeat(ok[:, None], 2, axis=1)
-    elif spec.kind == "ahrs":
-        Rs = R @ Rm
-        ang = euler_zyx(Rs) + spec.noise * err.normals + err.bias + err.outlier_vec
-        ang = ang - 2.0 * np.pi * np.ceil((ang - np.pi) / (2.0 * np.pi))  # wrap to (−π, π]
-        value = ang
-        valid = np.repeat(~lost[:, :1], 3, axis=1)
-    elif spec.kind == "imu":
-        a_b = nu_dot[:, :3] + _cross(w_b, v_b)  # body-frame components of the origin's acceleration
-        wd = nu_dot[:, 3:]
-        a_b = (
-            a_b
-            + _cross(wd, np.broadcast_to(r, wd.shape))
-            + _cross(w_b, _cross(w_b, np.broadcast_to(r, w_b.shape)))
-        )
-        g_b = np.einsum("nji,j->ni", R, np.array([0.0, 0.0, G]))  # Rᵀ g
-        f = (a_b - g_b) @ Rm  # R_mᵀ (·) as row vectors
-        w = w_b @ Rm
-        value = np.hstack([f, w])
-        value = value + np.repeat(spec.noise, 3) * err.normals + err.bias + err.outlier_vec
-        valid = np.repeat(~lost[:, :1], 6, axis=1)
-    elif spec.kind == "dvl":
-        assert seabed is not None
-        v_s = (v_b + _cross(w_b, np.broadcast_to(r, w_b.shape))) @ Rm  # sensor frame
-        D = janus_directions(spec.beam_angle)  # (4,3) sensor frame
-        dirs_ned = np.einsum("nij,jk,bk->nbi", R, Rm, D)  # (n,4,3)
-        gx, gy = seabed.gradient()
-        zb = seabed.z_at(p_s[:, 0], p_s[:, 1])
-        # ray p + s d meets z = depth + gx x + gy y  ⇒  s = (z_b(p) − p_z) / (d_z − gx d_x − gy d_y)
-        den = dirs_ned[:, :, 2] - gx * dirs_ned[:, :, 0] - gy * dirs_ned[:, :, 1]
-        num = (zb - p_s[:, 2])[:, None]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            srange = np.where(den > 1e-12, num / den, np.inf)
-        geom = (srange >= spec.min_range) & (srange <= spec.max_range) & (num > 0)
-        lock = geom & ~lost
-        speed = np.linalg.norm(v_s, axis=1)
-        sig_b = spec.noise[0] * speed + spec.noise[1]
-        b = v_s @ D.T + sig_b[:, None] * err.normals  # (n,4) beam velocities
-        vel = np.full((n, 3), np.nan)
-        nlock = lock.sum(axis=1)
-        for j in np.nonzero(nlock >= 3)[0]:
-            A = D[lock[j]]
-            vel[j] = np.linalg.lstsq(A, b[j, lock[j]], rcond=None)[0]
-        vel = vel + err.bias + err.outlier_vec
-        alt = np.full(n, np.nan)
-        vert = np.where(lock, srange * dirs_ned[:, :, 2], 0.0)
-        has = nlock >= 1
-        alt[has] = vert[has].sum(axis=1) / nlock[has]
-        rr = np.where(lock, srange, np.nan)
-        value = np.hstack([vel, alt[:, None], rr])
-        valid = np.hstack([np.repeat((nlock >= 3)[:, None], 3, axis=1), has[:, None], lock])
-        extra["lock"] = lock
-        extra["slant_range_true"] = srange
-        extra["beam_sigma"] = sig_b
-    else:  # pragma: no cover - parse_sensor rejects it
-        raise ValueError(spec.kind)
-    value = np.where(valid, value, np.nan)
-    return Measurements(spec.name, spec.kind, t.copy(), t_avail, value, valid, extra)
+    extra["outage"] = spec.in_outage(t)  # an outage loses the sample like a dropout of all
+    if spec.kind == "dvl":
+        extra["lock"] = valid[:, 4:8].copy()
+    return Measurements(
+        spec.name, spec.kind, np.array(t, float), ta, val[:, :d].copy(), valid, extra
+    )
 
 
 def generate(
@@ -732,17 +439,7 @@ def generate(
 # ==================================================================================================
 # Streamed errors (the closed loop's windows) and the flat rows the compiled loop reads
 # ==================================================================================================
-#: error row columns (ER_*): unit normals (≤ 6), bias (≤ 6, SI), dropped channels (≤ 4, 0/1),
-#: outlier flag (0/1), outlier vector (≤ 6, SI)
-ER_NORMAL, ER_BIAS, ER_DROP, ER_OUTLIER, ER_OUTVEC, ER_SIZE = 0, 6, 12, 16, 17, 24
-#: spec row columns (SP_*): kind code, position (3), R_m (9, row-major), noise (3, SI), latency,
-#: transceiver (3), sound speed, min_range, max_range, surface_depth, Janus directions (4 × 3),
-SP_KIND, SP_POS, SP_RM, SP_NOISE, SP_LAT, SP_TX, SP_C = 0, 1, 4, 13, 16, 17, 20
-#: outage windows: their count, then (t_start, t_end) pairs (MAX_OUTAGES of them)
-SP_MINR, SP_MAXR, SP_SURF, SP_D, SP_NOUT, SP_OUT = 21, 22, 23, 24, 36, 37
-SP_SIZE = SP_OUT + 2 * MAX_OUTAGES
-_NORMALS = {"usbl": 3, "dvl": 4, "depth": 1, "ahrs": 3, "imu": 6, "gps": 2}
-KIND_CODES = {"usbl": 0, "dvl": 1, "depth": 2, "ahrs": 3, "imu": 4, "gps": 5}  # = kernels.KIND_CODE
+KIND_CODES = KIND_CODE  # the name of earlier rounds
 
 
 class ErrorStream:
@@ -766,7 +463,7 @@ class ErrorStream:
     def draw(self, n: int) -> Errors:
         s = self.spec
         m = s.BIAS_DIM
-        normals = self.g_noise.standard_normal((n, _NORMALS[s.kind]))
+        normals = self.g_noise.standard_normal((n, KIND[s.kind].normals))
         b = s.bias
         bias = np.tile(b.constant, (n, 1))
         if b.model != "none" and n > 0:
@@ -834,15 +531,7 @@ def spec_row(spec: SensorSpec) -> np.ndarray:
     r[SP_RM : SP_RM + 9] = spec.R_m.ravel()
     r[SP_NOISE : SP_NOISE + spec.noise.size] = spec.noise
     r[SP_LAT] = spec.latency
-    if spec.kind == "usbl":
-        r[SP_TX : SP_TX + 3] = spec.transceiver
-        r[SP_C] = spec.sound_speed
-    if spec.kind == "dvl":
-        r[SP_MINR] = spec.min_range
-        r[SP_MAXR] = spec.max_range
-        r[SP_D : SP_D + 12] = janus_directions(spec.beam_angle).ravel()
-    if spec.kind == "gps":
-        r[SP_SURF] = spec.surface_depth
+    KIND[spec.kind].fill_row(spec, r)
     r[SP_NOUT] = len(spec.outages)
     for i, (t0, t1) in enumerate(spec.outages):
         r[SP_OUT + 2 * i] = t0
