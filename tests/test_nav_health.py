@@ -50,7 +50,7 @@ def test_full_rate_estimate_health_equals_the_recorded_steps(tank):
 def test_recorded_nees_equals_an_offline_replay_of_the_run(tank):
     """The NEES the loop records (and accumulates) at a control step is δxᵀ P₉⁻¹ δx of the truth
     against the filter: recomputed here from the run's own measurement tables replayed through the
-    NumPy EKF (observers.EKFReference: rotation matrices, dense F P Fᵀ) in the loop's order, with
+    NumPy EKF (reference.EKFReference: rotation matrices, dense F P Fᵀ) in the loop's order, with
     δx and P₉ from its ``error_state`` at the recorded η, ν and a dense solve — not from the
     loop's cached value. First 10 s (1000 control steps)."""
     from uvdp_mj.config.scenario import navigation_specs

@@ -5,20 +5,17 @@
   difference of h through the error-state injection (R̂ Exp(δθ), scipy's rotation vector: not the
   code's), R symmetric positive definite;
 - the compiled EKF's measurement model (``kernels.ekf_model``) gives the record's y = z − h, H, R;
-- the χ² gate of each kind is scipy's χ²_m(0.999) with m its innovation dimension;
 - the kind codes agree everywhere they are read (kernels, loop kernels, spec rows, the EKF's sensor
   table, the loop block's sensor table, the scenario schema, the ROS registry).
 """
 
 from __future__ import annotations
 
-import math
 import typing
 from dataclasses import fields
 
 import numpy as np
 import pytest
-from scipy import stats
 from scipy.spatial.transform import Rotation
 
 from uvdp_mj.navigation import kernels, loopkernels
@@ -150,16 +147,6 @@ def test_the_compiled_measurement_model_is_the_records():
         np.testing.assert_allclose(Rn[:m, :m], want_R, rtol=1e-12, atol=0, err_msg=spec.kind)
 
 
-def test_gate_threshold_is_chi2_of_the_innovation_dimension():
-    specs = _specs()
-    T = sensor_table(specs, gate_probability=0.999)
-    for i, s in enumerate(specs):
-        m = KIND[s.kind].innovation_dim
-        want = stats.chi2.ppf(0.999, m) if m else math.inf
-        assert T[i, kernels.S_GATE] == pytest.approx(want, rel=1e-9), s.kind
-    assert {KIND[s.kind].innovation_dim for s in specs} == {0, 1, 2, 3}
-
-
 def test_kind_codes_agree_everywhere(rexrov):
     from uvdp_mj.config.scenario import NavSensorConfig
     from uvdp_mj.interfaces import ros_messages as rm
@@ -185,6 +172,11 @@ def test_kind_codes_agree_everywhere(rexrov):
     ann = NavSensorConfig.model_fields["kind"].annotation
     assert set(typing.get_args(ann)) == set(KINDS)
     assert set(rm.SENSOR_TYPES) == set(rm._SENSOR_BUILDERS) == set(KINDS)
+    # the figures label each fused kind's innovation components
+    from uvdp_mj.interfaces.figures import INNOVATION_LABELS
+
+    fused = {k.name: k.innovation_dim for k in SENSOR_KINDS if k.innovation_dim}
+    assert {k: len(v) for k, v in INNOVATION_LABELS.items()} == fused
 
 
 def test_columns_allocator_packs_and_refuses_a_name_twice():

@@ -94,7 +94,8 @@ def test_ekf_kernel_equals_reference():
 
 
 def test_passive_kernel_equals_reference(rexrov):
-    specs = suite()
+    # DVL bottom-lock losses: the held velocity is dropped on a lost sample (a branch of its own)
+    specs = suite(dvl_dropout={"probability": 0.2, "burst": 3})
     t, eta, nu, nud = trajectory(12.0)
     meas = generate(specs, t, eta, nu, nud, np.random.default_rng(12), SEABED)
     kw = dict(

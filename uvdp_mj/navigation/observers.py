@@ -251,15 +251,16 @@ def sensor_table(sensors, gate_probability: float = 0.999) -> np.ndarray:
     """(n_sensors, S_SIZE) float table of the sensors' mounting, noise and gate thresholds."""
     T = np.zeros((len(sensors), S_SIZE))
     for i, s in enumerate(sensors):
-        m = KIND[s.kind].innovation_dim  # the χ²_m of the innovation it forms (0: none)
-        T[i, S_KIND] = KIND[s.kind].code
+        k = KIND[s.kind]
+        m = k.innovation_dim or k.dim  # χ²_m of its innovation (the IMU, never fused: its 6)
+        T[i, S_KIND] = k.code
         T[i, S_POS : S_POS + 3] = s.position
         T[i, S_RM : S_RM + 9] = s.R_m.ravel()
         nz = np.zeros(3)
         nz[: s.noise.size] = s.noise
         T[i, S_N0 : S_N0 + 3] = nz
         T[i, S_BEAM] = getattr(s, "beam_angle", 0.0)
-        T[i, S_GATE] = chi2_quantile(gate_probability, m) if gate_probability < 1 and m else np.inf
+        T[i, S_GATE] = chi2_quantile(gate_probability, m) if gate_probability < 1 else np.inf
         if s.kind == "usbl":
             T[i, S_TX : S_TX + 3] = s.transceiver
     return T
