@@ -18,8 +18,7 @@ import math
 
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
-from scipy.optimize import fsolve
+from oracles import elastic_catenary, quasi_static
 
 from uvdp_mj.core.errors import UvdpInputError
 from uvdp_mj.physics import tether as T
@@ -93,29 +92,6 @@ def test_kernel_equals_numpy_reference(segments):
 
 
 # -- still water: the elastic catenary --------------------------------------------------------------
-def elastic_catenary(L, w, EA, anchor, attach):
-    """Irvine's elastic catenary (NED, z down) from anchor (s = 0) to attach (s = L), in the vertical
-    plane through them. Returns (x(s), z(s) callables in that plane, (H, V0)): the force the
-    cable beyond s applies on [0, s] is (H, V0 − w s) (horizontal along the chord, vertical down)."""
-    d = np.asarray(attach) - np.asarray(anchor)
-    X = math.hypot(d[0], d[1])
-    Z = d[2]
-
-    def xs(s, H, V0):
-        return H * s / EA + H / w * (np.arcsinh(V0 / H) - np.arcsinh((V0 - w * s) / H))
-
-    def zs(s, H, V0):
-        return (V0 * s - w * s * s / 2) / EA + (np.hypot(H, V0) - np.hypot(H, V0 - w * s)) / w
-
-    def res(u):
-        H, V0 = u
-        return [xs(L, H, V0) - X, zs(L, H, V0) - Z]
-
-    H, V0 = fsolve(res, [w * L / 4, w * L / 2], xtol=1e-14)
-    assert np.max(np.abs(res([H, V0]))) < 1e-9
-    return (lambda s: xs(s, H, V0)), (lambda s: zs(s, H, V0)), (H, V0)
-
-
 @pytest.mark.parametrize("segments", [20])
 def test_hanging_tether_matches_elastic_catenary(segments):
     # starts straight (all segments slack) and falls; strong drag settles it (drag does not change
@@ -154,38 +130,6 @@ def test_hanging_tether_matches_elastic_catenary(segments):
 
 
 # -- uniform current: the quasi-static drag equilibrium ---------------------------------------------
-def quasi_static(L, w, EA, rho, d, cn, ct, U, anchor, attach):
-    """The static cable in a uniform current U (NED): along the unstretched arc length s,
-    dF/ds = −[w e_z + (1 + T/EA) ½ρd (C_n|U_n|U_n + C_t|U_t|U_t)],  dp/ds = (1 + T/EA) F/T,
-    with F the force the cable beyond s applies on [0, s] (T = |F|); F(0) shot so that
-    p(L) = attach. Returns (F(0), F(L), p along s)."""
-    U = np.asarray(U, float)
-
-    def rhs(_s, y):
-        F = y[3:]
-        Tn = np.linalg.norm(F)
-        t = F / Tn
-        st = 1.0 + Tn / EA
-        ut = U @ t
-        Un = U - ut * t
-        drag = 0.5 * rho * d * (cn * np.linalg.norm(Un) * Un + ct * abs(ut) * ut * t)
-        return np.concatenate([st * t, -(w * np.array([0.0, 0.0, 1.0]) + st * drag)])
-
-    def shoot(F0):
-        sol = solve_ivp(
-            rhs, (0.0, L), np.concatenate([anchor, F0]), rtol=1e-11, atol=1e-11, dense_output=True
-        )
-        return sol
-
-    def res(F0):
-        return shoot(F0).y[:3, -1] - attach
-
-    F0 = fsolve(res, [w * L / 2, 0.0, w * L / 2], xtol=1e-12)
-    assert np.max(np.abs(res(F0))) < 1e-7
-    sol = shoot(F0)
-    return F0, sol.y[3:, -1], sol
-
-
 def test_tether_in_uniform_current_matches_quasi_static_solution():
     U = np.array([0.0, 0.5, 0.0])  # towards east, across the ends' vertical plane: a 3-D shape
     anchor, attach = ANCHOR, np.array([25.0, 0.0, 35.0])

@@ -1,7 +1,8 @@
 """The tether in the closed loop ([plant.tether], issue 22): the core (uvdp_mj.physics.tether, tested in
 tests/test_tether.py) coupled to the vehicle through an explicit attach-point wrench.
 
-- the compiled and the Python loop agree with a tether;
+- a vehicle held at a tilted attitude in still water sees the elastic catenary's end force at its
+  attach point p + R r_a (tests/oracles.py), and the recorded body wrench of it;
 - a vehicle held on station in a uniform current sees the quasi-static tension and inclination of
   the inclined-cable drag equilibrium (computed independently here, as in test_tether.py);
 - a straight tether of zero length change in still water pulls, at the first step, with exactly the
@@ -21,6 +22,7 @@ import warnings
 import numpy as np
 import pytest
 from conftest import REPO, assert_input_error, uvdp
+from oracles import elastic_catenary
 
 from uvdp_mj.config.scenario import read_toml, validate_scenario
 from uvdp_mj.simulation import sim as S
@@ -47,16 +49,45 @@ def scenario(path, **changes):
         return validate_scenario(d, path)
 
 
-def test_compiled_and_python_loops_agree_with_a_tether():
-    scn = scenario(BLUEROV2, scenario__duration=1.0)
-    a = S.run(scn, engine="compiled")
-    b = S.run(scn, engine="python")
-    assert a.status == b.status == "ok"
-    for key in ("eta", "nu", "tau_applied", "tether_tension", "tau_tether", "tether_shape"):
-        x, y = getattr(a, key), getattr(b, key)
-        assert x.shape == y.shape
-        np.testing.assert_allclose(x, y, rtol=1e-9, atol=1e-12, err_msg=key)
-    assert np.linalg.norm(a.tether_tension, axis=1).min() > 0.1  # the tether does pull
+def test_vehicle_held_at_a_tilted_attitude_in_still_water_sees_the_catenary_tension():
+    """The RexROV held by the pid at (φ, θ, ψ) = (6°, −4°, 40°) on its umbilical in still water:
+    the tension at the attach point p + R r_a (R of the recorded attitude) is the end force of
+    Irvine's elastic catenary (tests/oracles.py) between the anchor and that point, and the
+    recorded body wrench is [Rᵀf; r_a × Rᵀf]. Measured (20 segments, the last second of 4 s):
+    at most 0.13 % of |f| = 100 N (the tether's residual swing); the tilt moves the attach point
+    0.8 m from its level position p + r_a, whose catenary is 0.88 % off."""
+    att = (6.0, -4.0, 40.0)
+    pose = [40.0, 0.0, 60.0, *att]
+    scn = scenario(
+        REXROV, scenario__duration=4.0, vehicle__initial_pose=pose, reference__setpoint=pose,
+        plant__current__velocity=[0.0, 0.0, 0.0], plant__current__profile=None,
+        plant__tether__relax_time=120.0, output__decimation=50,
+    )  # fmt: skip
+    res = S.run(scn)
+    assert res.status == "ok"
+    cfg = scn.plant.tether
+    rho, g = 1028.0, 9.81
+    w = (cfg.mass_per_length - rho * math.pi * cfg.diameter**2 / 4) * g
+    r_a = np.asarray(cfg.attach, float)
+    anchor = np.asarray(cfg.anchor, float)
+    last = res.t >= 3.0
+    errs = []
+    for k in np.nonzero(last)[0]:
+        R = _rzyx(*res.eta[k, 3:])
+        attach = res.eta[k, :3] + R @ r_a
+        _, _, (H, V0) = elastic_catenary(cfg.length, w, cfg.EA, anchor, attach)
+        u = (attach - anchor)[:2] / np.linalg.norm((attach - anchor)[:2])
+        # the force on the vehicle: −(H u, V0 − wL) (the cable pulls towards the anchor, down)
+        f_ref = -np.array([H * u[0], H * u[1], V0 - w * cfg.length])
+        f = res.tether_tension[k]
+        errs.append(np.linalg.norm(f - f_ref) / np.linalg.norm(f_ref))
+        fb = R.T @ f
+        np.testing.assert_allclose(res.tau_tether[k], np.r_[fb, np.cross(r_a, fb)], rtol=1e-6,
+                                   atol=1e-6)  # fmt: skip
+    # tilted (the tether's moment holds roll ≈ 0.5° short of the setpoint over these 4 s)
+    assert np.abs(res.eta[last, 3:] - np.radians(att)).max() < np.radians(1.0)
+    print(f"catenary tension error: max {100 * max(errs):.3f} % of |f| = {np.linalg.norm(f):.1f} N")
+    assert max(errs) < 0.003  # 2.4× the measured 0.126 %
 
 
 def _rzyx(phi, theta, psi):
@@ -73,7 +104,7 @@ def _rzyx(phi, theta, psi):
 def quasi_static(L, w, EA, rho, d, cn, ct, U, anchor, attach):
     """F(L) of the static cable in a uniform current (tests/test_tether.py's independent shooting
     solution): the force the vehicle applies on the cable's end (the tether pulls with −F(L))."""
-    from test_tether import quasi_static as solve
+    from oracles import quasi_static as solve
 
     return solve(L, w, EA, rho, d, cn, ct, U, anchor, attach)[1]
 
