@@ -44,6 +44,15 @@ def assert_input_error(proc, *needles) -> str:
     return err
 
 
+# -- the one scenario factory (tests/_factory.py) -------------------------------------------------
+@pytest.fixture
+def make_scenario():
+    """``make_scenario(base=None, **dotted_keys)`` → a validated Scenario (tests/_factory.py)."""
+    from _factory import make_scenario as factory
+
+    return factory
+
+
 # -- a dummy controller, registered only for the tests that ask for it ---------------------------
 @dataclasses.dataclass(frozen=True)
 class DummyParams:

@@ -5,7 +5,7 @@ a synthetic thrust (a sine plus a ±A square wave at the control rate) filtered 
 saturation share of a hand-made thrust schedule (exact step counts, faults and a T200's asymmetric
 limits), the pre-filter's settling time against a root of its closed-form step response, the
 within-tolerance rule, and real runs: smooth runs are not flagged, the paper case's crisp
-compensator is. Both engines agree; compare, suite and run show the health.
+compensator is. Both engines match the hand computations; compare, suite and run show the health.
 """
 
 from __future__ import annotations
@@ -109,10 +109,10 @@ def test_chatter_index_equals_a_hand_filtered_synthetic_thrust(tmp_path, amp):
     else:
         # the square wave: TV ≈ 2A per step against ≈ a·A per step for the filtered copy
         assert h["chatter_index"] > 5 * metrics.CHATTER_THRESHOLD and h["chatter"]  # 268
-    # the other engine accumulates the same
+    # the Python engine against the same hand filter
     py = simmod.run(scn, engine="python")
-    for key, v in res.accum.items():
-        np.testing.assert_allclose(py.accum[key], v, rtol=1e-12, atol=0, err_msg=key)
+    assert py.accum["thrust_tv"] == pytest.approx(tv, rel=1e-12)
+    assert py.accum["thrust_tv_lowpass"] == pytest.approx(tv_lp, rel=1e-10)
 
 
 def test_chatter_time_constant_rule():
@@ -149,7 +149,6 @@ def test_prefilter_settle_time_underdamped_last_exit():
     assert metrics.prefilter_settle_time(z, w) == pytest.approx(expected, abs=2e-3)
 
 
-SAT_KEYS = ("saturated_steps", "post_transient_steps", "saturated_steps_per_thruster")
 
 
 def test_saturation_share_of_a_hand_made_schedule(tmp_path):
@@ -179,8 +178,9 @@ def test_saturation_share_of_a_hand_made_schedule(tmp_path):
     assert h["saturation_share"] == pytest.approx(500 / post, rel=1e-12)
     assert h["saturation_share_per_thruster"][0] == pytest.approx(500 / post, rel=1e-12)
     assert any("sustained saturation" in w for w in metrics.health_warnings(h))
-    py = simmod.run(scn, engine="python")  # the other engine counts the same steps
-    assert {k: py.accum[k] for k in SAT_KEYS} == {k: res.accum[k] for k in SAT_KEYS}
+    py = simmod.run(scn, engine="python")  # the Python engine against the same hand count
+    assert py.accum["post_transient_steps"] == post and py.accum["saturated_steps"] == 500
+    assert py.accum["saturated_steps_per_thruster"] == [500, 0, 0, 0, 0, 0, 0, 0]
 
 
 def test_saturation_before_the_transient_does_not_count(tmp_path):

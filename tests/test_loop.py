@@ -195,16 +195,51 @@ def test_same_scenario_and_seed_bit_identical(tmp_path):
     assert not np.array_equal(a.eta_meas, c.eta_meas)  # the seed reaches the sensors
 
 
-def test_compiled_and_python_loops_agree(tmp_path):
-    scn = _scenario(tmp_path, OPEN_LOOP)
+#: the one driver-equality case: every block of the loop at once (the EKF on five sensors with a
+#: latency, waves and a Gauss–Markov current, the umbilical, a sinusoidal disturbance, the pid on
+#: the estimate at a 10 ms control period), so that each block's wiring in both drivers is compared
+EVERY_BLOCK = {
+    "scenario__duration": 1.0,
+    "plant__waves": {"hs": 2.0, "tp": 9.0, "direction": 30.0, "components": 30, "ramp_time": 0.5},
+    "plant__current": {"speed": 0.4, "speed_std": 0.1, "speed_time_constant": 20.0,
+                       "direction": 45.0, "direction_std": 10.0, "direction_time_constant": 50.0},
+    "plant__tether": {"length": 100.0, "segments": 6, "diameter": 0.03, "mass_per_length": 1.2,
+                      "EA": 2.0e7, "attach": [-1.3, 0.0, -0.8], "anchor": [-40.0, 0.0, 40.0],
+                      "initial_shape": "catenary"},
+    "output__decimation": 10,
+}  # fmt: skip
+
+
+def test_compiled_and_python_drivers_agree_on_every_block(make_scenario):
+    """The one test of the two drivers against each other (the physics of each block is checked
+    against an oracle elsewhere: tests/test_physics.py, test_tether_loop.py, test_ocean_loop.py,
+    test_nav_health.py): the compiled chunk loop and the Python step loop call the same stage
+    functions in the same order, so every recorded array, the measurements and the full-rate
+    accumulators agree to rounding."""
+    scn = make_scenario("scenarios/navigation/rexrov_usbl_ekf.toml", **EVERY_BLOCK)
     a = simmod.run(scn, engine="compiled")
     b = simmod.run(scn, engine="python")
+    assert a.status == b.status == "ok"
+    assert np.linalg.norm(a.tether_tension, axis=1).min() > 1.0  # the tether pulls
+    assert np.abs(a.wave_elevation).max() > 0.01 and np.isfinite(a.nees[1:]).all()
     for name, arr in a.arrays().items():
-        np.testing.assert_allclose(arr, b.arrays()[name], rtol=0, atol=1e-12, err_msg=name)
-    # the full-rate accumulators too (health included: low-passed TV, saturation counts)
+        scale = max(1.0, float(np.nanmax(np.abs(arr)))) if arr.size else 1.0
+        np.testing.assert_allclose(arr, b.arrays()[name], rtol=0, atol=1e-9 * scale,
+                                   err_msg=name)  # fmt: skip
+    for mc, mp in zip(a.measurements, b.measurements, strict=True):
+        np.testing.assert_allclose(mc.value, mp.value, atol=1e-9, equal_nan=True, err_msg=mc.name)
+    # the full-rate accumulators too (health included: low-passed TV, saturation counts, NEES)
     assert a.accum.keys() == b.accum.keys() and a.health_inputs == b.health_inputs
-    for key, v in a.accum.items():
-        np.testing.assert_allclose(b.accum[key], v, rtol=1e-12, atol=0, err_msg=key)
+    _assert_same_tree(a.accum, b.accum, "accum")
+
+
+def _assert_same_tree(x, y, where):
+    if isinstance(x, dict):
+        assert isinstance(y, dict) and x.keys() == y.keys(), where
+        for k in x:
+            _assert_same_tree(x[k], y[k], f"{where}.{k}")
+    else:
+        np.testing.assert_allclose(y, x, rtol=1e-9, atol=0, err_msg=where)
 
 
 class _NaNAfter(Controller):

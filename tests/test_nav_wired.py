@@ -135,18 +135,6 @@ def test_pid_on_the_ekf_estimate_against_pid_on_the_truth(rexrov):
     assert np.all(r_truth.nees == 0.0)
 
 
-def test_the_compiled_and_the_python_loop_agree_with_the_ekf():
-    ov = ["scenario.duration=5.0"]
-    rc = _run(REXROV, ov, engine="compiled")
-    rp = _run(REXROV, ov, engine="python")
-    assert rc.status == rp.status == "ok"
-    for name in ("eta", "eta_hat", "nu_hat", "estimate_std", "tau_cmd"):
-        a, b = getattr(rc, name), getattr(rp, name)
-        assert np.allclose(a, b, rtol=0, atol=1e-9 * max(1.0, np.abs(a).max())), name
-    for mc, mp in zip(rc.measurements, rp.measurements, strict=True):
-        assert np.allclose(mc.value, mp.value, atol=1e-9, equal_nan=True), mc.name
-
-
 def test_the_run_store_keeps_the_estimate_and_the_measurement_tables(tmp_path):
     from uvdp_mj.simulation.store import load_measurements, load_timeseries
 

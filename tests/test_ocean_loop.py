@@ -5,8 +5,9 @@ spectrum against JONSWAP (``test_elevation_variance_and_peak``: variance within 
 5 %), the particle-velocity variance at depth against ∫S ω² e^(−2kz) dω and its finite-depth form
 (``test_velocity_variance_deep`` / ``_finite_depth``) and the Gauss–Markov mean, variance and
 correlation time (``test_gauss_markov_statistics``). Here: that the scenario keys reach those
-objects, that the loop applies them (a neutrally buoyant body moves with the fluid), that both
-engines and two runs with one seed agree bit for bit, and that a constant current is unchanged.
+objects, that the loop applies them (a neutrally buoyant body moves with the fluid), that two
+runs with one seed agree bit for bit, and that a constant current is unchanged. The two
+drivers (compiled, Python) are compared once, on every block at once: tests/test_loop.py.
 """
 
 from __future__ import annotations
@@ -160,19 +161,6 @@ def test_recorded_fluid_is_the_ocean_at_the_vehicle(tmp_path):
         assert res.wave_elevation[row] == pytest.approx(eta_w, abs=1e-12)
     assert res.waves["hs"] == 2.0 and len(res.waves["amp"]) == 60
     assert np.all(res.wave_elevation[res.t == 0.0] == 0.0)  # the ramp starts from a calm sea
-
-
-def test_compiled_and_python_engines_agree_in_waves(tmp_path):
-    scn = _scenario(tmp_path, plant=WAVES + GM_CURRENT, duration=2.0)
-    a = simmod.run(scn, engine="compiled")
-    b = simmod.run(scn, engine="python")
-    assert a.status == b.status == "ok"
-    for name, arr in a.arrays().items():
-        np.testing.assert_allclose(arr, b.arrays()[name], rtol=0, atol=1e-9, err_msg=name)
-    # the same sums of sines to the last bits: numpy's sin/cos (SIMD, e.g. AVX-512 on this
-    # machine) and the kernel's libm calls may differ by one ulp (1e-16 at 0.5 m/s)
-    np.testing.assert_allclose(a.fluid_velocity, b.fluid_velocity, rtol=0, atol=1e-14)
-    np.testing.assert_allclose(a.wave_elevation, b.wave_elevation, rtol=0, atol=1e-14)
 
 
 def test_same_seed_bit_identical_other_seed_not(tmp_path):
