@@ -149,8 +149,6 @@ def test_prefilter_settle_time_underdamped_last_exit():
     assert metrics.prefilter_settle_time(z, w) == pytest.approx(expected, abs=2e-3)
 
 
-
-
 def test_saturation_share_of_a_hand_made_schedule(tmp_path):
     """Thruster 0 is asked 2500 N (its limit: 2000 N) during 1.0–1.5 s, 100 N otherwise; thruster
     1 is stuck at its +2000 N limit and thruster 2 off while asked 3000 N: neither counts (not the
