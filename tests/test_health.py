@@ -18,6 +18,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from _factory import make_scenario
 from scipy.optimize import brentq
 
 from uvdp_mj.config.scenario import load_scenario
@@ -34,11 +35,7 @@ H = 0.001
 
 def _scenario(tmp_path, body: str, name="h", model=REXROV, sets=()):
     text = f'[scenario]\nname = "{name}"\n{body}\n[vehicle]\nmodel = "{model}"\n'
-    p = tmp_path / f"{name}.toml"
-    p.write_text(text)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return load_scenario(p, list(sets))
+    return make_scenario(text, keep_expect=True, sets=sets)
 
 
 def _thrust_table(u: np.ndarray, h: float = H) -> str:

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _factory import make_scenario
 
 from uvdp_mj.config.scenario import load_scenario
 from uvdp_mj.control.controller import Controller
@@ -40,10 +41,8 @@ def vehicle():
 def _scenario(tmp_path, body, name="t"):
     """A scenario from the text after the [scenario] name (the model path is inserted)."""
     model = f'[vehicle]\nmodel = "{MODEL}"\n[reference]'
-    text = f'[scenario]\nname = "{name}"\n' + body.replace("[reference]", model, 1)
-    p = tmp_path / f"{name}.toml"
-    p.write_text(text)
-    return load_scenario(p)
+    return make_scenario(f'[scenario]\nname = "{name}"\n' + body.replace("[reference]", model, 1),
+                         keep_expect=True)  # fmt: skip
 
 
 # -- pre-filter (eq. 6) -------------------------------------------------------------------------------
@@ -210,7 +209,7 @@ EVERY_BLOCK = {
 }  # fmt: skip
 
 
-def test_compiled_and_python_drivers_agree_on_every_block(make_scenario):
+def test_compiled_and_python_drivers_agree_on_every_block():
     """The one test of the two drivers against each other (the physics of each block is checked
     against an oracle elsewhere: tests/test_physics.py, test_tether_loop.py, test_ocean_loop.py,
     test_nav_health.py): the compiled chunk loop and the Python step loop call the same stage

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _factory import make_scenario
 
 from uvdp_mj.config.scenario import load_scenario
 from uvdp_mj.core.errors import UvdpInputError
@@ -88,9 +89,7 @@ def _scenario(tmp_path, *, plant="", controller=PID, duration=3.0, seed=0, decim
               model=MODEL, name="t", overrides=None):  # fmt: skip
     text = BASE.format(name=name, duration=duration, seed=seed, model=model, plant=plant,
                        controller=controller, decimation=decimation)  # fmt: skip
-    p = tmp_path / f"{name}.toml"
-    p.write_text(text)
-    return load_scenario(p, overrides)
+    return make_scenario(text, keep_expect=True, sets=overrides or ())
 
 
 # -- schema ------------------------------------------------------------------------------------------

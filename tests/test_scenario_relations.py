@@ -8,28 +8,20 @@ list indices of any width (``plant.faults[12]`` is ``plant.faults[i]``).
 
 from __future__ import annotations
 
-import warnings
 from pathlib import Path
 
 import pytest
+from _factory import make_scenario
 
 from uvdp_mj.config import keyref
-from uvdp_mj.config.scenario import load_scenario
 from uvdp_mj.core.errors import UvdpInputError
 
 REXROV = Path(__file__).resolve().parents[1] / "models" / "rov6dof.xml"
 
 
 def _load(tmp_path, *sets):
-    p = tmp_path / "rel.toml"
-    p.write_text(
-        f'[scenario]\nname = "rel"\nduration = 1.0\n[vehicle]\nmodel = "{REXROV}"\n'
-        "[reference]\nsetpoint = [0, 0, 0, 0, 0, 0]\n"
-        '[controller]\nname = "pid"\n[output]\nrerun = false\nplots = false\n'
-    )
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return load_scenario(p, list(sets))
+    """The factory's minimal RexROV case (1 s) with the ``--set`` strings applied."""
+    return make_scenario(sets=sets)
 
 
 def test_control_period_equal_to_the_duration_is_accepted(tmp_path):

@@ -20,6 +20,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from _factory import make_scenario
 
 from uvdp_mj.config.scenario import load_scenario
 from uvdp_mj.core.errors import UvdpInputError
@@ -32,9 +33,9 @@ HARBOUR = ROOT / "scenarios" / "bluerov2_standard" / "harbour_ekf.toml"
 
 
 def _load(*sets):
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return load_scenario(HARBOUR, ["output.rerun=false", "output.plots=false", *sets])
+    return make_scenario(
+        HARBOUR, keep_expect=True, sets=["output.rerun=false", "output.plots=false", *sets]
+    )
 
 
 def _run(*sets):

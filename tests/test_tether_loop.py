@@ -15,38 +15,18 @@ tests/test_tether.py) coupled to the vehicle through an explicit attach-point wr
 
 from __future__ import annotations
 
-import copy
 import math
-import warnings
 
 import numpy as np
 import pytest
+from _factory import make_scenario
 from conftest import REPO, assert_input_error, uvdp
 from oracles import elastic_catenary
 
-from uvdp_mj.config.scenario import read_toml, validate_scenario
 from uvdp_mj.simulation import sim as S
 
 BLUEROV2 = REPO / "scenarios" / "tether" / "bluerov2_tether_pid.toml"
 REXROV = REPO / "scenarios" / "tether" / "rexrov_umbilical_pid.toml"
-
-
-def scenario(path, **changes):
-    """The scenario file with dotted-key changes applied (None deletes the key)."""
-    d = copy.deepcopy(read_toml(path))
-    d.pop("expect", None)
-    for key, value in changes.items():
-        *parents, last = key.split("__")
-        node = d
-        for p in parents:
-            node = node.setdefault(p, {})
-        if value is None:
-            node.pop(last, None)
-        else:
-            node[last] = value
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return validate_scenario(d, path)
 
 
 def test_vehicle_held_at_a_tilted_attitude_in_still_water_sees_the_catenary_tension():
@@ -58,7 +38,7 @@ def test_vehicle_held_at_a_tilted_attitude_in_still_water_sees_the_catenary_tens
     0.8 m from its level position p + r_a, whose catenary is 0.88 % off."""
     att = (6.0, -4.0, 40.0)
     pose = [40.0, 0.0, 60.0, *att]
-    scn = scenario(
+    scn = make_scenario(
         REXROV, scenario__duration=4.0, vehicle__initial_pose=pose, reference__setpoint=pose,
         plant__current__velocity=[0.0, 0.0, 0.0], plant__current__profile=None,
         plant__tether__relax_time=120.0, output__decimation=50,
@@ -112,7 +92,7 @@ def quasi_static(L, w, EA, rho, d, cn, ct, U, anchor, attach):
 def test_vehicle_held_in_a_uniform_current_sees_the_quasi_static_tension():
     # the RexROV on its umbilical, held by the pid; the tether starts settled in the current
     # (relaxed for 240 s with the ends held: its slowest mode decays in ≈ 20 s)
-    scn = scenario(
+    scn = make_scenario(
         REXROV, scenario__duration=30.0, plant__tether__relax_time=240.0,
         plant__current__profile=None,  # uniform 0.5 m/s
     )  # fmt: skip
@@ -155,7 +135,7 @@ def test_straight_tether_in_still_water_adds_its_submerged_weight(att):
     R = _rzyx(*np.radians(att))
     r_a0 = np.array([-1.3, 0.0, -0.8])
     pose = [*(np.array([0.0, 0.0, 20.0]) - R @ r_a0).tolist(), *att]  # attach point at (0, 0, 20)
-    scn = scenario(
+    scn = make_scenario(
         REXROV, scenario__duration=0.01, vehicle__initial_pose=pose, reference__setpoint=pose,
         output__decimation=1,
         plant__current__velocity=[0.0, 0.0, 0.0], plant__tether__length=20.0,
@@ -176,7 +156,7 @@ def test_straight_tether_in_still_water_adds_its_submerged_weight(att):
     np.testing.assert_array_equal(res.tau_dist, 0.0)  # tau_dist stays the pure disturbance
     # the wrench reaches the vehicle: after one step its velocity differs from the untethered
     # one by h (M_RB + M_A)⁻¹ τ_tether
-    free = S.run(scenario(
+    free = S.run(make_scenario(
         REXROV, scenario__duration=0.01, vehicle__initial_pose=pose, reference__setpoint=pose,
         output__decimation=1,
         plant__current__velocity=[0.0, 0.0, 0.0], plant__tether=None,
@@ -191,8 +171,8 @@ def test_straight_tether_in_still_water_adds_its_submerged_weight(att):
 def test_records_round_trip_and_untethered_runs_have_none(tmp_path):
     from uvdp_mj.simulation.store import load_timeseries, write_result
 
-    res = S.run(scenario(BLUEROV2, scenario__duration=0.5))
-    n1 = scenario(BLUEROV2).plant.tether.segments + 1
+    res = S.run(make_scenario(BLUEROV2, scenario__duration=0.5))
+    n1 = make_scenario(BLUEROV2).plant.tether.segments + 1
     assert res.tether_tension.shape == (len(res.t), 3)
     assert res.tau_tether.shape == (len(res.t), 6)
     assert res.tether_shape.shape == (len(res.t), 3 * n1)
@@ -201,7 +181,7 @@ def test_records_round_trip_and_untethered_runs_have_none(tmp_path):
     ts = load_timeseries(tmp_path)
     for key in ("tether_tension", "tau_tether", "tether_shape"):
         np.testing.assert_array_equal(ts[key], getattr(res, key))
-    plain = S.run(scenario(BLUEROV2, scenario__duration=0.5, plant__tether=None))
+    plain = S.run(make_scenario(BLUEROV2, scenario__duration=0.5, plant__tether=None))
     assert plain.tether_tension is None and "tether_tension" not in plain.arrays()
 
 
@@ -233,7 +213,7 @@ def test_recording_draws_the_tether_and_the_figure_is_written(tmp_path):
     from uvdp_mj.interfaces.figures import write_figures
     from uvdp_mj.interfaces.rerun_sink import write_recording
 
-    res = S.run(scenario(BLUEROV2, scenario__duration=0.5))
+    res = S.run(make_scenario(BLUEROV2, scenario__duration=0.5))
     n = len(res.t)
     rows: dict[str, int] = defaultdict(int)
     path = write_recording(res, tmp_path / "rec.rrd")
@@ -251,7 +231,7 @@ def test_recording_draws_the_tether_and_the_figure_is_written(tmp_path):
 def test_sheared_current_profile_at_the_nodes_and_at_the_vehicle():
     # [plant.current] profile: velocity × factor(z), piecewise linear; the vehicle sees the factor
     # of its initial depth, each node that of its own depth
-    scn = scenario(REXROV, scenario__duration=0.01, output__decimation=1)
+    scn = make_scenario(REXROV, scenario__duration=0.01, output__decimation=1)
     cur = scn.plant.current
     assert cur.profile is not None
     sim = S.build(scn)
@@ -282,7 +262,7 @@ def test_waves_reach_the_nodes_every_fluid_period():
     # every sim.TETHER_FLUID_PERIOD (20 ms = 40 steps at 0.5 ms) and held in between
     from uvdp_mj.physics.tether import fluid_at_nodes
 
-    scn = scenario(
+    scn = make_scenario(
         BLUEROV2, scenario__duration=0.04, plant__waves={"hs": 0.5, "tp": 5.0, "ramp_time": 0.0}
     )
     sim = S.build(scn)
@@ -310,7 +290,7 @@ def test_summary_has_the_full_rate_tether_block():
     (measured: 1.99 N, 1.85 N, share 1.075)."""
     from uvdp_mj.simulation.metrics import summarize
 
-    scn = scenario(BLUEROV2, scenario__duration=0.5, output__decimation=1)
+    scn = make_scenario(BLUEROV2, scenario__duration=0.5, output__decimation=1)
     res = S.run(scn)
     tb = summarize(res, scn)["tether"]
     T = np.linalg.norm(res.tether_tension, axis=1)[:-1]  # the applied steps (not the final row)
@@ -320,13 +300,13 @@ def test_summary_has_the_full_rate_tether_block():
     assert tb["mean_thrust_force"] == pytest.approx(U.mean(), rel=1e-9)
     assert tb["tension_share"] == pytest.approx(T.mean() / U.mean(), rel=1e-9)
     assert 0.5 < tb["tension_share"] < 2.0 and tb["segments"] == 20
-    plain = S.run(scenario(BLUEROV2, scenario__duration=0.5, plant__tether=None))
+    plain = S.run(make_scenario(BLUEROV2, scenario__duration=0.5, plant__tether=None))
     assert "tether" not in summarize(plain, scn)
 
 
 def test_a_stiff_last_segment_against_a_light_vehicle_is_warned_of():
     # h·√(k/m) > 0.5 with k = EA/l₀ of the last segment and m the vehicle's mass
-    scn = scenario(BLUEROV2, plant__tether__EA=1.0e9, plant__tether__initial_shape="catenary")
+    scn = make_scenario(BLUEROV2, plant__tether__EA=1.0e9, plant__tether__initial_shape="catenary")
     with pytest.warns(UserWarning, match="plant.tether.EA: .*explicit coupling"):
         S.build(scn)
 
@@ -334,10 +314,10 @@ def test_a_stiff_last_segment_against_a_light_vehicle_is_warned_of():
 def test_output_estimate_counts_the_tether_columns():
     from uvdp_mj.config import limits
 
-    scn = scenario(BLUEROV2)
-    sim = S.build(scenario(BLUEROV2, scenario__duration=0.01))
+    scn = make_scenario(BLUEROV2)
+    sim = S.build(make_scenario(BLUEROV2, scenario__duration=0.01))
     assert limits.tether_columns(scn) == sum(
         sim.layout[k].stop - sim.layout[k].start
         for k in ("tether_tension", "tau_tether", "tether_shape")
     )
-    assert limits.tether_columns(scenario(BLUEROV2, plant__tether=None)) == 0
+    assert limits.tether_columns(make_scenario(BLUEROV2, plant__tether=None)) == 0

@@ -8,7 +8,8 @@ a scratch copy of this work tree (``/tmp/uvdp_hand_mutate``, never the tree itse
 would also invalidate numba's on-disk cache), with ``NUMBA_DISABLE_JIT=1`` and ``hand_plugin``
 (``uvdp_mj.controllers`` from the copy, then the ``nojit_plugin``: the kernels run as Python, every
 simulation on the Python engine; see notes.md). The tests are first run unmutated: a test that
-fails there would 'catch' every mutant, so the round stops. A mutant is *caught* when a test
+fails there (the compiled loop's callers, with the JIT off) would 'catch' every mutant, so it is
+deselected (and listed). A mutant is *caught* when a test
 fails, *survived* when all pass. The results are printed as a Markdown table.
 """
 
@@ -38,7 +39,7 @@ def copy_tree() -> Path:
     return SCRATCH
 
 
-def run_one(root: Path, m: dict, timeout: float) -> dict:
+def run_one(root: Path, m: dict, timeout: float, deselect=(), first=True) -> dict:
     path = root / m["file"]
     text = path.read_text()
     n = text.count(m["old"])
@@ -51,8 +52,10 @@ def run_one(root: Path, m: dict, timeout: float) -> dict:
     path.write_text(text[:i] + m["new"] + text[i + len(m["old"]) :])
     env = dict(os.environ, NUMBA_DISABLE_JIT="1", PYTHONDONTWRITEBYTECODE="1",
                OPENBLAS_NUM_THREADS="1", UVDP_HAND_ROOT=str(root), PYTHONPATH=os.pathsep.join([str(root), str(HERE)]))  # fmt: skip
-    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", "-p",
+    cmd = [sys.executable, "-m", "pytest", *(["-x"] if first else []), "-q", "-p", "no:cacheprovider", "-p",
            "hand_plugin", "-m", "not slow", *m["tests"]]  # fmt: skip
+    for d in deselect:
+        cmd += ["--deselect", d]
     t0 = time.monotonic()
     try:
         p = subprocess.run(cmd, cwd=root, env=env, capture_output=True, text=True, timeout=timeout)
@@ -60,8 +63,8 @@ def run_one(root: Path, m: dict, timeout: float) -> dict:
         if p.returncode == 0:
             outcome, detail = "survived", ""
         elif p.returncode == 1:
-            k = FAILED_RE.search(out)
-            outcome, detail = "caught", k.group(1) if k else "?"
+            k = FAILED_RE.findall(out)
+            outcome, detail = "caught", (k[0] if first else " ".join(k)) if k else "?"
         else:
             outcome, detail = "error", out.strip().splitlines()[-1][:120] if out.strip() else "?"
     except subprocess.TimeoutExpired:
