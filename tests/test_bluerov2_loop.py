@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _factory import make_scenario
 from scipy import signal
 
 from uvdp_mj.config.scenario import load_scenario
@@ -37,9 +38,7 @@ def _scenario(tmp_path, body: str, name: str = "t"):
         f'[vehicle]\nmodel = "{MODEL}"\ninitial_pose = [0, 0, 5, 0, 0, 0]\n'
         "[output]\nrerun = false\nplots = false\ndecimation = 1\n"
     )
-    p = tmp_path / f"{name}.toml"
-    p.write_text(text)
-    return load_scenario(p)
+    return make_scenario(text, keep_expect=True)
 
 
 def _open_loop(thrusts, extra: str = "", duration: float = 1.0) -> str:

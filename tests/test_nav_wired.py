@@ -1,8 +1,9 @@
 """Navigation wired into the closed loop (issue 21): [navigation] and [plant.seabed] in a scenario,
 the truth observer bit for bit today's loop, the EKF in the loop on the RexROV case (its position
-error against the raw USBL noise; pid on the estimate against pid on the truth), the compiled and
-the Python loop equal, the measurement tables and the recorded estimate in the run store, bad
-input (exit 2, nothing written) and a diverging observer (exit 1)."""
+error against the raw USBL noise; pid on the estimate against pid on the truth), the measurement
+tables and the recorded estimate in the run store, bad input (exit 2, nothing written) and a
+diverging observer (exit 1). The compiled and the Python driver are compared once, every block at
+once, in tests/test_loop.py."""
 
 from __future__ import annotations
 

@@ -84,28 +84,22 @@ def main() -> int:
     if a.only:
         mutants = [m for m in mutants if m["id"] in a.only]
     root = copy_tree()
-    base = run_one(
-        root,
-        {
-            "id": "baseline",
-            "file": "README.md",
-            "old": "",
-            "new": "",
-            "nth": 0,
-            "tests": sorted({t for m in mutants for t in m["tests"]}),
-        },
-        a.timeout,
-    )
-    if base["outcome"] != "survived":
-        print(f"the unmutated tests fail: {base}", file=sys.stderr)
+    tests = sorted({t for m in mutants for t in m["tests"]})
+    nop = {"id": "baseline", "file": "README.md", "old": "", "new": "", "nth": 0, "tests": tests}
+    base = run_one(root, nop, a.timeout, first=False)
+    # the tests that cannot run with the JIT off (the compiled loop's callers) are left out
+    deselect = base["detail"].split() if base["outcome"] == "caught" else []
+    if base["outcome"] not in ("caught", "survived") or "?" in deselect:
+        print(f"the unmutated tests do not run: {base}", file=sys.stderr)
         return 1
+    print(f"baseline ({base['s']:.0f} s): {len(deselect)} tests fail unmutated, left out:",
+          " ".join(deselect) or "none", flush=True)  # fmt: skip
     rows = []
     for m in mutants:
-        r = run_one(root, m, a.timeout)
+        r = run_one(root, m, a.timeout, deselect)
         rows.append((m, r))
-        print(
-            f"{r['id']}: {r['outcome']} {r.get('detail', '')} ({r.get('s', 0):.0f} s)", flush=True
-        )
+        print(f"{r['id']}: {r['outcome']} {r.get('detail', '')} ({r.get('s', 0):.0f} s)",
+              flush=True)  # fmt: skip
     print("\n| id | file | mutation | outcome | caught by |\n|---|---|---|---|---|")
     for m, r in rows:
         mut = f"`{m['old'].strip()}` → `{m['new'].strip()}`".replace("|", "\\|")
