@@ -5,7 +5,7 @@ a synthetic thrust (a sine plus a ±A square wave at the control rate) filtered 
 saturation share of a hand-made thrust schedule (exact step counts, faults and a T200's asymmetric
 limits), the pre-filter's settling time against a root of its closed-form step response, the
 within-tolerance rule, and real runs: smooth runs are not flagged, the paper case's crisp
-compensator is. Both engines agree; compare, suite and run show the health.
+compensator is. Both engines match the hand computations; compare, suite and run show the health.
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from _factory import make_scenario
 from scipy.optimize import brentq
 
 from uvdp_mj.config.scenario import load_scenario
@@ -34,11 +35,7 @@ H = 0.001
 
 def _scenario(tmp_path, body: str, name="h", model=REXROV, sets=()):
     text = f'[scenario]\nname = "{name}"\n{body}\n[vehicle]\nmodel = "{model}"\n'
-    p = tmp_path / f"{name}.toml"
-    p.write_text(text)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return load_scenario(p, list(sets))
+    return make_scenario(text, keep_expect=True, sets=sets)
 
 
 def _thrust_table(u: np.ndarray, h: float = H) -> str:
@@ -109,10 +106,10 @@ def test_chatter_index_equals_a_hand_filtered_synthetic_thrust(tmp_path, amp):
     else:
         # the square wave: TV ≈ 2A per step against ≈ a·A per step for the filtered copy
         assert h["chatter_index"] > 5 * metrics.CHATTER_THRESHOLD and h["chatter"]  # 268
-    # the other engine accumulates the same
+    # the Python engine against the same hand filter
     py = simmod.run(scn, engine="python")
-    for key, v in res.accum.items():
-        np.testing.assert_allclose(py.accum[key], v, rtol=1e-12, atol=0, err_msg=key)
+    assert py.accum["thrust_tv"] == pytest.approx(tv, rel=1e-12)
+    assert py.accum["thrust_tv_lowpass"] == pytest.approx(tv_lp, rel=1e-10)
 
 
 def test_chatter_time_constant_rule():
@@ -149,9 +146,6 @@ def test_prefilter_settle_time_underdamped_last_exit():
     assert metrics.prefilter_settle_time(z, w) == pytest.approx(expected, abs=2e-3)
 
 
-SAT_KEYS = ("saturated_steps", "post_transient_steps", "saturated_steps_per_thruster")
-
-
 def test_saturation_share_of_a_hand_made_schedule(tmp_path):
     """Thruster 0 is asked 2500 N (its limit: 2000 N) during 1.0–1.5 s, 100 N otherwise; thruster
     1 is stuck at its +2000 N limit and thruster 2 off while asked 3000 N: neither counts (not the
@@ -179,8 +173,9 @@ def test_saturation_share_of_a_hand_made_schedule(tmp_path):
     assert h["saturation_share"] == pytest.approx(500 / post, rel=1e-12)
     assert h["saturation_share_per_thruster"][0] == pytest.approx(500 / post, rel=1e-12)
     assert any("sustained saturation" in w for w in metrics.health_warnings(h))
-    py = simmod.run(scn, engine="python")  # the other engine counts the same steps
-    assert {k: py.accum[k] for k in SAT_KEYS} == {k: res.accum[k] for k in SAT_KEYS}
+    py = simmod.run(scn, engine="python")  # the Python engine against the same hand count
+    assert py.accum["post_transient_steps"] == post and py.accum["saturated_steps"] == 500
+    assert py.accum["saturated_steps_per_thruster"] == [500, 0, 0, 0, 0, 0, 0, 0]
 
 
 def test_saturation_before_the_transient_does_not_count(tmp_path):

@@ -1,8 +1,9 @@
 """Navigation wired into the closed loop (issue 21): [navigation] and [plant.seabed] in a scenario,
 the truth observer bit for bit today's loop, the EKF in the loop on the RexROV case (its position
-error against the raw USBL noise; pid on the estimate against pid on the truth), the compiled and
-the Python loop equal, the measurement tables and the recorded estimate in the run store, bad
-input (exit 2, nothing written) and a diverging observer (exit 1)."""
+error against the raw USBL noise; pid on the estimate against pid on the truth), the measurement
+tables and the recorded estimate in the run store, bad input (exit 2, nothing written) and a
+diverging observer (exit 1). The compiled and the Python driver are compared once, every block at
+once, in tests/test_loop.py."""
 
 from __future__ import annotations
 
@@ -133,18 +134,6 @@ def test_pid_on_the_ekf_estimate_against_pid_on_the_truth(rexrov):
     assert np.all(b["rms"] <= 0.03)
     assert a["thrust_tv"] > b["thrust_tv"]  # the estimate's noise reaches the thrusters
     assert np.all(r_truth.nees == 0.0)
-
-
-def test_the_compiled_and_the_python_loop_agree_with_the_ekf():
-    ov = ["scenario.duration=5.0"]
-    rc = _run(REXROV, ov, engine="compiled")
-    rp = _run(REXROV, ov, engine="python")
-    assert rc.status == rp.status == "ok"
-    for name in ("eta", "eta_hat", "nu_hat", "estimate_std", "tau_cmd"):
-        a, b = getattr(rc, name), getattr(rp, name)
-        assert np.allclose(a, b, rtol=0, atol=1e-9 * max(1.0, np.abs(a).max())), name
-    for mc, mp in zip(rc.measurements, rp.measurements, strict=True):
-        assert np.allclose(mc.value, mp.value, atol=1e-9, equal_nan=True), mc.name
 
 
 def test_the_run_store_keeps_the_estimate_and_the_measurement_tables(tmp_path):
