@@ -16,6 +16,7 @@ import pytest
 
 from uvdp_mj.core.errors import UvdpInputError
 from uvdp_mj.interfaces import cli
+from uvdp_mj.studies import cells as study_cells
 from uvdp_mj.studies import study
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -101,7 +102,7 @@ def test_the_board_is_every_spec_times_every_observer(monkeypatch, tmp_path):
     for f in (NAV, TANK, CALM):
         shutil.copy(f, tmp_path)
     files = sorted(tmp_path.glob("*.toml"))
-    monkeypatch.setattr(study, "_run_cell_job", lambda job: _fake_cell(*job))
+    monkeypatch.setattr(study_cells, "_run_cell_job", lambda job: _fake_cell(*job))
     monkeypatch.setenv(study.CACHE_ENV, str(tmp_path / "cache"))
     specs = [("pid", "default"), ("smc", "default")]
     board = study.run_suite(files, specs, observers=["truth", "ekf"], sets=SHORT, cache=False)

@@ -19,7 +19,7 @@ import uvdp_mj
 from uvdp_mj.control.controller import Search, apply_scale, get_controller_class, registry
 from uvdp_mj.core.errors import UvdpInputError
 from uvdp_mj.interfaces import cli
-from uvdp_mj.studies import study
+from uvdp_mj.studies import cells, study
 
 ROOT = Path(__file__).resolve().parents[1]
 SUITE = ROOT / "scenarios" / "suite"
@@ -357,7 +357,7 @@ def test_suite_subset_copied_folder_and_the_anchors_cache(tmp_path, monkeypatch,
         ran.append((Path(path).stem, name))
         return real(path, name, preset, sets, scale)
 
-    monkeypatch.setattr(study, "run_cell", counting)
+    monkeypatch.setattr(cells, "run_cell", counting)
 
     def suite(out, *extra):
         argv = ["suite", str(folder), "--controllers", "pid:default", "--out", str(tmp_path / out),
@@ -389,7 +389,7 @@ def test_suite_subset_copied_folder_and_the_anchors_cache(tmp_path, monkeypatch,
     suite("b4", *argv)
     assert ("calm_station_keeping", "ctpid") in ran
     ran.clear()
-    monkeypatch.setattr(study, "_CODE_VERSION", "another version of the code")
+    monkeypatch.setattr(cells, "_CODE_VERSION", "another version of the code")
     suite("b5", "--scenarios", "calm_station_keeping")
     assert ("calm_station_keeping", "ctpid") in ran
     ran.clear()

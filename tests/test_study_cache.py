@@ -17,13 +17,13 @@ from pathlib import Path
 import pytest
 import uvdp_mj.controllers as ctl
 
-from uvdp_mj.studies import study
+from uvdp_mj.studies import cells, study
 
 SUITE = Path(__file__).resolve().parents[1] / "scenarios" / "suite"
 
 
 def _fresh(monkeypatch) -> str:
-    monkeypatch.setattr(study, "_CODE_VERSION", None)
+    monkeypatch.setattr(cells, "_CODE_VERSION", None)
     return study.code_version()
 
 
@@ -56,7 +56,7 @@ def test_code_version_follows_the_library_versions(monkeypatch, dist):
 def test_cell_key_changes_with_the_code_version(monkeypatch):
     scn = study.derive(SUITE / "calm_station_keeping.toml", *study.ANCHOR)
     k0 = study.cell_key(scn)
-    monkeypatch.setattr(study, "_CODE_VERSION", "another")
+    monkeypatch.setattr(cells, "_CODE_VERSION", "another")
     assert study.cell_key(scn) != k0
 
 
@@ -71,7 +71,7 @@ def test_a_diverged_anchor_is_not_reused(tmp_path, monkeypatch):
         return {"file": str(path), "controller": name, "preset": preset, "observer": None,
                 "run_status": status["now"], "iae": [1.0] * 6, "thrust_tv": 1.0}  # fmt: skip
 
-    monkeypatch.setattr(study, "run_cell", fake_run_cell)
+    monkeypatch.setattr(cells, "run_cell", fake_run_cell)
     rows = study.run_anchor_cells([f], [])
     assert rows[f]["run_status"] == "diverged" and "cached" not in rows[f]
     rows = study.run_anchor_cells([f], [])  # run again, not taken from the cache
