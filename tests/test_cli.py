@@ -12,6 +12,7 @@ from conftest import BASE_TOML, REPO, THRUSTERS, Analytic, assert_input_error, m
 
 import uvdp_mj
 from uvdp_mj.interfaces import cli
+from uvdp_mj.interfaces.commands import common
 from uvdp_mj.simulation import store
 
 
@@ -224,11 +225,6 @@ def test_run_takes_plots_and_rerun_both_ways():
     assert (a.plots, a.rerun) == (True, False)
     a = parse(["run", "x.toml", "--no-plots", "--rerun"])
     assert (a.plots, a.rerun) == (False, True)
-    flag = cli._output_flag
-    assert flag(a, "plots", True) is False and flag(a, "rerun", False) is True
-    assert flag(parse(["run", "x.toml"]), "plots", False) is False
-    legacy = SimpleNamespace(no_plots=True, no_rerun=False)  # uvdp sweep --sample's namespace
-    assert flag(legacy, "plots", True) is False and flag(legacy, "rerun", True) is True
 
 
 def test_run_plots_overrides_the_file(tmp_path, fake_sim, dummy_controller):
@@ -275,8 +271,8 @@ def fake_sim(monkeypatch):
             rec_every=scn.output.decimation,
         )  # fmt: skip
 
-    monkeypatch.setattr(cli, "_simulate", fake)
-    monkeypatch.setattr(cli, "_build", build)
+    monkeypatch.setattr(common, "simulate", fake)
+    monkeypatch.setattr(common, "build", build)
     return calls
 
 
@@ -398,11 +394,11 @@ def test_interrupt_exits_130_without_run_dir(tmp_path, monkeypatch, fake_sim, du
     def interrupted(*a, **k):
         raise KeyboardInterrupt
 
-    simulate = cli._simulate  # the fixture's fake (it streams its rows)
-    monkeypatch.setattr(cli, "_simulate", interrupted)
+    simulate = common.simulate  # the fixture's fake (it streams its rows)
+    monkeypatch.setattr(common, "simulate", interrupted)
     assert cli.main(["run", str(p), "--out", str(out)]) == 130
     assert not out.exists()
-    monkeypatch.setattr(cli, "_simulate", simulate)
+    monkeypatch.setattr(common, "simulate", simulate)
     monkeypatch.setattr(uvdp_mj.interfaces.figures, "write_figures", interrupted)
     import uvdp_mj.interfaces.render  # a streamed run draws in a child process: interrupt it there too
 

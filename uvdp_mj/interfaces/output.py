@@ -46,10 +46,8 @@ from __future__ import annotations
 import json
 import os
 import platform
-import shutil
 import warnings
-from collections.abc import Iterator
-from contextlib import contextmanager, suppress
+from contextlib import suppress
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -57,7 +55,7 @@ from typing import Any
 import numpy as np
 
 from uvdp_mj.config.scenario import scenario_to_dict
-from uvdp_mj.core.errors import UvdpInputError
+from uvdp_mj.core.staging import check_replaceable, staged_dir, swap_in  # noqa: F401 (re-exported)
 from uvdp_mj.simulation import store
 from uvdp_mj.simulation.metrics import bounds_warnings, clean, health_warnings, summarize
 
@@ -146,11 +144,6 @@ def vehicle_geometry(scenario) -> dict | None:
     except Exception as exc:  # recording and figures work without it
         warnings.warn(f"recording and Fig. 8 without thruster geometry: {exc}", stacklevel=2)
         return None
-
-
-def _rmtree(path: Path) -> None:
-    with suppress(FileNotFoundError):
-        shutil.rmtree(path)
 
 
 def write_run(
@@ -254,56 +247,6 @@ def finish_run(
             label: _variant_summary(res, scenario, summary) for label, res in compare.items()
         }
     write_json(tmp / SUMMARY, summary)
-
-
-def check_replaceable(out_dir: Path, marker: str) -> None:
-    """An existing ``out_dir`` may be replaced only if it is empty or an earlier output of ours
-    (it holds ``marker``): ``--out .`` or ``--out ~`` must never delete a user's files."""
-    out_dir = Path(out_dir)
-    if out_dir.exists() and (
-        not out_dir.is_dir() or (any(out_dir.iterdir()) and not (out_dir / marker).exists())
-    ):
-        raise UvdpInputError(
-            f"{out_dir}: --out: exists and is not an earlier uvdp output (no {marker}); "
-            "choose another directory or remove it"
-        )
-
-
-def swap_in(tmp: Path, out_dir: Path, marker: str) -> None:
-    """Rename the finished ``tmp`` to ``out_dir``; an earlier output is moved aside only now and
-    restored if the swap fails."""
-    check_replaceable(out_dir, marker)
-    if out_dir.exists():
-        old = out_dir.parent / f".{out_dir.name}.old-{os.getpid()}"
-        _rmtree(old)
-        out_dir.rename(old)
-        try:
-            tmp.rename(out_dir)
-        except BaseException:
-            old.rename(out_dir)
-            raise
-        _rmtree(old)
-    else:
-        tmp.rename(out_dir)
-
-
-@contextmanager
-def staged_dir(out_dir: str | Path, marker: str) -> Iterator[Path]:
-    """Write an output directory atomically: yields a hidden sibling ``.<name>.tmp-<pid>`` to
-    fill; on success it replaces ``out_dir`` (only an earlier output holding ``marker``), on any
-    failure it is removed and ``out_dir`` is untouched."""
-    out_dir = Path(out_dir).resolve()
-    check_replaceable(out_dir, marker)
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out_dir.parent / f".{out_dir.name}.tmp-{os.getpid()}"
-    _rmtree(tmp)
-    tmp.mkdir()
-    try:
-        yield tmp
-        swap_in(tmp, out_dir, marker)
-    except BaseException:
-        _rmtree(tmp)
-        raise
 
 
 def _variant_summary(res, scenario, main: dict) -> dict[str, Any]:

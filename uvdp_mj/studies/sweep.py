@@ -8,9 +8,12 @@ sample carries its own seed, so a row depends only on (sweep seed, sample index)
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
-from uvdp_mj.core.errors import UvdpInputError
+from uvdp_mj.core.errors import UvdpInputError, with_file
 
 #: per-DOF metrics flattened into results.parquet columns as <metric>_<dof>
 _SWEEP_PER_DOF = ("final_pose_error", "iae", "rms_error", "settling_time")
@@ -214,9 +217,9 @@ def _sweep_job(job: tuple) -> dict:
 
 def run_samples(base: str, campaign: list[tuple[int, dict]], workers, scheduler, columns):
     """Yield rows as samples finish: in-process (1 worker), a process pool, or a Dask cluster
-    (``uvdp_mj.studies.study.map_jobs``, the one pool/cluster runner). The base scenario and its model must
+    (``uvdp_mj.studies.jobs.map_jobs``, the one pool/cluster runner). The base scenario and its model must
     be readable at the same path on every Dask worker."""
-    from uvdp_mj.studies.study import map_jobs
+    from uvdp_mj.studies.jobs import map_jobs
 
     jobs = [(base, ov, i, tuple(columns)) for i, ov in campaign]
     for _, row in map_jobs(_sweep_job, jobs, workers, scheduler):
@@ -546,3 +549,228 @@ def output_readme(agg: dict, files: list[str]) -> str:
             "```",
         ]
     return "\n".join(lines) + "\n"
+
+
+# -- a campaign, from the sweep file to its output directory ---------------------------------------
+def plan_campaign(sweep_file, sets=(), workers: int = 1):
+    """The sweep file (with ``--set`` overrides of its keys) and its samples' overrides, each after
+    the study's derive rule (as in compare, suite and tune: another controller starts from its own
+    parameters, not the base's; sampled ``controller.params.*`` keys still apply): (cfg, base,
+    [overrides of sample i])."""
+    from uvdp_mj.config.scenario import load_sweep, read_toml
+    from uvdp_mj.studies.specs import derive_overrides
+
+    cfg = load_sweep(sweep_file, overrides=list(sets or ()))
+    if workers < 1:
+        raise UvdpInputError("--workers: must be >= 1")
+    base = str(cfg.base)
+    own = read_toml(base).get("controller", {})
+    return cfg, base, [derive_overrides(own, ov) for ov in cfg.draw()]
+
+
+def sample_overrides(sweep_file, index: int, sets=(), workers: int = 1) -> tuple[str, dict, str]:
+    """(base scenario, overrides, sweep name) of sample ``index``: ``uvdp run BASE --set …`` of
+    them runs exactly that sample (``uvdp sweep --sample``)."""
+    cfg, base, campaign = plan_campaign(sweep_file, sets, workers)
+    if not 0 <= index < len(campaign):
+        raise UvdpInputError(
+            f"--sample: {index} is not a sample of {sweep_file} (0 … {len(campaign) - 1})"
+        )
+    return base, campaign[index], cfg.name
+
+
+def _check_samples(sweep_file, base: str, campaign: list[dict]):
+    """Every sample resolved up front: (the first valid scenario, {i: message} of the invalid
+    draws, {i: sample_hash}). An invalid draw (e.g. a negative scale from a normal) becomes an
+    "invalid" row; a campaign of which no sample is valid (an unknown key, a wrong type) or none
+    builds (a fault on a missing thruster, …) is bad input — samples are built in order until one
+    builds, the rest are checked when they run."""
+    from uvdp_mj.config.scenario import load_scenario
+    from uvdp_mj.simulation import sim
+
+    first, invalid, digests = None, {}, {}
+    for i, ov in enumerate(campaign):
+        try:
+            scn = load_scenario(base, overrides=ov)
+            first = first or scn
+            digests[i] = sample_hash(scn)  # resume: a finished sample is skipped by its hash
+        except UvdpInputError as exc:
+            invalid[i] = str(exc)
+    if first is None:
+        raise UvdpInputError(f"{sweep_file}: no valid sample; sample 0: {invalid[0]}")
+    build_errors = {}
+    for i, ov in enumerate(campaign):
+        if i in invalid:
+            continue
+        try:
+            sim.build(load_scenario(base, overrides=ov))
+            break
+        except UvdpInputError as exc:
+            build_errors[i] = with_file(exc, base)
+    else:
+        i0 = min(build_errors)
+        raise UvdpInputError(f"{sweep_file}: no sample builds; sample {i0}: {build_errors[i0]}")
+    return first, invalid, digests
+
+
+def _ecdf_limits(scn) -> dict:
+    """The first sample's [expect] final-error limits, drawn on the ECDFs (per DOF)."""
+    from uvdp_mj.config.scenario import DOF_NAMES
+
+    lim = scn.expect.final_pose_error_max
+    if lim is None:
+        return {}
+    return {f"final_pose_error_{d}": v for d, v in zip(DOF_NAMES, lim, strict=True)}
+
+
+def _stderr(msg: str) -> None:
+    import sys
+
+    print(msg, file=sys.stderr, flush=True)
+
+
+@dataclass(frozen=True)
+class Campaign:
+    """A finished campaign (``run_campaign``): its output directory and what it holds."""
+
+    name: str  #: the sweep's name
+    base: Path  #: the base scenario
+    out: Path  #: the output directory (absolute)
+    rows: list  #: results.parquet's rows, by sample index
+    aggregate: dict  #: aggregate.json (status counts, pass rate, statistics, the worst sample)
+    wall_time: float  #: s
+
+    @property
+    def passed(self) -> bool:
+        """Every sample passed (``uvdp sweep`` exit 0)."""
+        return self.aggregate["pass_rate"] == 1.0
+
+
+def run_campaign(
+    sweep_file,
+    *,
+    sets=(),
+    out=None,
+    workers: int = 1,
+    scheduler: str | None = None,
+    progress: Callable[[int, int, str], None] | None = None,
+    log: Callable[[str], None] = _stderr,
+) -> Campaign:
+    """Run the campaign of ``sweep_file`` (``--set`` overrides of its keys in ``sets``) into
+    ``out`` (default ``runs/<sweep name>``) and return it: every sample validated up front (bad
+    input before any work), the finished samples of an interrupted call with the same resolved
+    scenario taken from the journal (``journal_path``), the others run (``run_samples``), then
+    results.parquet, aggregate.json, ecdf.json, figures/ and README.md written atomically (the
+    journal is removed once they are). ``progress(done, total, name)`` after each sample;
+    ``log``: the notes on resuming, an interruption (with the command that resumes), a figure
+    not drawn."""
+    import time
+
+    from uvdp_mj.config.scenario import scenario_to_dict
+    from uvdp_mj.core.staging import check_replaceable, staged_dir
+
+    cfg, base, campaign = plan_campaign(sweep_file, sets, workers)
+    first, invalid, digests = _check_samples(sweep_file, base, campaign)
+    columns = tuple(cfg.parameters)
+    try:
+        import pyarrow.parquet as pq
+    except ImportError:
+        raise UvdpInputError("uvdp sweep needs pyarrow: pip install 'uvdp-mj[dask]'") from None
+    out = (Path(out) if out else Path("runs") / cfg.name).resolve()
+    check_replaceable(out, "aggregate.json")  # before any work
+    t0 = time.perf_counter()
+    # each sample's reproduction: `uvdp run BASE --set …` (and `uvdp sweep FILE --sample I`)
+    commands = {i: run_command(base, ov) for i, ov in enumerate(campaign)}
+    rows = []
+    for i, msg in invalid.items():
+        row = {"index": i, "seed": campaign[i].get("scenario.seed")}
+        row.update({k: campaign[i].get(k) for k in columns})
+        rows.append({**row, "status": "invalid", "passed": False, "error": msg})
+    # resume: rows of samples finished by an earlier, interrupted call (same resolved scenario)
+    jpath = journal_path(out)
+    done = read_journal(jpath)
+    todo = []
+    for i, ov in enumerate(campaign):
+        if i in invalid:
+            continue
+        if digests[i] in done:
+            row = dict(done[digests[i]])
+            row.update(index=i, seed=ov.get("scenario.seed"), **{k: ov.get(k) for k in columns})
+            rows.append(row)
+        else:
+            todo.append((i, ov))
+    n_valid = len(campaign) - len(invalid)
+    if len(todo) < n_valid:
+        log(f"uvdp: resuming: {n_valid - len(todo)} of {n_valid} samples already done ({jpath})")
+    if progress is not None:
+        progress(len(rows), len(campaign), cfg.name)
+    journal = Journal(jpath)
+    try:
+        try:
+            for row in run_samples(base, todo, workers, scheduler, columns):
+                row["command"] = commands[row["index"]]
+                rows.append(row)
+                journal.append(digests[row["index"]], row)
+                if progress is not None:
+                    progress(len(rows), len(campaign), cfg.name)
+        except KeyboardInterrupt:
+            journal.close()
+            # what the journal holds (the signal may land between a row's write and the count)
+            saved = len(set(read_journal(jpath)) & set(digests.values()))
+            resume = resume_command(sweep_file, out, sets, workers, scheduler)
+            log(
+                f"uvdp: interrupted: {saved} of {n_valid} samples saved ({jpath}); resume with:\n"
+                f"  {resume}"
+            )
+            raise
+        journal.close()
+        rows.sort(key=lambda r: r["index"])
+        for r in rows:  # a journaled row keeps its command; an invalid one gets its own
+            r["command"] = commands[r["index"]]
+        # every row has every column (invalid rows: metrics None), in the order of a full row
+        keys = max((list(r) for r in rows), key=len)
+        rows = [{k: r.get(k) for k in keys} for r in rows]
+        wall = time.perf_counter() - t0
+        agg = aggregate(rows, list(columns))
+        agg.update(
+            sweep=cfg.name, sweep_file=str(Path(sweep_file).resolve()), base=base,
+            seed=cfg.seed, parameters={k: d.model_dump() for k, d in cfg.parameters.items()},
+            set=cfg.set, wall_time=wall, workers=workers, scheduler=scheduler,
+            base_config=scenario_to_dict(first),
+        )  # fmt: skip
+        worst = worst_row(rows)
+        if worst is not None:
+            pos, att = final_errors(worst)
+            agg["worst_sample"] = {
+                "index": worst["index"], "status": worst["status"],
+                "final_position_error": pos, "final_attitude_error": att,
+                "command": worst["command"],
+                "sweep_command": sweep_command(sweep_file, worst["index"], sets),
+                "rule": "a failed sample before a passed one, then the largest final "
+                "|position| error",
+            }  # fmt: skip
+        with staged_dir(out, "aggregate.json") as tmp:
+            pq.write_table(parquet_table(rows, list(columns)), tmp / "results.parquet")
+            table = ecdf_table(rows)
+            _write_json(tmp / "ecdf.json", table)
+            files = ["results.parquet", "aggregate.json", "ecdf.json"]
+            try:
+                figs = write_ecdf_figures(table, tmp / "figures", cfg.name, _ecdf_limits(first))
+                files += [f"figures/{p.name}" for p in figs]
+            except ImportError:
+                log("uvdp: warning: no matplotlib: sweep figures not written")
+            agg["files"] = files
+            _write_json(tmp / "aggregate.json", agg)
+            (tmp / "README.md").write_text(output_readme(agg, files), encoding="utf-8")
+        jpath.unlink(missing_ok=True)  # complete: the next call starts afresh
+    finally:
+        journal.close()
+    return Campaign(cfg.name, Path(cfg.base), out, rows, agg, wall)
+
+
+def _write_json(path, obj) -> None:
+    """JSON without NaN/inf (``null``), into a staged directory (renamed into place as a whole)."""
+    from uvdp_mj.simulation.metrics import clean
+
+    text = json.dumps(clean(obj), indent=2, allow_nan=False, ensure_ascii=False) + "\n"
+    path.write_text(text, encoding="utf-8")
