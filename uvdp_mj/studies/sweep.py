@@ -667,13 +667,13 @@ def run_campaign(
     import time
 
     from uvdp_mj.config.scenario import scenario_to_dict
-    from uvdp_mj.core.staging import check_replaceable, staged_dir
+    from uvdp_mj.core.staging import check_replaceable
 
     cfg, base, campaign = plan_campaign(sweep_file, sets, workers)
     first, invalid, digests = _check_samples(sweep_file, base, campaign)
     columns = tuple(cfg.parameters)
     try:
-        import pyarrow.parquet as pq
+        import pyarrow.parquet  # noqa: F401  (results.parquet)
     except ImportError:
         raise UvdpInputError("uvdp sweep needs pyarrow: pip install 'uvdp-mj[dask]'") from None
     out = (Path(out) if out else Path("runs") / cfg.name).resolve()
@@ -681,24 +681,8 @@ def run_campaign(
     t0 = time.perf_counter()
     # each sample's reproduction: `uvdp run BASE --set …` (and `uvdp sweep FILE --sample I`)
     commands = {i: run_command(base, ov) for i, ov in enumerate(campaign)}
-    rows = []
-    for i, msg in invalid.items():
-        row = {"index": i, "seed": campaign[i].get("scenario.seed")}
-        row.update({k: campaign[i].get(k) for k in columns})
-        rows.append({**row, "status": "invalid", "passed": False, "error": msg})
-    # resume: rows of samples finished by an earlier, interrupted call (same resolved scenario)
     jpath = journal_path(out)
-    done = read_journal(jpath)
-    todo = []
-    for i, ov in enumerate(campaign):
-        if i in invalid:
-            continue
-        if digests[i] in done:
-            row = dict(done[digests[i]])
-            row.update(index=i, seed=ov.get("scenario.seed"), **{k: ov.get(k) for k in columns})
-            rows.append(row)
-        else:
-            todo.append((i, ov))
+    rows, todo = _known_rows(campaign, invalid, digests, columns, read_journal(jpath))
     n_valid = len(campaign) - len(invalid)
     if len(todo) < n_valid:
         log(f"uvdp: resuming: {n_valid - len(todo)} of {n_valid} samples already done ({jpath})")
@@ -738,34 +722,72 @@ def run_campaign(
             set=cfg.set, wall_time=wall, workers=workers, scheduler=scheduler,
             base_config=scenario_to_dict(first),
         )  # fmt: skip
-        worst = worst_row(rows)
+        worst = _worst_sample(rows, sweep_file, sets)
         if worst is not None:
-            pos, att = final_errors(worst)
-            agg["worst_sample"] = {
-                "index": worst["index"], "status": worst["status"],
-                "final_position_error": pos, "final_attitude_error": att,
-                "command": worst["command"],
-                "sweep_command": sweep_command(sweep_file, worst["index"], sets),
-                "rule": "a failed sample before a passed one, then the largest final "
-                "|position| error",
-            }  # fmt: skip
-        with staged_dir(out, "aggregate.json") as tmp:
-            pq.write_table(parquet_table(rows, list(columns)), tmp / "results.parquet")
-            table = ecdf_table(rows)
-            _write_json(tmp / "ecdf.json", table)
-            files = ["results.parquet", "aggregate.json", "ecdf.json"]
-            try:
-                figs = write_ecdf_figures(table, tmp / "figures", cfg.name, _ecdf_limits(first))
-                files += [f"figures/{p.name}" for p in figs]
-            except ImportError:
-                log("uvdp: warning: no matplotlib: sweep figures not written")
-            agg["files"] = files
-            _write_json(tmp / "aggregate.json", agg)
-            (tmp / "README.md").write_text(output_readme(agg, files), encoding="utf-8")
+            agg["worst_sample"] = worst
+        _write_output(out, rows, agg, columns, cfg.name, first, log)
         jpath.unlink(missing_ok=True)  # complete: the next call starts afresh
     finally:
         journal.close()
     return Campaign(cfg.name, Path(cfg.base), out, rows, agg, wall)
+
+
+def _known_rows(campaign, invalid, digests, columns, done) -> tuple[list[dict], list]:
+    """The rows known before any sample runs — the invalid draws', and (resume) those of samples
+    an earlier, interrupted call finished with the same resolved scenario (``done``: the
+    journal) — and the (index, overrides) left to run."""
+    rows, todo = [], []
+    for i, msg in invalid.items():
+        row = {"index": i, "seed": campaign[i].get("scenario.seed")}
+        row.update({k: campaign[i].get(k) for k in columns})
+        rows.append({**row, "status": "invalid", "passed": False, "error": msg})
+    for i, ov in enumerate(campaign):
+        if i in invalid:
+            continue
+        if digests[i] in done:
+            row = dict(done[digests[i]])
+            row.update(index=i, seed=ov.get("scenario.seed"), **{k: ov.get(k) for k in columns})
+            rows.append(row)
+        else:
+            todo.append((i, ov))
+    return rows, todo
+
+
+def _worst_sample(rows, sweep_file, sets) -> dict | None:
+    """aggregate.json's ``worst_sample``: the sample to look at first and how to reproduce it."""
+    worst = worst_row(rows)
+    if worst is None:
+        return None
+    pos, att = final_errors(worst)
+    return {
+        "index": worst["index"], "status": worst["status"],
+        "final_position_error": pos, "final_attitude_error": att,
+        "command": worst["command"],
+        "sweep_command": sweep_command(sweep_file, worst["index"], sets),
+        "rule": "a failed sample before a passed one, then the largest final |position| error",
+    }  # fmt: skip
+
+
+def _write_output(out, rows, agg, columns, title, first, log) -> None:
+    """results.parquet, ecdf.json, figures/, aggregate.json (with its ``files``) and README.md,
+    staged and swapped in together."""
+    import pyarrow.parquet as pq
+
+    from uvdp_mj.core.staging import staged_dir
+
+    with staged_dir(out, "aggregate.json") as tmp:
+        pq.write_table(parquet_table(rows, list(columns)), tmp / "results.parquet")
+        table = ecdf_table(rows)
+        _write_json(tmp / "ecdf.json", table)
+        files = ["results.parquet", "aggregate.json", "ecdf.json"]
+        try:
+            figs = write_ecdf_figures(table, tmp / "figures", title, _ecdf_limits(first))
+            files += [f"figures/{p.name}" for p in figs]
+        except ImportError:
+            log("uvdp: warning: no matplotlib: sweep figures not written")
+        agg["files"] = files
+        _write_json(tmp / "aggregate.json", agg)
+        (tmp / "README.md").write_text(output_readme(agg, files), encoding="utf-8")
 
 
 def _write_json(path, obj) -> None:
