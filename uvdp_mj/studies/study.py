@@ -11,50 +11,17 @@ per concern, and this module keeps every public name of them (importers use ``st
 - ``board``: the leaderboard shown (markdown, heat map, health lines);
 - ``tune``: equal-budget tuning (``tune``, ``best.toml``, the convergence figure).
 
-**Deriving a scenario for a controller** (``derive``, the one rule of ``uvdp compare``, ``uvdp suite``
-and ``uvdp tune``): a controller spec is ``NAME`` or ``NAME:PRESET``, and a label means what ran.
-``NAME`` alone, when it is the scenario's own controller, runs the scenario's own ``[controller]``
-table (preset and ``[controller.params]``) — ``uvdp compare`` labels that row ``NAME (scenario)``
-(``own_label``). ``NAME:PRESET`` runs that preset and nothing else: the scenario is unchanged only
-when its own table is exactly that preset (same name and preset, no parameters); otherwise — and
-for any other controller — its ``[controller]`` table is replaced by ``{name, preset}`` (the
-scenario's parameters belong to its own controller). The ``[expect]`` limits are the task's, not a
-controller's: every controller (and every observer) of a compare or a suite is held to them, and
-each row has its own ``status`` and ``passed`` (issue 30). ``output.compare`` variants are never
-run by a study.
-
-**The suite score** (``cell_score``, ``aggregate_score``): each scenario is also run with the
-anchor ``ctpid:default`` (the computed-torque PID on the vehicle's Fossen model). A cell's score is
+**The rules**, each written out where it lives: the derive rule (``specs``: a label means what
+ran; the scenario's parameters belong to its own controller, its ``[expect]`` limits to the task,
+so every row of a compare or a suite is held to them), the observers (``specs``: every spec ×
+every observer; a scenario without ``[[navigation.sensors]]`` is refused or skipped), the suite
+score (``scores``: against the anchor ``ctpid:default``,
 
     s = geomean_i( IAE_i / IAE_anchor,i ) · max(1, TV / (10·TV_anchor))     (i over the 6 DOF)
 
-so 1 means "as good as the model-based anchor", 0.5 "half its integrated error". A scenario that
-holds station (a constant set-point, ``metrics.holds_station``) is scored on its steady state
-instead, as DP practice judges it: i over the watch circle's p95 (m) and the heading band's p95
-(deg) (``summary.json`` ``steady_state``), floored at STATION_FLOOR; thrust total
-variation above 10× the anchor's counts against it linearly (a chattering command is not a win). A
-diverged cell scores ∞. A controller's aggregate is the geometric mean of its cell scores over the
-split; any divergence makes it ∞, and controllers are ranked by (divergences, aggregate). IAE_anchor,i
-is floored at 1e-6 (m·s or deg·s) so that a DOF the manoeuvre does not move cannot dominate.
-
-**Observers** (``--observers``, issue 21): ``uvdp suite``/``uvdp compare`` run every controller
-spec × every observer name (``truth``, ``passive``, ``ekf``; ``parse_observers``). An observer
-override sets ``navigation.observer`` and, as for a controller, drops ``[navigation.params]`` when
-the observer is not the scenario's own (they belong to its own observer); the sensors and the
-``[expect]`` limits are the scenario's. A scenario without ``[[navigation.sensors]]`` has nothing to estimate from:
-``uvdp compare`` refuses it (exit 2, naming the file and ``navigation.sensors``), ``uvdp suite``
-skips it for every pair with a printed reason (so that every pair's aggregate is over the same
-scenarios) and refuses a selection where none is left. The anchor runs each scenario as written (its
-own observer), so every pair of a scenario is scored against the same anchor cell; a board row's key
-is ``NAME[:PRESET] @ OBSERVER`` (``pair_label``). The cells' metrics stay on the truth; the estimate's
-health (the run's ``health.estimate``) is a per-cell record beside them.
-
-**Tuning** (``tune``): Optuna's TPE sampler, seeded; the first trial is the starting parameters
-(every multiplier 1: the preset as shipped). A trial samples the multipliers of the controller's
-``search_space`` (``uvdp_mj.control.controller.Search``: multipliers of the preset's values, so the result is
-a vehicle-aware rule again), runs every scenario of the train split and scores the aggregate above
-(∞ → 1e6 for Optuna). Trials run one after another (the sampler's sequence, hence the result, does
-not depend on ``workers``); the scenarios of a trial run in parallel.
+or, on a scenario that holds station, over the watch circle's and the heading band's p95; the
+aggregate is the geometric mean over the split, ∞ with any divergence) and the tuning (``tune``:
+Optuna's TPE, seeded, trial 0 the preset as shipped, the aggregate above as the objective).
 """
 
 from __future__ import annotations

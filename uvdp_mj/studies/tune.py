@@ -2,10 +2,11 @@
 
 **Tuning** (``tune``): Optuna's TPE sampler, seeded; the first trial is the starting parameters
 (every multiplier 1: the preset as shipped). A trial samples the multipliers of the controller's
-``search_space`` (``uvdp_mj.control.controller.Search``: multipliers of the preset's values, so the result is
-a vehicle-aware rule again), runs every scenario of the train split and scores the aggregate above
-(∞ → 1e6 for Optuna). Trials run one after another (the sampler's sequence, hence the result, does
-not depend on ``workers``); the scenarios of a trial run in parallel.
+``search_space`` (``uvdp_mj.control.controller.Search``: multipliers of the preset's values, so
+the result is a vehicle-aware rule again), runs every scenario of the train split and scores the
+suite aggregate (``uvdp_mj.studies.scores``; ∞ → 1e6 for Optuna). Trials run one after another
+(the sampler's sequence, hence the result, does not depend on ``workers``); the scenarios of a
+trial run in parallel.
 """
 
 from __future__ import annotations
