@@ -165,3 +165,28 @@ def test_run_campaign_bad_input_writes_nothing(tmp_path, fake_physics):
     with pytest.raises(UvdpInputError, match="plant.bogus"):
         campaigns.run_campaign(sw, out=tmp_path / "o", sets=['set."plant.bogus"=1'])
     assert fake_physics["runs"] == 0 and not (tmp_path / "o").exists()
+
+
+# -- a command module is above the kernels -------------------------------------------------------
+def test_an_edit_of_a_command_module_leaves_the_jit_folder(tmp_path):
+    """interfaces/commands/ is a sub-package of the interfaces layer: editing a command must not
+    recompile the loop (the cache folder is keyed on the sources a kernel can reach)."""
+    import shutil
+
+    from uvdp_mj.core import _jit_cache
+
+    pkg_src = Path(_jit_cache.__file__).resolve().parents[1]
+    pkg = tmp_path / "tree" / "uvdp_mj"
+    shutil.copytree(pkg_src, pkg, ignore=shutil.ignore_patterns("__pycache__"))
+    ctrl = pkg_src.parent / "controllers"
+    if not (pkg / "controllers").is_dir():
+        shutil.copytree(ctrl, tmp_path / "tree" / "controllers",
+                        ignore=shutil.ignore_patterns("__pycache__"))  # fmt: skip
+    before = _jit_cache.source_hash(pkg)
+    for rel in ("interfaces/commands/sweep.py", "interfaces/commands/common.py"):
+        f = pkg / rel
+        f.write_text(f.read_text() + "\n# edited\n")
+        assert _jit_cache.source_hash(pkg) == before, rel
+    f = pkg / "simulation" / "sim.py"  # the check is not vacuous: a loop source counts
+    f.write_text(f.read_text() + "\n# edited\n")
+    assert _jit_cache.source_hash(pkg) != before

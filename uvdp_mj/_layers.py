@@ -7,7 +7,8 @@ sub-package and from any layer *below* its own, never from one above or beside i
 =========  ====================================================================================
 rank       sub-package — what changes together
 =========  ====================================================================================
-0 core     errors, data (shipped models and scenarios), the numba cache folder
+0 core     errors, staging (an output directory written atomically), data (shipped models and
+           scenarios), the numba cache folder
 1 physics  Fossen's kinematics, the vehicle model, plant kernels, thrusters, allocation, ocean,
            the tether
 2 navigation  sensors and observers (EKF, passive), their loop kernels

@@ -31,8 +31,10 @@ def source_hash(pkg: Path = _PKG) -> str:
     for folder in folders:
         for f in sorted(folder.rglob("*.py")):  # sub-packages too (uvdp_mj.navigation)
             src = f.read_bytes()
-            # above the simulation layer only a module that compiles kernels itself counts
-            if f.parent.name in _ABOVE_KERNELS and not _IMPORTS_NUMBA.search(src):
+            # above the simulation layer (its sub-packages too: interfaces/commands/) only a
+            # module that compiles kernels itself counts
+            layer = f.relative_to(folder).parts[0]
+            if layer in _ABOVE_KERNELS and not _IMPORTS_NUMBA.search(src):
                 continue
             h.update(f.name.encode())
             h.update(src)
