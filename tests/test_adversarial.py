@@ -40,6 +40,7 @@ from hypothesis import strategies as st
 from uvdp_mj.config import limits
 from uvdp_mj.config.keyref import keys as schema_keys
 from uvdp_mj.interfaces.cli import main
+from uvdp_mj.simulation import output_size
 
 REPO = Path(__file__).resolve().parents[1]
 MODEL = str(REPO / "models" / "rov6dof.xml")
@@ -413,7 +414,7 @@ def run_library(folder: Path, doc: dict, done: list, tally: dict) -> None:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             scn = load_scenario(path)
-            limits.check_output_fits(scn, folder / "run", str(path))
+            output_size.check_output_fits(scn, folder / "run", str(path))
             result = sim.execute(sim.build(scn))
             summary = build_summary(result, scn)
     except UvdpInputError as exc:

@@ -1,4 +1,4 @@
-"""Input that cannot be honoured is bad input (uvdp_mj.config.limits): a step count that overflows or
+"""Input that cannot be honoured is bad input (uvdp_mj.config.limits, uvdp_mj.simulation.output_size): a step count that overflows or
 exceeds 2**40, and a recorded time series larger than the cap or the free disk space, exit 2 with
 one line naming the file and the key, no traceback, nothing written."""
 
@@ -15,6 +15,7 @@ from uvdp_mj.config import limits
 from uvdp_mj.config.scenario import load_scenario
 from uvdp_mj.core.errors import UvdpInputError
 from uvdp_mj.interfaces import cli
+from uvdp_mj.simulation import output_size
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER = REPO / "scenarios" / "paper_case.toml"
@@ -83,13 +84,6 @@ def test_record_rows_count_the_recorded_steps(n_steps, decimation):
     assert limits.record_rows(n_steps, decimation) == expected
 
 
-@pytest.mark.parametrize("n_thr, n_int", [(0, 0), (6, 0), (8, 12), (3, 1)])
-def test_record_columns_match_the_loops_record_layout(n_thr, n_int):
-    from uvdp_mj.simulation.loop import record_layout
-
-    assert limits.record_columns(n_thr, n_int) == record_layout(n_thr, n_int)["internals"].stop
-
-
 def test_the_estimate_is_the_size_of_the_record_a_build_allocates():
     from uvdp_mj.simulation import sim
 
@@ -102,9 +96,11 @@ def test_the_estimate_is_the_size_of_the_record_a_build_allocates():
     n_thr = 8  # models/rov6dof.xml
     n_int = rec.shape[1] - (1 + 13 * 6 + 3 * n_thr + 4)
     assert rec.shape[0] == 50 // 7 + 2  # steps 0, 7, …, 49 and the final step 50
-    assert limits.output_bytes(scn, n_thr, n_int) == rec.nbytes == rec.size * 8
+    assert output_size.output_bytes(scn, n_thr, n_int) == rec.nbytes == rec.size * 8
     # the check uses the model's thrusters and no internals: a lower bound
-    assert limits.check_output_fits(scn, REPO, str(PAPER)) == limits.output_bytes(scn, n_thr)
+    assert output_size.check_output_fits(scn, REPO, str(PAPER)) == output_size.output_bytes(
+        scn, n_thr
+    )
 
 
 def test_an_output_over_the_cap_exits_2_naming_output_decimation(tmp_path):
@@ -148,4 +144,4 @@ def test_an_output_larger_than_the_free_disk_exits_2_and_writes_nothing(
     assert not (tmp_path / "a").exists()
     # one byte more and it fits: the estimate is exactly rows × columns × 8
     monkeypatch.setattr(shutil, "disk_usage", lambda p: DiskUsage(10**12, 0, size))
-    assert limits.check_output_fits(scn, out, str(PAPER)) == size
+    assert output_size.check_output_fits(scn, out, str(PAPER)) == size

@@ -169,8 +169,8 @@ def test_a_long_run_states_the_rows_and_bytes_it_will_write(capsys):
     """The note before a long run counts the built record's columns, controller internals
     included (the earlier estimate left them out and said "≤" while 60 of 167 columns were
     internals), and one row per 100 steps plus the final state."""
-    from uvdp_mj.config.limits import record_columns
     from uvdp_mj.interfaces.cli import _note_output_size
+    from uvdp_mj.simulation.state import record_columns
 
     scn = load_scenario(REPO / "scenarios" / "long" / "soak_24h.toml")
     prepared = simmod.build(scn, record="stream")

@@ -301,7 +301,7 @@ def test_a_stiff_last_segment_against_a_light_vehicle_is_warned_of():
 
 
 def test_output_estimate_counts_the_tether_columns():
-    from uvdp_mj.config import limits
+    from uvdp_mj.simulation import output_size as limits
 
     scn = scenario(BLUEROV2)
     sim = S.build(scenario(BLUEROV2, scenario__duration=0.01))

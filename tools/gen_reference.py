@@ -4,7 +4,7 @@
   subcommand, its positional arguments and options, their defaults, and the sweep file format of
   ``uvdp sweep --help``);
 - ``docs/reference/timeseries.md``: the keys of a run's ``timeseries.parquet`` with shapes and
-  units, from ``uvdp_mj.simulation.result.ARRAYS`` / ``COLUMNS`` (the table the store writes into the file's
+  units, from ``uvdp_mj.simulation.state.RECORD`` (the table the store writes into the file's
   ``uvdp.units`` metadata).
 
 ``python tools/gen_reference.py`` writes both; ``--check`` writes nothing and exits 1 when a
@@ -129,16 +129,23 @@ def cli_reference() -> str:
 
 
 def timeseries_reference() -> str:
-    """docs/reference/timeseries.md from ``uvdp_mj.simulation.result.ARRAYS`` and ``COLUMNS``."""
-    from uvdp_mj.simulation.result import ARRAYS, COLUMNS
-    from uvdp_mj.simulation.store import SCALAR_KEYS
+    """docs/reference/timeseries.md from ``uvdp_mj.simulation.state.RECORD`` (the record's columns,
+    which the Result's arrays and the store's file are derived from)."""
+    from uvdp_mj.simulation.state import PER_NODE, RECORD, SCALAR_KEYS
 
-    def shape(key: str) -> str:
-        c = COLUMNS[key]
-        return "(N,)" if key in SCALAR_KEYS else f"(N, {c})"
+    when = {
+        "": "",
+        "tether": " (with a `[plant.tether]`)",
+        "navigation": " (with a `[navigation]`)",
+    }
+
+    def shape(c) -> str:
+        if c.width == 1:
+            return "(N,)"
+        return "(N, 3(segments+1))" if c.width == PER_NODE else f"(N, {c.width})"
 
     out = [
-        _GENERATED.format(src="uvdp_mj.simulation.result.ARRAYS"),
+        _GENERATED.format(src="uvdp_mj.simulation.state.RECORD"),
         "",
         "# Time-series keys",
         "",
@@ -152,8 +159,8 @@ def timeseries_reference() -> str:
         "| key | shape | unit | content |",
         "|---|---|---|---|",
     ]
-    for key, (unit, desc) in ARRAYS.items():
-        out.append(f"| `{key}` | {shape(key)} | {_md(unit)} | {_md(desc)} |")
+    for c in RECORD:
+        out.append(f"| `{c.name}` | {shape(c)} | {_md(c.unit)} | {_md(c.meaning)}{when[c.when]} |")
     out += [
         "| `ctrl_<name>` | (N, k) | controller-defined | each state the controller exports "
         "(`internals()`), e.g. the DRFNN's d̂±, Δ̂, δ, û_r, u_s, τ_F |",

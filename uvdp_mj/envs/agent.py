@@ -48,9 +48,10 @@ import numpy as np
 from numba import njit
 
 from uvdp_mj.physics.kinematics import jacobian, wrap_angle
-from uvdp_mj.physics.plant import body_state
 from uvdp_mj.simulation import assembly
 from uvdp_mj.simulation import loop as L
+from uvdp_mj.simulation.observe import true_state_row
+from uvdp_mj.simulation.state import ST_NAV, ST_NUMERICAL, LoopView, set_status
 
 #: observation names → (unit, description), in the order of a flattened observation
 OBSERVATION = {
@@ -107,29 +108,8 @@ def clip_rows(rows: np.ndarray) -> np.ndarray:
 
 
 # -- the true state ----------------------------------------------------------------------------------
-@njit(cache=True, nogil=True)
-def true_state_row(qpos, qvel, I, F, V6, R, out):
-    """The true state of one loop into ``out`` (36, the order of OBS_KEYS; unclipped): η and
-    y_ref with wrapped angles, η̇, ν, ẏ_ref, error = y_ref − η wrapped (η with the loop's
-    continuous ψ). ``R``: a (3, 3) scratch array."""
-    eta = np.zeros(6)
-    nu = np.zeros(6)
-    eta_dot = np.zeros(6)
-    body_state(qpos, qvel, I[L.I_QPOS], I[L.I_QVEL], F[L.F_PSI_PREV], R, eta, nu, eta_dot)
-    for i in range(6):
-        e = eta[i]
-        r = V6[L.V_REF, i]
-        err = r - e
-        if i >= 3:
-            e = wrap_angle(e)
-            r = wrap_angle(r)
-            err = wrap_angle(err)
-        out[i] = e
-        out[6 + i] = eta_dot[i]
-        out[12 + i] = nu[i]
-        out[18 + i] = r
-        out[24 + i] = V6[L.V_REF_DOT, i]
-        out[30 + i] = err
+# true_state_row (compiled: the loop's body_state and wrap_angle) reads the loop's arrays, so it
+# lives with them (uvdp_mj.simulation.observe)
 
 
 # -- measurement -------------------------------------------------------------------------------------
@@ -344,7 +324,7 @@ def terminate_on(scn, terms) -> tuple[str, ...]:
 def bound_counts(Ld) -> tuple[float, float]:
     """(steps with the hull through the surface, steps in contact with the seabed) so far: the
     loop's full-rate counters (loop.post_control)."""
-    return float(Ld.F[L.F_SURF_STEPS]), float(Ld.F[L.F_CONTACT_STEPS])
+    return LoopView(Ld).bound_counts()
 
 
 def bound_reached(Ld, terms: tuple[str, ...], before: tuple[float, float]) -> str | None:
@@ -387,12 +367,12 @@ def estimate_info(Ld) -> dict[str, np.ndarray | float]:
     step, as the record's ``nees``; NaN for the other observers)."""
     from uvdp_mj.navigation.loopkernels import nav_nees
 
-    V6 = Ld.V6
+    view = LoopView(Ld)
     return {
-        "eta_hat": V6[L.V_ETA_HAT].copy(),
-        "nu_hat": V6[L.V_NU_HAT].copy(),
+        "eta_hat": view.v6("ETA_HAT"),
+        "nu_hat": view.v6("NU_HAT"),
         "std": np.array(Ld.nstd, dtype=float),
-        "nees": float(nav_nees(V6[L.V_ETA], V6[L.V_NU], Ld.nf, Ld.ni)),
+        "nees": float(nav_nees(view.v6("ETA"), view.v6("NU"), Ld.nf, Ld.ni)),
     }
 
 
@@ -428,6 +408,7 @@ class NavStepper:
         self.sim, self.model, self.data = sim, model, data
         self.run_chunk = run_chunk
         self.nav = sim.nav
+        self.view = LoopView(sim.loop)
         if self.nav.nf is not sim.loop.nf or self.nav.ni is not sim.loop.ni:
             raise RuntimeError("the navigation block's arrays must be the loop's own")
         self._streams0 = copy.deepcopy(self.nav.streams)  # the scenario seed's, undrawn
@@ -454,17 +435,17 @@ class NavStepper:
 
     def _begin(self) -> None:
         Ld = self.sim.loop
-        if int(Ld.I[L.I_STATUS]) != L.ST_OK:
+        if not self.view.ok:
             return
         try:
             self.run = begin_step(self.model, self.data, Ld)
         except NUMERICAL as exc:
             self._numerical(exc)
             return
-        self.paused = int(Ld.I[L.I_STATUS]) == L.ST_OK
+        self.paused = self.view.ok
 
     def _numerical(self, exc) -> None:
-        self.sim.loop.I[L.I_STATUS] = L.ST_NUMERICAL
+        set_status(self.sim.loop, ST_NUMERICAL)
         self.numerical_error = f"{type(exc).__name__}: {exc}"
         self.paused = False
 
@@ -473,10 +454,9 @@ class NavStepper:
         physics steps, then paused at the next one. Nothing once ended or diverged."""
         from uvdp_mj.simulation.assembly import CHUNK
 
-        Ld, nav = self.sim.loop, self.nav
-        I = Ld.I
-        n_steps = int(I[L.I_NSTEPS])
-        k = int(I[L.I_K])
+        Ld, nav, view = self.sim.loop, self.nav, self.view
+        n_steps = view.n_steps
+        k = view.k
         if not self.paused or k >= n_steps:
             return
         self.paused = False
@@ -485,8 +465,8 @@ class NavStepper:
             covered = min(target, k + CHUNK)  # the windows hold the samples of steps k … covered
             nav.refill(k, covered)
             finish_step(self.model, self.data, Ld, self.run, command)
-            while int(I[L.I_STATUS]) == L.ST_OK and int(I[L.I_K]) < target:
-                k0 = int(I[L.I_K])
+            while view.ok and view.k < target:
+                k0 = view.k
                 k_end = min(target, k0 + CHUNK)
                 if k_end > covered:
                     nav.refill(k0, k_end)
@@ -498,15 +478,15 @@ class NavStepper:
                 # step short and take the last (not a control) step here
                 if k_end - 1 > k0:
                     self.run_chunk(k_end - 1)
-                if int(I[L.I_STATUS]) == L.ST_OK and int(I[L.I_K]) == n_steps - 1:
+                if view.ok and view.k == n_steps - 1:
                     run = begin_step(self.model, self.data, Ld)
-                    if int(I[L.I_STATUS]) == L.ST_OK:
+                    if view.ok:
                         finish_step(self.model, self.data, Ld, run, command)
         except NUMERICAL as exc:
             self._numerical(exc)
             return
-        if nav.status != 0 and int(I[L.I_STATUS]) == L.ST_OK:  # a full queue, a missed window
-            I[L.I_STATUS] = L.ST_NAV
+        if nav.status != 0 and view.ok:  # a full queue, a missed window
+            set_status(Ld, ST_NAV)
         self._begin()
 
     def tables(self):

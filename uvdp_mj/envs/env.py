@@ -69,9 +69,9 @@ from dm_env import specs  # noqa: E402
 from uvdp_mj.config.scenario import load_scenario
 from uvdp_mj.control.controller import Controller
 from uvdp_mj.envs import agent
-from uvdp_mj.physics.plant import body_state
 from uvdp_mj.simulation import loop as L
 from uvdp_mj.simulation import sim as simmod
+from uvdp_mj.simulation.state import LoopView
 
 # one implementation of the observation, noise, reward and action scaling (uvdp_mj.envs.agent), shared
 # with uvdp_mj.envs.gym and uvdp_mj.envs.vector; re-exported here (the dm_env interface's names)
@@ -118,7 +118,7 @@ class DPPhysics(dm_mujoco.Physics):
         self._pristine = copy.deepcopy(sim.loop)
         self._qpos0 = sim.data.qpos.copy()
         self._qvel0 = sim.data.qvel.copy()
-        if int(sim.loop.I[L.I_NAV]) == 1:
+        if LoopView(sim.loop).navigation:
             self._nav = agent.NavStepper(
                 sim, self.model.ptr, self.data.ptr,
                 lambda k_end: L.run_python(self.model.ptr, self.data.ptr, sim.loop, k_end,
@@ -151,25 +151,21 @@ class DPPhysics(dm_mujoco.Physics):
             self._nav.advance(self._holder.action, nstep)
             return
         Ld = self._sim.loop
-        k_end = min(int(Ld.I[L.I_K]) + nstep, self._sim.n_steps)
+        k_end = min(LoopView(Ld).k + nstep, self._sim.n_steps)
         L.run_python(self.model.ptr, self.data.ptr, Ld, k_end, self._holder, [])
 
     def pose(self):
         """(η, ν, η̇) of the current MuJoCo state (ψ continuous, as in the loop)."""
-        Ld = self._sim.loop
-        eta, nu, eta_dot, R = np.zeros(6), np.zeros(6), np.zeros(6), np.zeros((3, 3))
-        body_state(self.data.qpos, self.data.qvel, Ld.I[L.I_QPOS], Ld.I[L.I_QVEL],
-                   Ld.F[L.F_PSI_PREV], R, eta, nu, eta_dot)  # fmt: skip
-        return eta, nu, eta_dot
+        return LoopView(self._sim.loop).pose(self.data.qpos, self.data.qvel)
 
     @property
     def time_now(self) -> float:
         """Simulated time of the loop (s)."""
-        return int(self._sim.loop.I[L.I_K]) * self._sim.scenario.sim.timestep
+        return LoopView(self._sim.loop).k * self._sim.scenario.sim.timestep
 
     @property
     def diverged(self) -> bool:
-        return int(self._sim.loop.I[L.I_STATUS]) != L.ST_OK
+        return not LoopView(self._sim.loop).ok
 
 
 def _clip(obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:

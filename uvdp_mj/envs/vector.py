@@ -54,9 +54,9 @@ from uvdp_mj.controllers.kernels import plugin_cfunc
 from uvdp_mj.envs import agent
 from uvdp_mj.envs import env as dpenv
 from uvdp_mj.envs.gym import ACTION_PERIOD, DEFAULT_SCENARIO, EPISODE_STEPS, OBS_KEYS
-from uvdp_mj.physics.plant import body_state
 from uvdp_mj.simulation import loop as L
 from uvdp_mj.simulation import sim as simmod
+from uvdp_mj.simulation.state import ST_NUMERICAL, LoopView, set_kernel_address, set_status
 
 _NUMERICAL = (np.linalg.LinAlgError, ZeroDivisionError, FloatingPointError)
 
@@ -70,7 +70,7 @@ class _Unit:
         # no record (sim.build record="none"): memory flat in the episode length
         sim = simmod.build(scn, controller=holder, record="none")
         sim.kernel_cfunc = plugin_cfunc(action_hold_kernel)
-        sim.loop.I[L.I_KADDR] = sim.kernel_cfunc.address
+        set_kernel_address(sim.loop, sim.kernel_cfunc.address)
         self._sim = sim
         self.model, self.data, self.loop = sim.model, sim.data, sim.loop
         self.n_steps = sim.n_steps
@@ -91,7 +91,7 @@ class _Unit:
         #: with [navigation]: the compiled chunks between control steps, paused after each
         #: one's delivery (``uvdp_mj.envs.agent.NavStepper``); None without
         self.nav: agent.NavStepper | None = None
-        if int(self.loop.I[L.I_NAV]) == 1:
+        if LoopView(self.loop).navigation:
             self.nav = agent.NavStepper(
                 sim, self.model, self.data,
                 lambda k_end: L.run_compiled(self.model, self.data, self.loop, k_end),
@@ -99,19 +99,15 @@ class _Unit:
 
     # -- as uvdp_mj.envs.env.DPPhysics ---------------------------------------------------------------
     def pose(self):
-        Ld = self.loop
-        eta, nu, eta_dot, R = np.zeros(6), np.zeros(6), np.zeros(6), np.zeros((3, 3))
-        body_state(self.data.qpos, self.data.qvel, Ld.I[L.I_QPOS], Ld.I[L.I_QVEL],
-                   Ld.F[L.F_PSI_PREV], R, eta, nu, eta_dot)  # fmt: skip
-        return eta, nu, eta_dot
+        return LoopView(self.loop).pose(self.data.qpos, self.data.qvel)
 
     @property
     def diverged(self) -> bool:
-        return int(self.loop.I[L.I_STATUS]) != L.ST_OK
+        return not LoopView(self.loop).ok
 
     @property
     def time_now(self) -> float:
-        return int(self.loop.I[L.I_K]) * self._sim.scenario.sim.timestep
+        return LoopView(self.loop).k * self._sim.scenario.sim.timestep
 
     # -- episode ---------------------------------------------------------------------------------
     def reset(self, seed: int | None) -> None:
@@ -136,11 +132,11 @@ class _Unit:
             self.numerical_error = self.nav.numerical_error
             self.steps += 1
             return
-        k_end = min(int(Ld.I[L.I_K]) + self.repeat, self.n_steps)
+        k_end = min(LoopView(Ld).k + self.repeat, self.n_steps)
         try:
             L.run_compiled(self.model, self.data, Ld, k_end)
         except _NUMERICAL as exc:  # as sim.execute: a numerical breakdown is a divergence
-            Ld.I[L.I_STATUS] = L.ST_NUMERICAL
+            set_status(Ld, ST_NUMERICAL)
             self.numerical_error = f"{type(exc).__name__}: {exc}"
         self.steps += 1
 

@@ -200,7 +200,7 @@ def cmd_run(args) -> int:
         require_matplotlib()
     out = Path(args.out) if args.out else Path("runs") / scn.scenario.name
     check_replaceable(out, "summary.json")  # before any work
-    from uvdp_mj.config.limits import check_output_fits
+    from uvdp_mj.simulation.output_size import check_output_fits
 
     check_output_fits(scn, out, args.scenario)  # the record fits the cap and the disk
     _note_replacing(out, "summary.json")

@@ -279,10 +279,10 @@ class ROS2Controller(Controller):
     def attach(self, sim) -> None:
         """The prepared Simulation (``sim.execute``): the truth, the estimate's σ and the sensor
         logs the bridge publishes besides the Observation."""
-        from uvdp_mj.simulation import loop as L
+        from uvdp_mj.simulation.state import LoopView
 
         self._sim = sim
-        self._L = L
+        self._view = LoopView(sim.loop)
         self._wall0 = time.monotonic()
         nav = sim.nav
         self._specs = list(nav.specs)
@@ -306,7 +306,7 @@ class ROS2Controller(Controller):
             want = self._node.count_subscribers(self.topic(name))
             while pub.get_subscription_count() < want and time.monotonic() < deadline:
                 time.sleep(0.005)
-        self._nav_on = int(sim.loop.I[L.I_NAV]) == 1
+        self._nav_on = self._view.navigation
         self._answered = False  # until the first command: resend (see _wait_command)
         #: per control step (s of wall clock): (publishing, odom sent → command taken)
         self.timing: list[tuple[float, float]] = []
@@ -354,7 +354,7 @@ class ROS2Controller(Controller):
         return None if got is None else got[0]
 
     def step(self, obs):
-        L, Ld = self._L, self._sim.loop
+        Ld, view = self._sim.loop, self._view
         t = float(obs.t)
         if self.params.realtime:
             lag = self._wall0 + t - time.monotonic()
@@ -371,7 +371,7 @@ class ROS2Controller(Controller):
             msg = m.sensor(s, tv, r[lk.LR_VAL : lk.LR_VAL + d], r[lk.LR_VLD : lk.LR_VLD + d] != 0)
             if msg is not None:
                 self._sensor_pubs[s.name].publish(msg)
-        self._pub_truth.publish(m.odometry(t, Ld.V6[L.V_ETA], Ld.V6[L.V_NU], None, self._truth))
+        self._pub_truth.publish(m.odometry(t, view.v6("ETA"), view.v6("NU"), None, self._truth))
         self._pub_ref.publish(m.reference(t, obs.y_ref, obs.y_ref_dot, self._ref))
         std = Ld.nstd if self._nav_on else None
         while self._take() is not None:  # nothing stale may answer this step

@@ -715,20 +715,24 @@ def _faults(faults, vehicle) -> np.ndarray:
                 f"plant.faults[{i}].value: a thruster stuck at {value:g} N is outside its limits "
                 f"[{t.min_thrust:g}, {t.max_thrust:g}] N"
             )
-        # onset, thruster, kind, value, detection time, detected at (the loop writes it), and
-        # the fault's index in plant.faults (the table is sorted by onset)
-        rows.append((float(f.at), j, FAULT_KINDS[f.kind], value, f.at + f.detect_after, np.nan, i))
-    rows.sort(key=lambda r: r[0])
-    return np.array(rows, float).reshape(-1, 7)
+        # one row of state.FT_* (detected at: the loop writes it), sorted by onset
+        row = np.empty(L.FT_SIZE)
+        row[L.FT_ONSET], row[L.FT_THRUSTER], row[L.FT_KIND] = f.at, j, FAULT_KINDS[f.kind]
+        row[L.FT_VALUE], row[L.FT_DETECT] = value, f.at + f.detect_after
+        row[L.FT_DETECTED], row[L.FT_INDEX] = np.nan, i
+        rows.append(row)
+    rows.sort(key=lambda r: r[L.FT_ONSET])
+    return np.array(rows, float).reshape(-1, L.FT_SIZE)
 
 
 def _lost_thrusters(faults: np.ndarray) -> list[tuple[float, int]]:
     """(time, thruster) of the faults that take a thruster out of the allocation (off,
     stuck, efficiency 0), in time order."""
     return [
-        (float(f[0]), int(f[1]))
+        (float(f[L.FT_ONSET]), int(f[L.FT_THRUSTER]))
         for f in faults
-        if int(f[2]) in (FAULT_OFF, FAULT_STUCK) or (int(f[2]) == FAULT_EFFICIENCY and f[3] == 0.0)
+        if int(f[L.FT_KIND]) in (FAULT_OFF, FAULT_STUCK)
+        or (int(f[L.FT_KIND]) == FAULT_EFFICIENCY and f[L.FT_VALUE] == 0.0)
     ]
 
 

@@ -27,6 +27,7 @@ compiled loop (``run_compiled``: one numba call per chunk, MuJoCo called through
 Python loop (``run_python``: any plug-in controller).
 """
 
+# ruff: noqa: F405 (the slots come from state.py, the one declaration of the loop state)
 from __future__ import annotations
 
 import ctypes
@@ -68,7 +69,6 @@ from uvdp_mj.physics.plant import (
     body_state,
     deadzone,
     hull_extent,
-    hydro_qfrc,  # noqa: F401 (uvdp bench times it as the hydrodynamics stage)
     hydro_qfrc_fluid,
     seabed_clearance,
     submerged_buoyancy,
@@ -84,7 +84,7 @@ from uvdp_mj.physics.tether import (
     tether_step,
 )
 from uvdp_mj.physics.thruster_models import MODEL_T200, t200_command, t200_thrust
-from uvdp_mj.simulation.slots import Slots
+from uvdp_mj.simulation.state import *  # noqa: F403 (every slot; loop.I_K, … stay valid)
 
 # -- MuJoCo's C API for the compiled loop -----------------------------------------------------------
 # Registered by name so the numba cache stays valid across processes (addresses differ per process).
@@ -96,174 +96,6 @@ for _name in ("mj_step1", "mj_step2"):
 _sig = types.void(types.intp, types.intp)
 _mj_step1 = types.ExternalFunction("mj_step1", _sig)
 _mj_step2 = types.ExternalFunction("mj_step2", _sig)
-
-# -- the loop's slots, by owner (slots.Slots; each owner fills its own in simulation.assembly) ----
-_I, _F, _V, _N = Slots("I"), Slots("F"), Slots("V6"), Slots("VN")
-
-# the run (assembly.run): MuJoCo's qpos/qvel addresses of the free body, the control and record
-# periods in steps, the run's length, its status (ST_*), the step k, the record's next row, the
-# control step of row 0 of the noise window (refilled between chunks, so memory does not grow
-# with the duration)
-I_QPOS, I_QVEL, I_CTRL_EVERY, I_REC_EVERY, I_NSTEPS, I_STATUS, I_K, I_ROW, I_NOISE_BASE = _I.take(
-    "run", "QPOS QVEL CTRL_EVERY REC_EVERY NSTEPS STATUS K ROW NOISE_BASE"
-)
-F_DT, F_POS_LIMIT, F_VEL_LIMIT, F_PSI_PREV = _F.take("run", "DT POS_LIMIT VEL_LIMIT PSI_PREV")
-# the controller (assembly.controller): its kernel's kind (−1: Python step), command size, 1 if it
-# commands thrusts, its internals' size; a plug-in's kernel (I_KIND = KIND_PLUGIN) through the
-# address of its C wrapper (kernels.plugin_cfunc), data rather than code, so the compiled loop's
-# cache does not depend on the plug-in (0: none); its command and the previous one
-I_KIND, I_NCMD, I_THRUST_CMD, I_NINT, I_KADDR = _I.take(
-    "controller", "KIND NCMD THRUST_CMD NINT KADDR"
-)
-V_TAU_CMD, V_PREV_TAU = _V.take("controller", "TAU_CMD PREV_TAU")
-# the reference (assembly.reference): the pre-filter's ζ, ω (eq. 6), its state y_d, ẏ_d, ÿ_d, the
-# active set-point and waypoint
-V_ZETA, V_OMEGA, V_REF, V_REF_DOT, V_REF_DDOT, V_YD = _V.take(
-    "reference", "ZETA OMEGA REF REF_DOT REF_DDOT YD"
-)
-I_WP = _I.take("reference", "WP")
-# the plant (assembly.plant): Fossen's D_l, D_q, the sinusoidal disturbance, the buoyancy B, the
-# body state η, ν, η̇ = J(η)ν, ν̇, the applied and disturbance wrenches, and the fluid at the vehicle
-# origin this step (NED, first 3 entries): velocity (current + waves), the waves' local
-# acceleration, and the waves' velocity alone (scratch)
-F_DIST_OMEGA, F_DIST_PHASE, F_BUOY = _F.take("plant", "DIST_OMEGA DIST_PHASE BUOY")
-V_DL, V_DQ, V_DIST, V_TAU_APP, V_TAU_DIST = _V.take("plant", "DL DQ DIST TAU_APP TAU_DIST")
-V_ETA, V_NU, V_ETA_DOT, V_NU_DOT = _V.take("plant", "ETA NU ETA_DOT NU_DOT")
-V_FLUID, V_AFLUID, V_WVEL = _V.take("plant", "FLUID AFLUID WVEL")
-# the sensors' shorthand ([plant.sensors]; assembly.sensors): the measured η, η̇, ν
-V_ETA_MEAS, V_ETA_DOT_MEAS, V_NU_MEAS = _V.take("sensors", "ETA_MEAS ETA_DOT_MEAS NU_MEAS")
-# the thrusters and allocation (assembly.thrusters): 1 for the DOF-level dead-zone of eq. 26 (its
-# bounds and the wrench after it), 1 to re-allocate after a fault, the next fault's row, 1 if any
-# thruster saturated, 1 if any thruster is a t200 (t200_thrusters runs after thruster_update)
-I_DOF_DZ, I_REALLOC, I_FAULT, I_SATURATED, I_T200 = _I.take(
-    "thrusters", "DOF_DZ REALLOC FAULT SATURATED T200"
-)
-F_T_FAIL = _F.take("thrusters", "T_FAIL")
-# the faults detected so far (_apply_faults: a fault hits the thrusters at its onset, the
-# allocation learns of it detect_after later)
-I_FAULT_DET = _I.take("thrusters", "FAULT_DET")
-V_DOF_LO, V_DOF_HI, V_TAU_DZ = _V.take("thrusters", "DOF_LO DOF_HI TAU_DZ")
-N_UMIN, N_UMAX, N_DZ_LO, N_DZ_HI, N_LAG, N_THRUST_CMD, N_MOTOR, N_OUT = _N.take(
-    "thrusters", "UMIN UMAX DZ_LO DZ_HI LAG THRUST_CMD MOTOR OUT"
-)
-N_FKIND, N_FVAL, N_LO, N_HI, N_EFF, N_PREV_U = _N.take("thrusters", "FKIND FVAL LO HI EFF PREV_U")
-# t200 thrusters (uvdp_mj.physics.thruster_models; rows unused by linear thrusters): the model
-# code, the thrust → command map (0: the inverse curve, 1: u = F/F_max, the dead-band left to the
-# controller), the curve's d, k₊, k₋, the command u and the static thrust F(u) of this step, and
-# the exactly discretised rotor dynamics x ← Ad x + Bd F(u), y = C x + D F(u) (Ad row-major,
-# NSTATE = 3 states)
-N_MODEL, N_MAP, N_TD, N_TKP, N_TKN, N_UCMD, N_FSTATIC, N_DD = _N.take(
-    "thrusters", "MODEL MAP TD TKP TKN UCMD FSTATIC DD"
-)
-N_AD, N_BD, N_CD, N_X = _N.take("thrusters", "AD:9 BD:3 CD:3 X:3")
-# each thruster's site (body frame, m): above the free surface it delivers no thrust
-N_TPOS = _N.take("thrusters", "TPOS:3")
-# the ocean (assembly.ocean; uvdp_mj.physics.ocean, ocean_step): number of wave components (0: no
-# waves), 1 if the current is a Gauss–Markov process, its counter-based RNG key (the uint64's
-# bits), and the offset in F of the ocean block (below); water depth (m, inf = deep), start-up
-# ramp (s), the displaced mass ρ∇ = B/g of the Froude–Krylov force (kg), the elevation at the
-# vehicle's horizontal position this step (m)
-I_WAVES, I_CUR_GM, I_CUR_KEY, I_OCEAN = _I.take("ocean", "WAVES CUR_GM CUR_KEY OCEAN")
-F_WAVE_DEPTH, F_WAVE_RAMP, F_FK_MASS, F_WAVE_ETA = _F.take(
-    "ocean", "WAVE_DEPTH WAVE_RAMP FK_MASS WAVE_ETA"
-)
-# the sea's bounds (assembly.bounds; uvdp_mj.physics.plant hull_extent, submerged_buoyancy,
-# seabed_clearance): 1 with the free surface at z = 0 (plant.surface), 1 with the seabed's contact
-# plane ([plant.seabed]); the hull's box in the body frame (centre, half sizes: m), the seabed
-# plane (its unit normal into the water, NED, and its z under the world origin), the centre of
-# buoyancy of this step's submerged part (scratch), the last step's contact wrench (body frame)
-# and τ_ext + it (scratch); full-rate accumulators over the applied steps: steps with the hull
-# through the surface, steps in contact with the seabed, the hull's least clearance (m)
-I_SURFACE, I_SEABED = _I.take("bounds", "SURFACE SEABED")
-V_HULL, V_SEABED, V_RB_EFF, V_TAU_C, V_TAU_SUM = _V.take(
-    "bounds", "HULL SEABED RB_EFF TAU_C TAU_SUM"
-)
-F_SURF_STEPS, F_CONTACT_STEPS, F_MIN_CLEAR = _F.take("bounds", "SURF_STEPS CONTACT_STEPS MIN_CLEAR")
-# full-rate motion metrics (assembly.metrics; SI, rad): the z-criterion's λ, energy, thrust TV,
-# max |u|, wrench TV; e and z of this step, ∫|e|dt and ∫e²dt (trapezoid), the settling and z
-# bands, the last step k outside each band (−1: never), ∫e² dt from the end of the waves' start-up
-# ramp on (rms_error_after_ramp)
-F_LAM, F_ENERGY, F_TV, F_MAXU, F_TAU_TV = _F.take("metrics", "LAM ENERGY TV MAXU TAU_TV")
-V_E, V_Z, V_IAE, V_ISE, V_SETTLE_BAND, V_Z_BAND, V_LAST_OUT, V_LAST_OUT_Z = _V.take(
-    "metrics", "E Z IAE ISE SETTLE_BAND Z_BAND LAST_OUT LAST_OUT_Z"
-)
-V_ISE_RAMP = _V.take("metrics", "ISE_RAMP")
-# this step's error from the set-point y_d − η (attitude wrapped; motion_metrics, read by
-# station_accumulate)
-V_ED = _V.take("metrics", "ED")
-# the station-keeping block (station_accumulate; metrics.steady_state, metrics.fault_recovery): its
-# offset in F (after the ocean block; station_block builds it)
-I_STATION = _I.take("metrics", "STATION")
-# health (assembly.health; uvdp_mj.simulation.metrics.health): the first physics step after the
-# transient; the low-pass coefficient a = 1 − exp(−h/T_c) of the chatter filter, the total
-# variation of the low-passed thrust, the steps after the transient with any thruster at a limit,
-# the steps after the transient, and the "at a limit" fraction (0.999); per thruster the
-# low-passed applied thrust (chatter filter state) and the steps at a limit after the transient
-I_TRANSIENT_K = _I.take("health", "TRANSIENT_K")
-F_LP_ALPHA, F_TV_LP, F_SAT_STEPS, F_POST_STEPS, F_SAT_FRACTION = _F.take(
-    "health", "LP_ALPHA TV_LP SAT_STEPS POST_STEPS SAT_FRACTION"
-)
-N_LP, N_SAT = _N.take("health", "LP SAT")
-# the tether ([plant.tether]; assembly.tether, tether_physics): 1 if present, its segments N, the
-# fluid at its nodes re-evaluated every I_TETHER_FLUID_EVERY physics steps when there are waves
-# (else every step), rows of the current's depth profile in TF after the tensions (0: none);
-# τ_dist + its wrench (what hydro_qfrc_fluid gets), its body-frame wrench about the body origin,
-# and the force it applies at the attach point (world NED, first 3 entries)
-I_TETHER, I_TETHER_N, I_TETHER_FLUID_EVERY, I_TETHER_PROFILE = _I.take(
-    "tether", "TETHER TETHER_N TETHER_FLUID_EVERY TETHER_PROFILE"
-)
-V_TAU_EXT, V_TAU_TETHER, V_TETHER_F = _V.take("tether", "TAU_EXT TAU_TETHER TETHER_F")
-# navigation ([navigation]; assembly.navigation, uvdp_mj.navigation.loopkernels): 1 if the record
-# carries η̂, ν̂, σ, NEES; the EKF's NEES of the recorded step's truth (NaN for other observers, 0
-# for truth); the observer's estimate η̂, ν̂ of the last control step (held in between)
-I_NAV = _I.take("navigation", "NAV")
-F_NEES = _F.take("navigation", "NEES")
-V_ETA_HAT, V_NU_HAT = _V.take("navigation", "ETA_HAT NU_HAT")
-# the estimate's health (estimate_accumulate, every control step of the run): the control steps
-# counted and Σ(η̂ − η)² per DOF (attitude wrapped); the EKF's NEES summed over them and their count (a NaN NEES — P not positive definite — is counted apart)
-F_EST_STEPS, F_NEES_SUM, F_NEES_STEPS, F_NEES_BAD = _F.take(
-    "navigation", "EST_STEPS NEES_SUM NEES_STEPS NEES_BAD"
-)
-# the step k whose NEES F_NEES holds (step_nees: computed once per step; −1: none yet)
-F_NEES_K = _F.take("navigation", "NEES_K")
-V_EST_SSE = _V.take("navigation", "EST_SSE")
-
-I_SIZE, F_SIZE, V_SIZE, N_SIZE = _I.size, _F.size, _V.size, _N.size
-SLOTS = {"I": _I, "F": _F, "V6": _V, "VN": _N}
-# F[I[I_OCEAN]:] is the ocean block, so that the compiled loop's signature does not change with
-# the sea state: the N wave components (ocean.Sea.args) amp, omega, k, cos β, sin β, phase (N each),
-# then the Gauss–Markov current's parameters (2 × 6, ocean.Current.params, row-major) and its
-# state [V_c, β_c] (2). ocean_block() builds it.
-
-# F[I[I_STATION]:] is the station-keeping block (station_block; its length depends on the faults):
-# the steady-state window's first and last step, the histograms' bins (lowest edge, log of the
-# bin ratio, count), the number of faults, the window's sample count, Σe² and max |e| per DOF of
-# e = y_d − η (SI, rad, attitude wrapped), the largest horizontal distance (m) and |heading
-# error| (deg); then per fault (FR_*) and the two histograms (horizontal distance in m,
-# |heading error| in deg: HIST_BINS bins each)
-SB_K0, SB_K1, SB_LO, SB_LOGR, SB_NB, SB_NF, SB_N = 0, 1, 2, 3, 4, 5, 6
-SB_SSE, SB_MAX, SB_DMAX, SB_PMAX, SB_FAULTS = 7, 13, 19, 20, 21
-# per fault: its onset step, the pre-fault watch circle's p95 (m; NaN: no pre-fault sample), the
-# peak horizontal distance after it, the last step outside that p95 (−1: never), the steps after
-# it and their Σe² per DOF
-FR_K, FR_R95, FR_PEAK, FR_LAST, FR_N, FR_SSE, FR_SIZE = 0, 1, 2, 3, 4, 5, 11
-#: the histograms: bin 0 holds [0, HIST_LO), bin b ≥ 1 holds [HIST_LO·r^(b−1), HIST_LO·r^b) with
-#: r = HIST_RATIO (a relative resolution of 0.5 %), the last bin everything above (≥ 10⁴ m or deg)
-HIST_LO, HIST_RATIO = 1.0e-4, 1.005
-HIST_BINS = 2 + math.ceil(math.log(1.0e4 / HIST_LO) / math.log(HIST_RATIO))
-
-
-def station_block(k0: int, k1: int, fault_steps) -> np.ndarray:
-    """The station-keeping block of F (see SB_*): the window [k0, k1] (steps) and the onset step of
-    each fault (any order; an onset after the run never happens)."""
-    nf = len(fault_steps)
-    b = np.zeros(SB_FAULTS + nf * FR_SIZE + 2 * HIST_BINS)
-    b[SB_K0], b[SB_K1] = k0, k1
-    b[SB_LO], b[SB_LOGR], b[SB_NB], b[SB_NF] = HIST_LO, math.log(HIST_RATIO), HIST_BINS, nf
-    for i, kf in enumerate(fault_steps):
-        r = SB_FAULTS + i * FR_SIZE
-        b[r + FR_K], b[r + FR_R95], b[r + FR_LAST] = kf, math.nan, -1.0
-    return b
 
 
 @njit(cache=True)
@@ -345,56 +177,6 @@ def station_accumulate(k, I, F, V6):
     F[hp + _hist_bin(ep, lo, logr, nb)] += 1.0
 
 
-# status codes (ST_OBSERVER: the observer's estimate is not finite; ST_NAV: the navigation
-# block's own status, a missing refill or a full queue)
-ST_OK, ST_NONFINITE, ST_EXPLODED, ST_NUMERICAL, ST_OBSERVER, ST_NAV = 0, 1, 2, 3, 4, 5
-
-# -- record columns (REC) ----------------------------------------------------------------------------
-REC_6 = (
-    "eta", "nu", "eta_dot", "eta_meas", "eta_ref", "eta_ref_dot", "eta_ref_ddot", "setpoint",
-    "e", "z", "tau_cmd", "tau_applied", "tau_dist",
-)  # fmt: skip
-
-
-def record_layout(
-    n_thr: int, n_int: int, n_tether_nodes: int = 0, nav: bool = False
-) -> dict[str, slice]:
-    """Column slices of the record matrix: t, the 6-column arrays, thrust_cmd, thrust,
-    thruster_command (the command each thruster receives: u ∈ [−1, 1] for a t200, the thrust
-    command in N for a linear thruster), fluid_velocity (3, NED), wave_elevation (1), internals."""
-    cols: dict[str, slice] = {"t": slice(0, 1)}
-    c = 1
-    for name in REC_6:
-        cols[name] = slice(c, c + 6)
-        c += 6
-    cols["thrust_cmd"] = slice(c, c + n_thr)
-    c += n_thr
-    cols["thrust"] = slice(c, c + n_thr)
-    c += n_thr
-    cols["thruster_command"] = slice(c, c + n_thr)
-    c += n_thr
-    cols["fluid_velocity"] = slice(c, c + 3)
-    cols["wave_elevation"] = slice(c + 3, c + 4)
-    c += 4
-    if n_tether_nodes:  # only with a [plant.tether] (the untethered layout is unchanged)
-        c = _tether_layout(cols, c, n_tether_nodes)
-    if nav:  # only with a [navigation] (the layout without one is unchanged)
-        for name, w in (("eta_hat", 6), ("nu_hat", 6), ("estimate_std", 12), ("nees", 1)):
-            cols[name] = slice(c, c + w)
-            c += w
-    cols["internals"] = slice(c, c + n_int)
-    return cols
-
-
-def _tether_layout(cols: dict, c: int, n_nodes: int) -> int:
-    """tether_tension (3, N, NED), tau_tether (6, body), tether_shape (3(N+1), node positions NED
-    row-major: x₀ y₀ z₀ x₁ …; node 0 the anchor, node N the attach point)."""
-    for name, w in (("tether_tension", 3), ("tau_tether", 6), ("tether_shape", 3 * n_nodes)):
-        cols[name] = slice(c, c + w)
-        c += w
-    return c
-
-
 @dataclass
 class LoopData:
     """Everything the step functions read and write (flat arrays, built by ``uvdp_mj.simulation.sim``)."""
@@ -413,10 +195,7 @@ class LoopData:
     v_current: np.ndarray
     Phi: np.ndarray  # 6×2×2 pre-filter transitions
     waypoints: np.ndarray  # (nw, 7): t, y_d (rad)
-    #: (nf, 7): onset t, thruster index, kind, value, detection time t + detect_after (inf:
-    #: never), the step time it was detected at (NaN until then; written by _apply_faults),
-    #: the fault's index in plant.faults — sorted by onset
-    faults: np.ndarray
+    faults: np.ndarray  # (nf, FT_SIZE): one fault a row (state.FT_*), sorted by onset
     noise: np.ndarray  # (n_control_steps, 12) measurement noise on η and η̇
     act_ids: np.ndarray  # int64 (n): actuator index of each thruster
     R: np.ndarray  # 3×3 scratch
@@ -497,35 +276,35 @@ def ocean_step(k, t, I, F, V6, v_current):
 def _apply_faults(t, I, VN, faults, tam, B_eff, B_pinv):
     """The faults whose onset has come hit their thruster (thruster_update, t200_thrusters); those
     whose detection time (onset + detect_after) has come re-allocate: the allocator's bounds and
-    effective TAM learn of them only then (faults[:, 5] ← the step time, once)."""
+    effective TAM learn of them only then (faults[:, FT_DETECTED] ← the step time, once)."""
     nf = faults.shape[0]
-    while I[I_FAULT] < nf and faults[I[I_FAULT], 0] <= t + 1e-12:
+    while I[I_FAULT] < nf and faults[I[I_FAULT], FT_ONSET] <= t + 1e-12:
         f = faults[I[I_FAULT]]
-        j = int(f[1])
-        VN[N_FKIND, j] = int(f[2])
-        VN[N_FVAL, j] = f[3]
+        j = int(f[FT_THRUSTER])
+        VN[N_FKIND, j] = int(f[FT_KIND])
+        VN[N_FVAL, j] = f[FT_VALUE]
         I[I_FAULT] += 1
     if I[I_FAULT_DET] == nf:
         return
     changed = False
     for r in range(I[I_FAULT]):  # a fault is detected after its onset, in any order
         f = faults[r]
-        if not math.isnan(f[5]) or not f[4] <= t + 1e-12:
+        if not math.isnan(f[FT_DETECTED]) or not f[FT_DETECT] <= t + 1e-12:
             continue
-        f[5] = t
+        f[FT_DETECTED] = t
         I[I_FAULT_DET] += 1
         changed = True
         if I[I_REALLOC] == 1:
-            j = int(f[1])
-            kind = int(f[2])
+            j = int(f[FT_THRUSTER])
+            kind = int(f[FT_KIND])
             if kind == 0:  # off
                 VN[N_LO, j] = 0.0
                 VN[N_HI, j] = 0.0
             elif kind == 1:  # stuck: the allocator knows the stuck value, so it compensates
-                VN[N_LO, j] = f[3]
-                VN[N_HI, j] = f[3]
+                VN[N_LO, j] = f[FT_VALUE]
+                VN[N_HI, j] = f[FT_VALUE]
             else:
-                VN[N_EFF, j] = f[3]
+                VN[N_EFF, j] = f[FT_VALUE]
     if changed and I[I_REALLOC] == 1:
         # in the same actuated subspace: an under-actuated vehicle's passive rows stay zero
         refresh_effective_tam(tam, VN[N_EFF], B_eff, B_pinv)
@@ -989,49 +768,57 @@ def motion_metrics(k, h, lam, V6):
 
 @njit(cache=True)
 def _record(I, F, V6, VN, internals, rec, t, n, TN, nstd):
+    """Record row I[I_ROW]: state.RECORD's columns in order, from its constant slot tuples (the
+    base ones, the tether's, the navigation's), then the controller's internals."""
     r = I[I_ROW]
     if r >= rec.shape[0]:
         return
     row = rec[r]
-    row[0] = t
-    rows6 = (V_ETA, V_NU, V_ETA_DOT, V_ETA_MEAS, V_REF, V_REF_DOT, V_REF_DDOT, V_YD)
-    c = 1
-    for v in rows6:
-        for i in range(6):
-            row[c + i] = V6[v, i]
-        c += 6
-    for i in range(6):  # e and z of this step (motion_metrics)
-        row[c + i] = V6[V_E, i]
-        row[c + 6 + i] = V6[V_Z, i]
-    c += 12
-    for v in (V_TAU_CMD, V_TAU_APP, V_TAU_DIST):
-        for i in range(6):
-            row[c + i] = V6[v, i]
-        c += 6
-    for j in range(n):
-        row[c + j] = VN[N_THRUST_CMD, j]
-        row[c + n + j] = VN[N_OUT, j]
-        u = VN[N_UCMD, j] if VN[N_MODEL, j] == MODEL_T200 else VN[N_THRUST_CMD, j]
-        row[c + 2 * n + j] = u
-    c += 3 * n
-    for i in range(3):
-        row[c + i] = V6[V_FLUID, i]
-    row[c + 3] = F[F_WAVE_ETA]
-    c += 4
+    c = _record_columns(REC_BASE, row, 0, t, F, V6, VN, n, nstd)
     if TN is not None:  # a tethered run (optional_args)
         if I[I_TETHER] == 1:
-            c = _record_tether(V6, TN, row, c)
+            c = _record_columns(REC_TETHER, row, c, t, F, V6, VN, n, nstd)
+            pos = TN[0]  # the nodes (state.RECORD's tether_shape), x₀ y₀ z₀ x₁ …
+            for j in range(pos.shape[0]):
+                for i in range(3):
+                    row[c + 3 * j + i] = pos[j, i]
+            c += 3 * pos.shape[0]
     if I[I_NAV] == 1:
-        for i in range(6):
-            row[c + i] = V6[V_ETA_HAT, i]
-            row[c + 6 + i] = V6[V_NU_HAT, i]
-        for i in range(12):
-            row[c + 12 + i] = nstd[i]
-        row[c + 24] = F[F_NEES]
-        c += 25
+        c = _record_columns(REC_NAV, row, c, t, F, V6, VN, n, nstd)
     for j in range(internals.shape[0]):
         row[c + j] = internals[j]
     I[I_ROW] = r + 1
+
+
+@njit(cache=True)
+def _record_columns(groups, row, c, t, F, V6, VN, n, nstd):
+    """Write the columns of ``groups`` (state._groups: block code, slot, width; −1 one per
+    thruster) into ``row`` from column c on; returns the next column."""
+    for g in groups:
+        code, s, w = g[0], g[1], g[2]
+        if code == K_T:
+            row[c] = t
+            c += 1
+        elif code == K_V6:
+            for i in range(w):
+                row[c + i] = V6[s, i]
+            c += w
+        elif code == K_VN:
+            for j in range(n):
+                row[c + j] = VN[s, j]
+            c += n
+        elif code == K_F:
+            row[c] = F[s]
+            c += 1
+        elif code == K_U:  # a t200's u (VN[s] = N_UCMD), a linear thruster's thrust command
+            for j in range(n):
+                row[c + j] = VN[s, j] if VN[N_MODEL, j] == MODEL_T200 else VN[N_THRUST_CMD, j]
+            c += n
+        else:  # K_STD: the navigation block's 1σ
+            for i in range(w):
+                row[c + i] = nstd[s + i]
+            c += w
+    return c
 
 
 @njit(cache=True)
@@ -1272,20 +1059,6 @@ def run_python(model, data, L: LoopData, k_end: int, controller, internal_names)
             return
 
 
-# -- the tether (uvdp_mj.physics.tether) ---------------------------------------------------------------------
-# offsets in TF: the kernels' packed parameters (tether.P_*), the attach point (body), scratch for the
-# anchor's and the attach point's position and velocity (NED), the vehicle's world velocity and the
-# current at the nodes, then the N segment tensions
-T_P, T_RA, T_ANCHOR_P, T_ANCHOR_V, T_ATTACH_P, T_ATTACH_V, T_VW, T_CUR = (
-    0, P_SIZE, P_SIZE + 3, P_SIZE + 6, P_SIZE + 9, P_SIZE + 12, P_SIZE + 15, P_SIZE + 18,
-)  # fmt: skip
-T_CUR0 = P_SIZE + 21  # the profile's factor at the vehicle's initial depth (1 without a profile)
-# full-rate accumulators over the applied steps: max |f|, ∫|f|dt and ∫|τ_applied[:3]|dt (the
-# thrusters' force, for the tension's share of it)
-T_FMAX, T_FINT, T_UINT = P_SIZE + 22, P_SIZE + 23, P_SIZE + 24
-T_TENSION = P_SIZE + 25
-
-
 def tether_arrays(n_segments: int = 0, n_profile: int = 0):
     """(TN, TF, TT) zero-filled for a tether of n_segments (0: the placeholders of no tether) and
     a current depth profile of n_profile rows."""
@@ -1384,17 +1157,3 @@ def _profile_factor(prof, n, z):
             a = (z - z0) / (z1 - z0)
             return prof[2 * r - 1] + a * (prof[2 * r + 1] - prof[2 * r - 1])
     return prof[2 * n - 1]
-
-
-@njit(cache=True)
-def _record_tether(V6, TN, row, c):
-    for i in range(3):
-        row[c + i] = V6[V_TETHER_F, i]
-    for i in range(6):
-        row[c + 3 + i] = V6[V_TAU_TETHER, i]
-    c += 9
-    pos = TN[0]
-    for j in range(pos.shape[0]):
-        for i in range(3):
-            row[c + 3 * j + i] = pos[j, i]
-    return c + 3 * pos.shape[0]

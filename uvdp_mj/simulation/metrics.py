@@ -375,13 +375,16 @@ PERCENTILE_RESOLUTION = 0.005
 
 
 def station_from_accum(acc: dict[str, Any]) -> dict[str, Any] | None:
-    """The station-keeping accumulators (``station_*`` of a Result's accum, sim._station_accum)
-    as one dict, the faults as a list of dicts; None for a Result without them."""
+    """The station-keeping accumulators (``station_*`` of a Result's accum, state.station_accum)
+    as one dict, the faults (state.STATION_FAULT) as a list of dicts; None for a Result without
+    them."""
+    from uvdp_mj.simulation.state import STATION_FAULT
+
     if "station_steps" not in acc:
         return None
     st = {k[len("station_"):]: v for k, v in acc.items()
           if k.startswith("station_") and not k.startswith("station_fault_")}  # fmt: skip
-    fields = ("onset_step", "r95", "peak", "last_out", "steps", "sse")
+    fields = tuple(key for key, *_ in STATION_FAULT)
     cols = [acc[f"station_fault_{f}"] for f in fields]
     st["faults"] = [
         dict(zip(fields, vals, strict=True)) | {"r95": vals[1] if vals[1] >= 0 else math.nan}

@@ -11,60 +11,20 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-#: name → (columns or "n" for one per thruster, unit, description)
-ARRAYS: dict[str, tuple[str, str]] = {
-    "t": ("s", "simulation time"),
-    "eta": ("m, rad", "pose η = [x, y, z, φ, θ, ψ] in NED (ψ unwrapped: continuous)"),
-    "nu": ("m/s, rad/s", "body velocity ν = [u, v, w, p, q, r] (FRD)"),
-    "eta_dot": ("m/s, rad/s", "η̇ = J(η) ν"),
-    "eta_meas": ("m, rad", "measured pose given to the controller (with sensor noise)"),
-    "eta_ref": ("m, rad", "reference y_ref from the pre-filter (eq. 6)"),
-    "eta_ref_dot": ("m/s, rad/s", "ẏ_ref"),
-    "eta_ref_ddot": ("m/s², rad/s²", "ÿ_ref"),
-    "setpoint": ("m, rad", "y_d active at this time"),
-    "e": ("m, rad", "tracking error e = y_ref − y (angles wrapped), true state"),
-    "z": ("m/s, rad/s", "extensional error z = ė + λe (eq. 7), λ from the controller or 1"),
-    "tau_cmd": ("N, N·m", "generalized force requested by the controller (body frame)"),
-    "tau_applied": ("N, N·m", "wrench the thrusters actually produced, TAM·thrust (body frame)"),
-    "tau_dist": ("N, N·m", "external disturbance τ_dist (body frame)"),
-    "thrust_cmd": ("N", "per-thruster command after allocation (before dead-zone/limits/lag)"),
-    "thrust": ("N", "per-thruster force actually applied"),
-    "thruster_command": (
-        "u (t200, −1…1) or N (linear)",
-        "the command each thruster receives: the T200's normalised input u, a linear thruster's "
-        "thrust command (N)",
-    ),
-    "fluid_velocity": ("m/s", "fluid velocity at the vehicle origin, NED: current + waves (N, 3)"),
-    "wave_elevation": ("m", "wave elevation at the vehicle's horizontal position, positive up"),
-}
+from uvdp_mj.simulation.state import RECORD, record_of
 
+#: name → (unit, description) of the arrays every run records (state.RECORD)
+ARRAYS: dict[str, tuple[str, str]] = {c.name: (c.unit, c.meaning) for c in record_of("")}
 #: the columns of each array (an int, or "n": one per thruster; "t" and wave_elevation are (N,))
-COLUMNS: dict[str, int | str] = {
-    **{name: 6 for name in ARRAYS},
-    "t": 1,
-    "thrust_cmd": "n",
-    "thrust": "n",
-    "thruster_command": "n",
-    "fluid_velocity": 3,
-    "wave_elevation": 1,
-}
-
-#: arrays present only with a [plant.tether] (sim.build; loop.record_layout): name → (unit, text)
+COLUMNS: dict[str, int | str] = {c.name: c.width for c in RECORD}
+#: arrays present only with a [plant.tether] (sim.build; state.record_layout): name → (unit, text)
 TETHER_ARRAYS: dict[str, tuple[str, str]] = {
-    "tether_tension": ("N", "the force the tether applies at the attach point, world NED (N, 3)"),
-    "tau_tether": ("N, N·m", "the tether's wrench about the body origin, body frame (N, 6)"),
-    "tether_shape": ("m", "the tether's node positions, NED, x₀ y₀ z₀ x₁ …, node 0 the anchor, "
-                     "node N the attach point (N, 3(segments+1))"),
-}  # fmt: skip
-#: arrays present only with a [navigation] (sim.build; loop.record_layout): name → (unit, text)
+    c.name: (c.unit, c.meaning) for c in record_of("tether")
+}
+#: arrays present only with a [navigation] (sim.build; state.record_layout): name → (unit, text)
 NAV_ARRAYS: dict[str, tuple[str, str]] = {
-    "eta_hat": ("m, rad", "the observer's pose estimate η̂ at the last control step (N, 6)"),
-    "nu_hat": ("m/s, rad/s", "the observer's velocity estimate ν̂ (N, 6)"),
-    "estimate_std": ("m, rad, m/s, rad/s", "the 1σ of η̂ and ν̂ (N, 12; 0 for truth, NaN for "
-                     "passive)"),
-    "nees": ("—", "the EKF's 9-state NEES of the filter's state against the truth of the row "
-             "(N,; NaN for passive, 0 for truth)"),
-}  # fmt: skip
+    c.name: (c.unit, c.meaning) for c in record_of("navigation")
+}
 #: the arrays of a Result that only some runs have (None otherwise)
 OPTIONAL_ARRAYS = {**TETHER_ARRAYS, **NAV_ARRAYS}
 
@@ -163,7 +123,7 @@ class Result:
         arrays = {}
         for name in ARRAYS:
             cols = COLUMNS[name]
-            if name in ("t", "wave_elevation"):
+            if cols == 1:
                 arrays[name] = np.full(n_rows, np.nan)
             else:
                 arrays[name] = np.full((n_rows, n_thrusters if cols == "n" else cols), np.nan)

@@ -35,6 +35,7 @@ from uvdp_mj.simulation.assembly import (  # noqa: F401
     metric_bands,
 )
 from uvdp_mj.simulation.result import Result
+from uvdp_mj.simulation.state import FT_DETECTED, FT_INDEX, SCALAR_KEYS, LoopView
 
 
 def build(
@@ -85,36 +86,6 @@ def _tether_accum(res: Result, Ld) -> None:
         "tension_share": float(mean_f / mean_u) if mean_u > 0 else None,
         "segments": int(Ld.I[L.I_TETHER_N]),
     }
-
-
-def _station_accum(Ld) -> dict:
-    """The station-keeping block (loop.station_accumulate, every physics step; SI, rad; the
-    |heading error| histogram in deg) as flat ``station_*`` accumulators of numbers and lists
-    (metrics.station_from_accum reads them back): per fault one entry of each ``station_fault_*``
-    list, a pre-fault p95 of −1 when no steady-state step preceded the fault."""
-    o = int(Ld.I[L.I_STATION])
-    F = Ld.F
-    nb, nf = int(F[o + L.SB_NB]), int(F[o + L.SB_NF])
-    hd = o + L.SB_FAULTS + nf * L.FR_SIZE
-    rows = [o + L.SB_FAULTS + i * L.FR_SIZE for i in range(nf)]
-    r95 = [float(F[r + L.FR_R95]) for r in rows]
-    return {
-        "station_k0": int(F[o + L.SB_K0]), "station_k1": int(F[o + L.SB_K1]),
-        "station_steps": int(F[o + L.SB_N]),
-        "station_sse": F[o + L.SB_SSE : o + L.SB_SSE + 6].tolist(),
-        "station_max": F[o + L.SB_MAX : o + L.SB_MAX + 6].tolist(),
-        "station_distance_max": float(F[o + L.SB_DMAX]),
-        "station_heading_max": float(F[o + L.SB_PMAX]),
-        "station_hist_lo": float(F[o + L.SB_LO]), "station_hist_logr": float(F[o + L.SB_LOGR]),
-        "station_distance_hist": F[hd : hd + nb].tolist(),
-        "station_heading_hist": F[hd + nb : hd + 2 * nb].tolist(),
-        "station_fault_onset_step": [int(F[r + L.FR_K]) for r in rows],
-        "station_fault_r95": [v if math.isfinite(v) else -1.0 for v in r95],
-        "station_fault_peak": [float(F[r + L.FR_PEAK]) for r in rows],
-        "station_fault_last_out": [int(F[r + L.FR_LAST]) for r in rows],
-        "station_fault_steps": [int(F[r + L.FR_N]) for r in rows],
-        "station_fault_sse": [F[r + L.FR_SSE : r + L.FR_SSE + 6].tolist() for r in rows],
-    }  # fmt: skip
 
 
 def sea_summary(sea) -> dict:
@@ -316,7 +287,7 @@ def _set_arrays(res: Result, sim: Simulation, rec: np.ndarray) -> None:
         if name == "internals":
             continue
         arr = np.ascontiguousarray(rec[:, sl])
-        setattr(res, name, arr[:, 0] if name in ("t", "wave_elevation", "nees") else arr)
+        setattr(res, name, arr[:, 0] if name in SCALAR_KEYS else arr)
     c = sim.layout["internals"].start
     res.internals = {}
     for name, size in sim.internal_sizes.items():
@@ -346,51 +317,21 @@ def _result(sim: Simulation, wall: float, jit_time: float) -> Result:
     )  # fmt: skip
     # every layout column (result.ARRAYS), e.g. thruster_command (u for a t200, N for a linear one)
     _set_arrays(res, sim, rec)
-    F = Ld.F
-    res.accum = {
-        "thrust_energy": float(F[L.F_ENERGY]),
-        "thrust_tv": float(F[L.F_TV]),
-        "max_abs_thrust": float(F[L.F_MAXU]),
-        "tau_tv": float(F[L.F_TAU_TV]),
-        # motion metrics (motion_metrics: every physics step; SI, rad)
-        "iae": Ld.V6[L.V_IAE].tolist(),
-        "ise": Ld.V6[L.V_ISE].tolist(),
-        "ise_after_ramp": Ld.V6[L.V_ISE_RAMP].tolist(),
-        "wave_ramp": float(F[L.F_WAVE_RAMP]),
-        "settle_last_out": Ld.V6[L.V_LAST_OUT].tolist(),
-        "z_last_out": Ld.V6[L.V_LAST_OUT_Z].tolist(),
-        "z_band": Ld.V6[L.V_Z_BAND].tolist(),
-        # health (loop.health_accumulate: every applied step)
-        "thrust_tv_lowpass": float(F[L.F_TV_LP]),
-        "saturated_steps": int(F[L.F_SAT_STEPS]),
-        "post_transient_steps": int(F[L.F_POST_STEPS]),
-        "saturated_steps_per_thruster": [int(v) for v in Ld.VN[L.N_SAT]],
-    }
-    if Ld.I[L.I_NAV] == 1:  # the estimate's health (loop.estimate_accumulate: every applied step)
-        res.accum |= {
-            "estimate_steps": int(F[L.F_EST_STEPS]),
-            "estimate_sse": Ld.V6[L.V_EST_SSE].tolist(),
-            "nees_sum": float(F[L.F_NEES_SUM]),
-            "nees_steps": int(F[L.F_NEES_STEPS]),
-            "nees_not_finite": int(F[L.F_NEES_BAD]),
-        }
+    # the full-rate accumulators (state.ACCUM: motion, health, the estimate's with a
+    # [navigation], the sea's bounds; the station-keeping block) and when each fault was
+    # detected (s, in plant.faults order; NaN: never)
+    view = LoopView(Ld)
+    res.accum = view.accum()
     res.health_inputs = dict(sim.health or {})
-    res.accum |= _station_accum(Ld)
-    # the sea's bounds (loop.post_control, every applied step: the steps with the hull through
-    # z = 0 and in contact with the seabed, the least clearance, inf without a seabed) and when
-    # each fault was detected (s, in plant.faults order; NaN: never)
-    res.accum["surfaced_steps"] = float(F[L.F_SURF_STEPS])
-    res.accum["seabed_contact_steps"] = float(F[L.F_CONTACT_STEPS])
-    res.accum["min_seabed_clearance"] = float(F[L.F_MIN_CLEAR])
     detected = [math.nan] * len(Ld.faults)
     for row in Ld.faults:
-        detected[int(row[6])] = float(row[5])
+        detected[int(row[FT_INDEX])] = float(row[FT_DETECTED])
     res.accum["faults_detected_at"] = detected
 
     _tether_accum(res, Ld)
     res.measurements = sim.nav_tables or None
-    status = int(Ld.I[L.I_STATUS])
-    res.n_steps = int(Ld.I[L.I_K])
+    status = view.status
+    res.n_steps = view.k
     res.n_rows = n_rows
     res.wall_time = wall
     res.cpu_time = sim.cpu_time
@@ -399,7 +340,7 @@ def _result(sim: Simulation, wall: float, jit_time: float) -> Result:
     if is_dataclass(params):
         res.controller_params = asdict(params)
     res.controller_preset = getattr(sim.controller, "preset", None)
-    res.lam = float(F[L.F_LAM])
+    res.lam = view.f("LAM")
     res.waves = None if sim.sea is None else sea_summary(sim.sea)
     bad_warnings = [
         w for w in (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL,

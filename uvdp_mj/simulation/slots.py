@@ -21,6 +21,7 @@ class Slots:
         self.size = 0
         self.owner: dict[str, str] = {}  # slot name → owner
         self.index: dict[str, int] = {}  # slot name → first index
+        self.width: dict[str, int] = {}  # slot name → how many indices it spans
 
     def take(self, owner: str, names: str):
         """Consecutive indices for ``names`` ("A B:3 C": B is 3 wide), owned by ``owner``;
@@ -32,9 +33,14 @@ class Slots:
                 raise ValueError(f"{self.array}: slot {name} taken twice")
             self.index[name] = self.size
             self.owner[name] = owner
+            self.width[name] = int(width or 1)
             out.append(self.size)
             self.size += int(width or 1)
         return out[0] if len(out) == 1 else tuple(out)
+
+    def spans(self) -> dict[str, range]:
+        """{slot name: the indices it spans} (the range and overlap test)."""
+        return {n: range(i, i + self.width[n]) for n, i in self.index.items()}
 
     def by_owner(self) -> dict[str, list[str]]:
         """{owner: [slot names]} in allocation order (for the documentation and the tests)."""

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from uvdp_mj.simulation.result import ARRAYS, OPTIONAL_ARRAYS, Result
+from uvdp_mj.simulation.state import SCALAR_KEYS  # scalar keys: one column, no ``[i]``
 
 TIMESERIES = "timeseries.parquet"
 #: figures and the rerun recording show at most this many rows of a run (evenly strided, the
@@ -37,8 +38,6 @@ TIMESERIES = "timeseries.parquet"
 #: itself keeps every recorded row. 12 000 points per curve are more than a figure's pixels, and
 #: the drawing's memory (≈ 10 kB per row for the recording and the figures) stays < 150 MB.
 MAX_VIEW_ROWS = 12_000
-#: scalar keys (one column, no ``[i]``)
-SCALAR_KEYS = ("t", "wave_elevation", "nees")
 #: record buffers the writer thread may hold while it compresses (bounds the memory)
 _QUEUE = 2
 

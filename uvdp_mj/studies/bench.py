@@ -46,6 +46,8 @@ from uvdp_mj.config.scenario import load_scenario
 from uvdp_mj.core.data import scenarios_dir as _scenarios_dir  # noqa: E402
 from uvdp_mj.simulation import loop as L  # registers mj_step1/mj_step2 symbols
 from uvdp_mj.simulation import sim as simmod
+from uvdp_mj.simulation import stages as stages_mod
+from uvdp_mj.simulation.state import LoopView
 
 DEFAULT_SCENARIO = _scenarios_dir() / "paper_case.toml"
 
@@ -59,49 +61,8 @@ def _bare_c(mp, dp, n):
         _mj_step(mp, dp)
 
 
-STAGES = ("mujoco", "pre_control", "controller", "allocation", "thrusters", "hydrodynamics")
-
-
-@njit(cache=True)
-def _stage(stage, reps, mp, dp, k_end, qpos, qvel, qfrc_bias, qfrc_applied, qfrc_constraint, ctrl,
-           I, F, V6, VN,
-           M_RB, M_A, M_inv, tam, B_eff, B_pinv, r_b, v_current, Phi, waypoints, faults, noise,
-           act_ids, R, J, obs, cmd, internals, cparams, cstate, rec, TN, TF, TT, nf, ni,
-           nstd):  # fmt: skip
-    """Repeat one stage of ``loop._compiled_chunk`` ``reps`` times (arguments as there)."""
-    t = I[L.I_K] * F[L.F_DT]
-    for _ in range(reps):
-        if stage == 0:
-            L._mj_step1(mp, dp)
-            L._mj_step2(mp, dp)
-        elif stage == 1:
-            L.pre_control(
-                qpos, qvel, I, F, V6, VN, faults, waypoints, noise, tam, B_eff, B_pinv, R, J, obs,
-                nf, ni, nstd,
-            )  # fmt: skip
-        elif stage == 2:
-            L.controller_step(I[L.I_KIND], I[L.I_KADDR], t, obs, J, cparams, cstate, cmd, internals)
-        elif stage == 4:
-            L.thruster_update(
-                VN[L.N_THRUST_CMD], VN[L.N_DZ_LO], VN[L.N_DZ_HI], VN[L.N_UMIN], VN[L.N_UMAX],
-                VN[L.N_LAG], VN[L.N_FKIND], VN[L.N_FVAL], VN[L.N_MOTOR], VN[L.N_OUT],
-            )  # fmt: skip
-            L.wrench_of(tam, VN[L.N_OUT], V6[L.V_TAU_APP])
-        elif stage == 5:
-            L.hydro_qfrc(
-                R, V6[L.V_NU], qfrc_bias, I[L.I_QVEL], V6[L.V_TAU_APP], V6[L.V_TAU_DIST], M_RB,
-                M_A, M_inv, V6[L.V_DL], V6[L.V_DQ], r_b, F[L.F_BUOY], v_current, qfrc_applied,
-                V6[L.V_NU_DOT],
-            )  # fmt: skip
-
-
-@njit(cache=True)
-def _allocation(taus, reps, B_eff, B_pinv, lo, hi, out):
-    """Allocate each row of ``taus`` (cycling) ``reps`` times; returns how many saturated."""
-    sat = 0
-    for r in range(reps):
-        sat += L.allocate(taus[r % taus.shape[0]], B_eff, B_pinv, lo, hi, out)
-    return sat
+# each stage of one closed-loop step, repeated on a loop's state (uvdp_mj.simulation.stages)
+STAGES = stages_mod.STAGES
 
 
 def _stats(samples: list[float], n: int) -> dict:
@@ -118,6 +79,7 @@ def stages(sim, res, reps: int = 100_000) -> dict:
     """µs per call of each stage of one closed-loop step (see the module docstring), on the state a
     finished run ``sim`` (with its result ``res``) ended in."""
     Ld = sim.loop
+    view = LoopView(Ld)
     args = L._compiled_args(sim.model, sim.data, Ld, 0)
     out = {}
     # MuJoCo last: repeating mj_step moves the state the other stages are timed on
@@ -125,23 +87,24 @@ def stages(sim, res, reps: int = 100_000) -> dict:
         name = STAGES[code]
         if name == "allocation":
             taus = res.tau_cmd[np.all(np.isfinite(res.tau_cmd), axis=1)]
-            if Ld.I[L.I_DOF_DZ] == 1:  # what the allocator sees: the DOF dead-zone of eq. 26
-                taus = np.vectorize(L.deadzone)(taus, Ld.V6[L.V_DOF_LO], Ld.V6[L.V_DOF_HI])
+            if view.dof_deadzone:  # what the allocator sees: the DOF dead-zone of eq. 26
+                taus = np.vectorize(L.deadzone)(taus, *view.dof_deadzone_bounds())
             taus = np.ascontiguousarray(taus)
             u = np.zeros(Ld.VN.shape[1])
-            lo, hi = Ld.VN[L.N_LO].copy(), Ld.VN[L.N_HI].copy()
-            _allocation(taus, 10, Ld.B_eff, Ld.B_pinv, lo, hi, u)  # load the compiled function
+            lo, hi = view.thruster_bounds()
+            allocation = stages_mod.allocation_repeat
+            allocation(taus, 10, Ld.B_eff, Ld.B_pinv, lo, hi, u)  # load the compiled function
             t = time.perf_counter()
-            sat = _allocation(taus, reps, Ld.B_eff, Ld.B_pinv, lo, hi, u)
+            sat = allocation(taus, reps, Ld.B_eff, Ld.B_pinv, lo, hi, u)
             out[name] = (time.perf_counter() - t) / reps * 1e6
             out["allocation_saturated_share"] = sat / reps
             continue
-        if name == "controller" and Ld.I[L.I_KIND] < 0:
+        if name == "controller" and view.kernel_kind < 0:
             out[name] = None  # a Python plug-in: not a compiled stage
             continue
-        _stage(code, 10, *args)
+        stages_mod.stage_repeat(code, 10, *args)
         t = time.perf_counter()
-        _stage(code, reps, *args)
+        stages_mod.stage_repeat(code, reps, *args)
         out[name] = (time.perf_counter() - t) / reps * 1e6
     out["stage_time"] = float(res.t[-1])
     return out
