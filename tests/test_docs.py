@@ -81,8 +81,10 @@ def test_timeseries_page_has_every_key_with_its_unit(monkeypatch):
     for key, (unit, _) in result.ARRAYS.items():
         row = next(line for line in text.splitlines() if line.startswith(f"| `{key}` |"))
         assert gen._md(unit) in row
-    monkeypatch.setitem(result.ARRAYS, "new_key", ("kg", "a new key"))
-    monkeypatch.setitem(result.COLUMNS, "new_key", 2)
+    from uvdp_mj.simulation import state  # the page's source: a new RECORD line is a new row
+
+    new = state.Column("new_key", "V6", 0, 2, "kg", "a new key")
+    monkeypatch.setattr(state, "RECORD", (*state.RECORD, new))
     assert "| `new_key` | (N, 2) | kg |" in gen.timeseries_reference()
 
 

@@ -116,13 +116,13 @@ def test_the_accumulators_are_accum():
 
 
 # -- the output estimate ---------------------------------------------------------------------------------
-@pytest.mark.parametrize(
-    "path, nodes, nav", [(PAPER, 0, False), (NAV, 0, True), (TETHER, 11, False)]
-)
-def test_output_bytes_counts_every_column_a_build_allocates(path, nodes, nav):
+@pytest.mark.parametrize("path, nav", [(PAPER, False), (NAV, True), (TETHER, False)])
+def test_output_bytes_counts_every_column_a_build_allocates(path, nav):
     """The estimate is the record a build allocates: its navigation columns (25) included (the
     estimate of before left them out) and the tether's."""
     scn = _short(path, 0.05, **{"output.decimation": 7})
+    nodes = scn.plant.tether.segments + 1 if scn.plant.tether is not None else 0
+    assert (nodes > 0) == (path == TETHER)
     built = sim.build(scn)
     n_thr = built.vehicle.n_thrusters
     n_int = sum(built.internal_sizes.values())
@@ -159,7 +159,7 @@ def test_the_last_record_row_holds_the_final_state_of_each_slot(path):
     Ld, view = s.loop, S.LoopView(s.loop)
     assert view.k == res.n_steps == s.n_steps and view.ok
     written = [c for c in S.RECORD if getattr(res, c.name) is not None]
-    assert len(written) == (26 if path == NAV else 19)
+    assert len(written) == (19 + 4 if path == NAV else 19)  # the navigation: η̂, ν̂, σ, NEES
     for c in written:
         got = np.asarray(getattr(res, c.name))[-1]
         np.testing.assert_array_equal(got, _expected(c, Ld, Ld.VN.shape[1]), err_msg=c.name)
