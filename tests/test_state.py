@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from uvdp_mj.config.scenario import load_scenario
+from uvdp_mj.physics.thruster_models import MODEL_T200
 from uvdp_mj.simulation import output_size, result, sim, store
 from uvdp_mj.simulation import state as S
 
@@ -140,8 +141,8 @@ def _expected(c, Ld, n):
         return Ld.V6[c.slot, : c.width]
     if c.block == "VN":
         return Ld.VN[c.slot]
-    if c.block == "U":  # linear thrusters: the thrust command
-        return np.where(Ld.VN[S.N_MODEL] == 1, Ld.VN[c.slot], Ld.VN[S.N_THRUST_CMD])
+    if c.block == "U":  # a t200: its u; a linear thruster: its thrust command
+        return np.where(Ld.VN[S.N_MODEL] == MODEL_T200, Ld.VN[c.slot], Ld.VN[S.N_THRUST_CMD])
     if c.block == "F":
         return Ld.F[c.slot]
     if c.block == "nstd":
@@ -149,7 +150,7 @@ def _expected(c, Ld, n):
     return Ld.TN[0].ravel()  # "TN": the tether's nodes
 
 
-@pytest.mark.parametrize("path", [PAPER, NAV])
+@pytest.mark.parametrize("path", [PAPER, NAV, TETHER])
 def test_the_last_record_row_holds_the_final_state_of_each_slot(path):
     """Row −1 is recorded at the final evaluation (k = n_steps), after which nothing changes:
     each RECORD column must hold its block's slot — so the kernel's writes follow RECORD."""
@@ -159,7 +160,8 @@ def test_the_last_record_row_holds_the_final_state_of_each_slot(path):
     Ld, view = s.loop, S.LoopView(s.loop)
     assert view.k == res.n_steps == s.n_steps and view.ok
     written = [c for c in S.RECORD if getattr(res, c.name) is not None]
-    assert len(written) == (19 + 4 if path == NAV else 19)  # the navigation: η̂, ν̂, σ, NEES
+    # the base 19, + η̂, ν̂, σ, NEES with the navigation, + tension, wrench, nodes with a tether
+    assert len(written) == 19 + 4 * (path == NAV) + 3 * (path == TETHER)
     for c in written:
         got = np.asarray(getattr(res, c.name))[-1]
         np.testing.assert_array_equal(got, _expected(c, Ld, Ld.VN.shape[1]), err_msg=c.name)
