@@ -76,7 +76,8 @@ Notes
 * Command-line overrides ``--set a.b.c=VALUE``: VALUE is parsed as a TOML value (``30``,
   ``[1, 2]``, ``"text"``, ``{ zeta = 2 }``, ``true``); if it is not valid TOML it is taken as a bare
   string. Values are never evaluated. Intermediate tables are created; ``plant.faults.0.at=5``
-  indexes a list.
+  indexes a list; a quoted segment keeps its dots (``output.compare."a.b"=[...]``). One parser
+  (``overrides``) serves ``--set``, a sweep file's ``--set`` and the values a sweep draws.
 """
 
 from __future__ import annotations
@@ -89,6 +90,7 @@ import numpy as np
 from pydantic import ValidationError
 
 from uvdp_mj.config.errors import (  # noqa: F401 (re-exported)
+    _GENERATED_TAG,
     _NAME_PATTERN,
     _PYDANTIC_PHRASES,
     _TYPE_ERRORS,
@@ -97,6 +99,7 @@ from uvdp_mj.config.errors import (  # noqa: F401 (re-exported)
     _describe,
     _did_you_mean,
     _error_path,
+    _is_union_tag,
     _member_by_tag,
     _toml_message,
     format_validation_error,
@@ -116,7 +119,7 @@ from uvdp_mj.config.fields import (  # noqa: F401 (re-exported)
     range_words,
 )
 from uvdp_mj.config.nav_sections import *  # noqa: F403 (re-exported)
-from uvdp_mj.config.nav_sections import OBSERVER_PARAMS, OBSERVERS  # noqa: F401
+from uvdp_mj.config.nav_sections import OBSERVER_PARAMS, OBSERVERS, _Frac, _Noise  # noqa: F401
 from uvdp_mj.config.notices import scenario_warnings
 from uvdp_mj.config.overrides import (  # noqa: F401 (re-exported)
     apply_overrides,
@@ -129,10 +132,11 @@ from uvdp_mj.config.overrides import (  # noqa: F401 (re-exported)
 from uvdp_mj.config.plant_sections import *  # noqa: F403 (re-exported)
 from uvdp_mj.config.relations import RELATIONS, check_relations  # noqa: F401 (re-exported)
 from uvdp_mj.config.sections import *  # noqa: F403 (re-exported)
-from uvdp_mj.config.sections import Scenario
+from uvdp_mj.config.sections import Scenario, _Omega, _Zeta  # noqa: F401
 from uvdp_mj.config.sweep_schema import *  # noqa: F403 (re-exported)
 from uvdp_mj.config.sweep_schema import (  # noqa: F401 (re-exported)
     _DIST_HELP,
+    _as_vector,
     _component_kind,
     _distribution_kind,
     _Sampled,
