@@ -42,6 +42,8 @@ from uvdp_mj.interfaces.commands.common import (  # noqa: F401
     SCENARIO_DIR,
 )
 from uvdp_mj.interfaces.commands.common import Progress as _Progress  # noqa: F401
+from uvdp_mj.interfaces.commands.common import build as _build  # noqa: F401
+from uvdp_mj.interfaces.commands.common import simulate as _simulate  # noqa: F401
 from uvdp_mj.interfaces.commands.compare import compare_ranks, format_compare  # noqa: F401
 from uvdp_mj.interfaces.commands.listing import list_scenarios, scenario_folders  # noqa: F401
 from uvdp_mj.interfaces.commands.run import note_output_size as _note_output_size  # noqa: F401
