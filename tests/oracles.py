@@ -3,8 +3,7 @@
 - ``Fossen``/``integrate``: Fossen's 6-DOF equations (Fossen 2021, the current model of ch. 10)
   integrated with scipy's DOP853 (rtol = atol = 1e-10), from the vehicle description's parameters;
 - ``elastic_catenary``: Irvine's (1981) elastic catenary of a cable hanging in still water;
-- ``quasi_static``: the static cable in a uniform current, by shooting on the cable ODE;
-- ``nees``: the normalised estimation error squared eᵀP⁻¹e of a recorded error and covariance.
+- ``quasi_static``: the static cable in a uniform current, by shooting on the cable ODE.
 
 Tests import them (``from oracles import …``); ``uvdp_mj`` is used only for what it is given.
 """
@@ -214,13 +213,3 @@ def quasi_static(L, w, EA, rho, d, cn, ct, U, anchor, attach):
     assert np.max(np.abs(res(F0))) < 1e-7
     sol = shoot(F0)
     return F0, sol.y[3:, -1], sol
-
-
-def nees(err: np.ndarray, cov: np.ndarray) -> np.ndarray:
-    """eₖᵀ Pₖ⁻¹ eₖ per row (err (n, m), cov (n, m, m)), by a Cholesky solve (Bar-Shalom 2001 §5.4)."""
-    out = np.empty(len(err))
-    for k, (e, P) in enumerate(zip(err, cov, strict=True)):
-        L = np.linalg.cholesky(P)
-        y = np.linalg.solve(L, e)
-        out[k] = y @ y
-    return out

@@ -84,22 +84,27 @@ def main() -> int:
     if a.only:
         mutants = [m for m in mutants if m["id"] in a.only]
     root = copy_tree()
-    tests = sorted({t for m in mutants for t in m["tests"]})
-    nop = {"id": "baseline", "file": "README.md", "old": "", "new": "", "nth": 0, "tests": tests}
-    base = run_one(root, nop, a.timeout, first=False)
-    # the tests that cannot run with the JIT off (the compiled loop's callers) are left out
-    deselect = base["detail"].split() if base["outcome"] == "caught" else []
-    if base["outcome"] not in ("caught", "survived") or "?" in deselect:
-        print(f"the unmutated tests do not run: {base}", file=sys.stderr)
-        return 1
-    print(f"baseline ({base['s']:.0f} s): {len(deselect)} tests fail unmutated, left out:",
-          " ".join(deselect) or "none", flush=True)  # fmt: skip
     rows = []
+    # one baseline per test selection (``tests`` may carry pytest options: "-k", "not energy")
+    groups: dict[tuple, list[dict]] = {}
     for m in mutants:
-        r = run_one(root, m, a.timeout, deselect)
-        rows.append((m, r))
-        print(f"{r['id']}: {r['outcome']} {r.get('detail', '')} ({r.get('s', 0):.0f} s)",
-              flush=True)  # fmt: skip
+        groups.setdefault(tuple(m["tests"]), []).append(m)
+    for tests, group in groups.items():
+        nop = {"id": "baseline", "file": "README.md", "old": "", "new": "", "nth": 0,
+               "tests": list(tests)}  # fmt: skip
+        base = run_one(root, nop, a.timeout, first=False)
+        # the tests that cannot run with the JIT off (the compiled loop's callers) are left out
+        deselect = base["detail"].split() if base["outcome"] == "caught" else []
+        if base["outcome"] not in ("caught", "survived") or "?" in deselect:
+            print(f"the unmutated tests do not run: {tests}: {base}", file=sys.stderr)
+            return 1
+        print(f"baseline of {' '.join(tests)} ({base['s']:.0f} s): {len(deselect)} fail unmutated,"
+              f" left out: {' '.join(deselect) or 'none'}", flush=True)  # fmt: skip
+        for m in group:
+            r = run_one(root, m, a.timeout, deselect)
+            rows.append((m, r))
+            print(f"{r['id']}: {r['outcome']} {r.get('detail', '')} ({r.get('s', 0):.0f} s)",
+                  flush=True)  # fmt: skip
     print("\n| id | file | mutation | outcome | caught by |\n|---|---|---|---|---|")
     for m, r in rows:
         mut = f"`{m['old'].strip()}` → `{m['new'].strip()}`".replace("|", "\\|")
