@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from uvdp_mj.config.scenario import PASSIVE_POSE_DOFS, check_passive, load_scenario
+from uvdp_mj.config.scenario import check_passive, load_scenario, passive_pose_dofs
 from uvdp_mj.core.errors import UvdpInputError
 from uvdp_mj.navigation.observers import passive_gains
 from uvdp_mj.navigation.sensors import parse_sensors
@@ -42,7 +42,7 @@ def test_the_pose_rule_equals_the_gain_rule_for_every_set_of_kinds(rexrov):
     from uvdp_mj.navigation.sensors import Seabed
 
     seabed = Seabed(depth=50.0, slope=(0.0, 0.0))
-    assert set(PASSIVE_POSE_DOFS) < set(KINDS)
+    assert set(passive_pose_dofs()) < set(KINDS)
     for n in range(len(KINDS) + 1):
         for kinds in itertools.combinations(KINDS, n):
             specs = parse_sensors([KINDS[k] for k in kinds], duration=10.0, seabed=seabed)

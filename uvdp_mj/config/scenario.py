@@ -226,10 +226,15 @@ def _check_navigation(scn: Scenario, file: str) -> None:
         raise UvdpInputError(f"{file}: {exc}") from None
 
 
-#: the DOFs whose pose each sensor kind measures, as the passive observer's gain rule reads them
-#: (``uvdp_mj.navigation.observers.passive_gains``: a notch Ω per DOF from the fastest of them;
-#: tests/test_scenario_layer.py holds the two equal, kind by kind)
-PASSIVE_POSE_DOFS = {"usbl": (0, 1, 2), "gps": (0, 1), "depth": (2,), "ahrs": (3, 4, 5)}
+def passive_pose_dofs() -> dict[str, tuple[int, ...]]:
+    """The DOFs whose pose each sensor kind measures (its ``SensorKind.pose_dofs``), as the
+    passive observer's gain rule reads them (``uvdp_mj.navigation.observers.passive_gains``: a
+    notch Ω per DOF from the fastest of them; tests/test_scenario_passive.py holds the two equal)."""
+    from uvdp_mj.navigation.kinds import SENSOR_KINDS
+
+    return {k.name: k.pose_dofs for k in SENSOR_KINDS if k.pose_dofs}
+
+
 #: [navigation.params] of the passive observer that are per-DOF vectors, and their bound
 _PASSIVE_VECTORS = {"bandwidth_max": "> 0", "omega": "> 0", "omega_velocity": "≥ 0"}
 
@@ -261,7 +266,8 @@ def check_passive(specs: tuple, params: dict) -> None:
             )
     if "omega" in params:
         return  # Ω given for every DOF (checked > 0 above)
-    measured = {d for s in specs for d in PASSIVE_POSE_DOFS.get(s.kind, ())}
+    pose_dofs = passive_pose_dofs()
+    measured = {d for s in specs for d in pose_dofs.get(s.kind, ())}
     missing = [d for d in range(6) if d not in measured]
     if missing:
         raise UvdpInputError(
