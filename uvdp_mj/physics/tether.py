@@ -106,12 +106,26 @@ from pydantic import (
 
 from uvdp_mj.core.errors import UvdpInputError
 from uvdp_mj.physics.ocean import wave_kinematics
+from uvdp_mj.physics.tether_layout import (
+    P_CAN,
+    P_CAT,
+    P_CAX,
+    P_CDN,
+    P_CDT,
+    P_D,
+    P_EA,
+    P_G,
+    P_L0,
+    P_MU,
+    P_NSUB,
+    P_RHO,
+    P_SIZE,
+)
 
 G = 9.81  # m/s², the MJCF's gravity (DESIGN.md §1)
 
 # -- the packed parameter vector of the kernels -----------------------------------------------------
-P_L0, P_EA, P_CAX, P_MU, P_RHO, P_D, P_CDN, P_CDT, P_CAN, P_CAT, P_G, P_NSUB = range(12)
-P_SIZE = 12
+# (P_*: declared in tether_layout, which the loop state's schema reads without importing numba)
 
 # -- configuration ----------------------------------------------------------------------------------
 #: a coordinate or time of the tether's tables: finite, within ±1e7 (m or s; the scenario's

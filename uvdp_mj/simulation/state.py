@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uvdp_mj.physics.tether import P_SIZE
+from uvdp_mj.physics.tether_layout import P_SIZE
 from uvdp_mj.simulation.slots import Slots
 
 _I, _F, _V, _N = Slots("I"), Slots("F"), Slots("V6"), Slots("VN")
