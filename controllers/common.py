@@ -183,6 +183,53 @@ def rate_bound(context, mass=None, capacity=None) -> np.ndarray:
     return np.minimum(b, bn)
 
 
+#: the derivative filter's pole lies DERIV_RATIO times above the loop's rate bandwidth
+DERIV_RATIO = 4.0
+
+
+def derivative_filter_time(context, rate_bandwidth) -> np.ndarray:
+    """Per DOF, the time constant T_f (s) of the first-order low-pass a preset puts on the error
+    rate ė (the derivative action), from what the controller is told (``ControllerContext``):
+
+        T_f,i = 1/(DERIV_RATIO·b_i)  when noise is declared (``context.noise()`` ≠ 0), else 0
+
+    b_i = K_ė,i/m_i the DOF's rate bandwidth (1/s, the loop's own after ``rate_bound``). Reason:
+    on an estimate (the EKF, a noisy sensor) ė carries the estimate's noise and the jumps at each
+    fix; K_ė passes them to the thrusters unfiltered (thrust TV tens to thousands × its value on
+    the truth). A pole DERIV_RATIO = 4 above b costs the rate loop atan(1/4) ≈ 14° of phase at
+    its bandwidth and divides the per-step change of white noise in ė by ≈ T_f/h. Without
+    declared noise the filter is off (T_f = 0): the truth loop is unchanged. A DOF with b = 0 (no
+    rate gain, a passive DOF) gets 0."""
+    b = np.asarray(rate_bandwidth, float)
+    if not any(n > 0 for n in context.noise()):
+        return np.zeros(6)
+    with np.errstate(divide="ignore"):
+        return np.where(b > 0, 1.0 / (DERIV_RATIO * np.where(b > 0, b, 1.0)), 0.0)
+
+
+def filter_gain(T_f, h: float) -> np.ndarray:
+    """The exact zero-order-hold gain of a first-order low-pass over one period h:
+    g = 1 − e^(−h/T_f) per DOF (x_f ← x_f + g·(x − x_f)); 1 (pass-through) where T_f = 0."""
+    T = np.asarray(T_f, float)
+    with np.errstate(divide="ignore"):
+        return np.where(T > 0, -np.expm1(-h / np.where(T > 0, T, 1.0)), 1.0)
+
+
+@njit(cache=True)
+def filtered_rate(e_dot, state, i, gain):
+    """ė_f of DOF i: state[i] ← state[i] + gain·(ė − state[i]) (``filter_gain``); gain ≥ 1: ė
+    itself (no filter, bit for bit). state[6] = 0 before the first sample: the filter starts at
+    the first ė (no start-up transient)."""
+    if gain >= 1.0:
+        state[i] = e_dot
+        return e_dot
+    if state[6] == 0.0:
+        state[i] = e_dot
+    else:
+        state[i] = state[i] + gain * (e_dot - state[i])
+    return state[i]
+
+
 def time_scale_loop(Kp, Ki, Kd, b_cap_K):
     """Slow a PID loop down where its rate gain K_d exceeds the cap ``b_cap_K`` (= b_max·m, same
     units): f = min(1, cap/K_d) per DOF and (K_p, K_i, K_d) → (f² K_p, f³ K_i, f K_d), the same

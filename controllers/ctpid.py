@@ -5,7 +5,8 @@ linearisation"): the nominal model cancels the vehicle's dynamics and a PID shap
 acceleration units, so the gains are frequencies, the same for every vehicle::
 
     e = y_ref − η (angles wrapped, SI: m, rad),  ė = ẏ_ref − η̇,   I(k) = clamp(I + h e, ±I_max)
-    a_η = ÿ_ref + K_d ė + K_p e + K_i I                        desired η̈ (m/s², rad/s²)
+    a_η = ÿ_ref + K_d ė_f + K_p e + K_i I                      desired η̈ (m/s², rad/s²)
+    ė_f(k) = ė_f(k−1) + g (ė(k) − ė_f(k−1)),  g = 1 − e^(−h/T_f)   (rate_filter T_f; 0: ė_f = ė)
     ν̇_d = J(η)⁻¹ (a_η − J̇ ν),   J̇ ≈ (J(η_k) − J(η_{k−1}))/h       (Fossen eq. 2.40 differentiated)
     τ = M ν̇_d + C(ν)ν + D(ν)ν + g(η)                          (Fossen eq. 6.3, M = M_RB + M_A)
 
@@ -16,7 +17,8 @@ weight W at r_g and buoyancy B at r_b (Fossen eq. 4.6). The controller knows the
 Per DOF, K_p = ω_n², K_d = 2ζω_n, K_i = K_p/T_i: ``preset = "default"`` takes the pid default's
 ω_n (0.85 rad/s in translation, 5 rad/s in rotation), ζ = 1, T_i = 5 s / 3.3 s, and the
 anti-windup limit |K_i I| ≤ c_i/m_i (the allocation's capacity per DOF over diag(M), m/s²);
-ω_n at most b_max/(2ζ) (the sampled-loop bound of ``common.max_rate_gain``).
+ω_n at most b_max/(2ζ) (the sampled-loop bound of ``common.max_rate_gain``), and with declared
+noise the derivative filter's pole 4× above 2ζω_n (``common.derivative_filter_time``).
 
 Compiled kernel: ``ctpid_kernel`` (kind ``KIND``, ``uvdp_mj.controllers.kernels``) computes
 ``step()`` on flat arrays (held equal by tests/test_baselines.py); J(η)⁻¹ is applied as
@@ -31,7 +33,7 @@ from typing import ClassVar
 
 import numpy as np
 from numba import njit
-from uvdp_mj.controllers.common import per_dof
+from uvdp_mj.controllers.common import filter_gain, filtered_rate, per_dof
 
 from uvdp_mj.control.controller import (
     Controller,
@@ -46,14 +48,15 @@ from uvdp_mj.physics.plant import kirchhoff_coriolis
 
 KIND = 5
 
-# flat params: [h, coriolis, W, B, Kp(6), Kd(6), Ki(6), I_max(6), M(36), D_l(6), D_q(6), r_g, r_b]
+# flat params: [h, coriolis, W, B, Kp(6), Kd(6), Ki(6), I_max(6), M(36), D_l(6), D_q(6), r_g, r_b,
+# filter gain g(6)]
 _P_H, _P_COR, _P_W, _P_B = 0, 1, 2, 3
 _P_KP, _P_KD, _P_KI, _P_IMAX = 4, 10, 16, 22
-_P_M, _P_DL, _P_DQ, _P_RG, _P_RB = 28, 64, 70, 76, 79
-_P_SIZE = 82
-# flat state: [integral(6), J_prev(36), have_prev(1), scratch(24)]
-_S_INT, _S_JPREV, _S_HAVE, _S_SCR = 0, 6, 42, 43
-_S_SIZE = 67
+_P_M, _P_DL, _P_DQ, _P_RG, _P_RB, _P_G = 28, 64, 70, 76, 79, 82
+_P_SIZE = 88
+# flat state: [integral(6), J_prev(36), have_prev(1), scratch(24), ė_f(6), started(1)]
+_S_INT, _S_JPREV, _S_HAVE, _S_SCR, _S_EF = 0, 6, 42, 43, 67
+_S_SIZE = 74
 
 
 def t_inverse_times(phi: float, theta: float, v):
@@ -74,9 +77,13 @@ class CTPIDParams:
     Ti: tuple[float, ...] = (5.0, 5.0, 5.0, 3.3, 3.3, 3.3)  #: integral time T_i, s (0 = no I)
     #: anti-windup |K_i·I| ≤ accel_limit, m/s² and rad/s² (0 = no integral)
     accel_limit: tuple[float, ...] = (0.5, 0.5, 0.5, 2.0, 2.0, 2.0)
+    #: time constant T_f of the first-order low-pass on ė (the K_d term), s, per DOF; 0 = off.
+    #: Reason: on an estimate K_d·M passes the noise of ė to the thrusters; the default rule sets
+    #: it from the declared noise
+    rate_filter: tuple[float, ...] = (0.0,) * 6
 
     def __post_init__(self) -> None:
-        for name in ("wn", "zeta", "Ti", "accel_limit"):
+        for name in ("wn", "zeta", "Ti", "accel_limit", "rate_filter"):
             v = per_dof(name, getattr(self, name))
             if min(v) < 0 or not all(math.isfinite(x) for x in v):
                 raise ValueError(f"{name}: must be finite and >= 0")
@@ -88,8 +95,14 @@ def default_preset(context: ControllerContext) -> dict:
     stability: the rate bandwidth 2ζω_n ≤ b_max = 1/(h/0.25 + τ_rotor)
     (``uvdp_mj.controllers.common.rate_bound``: the lag and the declared noise), i.e. ω_n ≤ b_max/(2ζ); anti-windup
     |K_i I| ≤ c_i/m_i (the allocation's capacity per DOF over diag(M)); DOFs the thrusters do not
-    act on (``actuated_mask``) get ω_n = 0 and no integral."""
-    from uvdp_mj.controllers.common import actuated_mask, rate_bound, vehicle_scales
+    act on (``actuated_mask``) get ω_n = 0 and no integral; rate_filter =
+    ``derivative_filter_time`` of 2ζω_n (0 without declared noise)."""
+    from uvdp_mj.controllers.common import (
+        actuated_mask,
+        derivative_filter_time,
+        rate_bound,
+        vehicle_scales,
+    )
 
     v = context.vehicle
     mass, capacity, _ = vehicle_scales(v)
@@ -100,6 +113,9 @@ def default_preset(context: ControllerContext) -> dict:
     return {
         "wn": tuple(float(x) for x in np.where(act, wn, 0.0)),
         "accel_limit": tuple(float(x) for x in np.where(act, capacity / mass, 0.0)),
+        "rate_filter": tuple(
+            float(x) for x in derivative_filter_time(context, np.where(act, 2.0 * zeta * wn, 0.0))
+        ),
     }
 
 
@@ -133,6 +149,9 @@ class CTPIDController(Controller):
         self.W, self.B = float(vehicle.weight), float(vehicle.buoyancy)
         self.r_g, self.r_b = np.asarray(vehicle.r_g, float), np.asarray(vehicle.r_b, float)
         self.integral = np.zeros(6)
+        self.gain = filter_gain(p.rate_filter, self.h)
+        self.e_dot_f = np.zeros(6)
+        self.started = False
         self.J_prev: np.ndarray | None = None
         self._cnu = np.zeros(6)
         #: the C(ν)ν feed-forward (False only to show what it does: tests/test_baselines.py)
@@ -151,6 +170,9 @@ class CTPIDController(Controller):
         e[3:] = wrap_angles(e[3:])
         e_dot = obs.y_ref_dot - obs.eta_dot
         self.integral = np.clip(self.integral + self.h * e, -self.I_max, self.I_max)
+        ef = self.e_dot_f if self.started else e_dot  # ė_f (``common.filtered_rate``)
+        e_dot = np.where(self.gain >= 1.0, e_dot, ef + self.gain * (e_dot - ef))
+        self.e_dot_f, self.started = e_dot, True
         a_eta = obs.y_ref_ddot + self.Kd * e_dot + self.Kp * e + self.Ki * self.integral
         J = obs.J  # J(η) = diag(R, T) of the observed η
         J_dot_nu = np.zeros(6) if self.J_prev is None else (J - self.J_prev) @ obs.nu / self.h
@@ -186,17 +208,22 @@ class CTPIDController(Controller):
         params[_P_DQ : _P_DQ + 6] = self.D_q
         params[_P_RG : _P_RG + 3] = self.r_g
         params[_P_RB : _P_RB + 3] = self.r_b
+        params[_P_G : _P_G + 6] = self.gain
         state = np.zeros(_S_SIZE)
         state[_S_INT : _S_INT + 6] = self.integral
         if self.J_prev is not None:
             state[_S_JPREV : _S_JPREV + 36] = self.J_prev.ravel()
             state[_S_HAVE] = 1.0
+        state[_S_EF : _S_EF + 6] = self.e_dot_f
+        state[_S_EF + 6] = float(self.started)
         return FastKernel(
             kind=KIND, params=params, state=state, n_cmd=6, internal_sizes=self.internal_sizes()
         )
 
     def load_fast_state(self, state: np.ndarray) -> None:
         self.integral = np.array(state[_S_INT : _S_INT + 6], dtype=float)
+        self.e_dot_f = np.array(state[_S_EF : _S_EF + 6], dtype=float)
+        self.started = bool(state[_S_EF + 6] != 0.0)
         if state[_S_HAVE] != 0.0:
             self.J_prev = np.array(state[_S_JPREV : _S_JPREV + 36], dtype=float).reshape(6, 6)
         else:
@@ -210,11 +237,12 @@ def ctpid_kernel(t, obs, J, params, state, cmd, internals):
     a = state[_S_SCR : _S_SCR + 6]  # a_η − J̇ν
     nud = state[_S_SCR + 6 : _S_SCR + 12]  # ν̇_d
     cnu = state[_S_SCR + 12 : _S_SCR + 18]
+    filt = state[_S_EF : _S_EF + 7]
     for i in range(6):
         e = obs[18 + i] - obs[i]
         if i >= 3:
             e = wrap_angle(e)
-        e_dot = obs[24 + i] - obs[6 + i]
+        e_dot = filtered_rate(obs[24 + i] - obs[6 + i], filt, i, params[_P_G + i])
         lim = params[_P_IMAX + i]
         integ = state[_S_INT + i] + h * e
         if integ > lim:
@@ -229,6 +257,7 @@ def ctpid_kernel(t, obs, J, params, state, cmd, internals):
             + params[_P_KP + i] * e
             + params[_P_KI + i] * integ
         )
+    filt[6] = 1.0
     have = state[_S_HAVE] != 0.0
     for i in range(6):
         if have:

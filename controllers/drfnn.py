@@ -190,6 +190,8 @@ delta_floor        0.0         off (eq. 35 as written). > 0: δ_i ≥ delta_floo
                                declared noise)
 Delta_max          None        off (Δ̂ unbounded, eq. 35). Δ̂_i ∈ [0, Delta_max_i] (projection;
                                0 on a DOF: no robust term there)
+rate_filter        0.0         off (eq. 7 as written). > 0: z = ė_f + λe, ė_f a first-order
+                               low-pass of ė (T_f s, exact ZOH); robust: from the declared noise
 freeze_on_sat.     False       off (the paper). True: while the command saturates the allocation
                                (TAM⁺τ outside a thruster's limits) no adaptive law is driven:
                                W, Wᴿ, Δ̂ only leak, d̂±, b̂, δ are held; internal "frozen"
@@ -208,8 +210,11 @@ from uvdp_mj.controllers.common import (
     actuated_mask,
     angle_factors,
     context_lag,
+    derivative_filter_time,
     dof_error,
     error_signals,
+    filter_gain,
+    filtered_rate,
     rate_bound,
     tuned_rule,
     vehicle_scales,
@@ -342,6 +347,12 @@ class DRFNNParams:
     eps_tanh: float = 0.01  #: tanh width, controller units of z
     robust_variant: str = "paper"  #: "paper": Δ̂̇ = γ_Δ|z| | "leakage": γ_Δ(|z| − σ_Δ Δ̂)
     sigma_Delta: float = 0.01  #: σ_Δ of the leakage variant, (controller unit of z) per N
+    #: time constant T_f of a first-order low-pass on the error rate ė inside z = ė_f + λe
+    #: (every use of z: K·z, the NN, the robust term, the adaptation), s; a number or one per DOF;
+    #: 0 = off (eq. 7 as written). Reason: on an estimate ė carries its noise and fix jumps, which
+    #: K·z passes to the thrusters; the robust preset sets it from the declared noise
+    #: (``common.derivative_filter_time``)
+    rate_filter: float | tuple[float, ...] = 0.0
     # -- numerics --
     #: "exact" | "implicit" | "euler": discretisation of the leakage laws (module docstring)
     leakage_update: str = "exact"
@@ -361,6 +372,10 @@ class DRFNNParams:
             raise ValueError(f"gamma_b: must be >= 0, got {self.gamma_b!r}")
         if not np.isscalar(self.b_limit):
             object.__setattr__(self, "b_limit", _per_dof("b_limit", self.b_limit))
+        if not np.isscalar(self.rate_filter):
+            object.__setattr__(self, "rate_filter", _per_dof("rate_filter", self.rate_filter))
+        if not np.all(np.asarray(self.rate_filter) >= 0):
+            raise ValueError(f"rate_filter: must be >= 0, got {self.rate_filter!r}")
         if not np.all(np.asarray(self.b_limit) >= 0):
             raise ValueError(f"b_limit: must be >= 0, got {self.b_limit!r}")
         tw = np.atleast_1d(np.asarray(self.tau_width, dtype=float))
@@ -686,6 +701,9 @@ def robust_preset(context: ControllerContext) -> dict:
       allocation: 1.49 m deep for good (conditional integration without a direction test
       deadlocks when the integral is what would take the loop out of saturation);
     * tau_width at least 3·K_i·σ_z (the noise the feedback puts into τ stays inside the layer);
+    * rate_filter = ``derivative_filter_time`` of the rate bandwidth k_i = K_i/m_i: with declared
+      noise (sensors, an estimate) ė is low-passed with its pole 4·k_i (issue 29 item 3: on the
+      EKF the estimate's noise and fix jumps reached the thrusters through K·ė); 0 on the truth;
     * d_max = 0 on a passive DOF: that compensator channel is off;
     * the per-thruster dead-band inverse is the preset ``deadband`` (``deadband_preset``);
     * compensator_at = "dof" at either dead-zone level: with a dead-zone on each thruster the
@@ -746,6 +764,7 @@ def robust_preset(context: ControllerContext) -> dict:
         "leakage_update": "exact",
         "compensator_at": "dof",
         "membership_filter": R["filter_s"] if any(n > 0 for n in context.noise()) else 0.0,
+        "rate_filter": t(derivative_filter_time(context, np.where(act, k, 0.0))),
     }
 
 
@@ -834,6 +853,8 @@ class DRFNNState:
     delta: np.ndarray  #: (6,) δ
     b_hat: np.ndarray  #: (6,) offset estimate b̂ (gamma_b > 0), law frame
     v_filt: np.ndarray  #: (nc,) low-passed membership argument τ_f (membership_filter > 0)
+    #: (7,) low-passed error rate ė_f per DOF (rate_filter > 0), then 1 once started
+    e_dot_f: np.ndarray
 
     def flat(self) -> np.ndarray:
         return np.concatenate([getattr(self, f.name).ravel() for f in fields(self)])
@@ -946,6 +967,8 @@ class DRFNNController(Controller):
         # exact zero-order-hold discretisation of the membership low-pass: 1 − e^(−h/T)
         T_f = p.membership_filter
         self.filter_gain = -math.expm1(-self.h / T_f) if T_f > 0.0 else 1.0
+        rf = np.broadcast_to(np.asarray(p.rate_filter, float), (6,))
+        self.rate_gain = filter_gain(rf, self.h)
         self.centres, self.widths = p.rule_grid()
         self.nc = self.n_thrusters if p.compensator_at == "thruster" else 6
         for name in ("d_plus0", "d_minus0"):
@@ -983,6 +1006,7 @@ class DRFNNController(Controller):
             delta=np.maximum(np.full(6, p.delta0), self.delta_lo),
             b_hat=np.zeros(6),
             v_filt=np.zeros(nc),
+            e_dot_f=np.zeros(7),
         )
         self._last = self._exported(np.zeros(6), np.zeros(6), np.zeros(nc))
 
@@ -999,7 +1023,16 @@ class DRFNNController(Controller):
     def step(self, obs: Observation) -> np.ndarray:
         p, s = self.params, self.state
         # eq. 7 in controller units (deg for attitudes by default)
-        e, _, z = error_signals(obs, self.unit, p.lam)
+        e, e_dot, z = error_signals(obs, self.unit, p.lam)
+        if np.any(self.rate_gain < 1.0):  # z = ė_f + λe (rate_filter, common.filtered_rate)
+            g = self.rate_gain
+            ef = s.e_dot_f[:6] if s.e_dot_f[6] != 0.0 else e_dot
+            ef = np.where(g >= 1.0, e_dot, ef + g * (e_dot - ef))
+            z = np.where(g >= 1.0, z, ef + p.lam * e)
+            s.e_dot_f[:6] = ef
+        else:
+            s.e_dot_f[:6] = e_dot
+        s.e_dot_f[6] = 1.0
         abs_z = np.abs(z)
 
         # feedback part of eq. 36
@@ -1191,6 +1224,7 @@ class DRFNNController(Controller):
                 np.minimum(self.Delta_max, 1e300),
                 self.thrust_lo,
                 self.thrust_hi,
+                self.rate_gain,
             ]
         )
 
@@ -1291,6 +1325,7 @@ def drfnn_kernel(t, obs, J, params, state, cmd, internals):
     oDX = oDL + 6  # Δ_max per DOF
     oLO = oDX + 6  # thrust limits (saturation test)
     oHI = oLO + nt
+    oRG = oHI + nt  # rate_filter gains per DOF
     # state offsets (scratch after the adaptive state)
     sW = 0
     sWR = 6 * m
@@ -1301,7 +1336,8 @@ def drfnn_kernel(t, obs, J, params, state, cmd, internals):
     sdel = sDEL + 6
     sB = sdel + 6
     sVF = sB + 6
-    sTAU = sVF + nc
+    sEF = sVF + nc  # ė_f (6), started (1)
+    sTAU = sEF + 7
     sZ = sTAU + 6
     sTB = sZ + 6
     sZB = sTB + 6
@@ -1323,7 +1359,12 @@ def drfnn_kernel(t, obs, J, params, state, cmd, internals):
     for i in range(6):
         f = 1.0 if i < 3 else ang  # controller units of y, y_ref (the NN inputs)
         e, e_dot = dof_error(obs, i, ang)
-        z = e_dot + lam * e
+        gr = params[oRG + i]
+        if gr >= 1.0:
+            z = e_dot + lam * e
+            state[sEF + i] = e_dot
+        else:
+            z = filtered_rate(e_dot, state[sEF : sEF + 7], i, gr) + lam * e
         az = abs(z)
         state[sZ + i] = z
         Ki = params[oK + i]
@@ -1410,6 +1451,7 @@ def drfnn_kernel(t, obs, J, params, state, cmd, internals):
         else:
             state[sTAU + i] = tau + u_r + u_s
 
+    state[sEF + 6] = 1.0
     # to the plant input: τ_body = Jᵀ τ_η and z_body = J⁻¹ z (earth) or unchanged (body)
     if earth:
         for j in range(6):

@@ -1,7 +1,8 @@
 """PID baseline: per-DOF PID on the η-space error, mapped to the body frame.
 
     e = y_ref − y (angles wrapped),   ė = ẏ_ref − η̇,   I(k) = clamp(I(k−1) + h e(k), ±I_max)
-    τ_η = Kp e + Ki I + Kd ė
+    ė_f(k) = ė_f(k−1) + g (ė(k) − ė_f(k−1)),  g = 1 − e^(−h/T_f)   (rate_filter T_f; 0: ė_f = ė)
+    τ_η = Kp e + Ki I + Kd ė_f
     τ_body = J(η)ᵀ τ_η (frame = "earth", default)   or   τ_η (frame = "body")
 
 Units (angle_unit = "deg", default, as in the DRFNN controller): e in m and deg, ė in m/s and
@@ -16,7 +17,8 @@ critically damped loop (ζ = 1) of natural frequency ω_n = 0.85 rad/s in transl
 in rotation on m_i = diag(M_RB + M_A), integral times 5 s / 3.3 s (they remove the net buoyancy
 and the righting moments, and track a slow disturbance), and an anti-windup limit of the
 allocation's capacity per DOF; every DOF's rate bandwidth Kd/m bounded by the control period and
-the rotor lag (``limit``). Gains left out (the dataclass default None) are filled
+the rotor lag (``limit``), and with declared noise (sensors, an estimate) a first-order filter
+on the derivative action, its pole 4× above Kd/m (``common.derivative_filter_time``). Gains left out (the dataclass default None) are filled
 from the vehicle by the same rule at ``reset``: no vehicle's numbers live in this module.
 """
 
@@ -33,8 +35,11 @@ from uvdp_mj.controllers.common import (
     actuated_mask,
     angle_factors,
     check_frame_and_unit,
+    derivative_filter_time,
     dof_error,
     error_signals,
+    filter_gain,
+    filtered_rate,
     per_dof,
     rate_bound,
     time_scale_loop,
@@ -63,10 +68,18 @@ class PIDParams:
     Ki: tuple[float, ...] | None = None  #: N/(m·s), N·m/(deg·s)
     Kd: tuple[float, ...] | None = None  #: N·s/m, N·m·s/deg
     integral_limit: tuple[float, ...] | None = None  #: |Ki·I| ≤ limit, N and N·m (anti-windup)
+    #: time constant T_f of the first-order low-pass on ė (the derivative action), s, per DOF;
+    #: 0 = off (ė itself). Reason: on an estimate Kd passes the noise and the fix jumps of ė to
+    #: the thrusters; the default rule sets it from the declared noise (``limit``)
+    rate_filter: float | tuple[float, ...] = 0.0
     frame: str = "earth"  #: "earth": τ_body = J(η)ᵀ τ_η | "body": τ_body = τ_η
     angle_unit: str = "deg"  #: "deg" | "rad": attitude unit of e, ė, I inside the law
 
     def __post_init__(self) -> None:
+        rf = per_dof("rate_filter", self.rate_filter)
+        if min(rf) < 0:
+            raise ValueError("rate_filter: must be >= 0")
+        object.__setattr__(self, "rate_filter", rf)
         for name in ("Kp", "Ki", "Kd", "integral_limit"):
             if getattr(self, name) is None:
                 continue
@@ -77,7 +90,7 @@ class PIDParams:
         check_frame_and_unit(self.frame, self.angle_unit)
 
 
-# flat params: [h, earth, angle factor, Kp(6), Ki(6), Kd(6), I_max(6)]
+# flat params: [h, earth, angle factor, Kp(6), Ki(6), Kd(6), I_max(6), filter gain g(6)]
 _P_H, _P_FRAME, _P_ANGLE, _P_HEADER = 0, 1, 2, 3
 
 
@@ -110,7 +123,9 @@ def default_preset(context: ControllerContext) -> dict:
 
 def limit(context: ControllerContext, values: dict) -> dict:
     """The sampled-bandwidth bound and the actuated DOFs on a PID gain set (default and tuned):
-    per DOF f = min(1, b_max·m/Kd) and (Kp, Ki, Kd) → (f²Kp, f³Ki, f·Kd); zero on passive DOFs."""
+    per DOF f = min(1, b_max·m/Kd) and (Kp, Ki, Kd) → (f²Kp, f³Ki, f·Kd); zero on passive DOFs;
+    rate_filter = ``derivative_filter_time`` of the bounded rate bandwidth Kd/m (0 without
+    declared noise)."""
     v = context.vehicle
     mass, capacity, _ = vehicle_scales(v)
     per = np.r_[np.ones(3), np.full(3, math.pi / 180.0)]
@@ -121,7 +136,15 @@ def limit(context: ControllerContext, values: dict) -> dict:
     def t(a):
         return tuple(float(x) for x in a)
 
-    return {**values, "Kp": t(Kp * act), "Ki": t(Ki * act), "Kd": t(Kd * act)}
+    b = np.asarray(Kd, float) * act / (mass * per)  # the rate bandwidth Kd/m, 1/s
+    T_f = derivative_filter_time(context, b)
+    return {
+        **values,
+        "Kp": t(Kp * act),
+        "Ki": t(Ki * act),
+        "Kd": t(Kd * act),
+        "rate_filter": t(T_f),
+    }
 
 
 #: ``uvdp tune scenarios/suite --controller pid --preset default --trials 40 --seed 0``: the best
@@ -171,12 +194,23 @@ class PIDController(Controller):
         Ki_pos = np.where(self.Ki > 0, self.Ki, 1.0)
         self.I_max = np.where(self.Ki > 0, np.asarray(p.integral_limit) / Ki_pos, np.inf)
         self.integral = np.zeros(6)
+        self.gain = filter_gain(p.rate_filter, self.h)
+        self.e_dot_f = np.zeros(6)
+        self.started = False
 
     def step(self, obs: Observation) -> np.ndarray:
         e, e_dot, _ = error_signals(obs, self.unit, 1.0)
         self.integral = np.clip(self.integral + self.h * e, -self.I_max, self.I_max)
+        e_dot = self._filtered(e_dot)
         tau_eta = self.Kp * e + self.Ki * self.integral + self.Kd * e_dot
         return obs.J.T @ tau_eta if self.params.frame == "earth" else tau_eta
+
+    def _filtered(self, e_dot: np.ndarray) -> np.ndarray:
+        """ė_f (``common.filtered_rate``: starts at the first sample; gain 1: ė itself)."""
+        ef = self.e_dot_f if self.started else e_dot
+        ef = np.where(self.gain >= 1.0, e_dot, ef + self.gain * (e_dot - ef))
+        self.e_dot_f, self.started = ef, True
+        return ef
 
     def internal_sizes(self) -> dict[str, int]:
         return {"integral": 6}
@@ -186,23 +220,27 @@ class PIDController(Controller):
 
     def fast_kernel(self) -> FastKernel:
         header = np.array([self.h, float(self.params.frame == "earth"), self.unit[3]])
-        params = np.concatenate([header, self.Kp, self.Ki, self.Kd, self.I_max])
+        params = np.concatenate([header, self.Kp, self.Ki, self.Kd, self.I_max, self.gain])
         return FastKernel(
             kind=KIND,
             params=params,
-            state=np.concatenate([self.integral, np.zeros(6)]),  # integral, scratch τ_η
+            # integral, ė_f, started, scratch τ_η
+            state=np.concatenate([self.integral, self.e_dot_f, [float(self.started)], np.zeros(6)]),
             n_cmd=6,
             internal_sizes=self.internal_sizes(),
         )
 
     def load_fast_state(self, state: np.ndarray) -> None:
         self.integral = np.array(state[:6], dtype=float)
+        self.e_dot_f = np.array(state[6:12], dtype=float)
+        self.started = bool(state[12] != 0.0)
 
 
 @njit(cache=True)
 def pid_kernel(t, obs, J, params, state, cmd, internals):
-    """PIDController.step on flat arrays (state = [integral(6), scratch(6)])."""
+    """PIDController.step on flat arrays (state = [integral(6), ė_f(6), started, scratch(6)])."""
     h = params[_P_H]
+    filt = state[6:13]
     earth = params[_P_FRAME] != 0.0
     ang = params[_P_ANGLE]
     o = _P_HEADER
@@ -216,12 +254,14 @@ def pid_kernel(t, obs, J, params, state, cmd, internals):
             integ = -I_max
         state[i] = integ
         internals[i] = integ
-        state[6 + i] = params[o + i] * e + params[o + 6 + i] * integ + params[o + 12 + i] * e_dot
+        e_dot = filtered_rate(e_dot, filt, i, params[o + 24 + i])
+        state[13 + i] = params[o + i] * e + params[o + 6 + i] * integ + params[o + 12 + i] * e_dot
+    filt[6] = 1.0
     for j in range(6):
         if earth:
             acc = 0.0
             for i in range(6):
-                acc += J[i, j] * state[6 + i]
+                acc += J[i, j] * state[13 + i]
             cmd[j] = acc
         else:
-            cmd[j] = state[6 + j]
+            cmd[j] = state[13 + j]

@@ -1,6 +1,7 @@
 """Sliding-mode baseline: per-DOF sliding surface with a boundary layer, mapped to the body frame.
 
-    e = y_ref − y (angles wrapped),   ė = ẏ_ref − η̇,   s = ė + λe   (the surface of eq. 7)
+    e = y_ref − y (angles wrapped),   ė = ẏ_ref − η̇,   s = ė_f + λe   (the surface of eq. 7)
+    ė_f(k) = ė_f(k−1) + g (ė(k) − ė_f(k−1)),  g = 1 − e^(−h/T_f)   (rate_filter T_f; 0: ė_f = ė)
     b̂(k) = clamp(b̂(k−1) + h K_i s(k), ±b_max)              integral action on the surface
     τ_η = K_s·sat(s/φ) + K_d·s + b̂,   sat(x) = min(1, max(−1, x))
     τ_body = J(η)ᵀ τ_η (frame = "earth", default)   or   τ_η (frame = "body")
@@ -12,7 +13,8 @@ Gains. ``preset = "default"`` derives them from the vehicle (``default_preset``)
 (the DRFNN's λ, so the recorded z are comparable); K_d ∝ m_i = diag(M_RB + M_A) (outside the
 layer M ṡ ≈ −K_d s − …); the switching gain K_s a fraction of the allocation's capacity, plus the
 righting moment at 10° on roll and pitch. The boundary layer φ follows from the sampled loop's
-stability: inside the layer the loop is a PD of rate gain K_l = K_s/φ + K_d, whose bandwidth
+stability (and, with declared noise, a first-order filter on ė with its pole 4× above the
+in-layer bandwidth b = K_l/m, ``common.derivative_filter_time``): inside the layer the loop is a PD of rate gain K_l = K_s/φ + K_d, whose bandwidth
 b = K_l/m must stay below b_max = 1/(h/0.25 + τ_rotor) (``uvdp_mj.controllers.common.
 max_rate_gain``: the ZOH pole 1 − bh ≥ 0.75 and the rotor pair ζ ≥ ½), so φ = K_s/(b_max m − K_d):
 the narrowest layer the control period allows — it grows ∝ h and ∝ 1/m, never a fixed velocity.
@@ -37,8 +39,11 @@ from uvdp_mj.controllers.common import (
     actuated_mask,
     angle_factors,
     check_frame_and_unit,
+    derivative_filter_time,
     dof_error,
     error_signals,
+    filter_gain,
+    filtered_rate,
     per_dof,
     rate_bound,
     tuned_rule,
@@ -68,12 +73,20 @@ class SMCParams:
     K_d: tuple[float, ...] | None = None  #: N·s/m, N·m·s/deg
     K_i: tuple[float, ...] | None = None  #: integral gain of b̂̇ = K_i s, N/m, N·m/deg (0 = off)
     b_max: tuple[float, ...] | None = None  #: |b̂| ≤ b_max, N, N·m (anti-windup)
+    #: time constant T_f of the first-order low-pass on ė inside s, s, per DOF; 0 = off. Reason:
+    #: in the layer the loop is a PD of rate gain K_l, which passes an estimate's noise to the
+    #: thrusters; the default rule sets it from the declared noise (``limit``)
+    rate_filter: float | tuple[float, ...] = 0.0
     frame: str = "earth"  #: "earth": τ_body = J(η)ᵀ τ_η | "body": τ_body = τ_η
     angle_unit: str = "deg"  #: "deg" | "rad": attitude unit of e, ė, s inside the law
 
     def __post_init__(self) -> None:
         if not self.lam > 0:
             raise ValueError(f"lam: must be > 0, got {self.lam!r}")
+        rf = per_dof("rate_filter", self.rate_filter)
+        if min(rf) < 0:
+            raise ValueError("rate_filter: must be >= 0")
+        object.__setattr__(self, "rate_filter", rf)
         for name in ("K_s", "phi", "K_d", "K_i", "b_max"):
             if getattr(self, name) is None:
                 continue
@@ -84,7 +97,7 @@ class SMCParams:
         check_frame_and_unit(self.frame, self.angle_unit)
 
 
-# flat params: [lam, earth, angle factor, h, K_s(6), 1/phi(6), K_d(6), K_i(6), b_max(6)]
+# flat params: [lam, earth, angle factor, h, K_s(6), 1/phi(6), K_d(6), K_i(6), b_max(6), g(6)]
 _P_LAM, _P_FRAME, _P_ANGLE, _P_H, _P_HEADER = 0, 1, 2, 3, 4
 
 #: T_I·λ of the default rule's integral (T_I = 2/λ)
@@ -125,7 +138,8 @@ def limit(context: ControllerContext, values: dict, layer: bool = False) -> dict
     """The sampled-bandwidth bound on an SMC gain set (default and tuned): K_d ≤ 0.9·b_max·m; the
     in-layer rate gain K_s/φ + K_d ≤ b_max·m — with ``layer`` (the default rule) φ is set so that
     it equals the bound, otherwise φ is only widened where needed; K_i = (K_s/φ + K_d)·λ/TI_LAM
-    (T_I = TI_LAM/λ); |b̂| ≤ c_i; zero gains on passive DOFs."""
+    (T_I = TI_LAM/λ); |b̂| ≤ c_i; zero gains on passive DOFs; rate_filter =
+    ``derivative_filter_time`` of the in-layer bandwidth K_l/m (0 without declared noise)."""
     v = context.vehicle
     mass, capacity, _ = vehicle_scales(v)
     per = np.r_[np.ones(3), np.full(3, math.pi / 180.0)]
@@ -150,6 +164,7 @@ def limit(context: ControllerContext, values: dict, layer: bool = False) -> dict
         "K_d": t(K_d),
         "K_i": t(K_i),
         "b_max": t(np.where(act, capacity, 0.0)),
+        "rate_filter": t(derivative_filter_time(context, np.where(act, K_l, 0.0) / (mass * per))),
     }
 
 
@@ -199,9 +214,18 @@ class SMCController(Controller):
         self.K_i, self.b_lim = np.asarray(p.K_i), np.asarray(p.b_max)
         self.s = np.zeros(6)
         self.b_hat = np.zeros(6)
+        self.gain = filter_gain(p.rate_filter, self.h)
+        self.e_dot_f = np.zeros(6)
+        self.started = False
 
     def step(self, obs: Observation) -> np.ndarray:
-        _, _, s = error_signals(obs, self.unit, self.params.lam)
+        e, e_dot, s = error_signals(obs, self.unit, self.params.lam)
+        if np.any(self.gain < 1.0):  # ė_f (``common.filtered_rate``)
+            ef = self.e_dot_f if self.started else e_dot
+            ef = np.where(self.gain >= 1.0, e_dot, ef + self.gain * (e_dot - ef))
+            s = np.where(self.gain >= 1.0, s, ef + self.params.lam * e)
+            e_dot = ef
+        self.e_dot_f, self.started = e_dot, True
         self.s = s
         self.b_hat = np.clip(self.b_hat + self.h * self.K_i * s, -self.b_lim, self.b_lim)
         tau_eta = self.K_s * sat(s * (1.0 / self.phi)) + self.K_d * s + self.b_hat
@@ -216,30 +240,39 @@ class SMCController(Controller):
     def fast_kernel(self) -> FastKernel:
         p = self.params
         header = np.array([p.lam, float(p.frame == "earth"), self.unit[3], self.h])
-        params = np.concatenate([header, self.K_s, 1.0 / self.phi, self.K_d, self.K_i, self.b_lim])
+        params = np.concatenate(
+            [header, self.K_s, 1.0 / self.phi, self.K_d, self.K_i, self.b_lim, self.gain]
+        )
         return FastKernel(
             kind=KIND,
             params=params,
-            state=np.concatenate([self.b_hat, np.zeros(6)]),  # b̂, scratch τ_η
+            # b̂, ė_f, started, scratch τ_η
+            state=np.concatenate([self.b_hat, self.e_dot_f, [float(self.started)], np.zeros(6)]),
             n_cmd=6,
             internal_sizes=self.internal_sizes(),
         )
 
     def load_fast_state(self, state: np.ndarray) -> None:
         self.b_hat = np.array(state[:6], dtype=float)
+        self.e_dot_f = np.array(state[6:12], dtype=float)
+        self.started = bool(state[12] != 0.0)
 
 
 @njit(cache=True)
 def smc_kernel(t, obs, J, params, state, cmd, internals):
-    """SMCController.step on flat arrays (state = [b̂(6), scratch τ_η (6)])."""
+    """SMCController.step on flat arrays (state = [b̂(6), ė_f(6), started, scratch τ_η (6)])."""
     lam = params[_P_LAM]
     earth = params[_P_FRAME] != 0.0
     ang = params[_P_ANGLE]
     h = params[_P_H]
     o = _P_HEADER
+    filt = state[6:13]
     for i in range(6):
         e, e_dot = dof_error(obs, i, ang)
-        s = e_dot + lam * e
+        g = params[o + 30 + i]
+        s = e_dot + lam * e if g >= 1.0 else filtered_rate(e_dot, filt, i, g) + lam * e
+        if g >= 1.0:
+            filt[i] = e_dot
         internals[i] = s
         lim = params[o + 24 + i]
         b = state[i] + h * params[o + 18 + i] * s
@@ -254,12 +287,13 @@ def smc_kernel(t, obs, J, params, state, cmd, internals):
             x = 1.0
         elif x < -1.0:
             x = -1.0
-        state[6 + i] = params[o + i] * x + params[o + 12 + i] * s + b
+        state[13 + i] = params[o + i] * x + params[o + 12 + i] * s + b
+    filt[6] = 1.0
     for j in range(6):
         if earth:
             acc = 0.0
             for i in range(6):
-                acc += J[i, j] * state[6 + i]
+                acc += J[i, j] * state[13 + i]
             cmd[j] = acc
         else:
-            cmd[j] = state[6 + j]
+            cmd[j] = state[13 + j]

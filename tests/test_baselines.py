@@ -60,6 +60,9 @@ CASES = [
     (SMCController, smc_kernel, 3, dict()),
     (SMCController, smc_kernel, 3, dict(frame="body", angle_unit="rad", lam=2.0)),
     (SMCController, smc_kernel, 3, dict(K_i=(5e5,) * 6, b_max=(50.0,) * 6)),  # b̂ clamping
+    # the derivative filter (issue 29 item 3), one DOF unfiltered
+    (PIDController, pid_kernel, 2, dict(rate_filter=(0.01, 0.1, 0.0, 0.003, 0.02, 0.5))),
+    (SMCController, smc_kernel, 3, dict(rate_filter=(0.01, 0.1, 0.0, 0.003, 0.02, 0.5))),
 ]
 
 
@@ -199,7 +202,14 @@ def _rexrov():
     return describe(load_model(ROOT / "models" / "rov6dof.xml"), "rov6dof")
 
 
-@pytest.mark.parametrize("kw", [dict(), dict(Ti=(0.5,) * 6, accel_limit=(0.01,) * 6)])
+@pytest.mark.parametrize(
+    "kw",
+    [
+        dict(),
+        dict(Ti=(0.5,) * 6, accel_limit=(0.01,) * 6),
+        dict(rate_filter=(0.01, 0.1, 0.0, 0.003, 0.02, 0.5)),
+    ],
+)
 def test_ctpid_kernel_matches_step(kw):
     """The kernel (dispatched by kind through controller_step, as the compiled loop calls it)
     against CTPIDController.step on random observations of the RexROV; the second case keeps the

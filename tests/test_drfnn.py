@@ -472,6 +472,9 @@ KERNEL_CASES = [
         membership_filter=0.005,
         adapt_band=(0.0, 0.01, 0.02, 0.03, 0.04, 0.05, 0.06, 0.07),
     ),
+    # the derivative filter (issue 29 item 3): z = ė_f + λe, one DOF unfiltered
+    dict(feedback="kz", frame="earth", rate_filter=(0.01, 0.02, 0.0, 0.005, 0.05, 0.1)),
+    dict(freeze_on_saturation=True, rate_filter=0.02, membership="smooth", gamma_b=5.0),
 ]
 
 

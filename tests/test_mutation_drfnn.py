@@ -317,9 +317,10 @@ def _robust_by_hand(h, tau, noisy, noise=(0.0, 0.0, 0.0), T_d=0.0):
     γ_b = 0.2·m_i on the positions and 0.75·K_i on the attitudes, |b̂| ≤ c_i; Δ_max = 0.1·c_i;
     δ_floor = (3σ_z)² (controller units); σ_Δ =
     1/(0.1·T_leak), T_leak = 1000 s or the disturbance's time scale within [1/λ, 1000]; no
-    freezing on saturation; membership_filter = 0.03 s with declared noise, else 0."""
+    freezing on saturation; membership_filter = 0.03 s with declared noise, else 0; rate_filter
+    T_f = 1/(4k) (s) with declared noise, else 0."""
     pos_n, att_n, vel_n = noise
-    K, width, d_max, gamma_b, Dmax, floor = [], [], [], [], [], []
+    K, width, d_max, gamma_b, Dmax, floor, T_f = [], [], [], [], [], [], []
     for i in range(6):
         per = DEG if i >= 3 else 1.0
         sv = vel_n * (DEG if i >= 3 else 1.0)
@@ -335,6 +336,7 @@ def _robust_by_hand(h, tau, noisy, noise=(0.0, 0.0, 0.0), T_d=0.0):
         gamma_b.append(0.75 * K[i] if i >= 3 else 0.2 * MASS[i])
         Dmax.append(0.1 * CAP[i])
         floor.append((3.0 * s_z) ** 2)
+        T_f.append(1.0 / (4.0 * k) if noisy else 0.0)  # derivative filter: pole at 4·K/m
     T_leak = min(max(T_d, 1.0 / 0.7), 1000.0) if T_d > 0 else 1000.0
     return {
         "lam": 0.7, "K": K, "feedback": "kz", "frame": "earth", "membership": "smooth",
@@ -343,7 +345,7 @@ def _robust_by_hand(h, tau, noisy, noise=(0.0, 0.0, 0.0), T_d=0.0):
         "gamma_Delta": 0.1, "sigma_Delta": 1.0 / (0.1 * T_leak), "Delta_max": Dmax,
         "delta_floor": floor, "freeze_on_saturation": False,
         "leakage_update": "exact", "compensator_at": "dof",
-        "membership_filter": 0.03 if noisy else 0.0,
+        "membership_filter": 0.03 if noisy else 0.0, "rate_filter": T_f,
     }  # fmt: skip
 
 
