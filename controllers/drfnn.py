@@ -629,7 +629,7 @@ ROBUST = {
     "d_frac": 0.2,  # d_max = 0.2 × capacity of each DOF
     "filter_s": 0.03,  # membership_filter with noisy sensors, s (measured: see robust_preset)
     "chatter": 0.1,  # boundary-layer limit c: in-band rate gain S·K/m ≤ c/(h + τ_rotor)
-    "gd_frac": 0.03,  # γ_d = 0.03 × the smallest translational capacity, N per (unit z)·s
+    "gd_frac": 0.15,  # γ_d = 0.15 × the smallest translational capacity, N per (unit z)·s
     "gb_ratio": 0.75,  # γ_b = 0.75·K on the attitudes (offset estimate b̂)
     "gb_pos": 0.2,  # γ_b = 0.2·m_i on the positions (b̂: the integral of a PID, T_i ≈ 5 s)
     "s_frac": 0.1,  # Δ_max = 0.1 × capacity: the robust term's bound |u_s| ≤ Δ̂ ≤ Δ_max
@@ -664,7 +664,14 @@ def robust_preset(context: ControllerContext) -> dict:
       BlueROV2's T200 (≈ 76 ms) the 1 ms rule let the widths relay and saturate the thrusters;
     * compensator_at = "thruster" given by hand: one channel per thruster, d_max = 0.2·u_j (the
       thrust limit) and tau_width = d_max·k_pos·(h + τ_rotor)/c (``DRFNNController.resolve``);
-    * γ_d = 0.03·min(c_x, c_y, c_z); γ_b = 0.75·K_i on φ, θ, ψ and 0.2·m_i on x, y, z — with
+    * γ_d = 0.15·min(c_x, c_y, c_z) (issue 29 items 2 and 5; 0.03 before). Each d̂± is an
+      integral of z on its side of the dead-zone, so γ_d sets how fast the compensator learns the
+      side a load has just crossed to; with 0.03 it took ≈ 27 s to learn the paper case's +400 N
+      after Δf changed sign at 63 s (y 10 cm and ψ 0.6° off, 1 % band at 73–81 s), and on the
+      BlueROV2 Heavy with the T200 dead-band on each thruster (0.2 m/s current, 45° turn + 1 m)
+      it rested 25 mm off after 60 s. Measured with 0.15: paper case 1 % band [12.1, 8.1, 16.6,
+      6.2, 15.4, 68.5] s (ψ still crosses at 63 s), the Heavy 0.36 mm / 0.0005°, the standard
+      BlueROV2 3e-6 m, chatter ≤ 13, no saturation; γ_b = 0.75·K_i on φ, θ, ψ and 0.2·m_i on x, y, z — with
       K·z the position loop is the PID K ė + (λK + γ_b) e + λγ_b ∫e, whose third-order
       characteristic polynomial m s³ + K s² + (λK + γ_b) s + λγ_b is Hurwitz for every γ_b once
       K > λm (Routh: K(λK + γ_b) > mλγ_b), here K = m > 0.7 m; |b̂_i| ≤ c_i (b_limit): the
