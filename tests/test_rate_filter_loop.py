@@ -77,8 +77,8 @@ def _tv(tmp_path, name, preset, observer, sets=()):
     path = tmp_path / f"{name}_{observer}.toml"
     path.write_text(SCENARIO.format(name=name, preset=preset, observer=observer))
     scn = load_scenario(path, list(sets))
-    s = summarize(run(scn), scn)
-    return s["health"]["thrust_tv_per_second"], s["controller_params"]
+    res = run(scn)
+    return summarize(res, scn)["health"]["thrust_tv_per_second"], res.controller_params
 
 
 @pytest.mark.slow  # three 8 s runs with the EKF (two loop variants to compile)
