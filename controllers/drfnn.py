@@ -629,7 +629,8 @@ ROBUST = {
     "d_frac": 0.2,  # d_max = 0.2 × capacity of each DOF
     "filter_s": 0.03,  # membership_filter with noisy sensors, s (measured: see robust_preset)
     "chatter": 0.1,  # boundary-layer limit c: in-band rate gain S·K/m ≤ c/(h + τ_rotor)
-    "gd_frac": 0.15,  # γ_d = 0.15 × the smallest translational capacity, N per (unit z)·s
+    "gd_frac": 0.15,  # γ_d = 0.15 × the smallest translational capacity, N per (unit z)·s …
+    "gd_step": 3e-4,  # … at most gd_step/h × it: h·γ_d ≤ 3e-4 s × capacity per control period
     "gb_ratio": 0.75,  # γ_b = 0.75·K on the attitudes (offset estimate b̂)
     "gb_pos": 0.2,  # γ_b = 0.2·m_i on the positions (b̂: the integral of a PID, T_i ≈ 5 s)
     "s_frac": 0.1,  # Δ_max = 0.1 × capacity: the robust term's bound |u_s| ≤ Δ̂ ≤ Δ_max
@@ -671,7 +672,10 @@ def robust_preset(context: ControllerContext) -> dict:
       BlueROV2 Heavy with the T200 dead-band on each thruster (0.2 m/s current, 45° turn + 1 m)
       it rested 25 mm off after 60 s. Measured with 0.15: paper case 1 % band [12.1, 8.1, 16.6,
       6.2, 15.4, 68.5] s (ψ still crosses at 63 s), the Heavy 0.36 mm / 0.0005°, the standard
-      BlueROV2 3e-6 m, chatter ≤ 13, no saturation; γ_b = 0.75·K_i on φ, θ, ψ and 0.2·m_i on x, y, z — with
+      BlueROV2 3e-6 m, chatter ≤ 13, no saturation. Bounded per control period,
+      γ_d ≤ (3e-4 s/h)·min c (0.03·c at 10 ms, the earlier value): at 10 ms with the T200's lag
+      0.15·c made the compensator a limit cycle on the harbour case (truth: chatter index 63.7,
+      thrust TV 1428 N/s against 10.1 and 10.7 N/s with 0.03·c); γ_b = 0.75·K_i on φ, θ, ψ and 0.2·m_i on x, y, z — with
       K·z the position loop is the PID K ė + (λK + γ_b) e + λγ_b ∫e, whose third-order
       characteristic polynomial m s³ + K s² + (λK + γ_b) s + λγ_b is Hurwitz for every γ_b once
       K > λm (Routh: K(λK + γ_b) > mλγ_b), here K = m > 0.7 m; |b̂_i| ≤ c_i (b_limit): the
@@ -758,7 +762,7 @@ def robust_preset(context: ControllerContext) -> dict:
         "membership": "smooth",
         "tau_width": t(width),
         "d_max": t(np.where(act, d_max, 0.0)),
-        "gamma_d": float(R["gd_frac"] * capacity[:3][act[:3]].min()),
+        "gamma_d": float(min(R["gd_frac"], R["gd_step"] / h) * capacity[:3][act[:3]].min()),
         "sigma_d": 0.0,
         "gamma_b": t(np.where(act, gamma_b, 0.0)),
         "b_limit": t(np.where(act, capacity, 0.0)),

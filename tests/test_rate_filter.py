@@ -1,10 +1,10 @@
-"""Issue 29 items 1 and 3: the derivative filter every preset rule sets from ControllerContext
-(controllers/common.py ``derivative_filter_time``), and the DRFNN's saturation-aware adaptation.
+"""Issue 29 item 3: the derivative filter every preset rule sets from ControllerContext
+(controllers/common.py ``derivative_filter_time``); the saturation-aware adaptation is tested in
+tests/test_robust_rule.py.
 
 Each against an independent computation: the filter's step response is the closed form
 1 − e^(−kh/T_f); each preset's T_f is 1/(4·b) of its own rate bandwidth b (computed here from the
-preset's gains and the vehicle's masses); ``freeze_on_saturation`` holds the adaptive state exactly
-at the steps where TAM⁺τ (computed here) leaves the thrust limits."""
+preset's gains and the vehicle's masses)."""
 
 from __future__ import annotations
 
@@ -146,39 +146,3 @@ def test_ctpid_filters_its_derivative_term():
         ef = 0.0 if k == 0 else 1.0 - math.exp(-k * H / T_f)
         np.testing.assert_allclose(got, MASS * 2.0 * ef, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(cmd, got, rtol=1e-12, atol=1e-12)
-
-
-def test_saturation_aware_adaptation_freezes_exactly_when_the_allocation_saturates():
-    """freeze_on_saturation: at each step the test here is |TAM⁺ cmd| > limit (TAM = I: the
-    command itself); when it holds, b̂ and d̂± are unchanged from the step before and the internal
-    'frozen' is 1; otherwise they move. Errors sweep through the limit and back."""
-    lim = 50.0
-    c = drfnn.DRFNNController(feedback="kz", K=(40.0,) * 6, gamma_b=5.0, membership="smooth",
-                              tau_width=5.0, use_nn=False, freeze_on_saturation=True,
-                              angle_unit="rad")  # fmt: skip
-    c.reset(_vehicle(lim), np.random.default_rng(0), H)
-    fk = c.fast_kernel()
-    state, cmd = fk.state.copy(), np.zeros(6)
-    internals = np.zeros(sum(fk.internal_sizes.values()))
-    n_frozen = n_free = 0
-    for k in range(400):
-        amp = 2.0 * math.sin(2 * math.pi * k / 200.0)
-        eta = np.zeros(6)
-        obs = Observation(k * H, eta, np.zeros(6), np.zeros(6), eta + amp * np.r_[1, 0.5, 0.2, 0, 0, 0],
-                          np.zeros(6), np.zeros(6), jacobian(eta))  # fmt: skip
-        before = (c.state.b_hat.copy(), c.state.d_plus.copy(), c.state.d_minus.copy())
-        u = c.step(obs)
-        controller_step(fk.kind, 0, obs.t, obs.flat(), obs.J, fk.params, state, cmd, internals)
-        np.testing.assert_allclose(cmd, u, rtol=1e-12, atol=1e-12)
-        saturated = bool(np.any(np.abs(u) > lim))
-        assert c.internals()["frozen"][0] == float(saturated)
-        assert internals[-1] == float(saturated)
-        after = (c.state.b_hat, c.state.d_plus, c.state.d_minus)
-        if saturated:
-            n_frozen += 1
-            for a, b in zip(before, after, strict=True):
-                np.testing.assert_array_equal(a, b)
-        elif abs(amp) > 1e-6:  # z ≠ 0: b̂ moves
-            n_free += 1
-            assert not np.array_equal(before[0], after[0])
-    assert n_frozen > 50 and n_free > 50
