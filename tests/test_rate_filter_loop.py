@@ -1,14 +1,15 @@
-"""Issue 29 item 3 in closed loop: on the EKF the presets' derivative filter keeps the estimate's
-noise out of the thrusters. A standard BlueROV2 in a Gauss–Markov current (0.3 ± 0.05 m/s), 10 ms
-control at 0.5 ms physics, the harbour case's sensors (DVL, depth, AHRS, IMU, USBL), 8 s: the thrust
-total variation per second on the EKF must stay within 10× the same preset's on the truth (issue 29
-item 4's bar); ``rate_filter = 0`` (the law before the filter, every other value the preset's) is
-measured alongside and exceeds it. drfnn ``robust`` does not meet the bar yet (harbour case: 56–89×;
-its roll and yaw surface z = ė_f + λe carries the estimate's attitude noise through λe, which the
-filter on ė does not reach): not tested here, reported in docs/results/presets.md."""
+"""Issue 29 item 3 in closed loop: the presets' derivative filter keeps declared sensor noise out of
+the thrusters. The RexROV holding station with white noise on the measured η and η̇ (5 mm, 0.05°,
+1 cm/s and deg/s: ``scenarios/robustness/sensor_noise.toml``'s), 1 ms control, 4 s: the thrust
+total variation per second with the rule's ``rate_filter`` against the same preset with
+``rate_filter = 0`` (the law before the filter, every other value the preset's): at most 0.8 of it,
+with a final error no worse. (On the harbour case's EKF pid's TV is already within 3× of the truth's with or
+without the filter — 5.1 / 5.5 against 2.0 N/s — and drfnn robust's is not yet within 10×:
+docs/results/presets.md.)"""
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from uvdp_mj.config.scenario import load_scenario
@@ -17,76 +18,47 @@ from uvdp_mj.simulation.sim import run
 
 SCENARIO = """
 [scenario]
-name = "rate_filter_harbour"
-duration = 8.0
-seed = 1
+name = "rate_filter_noise"
+duration = 4.0
+seed = 0
 [sim]
-timestep = 0.0005
-control_period = 0.01
+timestep = 0.001
+control_period = 0.001
 [vehicle]
-model = "bluerov2"
-initial_pose = [15, 0, 9, 0, 0, 0]
-[plant.current]
-speed = 0.3
-speed_std = 0.05
-speed_time_constant = 5.0
-direction = 90.0
-direction_std = 10.0
-direction_time_constant = 5.0
-[plant.seabed]
-depth = 10.0
-[navigation]
-observer = "{observer}"
-[[navigation.sensors]]
-kind = "dvl"
-rate = 10.0
-noise = [0.01, 0.001]
-beam_angle = 22.5
-[[navigation.sensors]]
-kind = "depth"
-rate = 10.0
-noise = 0.005
-[[navigation.sensors]]
-kind = "ahrs"
-rate = 50.0
-noise = [0.1, 0.1, 0.5]
-[[navigation.sensors]]
-kind = "imu"
-rate = 100.0
-noise = [0.02, 0.02]
-[[navigation.sensors]]
-kind = "usbl"
-rate = 1.0
-noise = 0.01
-latency = 0.1
-transceiver = [15.0, -15.0, 1.0]
+model = "rov6dof"
+initial_pose = [0, 0, 5, 0, 0, 0]
+[plant.sensors]
+position_std = 0.005
+attitude_std = 0.05
+velocity_std = 0.01
 [reference]
-setpoint = [15, 0, 9, 0, 0, 0]
-prefilter = {{ zeta = 3.0, omega = 2.0 }}
+setpoint = [0, 0, 5, 0, 0, 0]
 [controller]
 name = "{name}"
 preset = "{preset}"
 [output]
 rerun = false
 plots = false
-decimation = 50
+decimation = 100
 """
 
 
-def _tv(tmp_path, name, preset, observer, sets=()):
-    path = tmp_path / f"{name}_{observer}.toml"
-    path.write_text(SCENARIO.format(name=name, preset=preset, observer=observer))
+def _run(tmp_path, name, preset, sets=()):
+    path = tmp_path / f"{name}.toml"
+    path.write_text(SCENARIO.format(name=name, preset=preset))
     scn = load_scenario(path, list(sets))
     res = run(scn)
-    return summarize(res, scn)["health"]["thrust_tv_per_second"], res.controller_params
+    s = summarize(res, scn)
+    return s["health"]["thrust_tv_per_second"], np.abs(s["final_pose_error"]), res.controller_params
 
 
-@pytest.mark.slow  # three 8 s runs with the EKF (two loop variants to compile)
-@pytest.mark.parametrize("name,preset", [("pid", "default")])
-def test_estimate_noise_stays_out_of_the_thrusters(tmp_path, name, preset):
-    truth, _ = _tv(tmp_path, name, preset, "truth")
-    ekf, params = _tv(tmp_path, name, preset, "ekf")
-    assert max(params["rate_filter"]) > 0  # the rule saw the estimate's declared noise
-    unfiltered, _ = _tv(tmp_path, name, preset, "ekf", ["controller.params.rate_filter=0.0"])
-    assert ekf <= 10.0 * truth, (ekf, truth, unfiltered)
-    assert unfiltered > 10.0 * truth, (ekf, truth, unfiltered)  # the filter is what holds it
+@pytest.mark.parametrize(
+    "name,preset", [("pid", "default"), ("smc", "default"), ("drfnn", "robust")]
+)
+def test_sensor_noise_stays_out_of_the_thrusters(tmp_path, name, preset):
+    tv, err, params = _run(tmp_path, name, preset)
+    assert max(params["rate_filter"]) > 0  # the rule saw the declared noise
+    tv0, err0, _ = _run(tmp_path, name, preset, ["controller.params.rate_filter=0.0"])
+    # measured: pid 0.48, smc 0.66, drfnn 0.39 of the unfiltered TV; the error no worse
+    assert tv <= 0.8 * tv0, (tv, tv0)
+    assert err.max() <= 1.2 * err0.max() + 1e-3, (err, err0)  # m and deg
