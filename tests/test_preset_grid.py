@@ -1,9 +1,12 @@
-"""tools/preset_grid.py (issue 29 item 4): a tiny subset of the grid runs, and the target checks
-against hand-built rows. The whole grid is ``make results`` (tools/preset_grid.py)."""
+"""tools/preset_grid.py (issue 29 item 4): the target checks against hand-built rows, the per-cell
+cache (resumable, keyed on the code version), and a tiny subset of the grid. The whole grid is
+``make grid``."""
 
 from __future__ import annotations
 
 import importlib.util
+import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +21,8 @@ _spec.loader.exec_module(grid)
 def _row(**kw):
     r = dict(vehicle="bluerov2", disturbance="gauss_markov", period=0.01, observer="truth",
              preset="pid:default", seed=0, status="ok", hrms=0.05, final=[0.0] * 6, final_h=0.0,
-             saturation=0.0, chatter=3.0, thrust_tv=100.0, iae=[0.0] * 6, estimate_hrms=None)  # fmt: skip
+             saturation=0.0, chatter=3.0, thrust_tv=100.0, iae=[1.0] * 6, estimate_hrms=None,
+             passive=[])  # fmt: skip
     r.update(kw)
     return r
 
@@ -41,6 +45,67 @@ def test_targets_by_hand():
     assert m[5] == ["hrms 0.200 > 1.5× estimate 0.100", "thrust TV 10.0× truth's"]
 
 
+def test_passive_dofs_and_the_reference():
+    """A passive DOF's final error is not judged; the reference (pid tuned) is neither judged nor
+    the cell's best; drfnn robust's IAE ratio is the geometric mean over the actuated DOFs."""
+    iae_d = [2.0, 8.0, 1.0, 1.0, 100.0, 1.0]  # pitch (4) passive: its 100 is left out
+    rows = grid.check(
+        [
+            _row(disturbance="constant", final=[0, 0, 0, 0, 9.0, 0], passive=[4]),
+            _row(preset=grid.REFERENCE, hrms=0.001, iae=[1.0] * 6, passive=[4]),
+            _row(preset="drfnn:robust", hrms=0.09, iae=iae_d, passive=[4]),
+        ]
+    )
+    assert rows[0]["misses"] == [] and rows[1]["misses"] == []
+    want = math.exp((math.log(2.0) + math.log(8.0)) / 5)  # (2·8·1·1·1)^(1/5) = 1.741
+    assert rows[2]["iae_ratio"] == pytest.approx(want, rel=1e-12)
+    # 0.09 ≤ 2 × 0.05 (pid default's, not the reference's 0.001); 1.74 > 1.5
+    assert rows[2]["misses"] == [f"IAE {want:.2f}× pid tuned's"]
+
+
+def test_cells_in_priority_order():
+    a = grid.argparse.Namespace(vehicles="bluerov2,rexrov", disturbances="waves", periods="0.01,0.001",
+                                observers="truth,ekf", presets="pid:default", seeds="0,1",
+                                reference=True)  # fmt: skip
+    c = grid.cells(a)
+    assert len(c) == 2 * 2 * 2 * 2 * 2
+    assert c[0] == ("bluerov2", "waves", 0.01, "truth", "pid:default", 0)
+    assert c[1] == ("bluerov2", "waves", 0.01, "truth", grid.REFERENCE, 0)
+    assert all(x[5] == 0 for x in c[:16]) and all(x[2] == 0.01 for x in c[:8])
+
+
+def test_the_cache_resumes_and_follows_the_code(tmp_path, monkeypatch):
+    """A second call reads every cell from the cache (no run); a changed code version misses."""
+    import uvdp_mj.studies.study as study
+
+    monkeypatch.setenv(study.CACHE_ENV, str(tmp_path / "cache"))
+    calls = []
+
+    def fake(*c):
+        calls.append(c)
+        return _row(vehicle=c[0], disturbance=c[1], period=c[2], observer=c[3], preset=c[4],
+                    seed=c[5], hrms=0.01 * len(calls))  # fmt: skip
+
+    monkeypatch.setattr(grid, "run_cell", fake)
+    args = ["--vehicles", "bluerov2", "--disturbances", "constant", "--periods", "0.01",
+            "--observers", "truth", "--presets", "pid:default", "--seeds", "0,1",
+            "--duration", "5", "--out", str(tmp_path / "g")]  # fmt: skip
+    assert grid.main(args) == 0 and len(calls) == 4  # 2 seeds × (pid default + the reference)
+    first = json.loads((tmp_path / "g.json").read_text())
+    assert grid.main(args) == 0 and len(calls) == 4  # all cached
+    assert json.loads((tmp_path / "g.json").read_text()) == first
+    monkeypatch.setattr(study, "_CODE_VERSION", "another version of the code")
+    assert grid.main(args + ["--no-run"]) == 0 and len(calls) == 4
+    assert "**4 of the 4 selected cells are not run yet**" in (tmp_path / "g.md").read_text()
+    assert grid.main(args) == 0 and len(calls) == 8
+
+
+def test_unknown_value_exits_2(capsys):
+    with pytest.raises(SystemExit) as e:
+        grid.main(["--vehicles", "bluerov3", "--no-run"])
+    assert e.value.code == 2 and "bluerov3" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("preset", ["drfnn:robust", "pid:default"])
 def test_a_tiny_cell_runs(preset):
     """The harbour-like cell (standard BlueROV2, Gauss–Markov current, 10 ms, truth), 30 s."""
@@ -48,3 +113,28 @@ def test_a_tiny_cell_runs(preset):
     assert r["status"] == "finished"  # no [expect] in a grid cell
     assert 0.0 < r["hrms"] < 0.15 and r["saturation"] == 0.0 and r["chatter"] < 30.0
     assert np.isfinite(r["thrust_tv"]) and r["thrust_tv"] > 0
+    assert r["passive"] == [3, 4]  # the standard BlueROV2: roll and pitch passive
+
+
+@pytest.mark.slow
+def test_ci_subset(tmp_path, monkeypatch):
+    """The grid's CI subset (make test-slow): the harbour-like slice, every preset, truth and EKF,
+    30 s — the command runs end to end and writes its table (a benchmark: targets are reported,
+    not asserted)."""
+    import uvdp_mj.studies.study as study
+
+    monkeypatch.setenv(study.CACHE_ENV, str(tmp_path / "cache"))
+    out = tmp_path / "grid"
+    args = ["--vehicles", "bluerov2", "--disturbances", "gauss_markov", "--periods", "0.01",
+            "--seeds", "0", "--duration", "30", "--out", str(out)]  # fmt: skip
+    assert grid.main(args) == 0
+    rows = json.loads(out.with_suffix(".json").read_text())
+    assert len(rows) == 2 * 5
+    for r in rows:
+        assert r["status"] == "finished" and 0.0 < r["hrms"] < 1.0, r
+    ekf = [r for r in rows if r["observer"] == "ekf"]
+    assert all(r["estimate_hrms"] and r["estimate_hrms"] > 0 for r in ekf)
+    assert (
+        "| bluerov2 | gauss_markov | 10 | ekf | drfnn:robust |"
+        in out.with_suffix(".md").read_text()
+    )
