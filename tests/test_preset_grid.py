@@ -49,11 +49,12 @@ def test_passive_dofs_and_the_reference():
     """A passive DOF's final error is not judged; the reference (pid tuned) is neither judged nor
     the cell's best; drfnn robust's IAE ratio is the geometric mean over the actuated DOFs."""
     iae_d = [2.0, 8.0, 1.0, 1.0, 100.0, 1.0]  # pitch (4) passive: its 100 is left out
+    iae_r = [1.0] * 6
     rows = grid.check(
         [
             _row(disturbance="constant", final=[0, 0, 0, 0, 9.0, 0], passive=[4]),
-            _row(preset=grid.REFERENCE, hrms=0.001, iae=[1.0] * 6, passive=[4]),
-            _row(preset="drfnn:robust", hrms=0.09, iae=iae_d, passive=[4]),
+            _row(preset=grid.REFERENCE, hrms=0.001, iae=iae_r, passive=[4], duration=100.0),
+            _row(preset="drfnn:robust", hrms=0.09, iae=iae_d, passive=[4], duration=100.0),
         ]
     )
     assert rows[0]["misses"] == [] and rows[1]["misses"] == []
@@ -61,6 +62,15 @@ def test_passive_dofs_and_the_reference():
     assert rows[2]["iae_ratio"] == pytest.approx(want, rel=1e-12)
     # 0.09 ≤ 2 × 0.05 (pid default's, not the reference's 0.001); 1.74 > 1.5
     assert rows[2]["misses"] == [f"IAE {want:.2f}× pid tuned's"]
+
+
+def test_iae_ratio_floor():
+    """Below IAE_FLOOR × duration (1 mm / 0.01° × 100 s = 0.1 m·s / 1 deg·s) an IAE counts as the
+    floor: 1e-9 against 0.05 m·s is 1, 0.4 m·s against 1e-9 is 4 (not 4e8)."""
+    ref = _row(iae=[1e-9, 1e-9, 0.2, 1e-9, 1e-9, 1e-9], duration=100.0)
+    r = _row(iae=[0.05, 0.4, 0.2, 0.5, 2.0, 1e-12], duration=100.0)
+    want = (1.0 * 4.0 * 1.0 * 1.0 * 2.0 * 1.0) ** (1 / 6)
+    assert grid.iae_ratio(r, ref) == pytest.approx(want, rel=1e-12)
 
 
 def test_cells_in_priority_order():

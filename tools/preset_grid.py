@@ -41,7 +41,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 #: bump when run_cell's row changes (the cache then recomputes every cell)
-ROW_VERSION = 2
+ROW_VERSION = 2  # (iae_ratio is computed in check, not cached)
 
 VEHICLES = {
     # model, depth of the set-point (m), physics step (s)
@@ -58,6 +58,8 @@ PRESETS = ("drfnn:robust", "pid:default", "smc:default", "ctpid:default")
 REFERENCE = "pid:tuned"
 SEEDS = (0, 1)
 TRANSIENT = 20.0  # s: rows after it are "after the transient"
+#: m (x y z), deg (roll pitch yaw): an IAE below this × the duration is floored (iae_ratio)
+IAE_FLOOR = (0.001, 0.001, 0.001, 0.01, 0.01, 0.01)
 IAE_RATIO_MAX = 1.5  # drfnn robust's IAE ≤ 1.5 × pid tuned's (geometric mean over actuated DOFs)
 
 _NAV = """
@@ -229,13 +231,15 @@ def _cell(r: dict) -> tuple:
 
 def iae_ratio(r: dict, ref: dict) -> float:
     """Geometric mean over the actuated DOFs of IAE / the reference's IAE (unit-free, as the
-    suite's score; a DOF where both are 0 counts 1)."""
+    suite's score). Each IAE is floored at IAE_FLOOR × the run's duration (what a constant 1 mm /
+    0.01° error gives): on station in a steady current a DOF's IAE can be 1e-9 for one preset, and
+    a ratio of two such numbers says nothing (both below the floor: 1)."""
     logs = []
     for j in range(6):
         if j in r.get("passive", []):
             continue
-        a, b = r["iae"][j], ref["iae"][j]
-        logs.append(0.0 if a == b else math.log(max(a, 1e-300) / max(b, 1e-300)))
+        f = IAE_FLOOR[j] * r.get("duration", 120.0)
+        logs.append(math.log(max(r["iae"][j], f) / max(ref["iae"][j], f)))
     return math.exp(sum(logs) / len(logs)) if logs else 1.0
 
 
@@ -344,6 +348,16 @@ def summary(rows: list[dict]) -> str:
     return "\n".join(out) + "\n"
 
 
+def missed_list(rows: list[dict]) -> str:
+    """One line per judged row that misses a target: the cell and the misses with their numbers."""
+    return "".join(
+        f"- {r['vehicle']} {r['disturbance']} {r['period'] * 1000:g} ms {r['observer']} "
+        f"{r['preset']} seed {r['seed']}: {'; '.join(r['misses'])}\n"
+        for r in rows
+        if r["misses"]
+    )
+
+
 def cells(a) -> list[tuple]:
     """The selected cells in priority order: seed, period (as given), then vehicle, disturbance,
     observer (truth first: the EKF rows are judged against it), preset."""
@@ -431,7 +445,9 @@ def main(argv=None) -> int:
         f"run; {len(rows)} rows ({len(judged)} judged, the rest the reference {REFERENCE}), "
         f"{missed} miss a target (column `misses`).{not_run}\n\n"
         + summary(rows)
-        + "\n"
+        + "\n## The rows that miss a target\n\n"
+        + (missed_list(rows) or "None.\n")
+        + "\n## Every row\n\n"
         + table(rows)
     )
     print(f"{len(rows)} rows, {missed} with a missed target, {len(missing)} not run: "
