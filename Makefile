@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup run test test-slow test-all test-soak test-ros2 lint bench results grid network clean mutate docs
+.PHONY: setup run test test-slow test-all test-soak test-ros2 lint bench results retune grid network clean mutate docs
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -68,6 +68,9 @@ mutate: $(STAMP)  ## mutation testing of the model core → docs/MUTATION.md (no
 results: $(STAMP)  ## the benchmark suite for every preset → docs/RESULTS.md (≈ 10 min), then the preset grid → docs/results/preset_grid.md (432 runs)
 	$(BIN)/python tools/results.py --workers 2
 	$(MAKE) grid
+
+retune: $(STAMP)  ## the equal-budget re-tune of every tuned preset on the suite's train split (TRIALS=40 per controller, the full budget) → runs/retune/; paste its TUNED dicts, then make results
+	nice -n 10 $(BIN)/python tools/retune.py --trials $(or $(TRIALS),40)
 
 grid: $(STAMP)  ## where each preset holds (issue 29): 3 vehicles × 3 disturbances × 1/10/20 ms × truth/EKF × 4 presets (+ pid tuned) × 2 seeds, 120 s → docs/results/preset_grid.md; resumable (cached per cell, GRID_ARGS to select)
 	nice -n 10 $(BIN)/python tools/preset_grid.py $(GRID_ARGS)
