@@ -123,7 +123,7 @@ def test_a_tiny_cell_runs(preset):
     assert r["status"] == "finished"  # no [expect] in a grid cell
     assert 0.0 < r["hrms"] < 0.15 and r["saturation"] == 0.0 and r["chatter"] < 30.0
     assert np.isfinite(r["thrust_tv"]) and r["thrust_tv"] > 0
-    assert r["passive"] == [3, 4]  # the standard BlueROV2: roll and pitch passive
+    assert r["passive"] == [4]  # the standard BlueROV2: pitch is passive
 
 
 @pytest.mark.slow
