@@ -40,9 +40,9 @@ def test_targets_by_hand():
     )
     m = [r["misses"] for r in rows]
     assert m[0] == [] and m[2] == []  # 0.09 ≤ 2 × 0.05
-    assert m[1] == ["chatter 31 > 30", "hrms 0.110 > 2× best 0.050", "saturation 1.0 %"]
+    assert m[1] == ["chatter 31 > 30", "hrms 0.11 > 2× best 0.05", "saturation 1.0 %"]
     assert len(m[3]) == 1 and m[3][0].startswith("final") and len(m[4]) == 1
-    assert m[5] == ["hrms 0.200 > 1.5× estimate 0.100", "thrust TV 10.0× truth's"]
+    assert m[5] == ["hrms 0.2 > 1.5× estimate 0.1", "thrust TV 10.0× truth's"]
 
 
 def test_passive_dofs_and_the_reference():

@@ -279,13 +279,13 @@ def check(rows: list[dict]) -> list[dict]:
                 if bad:
                     miss.append(f"final {np.round(f, 3).tolist()} > 2 cm / 0.5°")
             elif r["hrms"] > 2.0 * best[cell]:
-                miss.append(f"hrms {r['hrms']:.3f} > 2× best {best[cell]:.3f}")
+                miss.append(f"hrms {r['hrms']:.3g} > 2× best {best[cell]:.3g}")
             if r["disturbance"] != "waves" and r["saturation"] > 0.0:
                 miss.append(f"saturation {100 * r['saturation']:.1f} %")
         else:
             eh = r["estimate_hrms"]
             if eh is not None and r["hrms"] > 1.5 * eh:
-                miss.append(f"hrms {r['hrms']:.3f} > 1.5× estimate {eh:.3f}")
+                miss.append(f"hrms {r['hrms']:.3g} > 1.5× estimate {eh:.3g}")
             tv = truth_tv.get(cell[:3] + (r["preset"], r["seed"]))
             if tv and r["thrust_tv"] > 10.0 * tv:
                 miss.append(f"thrust TV {r['thrust_tv'] / tv:.1f}× truth's")
