@@ -830,16 +830,16 @@ def deadband_preset(context: ControllerContext) -> dict:
 #: ``uvdp tune scenarios/suite --controller drfnn --preset robust --trials 40 --seed 0``: the best
 #: multipliers of the robust rule (objective 2.75 → 0.444 on the train split)
 TUNED = {
-    "K_pos": 1.45844,
-    "K_att": 4.82675,
-    "lam": 2.23807,
-    "gamma_d": 9.53464,
-    "tau_width": 0.915948,
-    "gamma_b_att": 3.38699,
+    "K_pos": 2.4482,
+    "K_att": 3.29045,
+    "lam": 2.85588,
+    "gamma_d": 3.96568,
+    "tau_width": 1.51321,
+    "gamma_b_att": 2.46696,
 }
 
 
-tuned_preset = tuned_rule(lambda: DRFNNController, robust_preset, TUNED, "2.75 → 0.444")
+tuned_preset = tuned_rule(lambda: DRFNNController, robust_preset, TUNED, "0.94 → 0.626")
 
 
 # ================================================================================================

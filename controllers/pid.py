@@ -150,16 +150,16 @@ def limit(context: ControllerContext, values: dict) -> dict:
 #: ``uvdp tune scenarios/suite --controller pid --preset default --trials 40 --seed 0``: the best
 #: multipliers of the default rule (objective 1.57 → 0.522 on the train split)
 TUNED = {
-    "Kp_pos": 4.12542,
-    "Kp_att": 4.41295,
-    "Kd_pos": 2.75377,
-    "Kd_att": 1.81751,
-    "Ki_pos": 5.94801,
-    "Ki_att": 9.43292,
+    "Kp_pos": 1.2528,
+    "Kp_att": 4.55269,
+    "Kd_pos": 0.684005,
+    "Kd_att": 1.95416,
+    "Ki_pos": 0.48056,
+    "Ki_att": 9.64772,
 }
 
 
-tuned_preset = tuned_rule(lambda: PIDController, default_preset, TUNED, "1.57 → 0.522", limit)
+tuned_preset = tuned_rule(lambda: PIDController, default_preset, TUNED, "1.41 → 0.678", limit)
 
 
 class PIDController(Controller):

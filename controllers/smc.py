@@ -171,15 +171,15 @@ def limit(context: ControllerContext, values: dict, layer: bool = False) -> dict
 #: ``uvdp tune scenarios/suite --controller smc --preset default --trials 40 --seed 0``: the best
 #: multipliers of the default rule (objective 1.19 → 0.194 on the train split)
 TUNED = {
-    "lam": 2.79753,
-    "K_d_pos": 0.27985,
-    "K_d_att": 3.1047,
-    "K_s": 2.41978,
-    "phi": 0.476927,
+    "lam": 1.45663,
+    "K_d_pos": 0.388703,
+    "K_d_att": 2.75018,
+    "K_s": 2.19415,
+    "phi": 0.497096,
 }
 
 
-tuned_preset = tuned_rule(lambda: SMCController, default_preset, TUNED, "1.19 → 0.194", limit)
+tuned_preset = tuned_rule(lambda: SMCController, default_preset, TUNED, "0.319 → 0.213", limit)
 
 
 class SMCController(Controller):
