@@ -95,7 +95,7 @@ def main() -> int:
         base = run_one(root, nop, a.timeout, first=False)
         # the tests that cannot run with the JIT off (the compiled loop's callers) are left out
         deselect = base["detail"].split() if base["outcome"] == "caught" else []
-        if base["outcome"] not in ("caught", "survived") or "?" in deselect:
+        if base["outcome"] not in ("caught", "survived") or not all("::" in d for d in deselect):
             print(f"the unmutated tests do not run: {tests}: {base}", file=sys.stderr)
             return 1
         print(f"baseline of {' '.join(tests)} ({base['s']:.0f} s): {len(deselect)} fail unmutated,"
