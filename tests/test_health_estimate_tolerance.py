@@ -4,6 +4,7 @@
   η̂ − η RMS and the observer's own final 1σ (``estimate_std``'s last row, rad → deg);
 - a DOF the thrusters do not act on (``health_inputs.passive_dofs``) is not judged, whatever its
   final error; the others still are;
+- the NEES limit is χ²₉(0.999) (scipy), a mean 0.1 % below it healthy, 0.1 % above it not;
 - a sensor is named in an unhealthy estimate's reason when more than 10 % of its fixes were refused
   by the gate (``REJECTED_WARN_SHARE``): at 11 % it is, at 10 % it is not.
 """
@@ -70,3 +71,19 @@ def test_a_sensor_is_named_above_ten_percent_rejected(share, named):
     assert est["unhealthy"]
     assert ("usbl: 11 % rejected; NEES mean 40" in est["reason"]) is named, est["reason"]
     assert "dvl" not in est["reason"]
+
+
+def test_the_nees_limit_is_the_chi2_9_quantile_at_999_per_mille():
+    """A mean 9-state NEES above χ²₉(0.999) = 27.877 (scipy) is overconfident, just below it not."""
+    from scipy.stats import chi2
+
+    limit = chi2.ppf(0.999, 9)
+    assert metrics.NEES_LIMIT == pytest.approx(limit, abs=5e-4)
+
+    def est(mean):
+        acc = {"estimate_steps": 100, "estimate_sse": [0.01] * 6,
+               "nees_sum": 100 * mean, "nees_steps": 100, "nees_not_finite": 0}  # fmt: skip
+        return metrics.estimate_health(acc, {}, "ekf")
+
+    assert not est(0.999 * limit)["unhealthy"]
+    assert est(1.001 * limit)["unhealthy"]
