@@ -96,3 +96,22 @@ def test_estimate_std_is_the_hand_propagated_covariance(engine):
     # the gyro bias's process noise is a visible part of the rates' 1σ (×1.26–2.2 at 15 s)
     _, std_nobias, _ = _hand(ekf_initial_cov(specs, params), n, dt, np.zeros(3))
     assert np.all(std[9:] > 1.2 * std_nobias[9:])
+
+
+def test_one_step_adds_the_position_process_noise_quarter_dt4():
+    """One propagation adds Q_pp = ¼dt⁴σ_f² to the position block (≈ 1e-12 m² at 100 Hz: within
+    the rtol of the 15 s comparison above, so checked here on the one step's increment, to 20 %
+    of Q_pp — ½dt⁴σ_f² is 100 % off)."""
+    specs = parse_sensors([{"kind": "imu", "rate": 100.0, "noise": [SF, math.degrees(SG)]}])
+    dt = 0.01
+    params = {"initial_eta": [5.0, -3.0, 40.0, *ATT]}
+    obs = make_observer("ekf", "numba")
+    obs.reset(None, specs, params, np.random.default_rng(0))
+    P0 = ekf_initial_cov(specs, params)
+    P_hand, _, f = _hand(P0, 1, dt, np.zeros(3))
+    u = np.concatenate([f, np.zeros(3)])
+    for k in range(2):
+        assert obs.update(0, (k * dt, u, np.ones(6, bool))) == 1
+    q_pp = 0.25 * dt**4 * SF**2
+    np.testing.assert_allclose(np.asarray(obs.P)[0:3, 0:3], P_hand[0:3, 0:3], rtol=0,
+                               atol=0.2 * q_pp)  # fmt: skip
