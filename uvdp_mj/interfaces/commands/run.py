@@ -54,9 +54,9 @@ def run_scenario(scenario, *, out=None, sets=(), rerun=None, plots=None) -> RunD
     (``output.compare``) too. ``rerun``/``plots``: write the recording/figures (None: the file's
     ``output.rerun``/``output.plots``). Every simulation is built before any runs: a build-time
     input error leaves nothing behind."""
-    from uvdp_mj.simulation.output_size import check_output_fits
     from uvdp_mj.config.scenario import load_scenario
     from uvdp_mj.interfaces.output import check_replaceable, read_summary, stream_run
+    from uvdp_mj.simulation.output_size import check_output_fits
     from uvdp_mj.simulation.store import MAX_VIEW_ROWS
 
     sets = list(sets or [])
