@@ -629,7 +629,7 @@ ROBUST = {
     "d_frac": 0.2,  # d_max = 0.2 × capacity of each DOF
     "filter_s": 0.03,  # membership_filter with noisy sensors, s (measured: see robust_preset)
     "chatter": 0.1,  # boundary-layer limit c: in-band rate gain S·K/m ≤ c/(h + τ_rotor)
-    "gd_frac": 0.15,  # γ_d = 0.15 × the smallest translational capacity, N per (unit z)·s …
+    "gd_frac": 0.03,  # γ_d = 0.03 × the smallest translational capacity, N per (unit z)·s …
     "gd_step": 3e-4,  # … at most gd_step/h × it: h·γ_d ≤ 3e-4 s × capacity per control period
     "gb_ratio": 0.75,  # γ_b = 0.75·K on the attitudes (offset estimate b̂)
     "gb_pos": 0.2,  # γ_b = 0.2·m_i on the positions (b̂: the integral of a PID, T_i ≈ 5 s)
@@ -665,17 +665,20 @@ def robust_preset(context: ControllerContext) -> dict:
       BlueROV2's T200 (≈ 76 ms) the 1 ms rule let the widths relay and saturate the thrusters;
     * compensator_at = "thruster" given by hand: one channel per thruster, d_max = 0.2·u_j (the
       thrust limit) and tau_width = d_max·k_pos·(h + τ_rotor)/c (``DRFNNController.resolve``);
-    * γ_d = 0.15·min(c_x, c_y, c_z) (issue 29 items 2 and 5; 0.03 before). Each d̂± is an
-      integral of z on its side of the dead-zone, so γ_d sets how fast the compensator learns the
-      side a load has just crossed to; with 0.03 it took ≈ 27 s to learn the paper case's +400 N
-      after Δf changed sign at 63 s (y 10 cm and ψ 0.6° off, 1 % band at 73–81 s), and on the
-      BlueROV2 Heavy with the T200 dead-band on each thruster (0.2 m/s current, 45° turn + 1 m)
-      it rested 25 mm off after 60 s. Measured with 0.15: paper case 1 % band [12.1, 8.1, 16.6,
-      6.2, 15.4, 68.5] s (ψ still crosses at 63 s), the Heavy 0.36 mm / 0.0005°, the standard
-      BlueROV2 3e-6 m, chatter ≤ 13, no saturation. Bounded per control period,
-      γ_d ≤ (3e-4 s/h)·min c (0.03·c at 10 ms, the earlier value): at 10 ms with the T200's lag
-      0.15·c made the compensator a limit cycle on the harbour case (truth: chatter index 63.7,
-      thrust TV 1428 N/s against 10.1 and 10.7 N/s with 0.03·c); γ_b = 0.75·K_i on φ, θ, ψ and 0.2·m_i on x, y, z — with
+    * γ_d = 0.03·min(c_x, c_y, c_z), bounded per control period γ_d ≤ (3e-4 s/h)·min c
+      (0.015·c at 20 ms). Each d̂± is an integral of z on its side of the dead-zone, so γ_d sets
+      how fast the compensator learns the side a load has just crossed to; with 0.03 it takes
+      ≈ 27 s to learn the paper case's +400 N after Δf changes sign at 63 s (y 10 cm and ψ 0.6°
+      off, 1 % band at 73–81 s), and on the BlueROV2 Heavy with the T200 dead-band on each
+      thruster (0.2 m/s current, 45° turn + 1 m) it rests 25 mm off after 60 s. 0.15·c was
+      measured (round 4): paper case 1 % band [12.1, 8.1, 16.6, 6.2, 15.4, 68.5] s, the Heavy
+      0.36 mm / 0.0005° — but at 1 ms it broke three promises held on the BlueROV2 Heavy (the
+      survey ends 0.105° off in roll against 0.01°, station keeping in waves 9× the yaw IAE, the
+      vehicle family's 45° heading step above 10× pid's thrust TV) and at 10 ms it made the
+      harbour case's compensator a limit cycle (truth: chatter index 63.7, thrust TV 1428 N/s
+      against 10.1 and 10.7 N/s with 0.03·c). It is not the default; give it as
+      ``controller.params.gamma_d`` where a thruster dead-band matters more than waves;
+      γ_b = 0.75·K_i on φ, θ, ψ and 0.2·m_i on x, y, z — with
       K·z the position loop is the PID K ė + (λK + γ_b) e + λγ_b ∫e, whose third-order
       characteristic polynomial m s³ + K s² + (λK + γ_b) s + λγ_b is Hurwitz for every γ_b once
       K > λm (Routh: K(λK + γ_b) > mλγ_b), here K = m > 0.7 m; |b̂_i| ≤ c_i (b_limit): the

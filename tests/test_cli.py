@@ -178,7 +178,9 @@ def test_list_shows_every_scenario_folder(capsys):
             assert f"  {rel}/ (" in out, rel
         for it in items:
             assert it["file"] in out, it
-    assert "robustness/ (15 scenarios)" in out and "sweeps/ (2 sweeps)" in out
+    n_robust = len(list((cli.SCENARIO_DIR / "robustness").glob("*.toml")))
+    assert n_robust >= 15 and f"robustness/ ({n_robust} scenarios)" in out
+    assert "sweeps/ (2 sweeps)" in out
 
 
 def test_list_counts_a_nested_folder(tmp_path, capsys):

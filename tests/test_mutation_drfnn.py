@@ -313,7 +313,7 @@ def _robust_by_hand(h, tau, noisy, noise=(0.0, 0.0, 0.0), T_d=0.0):
     """robust_preset's docstring: b_max,i = min(1/(h/0.25 + τ_rotor), 0.05·c_i/(m_i·σ_ν,i)) (the
     noise bound, σ_ν in m/s and rad/s); K_i = k·m_i (k = 1 1/s on x, y, z; 10 1/s on φ, θ, ψ, then
     per degree: × π/180), k at most b_max; d_max = 0.2·c_i; tau_width = max(d_max·K_i/(m_i·b_w),
-    3·K_i·σ_z) with b_w = 0.1/(h + τ_rotor), σ_z = √(σ_ν² + (λσ_η)²); γ_d = min(0.15, 3e-4 s/h)·min(c_x, c_y, c_z);
+    3·K_i·σ_z) with b_w = 0.1/(h + τ_rotor), σ_z = √(σ_ν² + (λσ_η)²); γ_d = min(0.03, 3e-4 s/h)·min(c_x, c_y, c_z);
     γ_b = 0.2·m_i on the positions and 0.75·K_i on the attitudes, |b̂| ≤ c_i; Δ_max = 0.1·c_i;
     δ_floor = (3σ_z)² (controller units); σ_Δ =
     1/(0.1·T_leak), T_leak = 1000 s or the disturbance's time scale within [1/λ, 1000]; no
@@ -340,7 +340,7 @@ def _robust_by_hand(h, tau, noisy, noise=(0.0, 0.0, 0.0), T_d=0.0):
     T_leak = min(max(T_d, 1.0 / 0.7), 1000.0) if T_d > 0 else 1000.0
     return {
         "lam": 0.7, "K": K, "feedback": "kz", "frame": "earth", "membership": "smooth",
-        "tau_width": width, "d_max": d_max, "gamma_d": min(0.15, 3e-4 / h) * min(CAP[:3]), "sigma_d": 0.0,
+        "tau_width": width, "d_max": d_max, "gamma_d": min(0.03, 3e-4 / h) * min(CAP[:3]), "sigma_d": 0.0,
         "gamma_b": gamma_b, "b_limit": list(CAP), "robust_variant": "leakage",
         "gamma_Delta": 0.1, "sigma_Delta": 1.0 / (0.1 * T_leak), "Delta_max": Dmax,
         "delta_floor": floor, "freeze_on_saturation": False,
@@ -570,9 +570,9 @@ def test_the_dataclass_defaults_marked_paper_are_the_papers_values():
     assert {k: paper_preset(None)[k] for k in paper} == paper
 
 
-@pytest.mark.parametrize(("h", "frac"), [(0.001, 0.15), (0.002, 0.15), (0.01, 0.03), (0.02, 0.015)])
+@pytest.mark.parametrize(("h", "frac"), [(0.001, 0.03), (0.002, 0.03), (0.01, 0.03), (0.02, 0.015)])
 def test_robust_compensator_gain_is_bounded_per_control_period(h, frac):
-    """γ_d = min(0.15, 3e-4 s/h)·min(c_x, c_y, c_z): h·γ_d ≤ 3e-4 s × capacity per period."""
+    """γ_d = min(0.03, 3e-4 s/h)·min(c_x, c_y, c_z): h·γ_d ≤ 3e-4 s × capacity per period."""
     got = robust_preset(ControllerContext(_described(), h, "dof"))
     assert got["gamma_d"] == pytest.approx(frac * min(CAP[:3]), rel=1e-12)
     _assert_params_equal(got, _robust_by_hand(h, 0.0, False))

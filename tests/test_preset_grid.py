@@ -104,7 +104,9 @@ def test_the_cache_resumes_and_follows_the_code(tmp_path, monkeypatch):
     first = json.loads((tmp_path / "g.json").read_text())
     assert grid.main(args) == 0 and len(calls) == 4  # all cached
     assert json.loads((tmp_path / "g.json").read_text()) == first
-    monkeypatch.setattr(study, "_CODE_VERSION", "another version of the code")
+    import uvdp_mj.studies.cells as cells
+
+    monkeypatch.setattr(cells, "_CODE_VERSION", "another version of the code")
     assert grid.main(args + ["--no-run"]) == 0 and len(calls) == 4
     assert "**4 of the 4 selected cells are not run yet**" in (tmp_path / "g.md").read_text()
     assert grid.main(args) == 0 and len(calls) == 8

@@ -245,7 +245,11 @@ def controller(a: Assembly, controller: Controller | None, scale) -> None:
         cls = get_controller_class(scn.controller.name)
         context = controller_context(scn, a.nominal)
         values = cls.resolve(scn.controller.preset, dict(scn.controller.params), context, scale)
-        controller = cls.from_config(values)
+        try:  # with a preset the table is whole only now: its errors name the file, as at load
+            controller = cls.from_config(values)
+        except UvdpInputError as exc:
+            where = f"{scn.source}: " if getattr(scn, "source", None) else ""
+            raise UvdpInputError(f"{where}{exc}") from None
         controller.preset = scn.controller.preset
     try:
         controller.reset(a.nominal, a.rng_ctrl, scn.sim.control_period)
