@@ -846,7 +846,10 @@ TUNED = {
 }
 
 
-tuned_preset = tuned_rule(lambda: DRFNNController, robust_preset, TUNED, "0.94 → 0.626")
+tuned_preset = tuned_rule(
+    lambda: DRFNNController, robust_preset, TUNED,
+    "0.94 → 0.626 on the γ_d = 0.15·c base it was tuned on; on the shipped base (γ_d = 0.03·c): 1.19 → 0.731",
+)  # fmt: skip
 
 
 # ================================================================================================
