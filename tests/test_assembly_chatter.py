@@ -9,52 +9,50 @@ thrust's total variation equals a hand filter of the applied thrust at that T_c.
 from __future__ import annotations
 
 import math
-import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest
+from _factory import make_scenario
 
-from uvdp_mj.config.scenario import load_scenario
 from uvdp_mj.simulation import loop as L
 from uvdp_mj.simulation import metrics
 from uvdp_mj.simulation import sim as simmod
 
-REXROV = Path(__file__).resolve().parents[1] / "models" / "rov6dof.xml"
 H, CP = 0.01, 0.25
 
 
-def _scenario(tmp_path, duration=5.0):
+def _thrust_table(duration):
+    """The open-loop thrust rows: a sine plus a sign flip per control period, and a slow cosine."""
     n = int(round(duration / CP))
     t = np.arange(n) * CP
     u = np.zeros((n, 8))
     u[:, 0] = 200.0 * np.sin(2 * math.pi * 0.3 * t) + 60.0 * (-1.0) ** np.arange(n)
     u[:, 5] = 120.0 * np.cos(2 * math.pi * 0.1 * t)
-    rows = ", ".join("[" + ", ".join([f"{ti:.6f}", *map(repr, r.tolist())]) + "]"
-                     for ti, r in zip(t, u, strict=True))  # fmt: skip
-    text = (
-        f'[scenario]\nname = "chatter_cp"\nduration = {duration}\n'
-        f"[sim]\ntimestep = {H}\ncontrol_period = {CP}\n"
-        f'[vehicle]\nmodel = "{REXROV}"\n'
-        "[reference]\nsetpoint = [0, 0, 0, 0, 0, 0]\n"
-        f'[controller]\nname = "open_loop"\n[controller.params]\nthrust = [{rows}]\n'
-        "[output]\nrerun = false\nplots = false\ndecimation = 1\n"
-    )
-    p = tmp_path / "chatter_cp.toml"
-    p.write_text(text)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return load_scenario(p)
+    return [[float(f"{ti:.6f}"), *r.tolist()] for ti, r in zip(t, u, strict=True)]
 
 
-def test_the_built_loop_filters_at_ten_control_periods(tmp_path):
-    sim = simmod.build(_scenario(tmp_path))
+#: the RexROV on that table for 5 s (10 ms physics, 0.25 s control): make_scenario(**CHATTER)
+CHATTER = {
+    "scenario.name": "chatter_cp",
+    "scenario.duration": 5.0,
+    "scenario.seed": None,
+    "sim.timestep": H,
+    "sim.control_period": CP,
+    "vehicle.initial_pose": None,
+    "reference.setpoint": [0, 0, 0, 0, 0, 0],
+    "controller": {"name": "open_loop", "params": {"thrust": _thrust_table(5.0)}},
+    "output.decimation": 1,
+}
+
+
+def test_the_built_loop_filters_at_ten_control_periods():
+    sim = simmod.build(make_scenario(**CHATTER))
     assert sim.health["chatter_time_constant"] == pytest.approx(10 * CP) == 2.5
     assert sim.loop.F[L.F_LP_ALPHA] == pytest.approx(1.0 - math.exp(-H / 2.5), rel=1e-12)
 
 
-def test_chatter_index_of_a_slow_control_rate_equals_a_hand_filter(tmp_path):
-    res = simmod.run(_scenario(tmp_path))
+def test_chatter_index_of_a_slow_control_rate_equals_a_hand_filter():
+    res = simmod.run(make_scenario(**CHATTER))
     u = np.asarray(res.thrust)[:-1]  # the applied thrust of each physics step (the last: final)
     assert u.shape[0] == res.n_steps == 500
     assert np.ptp(u[:25, 0]) == 0.0 and u[24, 0] != u[25, 0]  # held over a control period

@@ -12,9 +12,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _factory import make_scenario
 from conftest import REPO
 
-import uvdp_mj
 from uvdp_mj.control.controller import get_controller_class
 from uvdp_mj.core._jit_cache import CACHE_DIR
 from uvdp_mj.interfaces import cli
@@ -26,11 +26,8 @@ EXAMPLE = REPO / "examples" / "pd_controller"
 SCENARIO = EXAMPLE / "station_keeping.toml"
 
 
-def _short(duration: float = 1.0, name: str | None = None):
-    over = [f"scenario.duration={duration}", "output.rerun=false", "output.plots=false"]
-    if name is not None:
-        over.append(f'controller.name="{name}"')
-    return uvdp_mj.load_scenario(SCENARIO, over)
+#: the example, short and without figures: make_scenario(SCENARIO, **QUIET, scenario__duration=T)
+QUIET = {"keep_expect": True, "output.rerun": False, "output.plots": False}
 
 
 def test_example_kernel_matches_step():
@@ -48,11 +45,13 @@ def test_example_kernel_matches_step():
 
 
 def test_compiled_plugin_equals_python_engine():
-    s = sim.build(_short(1.0))
+    s = sim.build(make_scenario(SCENARIO, **QUIET, scenario__duration=1.0))
     assert s.fast_kernel is not None and s.loop.I[L.I_KIND] == 100  # KIND_PLUGIN
     rc = sim.execute(s)  # engine "auto": the compiled loop, the kernel through its address
     assert s.kernel_cfunc is not None and s.loop.I[L.I_KADDR] == s.kernel_cfunc.address
-    rp = sim.run(_short(1.0), engine="python")  # step(), the reference
+    rp = sim.run(
+        make_scenario(SCENARIO, **QUIET, scenario__duration=1.0), engine="python"
+    )  # step(), the reference
     assert rc.status == rp.status == "ok" and rc.n_steps == rp.n_steps == 1000
     for name in ("eta", "nu", "tau_cmd", "tau_applied", "thrust"):
         np.testing.assert_allclose(getattr(rc, name), getattr(rp, name), rtol=1e-9, atol=1e-9)
@@ -74,11 +73,11 @@ print(json.dumps({"dir": str(CACHE_DIR), "status": r.status,
 
 def test_plugin_kernel_does_not_rebuild_the_loop_cache():
     # in this process: the built-in PID and the plug-in share one compiled loop (same types)
-    sim.run(_short(0.2, "pid"))
+    sim.run(make_scenario(SCENARIO, **QUIET, scenario__duration=0.2, controller__name="pid"))
     n_sig = len(L._compiled_chunk.signatures)
     misses = sum(L._compiled_chunk.stats.cache_misses.values())
     assert L.compiled_loop_cached()
-    assert sim.run(_short(0.2)).status == "ok"
+    assert sim.run(make_scenario(SCENARIO, **QUIET, scenario__duration=0.2)).status == "ok"
     # no new specialisation (one per feature set: a [navigation] run earlier in the process has its own)
     assert len(L._compiled_chunk.signatures) == n_sig
     assert sum(L._compiled_chunk.stats.cache_misses.values()) == misses

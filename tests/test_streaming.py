@@ -10,6 +10,7 @@ import tracemalloc
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
+from _factory import make_scenario
 from conftest import REPO, uvdp
 
 import uvdp_mj
@@ -20,6 +21,7 @@ from uvdp_mj.simulation.result import ARRAYS
 
 PROJECTED = REPO / "scenarios" / "paper_case_projected.toml"
 #: sensor noise and a control period of 3 physics steps: the noise window's base is a ceiling
+#: (make_scenario(PROJECTED, keep_expect=True, **NOISY, scenario__duration=T): the streamed case)
 NOISY = {
     "plant.sensors.position_std": 0.01,
     "plant.sensors.attitude_std": 0.1,
@@ -28,12 +30,8 @@ NOISY = {
     "output.compare": {},
     "output.rerun": False,
     "output.plots": False,
+    "output.decimation": 1,
 }
-
-
-def _scn(duration: float, decimation: int = 1, **extra):
-    ov = {**NOISY, "scenario.duration": duration, "output.decimation": decimation, **extra}
-    return load_scenario(PROJECTED, overrides=ov)
 
 
 def _stream(scn, path, monkeypatch=None, rows=None):
@@ -50,7 +48,7 @@ def _stream(scn, path, monkeypatch=None, rows=None):
 def test_streamed_run_equals_the_in_memory_run_bit_for_bit(tmp_path, monkeypatch):
     # 12.3 s at 1 ms, every step recorded: 12 301 rows in buffers of 1000 (13 row groups), the
     # noise in windows of ≈ 1668 control steps (CHUNK / 3); the last row is the final state
-    scn = _scn(12.3)
+    scn = make_scenario(PROJECTED, keep_expect=True, **NOISY, scenario__duration=12.3)
     mem = simmod.run(scn)
     res, w = _stream(scn, tmp_path / "ts.parquet", monkeypatch, rows=1000)
     assert w.rows == mem.n_rows == len(mem.t) == 12301
@@ -74,7 +72,7 @@ def test_streamed_run_equals_the_in_memory_run_bit_for_bit(tmp_path, monkeypatch
 
 
 def test_noise_windows_draw_the_same_sequence_as_the_whole_table():
-    scn = _scn(20.0)
+    scn = make_scenario(PROJECTED, keep_expect=True, **NOISY, scenario__duration=20.0)
     mem = simmod.build(scn)
     s = simmod.build(scn, record="stream")
     rows = []
@@ -101,7 +99,10 @@ def test_memory_is_flat_in_the_duration(tmp_path, monkeypatch):
         return top
 
     monkeypatch.setattr(assembly, "STREAM_ROWS", 2000)
-    short, long_ = _scn(10.0, decimation=1), _scn(60.0, decimation=1)
+    short, long_ = (
+        make_scenario(PROJECTED, keep_expect=True, **NOISY, scenario__duration=10.0),
+        make_scenario(PROJECTED, keep_expect=True, **NOISY, scenario__duration=60.0),
+    )
     _stream(short, tmp_path / "warm.parquet")  # warm-up (compiled loop, caches)
     s_short = peak(lambda: _stream(short, tmp_path / "a.parquet"))
     s_long = peak(lambda: _stream(long_, tmp_path / "b.parquet"))
@@ -113,7 +114,7 @@ def test_memory_is_flat_in_the_duration(tmp_path, monkeypatch):
 
 
 def test_strided_sink_keeps_every_kth_row_and_the_last(monkeypatch):
-    scn = _scn(3.0)
+    scn = make_scenario(PROJECTED, keep_expect=True, **NOISY, scenario__duration=3.0)
     mem = simmod.run(scn)  # 3001 rows
     monkeypatch.setattr(assembly, "STREAM_ROWS", 700)
     res = simmod.execute_strided(simmod.build(scn, record="stream"), max_rows=100)
@@ -125,7 +126,7 @@ def test_strided_sink_keeps_every_kth_row_and_the_last(monkeypatch):
 
 
 def test_load_timeseries_selects_keys_and_strides(tmp_path):
-    scn = _scn(2.0)
+    scn = make_scenario(PROJECTED, keep_expect=True, **NOISY, scenario__duration=2.0)
     _stream(scn, tmp_path / "timeseries.parquet")
     full = store.load_timeseries(tmp_path)
     part = uvdp_mj.load_timeseries(tmp_path, ["t", "eta"], max_rows=50)
@@ -181,8 +182,12 @@ def test_a_long_run_states_the_rows_and_bytes_it_will_write(capsys):
     err = capsys.readouterr().err
     rows = 86_400_000 // 100 + 1
     assert f"{rows:,} rows, {rows * cols * 8 / 1e9:.2g} GB as float64" in err, err
-    short = simmod.build(_scn(1.0), record="stream")  # 1 001 rows: below 100 MB, nothing said
-    _note_output_size(_scn(1.0), short)
+    short = simmod.build(
+        make_scenario(PROJECTED, keep_expect=True, **NOISY, scenario__duration=1.0), record="stream"
+    )  # 1 001 rows: below 100 MB, nothing said
+    _note_output_size(
+        make_scenario(PROJECTED, keep_expect=True, **NOISY, scenario__duration=1.0), short
+    )
     assert capsys.readouterr().err == ""
 
 
@@ -207,7 +212,12 @@ def test_the_last_partial_buffer_is_written_and_summarised(
     run's (the number of rows counted by hand, not from the code)."""
     from uvdp_mj.simulation.metrics import summarize
 
-    scn = _scn(duration, decimation=decimation)
+    scn = make_scenario(
+        PROJECTED,
+        keep_expect=True,
+        **{**NOISY, "output.decimation": decimation},
+        scenario__duration=duration,
+    )
     mem = simmod.run(scn)
     n_steps = round(duration / 0.001)
     expected_rows = n_steps // decimation + 1 + (1 if n_steps % decimation else 0)
