@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _factory import make_scenario
 from scipy.optimize import lsq_linear
 
 from uvdp_mj.config.scenario import load_scenario
@@ -272,84 +273,80 @@ def test_refresh_after_a_fault_keeps_the_passive_rows(std):
 
 
 # -- runs ------------------------------------------------------------------------------------------
-def _scenario(tmp_path: Path, name: str, *, timestep=0.0005, setpoint=(0, 0, 5, 0, 0, 0),
-              faults="", duration=2.0, model=STANDARD) -> Path:  # fmt: skip
-    path = tmp_path / f"{name}.toml"
-    path.write_text(
-        f"""[scenario]
-name = "{name}"
-duration = {duration}
-[sim]
-timestep = {timestep}
-control_period = {max(timestep, 0.001)}
-[vehicle]
-model = "{model}"
-initial_pose = [0, 0, 5, 0, 0, 0]
-[reference]
-setpoint = {list(setpoint)}
-[controller]
-name = "pid"
-preset = "default"
-{faults}
-[output]
-rerun = false
-plots = false
-decimation = 100
-"""
-    )
-    return path
+#: the standard BlueROV2 held at 5 m by the pid for 2 s (0.5 ms physics, 1 ms control):
+#: ``make_scenario(BLUEROV2, scenario__name=..., **changes)``
+BLUEROV2 = {
+    "scenario": {"name": "bluerov2", "duration": 2.0},
+    "sim": {"timestep": 0.0005, "control_period": 0.001},
+    "vehicle": {"model": str(STANDARD), "initial_pose": [0, 0, 5, 0, 0, 0]},
+    "reference": {"setpoint": [0, 0, 5, 0, 0, 0]},
+    "controller": {"name": "pid", "preset": "default"},
+    "output": {"rerun": False, "plots": False, "decimation": 100},
+}
+#: a 10 ms physics step (and control period)
+COARSE = {"sim.timestep": 0.01, "sim.control_period": 0.01}
 
 
-def _build_warnings(path: Path) -> list[str]:
+def _build_warnings(scn) -> list[str]:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        build(load_scenario(path))
+        build(scn)
     return [str(w.message) for w in caught]
 
 
-def test_large_timestep_warns_with_the_number(tmp_path, std):
-    msgs = _build_warnings(_scenario(tmp_path, "coarse", timestep=0.01))
+def test_large_timestep_warns_with_the_number(std):
+    msgs = _build_warnings(make_scenario(BLUEROV2, scenario__name="coarse", **COARSE))
     hits = [m for m in msgs if "sim.timestep" in m]
     print(f"\n[10 ms] {hits}")
     assert len(hits) == 1 and "\n" not in hits[0]
     assert f"{std.max_timestep:.3g} s" in hits[0] and "0.01 s" in hits[0]
-    assert not [m for m in _build_warnings(_scenario(tmp_path, "fine")) if "sim.timestep" in m]
+    assert not [
+        m
+        for m in _build_warnings(make_scenario(BLUEROV2, scenario__name="fine"))
+        if "sim.timestep" in m
+    ]
 
 
-def test_heavy_bluerov2_at_10ms_warns(tmp_path):
-    msgs = _build_warnings(_scenario(tmp_path, "heavy", timestep=0.01, model=HEAVY))
+def test_heavy_bluerov2_at_10ms_warns():
+    msgs = _build_warnings(
+        make_scenario(BLUEROV2, scenario__name="heavy", **COARSE, vehicle__model=str(HEAVY))
+    )
     assert any("sim.timestep = 0.01 s is larger than 0.000594 s" in m for m in msgs)
 
 
-def test_reference_on_a_passive_dof_warns(tmp_path):
-    msgs = _build_warnings(_scenario(tmp_path, "pitchref", setpoint=(0, 0, 5, 0, 5, 0)))
+def test_reference_on_a_passive_dof_warns():
+    msgs = _build_warnings(
+        make_scenario(BLUEROV2, scenario__name="pitchref", reference__setpoint=[0, 0, 5, 0, 5, 0])
+    )
     hits = [m for m in msgs if "passive" in m]
     print(f"\n[passive reference] {hits}")
     assert len(hits) == 1 and "pitch 5 deg" in hits[0] and "\n" not in hits[0]
-    assert not [m for m in _build_warnings(_scenario(tmp_path, "ok")) if "passive" in m]
+    assert not [
+        m for m in _build_warnings(make_scenario(BLUEROV2, scenario__name="ok")) if "passive" in m
+    ]
 
 
-def test_fault_that_lowers_the_rank_is_refused(tmp_path):
-    fault = '[[plant.faults]]\nthruster = "thruster_5"\nat = 1.0\nkind = "off"\n'
+def test_fault_that_lowers_the_rank_is_refused():
+    fault = [{"thruster": "thruster_5", "at": 1.0, "kind": "off"}]
     with pytest.raises(UvdpInputError) as e:
-        build(load_scenario(_scenario(tmp_path, "vertical_off", faults=fault)))
+        build(make_scenario(BLUEROV2, scenario__name="vertical_off", plant__faults=fault))
     message = str(e.value)
     print(f"\n[vertical off] {message}")
     assert "thruster_5" in message and "rank 4 < 5" in message and "\n" not in message
 
 
-def test_horizontal_fault_keeps_the_actuated_rank_and_runs(tmp_path):
-    fault = '[[plant.faults]]\nthruster = "thruster_1"\nat = 0.5\nkind = "off"\n'
-    res = run(load_scenario(_scenario(tmp_path, "horizontal_off", faults=fault)))
+def test_horizontal_fault_keeps_the_actuated_rank_and_runs():
+    fault = [{"thruster": "thruster_1", "at": 0.5, "kind": "off"}]
+    res = run(make_scenario(BLUEROV2, scenario__name="horizontal_off", plant__faults=fault))
     assert res.status == "ok"
     assert np.all(res.thrust[res.t > 0.6, 0] == 0.0)
 
 
-def test_pid_station_keeping_runs_on_the_standard_bluerov2(tmp_path):
+def test_pid_station_keeping_runs_on_the_standard_bluerov2():
     """The pid preset acts on the actuated DOFs only (zero gain, no integral on the passive
     pitch); the applied pitch moment is the horizontals' coupling alone; the actuated DOFs hold (20 s from rest at the setpoint; the vehicle is 2 N buoyant, so depth
     takes the integrator's time: measured 3.6 mm at 20 s, 8e-7 m at 60 s in the scenario)."""
-    res = run(load_scenario(_scenario(tmp_path, "hold", duration=20.0)))
+    res = run(make_scenario(BLUEROV2, scenario__name="hold", scenario__duration=20.0))
     assert res.status == "ok"
     err = np.abs(res.eta[-1] - np.array([0, 0, 5, 0, 0, 0]))
     print(f"\n[pid hold, 20 s] |error| {err} (m, rad); pitch command {res.tau_cmd[-1, 4]:.3f} N m")
@@ -386,13 +383,13 @@ def test_standard_scenarios_cover_pid_drfnn_and_a_turn():
     assert {"station_keeping_pid", "station_keeping_drfnn_robust", "heading_turn_pid"} <= names
 
 
-def test_a_fault_keeps_the_allocation_in_the_actuated_subspace(tmp_path):
+def test_a_fault_keeps_the_allocation_in_the_actuated_subspace():
     from uvdp_mj.simulation.sim import execute
 
-    fault = (
-        '[[plant.faults]]\nthruster = "thruster_1"\nat = 0.5\nkind = "efficiency"\nvalue = 0.5\n'
+    fault = [{"thruster": "thruster_1", "at": 0.5, "kind": "efficiency", "value": 0.5}]
+    sim = build(
+        make_scenario(BLUEROV2, scenario__name="eff", plant__faults=fault, scenario__duration=1.0)
     )
-    sim = build(load_scenario(_scenario(tmp_path, "eff", faults=fault, duration=1.0)))
     assert not sim.loop.B_eff[4].any()  # before: the passive row is zero
     execute(sim)
     assert not sim.loop.B_eff[4].any()  # after the fault too
