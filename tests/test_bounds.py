@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _factory import make_scenario
 
 from uvdp_mj.config.scenario import load_scenario
 from uvdp_mj.core.errors import UvdpInputError
@@ -27,6 +28,8 @@ H = {"rov6dof": 0.001, "bluerov2_heavy": 0.0005, "bluerov2": 0.0005}
 
 
 def _scenario(tmp_path, model, body="", pose=(0, 0, 5), duration=5.0, setpoint=None, name="b"):
+    """A scenario FILE (its load-time errors and warnings, and ``uvdp run``, are tested on it;
+    ``_run`` reads it through ``make_scenario``)."""
     sp = setpoint if setpoint is not None else pose
     text = (
         f'[scenario]\nname = "{name}"\nduration = {duration}\n'
@@ -42,9 +45,9 @@ def _scenario(tmp_path, model, body="", pose=(0, 0, 5), duration=5.0, setpoint=N
 
 
 def _run(path, sets=()):
+    scn = make_scenario(path, sets=sets)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        scn = load_scenario(path, list(sets))
         sim = simmod.build(scn)
         res = simmod.execute(sim)
     return scn, sim, res
