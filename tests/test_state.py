@@ -10,8 +10,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _factory import make_scenario
 
-from uvdp_mj.config.scenario import load_scenario
 from uvdp_mj.physics.thruster_models import MODEL_T200
 from uvdp_mj.simulation import output_size, result, sim, store
 from uvdp_mj.simulation import state as S
@@ -20,11 +20,8 @@ REPO = Path(__file__).resolve().parents[1]
 PAPER = REPO / "scenarios" / "paper_case.toml"
 NAV = REPO / "scenarios" / "navigation" / "bluerov2_tank_ekf.toml"
 TETHER = REPO / "scenarios" / "tether" / "bluerov2_tether_pid.toml"
-QUIET = {"output.rerun": False, "output.plots": False}
-
-
-def _short(path, duration=0.2, **more):
-    return load_scenario(path, overrides={"scenario.duration": duration, **QUIET, **more})
+#: a file without figures, its [expect] kept: make_scenario(path, **QUIET, scenario__duration=T)
+QUIET = {"keep_expect": True, "output.rerun": False, "output.plots": False}
 
 
 # -- the slots ---------------------------------------------------------------------------------------
@@ -49,7 +46,12 @@ def test_the_hand_numbers_the_blocks_replace_are_kept():
 def test_the_blocks_of_a_built_run_tile_its_arrays():
     """F = the scalars, the ocean block at I[I_OCEAN], the station block at I[I_STATION], back to
     back to its end (numba checks no bounds: a block past another corrupts it silently)."""
-    scn = _short(PAPER, **{"plant.faults": [{"at": 0.1, "thruster": 0, "kind": "off"}]})
+    scn = make_scenario(
+        PAPER,
+        **QUIET,
+        scenario__duration=0.2,
+        plant__faults=[{"at": 0.1, "thruster": 0, "kind": "off"}],
+    )
     Ld = sim.build(scn).loop
     n = Ld.VN.shape[1]
     assert Ld.I.shape == (S.I_SIZE,) and Ld.V6.shape == (S.V_SIZE, 6)
@@ -107,7 +109,7 @@ def test_the_reference_page_lists_record():
 
 
 def test_the_accumulators_are_accum():
-    Ld = sim.build(_short(PAPER, 0.01)).loop
+    Ld = sim.build(make_scenario(PAPER, **QUIET, scenario__duration=0.01)).loop
     acc = S.accum(Ld)
     assert [k for k in acc if not k.startswith("station_")] == [
         a.key for a in S.ACCUM if a.when == ""
@@ -121,7 +123,7 @@ def test_the_accumulators_are_accum():
 def test_output_bytes_counts_every_column_a_build_allocates(path, nav):
     """The estimate is the record a build allocates: its navigation columns (25) included (the
     estimate of before left them out) and the tether's."""
-    scn = _short(path, 0.05, **{"output.decimation": 7})
+    scn = make_scenario(path, **QUIET, scenario__duration=0.05, output__decimation=7)
     nodes = scn.plant.tether.segments + 1 if scn.plant.tether is not None else 0
     assert (nodes > 0) == (path == TETHER)
     built = sim.build(scn)
@@ -154,7 +156,7 @@ def _expected(c, Ld, n):
 def test_the_last_record_row_holds_the_final_state_of_each_slot(path):
     """Row −1 is recorded at the final evaluation (k = n_steps), after which nothing changes:
     each RECORD column must hold its block's slot — so the kernel's writes follow RECORD."""
-    s = sim.build(_short(path, 0.1))
+    s = sim.build(make_scenario(path, **QUIET, scenario__duration=0.1))
     res = sim.execute(s)
     assert res.status == "ok"
     Ld, view = s.loop, S.LoopView(s.loop)
