@@ -92,6 +92,9 @@ nav:
       - The paper case: results/paper-case.md
       - Presets and robustness: results/presets.md
       - Where each preset holds: results/preset_grid.md
+      - "drfnn robust as shipped, on the grid": results/preset_grid_drfnn_shipped.md
+      - The grid before the controller rework: results/preset_grid_before_ctrl.md
+      - What the network contributes: results/network_contribution.md
       - Robustness table: robustness.md
       - Term contributions: term_contributions.md
       - Against the baselines: results/baselines.md
