@@ -19,6 +19,8 @@ import uvdp_mj.controllers as ctl
 
 from uvdp_mj.studies import cells, study
 
+_REPO4B = Path(__file__).resolve().parents[1]
+
 SUITE = Path(__file__).resolve().parents[1] / "scenarios" / "suite"
 
 
@@ -90,3 +92,23 @@ def test_a_diverged_anchor_is_not_reused(tmp_path, monkeypatch):
     assert not list((tmp_path / "cache").rglob("*.json"))
     study.keep_anchor(row, keys)
     assert len(list((tmp_path / "cache").rglob("*.json"))) == 1
+
+
+# the anchor cache key (studies.cells.cell_key) of a suite file copied elsewhere with its model
+# copied too is the same (the file's path and the model's path are not in it, the model's content
+# is), and the multipliers are in it (a round-4b hand mutant, tools/mutate/results/round4b.md)
+def test_cell_key_of_a_copied_suite_file_and_model(tmp_path):
+    src = _REPO4B / "scenarios" / "suite" / "calm_station_keeping.toml"
+    scn = study.derive(src, *study.ANCHOR)
+    model = Path(scn.vehicle.model)
+    (tmp_path / "m").mkdir()
+    shutil.copytree(model.parent, tmp_path / "m", dirs_exist_ok=True)
+    copy = tmp_path / src.name
+    text = src.read_text()
+    copy.write_text(text)
+    other = study.derive(copy, *study.ANCHOR)
+    moved = other.model_copy(update={"vehicle": other.vehicle.model_copy(
+        update={"model": str(tmp_path / "m" / model.name)})})  # fmt: skip
+    assert str(moved.vehicle.model) != str(scn.vehicle.model)
+    assert study.cell_key(moved) == study.cell_key(scn)
+    assert study.cell_key(scn, {"Kp": 2.0}) != study.cell_key(scn)
