@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _factory import make_scenario
 
-from uvdp_mj.config.scenario import load_scenario
 from uvdp_mj.simulation.metrics import summarize
 from uvdp_mj.simulation.sim import run
 
@@ -43,10 +43,8 @@ decimation = 100
 """
 
 
-def _run(tmp_path, name, preset, sets=()):
-    path = tmp_path / f"{name}.toml"
-    path.write_text(SCENARIO.format(name=name, preset=preset))
-    scn = load_scenario(path, list(sets))
+def _run(name, preset, sets=()):
+    scn = make_scenario(SCENARIO.format(name=name, preset=preset), sets=list(sets))
     res = run(scn)
     s = summarize(res, scn)
     return s["health"]["thrust_tv_per_second"], np.abs(s["final_pose_error"]), res.controller_params
@@ -55,10 +53,10 @@ def _run(tmp_path, name, preset, sets=()):
 @pytest.mark.parametrize(
     "name,preset", [("pid", "default"), ("smc", "default"), ("drfnn", "robust")]
 )
-def test_sensor_noise_stays_out_of_the_thrusters(tmp_path, name, preset):
-    tv, err, params = _run(tmp_path, name, preset)
+def test_sensor_noise_stays_out_of_the_thrusters(name, preset):
+    tv, err, params = _run(name, preset)
     assert max(params["rate_filter"]) > 0  # the rule saw the declared noise
-    tv0, err0, _ = _run(tmp_path, name, preset, ["controller.params.rate_filter=0.0"])
+    tv0, err0, _ = _run(name, preset, ["controller.params.rate_filter=0.0"])
     # measured: pid 0.48, smc 0.66, drfnn 0.39 of the unfiltered TV; the error no worse
     assert tv <= 0.8 * tv0, (tv, tv0)
     assert err.max() <= 1.2 * err0.max() + 1e-3, (err, err0)  # m and deg

@@ -48,7 +48,7 @@ from uvdp_mj.control.controller import (
     get_controller_class,
 )
 from uvdp_mj.control.reference import transition_matrices
-from uvdp_mj.core.errors import UvdpInputError
+from uvdp_mj.core.errors import UvdpInputError, with_file
 from uvdp_mj.physics import thruster_models as tm
 from uvdp_mj.physics import vehicle as V
 from uvdp_mj.physics.allocation import effective_tam
@@ -248,8 +248,7 @@ def controller(a: Assembly, controller: Controller | None, scale) -> None:
         try:  # with a preset the table is whole only now: its errors name the file, as at load
             controller = cls.from_config(values)
         except UvdpInputError as exc:
-            where = f"{scn.source}: " if getattr(scn, "source", None) else ""
-            raise UvdpInputError(f"{where}{exc}") from None
+            raise UvdpInputError(with_file(exc, getattr(scn, "source", None))) from None
         controller.preset = scn.controller.preset
     try:
         controller.reset(a.nominal, a.rng_ctrl, scn.sim.control_period)
