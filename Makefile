@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup run test test-slow test-all test-soak test-ros2 lint bench results retune grid network clean mutate docs
+.PHONY: setup run test test-slow test-all test-soak test-ros2 lint bench results retune grid harbour network clean mutate docs
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -74,6 +74,9 @@ retune: $(STAMP)  ## the equal-budget re-tune of every tuned preset on the suite
 
 grid: $(STAMP)  ## where each preset holds (issue 29): 3 vehicles × 3 disturbances × 1/10/20 ms × truth/EKF × 4 presets (+ pid tuned) × 2 seeds, 120 s → docs/results/preset_grid.md; resumable (cached per cell, GRID_ARGS to select)
 	nice -n 10 $(BIN)/python tools/preset_grid.py $(GRID_ARGS)
+
+harbour: $(STAMP)  ## the harbour case (standard BlueROV2, Gauss–Markov current, tether, 10 ms, EKF) with every recommended preset on 3 seeds → docs/results/harbour.md (≈ 5 min); exit 1 when a row misses a bar
+	nice -n 10 $(BIN)/python tools/harbour.py $(HARBOUR_ARGS)
 
 network: $(STAMP)  ## what the DRFNN contributes: drfnn robust with / without the network → docs/results/network_contribution.md
 	nice -n 10 $(BIN)/python tools/network_contribution.py $(NETWORK_ARGS)

@@ -95,6 +95,7 @@ nav:
       - "drfnn robust as shipped, on the grid": results/preset_grid_drfnn_shipped.md
       - The grid before the controller rework: results/preset_grid_before_ctrl.md
       - What the network contributes: results/network_contribution.md
+      - "The harbour case, every preset, 3 seeds": results/harbour.md
       - Robustness table: robustness.md
       - Term contributions: term_contributions.md
       - Against the baselines: results/baselines.md

@@ -261,9 +261,8 @@ def rotor_time_constant(vehicle) -> float:
 
 #: the budget every ``tuned`` preset was given (``uvdp tune``; the README's "Against the baselines")
 TUNE_BUDGET = (
-    "15 trials of ``uvdp tune`` (Optuna TPE, seed 0) on the train split of scenarios/suite "
-    "(5 RexROV scenarios; round 4's re-tune: the largest equal budget that fitted on the shared "
-    "machine, not the 40 of earlier rounds — ``make retune`` runs 40)"
+    "40 trials of ``uvdp tune`` (Optuna TPE, seed 0) on the train split of scenarios/suite "
+    "(5 RexROV scenarios; ``make retune``)"
 )
 
 

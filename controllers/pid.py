@@ -147,8 +147,9 @@ def limit(context: ControllerContext, values: dict) -> dict:
     }
 
 
-#: ``uvdp tune scenarios/suite --controller pid --preset default --trials 40 --seed 0``: the best
-#: multipliers of the default rule (objective 1.57 → 0.522 on the train split)
+#: ``make retune`` (``uvdp tune scenarios/suite --controller pid --preset default --trials 40 --seed 0``):
+#: the best multipliers of the default rule (objective 1.41 → 0.678 on the train split; 40 trials found
+#: no better point than the first 15 of the earlier run)
 TUNED = {
     "Kp_pos": 1.2528,
     "Kp_att": 4.55269,

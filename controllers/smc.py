@@ -168,18 +168,18 @@ def limit(context: ControllerContext, values: dict, layer: bool = False) -> dict
     }
 
 
-#: ``uvdp tune scenarios/suite --controller smc --preset default --trials 40 --seed 0``: the best
-#: multipliers of the default rule (objective 1.19 → 0.194 on the train split)
+#: ``make retune`` (``uvdp tune scenarios/suite --controller smc --preset default --trials 40 --seed 0``):
+#: the best multipliers of the default rule (objective 0.319 → 0.132 on the train split, 40 trials)
 TUNED = {
-    "lam": 1.45663,
-    "K_d_pos": 0.388703,
-    "K_d_att": 2.75018,
-    "K_s": 2.19415,
-    "phi": 0.497096,
+    "lam": 2.9348,
+    "K_d_pos": 0.213891,
+    "K_d_att": 3.90474,
+    "K_s": 2.09982,
+    "phi": 0.334502,
 }
 
 
-tuned_preset = tuned_rule(lambda: SMCController, default_preset, TUNED, "0.319 → 0.213", limit)
+tuned_preset = tuned_rule(lambda: SMCController, default_preset, TUNED, "0.319 → 0.132", limit)
 
 
 class SMCController(Controller):
