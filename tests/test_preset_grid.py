@@ -106,7 +106,9 @@ def test_the_cache_resumes_and_follows_the_code(tmp_path, monkeypatch):
     assert json.loads((tmp_path / "g.json").read_text()) == first
     import uvdp_mj.studies.cells as cells
 
-    monkeypatch.setattr(cells, "_CODE_VERSION", "another version of the code")
+    monkeypatch.setattr(cells, "_CODE_VERSIONS", {"drfnn": "another version of drfnn"})
+    assert grid.main(args + ["--no-run"]) == 0 and len(calls) == 4  # pid's cells: still cached
+    monkeypatch.setattr(cells, "_CODE_VERSIONS", {"pid": "another version of pid"})
     assert grid.main(args + ["--no-run"]) == 0 and len(calls) == 4
     assert "**4 of the 4 selected cells are not run yet**" in (tmp_path / "g.md").read_text()
     assert grid.main(args) == 0 and len(calls) == 8

@@ -45,6 +45,27 @@ def test_code_version_follows_the_controllers_folder(tmp_path, monkeypatch):
     assert _fresh(monkeypatch) not in (v0, v_gone)
 
 
+def test_a_controllers_code_version_leaves_the_other_controllers_out(tmp_path, monkeypatch):
+    """code_version("pid") (the preset grid's cache) follows pid.py and the shared modules, not
+    drfnn.py; code_version() follows every file."""
+    copy = tmp_path / "controllers"
+    shutil.copytree(Path(ctl.__file__).parent, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    monkeypatch.setattr(ctl, "__file__", str(copy / "__init__.py"))
+
+    def versions():
+        monkeypatch.setattr(cells, "_CODE_VERSIONS", {})
+        return cells.code_version("pid"), cells.code_version("drfnn"), _fresh(monkeypatch)
+
+    pid0, drfnn0, all0 = versions()
+    assert len({pid0, drfnn0, all0}) == 3
+    (copy / "drfnn.py").write_text((copy / "drfnn.py").read_text() + "\n# an edit of drfnn\n")
+    pid1, drfnn1, all1 = versions()
+    assert pid1 == pid0 and drfnn1 != drfnn0 and all1 != all0
+    (copy / "common.py").write_text((copy / "common.py").read_text() + "\n# shared\n")
+    pid2, drfnn2, _ = versions()
+    assert pid2 != pid1 and drfnn2 != drfnn1
+
+
 @pytest.mark.parametrize("dist", ["mujoco", "numpy", "numba"])
 def test_code_version_follows_the_library_versions(monkeypatch, dist):
     v0 = _fresh(monkeypatch)

@@ -16,8 +16,10 @@ chatter index (the run's health), thrust TV, IAE; the targets of issue 29 are ch
 (``check``). Writes ``--out``.md (the table) and .json (every row).
 
 Resumable: every cell's row is cached under ``$UVDP_CACHE_DIR``/grid (``uvdp_mj.studies.study``:
-its ``cell_key`` — the resolved scenario, the vehicle model's content and ``code_version()``, so
-any edit of the package or the controllers recomputes — and ``ROW_VERSION`` of this file), so an
+its ``cell_key`` — the resolved scenario, the vehicle model's content and
+``code_version(controller)``, so any edit of the package, the shared controller modules or the
+cell's own controller recomputes, and an edit of ``drfnn.py`` leaves pid's cells cached — and
+``ROW_VERSION`` of this file), so an
 interrupted run continues where it stopped. Cells run in priority order (seed 0 at 10 ms first),
 so a partial run covers whole slices; cells not run are counted in the table's header.
 ``--budget`` stops starting cells after that many seconds of wall time. Progress: one line per
@@ -162,7 +164,7 @@ def cell_cache_key(text: str) -> str:
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        k = cell_key(_load(text))
+        k = cell_key(_load(text), per_controller=True)
     return hashlib.sha256(f"{k}:{ROW_VERSION}".encode()).hexdigest()
 
 

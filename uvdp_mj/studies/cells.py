@@ -85,41 +85,61 @@ def cache_dir() -> Path:
 
 
 _CODE_VERSION: str | None = None
+#: controller name → ``code_version(controller)`` (the narrowed hash)
+_CODE_VERSIONS: dict[str, str] = {}
+#: the controllers' modules every controller's numbers depend on
+_SHARED_CONTROLLER_FILES = ("__init__.py", "common.py", "kernels.py")
 
 
-def code_version() -> str:
+def _code_hash(controller: str | None) -> str:
+    import hashlib
+    from importlib.metadata import PackageNotFoundError, version
+
+    import uvdp_mj.controllers
+
+    h = hashlib.sha256()
+    package = Path(__file__).resolve().parents[1]  # uvdp_mj/ (this file is uvdp_mj/studies/)
+    ctrl = Path(uvdp_mj.controllers.__file__).parent
+    # a fixed order (the package, then the controllers — one root in a wheel), not the paths'
+    # order: the same sources hash alike wherever the checkout lies
+    roots = [package] + ([ctrl] if ctrl != package / "controllers" else [])
+    keep = None if controller is None else {*_SHARED_CONTROLLER_FILES, f"{controller}.py"}
+    for root in roots:
+        for f in sorted(root.rglob("*.py")):
+            if keep is not None and f.parent == ctrl and f.name not in keep:
+                continue  # another controller's module: not this controller's numbers
+            h.update(str(f.relative_to(root)).encode())
+            h.update(f.read_bytes())
+    for dist in ("mujoco", "numpy", "numba"):
+        try:
+            h.update(f"{dist}={version(dist)}".encode())
+        except PackageNotFoundError:
+            h.update(f"{dist}=?".encode())
+    return h.hexdigest()
+
+
+def code_version(controller: str | None = None) -> str:
     """sha256 of the code a cell's numbers depend on: every source file of ``uvdp_mj`` (the
-    controllers included) and the versions of MuJoCo, NumPy and numba. Any edit changes it."""
+    controllers included) and the versions of MuJoCo, NumPy and numba. Any edit changes it.
+
+    ``controller``: the same without the other controllers' modules (the shared ones,
+    ``_SHARED_CONTROLLER_FILES``, kept): a cell of that controller — an edit of ``drfnn.py``
+    leaves pid's cells cached (the preset grid uses it)."""
     global _CODE_VERSION
+    if controller is not None:
+        if controller not in _CODE_VERSIONS:
+            _CODE_VERSIONS[controller] = _code_hash(controller)
+        return _CODE_VERSIONS[controller]
     if _CODE_VERSION is None:
-        import hashlib
-        from importlib.metadata import PackageNotFoundError, version
-
-        import uvdp_mj.controllers
-
-        h = hashlib.sha256()
-        package = Path(__file__).resolve().parents[1]  # uvdp_mj/ (this file is uvdp_mj/studies/)
-        ctrl = Path(uvdp_mj.controllers.__file__).parent
-        # a fixed order (the package, then the controllers — one root in a wheel), not the paths'
-        # order: the same sources hash alike wherever the checkout lies
-        roots = [package] + ([ctrl] if ctrl != package / "controllers" else [])
-        for root in roots:
-            for f in sorted(root.rglob("*.py")):
-                h.update(str(f.relative_to(root)).encode())
-                h.update(f.read_bytes())
-        for dist in ("mujoco", "numpy", "numba"):
-            try:
-                h.update(f"{dist}={version(dist)}".encode())
-            except PackageNotFoundError:
-                h.update(f"{dist}=?".encode())
-        _CODE_VERSION = h.hexdigest()
+        _CODE_VERSION = _code_hash(None)
     return _CODE_VERSION
 
 
-def cell_key(scn, scale=None) -> str:
+def cell_key(scn, scale=None, per_controller: bool = False) -> str:
     """The identity of a cell: sha256 of its resolved scenario (defaults filled in, overrides
     applied; the file's own path left out and the vehicle model by its content, so a copied
-    suite folder finds the same key), the multipliers and ``code_version()``."""
+    suite folder finds the same key), the multipliers and ``code_version()`` (with
+    ``per_controller``: ``code_version(<the scenario's controller>)``)."""
     import hashlib
     import json
 
@@ -131,7 +151,7 @@ def cell_key(scn, scale=None) -> str:
     model = Path(d["vehicle"]["model"])
     d["vehicle"]["model"] = hashlib.sha256(model.read_bytes()).hexdigest()
     text = json.dumps(
-        {"scenario": clean(d), "scale": scale or {}, "code": code_version()},
+        {"scenario": clean(d), "scale": scale or {}, "code": code_version(scn.controller.name if per_controller else None)},
         sort_keys=True, separators=(",", ":"),
     )  # fmt: skip
     return hashlib.sha256(text.encode()).hexdigest()
