@@ -14,7 +14,14 @@ with C(ν)ν the parametrisation-free Kirchhoff form of M_RB + M_A (``uvdp_mj.ph
 kirchhoff_coriolis``, Fossen eq. 6.43), D(ν)ν = (D_l + D_q|ν|)ν and g(η) the restoring forces of
 weight W at r_g and buoyancy B at r_b (Fossen eq. 4.6). The controller knows the *nominal* model
 (the model file): a perturbed plant, the current, Δf and dead-zones are left to the integral.
-Per DOF, K_p = ω_n², K_d = 2ζω_n, K_i = K_p/T_i: ``preset = "default"`` takes the pid default's
+The damping acts on the velocity relative to the water, ν_r = ν − ν_c, which the controller does
+not know: ``cancel_damping = True`` (the textbook law above) cancels D(ν)ν on the ground velocity,
+hence the drag of a vehicle the current carries (ν ≈ ν_c, ν_r ≈ 0) — a positive feedback along the
+drift. On the BlueROV2 Heavy in a 0.3 ± 0.05 m/s Gauss–Markov current (10 ms) it ran 5.8 m off
+in 20 s at the thrust limits (the preset grid: 1.7 m RMS on truth, 29 m on the EKF), so
+``preset = "default"`` leaves the damping to the plant (τ = Mν̇_d + C(ν)ν + g(η), dissipative):
+0.8 m at 11.9 N there (tests/test_baselines.py).
+Per DOF, K_p = ω_n², K_d = 2ζω_n, K_i = K_p/T_i: ``preset = "default"`` (cancel_damping False) takes the pid default's
 ω_n (0.85 rad/s in translation, 5 rad/s in rotation), ζ = 1, T_i = 5 s / 3.3 s, and the
 anti-windup limit |K_i I| ≤ c_i/m_i (the allocation's capacity per DOF over diag(M), m/s²);
 ω_n at most b_max/(2ζ) (the sampled-loop bound of ``common.max_rate_gain``), and with declared
@@ -81,6 +88,12 @@ class CTPIDParams:
     #: Reason: on an estimate K_d·M passes the noise of ė to the thrusters; the default rule sets
     #: it from the declared noise
     rate_filter: tuple[float, ...] = (0.0,) * 6
+    #: True: τ includes the damping D(ν)ν of the nominal model on the measured ν (Fossen eq. 6.3,
+    #: the textbook law) | False: the plant keeps its damping (τ = Mν̇_d + C(ν)ν + g(η)). Reason:
+    #: the damping acts on ν_r = ν − ν_c, and the controller does not know the current: cancelling
+    #: D(ν)ν on the ground velocity cancels the drag of a vehicle the current carries (ν_r = 0), a
+    #: positive feedback (module docstring)
+    cancel_damping: bool = True
 
     def __post_init__(self) -> None:
         for name in ("wn", "zeta", "Ti", "accel_limit", "rate_filter"):
@@ -111,6 +124,7 @@ def default_preset(context: ControllerContext) -> dict:
     wn = np.minimum(np.asarray(p.wn), rate_bound(context, mass, capacity) / (2.0 * zeta))
     act = actuated_mask(v)
     return {
+        "cancel_damping": False,
         "wn": tuple(float(x) for x in np.where(act, wn, 0.0)),
         "accel_limit": tuple(float(x) for x in np.where(act, capacity / mass, 0.0)),
         "rate_filter": tuple(
@@ -144,8 +158,9 @@ class CTPIDController(Controller):
         lim = np.asarray(p.accel_limit)
         self.I_max = np.where(self.Ki > 0, lim / np.where(self.Ki > 0, self.Ki, 1.0), 0.0)
         self.M = np.asarray(vehicle.M_RB + vehicle.M_A, float)
-        self.D_l = np.asarray(vehicle.D_l, float)
-        self.D_q = np.asarray(vehicle.D_q, float)
+        keep = 1.0 if p.cancel_damping else 0.0  # D = 0: the kernel's damping term vanishes
+        self.D_l = keep * np.asarray(vehicle.D_l, float)
+        self.D_q = keep * np.asarray(vehicle.D_q, float)
         self.W, self.B = float(vehicle.weight), float(vehicle.buoyancy)
         self.r_g, self.r_b = np.asarray(vehicle.r_g, float), np.asarray(vehicle.r_b, float)
         self.integral = np.zeros(6)

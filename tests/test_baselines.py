@@ -302,3 +302,54 @@ def test_ctpid_coriolis_feed_forward_is_needed(tmp_path):
     n1, n0, _ = errors(NoCoriolis)
     assert np.all(n0 > 1e-3), n0  # ≥ 1e4× the full model's in every DOF
     assert np.max(n1) > 0.03
+
+
+def test_ctpid_cancel_damping_is_exactly_the_nominal_damping():
+    """cancel_damping = False removes exactly (D_l + D_q|ν|)ν (Fossen eq. 6.3's D(ν)ν, computed here
+    by hand from the model) from the command, in the Python step and in the kernel."""
+    from uvdp_mj.controllers.ctpid import KIND, CTPIDController
+    from uvdp_mj.controllers.kernels import controller_step
+
+    veh = _rexrov()
+    rng = np.random.default_rng(5)
+    on, off = CTPIDController(), CTPIDController(cancel_damping=False)
+    for c in (on, off):
+        c.reset(veh, np.random.default_rng(0), H)
+    fk = off.fast_kernel()
+    state, cmd, internals = fk.state.copy(), np.zeros(6), np.zeros(6)
+    for k in range(50):
+        obs = random_obs(rng, k * H)
+        a, b = on.step(obs), off.step(obs)
+        nu = obs.nu
+        d = (np.asarray(veh.D_l) + np.asarray(veh.D_q) * np.abs(nu)) * nu
+        np.testing.assert_allclose(a - b, d, rtol=1e-9, atol=1e-9 * np.abs(a).max())
+        controller_step(KIND, 0, obs.t, obs.flat(), obs.J, fk.params, state, cmd, internals)
+        np.testing.assert_allclose(cmd, b, rtol=1e-11, atol=1e-11 * np.abs(b).max())
+
+
+def test_ctpid_default_is_not_carried_away_by_a_current(make_scenario):
+    """The BlueROV2 Heavy at rest in the grid's Gauss–Markov current (0.3 ± 0.05 m/s towards east,
+    10 ms loop, 20 s, seed 0): the current carries
+    it at first (ν ≈ ν_c, ν_r ≈ 0), and cancelling D(ν)ν on that ground velocity pushes it along
+    its drift — a positive feedback: 5.8 m off with the thrusters at their 51.5 N limit (the grid's
+    120 s cell: 1.7 m RMS on truth, 29 m on the EKF). The default (the plant keeps its damping)
+    stays within 0.8 m at 11.9 N (measured when written)."""
+    import uvdp_mj
+
+    def run(cancel):
+        scn = make_scenario(
+            None, vehicle__model=str(ROOT / "models" / "bluerov2_heavy.xml"),
+            vehicle__initial_pose=[0, 0, 5, 0, 0, 0], reference__setpoint=[0, 0, 5, 0, 0, 0],
+            sim__timestep=0.0005, sim__control_period=0.01, scenario__duration=20.0,
+            plant__current={"speed": 0.3, "speed_std": 0.05, "speed_time_constant": 5.0,
+                            "direction": 90.0, "direction_std": 10.0,
+                            "direction_time_constant": 5.0},
+            controller={"name": "ctpid", "preset": "default", "params": {"cancel_damping": cancel}},
+        )  # fmt: skip
+        r = uvdp_mj.run(scn)
+        return np.abs(r.eta[:, 1] - r.setpoint[:, 1]).max(), np.abs(r.thrust).max()
+
+    y_kept, u_kept = run(False)
+    y_cancel, u_cancel = run(True)
+    assert y_kept < 1.0 and u_kept < 0.9 * 51.5, (y_kept, u_kept)
+    assert y_cancel > 2.0 * y_kept, (y_cancel, y_kept)

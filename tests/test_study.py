@@ -286,7 +286,7 @@ def test_tuned_presets_share_one_budget_and_follow_the_vehicle(name, base):
 
     cls = get_controller_class(name)
     tuned = cls.presets["tuned"]
-    assert "15 trials" in tuned.rule.__doc__ and "train split" in tuned.rule.__doc__
+    assert "40 trials" in tuned.rule.__doc__ and "train split" in tuned.rule.__doc__
     module = __import__(cls.__module__, fromlist=["TUNED"])
     assert set(module.TUNED) <= set(cls.search_space)
     for model in ("rov6dof.xml", "bluerov2_heavy.xml"):
