@@ -191,7 +191,8 @@ delta_floor        0.0         off (eq. 35 as written). > 0: δ_i ≥ delta_floo
 Delta_max          None        off (Δ̂ unbounded, eq. 35). Δ̂_i ∈ [0, Delta_max_i] (projection;
                                0 on a DOF: no robust term there)
 rate_filter        0.0         off (eq. 7 as written). > 0: z = ė_f + λe, ė_f a first-order
-                               low-pass of ė (T_f s, exact ZOH); robust: from the declared noise
+                               low-pass of ė (T_f s, exact ZOH); robust: from the declared noise,
+                               within the rate loop's lag budget (``rate_filter_time``)
 freeze_on_sat.     False       off (the paper). True: while the command saturates the allocation
                                (TAM⁺τ outside a thruster's limits) no adaptive law is driven:
                                W, Wᴿ, Δ̂ only leak, d̂±, b̂, δ are held; internal "frozen"
@@ -207,6 +208,7 @@ from typing import ClassVar
 import numpy as np
 from numba import njit
 from uvdp_mj.controllers.common import (
+    HW_LIMIT,
     actuated_mask,
     angle_factors,
     context_lag,
@@ -640,6 +642,30 @@ ROBUST = {
 }
 
 
+def rate_filter_time(context: ControllerContext, rate_bandwidth) -> np.ndarray:
+    """The robust rule's derivative filter, per DOF (s): the pole 4·b_i above the DOF's rate
+    bandwidth b_i (``common.derivative_filter_time``, only with declared noise), within the lag
+    budget of the rate loop:
+
+        T_f,i = min(1/(4 b_i), max(0, 1/b_i − (h/HW_LIMIT + τ)))
+
+    τ the thrusters' lag (``context_lag``), h the control period. Reason: ``rate_bound`` keeps
+    b·(h/HW_LIMIT + τ) ≤ 1, the sampled loop's margin and the rotor pair's damping ζ ≥ ½ with
+    the lags the loop has; a first-order filter is one more lag T_f in the same rate loop, so it
+    gets only what that sum leaves, b·(h/HW_LIMIT + τ + T_f) ≤ 1. A DOF whose b sits at the bound
+    gets no filter. Measured (harbour case: standard BlueROV2, T200 lag 76 ms, 10 ms control,
+    EKF): roll and yaw at b_max with T_f = 1/(4b) = 29 ms held a 3 Hz limit cycle (truth yaw
+    ±1.4°, thrust TV 56× the truth run's; T_f = 10 ms: 2.2×, 20 ms: the cycle again); with the
+    budget (0 there, 0.25 s on the positions) 0.8–0.9×. A DOF with b = 0 gets 0."""
+    b = np.asarray(rate_bandwidth, float)
+    T4 = derivative_filter_time(context, b)
+    lag = float(context.control_period) / HW_LIMIT + context_lag(context)
+    with np.errstate(divide="ignore"):
+        budget = np.where(b > 0, 1.0 / np.where(b > 0, b, 1.0) - lag, 0.0)
+    budget = np.where(budget > 1e-12 * lag, budget, 0.0)  # at the bound: none (not round-off)
+    return np.where(b > 0, np.minimum(T4, budget), 0.0)
+
+
 def robust_preset(context: ControllerContext) -> dict:
     """The project's recommendation for plants nobody tuned it on (README "Presets").
 
@@ -715,9 +741,12 @@ def robust_preset(context: ControllerContext) -> dict:
       allocation: 1.49 m deep for good (conditional integration without a direction test
       deadlocks when the integral is what would take the loop out of saturation);
     * tau_width at least 3·K_i·σ_z (the noise the feedback puts into τ stays inside the layer);
-    * rate_filter = ``derivative_filter_time`` of the rate bandwidth k_i = K_i/m_i: with declared
-      noise (sensors, an estimate) ė is low-passed with its pole 4·k_i (issue 29 item 3: on the
-      EKF the estimate's noise and fix jumps reached the thrusters through K·ė); 0 on the truth;
+    * rate_filter = ``rate_filter_time`` of the rate bandwidth k_i = K_i/m_i: with declared
+      noise (sensors, an estimate) ė is low-passed with its pole 4·k_i (issue 29 item 3), but
+      never with more lag than the rate loop's budget leaves, T_f ≤ 1/k_i − (h/0.25 + τ); 0 on
+      the truth. On the harbour case's EKF the unbudgeted pole (T_f = 29 ms on roll and yaw,
+      whose k sits at b_max) made the attitude loop a 3 Hz limit cycle (truth yaw ±1.4°, thrust
+      TV 56× the truth's); within the budget: 0.9× (``rate_filter_time``);
     * d_max = 0 on a passive DOF: that compensator channel is off;
     * the per-thruster dead-band inverse is the preset ``deadband`` (``deadband_preset``);
     * compensator_at = "dof" at either dead-zone level: with a dead-zone on each thruster the
@@ -778,7 +807,7 @@ def robust_preset(context: ControllerContext) -> dict:
         "leakage_update": "exact",
         "compensator_at": "dof",
         "membership_filter": R["filter_s"] if any(n > 0 for n in context.noise()) else 0.0,
-        "rate_filter": t(derivative_filter_time(context, np.where(act, k, 0.0))),
+        "rate_filter": t(rate_filter_time(context, np.where(act, k, 0.0))),
     }
 
 

@@ -318,7 +318,7 @@ def _robust_by_hand(h, tau, noisy, noise=(0.0, 0.0, 0.0), T_d=0.0):
     δ_floor = (3σ_z)² (controller units); σ_Δ =
     1/(0.1·T_leak), T_leak = 1000 s or the disturbance's time scale within [1/λ, 1000]; no
     freezing on saturation; membership_filter = 0.03 s with declared noise, else 0; rate_filter
-    T_f = 1/(4k) (s) with declared noise, else 0."""
+    T_f = min(1/(4k), max(0, 1/k − (h/0.25 + τ))) (s) with declared noise, else 0."""
     pos_n, att_n, vel_n = noise
     K, width, d_max, gamma_b, Dmax, floor, T_f = [], [], [], [], [], [], []
     for i in range(6):
@@ -336,7 +336,8 @@ def _robust_by_hand(h, tau, noisy, noise=(0.0, 0.0, 0.0), T_d=0.0):
         gamma_b.append(0.75 * K[i] if i >= 3 else 0.2 * MASS[i])
         Dmax.append(0.1 * CAP[i])
         floor.append((3.0 * s_z) ** 2)
-        T_f.append(1.0 / (4.0 * k) if noisy else 0.0)  # derivative filter: pole at 4·K/m
+        # derivative filter: pole at 4·K/m, within the lag budget 1/k − (h/0.25 + τ)
+        T_f.append(min(1.0 / (4.0 * k), max(0.0, 1.0 / k - (h / 0.25 + tau))) if noisy else 0.0)
     T_leak = min(max(T_d, 1.0 / 0.7), 1000.0) if T_d > 0 else 1000.0
     return {
         "lam": 0.7, "K": K, "feedback": "kz", "frame": "earth", "membership": "smooth",
@@ -384,6 +385,22 @@ def test_robust_preset_leakage_follows_the_disturbance_time_scale(T_d, T_leak):
     got = robust_preset(ControllerContext(_described(), h, "dof", disturbance_time_scale=T_d))
     assert got["sigma_Delta"] == pytest.approx(1.0 / (0.1 * T_leak), rel=1e-12)
     _assert_params_equal(got, _robust_by_hand(h, 0.0, False, T_d=T_d))
+
+
+@pytest.mark.parametrize(
+    ("lag", "T_att"),
+    [(0.0, 0.025), (0.05, 0.025), (0.07, 0.1 - 0.078), (0.09, 0.1 - 0.098), (0.2, 0.0)],
+)
+def test_robust_rate_filter_within_the_lag_budget(lag, T_att):
+    """With declared noise and a thruster lag τ: T_f = 1/(4k) while it fits the budget
+    1/k − (h/0.25 + τ), the budget when smaller, 0 once k sits at the bound (τ = 0.2 s: k_att =
+    1/0.208); the positions (k = 1) keep 0.25 s. h = 2 ms."""
+    noise = (0.0, 0.0, 1e-6)
+    ctx = ControllerContext(_described(), 0.002, "dof", estimate_std=noise, thruster_lag=lag)
+    got = robust_preset(ctx)
+    np.testing.assert_allclose(got["rate_filter"][3:], T_att, rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(got["rate_filter"][:3], 0.25, rtol=1e-12)
+    _assert_params_equal(got, _robust_by_hand(0.002, lag, True, noise))
 
 
 def test_robust_preset_follows_a_declared_thruster_lag():

@@ -5,6 +5,7 @@ saturation-aware adaptation, the robust term's bound and boundary layer, the noi
 
 from __future__ import annotations
 
+import functools
 import math
 import types
 from pathlib import Path
@@ -183,17 +184,13 @@ def test_harbour_context_carries_noise_lag_and_time_scale():
     assert controller_context(scn2, nominal).estimate_std is None
 
 
-@pytest.mark.parametrize("observer", ["truth", "ekf"])
-def test_robust_holds_the_standard_bluerov2_in_a_gauss_markov_current(observer):
-    """Issue 29's harbour case, 40 s: standard BlueROV2 (pitch passive), Gauss–Markov current
-    0.3 ± 0.05 m/s (5 s), 30 m tether, 10 ms control at 0.5 ms physics. Before (the old rule):
-    the robust term's Δ̂ grew past the roll and yaw capacity (δ → 0 made u_s a relay of amplitude
-    Δ̂), 32–53 % of the time at a thrust limit, yaw 19° off (truth) — now within the issue's
-    harbour bars: horizontal RMS after 10 s ≤ 0.15 m, no thruster at a limit."""
+@functools.cache
+def _harbour(observer: str, T: float = 40.0):
+    """The harbour case with drfnn robust on ``observer``, T s: (Result, summary)."""
     import uvdp_mj
+    from uvdp_mj.simulation.metrics import summarize
     from uvdp_mj.simulation.sim import run
 
-    T = 40.0
     scn = uvdp_mj.load_scenario(
         HARBOUR,
         {
@@ -205,6 +202,17 @@ def test_robust_holds_the_standard_bluerov2_in_a_gauss_markov_current(observer):
         },
     )
     r = run(scn)
+    return r, summarize(r, scn)
+
+
+@pytest.mark.parametrize("observer", ["truth", "ekf"])
+def test_robust_holds_the_standard_bluerov2_in_a_gauss_markov_current(observer):
+    """Issue 29's harbour case, 40 s: standard BlueROV2 (pitch passive), Gauss–Markov current
+    0.3 ± 0.05 m/s (5 s), 30 m tether, 10 ms control at 0.5 ms physics. Before (the old rule):
+    the robust term's Δ̂ grew past the roll and yaw capacity (δ → 0 made u_s a relay of amplitude
+    Δ̂), 32–53 % of the time at a thrust limit, yaw 19° off (truth) — now within the issue's
+    harbour bars: horizontal RMS after 10 s ≤ 0.15 m, no thruster at a limit."""
+    r, _ = _harbour(observer)
     k = r.t > 10.0
     e = r.eta - r.setpoint
     hor = np.hypot(e[k, 0], e[k, 1])
@@ -247,3 +255,42 @@ def test_thruster_dead_band_inverse_equals_the_dead_band(model):
     assert robust_preset(ControllerContext(v, 0.01, "thruster"))["compensator_at"] == "dof"
     ctx = ControllerContext(v, 0.01, "dof")
     assert deadband_preset(ctx) == robust_preset(ctx)
+
+
+def test_robust_on_the_ekf_moves_the_thrusters_no_more_than_10x_the_truth():
+    """Issue 29 item 1 on the harbour case (40 s, 10 ms, T200 lag 76 ms): drfnn robust's thrust
+    total variation on the EKF ≤ 10× the same run on the truth, no chatter, horizontal RMS no
+    worse than 1.5× the truth's. Before (derivative filter 1/(4b) on roll and yaw, whose rate
+    bandwidth sits at b_max): a 3 Hz attitude limit cycle, 50–56× the truth's TV, chatter 24; the
+    rule's filter now fits the rate loop's lag budget (``rate_filter_time``): 0 on roll and yaw."""
+    rt, st = _harbour("truth")
+    re_, se = _harbour("ekf")
+    assert se["thrust_tv"] <= 10.0 * st["thrust_tv"], (se["thrust_tv"], st["thrust_tv"])
+    assert se["health"]["chatter_index"] <= 30.0
+    k = rt.t > 10.0
+
+    def rms(r):
+        e = r.eta[k] - r.setpoint[k]
+        return float(np.sqrt(np.mean(e[:, 0] ** 2 + e[:, 1] ** 2)))
+
+    assert rms(re_) <= 1.5 * rms(rt) + 0.01, (rms(re_), rms(rt))
+    p = re_.controller_params
+    assert p["rate_filter"][3] == 0.0 and p["rate_filter"][5] == 0.0  # roll, yaw at b_max
+    assert p["rate_filter"][0] == pytest.approx(0.25)  # x: k = 1 1/s, pole at 4 1/s
+
+
+def test_rate_filter_time_is_its_formula():
+    """rate_filter_time: T_f,i = min(1/(4 b_i), max(0, 1/b_i − (h/0.25 + τ))) with declared noise,
+    0 without, 0 where b = 0; hand values at h = 10 ms, τ = 0.05 s (lag sum 0.09 s)."""
+    from uvdp_mj.controllers.drfnn import rate_filter_time
+
+    thr = types.SimpleNamespace(min_thrust=-40.0, max_thrust=50.0, model="linear", dynamics=0,
+                                time_constant=0.0)  # fmt: skip
+    v = types.SimpleNamespace(tam=np.eye(6), thrusters=(thr,) * 6, n_thrusters=6,
+                              M_RB=np.eye(6), M_A=np.zeros((6, 6)))  # fmt: skip
+    b = np.array([1.0, 2.0, 10.0, 1.0 / 0.09, 20.0, 0.0])
+    noisy = ControllerContext(v, 0.01, estimate_std=(0.01, 0.1, 0.001), thruster_lag=0.05)
+    want = [0.25, 0.125, 0.01, 0.0, 0.0, 0.0]  # 1/(4b) fits; 0.1 − 0.09; at the bound; beyond
+    np.testing.assert_allclose(rate_filter_time(noisy, b), want, rtol=1e-12, atol=1e-15)
+    quiet = ControllerContext(v, 0.01, thruster_lag=0.05)
+    np.testing.assert_array_equal(rate_filter_time(quiet, b), 0.0)
