@@ -635,11 +635,29 @@ ROBUST = {
     "gd_step": 3e-4,  # … at most gd_step/h × it: h·γ_d ≤ 3e-4 s × capacity per control period
     "gb_ratio": 0.75,  # γ_b = 0.75·K on the attitudes (offset estimate b̂)
     "gb_pos": 0.2,  # γ_b = 0.2·m_i on the positions (b̂: the integral of a PID, T_i ≈ 5 s)
+    "gb_pos_band": 0.6,  # … 0.6·m_i (T_i ≈ 1.7 s) with a declared dead-band on each thruster
     "s_frac": 0.1,  # Δ_max = 0.1 × capacity: the robust term's bound |u_s| ≤ Δ̂ ≤ Δ_max
     "n_sigma": 3.0,  # boundary layers (√δ, tau_width) ≥ 3σ of the declared noise in z
     "gamma_Delta": 0.1,  # γ_Δ of eq. 35 (the paper's)
     "leak_T": 1000.0,  # Δ̂'s leakage time constant 1/(γ_Δσ_Δ) without a declared time scale, s
 }
+
+
+def _dead_bands(vehicle) -> tuple[np.ndarray, np.ndarray]:
+    """Each thruster's declared dead-band (deadzone_lower, deadzone_upper), N (0 when absent)."""
+    lower = np.array([float(getattr(th, "deadzone_lower", 0.0)) for th in vehicle.thrusters])
+    upper = np.array([float(getattr(th, "deadzone_upper", 0.0)) for th in vehicle.thrusters])
+    return lower, upper
+
+
+def thruster_dead_band(context: ControllerContext) -> bool:
+    """Whether the plant's dead-zone is on each thruster (``context.deadzone_level ==
+    "thruster"``) and the nominal thrusters declare a dead-band (deadzone_upper > deadzone_lower
+    on one at least): the case ``deadband`` inverts and ``robust`` integrates faster for."""
+    if context.deadzone_level != "thruster":
+        return False
+    lower, upper = _dead_bands(context.vehicle)
+    return bool(np.any(upper - lower > 0))
 
 
 def rate_filter_time(context: ControllerContext, rate_bandwidth) -> np.ndarray:
@@ -710,6 +728,20 @@ def robust_preset(context: ControllerContext) -> dict:
       K > λm (Routh: K(λK + γ_b) > mλγ_b), here K = m > 0.7 m; |b̂_i| ≤ c_i (b_limit): the
       integral carries any constant load the thrusters can hold (a heavy payload, B − W, a
       current's drag) and winds up no further; zero on DOFs the thrusters do not act on;
+      γ_b = 0.6·m_i on x, y, z (T_i ≈ 1.7 s) where the dead-zone is on the thrusters and they
+      declare a dead-band (``thruster_dead_band``: context.deadzone_level == "thruster", the
+      T200's −3.02/+3.86 N). Diagnosis (BlueROV2 Heavy, 0.2 m/s current, 45° turn + 1 m, 1 ms):
+      at the equilibrium two of the eight thrusters need ≈ 0 N, one sits inside its band (command
+      2.2–3.0 N, force 0) and one at its edge; the loop hunts — b̂ and d̂ carry the commands
+      across the 6.9 N band with no force change, then overshoot — a decaying oscillation of
+      period ≈ 50 s (x: −206 mm at 33 s, +41 mm at 54 s, 25 mm at 60 s), neither b̂ still
+      converging from the start nor a sustained stick-slip cycle. A DOF-space compensator cannot
+      invert it (each thruster's band side differs from the DOF command's sign); a faster
+      integral crosses the band with a smaller excursion: 0.4/0.6/1.0 m_i left 12.8/4.4/1.2 mm
+      at 60 s (1 ms; 10 ms: 27.4 → 4.3 mm, 20 ms: 23.2 → 0.9 mm), 1.0 m_i made the standard
+      BlueROV2 chatter in its beam current (thrust TV 5236 N against 38 N). γ_d × 5 instead
+      (0.15·c) left 0.36 mm but 6.7× the thrust TV (485 against 72 N); only at this level, so the
+      cases without a thruster dead-band (waves, the survey, the harbour) are unchanged;
     * membership_filter = 0.03 s when noise is declared (sensors or estimate), else 0: with sensor
       noise (5 mm, 1 cm/s) K·z puts noise into τ, ≈ 3× the positions' boundary layer,
       and the in-band gain S turned it into a relay (thrust TV 40× the uncompensated run);
@@ -776,7 +808,8 @@ def robust_preset(context: ControllerContext) -> dict:
     s_eta = np.r_[np.full(3, pos_n), np.full(3, att_n)]  # m, deg
     s_z = np.sqrt(vel_n**2 + (lam * s_eta) ** 2)
     width = np.maximum(width, R["n_sigma"] * K * s_z)
-    gamma_b = np.r_[R["gb_pos"] * mass[:3], R["gb_ratio"] * K[3:]]
+    gb_pos = R["gb_pos_band"] if thruster_dead_band(context) else R["gb_pos"]
+    gamma_b = np.r_[gb_pos * mass[:3], R["gb_ratio"] * K[3:]]
     # robust term: |u_s| ≤ Δ̂ ≤ Δ_max; its boundary layer √δ ≥ n_σ σ_z
     Delta_max = R["s_frac"] * capacity
     root = R["n_sigma"] * s_z
@@ -833,10 +866,9 @@ def deadband_preset(context: ControllerContext) -> dict:
     """
     values = robust_preset(context)
     v = context.vehicle
-    lower = np.array([float(getattr(th, "deadzone_lower", 0.0)) for th in v.thrusters])
-    upper = np.array([float(getattr(th, "deadzone_upper", 0.0)) for th in v.thrusters])
-    if context.deadzone_level != "thruster" or not np.any(upper - lower > 0):
+    if not thruster_dead_band(context):
         return values
+    lower, upper = _dead_bands(v)
     mass, capacity, _ = vehicle_scales(v)
     b_max = rate_bound(context, mass, capacity)
     act = actuated_mask(v)

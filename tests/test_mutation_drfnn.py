@@ -309,12 +309,13 @@ def _described(model="linear", dynamics=0, time_constant=0.0):
                                  M_RB=M_RB, M_A=M_A)  # fmt: skip
 
 
-def _robust_by_hand(h, tau, noisy, noise=(0.0, 0.0, 0.0), T_d=0.0):
+def _robust_by_hand(h, tau, noisy, noise=(0.0, 0.0, 0.0), T_d=0.0, band=False):
     """robust_preset's docstring: b_max,i = min(1/(h/0.25 + τ_rotor), 0.05·c_i/(m_i·σ_ν,i)) (the
     noise bound, σ_ν in m/s and rad/s); K_i = k·m_i (k = 1 1/s on x, y, z; 10 1/s on φ, θ, ψ, then
     per degree: × π/180), k at most b_max; d_max = 0.2·c_i; tau_width = max(d_max·K_i/(m_i·b_w),
     3·K_i·σ_z) with b_w = 0.1/(h + τ_rotor), σ_z = √(σ_ν² + (λσ_η)²); γ_d = min(0.03, 3e-4 s/h)·min(c_x, c_y, c_z);
-    γ_b = 0.2·m_i on the positions and 0.75·K_i on the attitudes, |b̂| ≤ c_i; Δ_max = 0.1·c_i;
+    γ_b = 0.2·m_i on the positions (0.6·m_i with a declared dead-band on each thruster) and
+    0.75·K_i on the attitudes, |b̂| ≤ c_i; Δ_max = 0.1·c_i;
     δ_floor = (3σ_z)² (controller units); σ_Δ =
     1/(0.1·T_leak), T_leak = 1000 s or the disturbance's time scale within [1/λ, 1000]; no
     freezing on saturation; membership_filter = 0.03 s with declared noise, else 0; rate_filter
@@ -333,7 +334,7 @@ def _robust_by_hand(h, tau, noisy, noise=(0.0, 0.0, 0.0), T_d=0.0):
         s_z = math.sqrt(vel_n**2 + (0.7 * (att_n if i >= 3 else pos_n)) ** 2)
         d_max.append(0.2 * CAP[i])
         width.append(max(d_max[i] * K_si * (h + tau) / (MASS[i] * 0.1), 3.0 * K[i] * s_z))
-        gamma_b.append(0.75 * K[i] if i >= 3 else 0.2 * MASS[i])
+        gamma_b.append(0.75 * K[i] if i >= 3 else (0.6 if band else 0.2) * MASS[i])
         Dmax.append(0.1 * CAP[i])
         floor.append((3.0 * s_z) ** 2)
         # derivative filter: pole at 4·K/m, within the lag budget 1/k − (h/0.25 + τ)
@@ -401,6 +402,19 @@ def test_robust_rate_filter_within_the_lag_budget(lag, T_att):
     np.testing.assert_allclose(got["rate_filter"][3:], T_att, rtol=1e-9, atol=1e-15)
     np.testing.assert_allclose(got["rate_filter"][:3], 0.25, rtol=1e-12)
     _assert_params_equal(got, _robust_by_hand(0.002, lag, True, noise))
+
+
+def test_robust_integral_is_faster_with_a_dead_band_on_each_thruster():
+    """γ_b = 0.6·m_i on x, y, z only where the dead-zone is on the thrusters and they declare a
+    band; the same thrusters at level "dof" or without a band: 0.2·m_i."""
+    v = _described()
+    thr = types.SimpleNamespace(**vars(v.thrusters[0]), deadzone_lower=-3.02, deadzone_upper=3.86)
+    banded = types.SimpleNamespace(**{**vars(v), "thrusters": (thr,) * 6})
+    got = robust_preset(ControllerContext(banded, 0.002, "thruster"))
+    _assert_params_equal(got, _robust_by_hand(0.002, 0.0, False, band=True))
+    np.testing.assert_allclose(got["gamma_b"][:3], 0.6 * MASS[:3], rtol=1e-12)
+    for ctx in (ControllerContext(banded, 0.002, "dof"), ControllerContext(v, 0.002, "thruster")):
+        _assert_params_equal(robust_preset(ctx), _robust_by_hand(0.002, 0.0, False))
 
 
 def test_robust_preset_follows_a_declared_thruster_lag():

@@ -294,3 +294,16 @@ def test_rate_filter_time_is_its_formula():
     np.testing.assert_allclose(rate_filter_time(noisy, b), want, rtol=1e-12, atol=1e-15)
     quiet = ControllerContext(v, 0.01, thruster_lag=0.05)
     np.testing.assert_array_equal(rate_filter_time(quiet, b), 0.0)
+
+
+def test_robust_ends_within_1cm_on_the_heavy_with_a_dead_band_on_each_thruster(tmp_path):
+    """Issue 29 item 2: BlueROV2 Heavy, the T200 dead-band on each thruster left to the controller
+    (plant.deadzone.level = "thruster"), 0.2 m/s beam current, the vehicle family's 45° turn + 1 m,
+    1 ms, 60 s: within 1 cm and 0.2° at the end (measured 4.4 mm). Before (γ_b = 0.2·m on the
+    positions): the loop hunted through two thrusters' bands, 25 mm off at 60 s (41 mm at 54 s)."""
+    from uvdp_mj.studies.vehicle_family import family, run_case
+
+    (member,) = family(tmp_path, scales=(), shipped=("bluerov2_heavy",), hex10=False)
+    r = run_case(member, "heading_offset", "drfnn", "robust", tmp_path, deadzone="thruster")
+    assert r["status"] == "ok"
+    assert r["pos_err"] <= 0.01 and r["att_err"] <= 0.2, r
