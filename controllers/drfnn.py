@@ -632,6 +632,7 @@ ROBUST = {
     "filter_s": 0.03,  # membership_filter with noisy sensors, s (measured: see robust_preset)
     "chatter": 0.1,  # boundary-layer limit c: in-band rate gain S·K/m ≤ c/(h + τ_rotor)
     "gd_frac": 0.03,  # γ_d = 0.03 × the smallest translational capacity, N per (unit z)·s …
+    "gd_frac_dof": 0.15,  # … 0.15 × it where the plant's dead-zone is on each DOF command …
     "gd_step": 3e-4,  # … at most gd_step/h × it: h·γ_d ≤ 3e-4 s × capacity per control period
     "gb_ratio": 0.75,  # γ_b = 0.75·K on the attitudes (offset estimate b̂)
     "gb_pos": 0.2,  # γ_b = 0.2·m_i on the positions (b̂: the integral of a PID, T_i ≈ 5 s)
@@ -721,7 +722,16 @@ def robust_preset(context: ControllerContext) -> dict:
       vehicle family's 45° heading step above 10× pid's thrust TV) and at 10 ms it made the
       harbour case's compensator a limit cycle (truth: chatter index 63.7, thrust TV 1428 N/s
       against 10.1 and 10.7 N/s with 0.03·c). It is not the default; give it as
-      ``controller.params.gamma_d`` where a thruster dead-band matters more than waves;
+      ``controller.params.gamma_d`` where a thruster dead-band matters more than waves.
+      Where the plant's dead-zone is on each DOF command (``context.deadzone_level == "dof"``:
+      the paper's case, the compensator's own structure) γ_d = 0.15·c, with the same per-period
+      bound (0.03·c at 10 ms): the three broken cases have no dead-zone left to the controller
+      (level "none": the loop inverts the T200's band), and on level "dof" it held every
+      robustness scenario of the RexROV (final errors 0.1–9 mm, thrust TV +3–15 %; the survey's
+      −31 %), the paper case's 1 % band [73.5, 81.1, 12.0, 66.1, 15.3, 72.0] s →
+      [12.1, 8.0, 16.6, 6.1, 15.4, 68.5] s, and the BlueROV2s with the band on each DOF
+      (−3.0/+3.9 N, 60 s): the standard one in its beam current 3.5 mm / 0.565° → 1.7 mm /
+      0.0006°, the Heavy after the turn 0.21 → 0.003 mm;
       γ_b = 0.75·K_i on φ, θ, ψ and 0.2·m_i on x, y, z — with
       K·z the position loop is the PID K ė + (λK + γ_b) e + λγ_b ∫e, whose third-order
       characteristic polynomial m s³ + K s² + (λK + γ_b) s + λγ_b is Hurwitz for every γ_b once
@@ -809,6 +819,7 @@ def robust_preset(context: ControllerContext) -> dict:
     s_z = np.sqrt(vel_n**2 + (lam * s_eta) ** 2)
     width = np.maximum(width, R["n_sigma"] * K * s_z)
     gb_pos = R["gb_pos_band"] if thruster_dead_band(context) else R["gb_pos"]
+    gd_frac = R["gd_frac_dof"] if context.deadzone_level == "dof" else R["gd_frac"]
     gamma_b = np.r_[gb_pos * mass[:3], R["gb_ratio"] * K[3:]]
     # robust term: |u_s| ≤ Δ̂ ≤ Δ_max; its boundary layer √δ ≥ n_σ σ_z
     Delta_max = R["s_frac"] * capacity
@@ -827,7 +838,7 @@ def robust_preset(context: ControllerContext) -> dict:
         "membership": "smooth",
         "tau_width": t(width),
         "d_max": t(np.where(act, d_max, 0.0)),
-        "gamma_d": float(min(R["gd_frac"], R["gd_step"] / h) * capacity[:3][act[:3]].min()),
+        "gamma_d": float(min(gd_frac, R["gd_step"] / h) * capacity[:3][act[:3]].min()),
         "sigma_d": 0.0,
         "gamma_b": t(np.where(act, gamma_b, 0.0)),
         "b_limit": t(np.where(act, capacity, 0.0)),

@@ -309,14 +309,14 @@ def _described(model="linear", dynamics=0, time_constant=0.0):
                                  M_RB=M_RB, M_A=M_A)  # fmt: skip
 
 
-def _robust_by_hand(h, tau, noisy, noise=(0.0, 0.0, 0.0), T_d=0.0, band=False):
+def _robust_by_hand(h, tau, noisy, noise=(0.0, 0.0, 0.0), T_d=0.0, band=False, level="dof"):
     """robust_preset's docstring: b_max,i = min(1/(h/0.25 + τ_rotor), 0.05·c_i/(m_i·σ_ν,i)) (the
     noise bound, σ_ν in m/s and rad/s); K_i = k·m_i (k = 1 1/s on x, y, z; 10 1/s on φ, θ, ψ, then
     per degree: × π/180), k at most b_max; d_max = 0.2·c_i; tau_width = max(d_max·K_i/(m_i·b_w),
     3·K_i·σ_z) with b_w = 0.1/(h + τ_rotor), σ_z = √(σ_ν² + (λσ_η)²); γ_d = min(0.03, 3e-4 s/h)·min(c_x, c_y, c_z);
     γ_b = 0.2·m_i on the positions (0.6·m_i with a declared dead-band on each thruster) and
     0.75·K_i on the attitudes, |b̂| ≤ c_i; Δ_max = 0.1·c_i;
-    δ_floor = (3σ_z)² (controller units); σ_Δ =
+    δ_floor = (3σ_z)² (controller units); γ_d = min(0.15, 3e-4 s/h)·min c at level "dof"; σ_Δ =
     1/(0.1·T_leak), T_leak = 1000 s or the disturbance's time scale within [1/λ, 1000]; no
     freezing on saturation; membership_filter = 0.03 s with declared noise, else 0; rate_filter
     T_f = min(1/(4k), max(0, 1/k − (h/0.25 + τ))) (s) with declared noise, else 0."""
@@ -342,7 +342,7 @@ def _robust_by_hand(h, tau, noisy, noise=(0.0, 0.0, 0.0), T_d=0.0, band=False):
     T_leak = min(max(T_d, 1.0 / 0.7), 1000.0) if T_d > 0 else 1000.0
     return {
         "lam": 0.7, "K": K, "feedback": "kz", "frame": "earth", "membership": "smooth",
-        "tau_width": width, "d_max": d_max, "gamma_d": min(0.03, 3e-4 / h) * min(CAP[:3]), "sigma_d": 0.0,
+        "tau_width": width, "d_max": d_max, "gamma_d": min(0.15 if level == "dof" else 0.03, 3e-4 / h) * min(CAP[:3]), "sigma_d": 0.0,
         "gamma_b": gamma_b, "b_limit": list(CAP), "robust_variant": "leakage",
         "gamma_Delta": 0.1, "sigma_Delta": 1.0 / (0.1 * T_leak), "Delta_max": Dmax,
         "delta_floor": floor, "freeze_on_saturation": False,
@@ -411,10 +411,13 @@ def test_robust_integral_is_faster_with_a_dead_band_on_each_thruster():
     thr = types.SimpleNamespace(**vars(v.thrusters[0]), deadzone_lower=-3.02, deadzone_upper=3.86)
     banded = types.SimpleNamespace(**{**vars(v), "thrusters": (thr,) * 6})
     got = robust_preset(ControllerContext(banded, 0.002, "thruster"))
-    _assert_params_equal(got, _robust_by_hand(0.002, 0.0, False, band=True))
+    _assert_params_equal(got, _robust_by_hand(0.002, 0.0, False, band=True, level="thruster"))
     np.testing.assert_allclose(got["gamma_b"][:3], 0.6 * MASS[:3], rtol=1e-12)
-    for ctx in (ControllerContext(banded, 0.002, "dof"), ControllerContext(v, 0.002, "thruster")):
-        _assert_params_equal(robust_preset(ctx), _robust_by_hand(0.002, 0.0, False))
+    _assert_params_equal(
+        robust_preset(ControllerContext(banded, 0.002, "dof")), _robust_by_hand(0.002, 0.0, False)
+    )
+    got = robust_preset(ControllerContext(v, 0.002, "thruster"))
+    _assert_params_equal(got, _robust_by_hand(0.002, 0.0, False, level="thruster"))
 
 
 def test_robust_preset_follows_a_declared_thruster_lag():
@@ -601,9 +604,14 @@ def test_the_dataclass_defaults_marked_paper_are_the_papers_values():
     assert {k: paper_preset(None)[k] for k in paper} == paper
 
 
-@pytest.mark.parametrize(("h", "frac"), [(0.001, 0.03), (0.002, 0.03), (0.01, 0.03), (0.02, 0.015)])
-def test_robust_compensator_gain_is_bounded_per_control_period(h, frac):
-    """γ_d = min(0.03, 3e-4 s/h)·min(c_x, c_y, c_z): h·γ_d ≤ 3e-4 s × capacity per period."""
-    got = robust_preset(ControllerContext(_described(), h, "dof"))
+@pytest.mark.parametrize(
+    ("h", "level", "frac"),
+    [(0.001, "dof", 0.15), (0.002, "dof", 0.15), (0.01, "dof", 0.03), (0.02, "dof", 0.015),
+     (0.001, "none", 0.03), (0.001, "thruster", 0.03), (0.02, "none", 0.015)],
+)  # fmt: skip
+def test_robust_compensator_gain_is_bounded_per_control_period(h, level, frac):
+    """γ_d = min(0.15 at level "dof", else 0.03; 3e-4 s/h)·min(c_x, c_y, c_z): h·γ_d ≤ 3e-4 s ×
+    capacity per period."""
+    got = robust_preset(ControllerContext(_described(), h, level))
     assert got["gamma_d"] == pytest.approx(frac * min(CAP[:3]), rel=1e-12)
-    _assert_params_equal(got, _robust_by_hand(h, 0.0, False))
+    _assert_params_equal(got, _robust_by_hand(h, 0.0, False, level=level))

@@ -307,3 +307,17 @@ def test_robust_ends_within_1cm_on_the_heavy_with_a_dead_band_on_each_thruster(t
     r = run_case(member, "heading_offset", "drfnn", "robust", tmp_path, deadzone="thruster")
     assert r["status"] == "ok"
     assert r["pos_err"] <= 0.01 and r["att_err"] <= 0.2, r
+
+
+def test_robust_ends_within_0p2deg_with_the_dead_band_on_each_dof(tmp_path):
+    """Item 2 measured on the other level: the standard BlueROV2 with a −3.0/+3.9 N (N·m) dead-zone
+    on each DOF command (plant.deadzone.level = "dof"), 0.2 m/s beam current, 1 ms, 60 s: within
+    1 cm and 0.2° at the end (measured 1.7 mm / 0.0006°). Before (γ_d = 0.03·c at every level):
+    0.565° off in attitude (a 3.9 N·m band is 44 % of the roll capacity, 8.9 N·m)."""
+    from uvdp_mj.studies.vehicle_family import family, run_case
+
+    (member,) = family(tmp_path, scales=(), shipped=("bluerov2",), hex10=False)
+    sets = ["plant.deadzone.lower=-3.0", "plant.deadzone.upper=3.9"]
+    r = run_case(member, "beam_current", "drfnn", "robust", tmp_path, deadzone="dof", sets=sets)
+    assert r["status"] == "ok"
+    assert r["pos_err"] <= 0.01 and r["att_err"] <= 0.2, r
