@@ -871,9 +871,14 @@ def deadband_preset(context: ControllerContext) -> dict:
     0.06 mm (pid default 3.6 mm). Not the default of ``robust``: the controller then commands the
     thrusts itself and bypasses the loop's re-allocation after a thruster failure —
     ``scenarios/robustness/combined_survey_fault.toml`` (a failure, noise, mismatch) ends 30 mm
-    off with it against 10.9 mm with robust's DOF-space compensator; and after the vehicle
-    family's 45° heading step its narrow layer relays (thrust TV 6–8e4 N against 34–72 N with
-    robust, docs/results/presets.md).
+    off with it against 10.9 mm with robust's DOF-space compensator.
+    use_robust = False: no robust term u_s. Reason: after the vehicle family's 45° heading step
+    the preset relayed (thrust TV 5.5e4 N on the Heavy, 8.3e4 N on the standard BlueROV2) — not
+    its narrow layer (widths of 1.5 / 3 / 6 N relayed as much) but u_s in roll: without declared
+    noise δ's floor is 0, eq. 35 drives δ to delta_min and u_s = Δ̂·sign(z) switched ±Δ_max
+    (3.5 N·m) every few steps, the vertical thrusters between ±11 and ±14 N. Without it (the
+    loads are b̂'s, the band the known inverse's): 56.5 / 22.3 N, the errors unchanged
+    (≤ 0.1 mm / 0.000°).
     """
     values = robust_preset(context)
     v = context.vehicle
@@ -903,6 +908,7 @@ def deadband_preset(context: ControllerContext) -> dict:
         "gamma_d": 0.0,
         "tau_width": t(w),
         "d_max": 0.0,
+        "use_robust": False,
     }
 
 

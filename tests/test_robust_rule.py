@@ -235,6 +235,7 @@ def test_thruster_dead_band_inverse_equals_the_dead_band(model):
     lo = np.array([t.deadzone_lower for t in v.thrusters])
     hi = np.array([t.deadzone_upper for t in v.thrusters])
     assert p["compensator_at"] == "thruster" and p["gamma_d"] == 0.0
+    assert p["use_robust"] is False  # no relay u_s = Δ̂·sign(z) on top of the known inverse
     np.testing.assert_array_equal(p["d_plus0"], hi)
     np.testing.assert_array_equal(p["d_minus0"], lo)
     w = np.asarray(p["tau_width"])
@@ -321,3 +322,17 @@ def test_robust_ends_within_0p2deg_with_the_dead_band_on_each_dof(tmp_path):
     r = run_case(member, "beam_current", "drfnn", "robust", tmp_path, deadzone="dof", sets=sets)
     assert r["status"] == "ok"
     assert r["pos_err"] <= 0.01 and r["att_err"] <= 0.2, r
+
+
+def test_deadband_preset_does_not_relay_after_the_turn(tmp_path):
+    """Preset "deadband" on the BlueROV2 Heavy with the T200 dead-band on each thruster, the
+    family's 45° turn + 1 m in a 0.2 m/s beam current, 1 ms, 60 s: within 1 cm / 0.2° and a thrust
+    TV of the order of pid default's (44 N; measured 56.5 N). Before (with the robust term): the
+    roll's u_s = Δ̂·sign(z) relayed the vertical thrusters, TV 5.5e4 N."""
+    from uvdp_mj.studies.vehicle_family import family, run_case
+
+    (member,) = family(tmp_path, scales=(), shipped=("bluerov2_heavy",), hex10=False)
+    r = run_case(member, "heading_offset", "drfnn", "deadband", tmp_path, deadzone="thruster")
+    assert r["status"] == "ok"
+    assert r["pos_err"] <= 0.01 and r["att_err"] <= 0.2, r
+    assert r["tv"] <= 200.0, r
