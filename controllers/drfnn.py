@@ -191,7 +191,8 @@ delta_floor        0.0         off (eq. 35 as written). > 0: δ_i ≥ delta_floo
 Delta_max          None        off (Δ̂ unbounded, eq. 35). Δ̂_i ∈ [0, Delta_max_i] (projection;
                                0 on a DOF: no robust term there)
 rate_filter        0.0         off (eq. 7 as written). > 0: z = ė_f + λe, ė_f a first-order
-                               low-pass of ė (T_f s, exact ZOH); robust: from the declared noise
+                               low-pass of ė (T_f s, exact ZOH); robust: from the declared noise,
+                               within the rate loop's lag budget (``rate_filter_time``)
 freeze_on_sat.     False       off (the paper). True: while the command saturates the allocation
                                (TAM⁺τ outside a thruster's limits) no adaptive law is driven:
                                W, Wᴿ, Δ̂ only leak, d̂±, b̂, δ are held; internal "frozen"
@@ -207,6 +208,7 @@ from typing import ClassVar
 import numpy as np
 from numba import njit
 from uvdp_mj.controllers.common import (
+    HW_LIMIT,
     actuated_mask,
     angle_factors,
     context_lag,
@@ -630,14 +632,57 @@ ROBUST = {
     "filter_s": 0.03,  # membership_filter with noisy sensors, s (measured: see robust_preset)
     "chatter": 0.1,  # boundary-layer limit c: in-band rate gain S·K/m ≤ c/(h + τ_rotor)
     "gd_frac": 0.03,  # γ_d = 0.03 × the smallest translational capacity, N per (unit z)·s …
+    "gd_frac_dof": 0.15,  # … 0.15 × it where the plant's dead-zone is on each DOF command …
     "gd_step": 3e-4,  # … at most gd_step/h × it: h·γ_d ≤ 3e-4 s × capacity per control period
     "gb_ratio": 0.75,  # γ_b = 0.75·K on the attitudes (offset estimate b̂)
     "gb_pos": 0.2,  # γ_b = 0.2·m_i on the positions (b̂: the integral of a PID, T_i ≈ 5 s)
+    "gb_pos_band": 0.6,  # … 0.6·m_i (T_i ≈ 1.7 s) with a declared dead-band on each thruster
     "s_frac": 0.1,  # Δ_max = 0.1 × capacity: the robust term's bound |u_s| ≤ Δ̂ ≤ Δ_max
     "n_sigma": 3.0,  # boundary layers (√δ, tau_width) ≥ 3σ of the declared noise in z
     "gamma_Delta": 0.1,  # γ_Δ of eq. 35 (the paper's)
     "leak_T": 1000.0,  # Δ̂'s leakage time constant 1/(γ_Δσ_Δ) without a declared time scale, s
 }
+
+
+def _dead_bands(vehicle) -> tuple[np.ndarray, np.ndarray]:
+    """Each thruster's declared dead-band (deadzone_lower, deadzone_upper), N (0 when absent)."""
+    lower = np.array([float(getattr(th, "deadzone_lower", 0.0)) for th in vehicle.thrusters])
+    upper = np.array([float(getattr(th, "deadzone_upper", 0.0)) for th in vehicle.thrusters])
+    return lower, upper
+
+
+def thruster_dead_band(context: ControllerContext) -> bool:
+    """Whether the plant's dead-zone is on each thruster (``context.deadzone_level ==
+    "thruster"``) and the nominal thrusters declare a dead-band (deadzone_upper > deadzone_lower
+    on one at least): the case ``deadband`` inverts and ``robust`` integrates faster for."""
+    if context.deadzone_level != "thruster":
+        return False
+    lower, upper = _dead_bands(context.vehicle)
+    return bool(np.any(upper - lower > 0))
+
+
+def rate_filter_time(context: ControllerContext, rate_bandwidth) -> np.ndarray:
+    """The robust rule's derivative filter, per DOF (s): the pole 4·b_i above the DOF's rate
+    bandwidth b_i (``common.derivative_filter_time``, only with declared noise), within the lag
+    budget of the rate loop:
+
+        T_f,i = min(1/(4 b_i), max(0, 1/b_i − (h/HW_LIMIT + τ)))
+
+    τ the thrusters' lag (``context_lag``), h the control period. Reason: ``rate_bound`` keeps
+    b·(h/HW_LIMIT + τ) ≤ 1, the sampled loop's margin and the rotor pair's damping ζ ≥ ½ with
+    the lags the loop has; a first-order filter is one more lag T_f in the same rate loop, so it
+    gets only what that sum leaves, b·(h/HW_LIMIT + τ + T_f) ≤ 1. A DOF whose b sits at the bound
+    gets no filter. Measured (harbour case: standard BlueROV2, T200 lag 76 ms, 10 ms control,
+    EKF): roll and yaw at b_max with T_f = 1/(4b) = 29 ms held a 3 Hz limit cycle (truth yaw
+    ±1.4°, thrust TV 56× the truth run's; T_f = 10 ms: 2.2×, 20 ms: the cycle again); with the
+    budget (0 there, 0.25 s on the positions) 0.8–0.9×. A DOF with b = 0 gets 0."""
+    b = np.asarray(rate_bandwidth, float)
+    T4 = derivative_filter_time(context, b)
+    lag = float(context.control_period) / HW_LIMIT + context_lag(context)
+    with np.errstate(divide="ignore"):
+        budget = np.where(b > 0, 1.0 / np.where(b > 0, b, 1.0) - lag, 0.0)
+    budget = np.where(budget > 1e-12 * lag, budget, 0.0)  # at the bound: none (not round-off)
+    return np.where(b > 0, np.minimum(T4, budget), 0.0)
 
 
 def robust_preset(context: ControllerContext) -> dict:
@@ -677,13 +722,36 @@ def robust_preset(context: ControllerContext) -> dict:
       vehicle family's 45° heading step above 10× pid's thrust TV) and at 10 ms it made the
       harbour case's compensator a limit cycle (truth: chatter index 63.7, thrust TV 1428 N/s
       against 10.1 and 10.7 N/s with 0.03·c). It is not the default; give it as
-      ``controller.params.gamma_d`` where a thruster dead-band matters more than waves;
+      ``controller.params.gamma_d`` where a thruster dead-band matters more than waves.
+      Where the plant's dead-zone is on each DOF command (``context.deadzone_level == "dof"``:
+      the paper's case, the compensator's own structure) γ_d = 0.15·c, with the same per-period
+      bound (0.03·c at 10 ms): the three broken cases have no dead-zone left to the controller
+      (level "none": the loop inverts the T200's band), and on level "dof" it held every
+      robustness scenario of the RexROV (final errors 0.1–9 mm, thrust TV +3–15 %; the survey's
+      −31 %), the paper case's 1 % band [73.5, 81.1, 12.0, 66.1, 15.3, 72.0] s →
+      [12.1, 8.0, 16.6, 6.1, 15.4, 68.5] s, and the BlueROV2s with the band on each DOF
+      (−3.0/+3.9 N, 60 s): the standard one in its beam current 3.5 mm / 0.565° → 1.7 mm /
+      0.0006°, the Heavy after the turn 0.21 → 0.003 mm;
       γ_b = 0.75·K_i on φ, θ, ψ and 0.2·m_i on x, y, z — with
       K·z the position loop is the PID K ė + (λK + γ_b) e + λγ_b ∫e, whose third-order
       characteristic polynomial m s³ + K s² + (λK + γ_b) s + λγ_b is Hurwitz for every γ_b once
       K > λm (Routh: K(λK + γ_b) > mλγ_b), here K = m > 0.7 m; |b̂_i| ≤ c_i (b_limit): the
       integral carries any constant load the thrusters can hold (a heavy payload, B − W, a
       current's drag) and winds up no further; zero on DOFs the thrusters do not act on;
+      γ_b = 0.6·m_i on x, y, z (T_i ≈ 1.7 s) where the dead-zone is on the thrusters and they
+      declare a dead-band (``thruster_dead_band``: context.deadzone_level == "thruster", the
+      T200's −3.02/+3.86 N). Diagnosis (BlueROV2 Heavy, 0.2 m/s current, 45° turn + 1 m, 1 ms):
+      at the equilibrium two of the eight thrusters need ≈ 0 N, one sits inside its band (command
+      2.2–3.0 N, force 0) and one at its edge; the loop hunts — b̂ and d̂ carry the commands
+      across the 6.9 N band with no force change, then overshoot — a decaying oscillation of
+      period ≈ 50 s (x: −206 mm at 33 s, +41 mm at 54 s, 25 mm at 60 s), neither b̂ still
+      converging from the start nor a sustained stick-slip cycle. A DOF-space compensator cannot
+      invert it (each thruster's band side differs from the DOF command's sign); a faster
+      integral crosses the band with a smaller excursion: 0.4/0.6/1.0 m_i left 12.8/4.4/1.2 mm
+      at 60 s (1 ms; 10 ms: 27.4 → 4.3 mm, 20 ms: 23.2 → 0.9 mm), 1.0 m_i made the standard
+      BlueROV2 chatter in its beam current (thrust TV 5236 N against 38 N). γ_d × 5 instead
+      (0.15·c) left 0.36 mm but 6.7× the thrust TV (485 against 72 N); only at this level, so the
+      cases without a thruster dead-band (waves, the survey, the harbour) are unchanged;
     * membership_filter = 0.03 s when noise is declared (sensors or estimate), else 0: with sensor
       noise (5 mm, 1 cm/s) K·z puts noise into τ, ≈ 3× the positions' boundary layer,
       and the in-band gain S turned it into a relay (thrust TV 40× the uncompensated run);
@@ -715,9 +783,12 @@ def robust_preset(context: ControllerContext) -> dict:
       allocation: 1.49 m deep for good (conditional integration without a direction test
       deadlocks when the integral is what would take the loop out of saturation);
     * tau_width at least 3·K_i·σ_z (the noise the feedback puts into τ stays inside the layer);
-    * rate_filter = ``derivative_filter_time`` of the rate bandwidth k_i = K_i/m_i: with declared
-      noise (sensors, an estimate) ė is low-passed with its pole 4·k_i (issue 29 item 3: on the
-      EKF the estimate's noise and fix jumps reached the thrusters through K·ė); 0 on the truth;
+    * rate_filter = ``rate_filter_time`` of the rate bandwidth k_i = K_i/m_i: with declared
+      noise (sensors, an estimate) ė is low-passed with its pole 4·k_i (issue 29 item 3), but
+      never with more lag than the rate loop's budget leaves, T_f ≤ 1/k_i − (h/0.25 + τ); 0 on
+      the truth. On the harbour case's EKF the unbudgeted pole (T_f = 29 ms on roll and yaw,
+      whose k sits at b_max) made the attitude loop a 3 Hz limit cycle (truth yaw ±1.4°, thrust
+      TV 56× the truth's); within the budget: 0.9× (``rate_filter_time``);
     * d_max = 0 on a passive DOF: that compensator channel is off;
     * the per-thruster dead-band inverse is the preset ``deadband`` (``deadband_preset``);
     * compensator_at = "dof" at either dead-zone level: with a dead-zone on each thruster the
@@ -747,7 +818,9 @@ def robust_preset(context: ControllerContext) -> dict:
     s_eta = np.r_[np.full(3, pos_n), np.full(3, att_n)]  # m, deg
     s_z = np.sqrt(vel_n**2 + (lam * s_eta) ** 2)
     width = np.maximum(width, R["n_sigma"] * K * s_z)
-    gamma_b = np.r_[R["gb_pos"] * mass[:3], R["gb_ratio"] * K[3:]]
+    gb_pos = R["gb_pos_band"] if thruster_dead_band(context) else R["gb_pos"]
+    gd_frac = R["gd_frac_dof"] if context.deadzone_level == "dof" else R["gd_frac"]
+    gamma_b = np.r_[gb_pos * mass[:3], R["gb_ratio"] * K[3:]]
     # robust term: |u_s| ≤ Δ̂ ≤ Δ_max; its boundary layer √δ ≥ n_σ σ_z
     Delta_max = R["s_frac"] * capacity
     root = R["n_sigma"] * s_z
@@ -765,7 +838,7 @@ def robust_preset(context: ControllerContext) -> dict:
         "membership": "smooth",
         "tau_width": t(width),
         "d_max": t(np.where(act, d_max, 0.0)),
-        "gamma_d": float(min(R["gd_frac"], R["gd_step"] / h) * capacity[:3][act[:3]].min()),
+        "gamma_d": float(min(gd_frac, R["gd_step"] / h) * capacity[:3][act[:3]].min()),
         "sigma_d": 0.0,
         "gamma_b": t(np.where(act, gamma_b, 0.0)),
         "b_limit": t(np.where(act, capacity, 0.0)),
@@ -778,7 +851,7 @@ def robust_preset(context: ControllerContext) -> dict:
         "leakage_update": "exact",
         "compensator_at": "dof",
         "membership_filter": R["filter_s"] if any(n > 0 for n in context.noise()) else 0.0,
-        "rate_filter": t(derivative_filter_time(context, np.where(act, k, 0.0))),
+        "rate_filter": t(rate_filter_time(context, np.where(act, k, 0.0))),
     }
 
 
@@ -798,16 +871,20 @@ def deadband_preset(context: ControllerContext) -> dict:
     0.06 mm (pid default 3.6 mm). Not the default of ``robust``: the controller then commands the
     thrusts itself and bypasses the loop's re-allocation after a thruster failure —
     ``scenarios/robustness/combined_survey_fault.toml`` (a failure, noise, mismatch) ends 30 mm
-    off with it against 10.9 mm with robust's DOF-space compensator; and after the vehicle
-    family's 45° heading step its narrow layer relays (thrust TV 6–8e4 N against 34–72 N with
-    robust, docs/results/presets.md).
+    off with it against 10.9 mm with robust's DOF-space compensator.
+    use_robust = False: no robust term u_s. Reason: after the vehicle family's 45° heading step
+    the preset relayed (thrust TV 5.5e4 N on the Heavy, 8.3e4 N on the standard BlueROV2) — not
+    its narrow layer (widths of 1.5 / 3 / 6 N relayed as much) but u_s in roll: without declared
+    noise δ's floor is 0, eq. 35 drives δ to delta_min and u_s = Δ̂·sign(z) switched ±Δ_max
+    (3.5 N·m) every few steps, the vertical thrusters between ±11 and ±14 N. Without it (the
+    loads are b̂'s, the band the known inverse's): 56.5 / 22.3 N, the errors unchanged
+    (≤ 0.1 mm / 0.000°).
     """
     values = robust_preset(context)
     v = context.vehicle
-    lower = np.array([float(getattr(th, "deadzone_lower", 0.0)) for th in v.thrusters])
-    upper = np.array([float(getattr(th, "deadzone_upper", 0.0)) for th in v.thrusters])
-    if context.deadzone_level != "thruster" or not np.any(upper - lower > 0):
+    if not thruster_dead_band(context):
         return values
+    lower, upper = _dead_bands(v)
     mass, capacity, _ = vehicle_scales(v)
     b_max = rate_bound(context, mass, capacity)
     act = actuated_mask(v)
@@ -831,6 +908,7 @@ def deadband_preset(context: ControllerContext) -> dict:
         "gamma_d": 0.0,
         "tau_width": t(w),
         "d_max": 0.0,
+        "use_robust": False,
     }
 
 
