@@ -912,22 +912,19 @@ def deadband_preset(context: ControllerContext) -> dict:
     }
 
 
-#: ``uvdp tune scenarios/suite --controller drfnn --preset robust --trials 40 --seed 0``: the best
-#: multipliers of the robust rule (objective 2.75 → 0.444 on the train split)
+#: ``make retune`` (``uvdp tune scenarios/suite --controller drfnn --preset robust --trials 40 --seed 0``):
+#: the best multipliers of the robust rule of this round (objective 1.26 → 0.746 on the train split)
 TUNED = {
-    "K_pos": 2.4482,
-    "K_att": 3.29045,
-    "lam": 2.85588,
-    "gamma_d": 3.96568,
-    "tau_width": 1.51321,
-    "gamma_b_att": 2.46696,
+    "K_pos": 1.38125,
+    "K_att": 4.1762,
+    "lam": 2.6629,
+    "gamma_d": 0.12664,
+    "tau_width": 5.10002,
+    "gamma_b_att": 4.60109,
 }
 
 
-tuned_preset = tuned_rule(
-    lambda: DRFNNController, robust_preset, TUNED,
-    "0.94 → 0.626 on the γ_d = 0.15·c base it was tuned on; on the shipped base (γ_d = 0.03·c): 1.19 → 0.731",
-)  # fmt: skip
+tuned_preset = tuned_rule(lambda: DRFNNController, robust_preset, TUNED, "1.26 → 0.746")
 
 
 # ================================================================================================

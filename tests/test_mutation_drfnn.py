@@ -462,11 +462,11 @@ def test_robust_at_the_thrusters_by_hand_and_auto_level():
     assert DRFNNController.resolve_auto({"compensator_at": "dof"}, ctx)["compensator_at"] == "dof"
 
 
-# the recorded result of `uvdp tune scenarios/suite --controller drfnn --preset robust --trials 15
-# --seed 0` (round 4's re-tune, tools/retune.py; objective 0.94 → 0.626): a change of these numbers
+# the recorded result of `uvdp tune scenarios/suite --controller drfnn --preset robust --trials 40
+# --seed 0` (round 4's re-tune, tools/retune.py; objective 1.26 → 0.746): a change of these numbers
 # is a retune and must be made here too
-TUNED_RECORD = {"K_pos": 2.4482, "K_att": 3.29045, "lam": 2.85588, "gamma_d": 3.96568,
-                "tau_width": 1.51321, "gamma_b_att": 2.46696}  # fmt: skip
+TUNED_RECORD = {"K_pos": 1.38125, "K_att": 4.1762, "lam": 2.6629, "gamma_d": 0.12664,
+                "tau_width": 5.10002, "gamma_b_att": 4.60109}  # fmt: skip
 
 
 def test_tuned_preset_is_the_robust_rule_times_the_recorded_multipliers():
