@@ -641,6 +641,7 @@ ROBUST = {
     "n_sigma": 3.0,  # boundary layers (√δ, tau_width) ≥ 3σ of the declared noise in z
     "gamma_Delta": 0.1,  # γ_Δ of eq. 35 (the paper's)
     "leak_T": 1000.0,  # Δ̂'s leakage time constant 1/(γ_Δσ_Δ) without a declared time scale, s
+    "noise_leak": 0.1,  # with declared noise: Δ̂'s noise-driven level ≤ 0.1 × Δ_max (T_leak bound)
 }
 
 
@@ -775,7 +776,14 @@ def robust_preset(context: ControllerContext) -> dict:
       (``ControllerContext.disturbance_time_scale``: the Gauss–Markov correlation time, the
       waves' peak period) within [1/λ, 1000 s], 1000 s (the earlier σ_Δ = 0.01) without one —
       Δ̂ then follows the disturbance's level over its own time scale instead of integrating |z|
-      for ever; freeze_on_saturation stays False (an option): freezing every law while the
+      for ever; with declared noise (an estimate, noisy sensors) T_leak is also at most
+      0.1·Δ_max,i/(γ_Δ·√(2/π)·σ_z,i) over the actuated DOFs (not below 1/λ): Δ̂ integrates |z|,
+      and noise alone holds it at γ_Δ·T_leak·E|z|, which this keeps ≤ 10 % of Δ_max. Measured on
+      the grid's constant-current EKF cells (no disturbance time scale, T_leak was 1000 s): Δ̂
+      sat at Δ_max in roll and yaw, δ at its floor, and u_s relayed (standard BlueROV2, 10 ms:
+      thrust TV 6.4e4 N, chatter 46; truth 204 N); with T_leak = 5–17 s 0.8–0.9e3 N, chatter
+      15–19; the RexROV's bound lies above 1000 s (unchanged), the harbour's at its 5 s
+      correlation time (unchanged); freeze_on_saturation stays False (an option): freezing every law while the
       allocation saturates was measured and left off — it changed nothing where nothing
       saturates (the harbour case, the grid's cells), cost the paper case 3–6 s of settling in
       the positions (IAE x 30.0 → 39.5 m·s), and with a heavy payload (RexROV + 5.2 kN,
@@ -826,6 +834,12 @@ def robust_preset(context: ControllerContext) -> dict:
     root = R["n_sigma"] * s_z
     T_d = float(getattr(context, "disturbance_time_scale", 0.0))
     T_leak = min(max(T_d, 1.0 / lam), R["leak_T"]) if T_d > 0 else R["leak_T"]
+    # declared noise: Δ̂'s noise-driven level γ_Δ·T_leak·E|z| (E|z| = √(2/π)·σ_z) ≤ noise_leak·Δ_max
+    with np.errstate(divide="ignore", invalid="ignore"):
+        T_noise = R["noise_leak"] * Delta_max / (R["gamma_Delta"] * math.sqrt(2 / math.pi) * s_z)
+    T_noise = T_noise[act & (s_z > 0) & (Delta_max > 0)]
+    if T_noise.size:
+        T_leak = min(T_leak, max(float(T_noise.min()), 1.0 / lam))
 
     def t(a):
         return tuple(float(x) for x in a)

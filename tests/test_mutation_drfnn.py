@@ -317,7 +317,8 @@ def _robust_by_hand(h, tau, noisy, noise=(0.0, 0.0, 0.0), T_d=0.0, band=False, l
     γ_b = 0.2·m_i on the positions (0.6·m_i with a declared dead-band on each thruster) and
     0.75·K_i on the attitudes, |b̂| ≤ c_i; Δ_max = 0.1·c_i;
     δ_floor = (3σ_z)² (controller units); γ_d = min(0.15, 3e-4 s/h)·min c at level "dof"; σ_Δ =
-    1/(0.1·T_leak), T_leak = 1000 s or the disturbance's time scale within [1/λ, 1000]; no
+    1/(0.1·T_leak), T_leak = 1000 s or the disturbance's time scale within [1/λ, 1000], with declared
+    noise at most 0.1·Δ_max,i/(0.1·√(2/π)·σ_z,i) (not below 1/λ); no
     freezing on saturation; membership_filter = 0.03 s with declared noise, else 0; rate_filter
     T_f = min(1/(4k), max(0, 1/k − (h/0.25 + τ))) (s) with declared noise, else 0."""
     pos_n, att_n, vel_n = noise
@@ -340,6 +341,14 @@ def _robust_by_hand(h, tau, noisy, noise=(0.0, 0.0, 0.0), T_d=0.0, band=False, l
         # derivative filter: pole at 4·K/m, within the lag budget 1/k − (h/0.25 + τ)
         T_f.append(min(1.0 / (4.0 * k), max(0.0, 1.0 / k - (h / 0.25 + tau))) if noisy else 0.0)
     T_leak = min(max(T_d, 1.0 / 0.7), 1000.0) if T_d > 0 else 1000.0
+    # declared noise: γ_Δ·T_leak·√(2/π)·σ_z,i ≤ 0.1·Δ_max,i on every DOF (T_leak ≥ 1/λ)
+    bounds = []
+    for i in range(6):
+        s_z = math.sqrt(vel_n**2 + (0.7 * (att_n if i >= 3 else pos_n)) ** 2)
+        if s_z > 0:
+            bounds.append(0.1 * Dmax[i] / (0.1 * math.sqrt(2.0 / math.pi) * s_z))
+    if bounds:
+        T_leak = min(T_leak, max(min(bounds), 1.0 / 0.7))
     return {
         "lam": 0.7, "K": K, "feedback": "kz", "frame": "earth", "membership": "smooth",
         "tau_width": width, "d_max": d_max, "gamma_d": min(0.15 if level == "dof" else 0.03, 3e-4 / h) * min(CAP[:3]), "sigma_d": 0.0,

@@ -336,3 +336,38 @@ def test_deadband_preset_does_not_relay_after_the_turn(tmp_path):
     assert r["status"] == "ok"
     assert r["pos_err"] <= 0.01 and r["att_err"] <= 0.2, r
     assert r["tv"] <= 200.0, r
+
+
+def _grid_cell(observer: str, sets: dict | None = None, T: float = 40.0):
+    """tools/preset_grid.py's cell: the standard BlueROV2 in a constant 0.2 m/s current, 10 ms."""
+    import importlib.util
+    import tempfile
+
+    import uvdp_mj
+    from uvdp_mj.simulation.metrics import summarize
+    from uvdp_mj.simulation.sim import run
+
+    spec = importlib.util.spec_from_file_location("preset_grid", ROOT / "tools" / "preset_grid.py")
+    grid = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(grid)
+    text = grid.scenario_text("bluerov2", "constant", 0.01, observer, "drfnn:robust", 0, T)
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / "cell.toml"
+        path.write_text(text)
+        scn = uvdp_mj.load_scenario(path, sets or {})
+    r = run(scn)
+    return r, summarize(r, scn)
+
+
+def test_robust_term_leaks_by_the_declared_noise_on_the_ekf():
+    """The grid's constant-current EKF cell (standard BlueROV2, 10 ms, 80 s; no disturbance time
+    scale): Δ̂'s leakage time is bounded by the declared noise (γ_Δ·T_leak·E|z| ≤ 0.1·Δ_max), so
+    the robust term does not grow to Δ_max and relay: thrust TV on the EKF ≤ 10× the truth's
+    (measured 3.6×), chatter ≤ 30 (16). Before (T_leak = 1000 s): Δ̂ at Δ_max in roll and yaw,
+    u_s a relay once Δ̂ has grown, 127× the truth's TV at 80 s (315× at 120 s), chatter 45."""
+    rt, st = _grid_cell("truth", T=80.0)
+    re_, se = _grid_cell("ekf", T=80.0)
+    T_leak = 1.0 / (re_.controller_params["gamma_Delta"] * re_.controller_params["sigma_Delta"])
+    assert 1.0 / 0.7 <= T_leak < 20.0, T_leak
+    assert se["thrust_tv"] <= 10.0 * st["thrust_tv"], (se["thrust_tv"], st["thrust_tv"])
+    assert se["health"]["chatter_index"] <= 30.0
