@@ -92,7 +92,6 @@ nav:
       - The paper case: results/paper-case.md
       - Presets and robustness: results/presets.md
       - Where each preset holds: results/preset_grid.md
-      - "drfnn robust as shipped, on the grid": results/preset_grid_drfnn_shipped.md
       - The grid before the controller rework: results/preset_grid_before_ctrl.md
       - What the network contributes: results/network_contribution.md
       - "The harbour case, every preset, 3 seeds": results/harbour.md

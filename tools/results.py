@@ -35,10 +35,58 @@ def _rel(arg: str) -> str:
         return arg
 
 
+#: IAE floors per DOF (m, deg) × the run's duration, as the preset grid's ratio (tools/preset_grid.py)
+IAE_FLOOR = (0.001, 0.001, 0.001, 0.01, 0.01, 0.01)
+
+
+def iae_ratios(rows: list[dict], num: str, den: str, split: str = "test") -> list[tuple]:
+    """Per scenario of ``split``: (scenario, the geometric mean over the DOFs of IAE(num) /
+    IAE(den)), each IAE floored at IAE_FLOOR × 120 s (so that two DOFs held to 1e-9 do not make
+    a ratio). Rows are the leaderboard's; controllers as "name:preset"."""
+    import math
+
+    by = {}
+    for r in rows:
+        if r.get("split") == split and r.get("iae"):
+            by[(r["scenario"], f"{r['controller']}:{r['preset']}")] = r
+    out = []
+    for sc in sorted({k[0] for k in by}):
+        a, b = by.get((sc, num)), by.get((sc, den))
+        if a is None or b is None:
+            continue
+        dur = 120.0  # s: the leaderboard's rows carry no duration; the grid's runs' length
+        logs = [math.log(max(x, f * dur) / max(y, f * dur))
+                for x, y, f in zip(a["iae"], b["iae"], IAE_FLOOR, strict=True)]  # fmt: skip
+        out.append((sc, math.exp(sum(logs) / len(logs))))
+    return out
+
+
+def iae_section(rows: list[dict]) -> str:
+    """issue 29 item 4: drfnn robust's IAE against pid tuned's on the test split, whatever it is."""
+    ratios = iae_ratios(rows, "drfnn:robust", "pid:tuned")
+    if not ratios:
+        return ""
+    import math
+
+    lines = ["## drfnn `robust` against pid `tuned`: IAE on the test split", "",
+             "Geometric mean over the 6 DOFs of IAE(drfnn:robust) / IAE(pid:tuned), each IAE "
+             "floored at 1 mm × 120 s / 0.01° × 120 s (the preset grid's floor); the target "
+             "(issue 29 item 4) is ≤ 1.5.", "", "| scenario | IAE ratio | ≤ 1.5 |", "|---|---|---|"]  # fmt: skip
+    for sc, q in ratios:
+        lines.append(f"| {sc} | {q:.2f} | {'yes' if q <= 1.5 else '**no**'} |")
+    g = math.exp(sum(math.log(q) for _, q in ratios) / len(ratios))
+    n_bad = sum(q > 1.5 for _, q in ratios)
+    lines += ["", f"Geometric mean {g:.2f}, max {max(q for _, q in ratios):.2f}; "
+              f"{n_bad} of {len(ratios)} above 1.5.", ""]  # fmt: skip
+    return "\n".join(lines) + "\n"
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default=str(ROOT / "runs" / "results"))
+    ap.add_argument("--no-run", action="store_true",
+                    help="write docs/RESULTS.md from the leaderboard already in --out")  # fmt: skip
     args = ap.parse_args(argv)
     out = Path(args.out)
     cmd = [
@@ -52,11 +100,15 @@ def main(argv=None) -> int:
         "--out",
         str(out),
     ]
-    print(" ".join(cmd), file=sys.stderr, flush=True)
-    rc = subprocess.call(cmd)
-    if rc not in (0, 1):  # 1: a cell diverged — still a result to report
-        return rc
+    if not args.no_run:
+        print(" ".join(cmd), file=sys.stderr, flush=True)
+        rc = subprocess.call(cmd)
+        if rc not in (0, 1):  # 1: a cell diverged — still a result to report
+            return rc
     board = (out / "leaderboard.md").read_text()
+    import json
+
+    rows = json.loads((out / "leaderboard.json").read_text())["rows"]
     from uvdp_mj.control.controller import get_controller_class
 
     budget = []
@@ -71,6 +123,8 @@ def main(argv=None) -> int:
         "the **train** split only; the **test** split is what they never saw.\n\n"
         + "\n".join(budget)
         + "\n\n![leaderboard](figures/leaderboard.png)\n\n"
+        + iae_section(rows)
+        + "\n"
         + board
     )
     (ROOT / "docs" / "RESULTS.md").write_text(text)
