@@ -157,9 +157,7 @@ def main(argv=None) -> int:
               f"{r['final_h']:.3f} m, sat {100 * r['saturation']:.1f} %, chatter "
               f"{r['chatter']:.1f}, TV {r['thrust_tv']:.0f} N ({r['wall_time']:.0f} s)",
               file=sys.stderr, flush=True)  # fmt: skip
-    cmd = "python tools/harbour.py" + (
-        "" if argv is None and len(sys.argv) == 1 else " " + " ".join(argv or sys.argv[1:])
-    )
+    cmd = "python tools/harbour.py " + " ".join(argv if argv is not None else sys.argv[1:])
     out = Path(a.out)
     out.write_text(table(rows, cmd.strip()), encoding="utf-8")
     out.with_suffix(".json").write_text(json.dumps(rows, indent=1), encoding="utf-8")

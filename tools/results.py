@@ -35,16 +35,22 @@ def _rel(arg: str) -> str:
         return arg
 
 
-#: IAE floors per DOF (m, deg) × the run's duration, as the preset grid's ratio (tools/preset_grid.py)
-IAE_FLOOR = (0.001, 0.001, 0.001, 0.01, 0.01, 0.01)
+def _grid():
+    """tools/preset_grid.py as a module: its ``iae_ratio`` is the one IAE ratio of issue 29."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("preset_grid", ROOT / "tools" / "preset_grid.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
 
 
 def iae_ratios(rows: list[dict], num: str, den: str, split: str = "test") -> list[tuple]:
-    """Per scenario of ``split``: (scenario, the geometric mean over the DOFs of IAE(num) /
-    IAE(den)), each IAE floored at IAE_FLOOR × 120 s (so that two DOFs held to 1e-9 do not make
-    a ratio). Rows are the leaderboard's; controllers as "name:preset"."""
-    import math
-
+    """Per scenario of ``split``: (scenario, the preset grid's ``iae_ratio`` of IAE(num) over
+    IAE(den)): the geometric mean over the 6 DOFs, each IAE floored at the grid's IAE_FLOOR × 120 s
+    (the leaderboard's rows carry no duration; the grid's runs' length). Rows are the
+    leaderboard's; controllers as "name:preset"."""
+    iae_ratio = _grid().iae_ratio
     by = {}
     for r in rows:
         if r.get("split") == split and r.get("iae"):
@@ -54,10 +60,8 @@ def iae_ratios(rows: list[dict], num: str, den: str, split: str = "test") -> lis
         a, b = by.get((sc, num)), by.get((sc, den))
         if a is None or b is None:
             continue
-        dur = 120.0  # s: the leaderboard's rows carry no duration; the grid's runs' length
-        logs = [math.log(max(x, f * dur) / max(y, f * dur))
-                for x, y, f in zip(a["iae"], b["iae"], IAE_FLOOR, strict=True)]  # fmt: skip
-        out.append((sc, math.exp(sum(logs) / len(logs))))
+        row = {"iae": a["iae"], "passive": [], "duration": 120.0}
+        out.append((sc, iae_ratio(row, {"iae": b["iae"]})))
     return out
 
 
